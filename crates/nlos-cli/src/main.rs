@@ -13,14 +13,12 @@ mod cmd_demo;
 mod cmd_propagate;
 mod cmd_wdf;
 mod engine;
-// A general NPY reader/writer (tests include it too): not every item is used by the binary.
-#[allow(dead_code)]
-mod npy;
 mod report;
 mod scene;
 mod term;
 
 use cli::{Cli, Command};
+use nlos_cli::npy;
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {

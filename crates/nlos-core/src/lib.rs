@@ -19,19 +19,34 @@
 //! - [`buffers`]: process-wide FFT-plan cache and work-buffer pool;
 //! - [`wdf`]: Wigner Distribution Functions of 1D signals (auto, cross, from the spectrum);
 //! - [`wdf_ops`]: WDF-domain operators (paper Eqs. 8, 9, 17);
+//! - [`wdf2d`]: WDFs of 2D fields (4D blocks, slices) and the general WDF-domain kernel;
+//! - [`aperture`], [`illumination`], [`psf`], [`focus_error`], [`sampling`]: the paper's NLOS
+//!   analysis (relay-wall apertures, confocal / non-confocal illumination, PSF and lateral
+//!   resolution, Fresnel focusing error, spatial-sampling criterion);
+//! - [`transient`], [`phasor`], [`reconstruct`]: time-resolved captures, the phasor-field
+//!   virtual illumination and reconstruction;
 //! - [`error`]: typed errors.
 
 #![deny(missing_docs)]
 
+pub mod aperture;
 pub mod buffers;
 pub mod error;
 pub mod field;
+pub mod focus_error;
 pub mod grid;
+pub mod illumination;
 pub mod kernel;
+pub mod phasor;
 pub mod precision;
 pub mod propagate;
+pub mod psf;
+pub mod reconstruct;
+pub mod sampling;
 pub mod special;
+pub mod transient;
 pub mod wdf;
+pub mod wdf2d;
 pub mod wdf_ops;
 
 pub use error::{NlosError, Result};

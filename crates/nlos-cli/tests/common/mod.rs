@@ -11,8 +11,7 @@ use ndarray::ArrayD;
 use num_complex::Complex64;
 use serde_json::Value;
 
-#[path = "../../src/npy.rs"]
-pub mod npy;
+pub use nlos_cli::npy;
 
 /// A fresh directory under the system temp dir, removed on drop.
 pub struct TempDir(pub PathBuf);

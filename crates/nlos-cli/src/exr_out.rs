@@ -1,0 +1,1 @@
+//! EXR float32 outputs (one layer per depth or image).

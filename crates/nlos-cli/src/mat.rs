@@ -1,0 +1,1 @@
+//! MATLAB MAT v5 reader (numeric arrays, zlib-compressed elements).

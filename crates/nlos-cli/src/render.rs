@@ -1,0 +1,1 @@
+//! PNG figures: perceptual colour maps, labelled axes with units, colour bars.

@@ -1,0 +1,1 @@
+//! Phasor-field reconstruction of time-resolved captures (paper Eq. 14).

@@ -1,0 +1,1 @@
+//! Time-resolved captures g(s, t): geometry, validation, binning, and an analytic simulator.
