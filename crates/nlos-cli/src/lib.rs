@@ -9,6 +9,8 @@
 
 pub mod capture_io;
 pub mod exr_out;
+#[cfg(feature = "hdf5")]
+pub mod hdf5_io;
 pub mod mat;
 pub mod npy;
 pub mod render;

@@ -25,6 +25,7 @@
 //!   resolution, Fresnel focusing error, spatial-sampling criterion);
 //! - [`transient`], [`phasor`], [`reconstruct`]: time-resolved captures, the phasor-field
 //!   virtual illumination and reconstruction;
+//! - [`targets`]: built-in planar targets (the "NLOS" letters);
 //! - [`error`]: typed errors.
 
 #![deny(missing_docs)]
@@ -44,6 +45,7 @@ pub mod psf;
 pub mod reconstruct;
 pub mod sampling;
 pub mod special;
+pub mod targets;
 pub mod transient;
 pub mod wdf;
 pub mod wdf2d;

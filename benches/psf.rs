@@ -1,0 +1,8 @@
+//! Criterion benchmarks (group `psf`): filled in by the psf work.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn bench(_c: &mut Criterion) {}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,1 @@
+//! tal / Zaragoza HDF5 captures (feature `hdf5`, needs the system libhdf5).
