@@ -159,6 +159,30 @@ pub struct WdfArgs {
     #[arg(long)]
     pub analytic: bool,
 
+    /// Write the WDF of the propagated signal instead: rsd by the x-convolution with the
+    /// kernel's WDF (paper Eq. 8), fresnel by the shear x − λzν (paper Eq. 9). Output on the
+    /// input's x window; needs --z and --wavelength.
+    #[arg(long, value_enum, value_name = "KERNEL", requires_all = ["z", "wavelength"])]
+    pub propagate: Option<WdfPropagateArg>,
+
+    /// Propagation distance (m), with --propagate.
+    #[arg(
+        long,
+        value_name = "M",
+        allow_hyphen_values = true,
+        requires = "propagate"
+    )]
+    pub z: Option<f64>,
+
+    /// Wavelength (m), with --propagate.
+    #[arg(
+        long,
+        value_name = "M",
+        allow_hyphen_values = true,
+        requires = "propagate"
+    )]
+    pub wavelength: Option<f64>,
+
     /// Write a JSON report of the run to PATH (atomically; `-` for stdout).
     #[arg(long, value_name = "PATH")]
     pub json: Option<PathBuf>,
@@ -166,6 +190,15 @@ pub struct WdfArgs {
     /// Print no summary (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,
+}
+
+/// `nlos wdf --propagate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum WdfPropagateArg {
+    /// Rayleigh-Sommerfeld diffraction (paper Eq. 8: x-convolution with the kernel's WDF).
+    Rsd,
+    /// Fresnel (paper Eq. 9: the shear x − λzν).
+    Fresnel,
 }
 
 /// `nlos demo`.

@@ -9,10 +9,14 @@ use anyhow::{Context, Result, bail};
 use ndarray::{Array1, ArrayView1, Ix1, Ix2};
 use nlos_core::field::{check_finite1, check_finite2};
 use nlos_core::wdf::{Wdf, WdfOptions, analytic_signal, wdf};
-use nlos_core::{Complex64, Grid1, NlosError};
+use nlos_core::wdf_ops::{fresnel_shear_report, rsd_propagate_wdf};
+use nlos_core::{
+    Complex64, Direction, Grid1, Kernel, KernelKind, Method, NlosError, Options, Plan, Propagator,
+    Sampling,
+};
 use serde::Serialize;
 
-use crate::cli::WdfArgs;
+use crate::cli::{WdfArgs, WdfPropagateArg};
 use crate::engine::{npy_error, shape_repr};
 use crate::npy::{self, NpyDtype};
 use crate::report::{finite, write_json};
@@ -45,6 +49,8 @@ struct WdfReport {
     analytic: bool,
     row: Option<usize>,
     col: Option<usize>,
+    /// `--propagate`: what was propagated and how well it agrees with the spatial propagator.
+    propagation: Option<PropagationReport>,
     /// The WDF computation alone (s), no I/O and no marginal checks.
     wall_time_s: f64,
     /// `‖Σ_q W Δν − |f|²‖ / ‖|f|²‖`.
@@ -53,6 +59,29 @@ struct WdfReport {
     /// `null` when skipped (see `notes`).
     x_marginal_rel_error: Option<f64>,
     notes: Vec<String>,
+}
+
+/// `nlos wdf --propagate` in the JSON report.
+#[derive(Debug, Serialize)]
+struct PropagationReport {
+    /// `rsd` (paper Eq. 8) or `fresnel` (paper Eq. 9).
+    kernel: &'static str,
+    /// How the propagated WDF was computed.
+    method: &'static str,
+    z_m: f64,
+    wavelength_m: f64,
+    /// `‖Σ_q W_o Δν − |f_o|²‖ / ‖|f_o|²‖` with `f_o` from the spatial FFT propagator (same
+    /// kernel, point-sampled, same x window): how well the WDF-domain result reproduces the
+    /// propagated intensity.
+    intensity_rel_error_vs_spatial: Option<f64>,
+    /// Fresnel only: signed energy fraction that the shear moved out of the x window.
+    escaped_energy_fraction: Option<f64>,
+    /// Fresnel only: `Σ|W|` fraction that the shear moved out of the x window.
+    escaped_abs_fraction: Option<f64>,
+    /// Fresnel only: the largest shift `|λzν|` over the ν axis (m).
+    max_shift_m: Option<f64>,
+    /// Sampling warnings of the spatial kernel on this grid.
+    warnings: Vec<String>,
 }
 
 /// The line the WDF is computed of, with where it came from.
@@ -72,6 +101,7 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         }
         Grid1::centered(1, dy).context("invalid --dy")?;
     }
+    let kernel = propagation_kernel(args)?;
     let input_name = args.input.display().to_string();
     let (data, dtype) = npy::read_complex(&args.input).map_err(npy_error)?;
     let input_shape = data.shape().to_vec();
@@ -100,21 +130,59 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         lag_window: args.lag_window,
     };
     let start = Instant::now();
-    let w = wdf(signal.view(), &grid, &opts)
-        .map_err(|e| match e {
-            NlosError::InvalidParameter { .. } => {
-                anyhow::Error::new(e).context("invalid --lag-window")
-            }
-            e => anyhow::Error::new(e),
-        })
+    let lag_context = |e: NlosError| match e {
+        NlosError::InvalidParameter { .. } => anyhow::Error::new(e).context("invalid --lag-window"),
+        e => anyhow::Error::new(e),
+    };
+    let w_in = wdf(signal.view(), &grid, &opts)
+        .map_err(lag_context)
         .with_context(|| format!("{input_name}: cannot compute the WDF"))?;
+    let mut shear = None;
+    let mut propagated = None;
+    if let Some(kernel) = &kernel {
+        propagated = Some(match kernel.kind() {
+            KernelKind::Fresnel => {
+                let (o, r) = fresnel_shear_report(&w_in, kernel.wavelength(), kernel.z())?;
+                shear = Some(r);
+                o
+            }
+            _ => rsd_propagate_wdf(signal.view(), &grid, kernel.wavelength(), kernel.z(), &opts)
+                .map_err(lag_context)
+                .with_context(|| format!("{input_name}: cannot propagate the WDF"))?,
+        });
+    }
     let wall_time_s = start.elapsed().as_secs_f64();
+    // What is written: the propagated WDF with --propagate, else the input's.
+    let w = propagated.as_ref().unwrap_or(&w_in);
 
     let (n_x, n_nu) = w.values.dim();
     npy::write_f64(&args.output, &w.values.view().into_dyn()).map_err(npy_error)?;
 
     let mut notes = Vec::new();
-    let nu_err = nu_marginal_rel_error(&w, signal.view());
+    let propagation = match &kernel {
+        Some(k) => Some(propagation_report(k, w, signal.view(), &grid, shear)?),
+        None => None,
+    };
+    if let Some(p) = &propagation {
+        if !args.quiet {
+            for msg in &p.warnings {
+                term::warn(msg);
+            }
+            if let Some(f) = p.escaped_abs_fraction.filter(|f| *f > SHEAR_ESCAPE_WARN) {
+                term::warn(&format!(
+                    "the Fresnel shear moved {:.2}% of Σ|W| out of the x window: widen the \
+                     window (zero-pad the input) so that the propagated field fits",
+                    f * 100.0
+                ));
+            }
+        }
+        notes.push(
+            "the marginal checks below refer to the input signal's WDF; see propagation for \
+             the propagated one"
+                .into(),
+        );
+    }
+    let nu_err = nu_marginal_rel_error(&w_in, signal.view());
     let x_err = if signal.len().saturating_mul(n_nu) > MAX_DIRECT_SPECTRUM_TERMS {
         notes.push(format!(
             "x_marginal_rel_error skipped: the direct spectrum takes n·n_nu = {} terms, above {}",
@@ -123,7 +191,7 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         ));
         None
     } else {
-        Some(x_marginal_rel_error(&w, signal.view(), &grid))
+        Some(x_marginal_rel_error(&w_in, signal.view(), &grid))
     };
     if args.lag_window.is_some() {
         notes.push(
@@ -184,6 +252,7 @@ pub fn run(args: &WdfArgs) -> Result<()> {
             analytic: args.analytic,
             row: args.row,
             col: args.col,
+            propagation,
             wall_time_s,
             nu_marginal_rel_error: finite(nu_err),
             x_marginal_rel_error: x_err.and_then(finite),
@@ -192,6 +261,74 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         write_json(path, &report)?;
     }
     Ok(())
+}
+
+/// Above this escaped `Σ|W|` fraction the Fresnel shear warns that the window is too small.
+const SHEAR_ESCAPE_WARN: f64 = 1e-3;
+
+/// The forward kernel of `--propagate`, validated before the input is read.
+fn propagation_kernel(args: &WdfArgs) -> Result<Option<Kernel>> {
+    let Some(kind) = args.propagate else {
+        return Ok(None);
+    };
+    // clap makes --z and --wavelength required with --propagate.
+    let (Some(z), Some(wavelength)) = (args.z, args.wavelength) else {
+        bail!("--propagate needs --z and --wavelength");
+    };
+    let kind = match kind {
+        WdfPropagateArg::Rsd => KernelKind::Rsd,
+        WdfPropagateArg::Fresnel => KernelKind::Fresnel,
+    };
+    let k = Kernel::new(kind, wavelength, z, Direction::Forward).map_err(|e| {
+        let flag = match &e {
+            NlosError::InvalidParameter { name, .. } if name.starts_with('z') => "invalid --z",
+            _ => "invalid --wavelength",
+        };
+        anyhow::Error::new(e).context(flag)
+    })?;
+    Ok(Some(k))
+}
+
+/// Compares the propagated WDF's ν-marginal with `|f ⊛ h|²` from the spatial propagator.
+fn propagation_report(
+    kernel: &Kernel,
+    w: &Wdf,
+    signal: ArrayView1<Complex64>,
+    grid: &Grid1,
+    shear: Option<nlos_core::wdf_ops::ShearReport>,
+) -> Result<PropagationReport> {
+    let options = Options {
+        method: Method::Fft,
+        sampling: Sampling::Point,
+        ..Options::default()
+    };
+    let plan = Plan::new_1d(*grid, *grid, *kernel, options)?;
+    let warnings = plan
+        .diagnostics()
+        .warnings
+        .iter()
+        .map(ToString::to_string)
+        .collect();
+    let out = Propagator::<f64>::new(&plan)?.propagate_1d(signal)?;
+    let marginal = w.nu_marginal();
+    let err = rel_l2(marginal.iter().copied(), out.iter().map(|c| c.norm_sqr()));
+    let fresnel = kernel.kind() == KernelKind::Fresnel;
+    Ok(PropagationReport {
+        kernel: if fresnel { "fresnel" } else { "rsd" },
+        method: if fresnel {
+            "shear x - lambda z nu of the input WDF, Fourier shift per nu column (paper Eq. 9)"
+        } else {
+            "x-convolution of the zero-padded signal's WDF with the point-sampled kernel's WDF \
+             (paper Eq. 8)"
+        },
+        z_m: kernel.z(),
+        wavelength_m: kernel.wavelength(),
+        intensity_rel_error_vs_spatial: finite(err),
+        escaped_energy_fraction: shear.map(|r| r.escaped_energy_fraction),
+        escaped_abs_fraction: shear.map(|r| r.escaped_abs_fraction),
+        max_shift_m: shear.map(|r| r.max_shift_m),
+        warnings,
+    })
 }
 
 /// The 1D signal to transform: the input itself, or the row / column asked for. Checks rank,

@@ -592,3 +592,169 @@ fn usage_errors_exit_2() {
         assert!(help.contains(flag), "help lacks {flag}");
     }
 }
+
+// --propagate ---------------------------------------------------------------------------------
+
+/// The WDF-domain propagation must reproduce the propagated intensity of the spatial sum; the
+/// core tests measure 5.3e-7 (RSD, Eq. 8) and 3e-16 (Fresnel shear) on this problem, and the
+/// issue asks for 1e-6 when well sampled.
+const PROPAGATED_INTENSITY_TOL: f64 = 1e-6;
+
+/// `f_o[n] = Δ Σ_m f[m] h(x_n − x_m)`, summed directly (the slow reference).
+fn direct_1d(f: &Array1<f64>, d: f64, h: impl Fn(f64) -> Complex64) -> Vec<f64> {
+    let xs = coords(f.len(), d);
+    xs.iter()
+        .map(|&xn| {
+            let s: Complex64 = xs
+                .iter()
+                .zip(f.iter())
+                .map(|(&xm, &v)| h(xn - xm) * v)
+                .sum();
+            (s * d).norm_sqr()
+        })
+        .collect()
+}
+
+fn marginal_rel_error(w: &Array2<f64>, dnu: f64, reference: &[f64]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (row, &r) in w.rows().into_iter().zip(reference) {
+        let m = row.sum() * dnu;
+        num += (m - r) * (m - r);
+        den += r * r;
+    }
+    (num / den).sqrt()
+}
+
+#[test]
+fn propagate_rsd_and_fresnel_reproduce_the_spatial_intensity() {
+    // Gaussian s = 3λ, Δ = λ/4, N = 256, z = 20λ (the core test's well-sampled case).
+    let (lambda, n) = (4e-6, 256);
+    let (d, sigma, z) = (lambda / 4.0, 3.0 * lambda, 20.0 * lambda);
+    let k = TAU / lambda;
+    let f = gaussian(n, d, sigma);
+    for (kernel, h) in [
+        (
+            "rsd",
+            Box::new(move |x: f64| {
+                let r = (x * x + z * z).sqrt();
+                Complex64::from_polar(1.0 / r, k * r)
+            }) as Box<dyn Fn(f64) -> Complex64>,
+        ),
+        (
+            "fresnel",
+            Box::new(move |x: f64| {
+                // e^{jkz}/√(jλz) · e^{jkx²/(2z)}; |·|² drops the constant phase.
+                Complex64::from_polar((lambda * z).sqrt().recip(), k * x * x / (2.0 * z))
+            }),
+        ),
+    ] {
+        let t = TempDir::new(kernel);
+        let (inp, out, rep) = (t.path("g.npy"), t.path("w.npy"), t.path("r.json"));
+        write_f64(&inp, &f.clone().into_dyn());
+        let o = nlos(&[
+            "wdf",
+            s(&inp),
+            "--dx",
+            &d.to_string(),
+            "-o",
+            s(&out),
+            "--json",
+            s(&rep),
+            "--propagate",
+            kernel,
+            "--z",
+            &z.to_string(),
+            "--wavelength",
+            &lambda.to_string(),
+        ]);
+        assert_ok(&o);
+        let w = read_wdf(&out);
+        let r = json(&rep);
+        assert_eq!(usize_of(&r, "nx"), n);
+        let reference = direct_1d(&f, d, &h);
+        let err = marginal_rel_error(&w, f64_of(&r, "dnu_cycles_per_m"), &reference);
+        let p = &r["propagation"];
+        let self_check = f64_of(p, "intensity_rel_error_vs_spatial");
+        println!("{kernel}: marginal vs direct sum {err:.2e}, reported {self_check:.2e}");
+        assert!(err < PROPAGATED_INTENSITY_TOL, "{kernel}: {err:e}");
+        assert!(
+            self_check < PROPAGATED_INTENSITY_TOL,
+            "{kernel}: {self_check:e}"
+        );
+        assert_eq!(p["kernel"], kernel);
+        if kernel == "fresnel" {
+            assert!(f64_of(p, "escaped_abs_fraction") < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn propagate_flags_are_checked() {
+    let t = TempDir::new("propflags");
+    let (inp, out) = (t.path("g.npy"), t.path("w.npy"));
+    write_f64(&inp, &gaussian(N, DX, SIGMA).into_dyn());
+    // Usage errors (exit 2): --propagate without --z / --wavelength, --z without --propagate.
+    for extra in [
+        &["--propagate", "rsd"][..],
+        &["--propagate", "rsd", "--z", "1e-5"][..],
+        &["--z", "1e-5", "--wavelength", "1e-6"][..],
+    ] {
+        let mut a = vec!["wdf", s(&inp), "--dx", DX_S, "-o", s(&out)];
+        a.extend_from_slice(extra);
+        let o = nlos(&a);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert!(!out.exists());
+    }
+    // Bad values (exit 1) name the flag and the valid range.
+    for (extra, flag) in [
+        (["--z", "-1e-5", "--wavelength", "1e-6"], "--z"),
+        (["--z", "1e-5", "--wavelength", "0"], "--wavelength"),
+        (["--z", "nan", "--wavelength", "1e-6"], "--z"),
+    ] {
+        let mut a = vec![
+            "wdf",
+            s(&inp),
+            "--dx",
+            DX_S,
+            "-o",
+            s(&out),
+            "--propagate",
+            "fresnel",
+        ];
+        a.extend_from_slice(&extra);
+        let o = nlos(&a);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {e}");
+        assert!(e.contains(flag) && e.contains("valid range"), "{e}");
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn propagate_fresnel_warns_when_the_window_is_too_small() {
+    // The shear λzν (rms ~56 µm here) moves most of the WDF out of a 64 µm window.
+    let t = TempDir::new("escape");
+    let (inp, out, rep) = (t.path("g.npy"), t.path("w.npy"), t.path("r.json"));
+    let (n, d, lambda) = (64, 1e-6, 1e-6);
+    write_f64(&inp, &gaussian(n, d, 2e-6).into_dyn());
+    let o = nlos(&[
+        "wdf",
+        s(&inp),
+        "--dx",
+        "1e-6",
+        "-o",
+        s(&out),
+        "--json",
+        s(&rep),
+        "--propagate",
+        "fresnel",
+        "--z",
+        "1e-3",
+        "--wavelength",
+        &lambda.to_string(),
+    ]);
+    assert_ok(&o);
+    assert!(stderr(&o).contains("out of the x window"), "{}", stderr(&o));
+    let r = json(&rep);
+    assert!(f64_of(&r["propagation"], "escaped_abs_fraction") > 0.1);
+}
