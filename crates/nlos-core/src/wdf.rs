@@ -159,23 +159,23 @@ impl Default for WdfOptions {
 
 /// The computation layout shared by the time and frequency paths.
 #[derive(Debug, Clone)]
-struct Layout {
+pub(crate) struct Layout {
     /// Working samples per input sample (2 alias-free, else 1).
-    s: usize,
+    pub(crate) s: usize,
     /// Largest lag used.
-    m_max: usize,
+    pub(crate) m_max: usize,
     /// Lag FFT length.
-    m_len: usize,
+    pub(crate) m_len: usize,
     /// Working spacing d (m).
-    d: f64,
+    pub(crate) d: f64,
     /// Lag window, `w[m]` for `m = 0..=m_max`.
-    window: Vec<f64>,
+    pub(crate) window: Vec<f64>,
     /// True when every window weight is 1 (no lag window).
-    unit_window: bool,
-    axes: WdfAxes,
+    pub(crate) unit_window: bool,
+    pub(crate) axes: WdfAxes,
 }
 
-fn layout(n: usize, grid: &Grid1, opts: &WdfOptions) -> Result<Layout> {
+pub(crate) fn layout(n: usize, grid: &Grid1, opts: &WdfOptions) -> Result<Layout> {
     let s = if opts.alias_free { 2 } else { 1 };
     let d = grid.spacing() / s as f64;
     // Largest lag of any returned row: rows sit at working index s·i of a signal of length s·n.
@@ -259,7 +259,7 @@ fn check_memory(n_x: usize, lay: &Layout, elem_bytes: u64, copies: u64) -> Resul
 }
 
 /// Band-limited 2× upsampling by zero-padding the DFT; `u[2i] = f[i]` exactly.
-fn upsample2(f: &[Complex64]) -> Vec<Complex64> {
+pub(crate) fn upsample2(f: &[Complex64]) -> Vec<Complex64> {
     let n = f.len();
     let mut spec = f.to_vec();
     caches_f64()
@@ -347,7 +347,7 @@ fn auto_lags(buf: &mut [Complex64], u: &[Complex64], n1: usize, n2: Option<usize
 }
 
 /// FFT bin of output column `k` (ν ascending).
-fn bin(k: usize, m_len: usize) -> usize {
+pub(crate) fn bin(k: usize, m_len: usize) -> usize {
     (k + m_len - m_len / 2) % m_len
 }
 

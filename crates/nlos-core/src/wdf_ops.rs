@@ -302,8 +302,8 @@ pub fn convolve_x(w: &Wdf, kernel_wdf: &Wdf) -> Result<Wdf> {
 /// the output's scale in the tested case) that cancel in the x-convolution, and the FFT
 /// convolution's rounding is relative to each column's largest values. Measured relative L2 of
 /// the marginal (Gaussian `s = 3λ`, `Δ = λ/4`, N = 256): 1.9e-6 at `z = 10λ`, 5.3e-7 at `20λ`,
-/// 1.6e-7 at `40λ`; a direct (even compensated) x-sum instead of the FFT gives ~1e-8 (N = 128,
-/// `z = 20λ`), the floor set by the rounding of the WDFs themselves. Tapering or extending the
+/// 1.6e-7 at `40λ`. The direct compensated x-sum [`rsd_propagate_wdf_direct`] avoids that
+/// rounding: 1.4e-11 at `z = 10λ`, 2.2e-11 at `20λ` on the same case. Tapering or extending the
 /// kernel beyond the needed offsets does not change this (measured). Near field (`z ≲ 3Δ`)
 /// needs cell integration, which this does not do.
 ///
@@ -426,4 +426,83 @@ pub fn multiply_aperture(w: &Wdf, aperture_wdf: &Wdf) -> Result<Wdf> {
     let mut o = w.clone();
     o.values = values;
     Ok(o)
+}
+
+/// [`rsd_propagate_wdf`] with the x-convolution of paper Eq. 8 as a direct, compensated
+/// (Neumaier) f64 sum `W_o[n, q] = Δx Σ_m W_h[n + p − m, q] W_i[m, q]` (`p = N − 1`) instead of
+/// zero-padded FFTs: the kernel WDF's large interference terms still cancel, but each output
+/// sample's rounding is now relative to its own terms, not to each column's maximum. Same
+/// inputs, sampling, output rows and errors as [`rsd_propagate_wdf`]; cost
+/// `O(N · (2N − 1) · M)` multiply-adds instead of FFTs (N = 256: about 1.3e8), in parallel over
+/// ν columns. Measured relative L2 of the ν-marginal against the spatial propagator
+/// (`tests/tests/wdf2d.rs`; Gaussian `s = 3λ`, `Δ = λ/4`, N = 256): 1.35e-11 at `z = 10λ`,
+/// 2.2e-11 at `20λ` (the FFT route: 1.9e-6, 5.3e-7).
+pub fn rsd_propagate_wdf_direct(
+    signal: ArrayView1<Complex64>,
+    grid: &Grid1,
+    wavelength_m: f64,
+    z_m: f64,
+    opts: &WdfOptions,
+) -> Result<Wdf> {
+    let kernel = Kernel::new(KernelKind::Rsd, wavelength_m, z_m, Direction::Forward)?;
+    if signal.is_empty() {
+        return Err(NlosError::Empty {
+            what: "RSD WDF signal",
+        });
+    }
+    if signal.len() != grid.len() {
+        return Err(NlosError::ShapeMismatch {
+            what: "RSD WDF signal",
+            expected: vec![grid.len()],
+            got: vec![signal.len()],
+        });
+    }
+    let n = grid.len();
+    let p = n - 1;
+    let k = 2 * p + 1;
+    let d = grid.spacing();
+    let mut padded = ndarray::Array1::from_elem(k, Complex64::new(0.0, 0.0));
+    padded
+        .slice_mut(ndarray::s![..n])
+        .assign(&signal.to_owned());
+    let pgrid = Grid1::new(k, d, grid.start() + (k - 1) as f64 * d / 2.0)?;
+    let hgrid = Grid1::new(k, d, 0.0)?;
+    let h = ndarray::Array1::from_iter(hgrid.coords().into_iter().map(|x| kernel.eval1(x)));
+    let wf = wdf(padded.view(), &pgrid, opts)?;
+    let wh = wdf(h.view(), &hgrid, opts)?;
+    let a = columns(&wf.values);
+    let b = columns(&wh.values);
+    let cols: Vec<Vec<f64>> = a
+        .par_iter()
+        .zip(b.par_iter())
+        .map(|(ca, cb)| {
+            (0..n)
+                .map(|row| {
+                    // Full-convolution index row + p: W_h index row + p − m must lie in [0, K).
+                    let t = row + p;
+                    let lo = t.saturating_sub(k - 1);
+                    let hi = t.min(k - 1);
+                    let (mut sum, mut comp) = (0.0f64, 0.0f64);
+                    for m in lo..=hi {
+                        let v = ca[m] * cb[t - m];
+                        let s = sum + v;
+                        comp += if sum.abs() >= v.abs() {
+                            (sum - s) + v
+                        } else {
+                            (v - s) + sum
+                        };
+                        sum = s;
+                    }
+                    (sum + comp) * d
+                })
+                .collect()
+        })
+        .collect();
+    Ok(Wdf {
+        values: from_columns(&cols, n),
+        x0_m: grid.start(),
+        dx_m: d,
+        nu0_cycles_per_m: wf.nu0_cycles_per_m,
+        dnu_cycles_per_m: wf.dnu_cycles_per_m,
+    })
 }
