@@ -1,8 +1,106 @@
-//! Criterion benchmarks (group `reconstruct`): filled in by the reconstruct work.
+//! Criterion group `reconstruct`: phasor-field reconstruction of simulated captures (the capture
+//! is simulated once, outside the timed loop; each iteration plans and reconstructs).
+//!
+//! - `reconstruct/cpu-confocal/64`: 64×64 wall points on a 1 m wall, 1024 bins of 5 mm of
+//!   optical path, λ_c = 6 cm, 4 cycles, 41 depths 0.40–0.80 m (target ≤ 0.3 s on 2 cores);
+//! - `reconstruct/cpu-nonconfocal/64`: the same scene with one laser spot (target ≤ 2 s);
+//! - `reconstruct/cpu-confocal/256`: 256×256 × 2048 bins into 128 depths (target ≤ 10 s,
+//!   ≤ 4 GiB): simulated and run only when a command-line filter names `256`, since the capture
+//!   alone is 512 MiB.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use std::time::Duration;
 
-fn bench(_c: &mut Criterion) {}
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use nlos_core::phasor::Pulse;
+use nlos_core::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
+use nlos_core::targets::LetterTarget;
+use nlos_core::transient::{
+    Acquisition, AlbedoPlane, Scatterer, Scene, SimOptions, Transient, simulate,
+};
+use nlos_core::{Grid1, Grid2};
+
+const WALL_M: f64 = 1.0;
+const BIN_M: f64 = 0.005;
+const LAMBDA_C_M: f64 = 0.06;
+const CYCLES: f64 = 4.0;
+
+/// The letters "NLOS" (0.5 × 0.2 m) at z = 0.6 m and two points.
+fn scene() -> Scene {
+    let tg = Grid2::new(
+        Grid1::centered(50, 0.01).unwrap(),
+        Grid1::centered(20, 0.01).unwrap(),
+    );
+    Scene {
+        points: vec![
+            Scatterer {
+                position: [0.25, 0.2, 0.45],
+                albedo: 1e-3,
+            },
+            Scatterer {
+                position: [-0.3, -0.25, 0.75],
+                albedo: 1e-3,
+            },
+        ],
+        planes: vec![AlbedoPlane {
+            albedo: LetterTarget::nlos(0.5, 0.2).albedo(&tg).unwrap(),
+            grid: tg,
+            z_m: 0.6,
+        }],
+    }
+}
+
+fn capture(n: usize, nt: usize, acq: Acquisition) -> Transient {
+    let g = Grid2::square(n, WALL_M / n as f64).unwrap();
+    simulate(&scene(), &g, acq, &SimOptions::new(nt, BIN_M)).unwrap()
+}
+
+fn run(t: &Transient, depths: Depths) -> f32 {
+    let p = Pulse::new(LAMBDA_C_M, CYCLES).unwrap();
+    let plan = ReconstructionPlan::new(t, &p, depths, &ReconOptions::default()).unwrap();
+    let r = reconstruct(t, &plan, None).unwrap();
+    r.intensity[[0, 0, 0]]
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("reconstruct");
+    g.sample_size(10).warm_up_time(Duration::from_secs(1));
+    let depths = Depths::new(0.40, 0.80, 0.01);
+    let conf = capture(64, 1024, Acquisition::Confocal);
+    let p = Pulse::new(LAMBDA_C_M, CYCLES).unwrap();
+    println!(
+        "{}",
+        ReconstructionPlan::new(&conf, &p, depths, &ReconOptions::default()).unwrap()
+    );
+    g.bench_function(BenchmarkId::new("cpu-confocal", 64), |b| {
+        b.iter(|| run(&conf, depths))
+    });
+    drop(conf);
+    let nc = capture(
+        64,
+        1024,
+        Acquisition::NonConfocal {
+            laser: [0.1, 0.0, 0.0],
+        },
+    );
+    g.measurement_time(Duration::from_secs(8));
+    g.bench_function(BenchmarkId::new("cpu-nonconfocal", 64), |b| {
+        b.iter(|| run(&nc, depths))
+    });
+    drop(nc);
+    if std::env::args().any(|a| a.contains("256")) {
+        let big = capture(256, 2048, Acquisition::Confocal);
+        let d = Depths::new(0.40, 0.40 + 127.0 * 0.005, 0.005);
+        println!(
+            "{}",
+            ReconstructionPlan::new(&big, &p, d, &ReconOptions::default()).unwrap()
+        );
+        g.measurement_time(Duration::from_secs(30));
+        g.bench_function(BenchmarkId::new("cpu-confocal", 256), |b| {
+            b.iter(|| run(&big, d))
+        });
+    }
+    g.finish();
+}
 
 criterion_group!(benches, bench);
 criterion_main!(benches);
