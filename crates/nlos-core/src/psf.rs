@@ -1,1 +1,544 @@
-//! Point-spread function and lateral resolution of a finite relay wall (paper Eq. 16).
+//! Point-spread function and lateral resolution of a finite relay wall (paper Eq. 16,
+//! EQUATIONS.md section 4):
+//! `PSF(x_t, y_t, z, ω) = |(T · h_z(· − x_t, · − y_t)) ⊛ h*_z|²` over an output window at depth z
+//! (default: the wall's grid, i.e. the wall's extent at the target's depth with the same spacing),
+//! with `h_z = e^{jkr}/r` the paper's RSD kernel.
+//!
+//! From a PSF: the peak (sub-sample, parabolic), the lateral resolution as the FWHM along x and y
+//! through the peak (half-maximum crossings interpolated linearly between samples, so it is
+//! resolved only when the FWHM spans a few wall spacings), and the 2D spectrum of the focused
+//! complex field with two bandwidth figures (see [`Bandwidth`]). A [`ResolutionMap`] gathers the
+//! FWHM over target positions × depths next to the Fraunhofer estimate `0.886 λ z / D`.
+//! Frequencies are in cycles/m.
+
+use ndarray::{Array2, ArrayView1, ArrayView2, Zip};
+use num_complex::Complex64;
+use rustfft::FftDirection;
+
+use crate::aperture::{Wall, open_extent};
+use crate::buffers::caches_f64;
+use crate::error::{NlosError, Result, finite, positive_finite};
+use crate::grid::Grid2;
+use crate::illumination::{Scaled, scaled_propagator};
+use crate::kernel::{Direction, Kernel, KernelKind};
+use crate::propagate::fast_len;
+
+/// The far-field FWHM of `sinc²(D x/(λz))`, in units of `λz/D` (EQUATIONS.md section 3).
+pub const FRAUNHOFER_FWHM_FACTOR: f64 = 0.886;
+/// Power threshold (fraction of the maximum on the `ν_y = 0` line) of
+/// [`Bandwidth::nu_x_half_width_cycles_per_m`].
+pub const BAND_POWER_FRACTION: f64 = 0.10;
+/// Energy fraction of [`Bandwidth::radial_radius_cycles_per_m`].
+pub const BAND_ENERGY_FRACTION: f64 = 0.95;
+
+/// A point target in the hidden scene at `(x, y)` (m) on the plane at depth `z` (m) from the wall.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointTarget {
+    /// x_t (m), finite.
+    pub x_m: f64,
+    /// y_t (m), finite.
+    pub y_m: f64,
+    /// Depth z (m), finite and > 0.
+    pub z_m: f64,
+}
+
+impl PointTarget {
+    /// The on-axis target at depth `z_m`.
+    pub fn on_axis(z_m: f64) -> Self {
+        Self {
+            x_m: 0.0,
+            y_m: 0.0,
+            z_m,
+        }
+    }
+}
+
+/// The wall, the wavelength and the output window of PSF computations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PsfSetup {
+    /// The relay wall (grid and aperture T).
+    pub wall: Wall,
+    /// Wavelength λ (m), finite and > 0.
+    pub wavelength_m: f64,
+    /// The output window at the target's depth (same spacings as the wall grid); `None`: the
+    /// wall grid.
+    pub window: Option<Grid2>,
+}
+
+/// A PSF: the focused complex field and its intensity on the output window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Psf {
+    /// The target.
+    pub target: PointTarget,
+    /// The output window (m).
+    pub grid: Grid2,
+    /// The focused field `(T · h_z(· − x_t, · − y_t)) ⊛ h*_z` (paper Eq. 16 before `|·|²`).
+    pub field: Array2<Complex64>,
+    /// `|field|²`, the PSF.
+    pub intensity: Array2<f64>,
+}
+
+/// Focusing of point targets at one depth, with the propagator built once and reused.
+#[derive(Debug)]
+pub struct PsfPlane {
+    wall_grid: Grid2,
+    window: Grid2,
+    transmission: Array2<f64>,
+    /// Capture kernel `h_{z_t}` (RSD).
+    capture: Kernel,
+    depth_m: f64,
+    focus: Scaled,
+}
+
+impl PsfPlane {
+    /// Focusing at depth `depth_m` (m) with the RSD kernel's conjugate (paper Eq. 16).
+    pub fn new(setup: &PsfSetup, depth_m: f64) -> Result<Self> {
+        Self::with_focus(setup, depth_m, depth_m, KernelKind::Rsd)
+    }
+
+    /// Targets at depth `target_depth_m`, focused at `focus_depth_m` with `conj(h)` of the model
+    /// kernel `focus_kernel` (RSD, or Fresnel with `α(z) = e^{jkz}/z`, see
+    /// [`crate::illumination`]): the general slice of paper Eq. 20.
+    pub(crate) fn with_focus(
+        setup: &PsfSetup,
+        target_depth_m: f64,
+        focus_depth_m: f64,
+        focus_kernel: KernelKind,
+    ) -> Result<Self> {
+        let lambda = positive_finite("wavelength (m)", setup.wavelength_m)?;
+        let zt = positive_finite("target depth z (m)", target_depth_m)?;
+        let zf = positive_finite("focus depth z (m)", focus_depth_m)?;
+        let wall_grid = setup.wall.grid;
+        let window = setup.window.unwrap_or(wall_grid);
+        let transmission = setup.wall.transmission()?;
+        let focus = scaled_propagator(
+            wall_grid,
+            window,
+            focus_kernel,
+            lambda,
+            zf,
+            Direction::Backward,
+        )?;
+        Ok(Self {
+            wall_grid,
+            window,
+            transmission,
+            capture: Kernel::new(KernelKind::Rsd, lambda, zt, Direction::Forward)?,
+            depth_m: zt,
+            focus,
+        })
+    }
+
+    /// The output window.
+    pub fn window(&self) -> &Grid2 {
+        &self.window
+    }
+
+    /// The captured wavefront of a point at `(x_t, y_t)` on this plane: `T · h_z(x − x_t, y − y_t)`
+    /// on the wall grid (paper Eq. 16).
+    pub fn captured(&self, x_t: f64, y_t: f64) -> Result<Array2<Complex64>> {
+        let xt = finite("target x_t (m)", x_t)?;
+        let yt = finite("target y_t (m)", y_t)?;
+        let g = self.wall_grid;
+        let mut c = Array2::<Complex64>::zeros(g.shape());
+        Zip::indexed(&mut c)
+            .and(&self.transmission)
+            .par_for_each(|(i, j), v, &t| {
+                if t != 0.0 {
+                    *v = self.capture.eval2(g.x.coord(j) - xt, g.y.coord(i) - yt) * t;
+                }
+            });
+        Ok(c)
+    }
+
+    /// The focused field `(T · h_z(· − x_t, · − y_t)) ⊛ h*_z` on the window.
+    pub fn focused(&self, x_t: f64, y_t: f64) -> Result<Array2<Complex64>> {
+        let c = self.captured(x_t, y_t)?;
+        self.focus.run(c.view())
+    }
+
+    /// Focuses any wall field (shape of the wall grid) onto the window with this plane's kernel.
+    pub fn focus_field(&self, wall_field: ArrayView2<Complex64>) -> Result<Array2<Complex64>> {
+        self.focus.run(wall_field)
+    }
+
+    /// The PSF of the point at `(x_t, y_t)` (m) on this plane (paper Eq. 16).
+    pub fn psf(&self, x_t: f64, y_t: f64) -> Result<Psf> {
+        let field = self.focused(x_t, y_t)?;
+        let intensity = field.mapv(|v| v.norm_sqr());
+        Ok(Psf {
+            target: PointTarget {
+                x_m: x_t,
+                y_m: y_t,
+                z_m: self.depth_m,
+            },
+            grid: self.window,
+            field,
+            intensity,
+        })
+    }
+}
+
+/// The PSF of one point target (paper Eq. 16). For many targets at one depth use a [`PsfPlane`].
+///
+/// Errors: [`NlosError::InvalidParameter`] for a bad wavelength, depth or position (name and range
+/// in the message), the aperture's errors, [`NlosError::TooLarge`] for a huge window.
+pub fn psf(setup: &PsfSetup, target: PointTarget) -> Result<Psf> {
+    PsfPlane::new(setup, target.z_m)?.psf(target.x_m, target.y_m)
+}
+
+/// The peak of a sampled 2D intensity, refined to sub-sample position by a parabola through the
+/// peak sample and its neighbours along each axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peak {
+    /// Peak position x (m).
+    pub x_m: f64,
+    /// Peak position y (m).
+    pub y_m: f64,
+    /// The largest sample value.
+    pub value: f64,
+    /// Array index `(i, j)` of the largest sample.
+    pub index: (usize, usize),
+}
+
+/// Lateral resolution figures of a PSF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resolution {
+    /// The PSF peak.
+    pub peak: Peak,
+    /// FWHM along x (m) on the row through the peak; `None` if the half maximum is not reached
+    /// inside the window on both sides.
+    pub fwhm_x_m: Option<f64>,
+    /// FWHM along y (m) on the column through the peak; `None` as for x.
+    pub fwhm_y_m: Option<f64>,
+}
+
+/// Parabolic vertex offset (samples, in [-0.5, 0.5]) through three samples around a maximum.
+fn parabolic_offset(a: f64, b: f64, c: f64) -> f64 {
+    let den = a - 2.0 * b + c;
+    if den < 0.0 {
+        (0.5 * (a - c) / den).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// Peak of a non-negative 2D array on `grid`.
+pub fn find_peak(grid: &Grid2, a: &Array2<f64>) -> Result<Peak> {
+    if a.is_empty() {
+        return Err(NlosError::Empty { what: "PSF" });
+    }
+    let (mut best, mut idx) = (f64::NEG_INFINITY, (0, 0));
+    for ((i, j), &v) in a.indexed_iter() {
+        if !v.is_finite() {
+            return Err(NlosError::NonFinite {
+                what: "PSF",
+                value: format!("{v}"),
+                index: vec![i, j],
+            });
+        }
+        if v > best {
+            best = v;
+            idx = (i, j);
+        }
+    }
+    let (ny, nx) = a.dim();
+    let (i, j) = idx;
+    let dj = if j > 0 && j + 1 < nx {
+        parabolic_offset(a[[i, j - 1]], a[[i, j]], a[[i, j + 1]])
+    } else {
+        0.0
+    };
+    let di = if i > 0 && i + 1 < ny {
+        parabolic_offset(a[[i - 1, j]], a[[i, j]], a[[i + 1, j]])
+    } else {
+        0.0
+    };
+    Ok(Peak {
+        x_m: grid.x.coord(j) + dj * grid.x.spacing(),
+        y_m: grid.y.coord(i) + di * grid.y.spacing(),
+        value: best,
+        index: idx,
+    })
+}
+
+/// Full width at half maximum (in samples) of `line` around its sample `k`, crossings
+/// interpolated linearly; `None` if a side never drops below half.
+fn fwhm_samples(line: ArrayView1<f64>, k: usize) -> Option<f64> {
+    let half = 0.5 * line[k];
+    if half <= 0.0 {
+        return None;
+    }
+    let mut left = None;
+    for m in (0..k).rev() {
+        if line[m] < half {
+            let (lo, hi) = (line[m], line[m + 1]);
+            left = Some(m as f64 + (half - lo) / (hi - lo));
+            break;
+        }
+    }
+    let mut right = None;
+    for m in k + 1..line.len() {
+        if line[m] < half {
+            let (hi, lo) = (line[m - 1], line[m]);
+            right = Some((m - 1) as f64 + (hi - half) / (hi - lo));
+            break;
+        }
+    }
+    Some(right? - left?)
+}
+
+/// Peak and FWHM along x and y of a PSF.
+pub fn resolution(psf: &Psf) -> Result<Resolution> {
+    let peak = find_peak(&psf.grid, &psf.intensity)?;
+    let (i, j) = peak.index;
+    let fx = fwhm_samples(psf.intensity.row(i), j).map(|s| s * psf.grid.x.spacing());
+    let fy = fwhm_samples(psf.intensity.column(j), i).map(|s| s * psf.grid.y.spacing());
+    Ok(Resolution {
+        peak,
+        fwhm_x_m: fx,
+        fwhm_y_m: fy,
+    })
+}
+
+/// The 2D power spectrum `|F(ν_x, ν_y)|²` of a focused complex field and its bandwidth.
+///
+/// The spectrum is the DFT of the window zero-padded to a fast length `≥ 2n` per axis (a finer
+/// sampling of the same DTFT), stored with ν ascending along both axes (zero frequency at index
+/// `(n_νy/2, n_νx/2)`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bandwidth {
+    /// Power, shape `(n_νy, n_νx)`, ν ascending.
+    pub power: Array2<f64>,
+    /// ν_x of column 0 (cycles/m).
+    pub nu_x0_cycles_per_m: f64,
+    /// Column spacing (cycles/m).
+    pub dnu_x_cycles_per_m: f64,
+    /// ν_y of row 0 (cycles/m).
+    pub nu_y0_cycles_per_m: f64,
+    /// Row spacing (cycles/m).
+    pub dnu_y_cycles_per_m: f64,
+    /// (a) On the `ν_y = 0` line, the outermost ν_x (cycles/m, interpolated) where the power is
+    /// `≥` [`BAND_POWER_FRACTION`] of that line's maximum: `(low, high)`.
+    pub nu_x_band_cycles_per_m: (f64, f64),
+    /// (a) Half the width of that band, `(high − low)/2` (cycles/m): for an on-axis target, the
+    /// largest |ν_x|, comparable with `NA/λ`.
+    pub nu_x_half_width_cycles_per_m: f64,
+    /// (b) Radius (cycles/m) of the disc about ν = 0 holding [`BAND_ENERGY_FRACTION`] of the
+    /// spectrum's energy.
+    pub radial_radius_cycles_per_m: f64,
+}
+
+/// In-place 2D DFT of a row-major `(ny, nx)` buffer.
+pub(crate) fn fft2_inplace(buf: &mut [Complex64], ny: usize, nx: usize) {
+    let c = caches_f64();
+    let fx = c.fft(nx, FftDirection::Forward);
+    for row in buf.chunks_mut(nx) {
+        fx.process(row);
+    }
+    let fy = c.fft(ny, FftDirection::Forward);
+    let mut col = vec![Complex64::new(0.0, 0.0); ny];
+    for j in 0..nx {
+        for i in 0..ny {
+            col[i] = buf[i * nx + j];
+        }
+        fy.process(&mut col);
+        for i in 0..ny {
+            buf[i * nx + j] = col[i];
+        }
+    }
+}
+
+/// Power spectrum of `field` zero-padded to `(py, px)`, ν ascending; returns it with
+/// `(ν_x0, Δν_x, ν_y0, Δν_y)`.
+pub(crate) fn power_spectrum(field: &Array2<Complex64>, grid: &Grid2) -> (Array2<f64>, [f64; 4]) {
+    let (ny, nx) = field.dim();
+    let (py, px) = (fast_len(2 * ny), fast_len(2 * nx));
+    let mut buf = vec![Complex64::new(0.0, 0.0); py * px];
+    for ((i, j), v) in field.indexed_iter() {
+        buf[i * px + j] = *v;
+    }
+    fft2_inplace(&mut buf, py, px);
+    let (hy, hx) = (py / 2, px / 2);
+    let power = Array2::from_shape_fn((py, px), |(i, j)| {
+        buf[((i + py - hy) % py) * px + (j + px - hx) % px].norm_sqr()
+    });
+    let (dnx, dny) = (
+        1.0 / (px as f64 * grid.x.spacing()),
+        1.0 / (py as f64 * grid.y.spacing()),
+    );
+    (power, [-(hx as f64) * dnx, dnx, -(hy as f64) * dny, dny])
+}
+
+/// Radius (same unit as the axes) of the disc about 0 holding `fraction` of the power.
+pub(crate) fn energy_radius(power: &Array2<f64>, axes: [f64; 4], fraction: f64) -> f64 {
+    let [nx0, dnx, ny0, dny] = axes;
+    let mut bins: Vec<(f64, f64)> = power
+        .indexed_iter()
+        .map(|((i, j), &p)| ((nx0 + j as f64 * dnx).hypot(ny0 + i as f64 * dny), p))
+        .collect();
+    bins.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = bins.iter().map(|b| b.1).sum();
+    let mut acc = 0.0;
+    for (r, p) in &bins {
+        acc += p;
+        if acc >= fraction * total {
+            return *r;
+        }
+    }
+    bins.last().map_or(0.0, |b| b.0)
+}
+
+/// The spectrum of the focused field of `psf` and its two bandwidth figures.
+pub fn bandwidth(psf: &Psf) -> Result<Bandwidth> {
+    let (power, axes) = power_spectrum(&psf.field, &psf.grid);
+    let [nx0, dnx, ny0, dny] = axes;
+    let (py, px) = power.dim();
+    if power.iter().all(|&p| p == 0.0) {
+        return Err(NlosError::Empty {
+            what: "focused field spectrum (all zero)",
+        });
+    }
+    let line = power.row(py / 2);
+    let max = line.iter().fold(0.0f64, |m, &v| m.max(v));
+    let thr = BAND_POWER_FRACTION * max;
+    let first = line.iter().position(|&v| v >= thr).unwrap_or(0);
+    let last = line.iter().rposition(|&v| v >= thr).unwrap_or(px - 1);
+    // Interpolate the crossings between the outermost bin above and the next one below.
+    let lo = if first > 0 {
+        let (a, b) = (line[first - 1], line[first]);
+        first as f64 - (b - thr) / (b - a)
+    } else {
+        0.0
+    };
+    let hi = if last + 1 < px {
+        let (a, b) = (line[last], line[last + 1]);
+        last as f64 + (a - thr) / (a - b)
+    } else {
+        (px - 1) as f64
+    };
+    let band = (nx0 + lo * dnx, nx0 + hi * dnx);
+    Ok(Bandwidth {
+        radial_radius_cycles_per_m: energy_radius(&power, axes, BAND_ENERGY_FRACTION),
+        power,
+        nu_x0_cycles_per_m: nx0,
+        dnu_x_cycles_per_m: dnx,
+        nu_y0_cycles_per_m: ny0,
+        dnu_y_cycles_per_m: dny,
+        nu_x_band_cycles_per_m: band,
+        nu_x_half_width_cycles_per_m: 0.5 * (band.1 - band.0),
+    })
+}
+
+/// Target positions and depths of a [`ResolutionMap`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolutionMapSpec {
+    /// Target x positions (m), finite.
+    pub xs_m: Vec<f64>,
+    /// Target y positions (m), finite.
+    pub ys_m: Vec<f64>,
+    /// Depths (m), finite and > 0.
+    pub depths_m: Vec<f64>,
+}
+
+/// One entry of a [`ResolutionMap`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResolutionSample {
+    /// The target.
+    pub target: PointTarget,
+    /// Peak and FWHM of its PSF.
+    pub resolution: Resolution,
+    /// Fraunhofer estimate `0.886 λ z / D_x` (m).
+    pub fraunhofer_x_m: f64,
+    /// Fraunhofer estimate `0.886 λ z / D_y` (m).
+    pub fraunhofer_y_m: f64,
+}
+
+impl ResolutionSample {
+    /// `FWHM_x / (0.886 λ z / D_x)`.
+    pub fn ratio_x(&self) -> Option<f64> {
+        self.resolution.fwhm_x_m.map(|f| f / self.fraunhofer_x_m)
+    }
+
+    /// `FWHM_y / (0.886 λ z / D_y)`.
+    pub fn ratio_y(&self) -> Option<f64> {
+        self.resolution.fwhm_y_m.map(|f| f / self.fraunhofer_y_m)
+    }
+}
+
+/// Lateral resolution over target positions × depths.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolutionMap {
+    /// The positions and depths.
+    pub spec: ResolutionMapSpec,
+    /// The aperture width `(D_x, D_y)` (m) of the Fraunhofer estimate: the bounding box of the
+    /// open wall samples ([`open_extent`]); for a square wall, its side.
+    pub aperture_width_m: (f64, f64),
+    /// Entries in the order depth, then y, then x (x fastest).
+    pub samples: Vec<ResolutionSample>,
+}
+
+impl ResolutionMap {
+    /// The entry of depth `d`, y index `iy`, x index `ix`.
+    pub fn get(&self, d: usize, iy: usize, ix: usize) -> Option<&ResolutionSample> {
+        let (nx, ny) = (self.spec.xs_m.len(), self.spec.ys_m.len());
+        (ix < nx && iy < ny)
+            .then(|| self.samples.get((d * ny + iy) * nx + ix))
+            .flatten()
+    }
+}
+
+/// The resolution map: one [`PsfPlane`] (one propagator) per depth, reused for all positions.
+///
+/// Errors: [`NlosError::Empty`] for an empty list, [`NlosError::InvalidParameter`] for a bad
+/// position or depth, and those of [`psf`].
+pub fn resolution_map(setup: &PsfSetup, spec: &ResolutionMapSpec) -> Result<ResolutionMap> {
+    for (what, v) in [
+        ("resolution map x positions", &spec.xs_m),
+        ("resolution map y positions", &spec.ys_m),
+        ("resolution map depths", &spec.depths_m),
+    ] {
+        if v.is_empty() {
+            return Err(NlosError::Empty { what });
+        }
+    }
+    for &x in spec.xs_m.iter().chain(&spec.ys_m) {
+        finite("resolution map target position (m)", x)?;
+    }
+    for &z in &spec.depths_m {
+        positive_finite("resolution map depth (m)", z)?;
+    }
+    let lambda = positive_finite("wavelength (m)", setup.wavelength_m)?;
+    let t = setup.wall.transmission()?;
+    let (dx, dy) = open_extent(&setup.wall.grid, t.view());
+    let mut samples = Vec::with_capacity(spec.depths_m.len() * spec.xs_m.len() * spec.ys_m.len());
+    for &z in &spec.depths_m {
+        let plane = PsfPlane::new(setup, z)?;
+        for &y in &spec.ys_m {
+            for &x in &spec.xs_m {
+                let p = plane.psf(x, y)?;
+                samples.push(ResolutionSample {
+                    target: p.target,
+                    resolution: resolution(&p)?,
+                    fraunhofer_x_m: FRAUNHOFER_FWHM_FACTOR * lambda * z / dx,
+                    fraunhofer_y_m: FRAUNHOFER_FWHM_FACTOR * lambda * z / dy,
+                });
+            }
+        }
+    }
+    Ok(ResolutionMap {
+        spec: spec.clone(),
+        aperture_width_m: (dx, dy),
+        samples,
+    })
+}
+
+/// `NA/λ` (cycles/m) of an on-axis point at depth `z` seen by a wall of half side `half_side_m`:
+/// `sin(atan(half_side / z)) / λ`, the largest spatial frequency its wavefront carries on the
+/// wall.
+pub fn numerical_aperture_frequency(half_side_m: f64, z_m: f64, wavelength_m: f64) -> Result<f64> {
+    let n = positive_finite("wall half side (m)", half_side_m)?;
+    let z = positive_finite("depth z (m)", z_m)?;
+    let l = positive_finite("wavelength (m)", wavelength_m)?;
+    Ok((n / z).atan().sin() / l)
+}

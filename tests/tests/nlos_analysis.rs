@@ -1,0 +1,545 @@
+//! The paper's NLOS analysis (sections 3–4, EQUATIONS.md section 4): apertures, illumination,
+//! PSF and lateral resolution, Fresnel focusing error and the Fig. 4 WDF maps, aperture coding
+//! and the spatial-sampling criterion.
+//!
+//! Grids: the paper's 2 m wall at 1 cm (201 × 201) with λ = 4 cm where the figure being checked
+//! needs it; coarser or smaller walls where a test allows (said per test), to keep the run short.
+
+use ndarray::Array2;
+use nlos_core::aperture::{
+    Aperture, CodingStudy, Wall, aperture_coding, open_extent, open_fraction,
+};
+use nlos_core::focus_error::{FocusErrorCase, WdfErrorStudy, focus_error, wdf_error_maps};
+use nlos_core::illumination::{ForwardModel, Illumination, Scene};
+use nlos_core::psf::{
+    FRAUNHOFER_FWHM_FACTOR, PointTarget, PsfPlane, PsfSetup, ResolutionMapSpec, bandwidth,
+    numerical_aperture_frequency, psf, resolution, resolution_map,
+};
+use nlos_core::sampling::{SamplingStudy, sampling_criterion};
+use nlos_core::targets::LetterTarget;
+use nlos_core::{
+    Direction, Grid1, Grid2, Kernel, KernelKind, Method, NlosError, Options, Plan, Propagator,
+};
+use nlos_tests::max_rel;
+use num_complex::Complex64;
+
+/// The paper's wavelength λ_c (m).
+const LAMBDA: f64 = 0.04;
+/// The paper's wall spacing (m).
+const SPACING: f64 = 0.01;
+/// Samples per side of the paper's 2 m wall at 1 cm.
+const WALL_N: usize = 201;
+
+/// Far-field FWHM vs `0.886 λ z / D`: the issue's bound. At z = 10 D the paraxial phase error
+/// over the aperture is ~kD⁴/(8z³)-small and the sampled sinc² is resolved by ~35 samples.
+const FRAUNHOFER_REL: f64 = 0.05;
+/// On-axis ν_x half width at 10 % power vs NA/λ: the issue's bound (the issue's numpy check gave
+/// 23.9, 18.9, 11.9 cycles/m against 22.4, 17.7, 11.2, i.e. 6–7 % above).
+const NA_BAND_REL: f64 = 0.10;
+/// PSF by the FFT propagator vs the direct compensated sum: both are the same discrete sum, so
+/// only FFT rounding remains (relative to the PSF peak).
+const PSF_DIRECT_REL_MAX: f64 = 1e-10;
+/// Open fraction of a random aperture: within 3 binomial standard deviations of 1 − p.
+const OPEN_FRACTION_SIGMAS: f64 = 3.0;
+/// k_max may "increase" by at most this relative amount between depths and still count as not
+/// increasing: the energy radius moves in steps of one padded frequency bin (~0.25 cycles/m).
+const KMAX_STEP_TOL: f64 = 0.02;
+/// E with two illuminations, each divided by |u(x_t, y_t)|: the same field up to rounding.
+const SCALAR_U_REL: f64 = 1e-9;
+
+fn paper_wall() -> Wall {
+    Wall::full_square(WALL_N, SPACING).expect("wall")
+}
+
+fn letters(grid: &Grid2) -> Array2<f64> {
+    LetterTarget::nlos(1.2, 0.4).albedo(grid).expect("letters")
+}
+
+#[test]
+fn far_field_fwhm_matches_fraunhofer() {
+    // A 1.01 m wall (101 samples at 1 cm) at z = 10 m ≈ 10 D: FWHM ≈ 35 samples.
+    let wall = Wall::full_square(101, SPACING).unwrap();
+    let t = wall.transmission().unwrap();
+    let (dx, dy) = open_extent(&wall.grid, t.view());
+    let setup = PsfSetup {
+        wall,
+        wavelength_m: LAMBDA,
+        window: None,
+    };
+    let z = 10.0;
+    let r = resolution(&psf(&setup, PointTarget::on_axis(z)).unwrap()).unwrap();
+    let est_x = FRAUNHOFER_FWHM_FACTOR * LAMBDA * z / dx;
+    let est_y = FRAUNHOFER_FWHM_FACTOR * LAMBDA * z / dy;
+    let (fx, fy) = (r.fwhm_x_m.unwrap(), r.fwhm_y_m.unwrap());
+    println!(
+        "far field z = {z} m, D = {dx} m: FWHM x {fx:.5} y {fy:.5} m vs 0.886 λz/D {est_x:.5} m \
+         (ratio {:.4}, {:.4}); peak at ({:.2e}, {:.2e}) m",
+        fx / est_x,
+        fy / est_y,
+        r.peak.x_m,
+        r.peak.y_m
+    );
+    assert!(
+        (fx / est_x - 1.0).abs() < FRAUNHOFER_REL,
+        "x: {fx} vs {est_x}"
+    );
+    assert!(
+        (fy / est_y - 1.0).abs() < FRAUNHOFER_REL,
+        "y: {fy} vs {est_y}"
+    );
+    assert!(r.peak.x_m.abs() < SPACING && r.peak.y_m.abs() < SPACING);
+}
+
+#[test]
+fn on_axis_bandwidth_matches_numerical_aperture() {
+    // The paper's 2 m wall at 1 cm, λ = 4 cm (Fig. 3b).
+    let setup = PsfSetup {
+        wall: paper_wall(),
+        wavelength_m: LAMBDA,
+        window: None,
+    };
+    for z in [0.5, 1.0, 2.0] {
+        let p = psf(&setup, PointTarget::on_axis(z)).unwrap();
+        let b = bandwidth(&p).unwrap();
+        let r = resolution(&p).unwrap();
+        let na = numerical_aperture_frequency(1.0, z, LAMBDA).unwrap();
+        let half = b.nu_x_half_width_cycles_per_m;
+        println!(
+            "z = {z} m: nu_x half width at 10 % power {half:.2} cycles/m, radial 95 % energy \
+             radius {:.2} cycles/m, NA/λ {na:.2} (ratio {:.3}); FWHM x {:.4} m, \
+             0.886 λz/D {:.4} m",
+            b.radial_radius_cycles_per_m,
+            half / na,
+            r.fwhm_x_m.unwrap_or(f64::NAN),
+            FRAUNHOFER_FWHM_FACTOR * LAMBDA * z / 2.01
+        );
+        assert!(
+            (half / na - 1.0).abs() < NA_BAND_REL,
+            "z {z}: {half} vs {na}"
+        );
+        // Centred band for an on-axis target.
+        let (lo, hi) = b.nu_x_band_cycles_per_m;
+        assert!((lo + hi).abs() < 1e-6 * hi, "band ({lo}, {hi}) not centred");
+    }
+}
+
+#[test]
+fn fwhm_grows_off_axis() {
+    // The paper's wall, z = 2 m (FWHM ≈ 3.5 samples on axis).
+    let setup = PsfSetup {
+        wall: paper_wall(),
+        wavelength_m: LAMBDA,
+        window: None,
+    };
+    let spec = ResolutionMapSpec {
+        xs_m: vec![0.0, 0.4, 0.8],
+        ys_m: vec![0.0],
+        depths_m: vec![2.0],
+    };
+    let map = resolution_map(&setup, &spec).unwrap();
+    let mut last = 0.0;
+    for (ix, x) in spec.xs_m.iter().enumerate() {
+        let s = map.get(0, 0, ix).unwrap();
+        let fx = s.resolution.fwhm_x_m.unwrap();
+        println!(
+            "x_t = {x} m, z = 2 m: FWHM x {fx:.4} m, y {:.4} m, ratio to 0.886 λz/D {:.3}, \
+             peak x {:.4} m",
+            s.resolution.fwhm_y_m.unwrap_or(f64::NAN),
+            s.ratio_x().unwrap(),
+            s.resolution.peak.x_m
+        );
+        assert!(fx > last, "FWHM did not grow at x_t = {x}: {fx} <= {last}");
+        last = fx;
+    }
+}
+
+#[test]
+fn psf_equals_direct_reference() {
+    // A small case: 21 × 21 wall at 1 cm with a circular aperture, an off-axis target, and an
+    // offset 15 × 13 output window.
+    let grid = Grid2::square(21, SPACING).unwrap();
+    let wall = Wall::new(grid, Aperture::Circle { radius_m: 0.08 });
+    let window = Grid2::new(
+        Grid1::new(15, SPACING, 0.02).unwrap(),
+        Grid1::new(13, SPACING, -0.01).unwrap(),
+    );
+    let setup = PsfSetup {
+        wall: wall.clone(),
+        wavelength_m: LAMBDA,
+        window: Some(window),
+    };
+    let target = PointTarget {
+        x_m: 0.03,
+        y_m: -0.02,
+        z_m: 0.3,
+    };
+    let p = psf(&setup, target).unwrap();
+    // Reference: T · h_z(· − x_t, · − y_t), then the direct compensated sum with h*_z.
+    let t = wall.transmission().unwrap();
+    let h = Kernel::new(KernelKind::Rsd, LAMBDA, target.z_m, Direction::Forward).unwrap();
+    let captured = Array2::from_shape_fn(grid.shape(), |(i, j)| {
+        h.eval2(grid.x.coord(j) - target.x_m, grid.y.coord(i) - target.y_m) * t[[i, j]]
+    });
+    let plan = Plan::new_2d(
+        grid,
+        window,
+        h.reversed(),
+        Options {
+            method: Method::Direct,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    let reference = Propagator::<f64>::new(&plan)
+        .unwrap()
+        .propagate_2d(captured.view())
+        .unwrap()
+        .mapv(|v: Complex64| v.norm_sqr());
+    let err = max_rel(&p.intensity, &reference);
+    println!("PSF (FFT) vs direct reference: max rel {err:.2e}");
+    assert!(err < PSF_DIRECT_REL_MAX, "{err}");
+}
+
+#[test]
+fn confocal_fresnel_error_is_smaller() {
+    // The paper's wall and wavelength, the letters target, non-confocal point at the centre.
+    let wall = paper_wall();
+    let study = WdfErrorStudy {
+        albedo: letters(&wall.grid),
+        wall,
+        wavelength_m: LAMBDA,
+        depths_m: vec![0.5, 1.0, 2.0],
+        line_y_m: 0.0,
+        illumination_point_m: (0.0, 0.0),
+    };
+    let maps = wdf_error_maps(&study).unwrap();
+    for m in &maps {
+        println!(
+            "z = {} m {:>12}: captured-field normalised L2 RSD vs Fresnel {:.3}; \
+             |W_RSD − W_Fre| mean {:.4} max {:.3}",
+            m.depth_m, m.illumination, m.captured_rel_l2, m.mean_abs_diff, m.max_abs_diff
+        );
+        assert!(m.max_abs_diff <= 2.0 + 1e-12 && m.mean_abs_diff >= 0.0);
+        assert!(m.captured_rel_l2.is_finite());
+    }
+    for z in [0.5, 1.0] {
+        let get = |name: &str| {
+            maps.iter()
+                .find(|m| m.depth_m == z && m.illumination == name)
+                .unwrap()
+        };
+        let (c, n) = (get("confocal"), get("non-confocal"));
+        assert!(c.mean_abs_diff < n.mean_abs_diff, "z {z}: WDF error maps");
+        assert!(
+            c.captured_rel_l2 < n.captured_rel_l2,
+            "z {z}: confocal {} vs non-confocal {}",
+            c.captured_rel_l2,
+            n.captured_rel_l2
+        );
+    }
+}
+
+#[test]
+fn fresnel_focusing_error_of_a_point() {
+    // 101 × 101 wall at 2 cm (2 m wall, coarser than the paper: still λ/2), point targets.
+    let wall = Wall::full_square(101, 0.02).unwrap();
+    let setup = PsfSetup {
+        wall,
+        wavelength_m: LAMBDA,
+        window: None,
+    };
+    let mut by_depth = Vec::new();
+    for z in [0.5, 2.0] {
+        for ill in [Illumination::confocal(), Illumination::center_point()] {
+            let case = FocusErrorCase {
+                target: PointTarget {
+                    x_m: 0.3,
+                    y_m: 0.0,
+                    z_m: z,
+                },
+                focus_depth_m: None,
+                illumination: ill.clone(),
+            };
+            let e = focus_error(&setup, &case).unwrap();
+            println!(
+                "z = {z} m, x_t = 0.3 m, {:>12}: |u(x_t)| {:.3e}, max|E| {:.3e}, peak shift \
+                 ({:.4}, {:.4}) m, peak loss {:.3}, ‖E − E_RSD‖/‖E_RSD‖ {:.3}",
+                ill.name(),
+                e.illumination_at_target.norm(),
+                e.error_peak.value.sqrt(),
+                e.peak_shift_m.0,
+                e.peak_shift_m.1,
+                e.peak_loss,
+                e.rel_l2_vs_rsd
+            );
+            assert!(e.peak_loss.is_finite() && e.peak_loss < 1.0);
+            by_depth.push((z, e));
+        }
+    }
+    for pair in by_depth.chunks(2) {
+        // u(x_t, y_t) is a scalar factor of E: confocal and non-confocal differ only in scale.
+        let (c, n) = (&pair[0].1, &pair[1].1);
+        let sc = c.error_peak.value.sqrt() / c.illumination_at_target.norm();
+        let sn = n.error_peak.value.sqrt() / n.illumination_at_target.norm();
+        assert!((sc / sn - 1.0).abs() < SCALAR_U_REL, "{sc} vs {sn}");
+        assert!((c.peak_loss - n.peak_loss).abs() < SCALAR_U_REL);
+    }
+    // The paraxial error shrinks with depth.
+    let (near, far) = (&by_depth[0].1, &by_depth[2].1);
+    assert!(near.peak_loss > far.peak_loss);
+    assert!(near.rel_l2_vs_rsd > far.rel_l2_vs_rsd);
+}
+
+#[test]
+fn random_aperture_open_fraction() {
+    let grid = Grid2::square(WALL_N, SPACING).unwrap();
+    let n = (WALL_N * WALL_N) as f64;
+    for a in Aperture::paper_random_types(7) {
+        let Aperture::Random {
+            discard_fraction: p,
+            ..
+        } = a
+        else {
+            unreachable!()
+        };
+        let t = a.sample(&grid).unwrap();
+        let f = open_fraction(t.view());
+        let sigma = (p * (1.0 - p) / n).sqrt();
+        println!(
+            "random p = {p}: open fraction {f:.4} vs {:.4} ({:.2} sigma)",
+            1.0 - p,
+            (f - (1.0 - p)) / sigma
+        );
+        assert!((f - (1.0 - p)).abs() < OPEN_FRACTION_SIGMAS * sigma);
+        assert!(t.iter().all(|&v| v == 0.0 || v == 1.0));
+        // Seeded: the same seed gives the same pattern, another seed another one.
+        assert_eq!(a.sample(&grid).unwrap(), t);
+    }
+    let a = Aperture::Random {
+        discard_fraction: 0.5,
+        seed: 8,
+    };
+    let b = Aperture::Random {
+        discard_fraction: 0.5,
+        seed: 9,
+    };
+    assert_ne!(a.sample(&grid).unwrap(), b.sample(&grid).unwrap());
+}
+
+#[test]
+fn kmax_does_not_increase_with_depth() {
+    // The paper's wall, the letters target, ε = 5 %.
+    let wall = paper_wall();
+    for ill in [Illumination::confocal(), Illumination::Uniform] {
+        let study = SamplingStudy {
+            albedo: letters(&wall.grid),
+            wall: wall.clone(),
+            wavelength_m: LAMBDA,
+            depths_m: vec![0.5, 1.0, 2.0, 4.0],
+            illumination: ill.clone(),
+            energy_epsilon: 0.05,
+        };
+        let pts = sampling_criterion(&study).unwrap();
+        for p in &pts {
+            println!(
+                "{:>8} Z = {} m: nu_max {:.2} cycles/m, spacing {:.4} m, samples {} vs {} at \
+                 λ/2 (saved {:.1} %)",
+                ill.name(),
+                p.depth_m,
+                p.nu_max_cycles_per_m,
+                p.recommended_spacing_m,
+                p.samples_recommended,
+                p.samples_half_wavelength,
+                100.0 * p.saved_fraction
+            );
+        }
+        for w in pts.windows(2) {
+            assert!(
+                w[1].nu_max_cycles_per_m <= w[0].nu_max_cycles_per_m * (1.0 + KMAX_STEP_TOL),
+                "{}: k_max grew from {} to {}",
+                ill.name(),
+                w[0].nu_max_cycles_per_m,
+                w[1].nu_max_cycles_per_m
+            );
+        }
+    }
+}
+
+#[test]
+fn aperture_coding_quality() {
+    // The paper's wall and λ_c, letters at z = 1 m, the one-way (uniform) illumination.
+    let grid = Grid2::square(WALL_N, SPACING).unwrap();
+    let mut apertures = vec![
+        Aperture::Square { half_side_m: 1.0 },
+        Aperture::HalfBlockedSquare { half_side_m: 1.0 },
+        Aperture::Circle { radius_m: 1.0 },
+    ];
+    apertures.extend(Aperture::paper_random_types(3));
+    let study = CodingStudy {
+        grid,
+        apertures,
+        wavelength_m: LAMBDA,
+        depth_m: 1.0,
+        target: LetterTarget::nlos(1.2, 0.4),
+        illumination: Illumination::Uniform,
+    };
+    let res = aperture_coding(&study).unwrap();
+    for r in &res {
+        println!(
+            "{:>14}: open {:.3}, correlation of |p_r| with albedo {:.3}, LS-scaled normalised L2 \
+             {:.3}",
+            r.aperture, r.open_fraction, r.correlation, r.nrmse
+        );
+    }
+    let corr = |name: &str| res.iter().find(|r| r.aperture == name).unwrap().correlation;
+    assert!(corr("square") > corr("random-p0.9"));
+    assert!(corr("random-p0.5") > corr("random-p0.9"));
+    assert!(corr("square") > corr("half-blocked"));
+}
+
+#[test]
+fn forward_model_reuse_and_reconstruction() {
+    // A 61 × 61 wall at 2 cm, z = 0.5 m: p_r of the letters peaks on the letters.
+    let wall = Wall::full_square(61, 0.02).unwrap();
+    let model = ForwardModel::new(&Scene::rsd(wall.clone(), LAMBDA, 0.5)).unwrap();
+    let f = LetterTarget::nlos(0.8, 0.3).albedo(&wall.grid).unwrap();
+    let a = model.simulate(&Illumination::confocal(), f.view()).unwrap();
+    let b = model.simulate(&Illumination::confocal(), f.view()).unwrap();
+    assert_eq!(a, b, "a reused model must be deterministic");
+    let p_r = model.reconstruct(a.captured.view()).unwrap();
+    let on: f64 = p_r
+        .iter()
+        .zip(&f)
+        .filter(|(_, f)| **f > 0.5)
+        .map(|(p, _)| p.norm())
+        .sum::<f64>()
+        / f.iter().filter(|v| **v > 0.5).count() as f64;
+    let off: f64 = p_r
+        .iter()
+        .zip(&f)
+        .filter(|(_, f)| **f == 0.0)
+        .map(|(p, _)| p.norm())
+        .sum::<f64>()
+        / f.iter().filter(|v| **v == 0.0).count() as f64;
+    println!("reconstruction mean |p_r| on letters {on:.3e}, off {off:.3e}");
+    assert!(on > 2.0 * off);
+    // Non-confocal u is the kernel from the point.
+    let u = model.illumination(&Illumination::center_point()).unwrap();
+    let g = wall.grid;
+    assert_eq!(u[[7, 9]], model.kernel_at(g.x.coord(9), g.y.coord(7)));
+    // PsfPlane reuse: two targets on one plane.
+    let plane = PsfPlane::new(
+        &PsfSetup {
+            wall,
+            wavelength_m: LAMBDA,
+            window: None,
+        },
+        0.5,
+    )
+    .unwrap();
+    let p1 = plane.psf(0.1, 0.0).unwrap();
+    let r1 = resolution(&p1).unwrap();
+    assert!((r1.peak.x_m - 0.1).abs() < 0.02, "{:?}", r1.peak);
+}
+
+#[test]
+fn bad_inputs_are_clear_errors() {
+    let wall = Wall::full_square(11, SPACING).unwrap();
+    let setup = |lambda: f64| PsfSetup {
+        wall: wall.clone(),
+        wavelength_m: lambda,
+        window: None,
+    };
+    let msg = |e: NlosError| e.to_string();
+    let e = msg(psf(&setup(-1.0), PointTarget::on_axis(1.0)).unwrap_err());
+    assert!(e.contains("wavelength (m)") && e.contains("> 0"), "{e}");
+    let e = msg(psf(&setup(LAMBDA), PointTarget::on_axis(0.0)).unwrap_err());
+    assert!(e.contains("depth") && e.contains("> 0"), "{e}");
+    let bad = PointTarget {
+        x_m: f64::NAN,
+        y_m: 0.0,
+        z_m: 1.0,
+    };
+    let e = msg(psf(&setup(LAMBDA), bad).unwrap_err());
+    assert!(e.contains("x_t (m)") && e.contains("finite"), "{e}");
+    let e = msg(Aperture::Random {
+        discard_fraction: 1.5,
+        seed: 1,
+    }
+    .sample(&wall.grid)
+    .unwrap_err());
+    assert!(
+        e.contains("discard fraction") && e.contains("[0, 1)"),
+        "{e}"
+    );
+    assert!(matches!(
+        Aperture::Mask {
+            values: Array2::zeros((3, 3)),
+            threshold: 0.5
+        }
+        .sample(&wall.grid),
+        Err(NlosError::ShapeMismatch { .. })
+    ));
+    assert!(matches!(
+        // No sample of an even grid lies at the origin.
+        Aperture::Circle { radius_m: 1e-6 }.sample(&Grid2::square(10, SPACING).unwrap()),
+        Err(NlosError::Empty { .. })
+    ));
+    let spec = ResolutionMapSpec {
+        xs_m: vec![],
+        ys_m: vec![0.0],
+        depths_m: vec![1.0],
+    };
+    assert!(matches!(
+        resolution_map(&setup(LAMBDA), &spec),
+        Err(NlosError::Empty { .. })
+    ));
+    let study = SamplingStudy {
+        albedo: Array2::ones((11, 11)),
+        wall: wall.clone(),
+        wavelength_m: LAMBDA,
+        depths_m: vec![1.0],
+        illumination: Illumination::Uniform,
+        energy_epsilon: 1.0,
+    };
+    let e = msg(sampling_criterion(&study).unwrap_err());
+    assert!(e.contains("epsilon") && e.contains("(0, 1)"), "{e}");
+    let study = SamplingStudy {
+        albedo: Array2::ones((5, 11)),
+        energy_epsilon: 0.05,
+        ..study
+    };
+    assert!(matches!(
+        sampling_criterion(&study),
+        Err(NlosError::ShapeMismatch { .. })
+    ));
+    let mut scene = Scene::rsd(wall.clone(), LAMBDA, 1.0);
+    scene.kernel = KernelKind::Rs1;
+    assert!(matches!(
+        ForwardModel::new(&scene),
+        Err(NlosError::Unsupported(_))
+    ));
+    let model = ForwardModel::new(&Scene::rsd(wall.clone(), LAMBDA, 1.0)).unwrap();
+    let e = msg(model
+        .illumination(&Illumination::NonConfocal {
+            x_m: f64::INFINITY,
+            y_m: 0.0,
+        })
+        .unwrap_err());
+    assert!(e.contains("x_i (m)"), "{e}");
+    let mut f = Array2::ones((11, 11));
+    f[[2, 3]] = f64::NAN;
+    assert!(model.simulate(&Illumination::Uniform, f.view()).is_err());
+    let study = WdfErrorStudy {
+        wall,
+        wavelength_m: LAMBDA,
+        depths_m: vec![],
+        albedo: Array2::ones((11, 11)),
+        line_y_m: 0.0,
+        illumination_point_m: (0.0, 0.0),
+    };
+    assert!(matches!(
+        wdf_error_maps(&study),
+        Err(NlosError::Empty { .. })
+    ));
+}
