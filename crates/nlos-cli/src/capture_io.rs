@@ -1,1 +1,1031 @@
-//! Capture files (tal / Zaragoza HDF5, LCT / f-k MAT, NPY with a JSON sidecar) read into one raw capture value.
+//! Capture files (tal / Zaragoza HDF5, LCT / f-k MAT, NPY with a JSON sidecar) read into one raw
+//! capture value, [`CaptureFile`], which converts to `nlos_core::transient::Transient`.
+//!
+//! [`read_capture`] dispatches on the file's content, not its extension: MAT v5 header text,
+//! the HDF5 signature `\x89HDF\r\n\x1a\n` (read with the `hdf5` feature, otherwise an error saying
+//! to rebuild with `--features hdf5`), or the NPY magic `\x93NUMPY` (with its sidecar).
+//!
+//! ## Layout
+//! `CaptureFile::data` has shape `(ny, nx, nt)`, row-major: element `[i, j, b]` is the count at
+//! wall point `(x_j, y_i)` of `CaptureFile::wall` in time bin `b`, centred on the optical path
+//! `t0_m + b·bin_m` (m). This is the layout of `Transient`.
+//!
+//! ## LCT / f-k MAT captures
+//! Variables: `rect_data` (or `meas`, `data`) of shape `(N1, N2, nt)` as MATLAB reports it,
+//! `width` (half the side of the scanned square, m), optionally a bin width `bin_resolution` or
+//! `deltat` / `deltaT` (s) or `bin_m` (m of optical path). Without one, the caller's
+//! [`ReadOptions::bin_width`], else the LCT default of 4 ps ([`LCT_DEFAULT_BIN_S`]), recorded in
+//! the notes. Confocal, grid `N1 × N2` of spacing `2·width/(N−1)` centred on 0 (the LCT code's
+//! `linspace(-width, width, N)`).
+//!
+//! Orientation: MATLAB index 1 is x and index 2 is y, both reversed:
+//! `data[iy, ix, b] = rect_data(N1 − ix, N2 − iy, b + 1)` (1-based MATLAB indices on the right).
+//! This makes the array, displayed with x to the right and y **up** (row `ny − 1` at the top),
+//! look like the LCT reference code's "front view" (`imagesc` of `max(vol, [], 1)` after its
+//! `vol(:, :, end:-1:1)` flip and `permute(rect_data, [3 2 1])`), in which the letter S of
+//! `lct_data_diffuse_s.mat` reads correctly. (Displayed with row 0 at the top, it is upside
+//! down.)
+//!
+//! ## NPY + JSON sidecar
+//! `capture.npy`: float32, float64 or uint16 (either byte order, C or Fortran order) of shape
+//! `(ny, nx, nt)` in the layout above. Its sidecar is the same path with extension `.json`:
+//! ```json
+//! {
+//!   "wall": { "nx": 64, "ny": 64, "spacing_m": 0.0111, "center_m": [0.0, 0.0] },
+//!   "time": { "unit": "m", "t0": 0.0, "bin": 0.0012 },
+//!   "acquisition": "confocal",
+//!   "notes": ["free text"]
+//! }
+//! ```
+//! - `wall.spacing_m` (square cells) or both `wall.dx_m` and `wall.dy_m` (m, > 0); `center_m`
+//!   `[x, y]` (m, optional, default `[0, 0]`); `nx`, `ny` must match the array.
+//! - `time.unit` is `"m"` (optical path) or `"s"` (seconds, converted with c); `t0` optional
+//!   (default 0), `bin` > 0.
+//! - `acquisition` is `"confocal"` or `{ "laser_m": [x, y, z] }` (m, wall frame, z = 0 on the
+//!   wall).
+//! - `notes` optional. Unknown keys are errors (they are most likely typos).
+//!
+//! [`write_npy_capture`] writes both files atomically (float32, `t0`/`bin` in metres).
+//! [`write_capture`] writes either NPY + JSON or (feature `hdf5`) a tal HDF5 file.
+
+use std::fmt;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use ndarray::{Array3, ArrayD, Axis, IxDyn, ShapeBuilder};
+use nlos_core::transient::{Acquisition, C_M_PER_S, Transient};
+use nlos_core::{Grid1, Grid2, NlosError};
+use serde::{Deserialize, Serialize};
+
+use crate::mat::{self, MatError, MatFile};
+use crate::npy;
+
+/// LCT's default bin width (s): `bin_resolution = 4e-12` in the LCT reference code.
+pub const LCT_DEFAULT_BIN_S: f64 = 4e-12;
+/// Default cap on the bytes a capture's samples may occupy as f32 (16 GiB).
+pub const DEFAULT_MAX_BYTES: u64 = 16 << 30;
+/// NPY magic bytes.
+const NPY_MAGIC: &[u8; 6] = b"\x93NUMPY";
+
+/// Everything that can go wrong reading or writing a capture. Messages name the file.
+#[derive(Debug, thiserror::Error)]
+pub enum CaptureError {
+    /// The file could not be read or written.
+    #[error("{}: {op}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What we were doing.
+        op: &'static str,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The MAT reader failed.
+    #[error(transparent)]
+    Mat(#[from] MatError),
+    /// The NPY writer failed.
+    #[error(transparent)]
+    Npy(#[from] npy::NpyError),
+    /// The file is readable but its content is not a valid capture of its format.
+    #[error("{}: {format}: {detail}", path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The format name (e.g. `LCT MAT`).
+        format: &'static str,
+        /// What is wrong and what is expected.
+        detail: String,
+    },
+    /// A valid parameter or layout this reader does not handle.
+    #[error("{}: {source}", path.display())]
+    Core {
+        /// The file.
+        path: PathBuf,
+        /// The error (often `NlosError::Unsupported` naming the format).
+        #[source]
+        source: NlosError,
+    },
+    /// An HDF5 file in a build without the `hdf5` feature.
+    #[error(
+        "{}: this is an HDF5 file (tal / Zaragoza capture or MAT v7.3); HDF5 support is not \
+         compiled in: rebuild with `cargo build --features hdf5` (needs the system libhdf5, e.g. \
+         apt install libhdf5-dev)",
+        path.display()
+    )]
+    NoHdf5 {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The content matches no known capture format.
+    #[error(
+        "{}: unknown capture format (first bytes {magic:?}); accepted: MAT v5 (LCT / f-k), HDF5 \
+         (tal, Zaragoza), NPY + JSON sidecar",
+        path.display()
+    )]
+    UnknownFormat {
+        /// The file.
+        path: PathBuf,
+        /// Its first bytes.
+        magic: Vec<u8>,
+    },
+}
+
+/// Unit of a time value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TimeUnit {
+    /// Metres of optical path.
+    #[serde(rename = "m")]
+    Metres,
+    /// Seconds.
+    #[serde(rename = "s")]
+    Seconds,
+}
+
+/// A time value with its unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeValue {
+    /// The value, in `unit`.
+    pub value: f64,
+    /// Its unit.
+    pub unit: TimeUnit,
+}
+
+impl TimeValue {
+    /// The value in metres of optical path (seconds × c).
+    pub fn metres(self) -> f64 {
+        match self.unit {
+            TimeUnit::Metres => self.value,
+            TimeUnit::Seconds => self.value * C_M_PER_S,
+        }
+    }
+}
+
+/// Where the time axis of a capture came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeSource {
+    /// Stored in the file.
+    File,
+    /// Given by the caller ([`ReadOptions::bin_width`]).
+    Flag,
+    /// A documented default of the format (e.g. LCT's 4 ps).
+    Default,
+}
+
+/// The file formats read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum CaptureFormat {
+    /// LCT / f-k migration MATLAB captures (`rect_data` / `meas`, `width`).
+    LctMat,
+    /// NPY array with a JSON sidecar.
+    NpyJson,
+    /// HDF5 written by tal (`H`, `H_format`, …).
+    TalHdf5,
+    /// HDF5 of the Zaragoza NLOS dataset (`data`, `cameraGridPositions`, …).
+    ZaragozaHdf5,
+}
+
+impl CaptureFormat {
+    /// A short human name.
+    pub fn name(self) -> &'static str {
+        match self {
+            CaptureFormat::LctMat => "LCT MAT",
+            CaptureFormat::NpyJson => "NPY + JSON",
+            CaptureFormat::TalHdf5 => "tal HDF5",
+            CaptureFormat::ZaragozaHdf5 => "Zaragoza HDF5",
+        }
+    }
+}
+
+impl fmt::Display for CaptureFormat {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Options of [`read_capture`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReadOptions {
+    /// Bin width to use when the file has none (overrides the format default; a file's own
+    /// value wins and a differing flag is noted).
+    pub bin_width: Option<TimeValue>,
+    /// Largest capture accepted, in bytes of f32 samples (memory estimate before allocating).
+    pub max_bytes: u64,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        Self {
+            bin_width: None,
+            max_bytes: DEFAULT_MAX_BYTES,
+        }
+    }
+}
+
+/// A capture as read from a file, before validation into a `Transient`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureFile {
+    /// Counts, shape `(ny, nx, nt)` (see the module docs).
+    pub data: Array3<f32>,
+    /// The wall grid (m), shape `(ny, nx)`.
+    pub wall: Grid2,
+    /// Optical path of bin 0's centre (m).
+    pub t0_m: f64,
+    /// Bin width in optical path (m).
+    pub bin_m: f64,
+    /// Where the bin width came from.
+    pub time_source: TimeSource,
+    /// Confocal, or the laser spot (m, wall frame).
+    pub acquisition: Acquisition,
+    /// The format read.
+    pub format: CaptureFormat,
+    /// Free-form notes (defaults used, axes mapped, values ignored).
+    pub notes: Vec<String>,
+}
+
+/// A serialisable summary of a capture, for `nlos info FILE`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CaptureSummary {
+    /// Format name.
+    pub format: String,
+    /// Data shape `[ny, nx, nt]`.
+    pub shape: [usize; 3],
+    /// Wall grid.
+    pub wall: WallSummary,
+    /// Time axis.
+    pub time: TimeSummary,
+    /// `"confocal"` or `"non-confocal"`.
+    pub acquisition: String,
+    /// Laser spot (m), non-confocal only.
+    pub laser_m: Option<[f64; 3]>,
+    /// Sum of all counts.
+    pub total_counts: f64,
+    /// Bytes of the counts as f32.
+    pub data_bytes: u64,
+    /// Number of depths the estimate below assumes.
+    pub n_depths: usize,
+    /// Estimated memory of a reconstruction into `n_depths` planes (bytes), see
+    /// [`reconstruction_bytes`].
+    pub reconstruction_bytes: u64,
+    /// Notes from the reader.
+    pub notes: Vec<String>,
+}
+
+/// Wall part of a [`CaptureSummary`] (all lengths in m).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WallSummary {
+    /// Samples along x.
+    pub nx: usize,
+    /// Samples along y.
+    pub ny: usize,
+    /// Spacing along x (m).
+    pub dx_m: f64,
+    /// Spacing along y (m).
+    pub dy_m: f64,
+    /// Centre `[x, y]` (m).
+    pub center_m: [f64; 2],
+    /// First and last sample x (m).
+    pub x_range_m: [f64; 2],
+    /// First and last sample y (m).
+    pub y_range_m: [f64; 2],
+}
+
+/// Time part of a [`CaptureSummary`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimeSummary {
+    /// Number of bins.
+    pub nt: usize,
+    /// Bin width (m of optical path).
+    pub bin_m: f64,
+    /// Bin width (s).
+    pub bin_s: f64,
+    /// Centre of bin 0 and of the last bin (m of optical path).
+    pub range_m: [f64; 2],
+    /// Confocal depth range `range_m / 2` (m); for a non-confocal capture the same halving is
+    /// only a rough depth scale.
+    pub depth_range_m: [f64; 2],
+    /// Where the bin width came from.
+    pub source: TimeSource,
+}
+
+/// Estimated peak memory (bytes) of a phasor-field reconstruction of an `(ny, nx, nt)` capture
+/// into `n_depths` planes:
+/// `4·n_depths·ny·nx` (f32 intensity volume) `+ 16·(nt/2 + 1)·ny·nx` (complex128 phasor planes
+/// `P(s, ω)`, all kept frequencies at most `nt/2 + 1`) `+ 3·16·(2ny)·(2nx)` (zero-padded FFT
+/// convolution buffers: input, kernel spectrum, output). An upper bound for one worker; more
+/// workers add one padded buffer set each.
+pub fn reconstruction_bytes(ny: usize, nx: usize, nt: usize, n_depths: usize) -> u64 {
+    let plane = (ny as u64).saturating_mul(nx as u64);
+    let volume = plane.saturating_mul(n_depths as u64).saturating_mul(4);
+    let phasor = plane.saturating_mul(nt as u64 / 2 + 1).saturating_mul(16);
+    let padded = plane.saturating_mul(4).saturating_mul(16 * 3);
+    volume.saturating_add(phasor).saturating_add(padded)
+}
+
+impl CaptureFile {
+    /// Validates and converts into a `Transient` (finite counts, shape matching the grid, …).
+    pub fn into_transient(self) -> nlos_core::Result<Transient> {
+        Transient::new(
+            self.data,
+            self.wall,
+            self.t0_m,
+            self.bin_m,
+            self.acquisition,
+        )
+    }
+
+    /// A summary for `nlos info`, with the memory estimate for `n_depths` planes.
+    pub fn describe(&self, n_depths: usize) -> CaptureSummary {
+        let (ny, nx, nt) = self.data.dim();
+        let g = &self.wall;
+        let last = self.t0_m + (nt.max(1) - 1) as f64 * self.bin_m;
+        let (laser_m, acq) = match self.acquisition {
+            Acquisition::Confocal => (None, "confocal"),
+            Acquisition::NonConfocal { laser } => (Some(laser), "non-confocal"),
+        };
+        CaptureSummary {
+            format: self.format.name().to_string(),
+            shape: [ny, nx, nt],
+            wall: WallSummary {
+                nx,
+                ny,
+                dx_m: g.x.spacing(),
+                dy_m: g.y.spacing(),
+                center_m: [g.x.center(), g.y.center()],
+                x_range_m: [g.x.start(), g.x.coord(g.x.len() - 1)],
+                y_range_m: [g.y.start(), g.y.coord(g.y.len() - 1)],
+            },
+            time: TimeSummary {
+                nt,
+                bin_m: self.bin_m,
+                bin_s: self.bin_m / C_M_PER_S,
+                range_m: [self.t0_m, last],
+                depth_range_m: [self.t0_m / 2.0, last / 2.0],
+                source: self.time_source,
+            },
+            acquisition: acq.to_string(),
+            laser_m,
+            total_counts: self.data.iter().map(|&v| v as f64).sum(),
+            data_bytes: (self.data.len() as u64) * 4,
+            n_depths,
+            reconstruction_bytes: reconstruction_bytes(ny, nx, nt, n_depths),
+            notes: self.notes.clone(),
+        }
+    }
+}
+
+/// The formats [`detect`] recognises from a file's first bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Detected {
+    /// MAT v5 (or v7.3) header text.
+    Mat,
+    /// HDF5 signature at byte 0.
+    Hdf5,
+    /// NPY magic.
+    Npy,
+}
+
+/// Recognises a capture file from its first bytes (at least 20 are needed for MAT).
+pub fn detect(head: &[u8]) -> Option<Detected> {
+    if head.starts_with(mat::HDF5_SIGNATURE) {
+        Some(Detected::Hdf5)
+    } else if head.starts_with(NPY_MAGIC) {
+        Some(Detected::Npy)
+    } else if mat::looks_like_mat(head) {
+        Some(Detected::Mat)
+    } else {
+        None
+    }
+}
+
+/// Reads a capture file of any supported format, recognised by content (see the module docs).
+pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(32);
+    fs::File::open(path)
+        .and_then(|f| f.take(32).read_to_end(&mut head))
+        .map_err(|source| CaptureError::Io {
+            path: path.to_path_buf(),
+            op: "cannot read",
+            source,
+        })?;
+    match detect(&head) {
+        Some(Detected::Mat) => {
+            let m = mat::read_mat(path)?;
+            lct_from_mat(&m, path, opts)
+        }
+        Some(Detected::Npy) => read_npy_capture(path, opts),
+        Some(Detected::Hdf5) => read_hdf5(path, opts),
+        None => Err(CaptureError::UnknownFormat {
+            path: path.to_path_buf(),
+            magic: head.into_iter().take(8).collect(),
+        }),
+    }
+}
+
+#[cfg(feature = "hdf5")]
+fn read_hdf5(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    crate::hdf5_io::read_hdf5_capture(path, opts)
+}
+
+#[cfg(not(feature = "hdf5"))]
+fn read_hdf5(path: &Path, _opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    Err(CaptureError::NoHdf5 {
+        path: path.to_path_buf(),
+    })
+}
+
+/// Checks the f32 size of a `(ny, nx, nt)` capture against `max_bytes`.
+pub(crate) fn check_size(
+    path: &Path,
+    shape: [usize; 3],
+    max_bytes: u64,
+) -> Result<(), CaptureError> {
+    let needed = shape
+        .iter()
+        .try_fold(4u64, |acc, &d| acc.checked_mul(d as u64))
+        .unwrap_or(u64::MAX);
+    if needed > max_bytes {
+        return Err(CaptureError::Core {
+            path: path.to_path_buf(),
+            source: NlosError::TooLarge {
+                what: "capture counts (f32)",
+                needed_bytes: needed,
+                limit_bytes: max_bytes,
+            },
+        });
+    }
+    Ok(())
+}
+
+/// The first non-finite sample, as an error naming its `(iy, ix, b)` index.
+pub(crate) fn check_finite(path: &Path, data: &Array3<f32>) -> Result<(), CaptureError> {
+    if let Some((idx, v)) = data.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(CaptureError::Core {
+            path: path.to_path_buf(),
+            source: NlosError::NonFinite {
+                what: "capture counts (iy, ix, bin)",
+                value: v.to_string(),
+                index: vec![idx.0, idx.1, idx.2],
+            },
+        });
+    }
+    Ok(())
+}
+
+/// Resolves the bin width: file value, else flag, else `default_s` (seconds) if given.
+pub(crate) fn resolve_bin(
+    from_file: Option<TimeValue>,
+    opts: &ReadOptions,
+    default_s: Option<f64>,
+    notes: &mut Vec<String>,
+) -> Option<(f64, TimeSource)> {
+    match (from_file, opts.bin_width) {
+        (Some(f), flag) => {
+            if let Some(fl) = flag
+                && (fl.metres() - f.metres()).abs() > 1e-9 * f.metres().abs()
+            {
+                notes.push(format!(
+                    "bin width flag ({} m) ignored: the file gives {} m",
+                    fl.metres(),
+                    f.metres()
+                ));
+            }
+            Some((f.metres(), TimeSource::File))
+        }
+        (None, Some(fl)) => Some((fl.metres(), TimeSource::Flag)),
+        (None, None) => default_s.map(|s| {
+            notes.push(format!(
+                "bin width not in the file: using the format default {} ps ({} m of optical \
+                 path); pass the real value if it differs",
+                s * 1e12,
+                s * C_M_PER_S
+            ));
+            (s * C_M_PER_S, TimeSource::Default)
+        }),
+    }
+}
+
+/// Builds an LCT / f-k confocal capture from the variables of a MAT file (see the module docs
+/// for the variables, defaults and orientation). `path` is used in messages.
+pub fn lct_from_mat(
+    m: &MatFile,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<CaptureFile, CaptureError> {
+    const FMT: &str = "LCT MAT";
+    let invalid = |detail: String| CaptureError::Invalid {
+        path: path.to_path_buf(),
+        format: FMT,
+        detail,
+    };
+    let name = path.display().to_string();
+    let var = ["rect_data", "meas", "data"]
+        .iter()
+        .find_map(|n| m.find(n))
+        .ok_or_else(|| {
+            let names: Vec<&str> = m.variables.iter().map(|v| v.name.as_str()).collect();
+            invalid(format!(
+                "no capture variable: expected 'rect_data' or 'meas' (or 'data') of shape \
+                 (x, y, t); numeric variables present: [{}]",
+                names.join(", ")
+            ))
+        })?;
+    let a = &var.data;
+    if a.ndim() != 3 || a.shape().contains(&0) {
+        return Err(invalid(format!(
+            "'{}' has shape {:?}; expected 3 non-empty axes (x, y, t)",
+            var.name,
+            a.shape()
+        )));
+    }
+    let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
+    check_size(path, [n2, n1, nt], opts.max_bytes)?;
+    let width = m.get("width", &name).map_err(|e| {
+        invalid(format!(
+            "{e}; 'width' (half side of the scanned square, m) is required"
+        ))
+    })?;
+    let w = match width.data.iter().next() {
+        Some(&w) if width.data.len() == 1 && w.is_finite() && w > 0.0 => w,
+        _ => {
+            return Err(invalid(format!(
+                "'width' must be one finite value > 0 (m), got {:?}",
+                width.data.iter().take(4).collect::<Vec<_>>()
+            )));
+        }
+    };
+    let scalar = |n: &str| -> Result<Option<f64>, CaptureError> {
+        match m.find(n) {
+            None => Ok(None),
+            Some(v) => match v.data.iter().next() {
+                Some(&x) if v.data.len() == 1 && x.is_finite() && x > 0.0 => Ok(Some(x)),
+                _ => Err(invalid(format!(
+                    "'{n}' must be one finite value > 0, got {} values",
+                    v.data.len()
+                ))),
+            },
+        }
+    };
+    let mut notes = Vec::new();
+    let file_bin = if let Some(s) = scalar("bin_resolution")? {
+        Some(TimeValue {
+            value: s,
+            unit: TimeUnit::Seconds,
+        })
+    } else if let Some(s) = scalar("deltat")?.or(scalar("deltaT")?) {
+        Some(TimeValue {
+            value: s,
+            unit: TimeUnit::Seconds,
+        })
+    } else {
+        scalar("bin_m")?.map(|v| TimeValue {
+            value: v,
+            unit: TimeUnit::Metres,
+        })
+    };
+    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
+        .expect("a default is given");
+    if let Some(s) = file_bin
+        && s.unit == TimeUnit::Seconds
+        && !(1e-13..=1e-9).contains(&s.value)
+    {
+        notes.push(format!(
+            "bin width {} s is outside the usual 0.1 ps .. 1 ns of SPAD captures: check its unit",
+            s.value
+        ));
+    }
+    let grid_axis = |n: usize| {
+        let spacing = if n > 1 {
+            2.0 * w / (n - 1) as f64
+        } else {
+            2.0 * w
+        };
+        Grid1::centered(n, spacing)
+    };
+    let core = |source: NlosError| CaptureError::Core {
+        path: path.to_path_buf(),
+        source,
+    };
+    let wall = Grid2::new(grid_axis(n1).map_err(core)?, grid_axis(n2).map_err(core)?);
+    // data[iy, ix, b] = A[n1-1-ix, n2-1-iy, b] (module docs: orientation).
+    let data = Array3::from_shape_fn((n2, n1, nt), |(iy, ix, b)| {
+        a[[n1 - 1 - ix, n2 - 1 - iy, b]] as f32
+    });
+    check_finite(path, &data)?;
+    notes.push(format!(
+        "'{}' ({}) mapped as data[iy, ix, t] = {}(N1-ix, N2-iy, t+1): MATLAB axis 1 = x, axis 2 \
+         = y, both reversed; view with y up",
+        var.name,
+        var.class.name(),
+        var.name
+    ));
+    notes.push(format!(
+        "confocal; wall {n1} x {n2} points spanning -{w}..{w} m"
+    ));
+    Ok(CaptureFile {
+        data,
+        wall,
+        t0_m: 0.0,
+        bin_m,
+        time_source,
+        acquisition: Acquisition::Confocal,
+        format: CaptureFormat::LctMat,
+        notes,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// NPY + JSON sidecar
+
+/// The sidecar path of an NPY capture: same path, extension `.json`.
+pub fn sidecar_path(npy_path: &Path) -> PathBuf {
+    npy_path.with_extension("json")
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Sidecar {
+    wall: SidecarWall,
+    time: SidecarTime,
+    acquisition: SidecarAcq,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    notes: Vec<String>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SidecarWall {
+    nx: usize,
+    ny: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    spacing_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    dx_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    dy_m: Option<f64>,
+    #[serde(default)]
+    center_m: [f64; 2],
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SidecarTime {
+    unit: TimeUnit,
+    #[serde(default)]
+    t0: f64,
+    bin: f64,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(untagged)]
+enum SidecarAcq {
+    Name(String),
+    Laser { laser_m: [f64; 3] },
+}
+
+/// Reads `capture.npy` and its sidecar `capture.json` (see the module docs for the schema).
+pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    const FMT: &str = "NPY + JSON";
+    let side = sidecar_path(npy_path);
+    let invalid = |p: &Path, detail: String| CaptureError::Invalid {
+        path: p.to_path_buf(),
+        format: FMT,
+        detail,
+    };
+    let text = fs::read_to_string(&side).map_err(|source| CaptureError::Io {
+        path: side.clone(),
+        op: "cannot read the JSON sidecar of the NPY capture",
+        source,
+    })?;
+    let sc: Sidecar = serde_json::from_str(&text).map_err(|e| {
+        invalid(
+            &side,
+            format!(
+                "bad sidecar: {e}; expected {{\"wall\": {{\"nx\", \"ny\", \"spacing_m\" or \
+                 \"dx_m\"+\"dy_m\", \"center_m\"}}, \"time\": {{\"unit\": \"m\"|\"s\", \"t0\", \
+                 \"bin\"}}, \"acquisition\": \"confocal\" | {{\"laser_m\": [x, y, z]}}}}"
+            ),
+        )
+    })?;
+    let (dx, dy) = match (sc.wall.spacing_m, sc.wall.dx_m, sc.wall.dy_m) {
+        (Some(s), None, None) => (s, s),
+        (None, Some(dx), Some(dy)) => (dx, dy),
+        _ => {
+            return Err(invalid(
+                &side,
+                "wall: give either \"spacing_m\" or both \"dx_m\" and \"dy_m\" (m, > 0)".into(),
+            ));
+        }
+    };
+    let core = |p: &Path, source: NlosError| CaptureError::Core {
+        path: p.to_path_buf(),
+        source,
+    };
+    let wall = Grid2::new(
+        Grid1::new(sc.wall.nx, dx, sc.wall.center_m[0]).map_err(|e| core(&side, e))?,
+        Grid1::new(sc.wall.ny, dy, sc.wall.center_m[1]).map_err(|e| core(&side, e))?,
+    );
+    let mut notes = sc.notes;
+    let bin_file = TimeValue {
+        value: sc.time.bin,
+        unit: sc.time.unit,
+    };
+    if !(bin_file.value.is_finite() && bin_file.value > 0.0) {
+        return Err(invalid(
+            &side,
+            format!("time.bin = {}: must be finite and > 0", sc.time.bin),
+        ));
+    }
+    if !sc.time.t0.is_finite() {
+        return Err(invalid(
+            &side,
+            format!("time.t0 = {}: must be finite", sc.time.t0),
+        ));
+    }
+    let t0_m = TimeValue {
+        value: sc.time.t0,
+        unit: sc.time.unit,
+    }
+    .metres();
+    let (bin_m, time_source) =
+        resolve_bin(Some(bin_file), opts, None, &mut notes).expect("file value given");
+    let acquisition = match sc.acquisition {
+        SidecarAcq::Name(n) if n == "confocal" => Acquisition::Confocal,
+        SidecarAcq::Name(n) => {
+            return Err(invalid(
+                &side,
+                format!("acquisition \"{n}\": expected \"confocal\" or {{\"laser_m\": [x, y, z]}}"),
+            ));
+        }
+        SidecarAcq::Laser { laser_m } => {
+            if laser_m.iter().any(|v| !v.is_finite()) {
+                return Err(invalid(
+                    &side,
+                    format!("laser_m {laser_m:?} must be finite"),
+                ));
+            }
+            Acquisition::NonConfocal { laser: laser_m }
+        }
+    };
+
+    let bytes = fs::read(npy_path).map_err(|source| CaptureError::Io {
+        path: npy_path.to_path_buf(),
+        op: "cannot read",
+        source,
+    })?;
+    let arr = parse_real_npy(&bytes, opts.max_bytes).map_err(|d| invalid(npy_path, d))?;
+    let expected = [sc.wall.ny, sc.wall.nx];
+    if arr.ndim() != 3 || arr.shape()[..2] != expected || arr.shape()[2] == 0 {
+        return Err(CaptureError::Core {
+            path: npy_path.to_path_buf(),
+            source: NlosError::ShapeMismatch {
+                what: "NPY capture (ny, nx, nt) vs sidecar wall (ny, nx)",
+                expected: vec![
+                    sc.wall.ny,
+                    sc.wall.nx,
+                    arr.shape().get(2).copied().unwrap_or(0),
+                ],
+                got: arr.shape().to_vec(),
+            },
+        });
+    }
+    let data = arr
+        .into_dimensionality::<ndarray::Ix3>()
+        .map_err(|e| invalid(npy_path, e.to_string()))?;
+    check_finite(npy_path, &data)?;
+    Ok(CaptureFile {
+        data,
+        wall,
+        t0_m,
+        bin_m,
+        time_source,
+        acquisition,
+        format: CaptureFormat::NpyJson,
+        notes,
+    })
+}
+
+/// Writes `capture` as float32 NPY at `npy_path` plus its JSON sidecar, each atomically
+/// (time in metres).
+pub fn write_npy_capture(npy_path: &Path, capture: &CaptureFile) -> Result<(), CaptureError> {
+    let io = |path: &Path, source| CaptureError::Io {
+        path: path.to_path_buf(),
+        op: "cannot write",
+        source,
+    };
+    let (dx, dy) = (capture.wall.x.spacing(), capture.wall.y.spacing());
+    let square = dx == dy;
+    let sc = Sidecar {
+        wall: SidecarWall {
+            nx: capture.wall.x.len(),
+            ny: capture.wall.y.len(),
+            spacing_m: square.then_some(dx),
+            dx_m: (!square).then_some(dx),
+            dy_m: (!square).then_some(dy),
+            center_m: [capture.wall.x.center(), capture.wall.y.center()],
+        },
+        time: SidecarTime {
+            unit: TimeUnit::Metres,
+            t0: capture.t0_m,
+            bin: capture.bin_m,
+        },
+        acquisition: match capture.acquisition {
+            Acquisition::Confocal => SidecarAcq::Name("confocal".into()),
+            Acquisition::NonConfocal { laser } => SidecarAcq::Laser { laser_m: laser },
+        },
+        notes: capture.notes.clone(),
+    };
+    let json = serde_json::to_string_pretty(&sc).expect("plain data serialises");
+    npy::write_atomic(npy_path, &f32_npy_bytes(&capture.data)).map_err(|e| io(npy_path, e))?;
+    let side = sidecar_path(npy_path);
+    npy::write_atomic(&side, json.as_bytes()).map_err(|e| io(&side, e))?;
+    Ok(())
+}
+
+/// Writes `capture` in `format`: [`CaptureFormat::NpyJson`] (see [`write_npy_capture`]) or
+/// [`CaptureFormat::TalHdf5`] (`hdf5_io::write_tal`, feature `hdf5`; without it a
+/// [`CaptureError::NoHdf5`] saying how to enable it). Both write atomically. LCT MAT and
+/// Zaragoza HDF5 are read-only formats here: an `NlosError::Unsupported` error.
+pub fn write_capture(
+    path: &Path,
+    capture: &CaptureFile,
+    format: CaptureFormat,
+) -> Result<(), CaptureError> {
+    match format {
+        CaptureFormat::NpyJson => write_npy_capture(path, capture),
+        #[cfg(feature = "hdf5")]
+        CaptureFormat::TalHdf5 => crate::hdf5_io::write_tal(path, capture),
+        #[cfg(not(feature = "hdf5"))]
+        CaptureFormat::TalHdf5 => Err(CaptureError::NoHdf5 {
+            path: path.to_path_buf(),
+        }),
+        CaptureFormat::LctMat | CaptureFormat::ZaragozaHdf5 => Err(CaptureError::Core {
+            path: path.to_path_buf(),
+            source: NlosError::Unsupported(format!(
+                "writing {} captures; writable formats: tal HDF5 (feature hdf5), NPY + JSON",
+                format.name()
+            )),
+        }),
+    }
+}
+
+/// NPY bytes of a C-ordered float32 array, with the header padded as `numpy.save` pads it.
+fn f32_npy_bytes(a: &Array3<f32>) -> Vec<u8> {
+    let (d0, d1, d2) = a.dim();
+    let mut dict =
+        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({d0}, {d1}, {d2}), }}");
+    // numpy >= 1.22 leaves room for the first axis to grow to 21 digits.
+    dict.extend(std::iter::repeat_n(
+        ' ',
+        21usize.saturating_sub(d0.to_string().len()),
+    ));
+    let total = (10 + dict.len() + 1).div_ceil(64) * 64;
+    dict.extend(std::iter::repeat_n(' ', total - 10 - dict.len() - 1));
+    dict.push('\n');
+    let mut out = Vec::with_capacity(total + a.len() * 4);
+    out.extend_from_slice(NPY_MAGIC);
+    out.extend_from_slice(&[1, 0]);
+    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    for v in a.iter() {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+/// Parses a real NPY array (`f4`, `f8`, `u2`, either byte order, C or Fortran order) into f32.
+/// (`npy::parse_complex` converts to complex128, 4x the memory of f32 counts, and has no
+/// uint16.) Errors are plain descriptions.
+fn parse_real_npy(bytes: &[u8], max_bytes: u64) -> Result<ArrayD<f32>, String> {
+    if !bytes.starts_with(NPY_MAGIC) || bytes.len() < 10 {
+        return Err("not an NPY file (bad magic or shorter than 10 bytes)".into());
+    }
+    let (hlen, hstart): (usize, usize) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+        v => return Err(format!("unsupported NPY version {v} (accepted 1, 2, 3)")),
+    };
+    let header = bytes
+        .get(hstart..hstart.saturating_add(hlen))
+        .ok_or("truncated NPY header")?;
+    let header = std::str::from_utf8(header).map_err(|_| "NPY header is not UTF-8")?;
+    let field = |key: &str| -> Result<&str, String> {
+        let k = format!("'{key}':");
+        let at = header
+            .find(&k)
+            .ok_or_else(|| format!("NPY header lacks '{key}'"))?;
+        Ok(header[at + k.len()..].trim_start())
+    };
+    let descr_s = field("descr")?;
+    let descr = descr_s
+        .strip_prefix('\'')
+        .and_then(|s| s.split('\'').next())
+        .ok_or("NPY 'descr' is not a string")?;
+    let (little, kind) = match descr.as_bytes() {
+        [b'<' | b'|', rest @ ..] => (true, rest),
+        [b'>', rest @ ..] => (false, rest),
+        _ => return Err(format!("NPY dtype '{descr}' has no byte order")),
+    };
+    let size = match kind {
+        b"f4" => 4,
+        b"f8" => 8,
+        b"u2" => 2,
+        _ => {
+            return Err(format!(
+                "NPY dtype '{descr}' not accepted; accepted: float32 ('<f4'), float64 ('<f8'), \
+                 uint16 ('<u2'), either byte order"
+            ));
+        }
+    };
+    let fortran = field("fortran_order")?.starts_with("True");
+    let shape_s = field("shape")?;
+    let shape_s = shape_s
+        .strip_prefix('(')
+        .and_then(|s| s.split(')').next())
+        .ok_or("NPY 'shape' is not a tuple")?;
+    let mut shape = Vec::new();
+    for p in shape_s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        shape.push(
+            p.parse::<usize>()
+                .map_err(|_| format!("NPY shape entry '{p}' is not a non-negative integer"))?,
+        );
+    }
+    let count = shape
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .ok_or("NPY shape overflows")?;
+    if (count as u64).saturating_mul(4) > max_bytes {
+        return Err(format!(
+            "NPY array of {count} elements needs {} bytes as f32, above the limit of {max_bytes}",
+            (count as u64).saturating_mul(4)
+        ));
+    }
+    let data = &bytes[(hstart + hlen).min(bytes.len())..];
+    if Some(data.len()) != count.checked_mul(size) {
+        return Err(format!(
+            "NPY shape {shape:?} of {size}-byte elements needs {} data bytes, the file has {}",
+            count.saturating_mul(size),
+            data.len()
+        ));
+    }
+    let values: Vec<f32> = match (kind, little) {
+        (b"f4", l) => data
+            .chunks_exact(4)
+            .map(|c| {
+                let b = [c[0], c[1], c[2], c[3]];
+                if l {
+                    f32::from_le_bytes(b)
+                } else {
+                    f32::from_be_bytes(b)
+                }
+            })
+            .collect(),
+        (b"f8", l) => data
+            .chunks_exact(8)
+            .map(|c| {
+                let mut b = [0u8; 8];
+                b.copy_from_slice(c);
+                (if l {
+                    f64::from_le_bytes(b)
+                } else {
+                    f64::from_be_bytes(b)
+                }) as f32
+            })
+            .collect(),
+        (_, l) => data
+            .chunks_exact(2)
+            .map(|c| {
+                let b = [c[0], c[1]];
+                (if l {
+                    u16::from_le_bytes(b)
+                } else {
+                    u16::from_be_bytes(b)
+                }) as f32
+            })
+            .collect(),
+    };
+    let arr = if fortran {
+        ArrayD::from_shape_vec(IxDyn(&shape).f(), values)
+            .map(|a| a.as_standard_layout().into_owned())
+    } else {
+        ArrayD::from_shape_vec(IxDyn(&shape), values)
+    };
+    arr.map_err(|e| e.to_string())
+}
+
+/// Sums a capture over its wall points: the total time response per bin (f64).
+pub fn time_response(data: &Array3<f32>) -> Vec<f64> {
+    let nt = data.len_of(Axis(2));
+    let mut out = vec![0.0f64; nt];
+    for lane in data.lanes(Axis(2)) {
+        for (o, &v) in out.iter_mut().zip(lane.iter()) {
+            *o += v as f64;
+        }
+    }
+    out
+}

@@ -1,1 +1,1256 @@
 //! tal / Zaragoza HDF5 captures (feature `hdf5`, needs the system libhdf5).
+//!
+//! Entry points: [`read_hdf5_capture`] (called by `capture_io::read_capture` for any file with
+//! the HDF5 signature; it picks the layout by its datasets), [`read_tal`], [`read_zaragoza`]
+//! and the writer [`write_tal`] (also reachable as
+//! `capture_io::write_capture(path, &capture, CaptureFormat::TalHdf5)`).
+//!
+//! ## tal layout (`H` present)
+//! Datasets as `tal.io.write_capture` (tal's `NLOSCaptureData`) writes them, in h5py order:
+//! - `H` float32 `(T, Sx, Sy)` for `H_format` = `T_Sx_Sy`; `(T, 1, 1, Sx, Sy)` for
+//!   `T_Lx_Ly_Sx_Sy` with one laser point is accepted as single-laser too.
+//! - `H_format`, `sensor_grid_format`, `laser_grid_format`: int32 HDF5 enums of shape `(1,)`.
+//!   The numbering changed between tal versions (`T_Sx_Sy` was 0, now 1; `X_Y_3` was 1, now 2),
+//!   so an enum is decoded **by member name**; a plain integer by the current numbering
+//!   (`UNKNOWN` 0, `T_Sx_Sy` 1, `T_Lx_Ly_Sx_Sy` 2, `T_Si` 3, `T_Li_Si` 4; a 0 with a 3-D `H` is
+//!   read as the old `T_Sx_Sy`, with a note). Accepted: `T_Sx_Sy` with `X_Y_3` grids; every
+//!   other format is refused with a message naming it.
+//! - `sensor_grid_xyz`, `laser_grid_xyz` float `(Sx, Sy, 3)` (m). Confocal when the laser grid
+//!   equals the sensor grid (`np.allclose`, as tal's `is_confocal`); single-laser when the laser
+//!   grid is one point (the laser spot on the wall); anything else is refused.
+//! - `delta_t`, `t_start`: scalars, metres of optical path (`t_start` absent or empty: 0, noted).
+//! - `t_accounts_first_and_last_bounces` (bool): when true the times include the paths laser
+//!   origin → laser spot and sensor point → sensor origin; they are removed (see below) using
+//!   `laser_xyz` and `sensor_xyz`, which must then be present.
+//! - `sensor_grid_normals`, `laser_grid_normals`, `scene_info` (YAML text) are not interpreted.
+//!
+//! ## Zaragoza layout (`data` present)
+//! `data` `(colors, t, bounces, s1, s0)` in h5py order, or the same axes reversed
+//! `(s0, s1, bounces, t, colors)`; 7-D single-laser files add two laser axes of size 1
+//! (`(colors, t, bounces, s1, s0, 1, 1)` or reversed). `cameraGridPositions` is `(3, s1, s0)`
+//! (respectively `(s0, s1, 3)`); the layout is the one whose grid axes match `data`'s. Colours
+//! and bounces are **summed** (noted). `deltaT`, `t0` in metres of optical path; `isConfocal`;
+//! `cameraPosition`, `laserPosition` (device origins), `laserGridPositions` (the laser spot(s)),
+//! `cameraGridPoints` (checked against the grid size) and `t` (number of bins, checked). The
+//! Zaragoza renders include the first and last bounces (tal converts them with
+//! `t_accounts_first_and_last_bounces = True`), so they are always removed.
+//!
+//! ## Wall grid and orientation
+//! The sensor positions must form a regular grid: every point within [`GRID_REL_TOL`] × `L` of
+//! `x0 + i·Δx`, `y0 + j·Δy`, `z = 0`, where `L` is the grid's coordinate scale (largest |x|, |y|
+//! and the extents; the tolerance is ~8 float32 ulps of a coordinate). Otherwise an
+//! `NlosError::Unsupported` names the format and what is irregular (spacing, axis alignment or
+//! the plane). Which array axis carries x is found from the positions, not from the dataset's
+//! name, and each axis is sorted ascending: `CaptureFile::data[iy, ix, b]` is the sample at
+//! `(x_ix, y_iy)` with `x_0 < x_1 < …` and `y_0 < y_1 < …` (notes say how the file's axes were
+//! mapped). A one-row grid takes the other axis' spacing (square cells, noted).
+//!
+//! ## Removing the first and last bounces
+//! For each sensor point `s` (laser spot `l = s` when confocal) the path
+//! `d = |laser_xyz − l| + |sensor_xyz − s|` is removed by moving that point's response
+//! `round(d / bin)` bins earlier (bins shifted in from beyond the end are 0). The rounding moves
+//! each response by at most half a bin; the range of `d` is noted.
+//!
+//! ## Writer
+//! [`write_tal`] writes exactly the dataset names, dtypes and shapes of tal (current
+//! numbering), so h5py and `tal.io.read_capture` read it back: `H` float32 `(T, Sx, Sy)` with
+//! `H[b, ix, iy] = data[iy, ix, b]`; `H_format` int32 enum `(1,)` = `T_Sx_Sy` (1);
+//! `sensor_grid_xyz` / `sensor_grid_normals` float32 `(Sx, Sy, 3)`; `laser_grid_xyz` /
+//! `laser_grid_normals` the same grid (confocal) or `(1, 1, 3)` (the laser spot); both grid
+//! formats int32 enums `(1,)` = `X_Y_3` (2); `delta_t`, `t_start` float64 scalars (m);
+//! `t_accounts_first_and_last_bounces` bool (`False`); `scene_info` a UTF-8 string holding a
+//! JSON (hence YAML) mapping with the writer, acquisition and notes. `sensor_xyz` / `laser_xyz`
+//! (device origins) are unknown and not written, which tal leaves as `None`. The file is written
+//! to a temporary name in the same folder and renamed.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use h5::types::{TypeDescriptor, VarLenUnicode};
+use hdf5_metno as h5;
+use ndarray::{Array3, ArrayD, s};
+use nlos_core::transient::Acquisition;
+use nlos_core::{Grid1, Grid2, NlosError};
+
+use crate::capture_io::{
+    self, CaptureError, CaptureFile, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue,
+};
+
+/// Relative tolerance of the sensor-grid regularity check (see the module docs): a few float32
+/// ulps (float32 epsilon is 1.2e-7), so float32 grids written by tal or h5py pass.
+pub const GRID_REL_TOL: f64 = 1e-6;
+
+const TAL: &str = "tal HDF5";
+const ZAR: &str = "Zaragoza HDF5";
+
+/// tal's enums as HDF5 enums. The `H5Type` derive emits an `unsafe impl` of its marker trait;
+/// there is no hand-written unsafe code here. Variants are built by HDF5 reads, which the
+/// compiler does not see.
+#[allow(unsafe_code, dead_code)]
+mod tal_enums {
+    use hdf5_metno::H5Type;
+
+    /// Every `HFormat` member name tal has used, to decode enums by name. The numbers are ours.
+    #[derive(H5Type, Clone, Copy, Debug, PartialEq, Eq)]
+    #[repr(i32)]
+    pub enum HFormatAnyVersion {
+        #[hdf5(rename = "UNKNOWN")]
+        Unknown = 0,
+        #[hdf5(rename = "T_Sx_Sy")]
+        TSxSy = 1,
+        #[hdf5(rename = "T_Lx_Ly_Sx_Sy")]
+        TLxLySxSy = 2,
+        #[hdf5(rename = "T_Si")]
+        TSi = 3,
+        #[hdf5(rename = "T_Li_Si")]
+        TLiSi = 4,
+        #[hdf5(rename = "T_Si_Li")]
+        TSiLi = 5,
+    }
+
+    /// tal's current `HFormat` (tal/enums.py), as written.
+    #[derive(H5Type, Clone, Copy, Debug, PartialEq, Eq)]
+    #[repr(i32)]
+    pub enum HFormatTal {
+        #[hdf5(rename = "UNKNOWN")]
+        Unknown = 0,
+        #[hdf5(rename = "T_Sx_Sy")]
+        TSxSy = 1,
+        #[hdf5(rename = "T_Lx_Ly_Sx_Sy")]
+        TLxLySxSy = 2,
+        #[hdf5(rename = "T_Si")]
+        TSi = 3,
+        #[hdf5(rename = "T_Li_Si")]
+        TLiSi = 4,
+    }
+
+    /// tal's `GridFormat` (same names in every version; current numbering).
+    #[derive(H5Type, Clone, Copy, Debug, PartialEq, Eq)]
+    #[repr(i32)]
+    pub enum GridFormatTal {
+        #[hdf5(rename = "UNKNOWN")]
+        Unknown = 0,
+        #[hdf5(rename = "N_3")]
+        N3 = 1,
+        #[hdf5(rename = "X_Y_3")]
+        XY3 = 2,
+    }
+}
+
+use tal_enums::{GridFormatTal, HFormatAnyVersion, HFormatTal};
+
+/// Context for error messages: the file and the format name.
+#[derive(Clone, Copy)]
+struct Ctx<'a> {
+    path: &'a Path,
+    fmt: &'static str,
+}
+
+impl Ctx<'_> {
+    fn invalid(&self, detail: impl Into<String>) -> CaptureError {
+        CaptureError::Invalid {
+            path: self.path.to_path_buf(),
+            format: self.fmt,
+            detail: detail.into(),
+        }
+    }
+
+    fn core(&self, source: NlosError) -> CaptureError {
+        CaptureError::Core {
+            path: self.path.to_path_buf(),
+            source,
+        }
+    }
+
+    fn unsupported(&self, detail: impl std::fmt::Display) -> CaptureError {
+        self.core(NlosError::Unsupported(format!("{}: {detail}", self.fmt)))
+    }
+
+    fn h5(&self, what: &str, e: h5::Error) -> CaptureError {
+        self.invalid(format!("HDF5 error {what}: {e}"))
+    }
+}
+
+/// What to say about an HDF5 file whose content is not a capture we read.
+const OTHER_HDF5_HINT: &str = "HDF5 readers are implemented for tal captures (dataset 'H', \
+     'H_format', …) and Zaragoza captures ('data', 'cameraGridPositions', …) only; reading other \
+     HDF5 layouts is not implemented: convert to NPY + JSON sidecar (see the capture_io docs)";
+
+/// Reads a tal or Zaragoza capture, chosen by the datasets present (`H`: tal, `data`:
+/// Zaragoza); see the module docs for the layouts, orientation and notes.
+pub fn read_hdf5_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    let ctx = Ctx { path, fmt: "HDF5" };
+    let file = h5::File::open(path).map_err(|e| {
+        ctx.invalid(format!(
+            "cannot open as HDF5 (truncated or corrupt?): {e}; {OTHER_HDF5_HINT}"
+        ))
+    })?;
+    if file.link_exists("H") {
+        tal_from_file(&file, path, opts)
+    } else if file.link_exists("data") {
+        zaragoza_from_file(&file, path, opts)
+    } else {
+        let names = file.member_names().unwrap_or_default();
+        Err(ctx.invalid(format!(
+            "neither 'H' (tal) nor 'data' (Zaragoza) found; top-level names: [{}]; \
+             {OTHER_HDF5_HINT}",
+            names.join(", ")
+        )))
+    }
+}
+
+/// Reads a tal capture (see the module docs).
+pub fn read_tal(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    let ctx = Ctx { path, fmt: TAL };
+    let file = h5::File::open(path).map_err(|e| ctx.h5("opening the file", e))?;
+    tal_from_file(&file, path, opts)
+}
+
+/// Reads a Zaragoza NLOS dataset capture (see the module docs).
+pub fn read_zaragoza(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    let ctx = Ctx { path, fmt: ZAR };
+    let file = h5::File::open(path).map_err(|e| ctx.h5("opening the file", e))?;
+    zaragoza_from_file(&file, path, opts)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dataset helpers
+
+fn dataset(file: &h5::File, name: &str, ctx: Ctx<'_>) -> Result<h5::Dataset, CaptureError> {
+    if !file.link_exists(name) {
+        return Err(ctx.invalid(format!("dataset '{name}' is missing")));
+    }
+    file.dataset(name)
+        .map_err(|e| ctx.h5(&format!("opening dataset '{name}'"), e))
+}
+
+fn opt_dataset(
+    file: &h5::File,
+    name: &str,
+    ctx: Ctx<'_>,
+) -> Result<Option<h5::Dataset>, CaptureError> {
+    if !file.link_exists(name) {
+        return Ok(None);
+    }
+    let ds = dataset(file, name, ctx)?;
+    // h5py writes `None` as an empty (null-dataspace) dataset.
+    let null = ds.space().map(|s| s.is_null()).unwrap_or(false);
+    Ok((!null).then_some(ds))
+}
+
+/// All values of a numeric dataset as f64 (any shape).
+fn read_f64(ds: &h5::Dataset, name: &str, ctx: Ctx<'_>) -> Result<Vec<f64>, CaptureError> {
+    ds.read_raw::<f64>()
+        .map_err(|e| ctx.invalid(format!("'{name}' is not numeric: {e}")))
+}
+
+/// One finite value (shape `()`, `(1,)`, `(1, 1)`, …).
+fn read_scalar(
+    ds: &h5::Dataset,
+    name: &str,
+    unit: &str,
+    ctx: Ctx<'_>,
+) -> Result<f64, CaptureError> {
+    let v = read_f64(ds, name, ctx)?;
+    match v.as_slice() {
+        [x] if x.is_finite() => Ok(*x),
+        [x] => Err(ctx.core(NlosError::NonFinite {
+            what: "HDF5 scalar (see the message prefix for its name)",
+            value: format!("{name} = {x} {unit}"),
+            index: vec![],
+        })),
+        _ => Err(ctx.invalid(format!(
+            "'{name}' ({unit}) must hold one value, it has shape {:?}",
+            ds.shape()
+        ))),
+    }
+}
+
+/// Three finite values (a point, m).
+fn read_point(ds: &h5::Dataset, name: &str, ctx: Ctx<'_>) -> Result<[f64; 3], CaptureError> {
+    let v = read_f64(ds, name, ctx)?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|a| a.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(ctx.invalid(format!(
+            "'{name}' must be one finite point (3 values, m), got shape {:?} values {:?}",
+            ds.shape(),
+            v.iter().take(6).collect::<Vec<_>>()
+        ))),
+    }
+}
+
+/// A boolean flag stored as an HDF5 bool enum (h5py) or a number (nonzero = true).
+fn read_flag(ds: &h5::Dataset, name: &str, ctx: Ctx<'_>) -> Result<bool, CaptureError> {
+    if let Ok(v) = ds.read_raw::<bool>()
+        && v.len() == 1
+    {
+        return Ok(v[0]);
+    }
+    let v = read_f64(ds, name, ctx)?;
+    match v.as_slice() {
+        [x] if x.is_finite() => Ok(*x != 0.0),
+        _ => Err(ctx.invalid(format!(
+            "'{name}' must be one boolean, got shape {:?}",
+            ds.shape()
+        ))),
+    }
+}
+
+/// The member names of an enum dataset, or `None` if it is not an enum.
+fn enum_members(ds: &h5::Dataset) -> Option<Vec<(String, u64)>> {
+    match ds.dtype().ok()?.to_descriptor().ok()? {
+        TypeDescriptor::Enum(e) => Some(e.members.into_iter().map(|m| (m.name, m.value)).collect()),
+        _ => None,
+    }
+}
+
+/// A tal enum decoded by member name (see the module docs). `known` lists the names of `T`.
+fn read_tal_enum<T: h5::H5Type + Copy>(
+    ds: &h5::Dataset,
+    name: &str,
+    known: &[&str],
+    ctx: Ctx<'_>,
+) -> Result<Result<T, i64>, CaptureError> {
+    if let Some(members) = enum_members(ds) {
+        let unknown: Vec<String> = members
+            .iter()
+            .filter(|(n, _)| !known.contains(&n.as_str()))
+            .map(|(n, v)| format!("{n} = {v}"))
+            .collect();
+        if !unknown.is_empty() {
+            return Err(ctx.unsupported(format!(
+                "'{name}' is an enum with members unknown to this reader: [{}] (known: [{}])",
+                unknown.join(", "),
+                known.join(", ")
+            )));
+        }
+        let v = ds
+            .read_raw::<T>()
+            .map_err(|e| ctx.invalid(format!("'{name}': cannot decode the enum: {e}")))?;
+        return match v.as_slice() {
+            [x] => Ok(Ok(*x)),
+            _ => Err(ctx.invalid(format!(
+                "'{name}' must hold one value, it has shape {:?}",
+                ds.shape()
+            ))),
+        };
+    }
+    let v = read_f64(ds, name, ctx)?;
+    match v.as_slice() {
+        [x] if x.is_finite() && x.fract() == 0.0 => Ok(Err(*x as i64)),
+        _ => Err(ctx.invalid(format!(
+            "'{name}' must be one enum or integer value, got shape {:?}",
+            ds.shape()
+        ))),
+    }
+}
+
+/// Reads a whole numeric dataset as f32 after the memory check (`elements` of 4 bytes).
+fn read_f32_checked(
+    ds: &h5::Dataset,
+    name: &str,
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+) -> Result<Vec<f32>, CaptureError> {
+    let sh = ds.shape();
+    let count = sh
+        .iter()
+        .try_fold(1u64, |a, &d| a.checked_mul(d as u64))
+        .unwrap_or(u64::MAX);
+    let needed = count.saturating_mul(4);
+    if needed > opts.max_bytes {
+        return Err(ctx.core(NlosError::TooLarge {
+            what: "HDF5 capture dataset as f32",
+            needed_bytes: needed,
+            limit_bytes: opts.max_bytes,
+        }));
+    }
+    ds.read_raw::<f32>()
+        .map_err(|e| ctx.invalid(format!("'{name}' cannot be read as float32 counts: {e}")))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Wall grid
+
+/// How the file's `(n0, n1)` sensor array maps onto the ascending `(ny, nx)` wall.
+#[derive(Debug, Clone, Copy)]
+struct WallMap {
+    wall: Grid2,
+    /// Which file axis (0 or 1) carries x.
+    x_axis: usize,
+    flip_x: bool,
+    flip_y: bool,
+}
+
+impl WallMap {
+    /// The file's `(i0, i1)` for output `(iy, ix)`.
+    fn source(&self, iy: usize, ix: usize) -> (usize, usize) {
+        let (nx, ny) = (self.wall.x.len(), self.wall.y.len());
+        let rx = if self.flip_x { nx - 1 - ix } else { ix };
+        let ry = if self.flip_y { ny - 1 - iy } else { iy };
+        if self.x_axis == 0 { (rx, ry) } else { (ry, rx) }
+    }
+
+    fn describe(&self, what: &str) -> String {
+        let dir = |f: bool| if f { "descending" } else { "ascending" };
+        format!(
+            "{what}: file axis {} = x ({} in the file), axis {} = y ({}); mapped to (ny, nx) = \
+             ({}, {}) with x and y ascending",
+            self.x_axis,
+            dir(self.flip_x),
+            1 - self.x_axis,
+            dir(self.flip_y),
+            self.wall.y.len(),
+            self.wall.x.len()
+        )
+    }
+}
+
+/// Checks that `g` (row-major `(n0, n1, 3)`, m) is a regular axis-aligned grid in the plane
+/// z = 0 and returns its mapping (see the module docs).
+fn regular_wall(
+    g: &[f64],
+    n0: usize,
+    n1: usize,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<WallMap, CaptureError> {
+    debug_assert_eq!(g.len(), n0 * n1 * 3);
+    let p = |i0: usize, i1: usize| {
+        let k = (i0 * n1 + i1) * 3;
+        [g[k], g[k + 1], g[k + 2]]
+    };
+    if let Some(k) = g.iter().position(|v| !v.is_finite()) {
+        return Err(ctx.core(NlosError::NonFinite {
+            what: "sensor grid positions (i0, i1, xyz)",
+            value: g[k].to_string(),
+            index: vec![k / 3 / n1, k / 3 % n1, k % 3],
+        }));
+    }
+    if n0 * n1 < 2 {
+        return Err(ctx.unsupported(
+            "the sensor grid has a single point: a wall grid needs at least 2 points",
+        ));
+    }
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1]];
+    let v0 = (n0 > 1).then(|| sub(p(n0 - 1, 0), p(0, 0)));
+    let v1 = (n1 > 1).then(|| sub(p(0, n1 - 1), p(0, 0)));
+    let x_dominant = |v: [f64; 2]| v[0].abs() >= v[1].abs();
+    let x_axis = match (v0, v1) {
+        (Some(a), Some(b)) => {
+            if x_dominant(a) == x_dominant(b) {
+                let c = if x_dominant(a) { "x" } else { "y" };
+                return Err(ctx.unsupported(format!(
+                    "the sensor grid is not axis-aligned: both array axes run mainly along {c} \
+                     (axis 0 spans ({:.6}, {:.6}) m, axis 1 spans ({:.6}, {:.6}) m)",
+                    a[0], a[1], b[0], b[1]
+                )));
+            }
+            if x_dominant(a) { 0 } else { 1 }
+        }
+        (Some(a), None) => usize::from(!x_dominant(a)),
+        (None, Some(b)) => usize::from(x_dominant(b)),
+        (None, None) => unreachable!("n0 * n1 >= 2"),
+    };
+    let (nx, ny) = if x_axis == 0 { (n0, n1) } else { (n1, n0) };
+    // Position at raw (x index, y index).
+    let q = |rx: usize, ry: usize| {
+        if x_axis == 0 { p(rx, ry) } else { p(ry, rx) }
+    };
+    let o = q(0, 0);
+    let dx = if nx > 1 {
+        (q(nx - 1, 0)[0] - o[0]) / (nx - 1) as f64
+    } else {
+        0.0
+    };
+    let dy = if ny > 1 {
+        (q(0, ny - 1)[1] - o[1]) / (ny - 1) as f64
+    } else {
+        0.0
+    };
+    let mut scale = (dx.abs() * (nx - 1) as f64).max(dy.abs() * (ny - 1) as f64);
+    for v in g.chunks_exact(3) {
+        scale = scale.max(v[0].abs()).max(v[1].abs());
+    }
+    let tol = GRID_REL_TOL * scale;
+    // Largest deviations: (value, raw x index, raw y index).
+    let mut worst = [(0.0f64, 0usize, 0usize); 3];
+    for ry in 0..ny {
+        for rx in 0..nx {
+            let v = q(rx, ry);
+            let dev = [
+                v[0] - (o[0] + rx as f64 * dx),
+                v[1] - (o[1] + ry as f64 * dy),
+                v[2],
+            ];
+            for (w, d) in worst.iter_mut().zip(dev) {
+                if d.abs() > w.0.abs() {
+                    *w = (d, rx, ry);
+                }
+            }
+        }
+    }
+    if worst[2].0.abs() > tol {
+        let (zmin, zmax) = g
+            .chunks_exact(3)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v[2]), b.max(v[2]))
+            });
+        return Err(ctx.unsupported(format!(
+            "the sensor grid is not in the wall plane z = 0: z spans {zmin} .. {zmax} m \
+             (tolerance {tol:.3e} m); only relay walls in the plane z = 0 are supported"
+        )));
+    }
+    for (c, name, n_along, d) in [(0usize, "x", nx, dx), (1, "y", ny, dy)] {
+        let (dev, rx, ry) = worst[c];
+        if dev.abs() <= tol {
+            continue;
+        }
+        // Deviation that grows along the other axis means a rotated grid, otherwise the
+        // spacing is not uniform.
+        let (other_len, along_idx) = if c == 0 { (ny, rx) } else { (nx, ry) };
+        let drift = if c == 0 {
+            q(0, ny - 1)[0] - o[0]
+        } else {
+            q(nx - 1, 0)[1] - o[1]
+        };
+        if other_len > 1 && drift.abs() > tol {
+            return Err(ctx.unsupported(format!(
+                "the sensor grid is not axis-aligned: {name} changes by {drift:.3e} m along the \
+                 other axis (tolerance {tol:.3e} m)"
+            )));
+        }
+        return Err(ctx.unsupported(format!(
+            "the sensor grid spacing along {name} is not uniform: point {along_idx} of {n_along} \
+             is {dev:.3e} m off the uniform spacing {d:.6e} m (tolerance {tol:.3e} m, relative \
+             {GRID_REL_TOL:e})"
+        )));
+    }
+    let (sx, sy) = match (nx > 1, ny > 1) {
+        (true, true) => (dx.abs(), dy.abs()),
+        (true, false) => {
+            notes.push("one-row sensor grid: y spacing set to the x spacing".into());
+            (dx.abs(), dx.abs())
+        }
+        _ => {
+            notes.push("one-column sensor grid: x spacing set to the y spacing".into());
+            (dy.abs(), dy.abs())
+        }
+    };
+    let cx = o[0] + 0.5 * (nx - 1) as f64 * dx;
+    let cy = o[1] + 0.5 * (ny - 1) as f64 * dy;
+    let gx = Grid1::new(nx, sx, cx).map_err(|e| ctx.core(e))?;
+    let gy = Grid1::new(ny, sy, cy).map_err(|e| ctx.core(e))?;
+    Ok(WallMap {
+        wall: Grid2::new(gx, gy),
+        x_axis,
+        flip_x: dx < 0.0,
+        flip_y: dy < 0.0,
+    })
+}
+
+/// Grid positions of a `(n0, n1, 3)` or `(3, n0, n1)` dataset as row-major `(n0, n1, 3)`.
+fn grid_positions(
+    ds: &h5::Dataset,
+    name: &str,
+    channels_first: bool,
+    ctx: Ctx<'_>,
+) -> Result<Vec<f64>, CaptureError> {
+    let v = read_f64(ds, name, ctx)?;
+    if !channels_first {
+        return Ok(v);
+    }
+    let sh = ds.shape();
+    let (n0, n1) = (sh[1], sh[2]);
+    let mut out = vec![0.0; v.len()];
+    for c in 0..3 {
+        for i in 0..n0 * n1 {
+            out[i * 3 + c] = v[c * n0 * n1 + i];
+        }
+    }
+    Ok(out)
+}
+
+/// Removes the first and last bounces (see the module docs) in place.
+fn remove_bounces(
+    data: &mut Array3<f32>,
+    wall: &Grid2,
+    acquisition: Acquisition,
+    sensor_origin: [f64; 3],
+    laser_origin: [f64; 3],
+    bin_m: f64,
+    notes: &mut Vec<String>,
+) {
+    let dist = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    let (ny, nx, nt) = data.dim();
+    let (mut dmin, mut dmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut kmin, mut kmax) = (usize::MAX, 0usize);
+    for iy in 0..ny {
+        for ix in 0..nx {
+            let sp = [wall.x.coord(ix), wall.y.coord(iy), 0.0];
+            let spot = match acquisition {
+                Acquisition::Confocal => sp,
+                Acquisition::NonConfocal { laser } => laser,
+            };
+            let d = dist(laser_origin, spot) + dist(sensor_origin, sp);
+            dmin = dmin.min(d);
+            dmax = dmax.max(d);
+            let k = (d / bin_m).round().max(0.0) as usize;
+            kmin = kmin.min(k);
+            kmax = kmax.max(k);
+            let mut lane = data.slice_mut(s![iy, ix, ..]);
+            for b in 0..nt {
+                lane[b] = if b + k < nt { lane[b + k] } else { 0.0 };
+            }
+        }
+    }
+    notes.push(format!(
+        "first and last bounces removed: laser origin -> laser spot plus sensor point -> sensor \
+         origin = {dmin:.6} .. {dmax:.6} m, each response moved {kmin} .. {kmax} bins earlier \
+         (rounded to whole bins: at most half a bin off)"
+    ));
+}
+
+/// `data[iy, ix, b]` from a source indexed by `(file i0, file i1, b)`.
+fn map_to_wall(map: &WallMap, nt: usize, src: impl Fn(usize, usize, usize) -> f32) -> Array3<f32> {
+    let (ny, nx) = map.wall.shape();
+    let mut out = Array3::<f32>::zeros((ny, nx, nt));
+    for iy in 0..ny {
+        for ix in 0..nx {
+            let (i0, i1) = map.source(iy, ix);
+            for b in 0..nt {
+                out[[iy, ix, b]] = src(i0, i1, b);
+            }
+        }
+    }
+    out
+}
+
+fn resolve_file_bin(bin_m: f64, opts: &ReadOptions, notes: &mut Vec<String>) -> (f64, TimeSource) {
+    capture_io::resolve_bin(
+        Some(TimeValue {
+            value: bin_m,
+            unit: TimeUnit::Metres,
+        }),
+        opts,
+        None,
+        notes,
+    )
+    .expect("a file value is given")
+}
+
+// ---------------------------------------------------------------------------------------------
+// tal
+
+/// tal `H_format` values after decoding.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum HFormat {
+    TSxSy,
+    TLxLySxSy,
+    Other(&'static str),
+    Number(i64),
+}
+
+fn tal_from_file(
+    file: &h5::File,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<CaptureFile, CaptureError> {
+    let ctx = Ctx { path, fmt: TAL };
+    let mut notes = Vec::new();
+    let h = dataset(file, "H", ctx)?;
+    let hs = h.shape();
+    let hf_ds = dataset(file, "H_format", ctx)?;
+    const HF_NAMES: [&str; 6] = [
+        "UNKNOWN",
+        "T_Sx_Sy",
+        "T_Lx_Ly_Sx_Sy",
+        "T_Si",
+        "T_Li_Si",
+        "T_Si_Li",
+    ];
+    let hformat = match read_tal_enum::<HFormatAnyVersion>(&hf_ds, "H_format", &HF_NAMES, ctx)? {
+        Ok(HFormatAnyVersion::TSxSy) => HFormat::TSxSy,
+        Ok(HFormatAnyVersion::TLxLySxSy) => HFormat::TLxLySxSy,
+        Ok(HFormatAnyVersion::Unknown) => HFormat::Other("UNKNOWN"),
+        Ok(HFormatAnyVersion::TSi) => HFormat::Other("T_Si"),
+        Ok(HFormatAnyVersion::TLiSi) => HFormat::Other("T_Li_Si"),
+        Ok(HFormatAnyVersion::TSiLi) => HFormat::Other("T_Si_Li"),
+        Err(1) => HFormat::TSxSy,
+        Err(0) if hs.len() == 3 => {
+            notes.push(
+                "H_format is the plain integer 0 with a 3-D H: read as T_Sx_Sy of the oldest tal \
+                 numbering (0 is UNKNOWN in the current one)"
+                    .into(),
+            );
+            HFormat::TSxSy
+        }
+        Err(0) => HFormat::Other("UNKNOWN"),
+        Err(2) => HFormat::TLxLySxSy,
+        Err(3) => HFormat::Other("T_Si"),
+        Err(4) => HFormat::Other("T_Li_Si"),
+        Err(n) => HFormat::Number(n),
+    };
+    // (T, n0, n1) of H, accepting a single laser point in T_Lx_Ly_Sx_Sy.
+    let (nt, n0, n1) = match (hformat, hs.as_slice()) {
+        (HFormat::TSxSy, &[t, a, b]) => (t, a, b),
+        (HFormat::TSxSy, _) => {
+            return Err(ctx.invalid(format!(
+                "H has shape {hs:?}; H_format T_Sx_Sy needs 3 axes (T, Sx, Sy)"
+            )));
+        }
+        (HFormat::TLxLySxSy, &[t, 1, 1, a, b]) => {
+            notes.push("H_format T_Lx_Ly_Sx_Sy with a single laser point: read as T_Sx_Sy".into());
+            (t, a, b)
+        }
+        (HFormat::TLxLySxSy, _) => {
+            return Err(ctx.unsupported(format!(
+                "H_format T_Lx_Ly_Sx_Sy (exhaustive: a grid of laser points) with H of shape \
+                 {hs:?} is not supported; supported: T_Sx_Sy, confocal or one laser point"
+            )));
+        }
+        (HFormat::Other(name), _) => {
+            return Err(ctx.unsupported(format!(
+                "H_format {name} is not supported; supported: T_Sx_Sy (confocal or one laser \
+                 point)"
+            )));
+        }
+        (HFormat::Number(n), _) => {
+            return Err(ctx.unsupported(format!(
+                "H_format {n} is not a known tal format number (0 UNKNOWN, 1 T_Sx_Sy, 2 \
+                 T_Lx_Ly_Sx_Sy, 3 T_Si, 4 T_Li_Si); supported: T_Sx_Sy"
+            )));
+        }
+    };
+    if nt == 0 || n0 == 0 || n1 == 0 {
+        return Err(ctx.core(NlosError::Empty {
+            what: "tal H (T, Sx, Sy)",
+        }));
+    }
+    capture_io::check_size(path, [n0, n1, nt], opts.max_bytes)?;
+    for name in ["sensor_grid_format", "laser_grid_format"] {
+        if let Some(ds) = opt_dataset(file, name, ctx)? {
+            match read_tal_enum::<GridFormatTal>(&ds, name, &["UNKNOWN", "N_3", "X_Y_3"], ctx)? {
+                Ok(GridFormatTal::XY3) | Err(2) => {}
+                Ok(GridFormatTal::N3) | Err(1) => {
+                    return Err(ctx.unsupported(format!(
+                        "{name} N_3 (a list of points) is not supported; supported: X_Y_3"
+                    )));
+                }
+                Ok(GridFormatTal::Unknown) | Err(0) => {
+                    notes.push(format!("{name} is UNKNOWN (or 0): treated as X_Y_3"));
+                }
+                Err(n) => {
+                    return Err(ctx.unsupported(format!(
+                        "{name} = {n} is not a known tal grid format (1 N_3, 2 X_Y_3)"
+                    )));
+                }
+            }
+        }
+    }
+
+    let sg = dataset(file, "sensor_grid_xyz", ctx)?;
+    let sgs = sg.shape();
+    if sgs != [n0, n1, 3] {
+        return Err(ctx.core(NlosError::ShapeMismatch {
+            what: "tal sensor_grid_xyz (Sx, Sy, 3) vs H (T, Sx, Sy)",
+            expected: vec![n0, n1, 3],
+            got: sgs,
+        }));
+    }
+    let sgv = grid_positions(&sg, "sensor_grid_xyz", false, ctx)?;
+    let map = regular_wall(&sgv, n0, n1, ctx, &mut notes)?;
+    notes.push(map.describe("tal H (T, Sx, Sy) and sensor_grid_xyz"));
+
+    let lg = dataset(file, "laser_grid_xyz", ctx).map_err(|_| {
+        ctx.invalid(
+            "dataset 'laser_grid_xyz' is missing: it tells confocal (equal to \
+             sensor_grid_xyz) from single-laser (one point) captures",
+        )
+    })?;
+    let lgv = read_f64(&lg, "laser_grid_xyz", ctx)?;
+    let acquisition = if lgv.len() == sgv.len() && lg.shape() == sg.shape() {
+        // np.allclose defaults, as tal's is_confocal.
+        let close = lgv
+            .iter()
+            .zip(&sgv)
+            .all(|(a, b)| (a - b).abs() <= 1e-8 + 1e-5 * b.abs());
+        if !close {
+            return Err(ctx.unsupported(
+                "laser_grid_xyz has the sensor grid's shape but other positions (a paired, \
+                 non-confocal scan); supported: confocal (laser grid = sensor grid) or one laser \
+                 point",
+            ));
+        }
+        Acquisition::Confocal
+    } else if lgv.len() == 3 {
+        let laser = read_point(&lg, "laser_grid_xyz", ctx)?;
+        Acquisition::NonConfocal { laser }
+    } else {
+        return Err(ctx.unsupported(format!(
+            "laser_grid_xyz of shape {:?}: {} laser points that are not the sensor grid are \
+             not supported; supported: confocal (laser grid = sensor grid) or one laser point",
+            lg.shape(),
+            lgv.len() / 3
+        )));
+    };
+
+    let bin_m = read_scalar(&dataset(file, "delta_t", ctx)?, "delta_t", "m", ctx)?;
+    if bin_m <= 0.0 {
+        return Err(ctx.invalid(format!(
+            "delta_t = {bin_m} m: the bin width must be > 0 (m of optical path)"
+        )));
+    }
+    let t0_m = match opt_dataset(file, "t_start", ctx)? {
+        Some(ds) => read_scalar(&ds, "t_start", "m", ctx)?,
+        None => {
+            notes.push("t_start absent or empty: time origin 0 m".into());
+            0.0
+        }
+    };
+    let (bin_m, time_source) = resolve_file_bin(bin_m, opts, &mut notes);
+    let bounces = match opt_dataset(file, "t_accounts_first_and_last_bounces", ctx)? {
+        Some(ds) => read_flag(&ds, "t_accounts_first_and_last_bounces", ctx)?,
+        None => {
+            notes.push(
+                "t_accounts_first_and_last_bounces absent: assumed false (times start at the \
+                 wall)"
+                    .into(),
+            );
+            false
+        }
+    };
+
+    let raw = read_f32_checked(&h, "H", opts, ctx)?;
+    // H[b, i0, i1] at b·n0·n1 + i0·n1 + i1 (row-major (T, Sx, Sy)).
+    let mut data = map_to_wall(&map, nt, |i0, i1, b| raw[(b * n0 + i0) * n1 + i1]);
+    drop(raw);
+    capture_io::check_finite(path, &data)?;
+    if bounces {
+        let origin = |name: &str| -> Result<[f64; 3], CaptureError> {
+            let ds = opt_dataset(file, name, ctx)?.ok_or_else(|| {
+                ctx.invalid(format!(
+                    "t_accounts_first_and_last_bounces is true but '{name}' (device origin, m) \
+                     is missing: the first and last bounces cannot be removed"
+                ))
+            })?;
+            read_point(&ds, name, ctx)
+        };
+        let (so, lo) = (origin("sensor_xyz")?, origin("laser_xyz")?);
+        remove_bounces(&mut data, &map.wall, acquisition, so, lo, bin_m, &mut notes);
+    }
+    notes.push(format!(
+        "{}; time axis in metres of optical path",
+        acquisition.name()
+    ));
+    Ok(CaptureFile {
+        data,
+        wall: map.wall,
+        t0_m,
+        bin_m,
+        time_source,
+        acquisition,
+        format: CaptureFormat::TalHdf5,
+        notes,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Zaragoza
+
+/// Axis roles of a Zaragoza `data` array.
+#[derive(Debug, Clone, Copy)]
+struct ZLayout {
+    /// `data` is reversed (`(s0, s1, bounces, t, colors)`).
+    reversed: bool,
+    /// 7-D with two unit laser axes.
+    seven: bool,
+    nt: usize,
+    n0: usize,
+    n1: usize,
+    colors: usize,
+    bounces: usize,
+}
+
+fn zaragoza_from_file(
+    file: &h5::File,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<CaptureFile, CaptureError> {
+    let ctx = Ctx { path, fmt: ZAR };
+    let mut notes = Vec::new();
+    let data_ds = dataset(file, "data", ctx)?;
+    let ds_shape = data_ds.shape();
+    let pos = dataset(file, "cameraGridPositions", ctx)?;
+    let ps = pos.shape();
+    let expect = "data (colors, t, bounces, s1, s0) with cameraGridPositions (3, s1, s0), or both \
+                  reversed: data (s0, s1, bounces, t, colors) with cameraGridPositions (s0, s1, 3) \
+                  (7-D: two more laser axes of size 1)";
+    let layout = {
+        let d = &ds_shape;
+        let normal = ps.len() == 3
+            && ps[0] == 3
+            && (d.len() == 5 || d.len() == 7)
+            && d[3] == ps[1]
+            && d[4] == ps[2];
+        let reversed = ps.len() == 3 && ps[2] == 3 && (d.len() == 5 || d.len() == 7) && {
+            let o = d.len() - 5;
+            d[o] == ps[0] && d[o + 1] == ps[1]
+        };
+        if normal {
+            if d.len() == 7 && (d[5] != 1 || d[6] != 1) {
+                return Err(ctx.unsupported(format!(
+                    "data of shape {d:?} has {} x {} laser points (exhaustive capture); \
+                     supported: confocal or one laser point",
+                    d[5], d[6]
+                )));
+            }
+            ZLayout {
+                reversed: false,
+                seven: d.len() == 7,
+                nt: d[1],
+                n0: d[3],
+                n1: d[4],
+                colors: d[0],
+                bounces: d[2],
+            }
+        } else if reversed {
+            if d.len() == 7 && (d[0] != 1 || d[1] != 1) {
+                return Err(ctx.unsupported(format!(
+                    "data of shape {d:?} has {} x {} laser points (exhaustive capture); \
+                     supported: confocal or one laser point",
+                    d[0], d[1]
+                )));
+            }
+            let o = d.len() - 5;
+            ZLayout {
+                reversed: true,
+                seven: d.len() == 7,
+                nt: d[o + 3],
+                n0: d[o],
+                n1: d[o + 1],
+                colors: d[o + 4],
+                bounces: d[o + 2],
+            }
+        } else {
+            return Err(ctx.invalid(format!(
+                "data has shape {d:?} and cameraGridPositions {ps:?}; expected {expect}"
+            )));
+        }
+    };
+    let ZLayout {
+        nt,
+        n0,
+        n1,
+        colors,
+        bounces,
+        ..
+    } = layout;
+    if nt == 0 || n0 == 0 || n1 == 0 || colors == 0 || bounces == 0 {
+        return Err(ctx.core(NlosError::Empty {
+            what: "Zaragoza data axes",
+        }));
+    }
+    capture_io::check_size(path, [n0, n1, nt], opts.max_bytes)?;
+    if let Some(ds) = opt_dataset(file, "t", ctx)? {
+        let t = read_scalar(&ds, "t", "bins", ctx)?;
+        if t != nt as f64 {
+            return Err(ctx.invalid(format!(
+                "'t' says {t} bins but data's time axis has {nt} (data shape {ds_shape:?})"
+            )));
+        }
+    }
+    if let Some(ds) = opt_dataset(file, "cameraGridPoints", ctx)? {
+        let v = read_f64(&ds, "cameraGridPoints", ctx)?;
+        let mut a = v.clone();
+        a.sort_by(f64::total_cmp);
+        let mut b = vec![n0 as f64, n1 as f64];
+        b.sort_by(f64::total_cmp);
+        if a != b {
+            return Err(ctx.invalid(format!(
+                "cameraGridPoints {v:?} does not match the grid of data ({n0} x {n1})"
+            )));
+        }
+    }
+
+    let gv = grid_positions(&pos, "cameraGridPositions", !layout.reversed, ctx)?;
+    let map = regular_wall(&gv, n0, n1, ctx, &mut notes)?;
+    notes.push(map.describe(if layout.reversed {
+        "Zaragoza data (s0, s1, bounces, t, colors), file axes 0, 1 = data axes 0, 1"
+    } else {
+        "Zaragoza data (colors, t, bounces, s1, s0), file axes 0, 1 = data axes 3, 4"
+    }));
+
+    let confocal_flag = match opt_dataset(file, "isConfocal", ctx)? {
+        Some(ds) => Some(read_flag(&ds, "isConfocal", ctx)?),
+        None => None,
+    };
+    let acquisition = match (confocal_flag, layout.seven) {
+        (Some(true), true) => {
+            return Err(ctx.invalid(format!(
+                "isConfocal is 1 but data is 7-D {ds_shape:?} (laser axes): inconsistent"
+            )));
+        }
+        (Some(true), false) => Acquisition::Confocal,
+        (None, false) => {
+            notes.push("isConfocal absent: 5-D data read as confocal".into());
+            Acquisition::Confocal
+        }
+        (_, _) => {
+            let lg = dataset(file, "laserGridPositions", ctx)?;
+            let lgv = read_f64(&lg, "laserGridPositions", ctx)?;
+            if lgv.len() != 3 {
+                return Err(ctx.unsupported(format!(
+                    "non-confocal capture with laserGridPositions of shape {:?} ({} points); \
+                     supported: confocal or one laser point",
+                    lg.shape(),
+                    lgv.len() / 3
+                )));
+            }
+            Acquisition::NonConfocal {
+                laser: read_point(&lg, "laserGridPositions", ctx)?,
+            }
+        }
+    };
+
+    let bin_m = read_scalar(&dataset(file, "deltaT", ctx)?, "deltaT", "m", ctx)?;
+    if bin_m <= 0.0 {
+        return Err(ctx.invalid(format!(
+            "deltaT = {bin_m} m: the bin width must be > 0 (m of optical path)"
+        )));
+    }
+    let t0_m = match opt_dataset(file, "t0", ctx)? {
+        Some(ds) => read_scalar(&ds, "t0", "m", ctx)?,
+        None => {
+            notes.push("t0 absent: time origin 0 m".into());
+            0.0
+        }
+    };
+    let (bin_m, time_source) = resolve_file_bin(bin_m, opts, &mut notes);
+    let origin = |name: &str| -> Result<[f64; 3], CaptureError> {
+        let ds = opt_dataset(file, name, ctx)?.ok_or_else(|| {
+            ctx.invalid(format!(
+                "'{name}' (device origin, m) is missing: Zaragoza times include the first and \
+                 last bounces, which cannot be removed without it"
+            ))
+        })?;
+        read_point(&ds, name, ctx)
+    };
+    let (so, lo) = (origin("cameraPosition")?, origin("laserPosition")?);
+
+    // Sum colours and bounces one hyperslab at a time: memory stays at two (t, s0, s1) arrays.
+    let slab_bytes = (nt as u64) * (n0 as u64) * (n1 as u64) * 4;
+    if slab_bytes.saturating_mul(2) > opts.max_bytes {
+        return Err(ctx.core(NlosError::TooLarge {
+            what: "Zaragoza capture: summed counts plus one (colour, bounce) slab as f32",
+            needed_bytes: slab_bytes.saturating_mul(2),
+            limit_bytes: opts.max_bytes,
+        }));
+    }
+    // acc[(b·n0 + i0)·n1 + i1] for the normal layout, [(i0·n1 + i1)·nt + b] reversed.
+    let mut acc = vec![0.0f32; nt * n0 * n1];
+    for c in 0..colors {
+        for k in 0..bounces {
+            let slab: ArrayD<f32> = match (layout.reversed, layout.seven) {
+                (false, false) => data_ds.read_slice(s![c, .., k, .., ..]),
+                (false, true) => data_ds.read_slice(s![c, .., k, .., .., 0, 0]),
+                (true, false) => data_ds.read_slice(s![.., .., k, .., c]),
+                (true, true) => data_ds.read_slice(s![0, 0, .., .., k, .., c]),
+            }
+            .map_err(|e| ctx.h5(&format!("reading data (colour {c}, bounce {k})"), e))?;
+            let slab = slab.as_standard_layout();
+            let sl = slab.as_slice().expect("standard layout");
+            if sl.len() != acc.len() {
+                return Err(ctx.invalid(format!(
+                    "data slab has {} values, expected {}",
+                    sl.len(),
+                    acc.len()
+                )));
+            }
+            for (a, v) in acc.iter_mut().zip(sl) {
+                *a += v;
+            }
+        }
+    }
+    if colors * bounces > 1 {
+        notes.push(format!(
+            "summed {colors} colour channel(s) and {bounces} bounce bin(s) of data"
+        ));
+    }
+    let mut data = if layout.reversed {
+        map_to_wall(&map, nt, |i0, i1, b| acc[(i0 * n1 + i1) * nt + b])
+    } else {
+        map_to_wall(&map, nt, |i0, i1, b| acc[(b * n0 + i0) * n1 + i1])
+    };
+    drop(acc);
+    capture_io::check_finite(path, &data)?;
+    remove_bounces(&mut data, &map.wall, acquisition, so, lo, bin_m, &mut notes);
+    notes.push(format!(
+        "{}; time axis in metres of optical path",
+        acquisition.name()
+    ));
+    Ok(CaptureFile {
+        data,
+        wall: map.wall,
+        t0_m,
+        bin_m,
+        time_source,
+        acquisition,
+        format: CaptureFormat::ZaragozaHdf5,
+        notes,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writer
+
+/// Writes `capture` as a tal HDF5 capture (layout in the module docs), atomically: a temporary
+/// file in the same folder renamed onto `path`. Refuses a capture whose data shape does not
+/// match its wall grid, an empty time axis, a non-finite or non-positive bin width, a
+/// non-finite `t0_m`, laser position or count.
+pub fn write_tal(path: &Path, capture: &CaptureFile) -> Result<(), CaptureError> {
+    let ctx = Ctx { path, fmt: TAL };
+    let (ny, nx, nt) = capture.data.dim();
+    if capture.wall.shape() != (ny, nx) {
+        return Err(ctx.core(NlosError::ShapeMismatch {
+            what: "capture data (ny, nx, nt) vs wall grid (ny, nx)",
+            expected: vec![capture.wall.y.len(), capture.wall.x.len(), nt],
+            got: vec![ny, nx, nt],
+        }));
+    }
+    if nt == 0 {
+        return Err(ctx.core(NlosError::Empty {
+            what: "capture time axis",
+        }));
+    }
+    if !(capture.bin_m.is_finite() && capture.bin_m > 0.0) {
+        return Err(ctx.core(NlosError::InvalidParameter {
+            name: "bin width (m of optical path)",
+            value: capture.bin_m.to_string(),
+            range: "finite, > 0",
+        }));
+    }
+    if !capture.t0_m.is_finite() {
+        return Err(ctx.core(NlosError::InvalidParameter {
+            name: "time origin t0 (m of optical path)",
+            value: capture.t0_m.to_string(),
+            range: "finite",
+        }));
+    }
+    if let Acquisition::NonConfocal { laser } = capture.acquisition
+        && laser.iter().any(|v| !v.is_finite())
+    {
+        return Err(ctx.core(NlosError::InvalidParameter {
+            name: "laser position (m)",
+            value: format!("{laser:?}"),
+            range: "finite",
+        }));
+    }
+    capture_io::check_finite(path, &capture.data)?;
+
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "capture.hdf5".into());
+    let tmp: PathBuf = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let result = write_tal_file(&tmp, capture, ctx).and_then(|()| {
+        fs::rename(&tmp, path).map_err(|source| CaptureError::Io {
+            path: path.to_path_buf(),
+            op: "cannot move the written HDF5 file into place",
+            source,
+        })
+    });
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn write_tal_file(tmp: &Path, c: &CaptureFile, ctx: Ctx<'_>) -> Result<(), CaptureError> {
+    let (ny, nx, nt) = c.data.dim();
+    let e = |what: &'static str| move |err: h5::Error| ctx.h5(what, err);
+    let file = h5::File::create(tmp).map_err(e("creating the file"))?;
+    // H[b, ix, iy] = data[iy, ix, b].
+    let h = Array3::from_shape_fn((nt, nx, ny), |(b, ix, iy)| c.data[[iy, ix, b]]);
+    file.new_dataset_builder()
+        .with_data(&h)
+        .create("H")
+        .map_err(e("writing H"))?;
+    drop(h);
+    let grid = Array3::from_shape_fn((nx, ny, 3), |(ix, iy, k)| match k {
+        0 => c.wall.x.coord(ix) as f32,
+        1 => c.wall.y.coord(iy) as f32,
+        _ => 0.0,
+    });
+    let normals = |a: usize, b: usize| {
+        Array3::from_shape_fn((a, b, 3), |(_, _, k)| if k == 2 { 1.0f32 } else { 0.0 })
+    };
+    let (laser_grid, laser_normals) = match c.acquisition {
+        Acquisition::Confocal => (grid.clone(), normals(nx, ny)),
+        Acquisition::NonConfocal { laser } => (
+            Array3::from_shape_fn((1, 1, 3), |(_, _, k)| laser[k] as f32),
+            normals(1, 1),
+        ),
+    };
+    let f32_sets = [
+        ("sensor_grid_xyz", &grid),
+        ("sensor_grid_normals", &normals(nx, ny)),
+        ("laser_grid_xyz", &laser_grid),
+        ("laser_grid_normals", &laser_normals),
+    ];
+    for (n, a) in f32_sets {
+        file.new_dataset_builder()
+            .with_data(a)
+            .create(n)
+            .map_err(|err| ctx.h5(&format!("writing {n}"), err))?;
+    }
+    file.new_dataset::<HFormatTal>()
+        .shape([1])
+        .create("H_format")
+        .and_then(|d| d.write_raw(&[HFormatTal::TSxSy][..]))
+        .map_err(e("writing H_format"))?;
+    for n in ["sensor_grid_format", "laser_grid_format"] {
+        file.new_dataset::<GridFormatTal>()
+            .shape([1])
+            .create(n)
+            .and_then(|d| d.write_raw(&[GridFormatTal::XY3][..]))
+            .map_err(|err| ctx.h5(&format!("writing {n}"), err))?;
+    }
+    for (n, v) in [("delta_t", c.bin_m), ("t_start", c.t0_m)] {
+        file.new_dataset::<f64>()
+            .shape(())
+            .create(n)
+            .and_then(|d| d.write_scalar(&v))
+            .map_err(|err| ctx.h5(&format!("writing {n}"), err))?;
+    }
+    file.new_dataset::<bool>()
+        .shape(())
+        .create("t_accounts_first_and_last_bounces")
+        .and_then(|d| d.write_scalar(&false))
+        .map_err(e("writing t_accounts_first_and_last_bounces"))?;
+    let acq = match c.acquisition {
+        Acquisition::Confocal => serde_json::json!("confocal"),
+        Acquisition::NonConfocal { laser } => serde_json::json!({ "laser_m": laser }),
+    };
+    // JSON is valid YAML, which tal parses with yaml.load.
+    let info = serde_json::json!({
+        "original_format": "nlos",
+        "writer": format!("nlos-cli {}", env!("CARGO_PKG_VERSION")),
+        "acquisition": acq,
+        "source_format": c.format.name(),
+        "notes": c.notes,
+    });
+    let text = serde_json::to_string_pretty(&info).expect("plain data serialises");
+    let text = VarLenUnicode::from_str(&text)
+        .map_err(|err| ctx.invalid(format!("scene_info text: {err}")))?;
+    file.new_dataset::<VarLenUnicode>()
+        .shape(())
+        .create("scene_info")
+        .and_then(|d| d.write_scalar(&text))
+        .map_err(e("writing scene_info"))?;
+    file.close().map_err(e("closing the file"))?;
+    Ok(())
+}

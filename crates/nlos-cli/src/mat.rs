@@ -1,1 +1,616 @@
 //! MATLAB MAT v5 reader (numeric arrays, zlib-compressed elements).
+//!
+//! Reads Level 5 MAT-files (what MATLAB writes with `save -v6` / `-v7`, and `scipy.io.savemat`):
+//! the 128-byte header (text, subsystem offset, version, endian indicator `IM` / `MI`), then data
+//! elements, each an 8-byte tag (type, byte count) or a small element (byte count and type packed
+//! in 4 bytes, data in the next 4), padded to 8 bytes. `miCOMPRESSED` elements are zlib streams
+//! holding one element each.
+//!
+//! Every `miMATRIX` of a numeric class (double, single, int8 … uint64, logical) becomes a
+//! [`MatVariable`] whose data is an `ArrayD<f64>` in MATLAB's logical index order: the shape is
+//! the one MATLAB reports (`size(a)`, at least 2 axes) and element `[i, j, k]` is MATLAB's
+//! `a(i+1, j+1, k+1)` (the column-major disk order is kept as the array's memory layout, so no
+//! copy is made). The stored element type may be narrower than the class (MATLAB stores doubles
+//! as `uint8`, `int16`, … when that is lossless): every stored miType is converted. int64 /
+//! uint64 values above 2^53 lose precision in f64.
+//!
+//! Not read: complex arrays (an error naming the variable: the NLOS captures are real counts),
+//! sparse arrays, and cell / struct / object / char / function-handle variables, which are
+//! skipped and listed in [`MatFile::skipped`] (an error only when asked for by name with
+//! [`MatFile::get`]).
+//!
+//! MAT v7.3 files are HDF5 containers: they are detected (header text `MATLAB 7.3` or the HDF5
+//! signature at byte 512) and refused with a message saying how to proceed.
+//!
+//! Malformed input never panics: every length is checked against the bytes present, element
+//! counts against the declared dimensions, and a compressed element is inflated at most to the
+//! size its inner tag declares (and at most [`MAX_INFLATE_RATIO`] times its compressed size).
+//!
+//! Format reference: MathWorks, "MAT-File Format" (matfile_format.pdf), chapter 1.
+
+use std::fs;
+use std::io::Read;
+use std::path::Path;
+
+use ndarray::{ArrayD, IxDyn, ShapeBuilder};
+
+/// The HDF5 file signature (at byte 0 of an HDF5 file, at byte 512 of a MAT v7.3 file).
+pub const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
+/// zlib cannot compress better than about 1032:1, so a stream inflating to more is corrupt.
+pub const MAX_INFLATE_RATIO: usize = 1032;
+/// Most dimensions a variable may have (MATLAB has no limit, NLOS data has 2 to 7).
+const MAX_DIMS: usize = 32;
+/// Deepest `miCOMPRESSED` / `miMATRIX` nesting followed.
+const MAX_NESTING: usize = 4;
+
+// miTypes (MAT-File Format, table 1-1).
+const MI_INT8: u32 = 1;
+const MI_UINT8: u32 = 2;
+const MI_INT16: u32 = 3;
+const MI_UINT16: u32 = 4;
+const MI_INT32: u32 = 5;
+const MI_UINT32: u32 = 6;
+const MI_SINGLE: u32 = 7;
+const MI_DOUBLE: u32 = 9;
+const MI_INT64: u32 = 12;
+const MI_UINT64: u32 = 13;
+const MI_MATRIX: u32 = 14;
+const MI_COMPRESSED: u32 = 15;
+
+/// Everything that can go wrong reading a MAT file. Messages start with the file name.
+#[derive(Debug, thiserror::Error)]
+pub enum MatError {
+    /// The file could not be read.
+    #[error("{name}: cannot read: {source}")]
+    Io {
+        /// The file name used in messages.
+        name: String,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The bytes are not a well-formed MAT v5 file.
+    #[error("{name}: malformed MAT v5 file: {detail}")]
+    Malformed {
+        /// The file name used in messages.
+        name: String,
+        /// What is wrong, with the byte offset where it helps.
+        detail: String,
+    },
+    /// A MAT v7.3 (HDF5-based) file.
+    #[error(
+        "{name}: this is a MAT v7.3 file, which is an HDF5 container, not MAT v5; re-save it \
+         in MATLAB with `save(name, vars..., '-v7')` (or read it with h5py and write NPY + JSON \
+         sidecar)"
+    )]
+    V73 {
+        /// The file name used in messages.
+        name: String,
+    },
+    /// Something valid but outside what this reader handles (complex, sparse, …).
+    #[error("{name}: unsupported MAT content: {detail}")]
+    Unsupported {
+        /// The file name used in messages.
+        name: String,
+        /// What is not supported.
+        detail: String,
+    },
+    /// A variable asked for by name is absent or not numeric.
+    #[error("{name}: variable '{var}' {detail}")]
+    Variable {
+        /// The file name used in messages.
+        name: String,
+        /// The variable name.
+        var: String,
+        /// Why it cannot be returned.
+        detail: String,
+    },
+}
+
+/// The MATLAB class of a numeric variable (`class(a)`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MatClass {
+    /// `double`.
+    Double,
+    /// `single`.
+    Single,
+    /// `int8`.
+    Int8,
+    /// `uint8`.
+    Uint8,
+    /// `int16`.
+    Int16,
+    /// `uint16`.
+    Uint16,
+    /// `int32`.
+    Int32,
+    /// `uint32`.
+    Uint32,
+    /// `int64`.
+    Int64,
+    /// `uint64`.
+    Uint64,
+    /// `logical` (stored as uint8).
+    Logical,
+}
+
+impl MatClass {
+    /// MATLAB's name of the class.
+    pub fn name(self) -> &'static str {
+        match self {
+            MatClass::Double => "double",
+            MatClass::Single => "single",
+            MatClass::Int8 => "int8",
+            MatClass::Uint8 => "uint8",
+            MatClass::Int16 => "int16",
+            MatClass::Uint16 => "uint16",
+            MatClass::Int32 => "int32",
+            MatClass::Uint32 => "uint32",
+            MatClass::Int64 => "int64",
+            MatClass::Uint64 => "uint64",
+            MatClass::Logical => "logical",
+        }
+    }
+}
+
+/// One numeric variable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatVariable {
+    /// The variable name.
+    pub name: String,
+    /// Its MATLAB class.
+    pub class: MatClass,
+    /// The values, in MATLAB's logical index order (see the module docs), converted to f64.
+    pub data: ArrayD<f64>,
+}
+
+/// The numeric variables of a MAT v5 file, in file order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatFile {
+    /// The descriptive header text (trailing spaces removed).
+    pub header_text: String,
+    /// The numeric variables read.
+    pub variables: Vec<MatVariable>,
+    /// Variables skipped, with the reason (e.g. `("s", "struct")`).
+    pub skipped: Vec<(String, String)>,
+}
+
+impl MatFile {
+    /// The numeric variable `var`, or an error saying it is missing (listing what the file
+    /// holds) or why it was skipped. `name` is the file name used in messages.
+    pub fn get(&self, var: &str, name: &str) -> Result<&MatVariable, MatError> {
+        if let Some(v) = self.variables.iter().find(|v| v.name == var) {
+            return Ok(v);
+        }
+        let detail = if let Some((_, why)) = self.skipped.iter().find(|(n, _)| n == var) {
+            format!("is a {why}, only numeric arrays are read")
+        } else {
+            let names: Vec<&str> = self.variables.iter().map(|v| v.name.as_str()).collect();
+            format!(
+                "is missing; numeric variables present: [{}]",
+                names.join(", ")
+            )
+        };
+        Err(MatError::Variable {
+            name: name.to_string(),
+            var: var.to_string(),
+            detail,
+        })
+    }
+
+    /// The numeric variable `var` if present.
+    pub fn find(&self, var: &str) -> Option<&MatVariable> {
+        self.variables.iter().find(|v| v.name == var)
+    }
+}
+
+/// True when `bytes` start like a MAT v5 / v7.3 file (header text `MATLAB 5.0 MAT-file` or
+/// `MATLAB 7.3 MAT-file`).
+pub fn looks_like_mat(bytes: &[u8]) -> bool {
+    bytes.starts_with(b"MATLAB 5.0 MAT-file") || bytes.starts_with(b"MATLAB 7.3 MAT-file")
+}
+
+/// Reads every numeric variable of the MAT v5 file at `path`.
+pub fn read_mat(path: &Path) -> Result<MatFile, MatError> {
+    let name = path.display().to_string();
+    let bytes = fs::read(path).map_err(|source| MatError::Io {
+        name: name.clone(),
+        source,
+    })?;
+    parse_mat(&bytes, &name)
+}
+
+/// Same as [`read_mat`], from the bytes of a file; `name` is used in messages.
+pub fn parse_mat(bytes: &[u8], name: &str) -> Result<MatFile, MatError> {
+    let malformed = |detail: String| MatError::Malformed {
+        name: name.to_string(),
+        detail,
+    };
+    let is_v73_text = bytes.starts_with(b"MATLAB 7.3");
+    let hdf5_at_512 = bytes.get(512..520) == Some(&HDF5_SIGNATURE[..]);
+    if is_v73_text || (hdf5_at_512 && bytes.starts_with(b"MATLAB")) {
+        return Err(MatError::V73 {
+            name: name.to_string(),
+        });
+    }
+    if bytes.len() < 128 {
+        return Err(malformed(format!(
+            "{} bytes, shorter than the 128-byte header",
+            bytes.len()
+        )));
+    }
+    let little = match &bytes[126..128] {
+        b"IM" => true,
+        b"MI" => false,
+        other => {
+            return Err(malformed(format!(
+                "bad endian indicator {other:?} at byte 126 (expected \"IM\" or \"MI\")"
+            )));
+        }
+    };
+    let rd = Reader { little };
+    let version = rd.u16(&bytes[124..126]);
+    if version != 0x0100 {
+        return Err(malformed(format!(
+            "header version 0x{version:04x}, expected 0x0100"
+        )));
+    }
+    let header_text = String::from_utf8_lossy(&bytes[..116])
+        .trim_end_matches([' ', '\0'])
+        .to_string();
+
+    let mut out = MatFile {
+        header_text,
+        variables: Vec::new(),
+        skipped: Vec::new(),
+    };
+    let ctx = Ctx { name, rd };
+    ctx.elements(&bytes[128..], 128, &mut out, 0)?;
+    Ok(out)
+}
+
+/// Endian-aware integer / float decoding.
+#[derive(Clone, Copy)]
+struct Reader {
+    little: bool,
+}
+
+impl Reader {
+    fn u16(self, b: &[u8]) -> u16 {
+        let a = [b[0], b[1]];
+        if self.little {
+            u16::from_le_bytes(a)
+        } else {
+            u16::from_be_bytes(a)
+        }
+    }
+
+    fn u32(self, b: &[u8]) -> u32 {
+        let a = [b[0], b[1], b[2], b[3]];
+        if self.little {
+            u32::from_le_bytes(a)
+        } else {
+            u32::from_be_bytes(a)
+        }
+    }
+
+    fn bytes8(self, b: &[u8]) -> [u8; 8] {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&b[..8]);
+        if !self.little {
+            a.reverse();
+        }
+        a
+    }
+}
+
+/// One data element: its type, its payload and the offset just past it (padding included).
+struct Element<'a> {
+    mi_type: u32,
+    data: &'a [u8],
+    next: usize,
+}
+
+/// The parsing context: file name for messages and byte order.
+struct Ctx<'n> {
+    name: &'n str,
+    rd: Reader,
+}
+
+impl Ctx<'_> {
+    fn malformed(&self, detail: String) -> MatError {
+        MatError::Malformed {
+            name: self.name.to_string(),
+            detail,
+        }
+    }
+
+    /// The element starting at `pos` of `buf`; `base` is `buf`'s offset in the file (for
+    /// messages).
+    fn element<'a>(&self, buf: &'a [u8], pos: usize, base: usize) -> Result<Element<'a>, MatError> {
+        let at = base + pos;
+        let tag = buf
+            .get(pos..pos + 8)
+            .filter(|_| pos.checked_add(8).is_some())
+            .ok_or_else(|| {
+                self.malformed(format!(
+                    "truncated element tag at byte {at} ({} bytes left)",
+                    buf.len().saturating_sub(pos)
+                ))
+            })?;
+        let word = self.rd.u32(&tag[..4]);
+        if word >> 16 != 0 {
+            // Small data element: byte count in the upper half, data in the tag's last 4 bytes.
+            let n = (word >> 16) as usize;
+            if n > 4 {
+                return Err(self.malformed(format!(
+                    "small element at byte {at} claims {n} bytes (at most 4)"
+                )));
+            }
+            return Ok(Element {
+                mi_type: word & 0xffff,
+                data: &tag[4..4 + n],
+                next: pos + 8,
+            });
+        }
+        let n = self.rd.u32(&tag[4..8]) as usize;
+        let start = pos + 8;
+        let left = buf.len() - start;
+        if n > left {
+            return Err(self.malformed(format!(
+                "element at byte {at} (type {word}) declares {n} bytes but only {left} remain \
+                 (truncated file?)"
+            )));
+        }
+        let end = start + n;
+        // Compressed elements are not padded; all others are padded to 8 bytes.
+        let next = if word == MI_COMPRESSED {
+            end
+        } else {
+            end.div_ceil(8).saturating_mul(8).min(buf.len())
+        };
+        Ok(Element {
+            mi_type: word,
+            data: &buf[start..end],
+            next,
+        })
+    }
+
+    /// Reads the top-level elements of `buf`.
+    fn elements(
+        &self,
+        buf: &[u8],
+        base: usize,
+        out: &mut MatFile,
+        depth: usize,
+    ) -> Result<(), MatError> {
+        let mut pos = 0;
+        while pos < buf.len() {
+            // Trailing zero padding after the last element is harmless.
+            if buf[pos..].iter().all(|&b| b == 0) && buf.len() - pos < 8 {
+                break;
+            }
+            let el = self.element(buf, pos, base)?;
+            match el.mi_type {
+                MI_COMPRESSED => {
+                    if depth >= MAX_NESTING {
+                        return Err(self.malformed("compressed elements nested too deep".into()));
+                    }
+                    let inflated = self.inflate(el.data, base + pos)?;
+                    self.elements(&inflated, 0, out, depth + 1)?;
+                }
+                MI_MATRIX => self.matrix(el.data, base + pos + 8, out)?,
+                // Other top-level element types carry no variables (MATLAB never writes them).
+                _ => {}
+            }
+            pos = el.next;
+        }
+        Ok(())
+    }
+
+    /// Inflates a zlib stream, bounded by the inner tag's declared size.
+    fn inflate(&self, data: &[u8], at: usize) -> Result<Vec<u8>, MatError> {
+        let bad = |e: std::io::Error| {
+            self.malformed(format!(
+                "corrupt zlib stream in compressed element at byte {at}: {e}"
+            ))
+        };
+        let ratio_cap = data
+            .len()
+            .saturating_mul(MAX_INFLATE_RATIO)
+            .saturating_add(64);
+        let mut dec = flate2::read::ZlibDecoder::new(data);
+        let mut tag = [0u8; 8];
+        dec.read_exact(&mut tag).map_err(bad)?;
+        let word = self.rd.u32(&tag[..4]);
+        let declared = if word >> 16 != 0 {
+            0
+        } else {
+            self.rd.u32(&tag[4..8]) as usize
+        };
+        let want = declared.saturating_add(8);
+        if want > ratio_cap {
+            return Err(self.malformed(format!(
+                "compressed element at byte {at} declares {declared} bytes, more than \
+                 {MAX_INFLATE_RATIO}x its {} compressed bytes",
+                data.len()
+            )));
+        }
+        let mut out = Vec::with_capacity(want.min(ratio_cap).min(1 << 26));
+        out.extend_from_slice(&tag);
+        (&mut dec)
+            .take((want - 8) as u64)
+            .read_to_end(&mut out)
+            .map_err(bad)?;
+        if out.len() < want {
+            return Err(self.malformed(format!(
+                "compressed element at byte {at} inflates to {} bytes, its tag declares {want}",
+                out.len()
+            )));
+        }
+        Ok(out)
+    }
+
+    /// Decodes one `miMATRIX` payload.
+    fn matrix(&self, buf: &[u8], base: usize, out: &mut MatFile) -> Result<(), MatError> {
+        if buf.is_empty() {
+            return Ok(()); // empty matrix placeholder
+        }
+        // Array flags.
+        let flags = self.element(buf, 0, base)?;
+        if flags.mi_type != MI_UINT32 || flags.data.len() < 8 {
+            return Err(self.malformed(format!(
+                "array flags at byte {base}: expected 8 bytes of miUINT32, got type {} with {} \
+                 bytes",
+                flags.mi_type,
+                flags.data.len()
+            )));
+        }
+        let f = self.rd.u32(&flags.data[..4]);
+        let class_code = f & 0xff;
+        let complex = f & 0x800 != 0;
+        let logical = f & 0x200 != 0;
+        // Dimensions.
+        let dims_el = self.element(buf, flags.next, base)?;
+        if dims_el.mi_type != MI_INT32 || dims_el.data.len() % 4 != 0 {
+            return Err(self.malformed(format!(
+                "dimensions of a matrix at byte {}: expected miINT32, got type {} with {} bytes",
+                base + flags.next,
+                dims_el.mi_type,
+                dims_el.data.len()
+            )));
+        }
+        let ndims = dims_el.data.len() / 4;
+        if !(2..=MAX_DIMS).contains(&ndims) {
+            return Err(self.malformed(format!(
+                "matrix at byte {base} has {ndims} dimensions (expected 2 to {MAX_DIMS})"
+            )));
+        }
+        let mut dims = Vec::with_capacity(ndims);
+        for c in dims_el.data.chunks_exact(4) {
+            let d = self.rd.u32(c) as i32;
+            if d < 0 {
+                return Err(self.malformed(format!("negative dimension {d} at byte {base}")));
+            }
+            dims.push(d as usize);
+        }
+        // Name.
+        let name_el = self.element(buf, dims_el.next, base)?;
+        if name_el.mi_type != MI_INT8 && name_el.mi_type != MI_UINT8 {
+            return Err(self.malformed(format!(
+                "array name at byte {}: expected miINT8, got type {}",
+                base + dims_el.next,
+                name_el.mi_type
+            )));
+        }
+        let var = String::from_utf8_lossy(name_el.data).into_owned();
+        let class = match class_code {
+            6 => MatClass::Double,
+            7 => MatClass::Single,
+            8 => MatClass::Int8,
+            9 if logical => MatClass::Logical,
+            9 => MatClass::Uint8,
+            10 => MatClass::Int16,
+            11 => MatClass::Uint16,
+            12 => MatClass::Int32,
+            13 => MatClass::Uint32,
+            14 => MatClass::Int64,
+            15 => MatClass::Uint64,
+            other => {
+                let what = match other {
+                    1 => "cell array",
+                    2 => "struct",
+                    3 => "object",
+                    4 => "char array",
+                    5 => "sparse array",
+                    16 => "function handle",
+                    _ => "variable of unknown class",
+                };
+                out.skipped.push((var, what.to_string()));
+                return Ok(());
+            }
+        };
+        if complex {
+            return Err(MatError::Unsupported {
+                name: self.name.to_string(),
+                detail: format!(
+                    "variable '{var}' is complex; only real arrays are read (NLOS captures are \
+                     real photon counts)"
+                ),
+            });
+        }
+        let count = dims
+            .iter()
+            .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+            .ok_or_else(|| {
+                self.malformed(format!("variable '{var}': dimensions {dims:?} overflow"))
+            })?;
+        let real = self.element(buf, name_el.next, base)?;
+        let values = self.decode(real.mi_type, real.data, count, &var)?;
+        let data = ArrayD::from_shape_vec(IxDyn(&dims).f(), values)
+            .map_err(|e| self.malformed(format!("variable '{var}': {e}")))?;
+        out.variables.push(MatVariable {
+            name: var,
+            class,
+            data,
+        });
+        Ok(())
+    }
+
+    /// Converts `count` stored values of miType `ty` to f64, checking the byte count first so
+    /// the allocation is bounded by the bytes present.
+    fn decode(&self, ty: u32, data: &[u8], count: usize, var: &str) -> Result<Vec<f64>, MatError> {
+        let size = match ty {
+            MI_INT8 | MI_UINT8 => 1,
+            MI_INT16 | MI_UINT16 => 2,
+            MI_INT32 | MI_UINT32 | MI_SINGLE => 4,
+            MI_DOUBLE | MI_INT64 | MI_UINT64 => 8,
+            other => {
+                return Err(self.malformed(format!(
+                    "variable '{var}': data stored with miType {other}, not a numeric type"
+                )));
+            }
+        };
+        let need = count.checked_mul(size);
+        if need != Some(data.len()) {
+            return Err(self.malformed(format!(
+                "variable '{var}': {count} elements of {size} bytes need {} bytes, the data \
+                 element holds {}",
+                need.map_or("too many".to_string(), |n| n.to_string()),
+                data.len()
+            )));
+        }
+        let rd = self.rd;
+        let v: Vec<f64> = match ty {
+            MI_INT8 => data.iter().map(|&b| b as i8 as f64).collect(),
+            MI_UINT8 => data.iter().map(|&b| b as f64).collect(),
+            MI_INT16 => data
+                .chunks_exact(2)
+                .map(|c| rd.u16(c) as i16 as f64)
+                .collect(),
+            MI_UINT16 => data.chunks_exact(2).map(|c| rd.u16(c) as f64).collect(),
+            MI_INT32 => data
+                .chunks_exact(4)
+                .map(|c| rd.u32(c) as i32 as f64)
+                .collect(),
+            MI_UINT32 => data.chunks_exact(4).map(|c| rd.u32(c) as f64).collect(),
+            MI_SINGLE => data
+                .chunks_exact(4)
+                .map(|c| f32::from_bits(rd.u32(c)) as f64)
+                .collect(),
+            MI_DOUBLE => data
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(rd.bytes8(c)))
+                .collect(),
+            MI_INT64 => data
+                .chunks_exact(8)
+                .map(|c| i64::from_le_bytes(rd.bytes8(c)) as f64)
+                .collect(),
+            _ => data
+                .chunks_exact(8)
+                .map(|c| u64::from_le_bytes(rd.bytes8(c)) as f64)
+                .collect(),
+        };
+        Ok(v)
+    }
+}

@@ -1,0 +1,573 @@
+//! Capture readers: MAT v5 (fixtures from `tests/data/gen_fixtures.py` and a tiny in-test
+//! writer), the real LCT capture, NPY + JSON sidecars and (feature `hdf5`) tal HDF5.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use ndarray::Dimension;
+use nlos_cli::capture_io::{
+    self, CaptureError, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue,
+};
+use nlos_cli::mat::{self, MatClass};
+use nlos_core::transient::{Acquisition, C_M_PER_S};
+
+/// Relative tolerance for values computed from the same f64 expression in two places.
+const EXACT_REL: f64 = 1e-12;
+/// The real LCT capture, committed in the repository (see data/README.md).
+const LCT_FILE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../data/lct_data_diffuse_s.mat"
+);
+/// LCT's reference code zeroes this many leading bins (direct bounce).
+const LCT_Z_TRIM: usize = 600;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+/// Fixture value at 0-based index `idx` (see gen_fixtures.py).
+fn fixture_value(idx: &[usize]) -> f64 {
+    let w = [100.0, 10.0, 1.0];
+    idx.iter().zip(w).map(|(&i, w)| i as f64 * w).sum::<f64>() + 0.5
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= EXACT_REL * a.abs().max(b.abs()).max(1e-300)
+}
+
+/// A scratch directory removed on drop.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> TempDir {
+        static N: AtomicU64 = AtomicU64::new(0);
+        let n = N.fetch_add(1, Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("nlos-cap-{tag}-{}-{n}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn mat_fixtures_compressed_and_plain_column_major() {
+    for file in ["mat_plain.mat", "mat_zlib.mat"] {
+        let m = mat::read_mat(&data(file)).unwrap();
+        assert!(m.header_text.starts_with("MATLAB 5.0 MAT-file"), "{file}");
+        let a = m.get("a", file).unwrap();
+        assert_eq!((a.class, a.data.shape()), (MatClass::Double, &[2, 3][..]));
+        for (idx, &v) in a.data.indexed_iter() {
+            assert_eq!(v, fixture_value(idx.slice()), "{file} a{idx:?}");
+        }
+        let cube = m.get("cube", file).unwrap();
+        assert_eq!(cube.class, MatClass::Uint16);
+        assert_eq!(cube.data.shape(), &[3, 4, 5]);
+        for (idx, &v) in cube.data.indexed_iter() {
+            assert_eq!(v, fixture_value(idx.slice()).trunc(), "{file} cube{idx:?}");
+        }
+        let sgl = m.get("sgl", file).unwrap();
+        assert_eq!(
+            (sgl.class, sgl.data.shape()),
+            (MatClass::Single, &[4, 2][..])
+        );
+        for (idx, &v) in sgl.data.indexed_iter() {
+            assert_eq!(v, fixture_value(idx.slice()), "{file} sgl{idx:?}");
+        }
+        let vec = m.get("vec", file).unwrap();
+        assert_eq!((vec.class, vec.data.shape()), (MatClass::Int8, &[1, 7][..]));
+        let want: Vec<f64> = (-3..4).map(f64::from).collect();
+        assert_eq!(vec.data.iter().copied().collect::<Vec<_>>(), want);
+        // Struct and char variables are skipped, and named when asked for.
+        let skipped: Vec<&str> = m.skipped.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(skipped, ["st", "txt"], "{file}");
+        let e = m.get("st", file).unwrap_err().to_string();
+        assert!(e.contains("'st' is a struct"), "{e}");
+        let e = m.get("nope", file).unwrap_err().to_string();
+        assert!(e.contains("missing") && e.contains("cube"), "{e}");
+    }
+}
+
+/// A minimal MAT v5 writer for cases scipy does not produce: doubles stored as small ints,
+/// small-element data, big-endian files.
+struct MatWriter {
+    big: bool,
+    out: Vec<u8>,
+}
+
+impl MatWriter {
+    fn new(big: bool) -> Self {
+        let mut out = b"MATLAB 5.0 MAT-file, written by the nlos tests".to_vec();
+        out.resize(116, b' ');
+        out.extend_from_slice(&[0; 8]);
+        if big {
+            out.extend_from_slice(&[0x01, 0x00]);
+            out.extend_from_slice(b"MI");
+        } else {
+            out.extend_from_slice(&[0x00, 0x01]);
+            out.extend_from_slice(b"IM");
+        }
+        Self { big, out }
+    }
+
+    fn u32(&self, v: u32) -> [u8; 4] {
+        if self.big {
+            v.to_be_bytes()
+        } else {
+            v.to_le_bytes()
+        }
+    }
+
+    /// One element (small format when it fits in 4 bytes and `small`).
+    fn element(&self, ty: u32, payload: &[u8], small: bool) -> Vec<u8> {
+        let mut e = Vec::new();
+        if small && payload.len() <= 4 {
+            e.extend_from_slice(&self.u32(((payload.len() as u32) << 16) | ty));
+            let mut p = payload.to_vec();
+            p.resize(4, 0);
+            e.extend_from_slice(&p);
+        } else {
+            e.extend_from_slice(&self.u32(ty));
+            e.extend_from_slice(&self.u32(payload.len() as u32));
+            e.extend_from_slice(payload);
+            e.resize(e.len().div_ceil(8) * 8, 0);
+        }
+        e
+    }
+
+    /// A double-class matrix whose values are stored with miType `ty` from `raw` bytes.
+    fn matrix(&mut self, name: &str, dims: &[i32], ty: u32, raw: &[u8], small: bool) {
+        let mut body = Vec::new();
+        let mut flags = self.u32(6).to_vec();
+        flags.extend_from_slice(&[0; 4]);
+        body.extend(self.element(6, &flags, false));
+        let d: Vec<u8> = dims.iter().flat_map(|&v| self.u32(v as u32)).collect();
+        body.extend(self.element(5, &d, false));
+        body.extend(self.element(1, name.as_bytes(), true));
+        body.extend(self.element(ty, raw, small));
+        let el = self.element(14, &body, false);
+        self.out.extend(el);
+    }
+}
+
+#[test]
+fn mat_doubles_stored_as_small_ints_and_small_elements() {
+    for big in [false, true] {
+        let mut w = MatWriter::new(big);
+        // 1x3 double stored as 3 uint8 in a small element.
+        w.matrix("u", &[1, 3], 2, &[7, 8, 250], true);
+        // 2x2 double stored as int16, column-major: [[-1, 3], [2, -4]].
+        let vals: [i16; 4] = [-1, 2, 3, -4];
+        let raw: Vec<u8> = vals
+            .iter()
+            .flat_map(|v| {
+                if big {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                }
+            })
+            .collect();
+        w.matrix("m", &[2, 2], 3, &raw, false);
+        // 1x1x2 double stored as doubles.
+        let raw: Vec<u8> = [0.25f64, -1e300]
+            .iter()
+            .flat_map(|v| {
+                if big {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                }
+            })
+            .collect();
+        w.matrix("d3", &[1, 1, 2], 9, &raw, false);
+        let m = mat::parse_mat(&w.out, "w.mat").unwrap();
+        let u = m.get("u", "w").unwrap();
+        assert_eq!(u.class, MatClass::Double);
+        assert_eq!(
+            u.data.iter().copied().collect::<Vec<_>>(),
+            [7.0, 8.0, 250.0]
+        );
+        let mm = m.get("m", "w").unwrap();
+        assert_eq!(
+            (
+                mm.data[[0, 0]],
+                mm.data[[1, 0]],
+                mm.data[[0, 1]],
+                mm.data[[1, 1]]
+            ),
+            (-1.0, 2.0, 3.0, -4.0),
+            "big endian: {big}"
+        );
+        let d3 = m.get("d3", "w").unwrap();
+        assert_eq!(d3.data.shape(), &[1, 1, 2]);
+        assert_eq!((d3.data[[0, 0, 0]], d3.data[[0, 0, 1]]), (0.25, -1e300));
+    }
+    // Element count disagreeing with the dimensions.
+    let mut w = MatWriter::new(false);
+    w.matrix("bad", &[2, 3], 2, &[1, 2, 3], true);
+    let e = mat::parse_mat(&w.out, "w.mat").unwrap_err().to_string();
+    assert!(e.contains("'bad'") && e.contains("6 elements"), "{e}");
+    // Complex arrays are refused by name.
+    let mut w = MatWriter::new(false);
+    w.matrix("z", &[1, 1], 2, &[1], true);
+    let flags_at = 128 + 8 + 8; // matrix tag, flags tag
+    w.out[flags_at + 1] |= 0x08; // complex bit 0x800 of the flags word (little endian)
+    let e = mat::parse_mat(&w.out, "w.mat").unwrap_err().to_string();
+    assert!(e.contains("'z' is complex"), "{e}");
+}
+
+#[test]
+fn mat_truncated_and_corrupted_files_are_errors() {
+    for file in ["mat_plain.mat", "mat_zlib.mat", "lct_small.mat"] {
+        let good = fs::read(data(file)).unwrap();
+        let full = mat::parse_mat(&good, "t.mat").unwrap();
+        let mut errors = 0;
+        // Every cut point inside an element: an error, never a panic. (A cut exactly between
+        // two elements is a valid shorter file.)
+        for n in 0..good.len() {
+            match mat::parse_mat(&good[..n], "t.mat") {
+                Err(e) => {
+                    errors += 1;
+                    assert!(e.to_string().starts_with("t.mat: "), "{e}");
+                }
+                // Only at element boundaries: then it is a prefix of the full file.
+                Ok(m) => assert_eq!(m.variables[..], full.variables[..m.variables.len()]),
+            }
+        }
+        assert!(errors > good.len() / 2, "{file}: {errors} errors");
+        // Deterministic random byte flips: no panic, no huge allocation.
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..3000 {
+            let mut b = good.clone();
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let pos = 128 + (s as usize % (good.len() - 128));
+            b[pos] = (s >> 32) as u8;
+            let _ = mat::parse_mat(&b, "t.mat");
+        }
+    }
+    let e = mat::parse_mat(b"MATLAB 5.0 MAT-file", "x.mat")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("shorter than the 128-byte header"), "{e}");
+}
+
+#[test]
+fn mat_v73_is_refused_with_advice() {
+    let mut b =
+        b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: x HDF5 schema 1.00 .".to_vec();
+    b.resize(512, b' ');
+    b.extend_from_slice(mat::HDF5_SIGNATURE);
+    b.resize(1024, 0);
+    let e = mat::parse_mat(&b, "v73.mat").unwrap_err().to_string();
+    assert!(
+        e.contains("MAT v7.3") && e.contains("HDF5") && e.contains("-v7"),
+        "{e}"
+    );
+}
+
+#[test]
+fn lct_small_fixture_orientation_and_bin() {
+    let p = data("lct_small.mat");
+    let c = capture_io::read_capture(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(c.format, CaptureFormat::LctMat);
+    // rect_data (x, y, t) = (4, 3, 16) -> (ny, nx, nt) = (3, 4, 16).
+    assert_eq!(c.data.dim(), (3, 4, 16));
+    assert!(close(c.wall.x.spacing(), 0.6 / 3.0) && close(c.wall.y.spacing(), 0.6 / 2.0));
+    assert!(close(c.wall.x.start(), -0.3) && close(c.wall.y.coord(2), 0.3));
+    assert_eq!(c.time_source, TimeSource::File);
+    assert!(close(c.bin_m, 8e-12 * C_M_PER_S), "{}", c.bin_m);
+    assert_eq!(c.acquisition, Acquisition::Confocal);
+    // rect_data(x, y, 5+x+y) = 10(x+1) + y (0-based); data[iy, ix] = rect(3-ix, 2-iy).
+    for ((iy, ix, b), &v) in c.data.indexed_iter() {
+        let (x, y) = (3 - ix, 2 - iy);
+        let want = if b == 5 + x + y {
+            (10 * (x + 1) + y) as f32
+        } else {
+            0.0
+        };
+        assert_eq!(v, want, "[{iy}, {ix}, {b}]");
+    }
+    // A flag does not override the file's own value, and says so.
+    let opts = ReadOptions {
+        bin_width: Some(TimeValue {
+            value: 1e-12,
+            unit: TimeUnit::Seconds,
+        }),
+        ..ReadOptions::default()
+    };
+    let c2 = capture_io::read_capture(&p, &opts).unwrap();
+    assert_eq!(c2.bin_m, c.bin_m);
+    assert!(
+        c2.notes
+            .iter()
+            .any(|n| n.contains("flag") && n.contains("ignored"))
+    );
+    let t = c.into_transient().unwrap();
+    assert_eq!(t.nt(), 16);
+}
+
+#[test]
+fn lct_bad_files_give_clear_errors() {
+    let o = ReadOptions::default();
+    let e = capture_io::read_capture(&data("lct_nowidth.mat"), &o)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("'width'") && e.contains("required"), "{e}");
+    let e = capture_io::read_capture(&data("lct_2d.mat"), &o)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("'rect_data' has shape [4, 3]") && e.contains("3 non-empty"),
+        "{e}"
+    );
+    let e = capture_io::read_capture(&data("lct_nan.mat"), &o).unwrap_err();
+    // rect_data(1, 2, 3) (0-based x=1, y=2) -> iy = 3-1-2 = 0, ix = 4-1-1 = 2.
+    assert!(matches!(&e, CaptureError::Core { .. }), "{e}");
+    let s = e.to_string();
+    assert!(s.contains("NaN") && s.contains("[0, 2, 3]"), "{s}");
+    // Too large for the caller's limit: refused before allocating.
+    let small = ReadOptions {
+        max_bytes: 100,
+        ..ReadOptions::default()
+    };
+    let e = capture_io::read_capture(&data("lct_small.mat"), &small)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("768 bytes") && e.contains("limit of 100"), "{e}");
+}
+
+#[test]
+fn real_lct_capture() {
+    let p = Path::new(LCT_FILE);
+    let raw = mat::read_mat(p).unwrap();
+    let rect = raw.get("rect_data", LCT_FILE).unwrap();
+    // Class double, stored on disk as miUINT16 (MATLAB's lossless narrowing; scipy reports the
+    // stored type, uint16).
+    println!(
+        "LCT rect_data: class {}, shape {:?}",
+        rect.class.name(),
+        rect.data.shape()
+    );
+    assert!(matches!(rect.class, MatClass::Double | MatClass::Uint16));
+    assert_eq!(rect.data.shape(), &[64, 64, 2048]);
+    assert!(
+        rect.data
+            .iter()
+            .all(|&v| v >= 0.0 && v == v.trunc() && v <= 65535.0)
+    );
+    let c = capture_io::read_capture(p, &ReadOptions::default()).unwrap();
+    assert_eq!(c.data.dim(), (64, 64, 2048));
+    assert!(close(c.wall.x.spacing(), 0.7 / 63.0) && close(c.wall.x.start(), -0.35));
+    assert_eq!(c.time_source, TimeSource::Default);
+    assert!(close(c.bin_m, 4e-12 * C_M_PER_S));
+    assert!(c.notes.iter().any(|n| n.contains("format default 4 ps")));
+    // Orientation, element by element on a sparse sample.
+    for iy in (0..64).step_by(7) {
+        for ix in (0..64).step_by(5) {
+            for b in (0..2048).step_by(97) {
+                assert_eq!(
+                    c.data[[iy, ix, b]] as f64,
+                    rect.data[[63 - ix, 63 - iy, b]],
+                    "[{iy}, {ix}, {b}]"
+                );
+            }
+        }
+    }
+    let resp = capture_io::time_response(&c.data);
+    let total: f64 = resp.iter().sum();
+    let (peak_all, _) = argmax(&resp);
+    let (peak_late, peak_val) = argmax(&resp[LCT_Z_TRIM..]);
+    let peak_late = peak_late + LCT_Z_TRIM;
+    let depth = c.t0_m + peak_late as f64 * c.bin_m / 2.0;
+    let direct: f64 = resp[..LCT_Z_TRIM].iter().sum();
+    println!(
+        "LCT: total counts {total}, direct (< bin {LCT_Z_TRIM}) {:.1} %, peak of the summed \
+         response at bin {peak_all}, after the trim at bin {peak_late} ({peak_val} counts, \
+         confocal depth {depth:.3} m)",
+        100.0 * direct / total
+    );
+    assert!(total > 0.0);
+    assert!(
+        peak_all < LCT_Z_TRIM,
+        "the direct bounce dominates the raw response"
+    );
+    assert!(
+        peak_late > LCT_Z_TRIM + 10,
+        "hidden-scene peak after the trimmed region"
+    );
+    // README: the letter is at about 0.5 m.
+    assert!((0.3..0.8).contains(&depth), "depth {depth}");
+    let s = c.describe(128);
+    println!("{}", serde_json::to_string(&s).unwrap());
+    assert_eq!(s.shape, [64, 64, 2048]);
+    assert_eq!(s.total_counts, total);
+    assert_eq!(s.data_bytes, 64 * 64 * 2048 * 4);
+    let t = c.into_transient().unwrap();
+    assert_eq!(t.total(), total);
+}
+
+fn argmax(v: &[f64]) -> (usize, f64) {
+    v.iter().copied().enumerate().fold(
+        (0, f64::NEG_INFINITY),
+        |a, (i, x)| if x > a.1 { (i, x) } else { a },
+    )
+}
+
+#[test]
+fn npy_json_round_trip_and_u16_fixture() {
+    let c = capture_io::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
+    assert_eq!(c.format, CaptureFormat::NpyJson);
+    assert_eq!(c.data.dim(), (2, 3, 4));
+    for (idx, &v) in c.data.indexed_iter() {
+        assert_eq!(v as f64, fixture_value(&[idx.0, idx.1, idx.2]).trunc());
+    }
+    assert!(close(c.bin_m, 2e-12 * C_M_PER_S) && close(c.t0_m, 1e-9 * C_M_PER_S));
+    assert!(close(c.wall.x.spacing(), 0.01) && close(c.wall.y.spacing(), 0.02));
+    assert_eq!((c.wall.x.center(), c.wall.y.center()), (0.1, -0.2));
+    assert_eq!(
+        c.acquisition,
+        Acquisition::NonConfocal {
+            laser: [0.1, 0.2, 0.0]
+        }
+    );
+    let dir = TempDir::new("rt");
+    let p = dir.0.join("cap.npy");
+    let mut c2 = c.clone();
+    c2.notes = vec!["round trip".into()];
+    capture_io::write_npy_capture(&p, &c2).unwrap();
+    let back = capture_io::read_capture(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(back, c2);
+    // The LCT fixture round-trips too (confocal, square spacing).
+    let l = capture_io::read_capture(&data("lct_small.mat"), &ReadOptions::default()).unwrap();
+    let q = dir.0.join("lct.npy");
+    capture_io::write_npy_capture(&q, &l).unwrap();
+    let back = capture_io::read_capture(&q, &ReadOptions::default()).unwrap();
+    // serde_json's float parsing may differ from the written value in the last bit.
+    assert_eq!(back.data, l.data);
+    assert!(close(back.wall.x.spacing(), l.wall.x.spacing()) && close(back.bin_m, l.bin_m));
+    assert_eq!(back.acquisition, Acquisition::Confocal);
+    let side = fs::read_to_string(dir.0.join("lct.json")).unwrap();
+    assert!(
+        side.contains("\"dx_m\"") && side.contains("\"confocal\""),
+        "{side}"
+    );
+}
+
+#[test]
+fn npy_bad_sidecars() {
+    let dir = TempDir::new("bad");
+    let p = dir.0.join("c.npy");
+    fs::copy(data("u16_capture.npy"), &p).unwrap();
+    let side = dir.0.join("c.json");
+    let o = ReadOptions::default();
+    let e = capture_io::read_capture(&p, &o).unwrap_err().to_string();
+    assert!(e.contains("c.json") && e.contains("sidecar"), "{e}");
+    let good = fs::read_to_string(data("u16_capture.json")).unwrap();
+    let cases = [
+        (good.replace("\"s\"", "\"ps\""), "unknown variant"),
+        (
+            good.replace("\"nx\": 3", "\"nx\": 3, \"nz\": 1"),
+            "unknown field",
+        ),
+        (good.replace("\"nx\": 3", "\"nx\": 4"), "shape mismatch"),
+        (
+            good.replace("\"bin\": 2e-12", "\"bin\": -2e-12"),
+            "time.bin",
+        ),
+        (
+            good.replace("\"dy_m\": 0.02", "\"spacing_m\": 0.02"),
+            "either \"spacing_m\"",
+        ),
+        (
+            good.replace("{ \"laser_m\": [0.1, 0.2, 0.0] }", "\"exhaustive\""),
+            "acquisition \"exhaustive\"",
+        ),
+        ("{".to_string(), "bad sidecar"),
+    ];
+    for (text, needle) in cases {
+        fs::write(&side, &text).unwrap();
+        let e = capture_io::read_capture(&p, &o).unwrap_err().to_string();
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+}
+
+#[test]
+fn dispatch_on_content_not_extension() {
+    let dir = TempDir::new("disp");
+    let p = dir.0.join("capture.dat");
+    fs::copy(data("lct_small.mat"), &p).unwrap();
+    let c = capture_io::read_capture(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(c.format, CaptureFormat::LctMat);
+    let q = dir.0.join("junk.mat");
+    fs::write(&q, b"hello world").unwrap();
+    let e = capture_io::read_capture(&q, &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown capture format"), "{e}");
+    #[cfg(not(feature = "hdf5"))]
+    {
+        let h = dir.0.join("x.hdf5");
+        let mut b = mat::HDF5_SIGNATURE.to_vec();
+        b.resize(64, 0);
+        fs::write(&h, b).unwrap();
+        let e = capture_io::read_capture(&h, &ReadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("--features hdf5") && e.contains("libhdf5"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn describe_reports_geometry_and_memory() {
+    let c = capture_io::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
+    let s = c.describe(10);
+    assert_eq!(s.shape, [2, 3, 4]);
+    assert_eq!(s.acquisition, "non-confocal");
+    assert_eq!(s.laser_m, Some([0.1, 0.2, 0.0]));
+    assert!(close(s.wall.x_range_m[0], 0.1 - 0.01) && close(s.wall.y_range_m[1], -0.2 + 0.01));
+    assert!(close(s.time.range_m[1], c.t0_m + 3.0 * c.bin_m));
+    assert_eq!(
+        s.reconstruction_bytes,
+        capture_io::reconstruction_bytes(2, 3, 4, 10)
+    );
+    // Formula: 4·10·6 + 16·3·6 + 48·4·6.
+    assert_eq!(
+        capture_io::reconstruction_bytes(2, 3, 4, 10),
+        240 + 288 + 1152
+    );
+    let j = serde_json::to_value(&s).unwrap();
+    assert_eq!(j["time"]["source"], "file");
+}
+
+#[cfg(feature = "hdf5")]
+#[test]
+fn a_corrupt_hdf5_file_is_a_clear_error() {
+    let dir = TempDir::new("h5");
+    let h = dir.0.join("x.hdf5");
+    let mut b = mat::HDF5_SIGNATURE.to_vec();
+    b.resize(64, 0);
+    fs::write(&h, b).unwrap();
+    let e = capture_io::read_capture(&h, &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    // A signature followed by zeros is no HDF5 file: the error says so and how to convert
+    // layouts the readers do not know.
+    assert!(
+        e.contains("cannot open as HDF5") && e.contains("NPY + JSON"),
+        "{e}"
+    );
+}
