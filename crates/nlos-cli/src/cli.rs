@@ -19,11 +19,29 @@ pub struct Cli {
 pub enum Command {
     /// Propagate a 1D or 2D complex field (NPY) between parallel planes a distance z apart.
     Propagate(PropagateArgs),
-    /// Propagate a built-in complex-source-point beam and compare with its closed form.
+    /// The main job on built-in scenes: simulate the "NLOS" letters behind a corner, reconstruct
+    /// them by phasor fields and compare with the truth; then propagate a complex-source-point
+    /// beam and compare with its closed form.
     Demo(DemoArgs),
     /// Wigner distribution function (float64 NPY, shape (n_x, n_nu)) of a 1D signal, or of one
     /// row or column of a 2D field.
     Wdf(WdfArgs),
+    /// Regenerate one of the paper's figures (PNGs, NPY data and a JSON of the numbers).
+    Paper(PaperArgs),
+    /// Point-spread function and lateral resolution of a relay wall (paper Eq. 16).
+    Psf(crate::cmd_analysis::PsfArgs),
+    /// Fresnel focusing error against the RSD PSF, confocal and non-confocal (paper Eq. 20).
+    FresnelError(crate::cmd_analysis::FresnelErrorArgs),
+    /// Spatial-sampling criterion: k_max(Z) and the recommended wall spacing (paper Eq. 21).
+    Sampling(crate::cmd_analysis::SamplingArgs),
+    /// Aperture coding: reconstruct the letters target through relay-wall apertures.
+    Aperture(crate::cmd_analysis::ApertureArgs),
+    /// Simulate a time-resolved capture of a built-in or point scene.
+    Simulate(crate::cmd_capture::SimulateArgs),
+    /// Phasor-field reconstruction of a capture (MAT, NPY + JSON, HDF5) into a volume.
+    Reconstruct(crate::cmd_capture::ReconstructArgs),
+    /// Describe a capture file: shape, units, grid, acquisition, memory needs.
+    Info(crate::cmd_capture::InfoArgs),
 }
 
 /// Positive integer sizes (sample counts).
@@ -159,6 +177,11 @@ pub struct WdfArgs {
     #[arg(long)]
     pub analytic: bool,
 
+    /// Also render the written WDF as a PNG: x (m) across, ν (cycles/m) up, a perceptual
+    /// diverging colour map centred on 0 (the WDF is signed), labelled axes and a colour bar.
+    #[arg(long, value_name = "PATH")]
+    pub png: Option<PathBuf>,
+
     /// Write the WDF of the propagated signal instead: rsd by the x-convolution with the
     /// kernel's WDF (paper Eq. 8), fresnel by the shear x − λzν (paper Eq. 9). Output on the
     /// input's x window; needs --z and --wavelength.
@@ -192,6 +215,39 @@ pub struct WdfArgs {
     pub quiet: bool,
 }
 
+/// `nlos paper`.
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// Which figure.
+    #[arg(value_enum)]
+    pub figure: PaperFigure,
+
+    /// Output directory (created if missing; files in it are replaced atomically).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// Print no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// The figures `nlos paper` regenerates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PaperFigure {
+    /// Fig. 2: RSD (Eq. 8) and Fresnel (Eq. 9) propagation in the WDF domain.
+    Fig2,
+    /// Fig. 3: PSF, lateral resolution and focused-field spectra on the 2 m wall.
+    Fig3,
+    /// Fig. 4: WDF error maps of RSD vs Fresnel, confocal and non-confocal.
+    Fig4,
+    /// Fig. 5: Fresnel focusing error.
+    Fig5,
+    /// Fig. 6: aperture coding of the letters target.
+    Fig6,
+    /// Section 4.2: the spatial-sampling criterion over depth.
+    Sampling,
+}
+
 /// `nlos wdf --propagate`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum WdfPropagateArg {
@@ -204,16 +260,21 @@ pub enum WdfPropagateArg {
 /// `nlos demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Directory for input.npy, output.npy, reference.npy and report.json.
+    /// Output directory: the letters' capture, volume, MIP and report.json at the top, the beam
+    /// check in DIR/beam/.
     #[arg(long, value_name = "DIR", default_value = "out/demo")]
     pub out: PathBuf,
 
-    /// Grid size N (the scene is N x N samples).
+    /// Which built-in scenes to run.
+    #[arg(long, value_enum, default_value_t = crate::cmd_demo::DemoScene::All)]
+    pub scene: crate::cmd_demo::DemoScene,
+
+    /// Beam part: grid size N (the scene is N x N samples).
     #[arg(long, value_name = "N", default_value_t = 256,
           value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=8192))]
     pub n: usize,
 
-    /// Working precision.
+    /// Beam part: working precision.
     #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
     pub precision: PrecisionArg,
 }

@@ -18,6 +18,7 @@ use serde::Serialize;
 
 use crate::cli::{WdfArgs, WdfPropagateArg};
 use crate::engine::{npy_error, shape_repr};
+use crate::figures::{self, MapStyle};
 use crate::npy::{self, NpyDtype};
 use crate::report::{finite, write_json};
 use crate::term;
@@ -70,9 +71,10 @@ struct PropagationReport {
     method: &'static str,
     z_m: f64,
     wavelength_m: f64,
-    /// `‖Σ_q W_o Δν − |f_o|²‖ / ‖|f_o|²‖` with `f_o` from the spatial FFT propagator (same
-    /// kernel, point-sampled, same x window): how well the WDF-domain result reproduces the
-    /// propagated intensity.
+    /// `‖Σ_q W_o Δν − |f_o|²‖ / ‖|f_o|²‖` with `f_o` from the space-domain propagator on the
+    /// same x window (rsd: FFT convolution of the point-sampled kernel; fresnel: the Fresnel
+    /// transfer function, whose samples do not alias): how well the WDF-domain result
+    /// reproduces the propagated intensity.
     intensity_rel_error_vs_spatial: Option<f64>,
     /// Fresnel only: signed energy fraction that the shear moved out of the x window.
     escaped_energy_fraction: Option<f64>,
@@ -157,6 +159,22 @@ pub fn run(args: &WdfArgs) -> Result<()> {
 
     let (n_x, n_nu) = w.values.dim();
     npy::write_f64(&args.output, &w.values.view().into_dyn()).map_err(npy_error)?;
+    if let Some(png) = &args.png {
+        let title = match &kernel {
+            Some(k) => format!(
+                "WDF after {} propagation, z = {} m, lambda = {} m",
+                if k.kind() == KernelKind::Fresnel {
+                    "Fresnel"
+                } else {
+                    "RSD"
+                },
+                k.z(),
+                k.wavelength()
+            ),
+            None => format!("WDF of {input_name}"),
+        };
+        figures::wdf_map(png, w, &title, MapStyle::Signed)?;
+    }
 
     let mut notes = Vec::new();
     let propagation = match &kernel {
@@ -297,8 +315,14 @@ fn propagation_report(
     grid: &Grid1,
     shear: Option<nlos_core::wdf_ops::ShearReport>,
 ) -> Result<PropagationReport> {
+    // The Fresnel kernel's local frequency x/(λz) grows without bound, so its samples alias on
+    // wide windows: the Fresnel reference uses the transfer function instead.
     let options = Options {
-        method: Method::Fft,
+        method: if kernel.kind() == KernelKind::Fresnel {
+            Method::FresnelTf
+        } else {
+            Method::Fft
+        },
         sampling: Sampling::Point,
         ..Options::default()
     };

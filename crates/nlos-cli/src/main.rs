@@ -9,10 +9,15 @@ use std::process::ExitCode;
 use clap::Parser;
 
 mod cli;
+mod cmd_analysis;
+mod cmd_capture;
 mod cmd_demo;
+mod cmd_paper;
 mod cmd_propagate;
 mod cmd_wdf;
 mod engine;
+mod figures;
+mod paper_nlos;
 mod report;
 mod scene;
 mod term;
@@ -43,5 +48,13 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Propagate(args) => cmd_propagate::run(args),
         Command::Demo(args) => cmd_demo::run(args),
         Command::Wdf(args) => cmd_wdf::run(args),
+        Command::Paper(args) => cmd_paper::run(args),
+        Command::Psf(args) => cmd_analysis::run_psf(args),
+        Command::FresnelError(args) => cmd_analysis::run_fresnel_error(args),
+        Command::Sampling(args) => cmd_analysis::run_sampling(args),
+        Command::Aperture(args) => cmd_analysis::run_aperture(args),
+        Command::Simulate(args) => cmd_capture::run_simulate(args),
+        Command::Reconstruct(args) => cmd_capture::run_reconstruct(args),
+        Command::Info(args) => cmd_capture::run_info(args),
     }
 }

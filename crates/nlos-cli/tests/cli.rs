@@ -1035,6 +1035,11 @@ fn demo_writes_its_files_and_meets_the_closed_form() {
     let o = nlos(&["demo", "--out", s(&dir), "--n", "64"]);
     assert_ok(&o);
     let text = stdout(&o);
+    // The beam check of the demo lives in its own folder, next to the letters reconstruction.
+    let top = json(&dir.join("report.json"));
+    assert_eq!(top["command"], "demo");
+    assert!(top["beam"]["rel_l2_error"].as_f64().unwrap() < DEMO_REL);
+    let dir = dir.join("beam");
     assert!(
         text.contains("method fft") && text.contains("relative L2"),
         "{text}"
@@ -1093,7 +1098,7 @@ fn demo_in_f32() {
     let dir = t.path("d");
     let o = nlos(&["demo", "--out", s(&dir), "--n", "48", "--precision", "f32"]);
     assert_ok(&o);
-    let v = json(&dir.join("report.json"));
+    let v = json(&dir.join("beam/report.json"));
     assert_eq!(v["precision"], "f32");
     assert!(v["rel_l2_error"].as_f64().unwrap() < F32_REL);
 }

@@ -758,3 +758,75 @@ fn propagate_fresnel_warns_when_the_window_is_too_small() {
     let r = json(&rep);
     assert!(f64_of(&r["propagation"], "escaped_abs_fraction") > 0.1);
 }
+
+#[test]
+fn png_output_is_a_decodable_figure() {
+    let t = TempDir::new("png");
+    let (inp, out, png) = (t.path("g.npy"), t.path("w.npy"), t.path("w.png"));
+    write_f64(&inp, &gaussian(N, DX, SIGMA).into_dyn());
+    let o = nlos(&[
+        "wdf",
+        s(&inp),
+        "--dx",
+        DX_S,
+        "-o",
+        s(&out),
+        "--png",
+        s(&png),
+    ]);
+    assert_ok(&o);
+    let decoder = png::Decoder::new(std::io::BufReader::new(fs::File::open(&png).unwrap()));
+    let reader = decoder.read_info().unwrap();
+    let info = reader.info();
+    // The plot area alone is at least 128 px (one per sample, upscaled) plus axes and a bar.
+    assert!(
+        info.width > 300 && info.height > 300,
+        "{}x{}",
+        info.width,
+        info.height
+    );
+    // A bad PNG path fails before anything is left half-written.
+    let bad = t.path("missing-dir/w.png");
+    let o = nlos(&[
+        "wdf",
+        s(&inp),
+        "--dx",
+        DX_S,
+        "-o",
+        s(&out),
+        "--png",
+        s(&bad),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!bad.exists());
+}
+
+#[test]
+fn paper_fig2_writes_its_figures_and_checks_both_propagators() {
+    let t = TempDir::new("fig2");
+    let dir = t.path("fig2");
+    let o = nlos(&["paper", "fig2", "--out", s(&dir), "--quiet"]);
+    assert_ok(&o);
+    let r = json(&dir.join("fig2.json"));
+    for key in [
+        "input_wdf",
+        "rsd_kernel_wdf",
+        "rsd_output_wdf",
+        "fresnel_output_wdf",
+    ] {
+        let png = dir.join(r[key]["file"].as_str().unwrap());
+        let npy = dir.join(r[key]["data_file"].as_str().unwrap());
+        assert!(png.exists() && npy.exists(), "{key}");
+        let w = read_wdf(&npy);
+        assert_eq!(w.dim(), (usize_of(&r[key], "nx"), usize_of(&r[key], "nnu")));
+    }
+    assert!(dir.join(r["intensity_plot"].as_str().unwrap()).exists());
+    // Both WDF-domain intensities agree with their space-domain propagators (measured 5.9e-10
+    // and 4.5e-11); the paraxial error itself is a few percent here.
+    let e_rsd = f64_of(&r, "rsd_intensity_rel_error_vs_spatial");
+    let e_fre = f64_of(&r, "fresnel_intensity_rel_error_vs_spatial");
+    assert!(e_rsd < PROPAGATED_INTENSITY_TOL && e_fre < PROPAGATED_INTENSITY_TOL);
+    let d = f64_of(&r, "rsd_vs_fresnel_intensity_rel_difference");
+    assert!(d > 1e-3 && d < 0.5, "RSD vs Fresnel difference {d}");
+    assert!(f64_of(&r, "fresnel_escaped_abs_fraction") < 1e-3);
+}

@@ -501,6 +501,11 @@ pub fn set_global_threads(threads: usize) -> Result<()> {
         })
 }
 
+/// Worker threads of rayon's global pool (what [`set_global_threads`] set, else one per core).
+pub fn global_threads() -> usize {
+    rayon::current_num_threads()
+}
+
 /// Plans and runs in one call.
 pub fn reconstruct_with(
     transient: &Transient,

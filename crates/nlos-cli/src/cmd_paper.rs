@@ -1,0 +1,307 @@
+//! `nlos paper FIGURE --out DIR`: regenerates the paper's figures as PNGs plus the JSON of the
+//! numbers behind them. Each figure's numerics come from `nlos-core`; this module picks the
+//! paper's parameters, runs them, checks them against the space-domain propagators and writes
+//! the results.
+
+use std::fs;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use ndarray::{Array1, ArrayView2};
+use nlos_core::wdf::{Wdf, WdfOptions, wdf};
+use nlos_core::wdf_ops::{fresnel_shear_report, rsd_propagate_wdf};
+use nlos_core::{
+    Complex64, Direction, Grid1, Kernel, KernelKind, Method, Options, Plan, Propagator, Sampling,
+};
+use serde::Serialize;
+
+use crate::cli::{PaperArgs, PaperFigure};
+use crate::figures::{self, MapStyle};
+use crate::npy;
+use crate::report::{finite, write_json};
+use crate::term;
+
+/// Runs `nlos paper`.
+pub fn run(args: &PaperArgs) -> Result<()> {
+    fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    match args.figure {
+        PaperFigure::Fig2 => fig2(&args.out, args.quiet),
+        other => crate::paper_nlos::run(other, &args.out, args.quiet),
+    }
+}
+
+/// The parameters of Fig. 2 (the paper gives none for this illustration; these are the NLOS
+/// scale of its other figures): a Gaussian spot of `s = λ/2` (wide angular spectrum, so the
+/// shear and the RSD/Fresnel difference are visible) propagated over `z`.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct Fig2Params {
+    wavelength_m: f64,
+    spacing_m: f64,
+    samples: usize,
+    gaussian_sigma_m: f64,
+    z_m: f64,
+}
+
+const FIG2: Fig2Params = Fig2Params {
+    wavelength_m: 0.04,
+    spacing_m: 0.01,
+    samples: 512,
+    gaussian_sigma_m: 0.02,
+    z_m: 0.5,
+};
+
+/// The kernel's WDF has isolated extreme samples near x = 0; its map's colour limits sit at this
+/// quantile of |W| so that the structure elsewhere shows.
+const KERNEL_CLIP_QUANTILE: f64 = 0.99;
+
+/// Half width of the x range the WDF maps show (m).
+const DISPLAY_X_MAX_M: f64 = 1.5;
+
+/// One WDF panel in the JSON: its axes and value range.
+#[derive(Debug, Serialize)]
+struct Panel {
+    file: String,
+    data_file: String,
+    x0_m: f64,
+    dx_m: f64,
+    nx: usize,
+    nu0_cycles_per_m: f64,
+    dnu_cycles_per_m: f64,
+    nnu: usize,
+    min: Option<f64>,
+    max: Option<f64>,
+}
+
+#[derive(Debug, Serialize)]
+struct Fig2Report {
+    figure: &'static str,
+    version: &'static str,
+    description: &'static str,
+    parameters: Fig2Params,
+    /// The PNGs show |x| <= this (m) and |nu| <= 1/lambda; the NPY files hold the whole arrays
+    /// (axes below).
+    display_x_max_m: f64,
+    input_wdf: Panel,
+    rsd_kernel_wdf: Panel,
+    rsd_output_wdf: Panel,
+    fresnel_output_wdf: Panel,
+    intensity_plot: String,
+    /// `‖I_RSD(Eq. 8 marginal) − |f ⊛ h_RSD|²‖ / ‖|f ⊛ h_RSD|²‖` (FFT convolution with the
+    /// point-sampled kernel).
+    rsd_intensity_rel_error_vs_spatial: Option<f64>,
+    /// `‖I_Fre(Eq. 9 marginal) − |f ⊛ h_Fre|²‖ / ‖|f ⊛ h_Fre|²‖` (Fresnel transfer function).
+    fresnel_intensity_rel_error_vs_spatial: Option<f64>,
+    /// `‖I_Fre − I_RSD‖ / ‖I_RSD‖` after normalising both to unit maximum: how far the paraxial
+    /// propagator is from the exact one here.
+    rsd_vs_fresnel_intensity_rel_difference: Option<f64>,
+    /// Peak positions of the two intensity projections (m).
+    rsd_intensity_peak_x_m: f64,
+    fresnel_intensity_peak_x_m: f64,
+    /// Fraction of `Σ|W|` the shear moved out of the window (0 = the window holds it all).
+    fresnel_escaped_abs_fraction: f64,
+    wall_time_s: f64,
+}
+
+/// The part of `w` with `|x| ≤ x_max` and `|ν| ≤ nu_max`, for display.
+fn crop(w: &Wdf, x_max: f64, nu_max: f64) -> Wdf {
+    let (nx, nnu) = w.values.dim();
+    let rows: Vec<usize> = (0..nx).filter(|&i| w.x(i).abs() <= x_max).collect();
+    let cols: Vec<usize> = (0..nnu).filter(|&q| w.nu(q).abs() <= nu_max).collect();
+    let (Some(&i0), Some(&q0)) = (rows.first(), cols.first()) else {
+        return w.clone();
+    };
+    let values = w
+        .values
+        .slice(ndarray::s![i0..i0 + rows.len(), q0..q0 + cols.len()])
+        .to_owned();
+    Wdf {
+        values,
+        x0_m: w.x(i0),
+        dx_m: w.dx_m,
+        nu0_cycles_per_m: w.nu(q0),
+        dnu_cycles_per_m: w.dnu_cycles_per_m,
+    }
+}
+
+/// Writes one WDF panel: the PNG shows `|x| ≤ DISPLAY_X_MAX_M`, `|ν| ≤ 1/λ` (the propagating
+/// band); the NPY holds the whole array.
+fn panel(dir: &Path, stem: &str, w: &Wdf, title: &str, style: MapStyle) -> Result<Panel> {
+    let (nx, nnu) = w.values.dim();
+    let png = format!("{stem}.png");
+    let data = format!("{stem}.npy");
+    let shown = crop(w, DISPLAY_X_MAX_M, 1.0 / FIG2.wavelength_m);
+    figures::wdf_map(&dir.join(&png), &shown, title, style)?;
+    npy::write_f64(&dir.join(&data), &w.values.view().into_dyn())
+        .map_err(crate::engine::npy_error)?;
+    let (min, max) = min_max(w.values.view());
+    Ok(Panel {
+        file: png,
+        data_file: data,
+        x0_m: w.x0_m,
+        dx_m: w.dx_m,
+        nx,
+        nu0_cycles_per_m: w.nu0_cycles_per_m,
+        dnu_cycles_per_m: w.dnu_cycles_per_m,
+        nnu,
+        min: finite(min),
+        max: finite(max),
+    })
+}
+
+fn min_max(a: ArrayView2<f64>) -> (f64, f64) {
+    a.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        })
+}
+
+/// `‖a − b‖₂ / ‖b‖₂`.
+fn rel_l2(a: &[f64], b: &[f64]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    let den: f64 = b.iter().map(|y| y * y).sum();
+    (num / den).sqrt()
+}
+
+fn normalised(a: &[f64]) -> Vec<f64> {
+    let m = a.iter().copied().fold(0.0, f64::max);
+    a.iter().map(|v| v / m).collect()
+}
+
+fn argmax_x(a: &[f64], grid: &Grid1) -> f64 {
+    let (i, _) = a
+        .iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, &v)| {
+            if v > bv { (i, v) } else { (bi, bv) }
+        });
+    grid.coord(i)
+}
+
+/// `|f ⊛ h|²` on `grid` from the space-domain propagator (FFT convolution for RSD, transfer function for Fresnel).
+fn spatial_intensity(kind: KernelKind, f: &Array1<Complex64>, grid: &Grid1) -> Result<Vec<f64>> {
+    let kernel = Kernel::new(kind, FIG2.wavelength_m, FIG2.z_m, Direction::Forward)?;
+    // The Fresnel kernel's local frequency x/(λz) grows without bound, so its samples alias on
+    // wide windows: the Fresnel reference uses the transfer function instead.
+    let options = Options {
+        method: if kernel.kind() == KernelKind::Fresnel {
+            Method::FresnelTf
+        } else {
+            Method::Fft
+        },
+        sampling: Sampling::Point,
+        ..Options::default()
+    };
+    let plan = Plan::new_1d(*grid, *grid, kernel, options)?;
+    let out = Propagator::<f64>::new(&plan)?.propagate_1d(f.view())?;
+    Ok(out.iter().map(|c| c.norm_sqr()).collect())
+}
+
+/// Paper Fig. 2: the input WDF; the RSD kernel's WDF and the RSD-propagated WDF (Eq. 8); the
+/// Fresnel-propagated (sheared, Eq. 9) WDF; the intensity projections of both (Eq. 10).
+fn fig2(dir: &Path, quiet: bool) -> Result<()> {
+    let p = FIG2;
+    let start = Instant::now();
+    let grid = Grid1::centered(p.samples, p.spacing_m)?;
+    let s = p.gaussian_sigma_m;
+    let f = Array1::from_iter(
+        grid.coords()
+            .into_iter()
+            .map(|x| Complex64::new((-x * x / (2.0 * s * s)).exp(), 0.0)),
+    );
+    let opts = WdfOptions::default();
+    let w_in = wdf(f.view(), &grid, &opts)?;
+    let w_rsd = rsd_propagate_wdf(f.view(), &grid, p.wavelength_m, p.z_m, &opts)?;
+    let (w_fre, shear) = fresnel_shear_report(&w_in, p.wavelength_m, p.z_m)?;
+    // The kernel's WDF on the offsets the x-convolution uses (−(N−1)Δ … (N−1)Δ).
+    let kernel = Kernel::new(KernelKind::Rsd, p.wavelength_m, p.z_m, Direction::Forward)?;
+    let hgrid = Grid1::centered(2 * p.samples - 1, p.spacing_m)?;
+    let h = Array1::from_iter(hgrid.coords().into_iter().map(|x| kernel.eval1(x)));
+    let w_h = wdf(h.view(), &hgrid, &opts)?;
+
+    let i_rsd = w_rsd.nu_marginal().to_vec();
+    let i_fre = w_fre.nu_marginal().to_vec();
+    let ref_rsd = spatial_intensity(KernelKind::Rsd, &f, &grid)?;
+    let ref_fre = spatial_intensity(KernelKind::Fresnel, &f, &grid)?;
+    let (n_rsd, n_fre) = (normalised(&i_rsd), normalised(&i_fre));
+    let wall_time_s = start.elapsed().as_secs_f64();
+
+    let lam = p.wavelength_m;
+    let sub = format!("lambda = {lam} m, z = {} m", p.z_m);
+    let report = Fig2Report {
+        figure: "fig2",
+        version: env!("CARGO_PKG_VERSION"),
+        description: "RSD (x-convolution with the kernel's WDF, paper Eq. 8) and Fresnel \
+                      (shear x - lambda z nu, Eq. 9) propagation of one input WDF, and the \
+                      intensity projections (Eq. 10); nu in cycles/m",
+        parameters: p,
+        display_x_max_m: DISPLAY_X_MAX_M,
+        input_wdf: panel(
+            dir,
+            "fig2_input_wdf",
+            &w_in,
+            &format!("Input WDF W_fi (Gaussian, s = {s} m)"),
+            MapStyle::Signed,
+        )?,
+        rsd_kernel_wdf: panel(
+            dir,
+            "fig2_rsd_kernel_wdf",
+            &w_h,
+            &format!("RSD kernel WDF W_h ({sub})"),
+            MapStyle::SignedClipped(KERNEL_CLIP_QUANTILE),
+        )?,
+        rsd_output_wdf: panel(
+            dir,
+            "fig2_rsd_output_wdf",
+            &w_rsd,
+            &format!("RSD output WDF, Eq. 8 ({sub})"),
+            MapStyle::Signed,
+        )?,
+        fresnel_output_wdf: panel(
+            dir,
+            "fig2_fresnel_output_wdf",
+            &w_fre,
+            &format!("Fresnel output WDF, shear Eq. 9 ({sub})"),
+            MapStyle::Signed,
+        )?,
+        intensity_plot: "fig2_intensity.png".into(),
+        rsd_intensity_rel_error_vs_spatial: finite(rel_l2(&i_rsd, &ref_rsd)),
+        fresnel_intensity_rel_error_vs_spatial: finite(rel_l2(&i_fre, &ref_fre)),
+        rsd_vs_fresnel_intensity_rel_difference: finite(rel_l2(&n_fre, &n_rsd)),
+        rsd_intensity_peak_x_m: argmax_x(&i_rsd, &grid),
+        fresnel_intensity_peak_x_m: argmax_x(&i_fre, &grid),
+        fresnel_escaped_abs_fraction: shear.escaped_abs_fraction,
+        wall_time_s,
+    };
+    let xs = grid.coords();
+    figures::line_plot(
+        &dir.join(&report.intensity_plot),
+        &format!("Intensity projections, Eq. 10 ({sub})"),
+        "x (m)",
+        "intensity (normalised to max 1)",
+        &[
+            ("RSD (Eq. 8 marginal)", &xs, &n_rsd),
+            ("Fresnel (Eq. 9 marginal)", &xs, &n_fre),
+        ],
+    )?;
+    write_json(&dir.join("fig2.json"), &report)?;
+    if !quiet {
+        term::out(&format!(
+            "fig2 -> {}: 4 WDF maps + intensity plot; intensity vs spatial propagator: RSD {:.1e}, \
+             Fresnel {:.1e}; RSD vs Fresnel intensity difference {:.3}; {:.2} s",
+            dir.display(),
+            report
+                .rsd_intensity_rel_error_vs_spatial
+                .unwrap_or(f64::NAN),
+            report
+                .fresnel_intensity_rel_error_vs_spatial
+                .unwrap_or(f64::NAN),
+            report
+                .rsd_vs_fresnel_intensity_rel_difference
+                .unwrap_or(f64::NAN),
+            wall_time_s
+        ));
+    }
+    Ok(())
+}

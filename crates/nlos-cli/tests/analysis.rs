@@ -1,0 +1,538 @@
+//! End-to-end tests of `nlos psf`, `nlos fresnel-error`, `nlos sampling`, `nlos aperture` and one
+//! `nlos paper` NLOS figure: the real binary, its JSON, PNG and EXR outputs, and its errors.
+
+mod common;
+
+use std::fs;
+use std::path::Path;
+
+use common::{TempDir, assert_ok, json, nlos, s, stderr};
+use nlos_cli::exr_out::read_exr_layers;
+use serde_json::Value;
+
+/// The issue's example: a 2 m wall every 1 cm at λ = 4 cm, a target at (0.3, −0.2, 1.5) m.
+const EXAMPLE: [&str; 10] = [
+    "psf",
+    "--half-side",
+    "1.0",
+    "--spacing",
+    "0.01",
+    "--wavelength",
+    "0.04",
+    "--target",
+    "0.3,-0.2,1.5",
+    "-q",
+];
+const EXAMPLE_TARGET: (f64, f64) = (0.3, -0.2);
+const EXAMPLE_SPACING: f64 = 0.01;
+/// Issue item 8: far from the wall (z ≫ D) the FWHM is within 5 % of 0.886 λz/D.
+const FAR_FIELD_FWHM_TOL: f64 = 0.05;
+/// At z = 1.5 m on the 2 m wall (NA ≈ 0.55, not paraxial) the Fraunhofer estimate only bounds the
+/// FWHM from below: the wall's edges are seen obliquely and weakly (1/r), so the effective aperture
+/// is narrower. Ratio band allowed for the example: [1, 1.5].
+const NEAR_FIELD_RATIO_RANGE: (f64, f64) = (1.0, 1.5);
+/// f32 storage of the EXR layers: relative agreement with the f64 JSON numbers.
+const F32_REL_TOL: f64 = 1e-6;
+/// Fresnel-error JSON: the two illuminations' shift / loss / L2 agree to rounding (u(x_t, y_t) is
+/// a complex factor of both E and the RSD reference).
+const SAME_METRIC_TOL: f64 = 1e-9;
+
+fn num(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing or not a number in {v}"))
+}
+
+/// Decodes a PNG, returning (width, height).
+fn png_size(path: &Path) -> (u32, u32) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().expect("PNG header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("buffer size")];
+    let info = reader.next_frame(&mut buf).expect("PNG frame");
+    (info.width, info.height)
+}
+
+fn assert_figure(path: &Path) {
+    let (w, h) = png_size(path);
+    // A plot area of >= 200 px plus axes, title and colour bar.
+    assert!(w > 300 && h > 250, "{}: {w}x{h}", path.display());
+}
+
+/// Writes an 8-bit grey PNG of `w × h` whose left `open_cols` columns are white.
+fn write_mask(path: &Path, w: u32, h: u32, open_cols: u32) {
+    let file = fs::File::create(path).unwrap();
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut writer = enc.write_header().unwrap();
+    let data: Vec<u8> = (0..h)
+        .flat_map(|_| (0..w).map(move |x| if x < open_cols { 255 } else { 0 }))
+        .collect();
+    writer.write_image_data(&data).unwrap();
+}
+
+#[test]
+fn psf_example_end_to_end() {
+    let t = TempDir::new("psf");
+    let (js, png, spec, exr) = (
+        t.path("out.json"),
+        t.path("psf.png"),
+        t.path("spec.png"),
+        t.path("psf.exr"),
+    );
+    let mut args = EXAMPLE.to_vec();
+    args.extend([
+        "--json",
+        s(&js),
+        "--png",
+        s(&png),
+        "--spectrum-png",
+        s(&spec),
+        "--exr",
+        s(&exr),
+    ]);
+    let o = nlos(&args);
+    assert_ok(&o);
+    let v = json(&js);
+    for key in [
+        "fwhm_x_m",
+        "fwhm_y_m",
+        "peak_x_m",
+        "peak_y_m",
+        "bandwidth_radius_cycles_per_m",
+        "nu_x_half_width_cycles_per_m",
+        "nu_x_band_low_cycles_per_m",
+        "nu_x_band_high_cycles_per_m",
+        "fraunhofer_fwhm_x_m",
+        "fwhm_x_over_fraunhofer",
+        "na_over_lambda_cycles_per_m",
+        "wall_time_s",
+    ] {
+        num(&v, key);
+    }
+    assert!(
+        v["bandwidth_radius_definition"]
+            .as_str()
+            .unwrap()
+            .contains("95 %")
+    );
+    assert!(v["nu_x_band_definition"].as_str().unwrap().contains("10 %"));
+    let (px, py) = (num(&v, "peak_x_m"), num(&v, "peak_y_m"));
+    assert!(
+        (px - EXAMPLE_TARGET.0).abs() <= EXAMPLE_SPACING
+            && (py - EXAMPLE_TARGET.1).abs() <= EXAMPLE_SPACING,
+        "peak ({px}, {py})"
+    );
+    let rx = num(&v, "fwhm_x_over_fraunhofer");
+    let ry = num(&v, "fwhm_y_over_fraunhofer");
+    assert_eq!(v["fraunhofer_applies"], false);
+    for r in [rx, ry] {
+        assert!(
+            (NEAR_FIELD_RATIO_RANGE.0..=NEAR_FIELD_RATIO_RANGE.1).contains(&r),
+            "FWHM / Fraunhofer {r}"
+        );
+    }
+    // The off-axis target's band is lopsided towards the wall's far side (−x).
+    let (lo, hi) = (
+        num(&v, "nu_x_band_low_cycles_per_m"),
+        num(&v, "nu_x_band_high_cycles_per_m"),
+    );
+    assert!(lo < 0.0 && hi > 0.0 && -lo > hi, "band [{lo}, {hi}]");
+    eprintln!(
+        "psf example: FWHM x {:.5} m y {:.5} m, Fraunhofer {:.5} m, ratio x {rx:.4} y {ry:.4}; \
+         peak ({px:.5}, {py:.5}); radial 95 % {:.3} cycles/m, nu_x 10 % [{lo:.3}, {hi:.3}]",
+        num(&v, "fwhm_x_m"),
+        num(&v, "fwhm_y_m"),
+        num(&v, "fraunhofer_fwhm_x_m"),
+        num(&v, "bandwidth_radius_cycles_per_m"),
+    );
+    assert_figure(&png);
+    assert_figure(&spec);
+
+    // EXR round trip: three layers, +y up (row 0 = largest y), |field|² = re² + im².
+    let layers = read_exr_layers(&exr).unwrap();
+    let names: Vec<&str> = layers.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["psf", "field_re", "field_im"]);
+    let (psf, re, im) = (&layers[0].1, &layers[1].1, &layers[2].1);
+    assert_eq!(psf.dim(), (201, 201));
+    let (mut best, mut at) = (f32::MIN, (0, 0));
+    for ((i, j), &p) in psf.indexed_iter() {
+        if p > best {
+            best = p;
+            at = (i, j);
+        }
+        let q = re[[i, j]] * re[[i, j]] + im[[i, j]] * im[[i, j]];
+        assert!(
+            (p - q).abs() <= 1e-5 * best.max(p),
+            "psf vs re²+im² at {i},{j}"
+        );
+    }
+    let peak = num(&v, "peak_intensity");
+    assert!((f64::from(best) - peak).abs() <= F32_REL_TOL * peak);
+    // Row 0 is y = +1 m: the target's y = −0.2 m is row 120, its x = 0.3 m column 130.
+    assert_eq!(at, (120, 130));
+}
+
+#[test]
+fn psf_far_field_matches_fraunhofer() {
+    // A 21 cm wall, target 5 m away (z ≈ 24 D): paraxial, the sinc² estimate holds.
+    let t = TempDir::new("psf-far");
+    let js = t.path("far.json");
+    let o = nlos(&[
+        "psf",
+        "--half-side",
+        "0.1",
+        "--spacing",
+        "0.01",
+        "--wavelength",
+        "0.04",
+        "--target",
+        "0,0,5",
+        "--window-n",
+        "201",
+        "--json",
+        s(&js),
+        "-q",
+    ]);
+    assert_ok(&o);
+    let v = json(&js);
+    assert_eq!(v["fraunhofer_applies"], true);
+    let r = num(&v, "fwhm_x_over_fraunhofer");
+    eprintln!("far field: FWHM / (0.886 lambda z / D) = {r:.4}");
+    assert!((r - 1.0).abs() <= FAR_FIELD_FWHM_TOL, "ratio {r}");
+}
+
+#[test]
+fn psf_map_and_mask() {
+    let t = TempDir::new("psf-map");
+    let (js, png, exr) = (t.path("map.json"), t.path("map.png"), t.path("map.exr"));
+    let o = nlos(&[
+        "psf",
+        "--half-side",
+        "0.25",
+        "--map",
+        "--xs",
+        "0,0.1,0.2",
+        "--ys",
+        "0",
+        "--depths",
+        "0.5,1",
+        "--json",
+        s(&js),
+        "--png",
+        s(&png),
+        "--exr",
+        s(&exr),
+        "-q",
+    ]);
+    assert_ok(&o);
+    let v = json(&js);
+    let e = v["entries"].as_array().unwrap();
+    assert_eq!(e.len(), 6);
+    for d in 0..2 {
+        let f: Vec<f64> = (0..3).map(|i| num(&e[3 * d + i], "fwhm_x_m")).collect();
+        eprintln!("map z index {d}: FWHM_x at x = 0, 0.1, 0.2 m: {f:?}");
+        // Issue item 8: the FWHM grows off-axis.
+        assert!(f[0] < f[1] && f[1] < f[2], "{f:?}");
+    }
+    assert_figure(&png);
+    let layers = read_exr_layers(&exr).unwrap();
+    assert_eq!(layers.len(), 4);
+    assert_eq!(layers[0].0, "fwhm_x z=0.500m");
+    assert_eq!(layers[0].1.dim(), (1, 3));
+    let f0 = num(&e[0], "fwhm_x_m");
+    assert!((f64::from(layers[0].1[[0, 0]]) - f0).abs() <= F32_REL_TOL * f0);
+
+    // A mask opening the left 11 of 21 columns (x <= 0) of a 21 x 21 wall.
+    let mask = t.path("mask.png");
+    write_mask(&mask, 21, 21, 11);
+    let mj = t.path("mask.json");
+    let o = nlos(&[
+        "psf",
+        "--half-side",
+        "0.1",
+        "--target",
+        "0,0,0.5",
+        "--mask",
+        s(&mask),
+        "--json",
+        s(&mj),
+        "-q",
+    ]);
+    assert_ok(&o);
+    let v = json(&mj);
+    let open = num(&v["wall"], "aperture_open_fraction");
+    assert!((open - 11.0 / 21.0).abs() < 1e-12, "open fraction {open}");
+    assert!((num(&v["wall"], "aperture_width_x_m") - 0.11).abs() < 1e-12);
+}
+
+/// Runs `nlos` expecting exit 1 with every `needles` in stderr and none of `outputs` written.
+fn assert_rejected(args: &[&str], needles: &[&str], outputs: &[&Path]) {
+    let o = nlos(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: {n:?} not in {err}");
+    }
+    for p in outputs {
+        assert!(!p.exists(), "{} written on bad input", p.display());
+    }
+}
+
+#[test]
+fn bad_input_is_rejected_before_anything_is_written() {
+    let t = TempDir::new("bad");
+    let (js, png) = (t.path("o.json"), t.path("o.png"));
+    let outs = ["--json", s(&js), "--png", s(&png)];
+    let run = |extra: &[&str], needles: &[&str]| {
+        let mut a = vec!["psf", "--half-side", "0.1"];
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&outs);
+        assert_rejected(&a, needles, &[&js, &png]);
+    };
+    run(
+        &["--wavelength", "-0.04", "--target", "0,0,1"],
+        &["--wavelength", "finite and > 0"],
+    );
+    run(
+        &["--wavelength", "0.01", "--target", "0,0,1"],
+        &["--wavelength", ">= 2·spacing"],
+    );
+    run(
+        &["--target", "0.5,0,1"],
+        &["--target", "x_t", "valid range"],
+    );
+    run(
+        &["--target", "0,-0.3,1"],
+        &["--target", "y_t", "valid range"],
+    );
+    run(&["--target", "0,0,0"], &["--target", "finite and > 0"]);
+    run(&["--target", "0,0,-1"], &["--target", "finite and > 0"]);
+    run(&["--target", "0.3,-0.2"], &["--target", "x,y,z"]);
+    run(&["--target", "0.3,abc,1"], &["--target", "\"abc\""]);
+    run(
+        &["--spacing", "0", "--target", "0,0,1"],
+        &["--spacing", "> 0"],
+    );
+    run(
+        &[
+            "--target",
+            "0,0,1",
+            "--aperture",
+            "random",
+            "--discard",
+            "1.5",
+        ],
+        &["--discard", "[0, 1)"],
+    );
+    let missing = t.path("no-such-mask.png");
+    run(
+        &["--target", "0,0,1", "--mask", s(&missing)],
+        &["--mask", "cannot open"],
+    );
+    let small = t.path("small.png");
+    write_mask(&small, 10, 10, 5);
+    run(
+        &["--target", "0,0,1", "--mask", s(&small)],
+        &["--mask", "10x10", "21x21"],
+    );
+    run(
+        &["--target", "0,0,1", "--mask", s(&small), "--threshold", "2"],
+        &["--mask"],
+    );
+    // The other commands share the checks.
+    assert_rejected(
+        &["fresnel-error", "--target", "0,0,0", "--json", s(&js)],
+        &["--target", "> 0"],
+        &[&js],
+    );
+    assert_rejected(
+        &["sampling", "--depths", "1,-2", "--json", s(&js)],
+        &["--depths", "> 0"],
+        &[&js],
+    );
+    assert_rejected(
+        &["sampling", "--spacing", "0.02", "--json", s(&js)],
+        &["--spacing", "λ/4"],
+        &[&js],
+    );
+    assert_rejected(
+        &["sampling", "--epsilon", "1", "--json", s(&js)],
+        &["--epsilon", "(0, 1)"],
+        &[&js],
+    );
+    assert_rejected(
+        &["aperture", "--types", "square,hexagon", "--json", s(&js)],
+        &["--types", "hexagon"],
+        &[&js],
+    );
+    assert_rejected(
+        &["aperture", "--depth", "0", "--json", s(&js)],
+        &["--depth", "> 0"],
+        &[&js],
+    );
+}
+
+#[test]
+fn fresnel_error_reports_both_illuminations() {
+    let t = TempDir::new("fe");
+    let (js, png, exr) = (t.path("fe.json"), t.path("fe.png"), t.path("fe.exr"));
+    let o = nlos(&[
+        "fresnel-error",
+        "--half-side",
+        "0.25",
+        "--target",
+        "0.1,0,0.5",
+        "--illumination",
+        "non-confocal",
+        "--source",
+        "0,0",
+        "--json",
+        s(&js),
+        "--png",
+        s(&png),
+        "--exr",
+        s(&exr),
+        "-q",
+    ]);
+    assert_ok(&o);
+    let v = json(&js);
+    let (c, n) = (&v["confocal"], &v["non_confocal"]);
+    for key in ["peak_shift_m", "peak_loss", "rel_l2_vs_rsd"] {
+        let (a, b) = (num(c, key), num(n, key));
+        assert!(
+            (a - b).abs() <= SAME_METRIC_TOL * (1.0 + a.abs()),
+            "{key}: {a} vs {b}"
+        );
+    }
+    // Fresnel focusing at NA ≈ 0.45 loses some peak, but not all.
+    let loss = num(c, "peak_loss");
+    assert!(loss > 0.0 && loss < 1.0, "peak loss {loss}");
+    let (ec, en) = (num(c, "error_peak_abs"), num(n, "error_peak_abs"));
+    let (uc, un) = (
+        num(c, "illumination_abs_at_target"),
+        num(n, "illumination_abs_at_target"),
+    );
+    // |E| scales with |u(x_t, y_t)|.
+    assert!(((ec / en) / (uc / un) - 1.0).abs() < 1e-9);
+    eprintln!(
+        "fresnel-error (0.1, 0, 0.5) m on a 0.5 m wall: shift {:.3e} m, loss {loss:.4}, rel L2 \
+         {:.4}; |u| confocal {uc:.4e}, non-confocal {un:.4e}",
+        num(c, "peak_shift_m"),
+        num(c, "rel_l2_vs_rsd")
+    );
+    assert_eq!(v["drawn_illumination"], "non-confocal");
+    assert_figure(&png);
+    let layers = read_exr_layers(&exr).unwrap();
+    assert_eq!(layers[0].0, "abs_E");
+    let max = layers[0].1.iter().fold(0.0f32, |m, &x| m.max(x));
+    assert!(
+        (f64::from(max) - en).abs() <= F32_REL_TOL * en * 10.0,
+        "{max} vs {en}"
+    );
+}
+
+#[test]
+fn sampling_criterion_over_depth() {
+    let t = TempDir::new("sampling");
+    let (js, png) = (t.path("s.json"), t.path("s.png"));
+    let o = nlos(&[
+        "sampling",
+        "--half-side",
+        "0.5",
+        "--depths",
+        "0.5,1,2",
+        "--epsilon",
+        "0.01",
+        "--json",
+        s(&js),
+        "--png",
+        s(&png),
+        "-q",
+    ]);
+    assert_ok(&o);
+    let v = json(&js);
+    let d = v["depths"].as_array().unwrap();
+    assert_eq!(d.len(), 3);
+    let nu: Vec<f64> = d.iter().map(|e| num(e, "nu_max_cycles_per_m")).collect();
+    eprintln!("sampling nu_max at 0.5/1/2 m: {nu:?}");
+    // Issue item 8: k_max(Z) does not increase with Z for the letters target.
+    assert!(nu.windows(2).all(|w| w[1] <= w[0]), "{nu:?}");
+    for e in d {
+        let rec = num(e, "recommended_spacing_m");
+        assert!((rec - 0.5 / num(e, "nu_max_cycles_per_m")).abs() < 1e-12);
+        let saved = 1.0 - num(e, "samples_recommended") / num(e, "samples_half_wavelength");
+        assert!((saved - num(e, "samples_saved_fraction")).abs() < 1e-12);
+    }
+    assert_figure(&png);
+}
+
+#[test]
+fn aperture_coding_writes_one_set_of_panels_per_aperture() {
+    let t = TempDir::new("aperture");
+    let js = t.path("a.json");
+    let dir = t.path("png");
+    fs::create_dir_all(&dir).unwrap();
+    let o = nlos(&[
+        "aperture",
+        "--half-side",
+        "0.25",
+        "--types",
+        "square,random-0.5",
+        "--seed",
+        "7",
+        "--depth",
+        "0.5",
+        "--png-dir",
+        s(&dir),
+        "--json",
+        s(&js),
+        "-q",
+    ]);
+    assert_ok(&o);
+    let v = json(&js);
+    let a = v["apertures"].as_array().unwrap();
+    assert_eq!(a.len(), 2);
+    // Issue item 8: a random aperture's open fraction within 3 σ of 1 − p (51² samples).
+    let n: f64 = 51.0 * 51.0;
+    let (p, open) = (0.5, num(&a[1], "open_fraction"));
+    let sigma = (p * (1.0 - p) / n).sqrt();
+    assert!((open - (1.0 - p)).abs() <= 3.0 * sigma, "open {open}");
+    for e in a {
+        let c = num(e, "correlation");
+        assert!(c > 0.0 && c <= 1.0, "correlation {c}");
+        for f in e["files"].as_array().unwrap() {
+            assert_figure(&dir.join(f.as_str().unwrap()));
+        }
+    }
+    assert_figure(&dir.join("target.png"));
+    eprintln!(
+        "aperture (0.5 m wall, z 0.5 m): square corr {:.3}, random-0.5 corr {:.3} (open {open:.3})",
+        num(&a[0], "correlation"),
+        num(&a[1], "correlation")
+    );
+}
+
+#[test]
+fn paper_fig6_writes_its_files() {
+    let t = TempDir::new("paper");
+    let dir = t.path("fig6");
+    let o = nlos(&["paper", "fig6", "--out", s(&dir), "-q"]);
+    assert_ok(&o);
+    let v = json(&dir.join("fig6.json"));
+    let a = v["apertures"].as_array().unwrap();
+    assert_eq!(a.len(), 6);
+    for e in a {
+        for f in e["files"].as_array().unwrap() {
+            assert_figure(&dir.join(f.as_str().unwrap()));
+        }
+    }
+    let layers = read_exr_layers(dir.join(v["exr"].as_str().unwrap())).unwrap();
+    assert_eq!(layers.len(), 6);
+    assert_eq!(layers[0].1.dim(), (201, 201));
+    let corr: Vec<f64> = a.iter().map(|e| num(e, "correlation")).collect();
+    eprintln!("paper fig6 correlations: {corr:?}");
+    // The full square sees the letters best; discarding 90 % of the wall costs quality.
+    assert!(corr[0] > corr[5], "{corr:?}");
+}

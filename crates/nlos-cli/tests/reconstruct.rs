@@ -1,0 +1,552 @@
+//! End-to-end tests of `nlos simulate`, `nlos reconstruct`, `nlos info` and the letters demo:
+//! synthetic point targets through the real binary and back, the real LCT capture of
+//! `data/` (its S), memory refusal and bad input.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use ndarray::{Array2, Array3};
+use serde_json::Value;
+
+mod common;
+
+use common::*;
+
+/// The issue's bound: the intensity peak lies within one voxel of the truth along x, y and z.
+const PEAK_VOXELS: f64 = 1.0;
+/// Slack on "within one voxel" for the float round-off of coordinates read back from JSON.
+const COORD_EPS_M: f64 = 1e-9;
+/// The real capture's brightest depth must lie in this range (m): the issue's 0.45–0.55 m
+/// (the data README: "the letter appears at a depth of about 0.5 m").
+const S_DEPTH_RANGE_M: (f64, f64) = (0.45, 0.55);
+/// Pearson correlation of the real capture's MIP with the committed coarse S mask
+/// (tests/data/s_mask.txt, a 5 × 7 glyph on a 64 × 64 wall of a diffuse, noisy target: the
+/// blurred strokes and the background keep it well below 1; measured 0.635, its mirror image
+/// 0.516).
+const S_MIN_CORRELATION: f64 = 0.5;
+/// Orientation check (an axis read reversed mirrors the S): the mean MIP on the S's own
+/// vertical strokes over the mean on its mirror image's strokes (1 for no preference; measured
+/// 2.13).
+const S_STROKE_RATIO: f64 = 1.5;
+/// The demo's letters MIP against the true albedo (the core's letters test bound; the demo
+/// measured 0.959).
+const DEMO_MIN_CORRELATION: f64 = 0.8;
+
+/// `|U|²` from the written complex field vs the written intensity: both from the same f32
+/// values, squared in f32 by the core and in f64 here (a few f32 ulps).
+const FIELD_REL: f64 = 1e-6;
+/// Geometry of the synthetic captures: 32 × 32 wall points at 2 cm (0.62 m first to last),
+/// 512 bins of 5 mm.
+const WALL_POINTS: &str = "32";
+const WALL_SIZE_M: f64 = 0.62;
+const WALL_SPACING_M: f64 = WALL_SIZE_M / 31.0;
+const DEPTH_STEP_M: f64 = 0.02;
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+fn stdout(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Asserts a failed run: exit 1, the message contains every `needle`, no panic.
+fn assert_fails(o: &std::process::Output, needles: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "stderr:\n{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    for n in needles {
+        assert!(e.contains(n), "expected {n:?} in:\n{e}");
+    }
+}
+
+/// The real LCT capture, committed in the repository (see data/README.md).
+fn lct_capture() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/lct_data_diffuse_s.mat")
+}
+
+/// Simulates a point capture into `dir/cap.npy` (with `extra` flags).
+fn simulate_points(t: &TempDir, points: &str, extra: &[&str]) -> PathBuf {
+    let cap = t.path("cap.npy");
+    let size = WALL_SIZE_M.to_string();
+    let mut args = vec![
+        "simulate",
+        "-o",
+        s(&cap),
+        "--points",
+        points,
+        "--wall-points",
+        WALL_POINTS,
+        "--wall-size",
+        &size,
+        "--bins",
+        "512",
+        "--bin-width",
+        "0.005",
+        "--unit",
+        "m",
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let o = nlos(&args);
+    assert_ok(&o);
+    cap
+}
+
+/// A float64 NPY volume as (nz, ny, nx).
+fn read_volume(path: &Path) -> Array3<f64> {
+    let (a, _) = npy::read_complex(path).unwrap();
+    let sh = a.shape().to_vec();
+    assert_eq!(sh.len(), 3, "{sh:?}");
+    Array3::from_shape_vec((sh[0], sh[1], sh[2]), a.iter().map(|c| c.re).collect()).unwrap()
+}
+
+fn mip(v: &Array3<f64>) -> Array2<f64> {
+    let (_, ny, nx) = v.dim();
+    Array2::from_shape_fn((ny, nx), |(i, j)| {
+        v.slice(ndarray::s![.., i, j])
+            .fold(0.0f64, |a, &b| a.max(b))
+    })
+}
+
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma).powi(2);
+        sbb += (y - mb).powi(2);
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+/// The committed S mask rasterised on a wall grid (x and y sample coordinates), `mirror`
+/// flipping it left-right.
+fn s_mask(xs: &[f64], ys: &[f64], mirror: bool) -> Array2<f64> {
+    let text =
+        fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/s_mask.txt"))
+            .unwrap();
+    let mut bx = None;
+    let mut rows: Vec<Vec<bool>> = vec![];
+    for line in text.lines().filter(|l| !l.starts_with("//")) {
+        if let Some(b) = line.strip_prefix("box ") {
+            let v: Vec<f64> = b.split_whitespace().map(|p| p.parse().unwrap()).collect();
+            bx = Some((v[0], v[1], v[2], v[3]));
+        } else if !line.trim().is_empty() {
+            rows.push(line.trim().chars().map(|c| c == '#').collect());
+        }
+    }
+    let (x0, x1, y0, y1) = bx.expect("box line");
+    let (nr, nc) = (rows.len(), rows[0].len());
+    Array2::from_shape_fn((ys.len(), xs.len()), |(i, j)| {
+        let (x, y) = (xs[j], ys[i]);
+        if x < x0 || x >= x1 || y < y0 || y >= y1 {
+            return 0.0;
+        }
+        let c = ((x - x0) / (x1 - x0) * nc as f64) as usize;
+        let r = ((y1 - y) / (y1 - y0) * nr as f64) as usize;
+        let c = if mirror { nc - 1 - c } else { c };
+        f64::from(u8::from(rows[r][c]))
+    })
+}
+
+fn coords(range: &Value, n: usize) -> Vec<f64> {
+    let (a, b) = (range[0].as_f64().unwrap(), range[1].as_f64().unwrap());
+    (0..n)
+        .map(|k| a + (b - a) * k as f64 / (n - 1) as f64)
+        .collect()
+}
+
+fn assert_peak(v: &Value, truth: [f64; 3], what: &str) {
+    let got = [
+        v["peak_x_m"].as_f64().unwrap(),
+        v["peak_y_m"].as_f64().unwrap(),
+        v["peak_z_m"].as_f64().unwrap(),
+    ];
+    let steps = [WALL_SPACING_M, WALL_SPACING_M, DEPTH_STEP_M];
+    println!("{what}: peak {got:?} m, truth {truth:?} m");
+    for a in 0..3 {
+        assert!(
+            (got[a] - truth[a]).abs() <= PEAK_VOXELS * steps[a] + COORD_EPS_M,
+            "{what}: axis {a}: peak {got:?} vs truth {truth:?}"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn point_round_trip_confocal_and_non_confocal() {
+    let t = TempDir::new("rt");
+    let truth = [0.07, -0.11, 0.46];
+    let cap = simulate_points(&t, "0.07,-0.11,0.46", &[]);
+    let side = json(&cap.with_extension("json"));
+    assert_eq!(side["acquisition"], "confocal");
+    assert_eq!(side["wall"]["nx"], 32);
+    let (vol, exr, js) = (t.path("v.npy"), t.path("v.exr"), t.path("r.json"));
+    let (field, png) = (t.path("u.npy"), t.path("mip.png"));
+    let o = nlos(&[
+        "reconstruct",
+        s(&cap),
+        "--wavelength",
+        "0.06",
+        "--depths",
+        "0.3:0.7:0.02",
+        "-o",
+        s(&vol),
+        "--exr",
+        s(&exr),
+        "--complex",
+        s(&field),
+        "--mip",
+        s(&png),
+        "--json",
+        s(&js),
+        "--threads",
+        "2",
+    ]);
+    assert_ok(&o);
+    let v = json(&js);
+    assert_peak(&v, truth, "confocal");
+    assert_eq!(v["method"], "confocal-fast");
+    assert_eq!(v["depths"]["count"], 21);
+    assert_eq!(v["threads"], 2);
+    assert!(v["frequencies_kept"].as_u64().unwrap() > 0);
+    assert_eq!(v["frequencies_total"], 512);
+    for k in [
+        "wall_time_s",
+        "memory",
+        "padding",
+        "method_reason",
+        "warnings",
+    ] {
+        assert!(v.get(k).is_some(), "{k}");
+    }
+    // The volume file is (nz, ny, nx) and peaks where the JSON says.
+    let a = read_volume(&vol);
+    assert_eq!(a.dim(), (21, 32, 32));
+    let idx: Vec<usize> = v["peak_index"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap() as usize)
+        .collect();
+    let max = a.iter().fold(0.0f64, |m, &x| m.max(x));
+    assert_eq!(a[[idx[0], idx[1], idx[2]]], max);
+    // The complex field: |U|² is the volume (f32 products, compared in f64).
+    let (u, dtype) = npy::read_complex(&field).unwrap();
+    assert_eq!(dtype, npy::NpyDtype::Complex128);
+    assert_eq!(u.shape(), &[21, 32, 32]);
+    let u_peak = u[[idx[0], idx[1], idx[2]]].norm_sqr();
+    assert!((u_peak - max).abs() <= FIELD_REL * max, "{u_peak} vs {max}");
+    assert!(fs::metadata(&png).unwrap().len() > 1000);
+    // EXR: one layer per depth, flipped so that row 0 is the top (+y largest).
+    let layers = nlos_cli::exr_out::read_exr_layers(&exr).unwrap();
+    assert_eq!(layers.len(), 21);
+    let (name, l) = &layers[idx[0]];
+    assert!(name.starts_with("z=0.46"), "{name}");
+    assert_eq!(f64::from(l[[31 - idx[1], idx[2]]]), max as f32 as f64);
+
+    // Non-confocal, one laser spot off-axis: the per-voxel illumination phase path.
+    let t2 = TempDir::new("rt-nc");
+    let truth = [-0.09, 0.05, 0.5];
+    let cap = simulate_points(&t2, "-0.09,0.05,0.5,2", &["--laser", "0.15,-0.1,0"]);
+    assert_eq!(
+        json(&cap.with_extension("json"))["acquisition"]["laser_m"][0],
+        0.15
+    );
+    let (vol, js) = (t2.path("v.npy"), t2.path("r.json"));
+    let o = nlos(&[
+        "reconstruct",
+        s(&cap),
+        "--wavelength",
+        "0.06",
+        "--depths",
+        "0.3:0.7:0.02",
+        "-o",
+        s(&vol),
+        "--json",
+        s(&js),
+        "--quiet",
+    ]);
+    assert_ok(&o);
+    assert!(stderr(&o).is_empty(), "--quiet: {}", stderr(&o));
+    let v = json(&js);
+    assert_eq!(v["method"], "non-confocal");
+    assert_peak(&v, truth, "non-confocal");
+}
+
+#[test]
+fn real_capture_shows_the_s_at_half_a_metre() {
+    let file = lct_capture();
+    let t = TempDir::new("lct");
+    let (vol, png, js) = (t.path("s.npy"), t.path("s.png"), t.path("s.json"));
+    let o = nlos(&[
+        "reconstruct",
+        s(&file),
+        "--wavelength",
+        "0.08",
+        "--cycles",
+        "4",
+        "--depths",
+        "0.3:0.8:0.01",
+        "--trim-bins",
+        "600",
+        "-o",
+        s(&vol),
+        "--mip",
+        s(&png),
+        "--json",
+        s(&js),
+    ]);
+    assert_ok(&o);
+    let v = json(&js);
+    let z = v["peak_z_m"].as_f64().unwrap();
+    let zb = v["brightest_plane_z_m"].as_f64().unwrap();
+    println!(
+        "real capture: peak z {z} m, brightest plane z {zb} m, reconstruction {} s, {} of {} \
+         frequencies",
+        v["wall_time_s"], v["frequencies_kept"], v["frequencies_total"]
+    );
+    assert!(
+        (S_DEPTH_RANGE_M.0..=S_DEPTH_RANGE_M.1).contains(&z),
+        "peak depth {z}"
+    );
+    assert_eq!(v["capture"]["time_source"], "default");
+    assert_eq!(v["capture"]["trimmed_bins"], 600);
+    let a = read_volume(&vol);
+    let (_, ny, nx) = a.dim();
+    let m = mip(&a);
+    let xs = coords(&v["output_x_range_m"], nx);
+    let ys = coords(&v["output_y_range_m"], ny);
+    let (mask, mirrored) = (s_mask(&xs, &ys, false), s_mask(&xs, &ys, true));
+    let r = pearson(m.as_slice().unwrap(), mask.as_slice().unwrap());
+    let r_mirror = pearson(m.as_slice().unwrap(), mirrored.as_slice().unwrap());
+    // The S and its mirror image share their three bars: what tells them apart are the two
+    // vertical strokes (upper left and lower right for the S, the other two for its mirror).
+    let mean_where = |keep: &dyn Fn(f64, f64) -> bool| {
+        let (mut sum, mut n) = (0.0, 0.0);
+        for ((&v, &a), &b) in m.iter().zip(&mask).zip(&mirrored) {
+            if keep(a, b) {
+                sum += v;
+                n += 1.0;
+            }
+        }
+        sum / n
+    };
+    let own = mean_where(&|a, b| a > 0.5 && b < 0.5);
+    let other = mean_where(&|a, b| a < 0.5 && b > 0.5);
+    println!(
+        "real capture: MIP vs S mask correlation {r:.4} (bound {S_MIN_CORRELATION}), mirrored \
+         mask {r_mirror:.4}; mean MIP on the S's own vertical strokes / on the mirror's \
+         {:.3} (bound {S_STROKE_RATIO})",
+        own / other
+    );
+    assert!(r > S_MIN_CORRELATION, "{r}");
+    assert!(r > r_mirror, "{r} vs mirrored {r_mirror}");
+    assert!(own / other > S_STROKE_RATIO, "{own} vs {other}");
+    assert!(fs::metadata(&png).unwrap().len() > 1000);
+}
+
+#[test]
+fn info_describes_the_real_capture() {
+    let file = lct_capture();
+    let o = nlos(&["info", s(&file), "--trim-bins", "600", "--json", "-"]);
+    assert_ok(&o);
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["shape"], serde_json::json!([64, 64, 2048]));
+    assert_eq!(v["acquisition"], "confocal");
+    let d = v["response_peak_confocal_depth_m"].as_f64().unwrap();
+    let f = v["fraction_in_trimmed_bins"].as_f64().unwrap();
+    println!("info: response peak at confocal depth {d} m; {f} of the counts in bins < 600");
+    assert!((S_DEPTH_RANGE_M.0..=S_DEPTH_RANGE_M.1).contains(&d), "{d}");
+    // The direct bounce dominates the first 600 bins (the reason for --trim-bins 600).
+    assert!(f > 0.5, "{f}");
+    let o = nlos(&[
+        "info",
+        s(&file),
+        "--depths",
+        "0.3:0.8:0.01",
+        "--wavelength",
+        "0.08",
+    ]);
+    assert_ok(&o);
+    let text = stdout(&o);
+    for needle in [
+        "LCT MAT",
+        "confocal",
+        "64 x 64",
+        "2048 bins",
+        "confocal-fast",
+        "memory",
+    ] {
+        assert!(text.contains(needle), "{needle} in\n{text}");
+    }
+}
+
+#[test]
+fn memory_above_the_limit_is_refused_with_the_estimate() {
+    let t = TempDir::new("mem");
+    let cap = simulate_points(&t, "0,0,0.5", &[]);
+    let vol = t.path("v.npy");
+    // The capture itself (32·32·512 f32) fits; capture plus reconstruction does not.
+    let limit = (32 * 32 * 512 * 4 + 1000).to_string();
+    let o = nlos(&[
+        "reconstruct",
+        s(&cap),
+        "--wavelength",
+        "0.06",
+        "--depths",
+        "0.3:0.7:0.02",
+        "-o",
+        s(&vol),
+        "--max-memory",
+        &limit,
+    ]);
+    assert_fails(&o, &["estimated", "above the memory limit", &limit]);
+    assert!(!vol.exists());
+    let o = nlos(&[
+        "reconstruct",
+        s(&cap),
+        "--wavelength",
+        "0.06",
+        "--depths",
+        "0.3:0.7:0.02",
+        "-o",
+        s(&vol),
+        "--max-memory",
+        "lots",
+    ]);
+    assert_fails(&o, &["--max-memory", "75%"]);
+    assert!(!vol.exists());
+}
+
+#[test]
+fn bad_input_exits_1_and_writes_nothing() {
+    let t = TempDir::new("bad");
+    let cap = simulate_points(&t, "0,0,0.5", &[]);
+    let vol = t.path("v.npy");
+    let js = t.path("r.json");
+    let run = |file: &Path, wavelength: &str, depths: &str| {
+        nlos(&[
+            "reconstruct",
+            s(file),
+            "--wavelength",
+            wavelength,
+            "--depths",
+            depths,
+            "-o",
+            s(&vol),
+            "--json",
+            s(&js),
+        ])
+    };
+    let missing = t.path("nope.mat");
+    assert_fails(
+        &run(&missing, "0.06", "0.3:0.7:0.02"),
+        &["nope.mat", "no such file"],
+    );
+    assert_fails(
+        &run(&cap, "0.06", "0.3:0.7"),
+        &["--depths", "START:STOP:STEP"],
+    );
+    assert_fails(
+        &run(&cap, "0.06", "0.3:x:0.02"),
+        &["--depths", "START:STOP:STEP"],
+    );
+    assert_fails(&run(&cap, "0.06", "0.3:0.7:0"), &["STEP must be > 0"]);
+    assert_fails(&run(&cap, "0.06", "0.3:0.7:-0.01"), &["STEP must be > 0"]);
+    assert_fails(&run(&cap, "0.06", "0.7:0.3:0.01"), &["STOP"]);
+    assert_fails(&run(&cap, "0", "0.3:0.7:0.02"), &["--wavelength", "> 0"]);
+    assert_fails(
+        &run(&cap, "-0.06", "0.3:0.7:0.02"),
+        &["--wavelength", "> 0"],
+    );
+    // A truncated capture: the reader names the file and the size mismatch.
+    let bytes = fs::read(&cap).unwrap();
+    let short = t.path("short.npy");
+    fs::write(&short, &bytes[..bytes.len() / 2]).unwrap();
+    fs::copy(cap.with_extension("json"), short.with_extension("json")).unwrap();
+    assert_fails(&run(&short, "0.06", "0.3:0.7:0.02"), &["short.npy"]);
+    // A truncated MAT file (the real capture's first kilobytes).
+    let bytes = fs::read(lct_capture()).unwrap();
+    let mat = t.path("short.mat");
+    fs::write(&mat, &bytes[..4096]).unwrap();
+    assert_fails(&run(&mat, "0.06", "0.3:0.7:0.02"), &["short.mat"]);
+    // --trim-bins beyond the time axis.
+    let o = nlos(&[
+        "reconstruct",
+        s(&cap),
+        "--wavelength",
+        "0.06",
+        "--depths",
+        "0.3:0.7:0.02",
+        "-o",
+        s(&vol),
+        "--trim-bins",
+        "512",
+    ]);
+    assert_fails(&o, &["--trim-bins", "512"]);
+    // An output directory that does not exist: refused before the work.
+    let o = nlos(&[
+        "reconstruct",
+        s(&cap),
+        "--wavelength",
+        "0.06",
+        "--depths",
+        "0.3:0.7:0.02",
+        "-o",
+        s(&t.path("no/such/dir/v.npy")),
+    ]);
+    assert_fails(&o, &["does not exist"]);
+    assert!(!vol.exists() && !js.exists());
+    // Bad simulate flags.
+    let o = nlos(&["simulate", "-o", s(&t.path("c2.npy")), "--points", "0,0,-1"]);
+    assert_fails(&o, &["--points", "z must be > 0"]);
+    let o = nlos(&["simulate", "-o", s(&t.path("c2.npy")), "--bin-width", "0"]);
+    assert_fails(&o, &["--bin-width", "> 0"]);
+    assert!(!t.path("c2.npy").exists());
+}
+
+#[test]
+fn demo_writes_the_letters_files() {
+    let t = TempDir::new("demo-letters");
+    let dir = t.path("d");
+    let o = nlos(&["demo", "--out", s(&dir), "--n", "32"]);
+    assert_ok(&o);
+    let text = stdout(&o);
+    assert!(
+        text.contains("peak depth") && text.contains("correlation"),
+        "{text}"
+    );
+    for f in [
+        "report.json",
+        "volume.npy",
+        "mip.png",
+        "albedo.png",
+        "beam/report.json",
+    ] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+    let v = json(&dir.join("report.json"));
+    let l = &v["letters"];
+    let r = l["mip_correlation"].as_f64().unwrap();
+    let dz = l["peak_z_error_m"].as_f64().unwrap();
+    println!(
+        "demo: MIP correlation {r:.4} (bound {DEMO_MIN_CORRELATION}), peak depth error {dz} m, \
+         simulate {} s, reconstruct {} s",
+        l["simulate_time_s"], l["wall_time_s"]
+    );
+    assert!(r > DEMO_MIN_CORRELATION, "{r}");
+    let step = l["depth_step_m"].as_f64().unwrap();
+    assert!(dz.abs() <= PEAK_VOXELS * step + COORD_EPS_M, "{dz}");
+    let a = read_volume(&dir.join("volume.npy"));
+    assert_eq!(
+        a.dim().0,
+        l["depths"].as_u64().unwrap() as usize,
+        "volume depth axis"
+    );
+}
