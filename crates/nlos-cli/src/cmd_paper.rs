@@ -11,9 +11,7 @@ use anyhow::{Context, Result};
 use ndarray::{Array1, ArrayView2};
 use nlos_core::wdf::{Wdf, WdfOptions, wdf};
 use nlos_core::wdf_ops::{fresnel_shear_report, rsd_propagate_wdf};
-use nlos_core::{
-    Complex64, Direction, Grid1, Kernel, KernelKind, Method, Options, Plan, Propagator, Sampling,
-};
+use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind};
 use serde::Serialize;
 
 use crate::cli::{PaperArgs, PaperFigure};
@@ -182,19 +180,7 @@ fn argmax_x(a: &[f64], grid: &Grid1) -> f64 {
 /// `|f ⊛ h|²` on `grid` from the space-domain propagator (FFT convolution for RSD, transfer function for Fresnel).
 fn spatial_intensity(kind: KernelKind, f: &Array1<Complex64>, grid: &Grid1) -> Result<Vec<f64>> {
     let kernel = Kernel::new(kind, FIG2.wavelength_m, FIG2.z_m, Direction::Forward)?;
-    // The Fresnel kernel's local frequency x/(λz) grows without bound, so its samples alias on
-    // wide windows: the Fresnel reference uses the transfer function instead.
-    let options = Options {
-        method: if kernel.kind() == KernelKind::Fresnel {
-            Method::FresnelTf
-        } else {
-            Method::Fft
-        },
-        sampling: Sampling::Point,
-        ..Options::default()
-    };
-    let plan = Plan::new_1d(*grid, *grid, kernel, options)?;
-    let out = Propagator::<f64>::new(&plan)?.propagate_1d(f.view())?;
+    let (out, _) = crate::engine::reference_1d(&kernel, grid, f.view())?;
     Ok(out.iter().map(|c| c.norm_sqr()).collect())
 }
 

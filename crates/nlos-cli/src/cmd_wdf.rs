@@ -10,14 +10,11 @@ use ndarray::{Array1, ArrayView1, Ix1, Ix2};
 use nlos_core::field::{check_finite1, check_finite2};
 use nlos_core::wdf::{Wdf, WdfOptions, analytic_signal, wdf};
 use nlos_core::wdf_ops::{fresnel_shear_report, rsd_propagate_wdf};
-use nlos_core::{
-    Complex64, Direction, Grid1, Kernel, KernelKind, Method, NlosError, Options, Plan, Propagator,
-    Sampling,
-};
+use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind, NlosError};
 use serde::Serialize;
 
 use crate::cli::{WdfArgs, WdfPropagateArg};
-use crate::engine::{npy_error, shape_repr};
+use crate::engine::{npy_error, reference_1d, shape_repr};
 use crate::figures::{self, MapStyle};
 use crate::npy::{self, NpyDtype};
 use crate::report::{finite, write_json};
@@ -315,25 +312,7 @@ fn propagation_report(
     grid: &Grid1,
     shear: Option<nlos_core::wdf_ops::ShearReport>,
 ) -> Result<PropagationReport> {
-    // The Fresnel kernel's local frequency x/(λz) grows without bound, so its samples alias on
-    // wide windows: the Fresnel reference uses the transfer function instead.
-    let options = Options {
-        method: if kernel.kind() == KernelKind::Fresnel {
-            Method::FresnelTf
-        } else {
-            Method::Fft
-        },
-        sampling: Sampling::Point,
-        ..Options::default()
-    };
-    let plan = Plan::new_1d(*grid, *grid, *kernel, options)?;
-    let warnings = plan
-        .diagnostics()
-        .warnings
-        .iter()
-        .map(ToString::to_string)
-        .collect();
-    let out = Propagator::<f64>::new(&plan)?.propagate_1d(signal)?;
+    let (out, warnings) = reference_1d(kernel, grid, signal)?;
     let marginal = w.nu_marginal();
     let err = rel_l2(marginal.iter().copied(), out.iter().map(|c| c.norm_sqr()));
     let fresnel = kernel.kind() == KernelKind::Fresnel;

@@ -444,6 +444,35 @@ fn run_typed<T: Real>(
     Ok((output, build_time, propagate_time))
 }
 
+/// The space-domain reference for a 1D WDF-domain propagation on `grid` → `grid`: the FFT
+/// convolution of the point-sampled kernel, except for Fresnel, whose kernel's local frequency
+/// `x/(λz)` grows without bound (its samples alias on wide windows), so it uses the Fresnel
+/// transfer function. Returns the propagated field and the plan's sampling warnings.
+pub fn reference_1d(
+    kernel: &Kernel,
+    grid: &Grid1,
+    signal: ndarray::ArrayView1<Complex64>,
+) -> Result<(Array1<Complex64>, Vec<String>)> {
+    let options = Options {
+        method: if kernel.kind() == KernelKind::Fresnel {
+            Method::FresnelTf
+        } else {
+            Method::Fft
+        },
+        sampling: nlos_core::Sampling::Point,
+        ..Options::default()
+    };
+    let plan = Plan::new_1d(*grid, *grid, *kernel, options)?;
+    let warnings = plan
+        .diagnostics()
+        .warnings
+        .iter()
+        .map(ToString::to_string)
+        .collect();
+    let out = Propagator::<f64>::new(&plan)?.propagate_1d(signal)?;
+    Ok((out, warnings))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

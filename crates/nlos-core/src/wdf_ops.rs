@@ -284,6 +284,46 @@ pub fn convolve_x(w: &Wdf, kernel_wdf: &Wdf) -> Result<Wdf> {
     })
 }
 
+/// The two WDFs paper Eq. 8 convolves: of the signal zero-padded at its end to `K = 2N − 1`
+/// samples, and of the point-sampled RSD kernel at the offsets `−(N−1)Δ … (N−1)Δ` (see
+/// [`rsd_propagate_wdf`]).
+fn rsd_wdf_inputs(
+    signal: ArrayView1<Complex64>,
+    grid: &Grid1,
+    wavelength_m: f64,
+    z_m: f64,
+    opts: &WdfOptions,
+) -> Result<(Wdf, Wdf)> {
+    let kernel = Kernel::new(KernelKind::Rsd, wavelength_m, z_m, Direction::Forward)?;
+    if signal.is_empty() {
+        return Err(NlosError::Empty {
+            what: "RSD WDF signal",
+        });
+    }
+    if signal.len() != grid.len() {
+        return Err(NlosError::ShapeMismatch {
+            what: "RSD WDF signal",
+            expected: vec![grid.len()],
+            got: vec![signal.len()],
+        });
+    }
+    let n = grid.len();
+    let k = 2 * n - 1;
+    let d = grid.spacing();
+    let mut padded = ndarray::Array1::from_elem(k, Complex64::new(0.0, 0.0));
+    padded
+        .slice_mut(ndarray::s![..n])
+        .assign(&signal.to_owned());
+    // The padded grid starts where `grid` starts: its centre is start + (K − 1)Δ/2.
+    let pgrid = Grid1::new(k, d, grid.start() + (k - 1) as f64 * d / 2.0)?;
+    let hgrid = Grid1::new(k, d, 0.0)?;
+    let h = ndarray::Array1::from_iter(hgrid.coords().into_iter().map(|x| kernel.eval1(x)));
+    Ok((
+        wdf(padded.view(), &pgrid, opts)?,
+        wdf(h.view(), &hgrid, opts)?,
+    ))
+}
+
 /// The WDF of the RSD-propagated field `f_o = f ⊛ h`, `h(x) = e^{jkr}/r`, `r = √(x² + z²)`
 /// (paper Eq. 6 as a 1D slice, [`KernelKind::Rsd`], forward), by paper Eq. 8, returned on the
 /// rows of `grid` (the output window equals the input window, as a 1D [`crate::Plan`] from
@@ -316,33 +356,9 @@ pub fn rsd_propagate_wdf(
     z_m: f64,
     opts: &WdfOptions,
 ) -> Result<Wdf> {
-    let kernel = Kernel::new(KernelKind::Rsd, wavelength_m, z_m, Direction::Forward)?;
-    if signal.is_empty() {
-        return Err(NlosError::Empty {
-            what: "RSD WDF signal",
-        });
-    }
-    if signal.len() != grid.len() {
-        return Err(NlosError::ShapeMismatch {
-            what: "RSD WDF signal",
-            expected: vec![grid.len()],
-            got: vec![signal.len()],
-        });
-    }
-    let n = grid.len();
-    let p = n - 1; // kernel half-width (samples)
-    let k = 2 * p + 1;
+    let (wf, wh) = rsd_wdf_inputs(signal, grid, wavelength_m, z_m, opts)?;
+    let (n, p) = (grid.len(), grid.len() - 1);
     let d = grid.spacing();
-    let mut padded = ndarray::Array1::from_elem(k, Complex64::new(0.0, 0.0));
-    padded
-        .slice_mut(ndarray::s![..n])
-        .assign(&signal.to_owned());
-    // The padded grid starts where `grid` starts: its centre is start + (K − 1)Δ/2.
-    let pgrid = Grid1::new(k, d, grid.start() + (k - 1) as f64 * d / 2.0)?;
-    let hgrid = Grid1::new(k, d, 0.0)?;
-    let h = ndarray::Array1::from_iter(hgrid.coords().into_iter().map(|x| kernel.eval1(x)));
-    let wf = wdf(padded.view(), &pgrid, opts)?;
-    let wh = wdf(h.view(), &hgrid, opts)?;
     let full = convolve_x(&wf, &wh)?;
     // Row of grid.start(): x0 = start − pΔ, so row p.
     let rows = full.values.slice(ndarray::s![p..p + n, ..]).to_owned();
@@ -444,32 +460,10 @@ pub fn rsd_propagate_wdf_direct(
     z_m: f64,
     opts: &WdfOptions,
 ) -> Result<Wdf> {
-    let kernel = Kernel::new(KernelKind::Rsd, wavelength_m, z_m, Direction::Forward)?;
-    if signal.is_empty() {
-        return Err(NlosError::Empty {
-            what: "RSD WDF signal",
-        });
-    }
-    if signal.len() != grid.len() {
-        return Err(NlosError::ShapeMismatch {
-            what: "RSD WDF signal",
-            expected: vec![grid.len()],
-            got: vec![signal.len()],
-        });
-    }
-    let n = grid.len();
-    let p = n - 1;
+    let (wf, wh) = rsd_wdf_inputs(signal, grid, wavelength_m, z_m, opts)?;
+    let (n, p) = (grid.len(), grid.len() - 1);
     let k = 2 * p + 1;
     let d = grid.spacing();
-    let mut padded = ndarray::Array1::from_elem(k, Complex64::new(0.0, 0.0));
-    padded
-        .slice_mut(ndarray::s![..n])
-        .assign(&signal.to_owned());
-    let pgrid = Grid1::new(k, d, grid.start() + (k - 1) as f64 * d / 2.0)?;
-    let hgrid = Grid1::new(k, d, 0.0)?;
-    let h = ndarray::Array1::from_iter(hgrid.coords().into_iter().map(|x| kernel.eval1(x)));
-    let wf = wdf(padded.view(), &pgrid, opts)?;
-    let wh = wdf(h.view(), &hgrid, opts)?;
     let a = columns(&wf.values);
     let b = columns(&wh.values);
     let cols: Vec<Vec<f64>> = a
