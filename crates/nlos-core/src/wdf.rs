@@ -323,24 +323,40 @@ fn auto_lags(buf: &mut [Complex64], u: &[Complex64], n1: usize, n2: Option<usize
     buf[0] = Complex64::new(u[n1].norm_sqr(), n2.map_or(0.0, |n| u[n].norm_sqr()));
     let zero = Complex64::new(0.0, 0.0);
     let top = lim1.max(lim2);
-    for m in 1..=top {
-        let mut p1 = if m <= lim1 {
-            u[n1 + m] * u[n1 - m].conj()
-        } else {
-            zero
-        };
-        let mut p2 = match n2 {
-            Some(n) if m <= lim2 => u[n + m] * u[n - m].conj(),
-            _ => zero,
-        };
-        // Without a lag window (all weights 1) the weighting multiply is skipped.
-        if !lay.unit_window {
-            p1 *= lay.window[m];
-            p2 *= lay.window[m];
-        }
-        // p1 + j·p2 and its Hermitian partner conj(p1) + j·conj(p2), without complex products.
+    // p1 + j·p2 and its Hermitian partner conj(p1) + j·conj(p2), without complex products.
+    let mut put = |m: usize, p1: Complex64, p2: Complex64| {
         buf[m] = Complex64::new(p1.re - p2.im, p1.im + p2.re);
         buf[m_len - m] = Complex64::new(p1.re + p2.im, p2.re - p1.im);
+    };
+    let lag = |n: usize, m: usize| {
+        let p = u[n + m] * u[n - m].conj();
+        if lay.unit_window {
+            p
+        } else {
+            p * lay.window[m]
+        }
+    };
+    match n2 {
+        Some(n2) => {
+            // Both rows reach lags up to min(lim1, lim2); the longer one goes on alone (the two
+            // rows of a pair differ by at most a few lags).
+            let both = lim1.min(lim2);
+            for m in 1..=both {
+                put(m, lag(n1, m), lag(n2, m));
+            }
+            for m in both + 1..=top {
+                if m <= lim1 {
+                    put(m, lag(n1, m), zero);
+                } else {
+                    put(m, zero, lag(n2, m));
+                }
+            }
+        }
+        None => {
+            for m in 1..=lim1 {
+                put(m, lag(n1, m), zero);
+            }
+        }
     }
     // Lags beyond the row's reach are zero.
     buf[top + 1..m_len - top].fill(zero);
@@ -381,13 +397,20 @@ pub fn wdf(signal: ArrayView1<Complex64>, grid: &Grid1, opts: &WdfOptions) -> Re
             // R1, R2 real, and each lag product is computed once for ±m.
             auto_lags(buf, &u, lay.s * i0, two.then(|| lay.s * (i0 + 1)), &lay);
             plan.process_with_scratch(buf, scratch);
-            // ν ascending: FFT bins [M − M/2, M) then [0, M − M/2) (an fftshift, no modulo).
+            // ν ascending: FFT bins [M − M/2, M) then [0, M − M/2) (an fftshift, no modulo);
+            // row i0 takes the real parts, row i0 + 1 the imaginary parts. Plain slice loops
+            // (no per-element branch) so that they vectorise.
             let h = m_len / 2;
-            for (k, v) in buf[m_len - h..].iter().chain(&buf[..m_len - h]).enumerate() {
-                out[k] = v.re * scale.re;
-                if two {
-                    out[m_len + k] = v.im * scale.re;
-                }
+            let (pos, neg) = buf.split_at(m_len - h);
+            let (row1, row2) = out.split_at_mut(m_len);
+            let sc = scale.re;
+            let (r1_neg, r1_pos) = row1.split_at_mut(h);
+            r1_neg.iter_mut().zip(neg).for_each(|(o, v)| *o = v.re * sc);
+            r1_pos.iter_mut().zip(pos).for_each(|(o, v)| *o = v.re * sc);
+            if two {
+                let (r2_neg, r2_pos) = row2.split_at_mut(h);
+                r2_neg.iter_mut().zip(neg).for_each(|(o, v)| *o = v.im * sc);
+                r2_pos.iter_mut().zip(pos).for_each(|(o, v)| *o = v.im * sc);
             }
         },
     );
