@@ -34,6 +34,12 @@ use crate::figures::{self, MapStyle};
 use crate::report::{finite, write_json};
 use crate::term;
 
+/// The paper's wall half side N (m): a 2 m × 2 m wall (also the `--half-side` default).
+pub const PAPER_HALF_SIDE_M: f64 = 1.0;
+/// The paper's wall spacing Δ (m) (also the `--spacing` default).
+pub const PAPER_SPACING_M: f64 = 0.01;
+/// The paper's central wavelength λ_c (m) (also the `--wavelength` default).
+pub const PAPER_WAVELENGTH_M: f64 = 0.04;
 /// Largest number of wall samples per side (a 4001² wall already takes ~1 GiB of FFT buffers).
 pub const MAX_WALL_SAMPLES: usize = 4001;
 /// Rounding slack when counting the wall samples `2N/Δ + 1` (so that `N = 1, Δ = 0.01` gives 201).
@@ -62,7 +68,7 @@ pub struct WallArgs {
     /// N = 1 is the paper's 2 m x 2 m wall).
     #[arg(
         long,
-        default_value_t = 1.0,
+        default_value_t = PAPER_HALF_SIDE_M,
         value_name = "M",
         allow_negative_numbers = true
     )]
@@ -71,7 +77,7 @@ pub struct WallArgs {
     /// Wall sample spacing Δ (m).
     #[arg(
         long,
-        default_value_t = 0.01,
+        default_value_t = PAPER_SPACING_M,
         value_name = "M",
         allow_negative_numbers = true
     )]
@@ -80,7 +86,7 @@ pub struct WallArgs {
     /// Phasor-field wavelength λ (m); at least 2·spacing (paper Eq. 14).
     #[arg(
         long,
-        default_value_t = 0.04,
+        default_value_t = PAPER_WAVELENGTH_M,
         value_name = "M",
         allow_negative_numbers = true
     )]

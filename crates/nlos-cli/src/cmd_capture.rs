@@ -40,7 +40,7 @@ use serde::Serialize;
 use crate::engine::{npy_error, shape_repr};
 use crate::figures::{MapStyle, plane_map};
 use crate::npy;
-use crate::report::{finite, human_bytes, write_json};
+use crate::report::{PlanSummary, finite, human_bytes, write_json};
 use crate::term;
 
 /// Default `--max-memory`: this percentage of the total RAM (`MemTotal` of `/proc/meminfo`).
@@ -1438,12 +1438,8 @@ struct InfoReport {
 /// The reconstruction plan part of `nlos info`.
 #[derive(Debug, Serialize)]
 struct InfoPlan {
-    wavelength_m: f64,
-    cycles: f64,
-    method: &'static str,
-    frequencies_kept: usize,
-    frequencies_total: usize,
-    depths: usize,
+    #[serde(flatten)]
+    plan: PlanSummary,
     padding: [usize; 2],
     memory_estimate_bytes: u64,
     warnings: Vec<String>,
@@ -1508,14 +1504,8 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
                 },
             )
             .map_err(|e| anyhow!("{name}: cannot plan a reconstruction: {e}"))?;
-            let r = plan.band().report();
             Some(InfoPlan {
-                wavelength_m: p.wavelength_m(),
-                cycles: p.cycles(),
-                method: plan.method().name(),
-                frequencies_kept: r.kept,
-                frequencies_total: r.total,
-                depths: plan.depths().len(),
+                plan: PlanSummary::new(&plan),
                 padding: [plan.padded().0, plan.padded().1],
                 memory_estimate_bytes: plan.memory_bytes() + tr.memory_bytes(),
                 warnings: plan.warnings().to_vec(),
@@ -1609,12 +1599,12 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
         lines.push(format!(
             "  plan (λ_c = {} m, {} cycles): {}, {}/{} frequencies, {} depths, padding {}x{}, \
              memory estimate {}",
-            p.wavelength_m,
-            p.cycles,
-            p.method,
-            p.frequencies_kept,
-            p.frequencies_total,
-            p.depths,
+            p.plan.wavelength_m,
+            p.plan.cycles,
+            p.plan.method,
+            p.plan.frequencies_kept,
+            p.plan.frequencies_total,
+            p.plan.depths,
             p.padding[1],
             p.padding[0],
             human_bytes(p.memory_estimate_bytes)

@@ -29,7 +29,7 @@ use crate::cmd_capture::{letters_scene, memory_limit, mip, peak, pearson, progre
 use crate::engine::{self, Field, Planned, Spec, npy_error};
 use crate::figures::{MapStyle, plane_map};
 use crate::npy;
-use crate::report::{RunReport, finite, human_bytes, write_json};
+use crate::report::{PlanSummary, RunReport, finite, human_bytes, write_json};
 use crate::scene::{CspBeam, rel_l2_where};
 use crate::term;
 
@@ -79,12 +79,8 @@ struct LettersReport {
     wall_spacing_m: f64,
     bin_m: f64,
     scatterers: usize,
-    wavelength_m: f64,
-    cycles: f64,
-    method: &'static str,
-    frequencies_kept: usize,
-    frequencies_total: usize,
-    depths: usize,
+    #[serde(flatten)]
+    plan: PlanSummary,
     depth_start_m: f64,
     depth_stop_m: f64,
     depth_step_m: f64,
@@ -243,7 +239,6 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
         "albedo",
         MapStyle::Intensity,
     )?;
-    let band = plan.band().report();
     let rep = LettersReport {
         scene: format!(
             "built-in letters \"NLOS\", {LETTERS_WIDTH_M} x {LETTERS_HEIGHT_M} m box at z = \
@@ -259,12 +254,7 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
         wall_spacing_m: spacing,
         bin_m: BIN_M,
         scatterers,
-        wavelength_m: LAMBDA_C_M,
-        cycles: CYCLES,
-        method: plan.method().name(),
-        frequencies_kept: band.kept,
-        frequencies_total: band.total,
-        depths: nz,
+        plan: PlanSummary::new(&plan),
         depth_start_m: Z_START_M,
         depth_stop_m: plan.depths()[nz - 1],
         depth_step_m: Z_STEP_M,
@@ -294,9 +284,9 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
         "reconstructed {nz} depths {Z_START_M}..{} m ({}, lambda_c {LAMBDA_C_M} m, {}/{} \
          frequencies, memory estimate {}) in {wall_time_s:.3} s",
         rep.depth_stop_m,
-        rep.method,
-        band.kept,
-        band.total,
+        rep.plan.method,
+        rep.plan.frequencies_kept,
+        rep.plan.frequencies_total,
         human_bytes(rep.memory_estimate_bytes),
     ));
     term::out(&format!(

@@ -15,6 +15,7 @@ use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind};
 use serde::Serialize;
 
 use crate::cli::{PaperArgs, PaperFigure};
+use crate::cmd_analysis::{PAPER_SPACING_M, PAPER_WAVELENGTH_M};
 use crate::figures::{self, MapStyle};
 use crate::npy;
 use crate::report::{finite, write_json};
@@ -43,8 +44,8 @@ struct Fig2Params {
 }
 
 const FIG2: Fig2Params = Fig2Params {
-    wavelength_m: 0.04,
-    spacing_m: 0.01,
+    wavelength_m: PAPER_WAVELENGTH_M,
+    spacing_m: PAPER_SPACING_M,
     samples: 512,
     gaussian_sigma_m: 0.02,
     z_m: 0.5,

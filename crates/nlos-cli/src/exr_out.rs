@@ -20,6 +20,7 @@ use std::collections::HashSet;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
+use exr::image::write::layers::WritableLayers;
 use exr::prelude::{
     AnyChannel, AnyChannels, Encoding, FlatSamples, Image, ImageAttributes, IntegerBounds, Layer,
     LayerAttributes, ReadChannels, ReadLayers, SmallVec, Text, WritableImage,
@@ -207,19 +208,7 @@ pub fn write_exr_layers(
         ImageAttributes::new(IntegerBounds::from_dimensions((width, height))),
         parts,
     );
-    let mut bytes = Cursor::new(Vec::new());
-    image
-        .write()
-        .non_parallel()
-        .to_buffered(&mut bytes)
-        .map_err(|source| ExrError::Encode {
-            path: path.into(),
-            source,
-        })?;
-    crate::npy::write_atomic(path, bytes.get_ref()).map_err(|source| ExrError::Io {
-        path: path.into(),
-        source,
-    })
+    encode_atomic(path, &image)
 }
 
 /// Writes one float32 single-channel (`Y`) image of shape `(height, width)` as a single-part
@@ -241,6 +230,14 @@ pub fn write_exr_image(path: impl AsRef<Path>, data: ArrayView2<'_, f32>) -> Res
         Encoding::SMALL_LOSSLESS,
         single_channel(&data),
     );
+    encode_atomic(path, &image)
+}
+
+/// Encodes `image` in memory and writes it to `path` atomically.
+fn encode_atomic<'img, L: WritableLayers<'img>>(
+    path: &Path,
+    image: &'img Image<L>,
+) -> Result<(), ExrError> {
     let mut bytes = Cursor::new(Vec::new());
     image
         .write()

@@ -63,21 +63,25 @@ fn write(path: &Path, figure: &Figure<'_>) -> Result<()> {
 
 /// A WDF as a map: x (m) across, ν (cycles/m) up.
 pub fn wdf_map(path: &Path, w: &Wdf, title: &str, style: MapStyle) -> Result<()> {
-    let (nx, nnu) = w.values.dim();
-    // Rows of the image are ν: transpose so that data row q is ν_q, drawn from the bottom.
-    let t: Array2<f64> = w.values.t().as_standard_layout().to_owned();
-    let h = Heatmap::new(t.view())
+    wdf_map_labelled(path, w, title, "W (|f|^2 m)", style)
+}
+
+/// A heatmap of `data` (row 0 at the bottom) on the given axes, written as a PNG.
+fn heatmap(
+    path: &Path,
+    data: ArrayView2<f64>,
+    [x_axis, y_axis]: [Axis; 2],
+    title: &str,
+    colorbar: &str,
+    style: MapStyle,
+) -> Result<()> {
+    let h = Heatmap::new(data)
         .title(title)
-        .x_axis(Axis::from_centers("x (m)", w.x(0), w.x(nx - 1), nx))
-        .y_axis(Axis::from_centers(
-            "nu (cycles/m)",
-            w.nu(0),
-            w.nu(nnu - 1),
-            nnu,
-        ))
+        .x_axis(x_axis)
+        .y_axis(y_axis)
         .origin(Origin::Lower)
-        .colorbar_label("W (|f|^2 m)");
-    let h = styled(h, style, t.view());
+        .colorbar_label(colorbar);
+    let h = styled(h, style, data);
     write(path, &Figure::Heatmap(h))
 }
 
@@ -91,24 +95,11 @@ pub fn plane_map(
     style: MapStyle,
 ) -> Result<()> {
     let (ny, nx) = data.dim();
-    let h = Heatmap::new(data)
-        .title(title)
-        .x_axis(Axis::from_centers(
-            "x (m)",
-            grid.x.coord(0),
-            grid.x.coord(nx - 1),
-            nx,
-        ))
-        .y_axis(Axis::from_centers(
-            "y (m)",
-            grid.y.coord(0),
-            grid.y.coord(ny - 1),
-            ny,
-        ))
-        .origin(Origin::Lower)
-        .colorbar_label(colorbar);
-    let h = styled(h, style, data);
-    write(path, &Figure::Heatmap(h))
+    let axes = [
+        Axis::from_centers("x (m)", grid.x.coord(0), grid.x.coord(nx - 1), nx),
+        Axis::from_centers("y (m)", grid.y.coord(0), grid.y.coord(ny - 1), ny),
+    ];
+    heatmap(path, data, axes, title, colorbar, style)
 }
 
 /// Curves `(name, x, y)` on shared axes.
@@ -139,24 +130,11 @@ pub fn spectrum_map(
 ) -> Result<()> {
     let (ny, nx) = data.dim();
     let last = |(a, d): (f64, f64), n: usize| a + (n.max(1) - 1) as f64 * d;
-    let h = Heatmap::new(data)
-        .title(title)
-        .x_axis(Axis::from_centers(
-            "nu_x (cycles/m)",
-            nu_x.0,
-            last(nu_x, nx),
-            nx,
-        ))
-        .y_axis(Axis::from_centers(
-            "nu_y (cycles/m)",
-            nu_y.0,
-            last(nu_y, ny),
-            ny,
-        ))
-        .origin(Origin::Lower)
-        .colorbar_label(colorbar);
-    let h = styled(h, style, data);
-    write(path, &Figure::Heatmap(h))
+    let axes = [
+        Axis::from_centers("nu_x (cycles/m)", nu_x.0, last(nu_x, nx), nx),
+        Axis::from_centers("nu_y (cycles/m)", nu_y.0, last(nu_y, ny), ny),
+    ];
+    heatmap(path, data, axes, title, colorbar, style)
 }
 
 /// [`wdf_map`] with its own colour-bar label (for normalised or derived WDF-domain maps).
@@ -168,18 +146,11 @@ pub fn wdf_map_labelled(
     style: MapStyle,
 ) -> Result<()> {
     let (nx, nnu) = w.values.dim();
+    // Rows of the image are ν: transpose so that data row q is ν_q, drawn from the bottom.
     let t: Array2<f64> = w.values.t().as_standard_layout().to_owned();
-    let h = Heatmap::new(t.view())
-        .title(title)
-        .x_axis(Axis::from_centers("x (m)", w.x(0), w.x(nx - 1), nx))
-        .y_axis(Axis::from_centers(
-            "nu (cycles/m)",
-            w.nu(0),
-            w.nu(nnu - 1),
-            nnu,
-        ))
-        .origin(Origin::Lower)
-        .colorbar_label(colorbar);
-    let h = styled(h, style, t.view());
-    write(path, &Figure::Heatmap(h))
+    let axes = [
+        Axis::from_centers("x (m)", w.x(0), w.x(nx - 1), nx),
+        Axis::from_centers("nu (cycles/m)", w.nu(0), w.nu(nnu - 1), nnu),
+    ];
+    heatmap(path, t.view(), axes, title, colorbar, style)
 }

@@ -629,6 +629,34 @@ fn map_to_wall(map: &WallMap, nt: usize, src: impl Fn(usize, usize, usize) -> f3
     out
 }
 
+/// The bin width and time origin (m of optical path) from the datasets `[bin, t0]`; an absent
+/// or empty `t0` is 0 with `t0_absent_note`. Returns `(bin_m, t0_m, time_source)` after
+/// `resolve_file_bin`.
+fn read_time_axis(
+    file: &h5::File,
+    [bin_name, t0_name]: [&str; 2],
+    t0_absent_note: &str,
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<(f64, f64, TimeSource), CaptureError> {
+    let bin_m = read_scalar(&dataset(file, bin_name, ctx)?, bin_name, "m", ctx)?;
+    if bin_m <= 0.0 {
+        return Err(ctx.invalid(format!(
+            "{bin_name} = {bin_m} m: the bin width must be > 0 (m of optical path)"
+        )));
+    }
+    let t0_m = match opt_dataset(file, t0_name, ctx)? {
+        Some(ds) => read_scalar(&ds, t0_name, "m", ctx)?,
+        None => {
+            notes.push(t0_absent_note.into());
+            0.0
+        }
+    };
+    let (bin_m, time_source) = resolve_file_bin(bin_m, opts, notes);
+    Ok((bin_m, t0_m, time_source))
+}
+
 fn resolve_file_bin(bin_m: f64, opts: &ReadOptions, notes: &mut Vec<String>) -> (f64, TimeSource) {
     capture_io::resolve_bin(
         Some(TimeValue {
@@ -798,20 +826,14 @@ fn tal_from_file(
         )));
     };
 
-    let bin_m = read_scalar(&dataset(file, "delta_t", ctx)?, "delta_t", "m", ctx)?;
-    if bin_m <= 0.0 {
-        return Err(ctx.invalid(format!(
-            "delta_t = {bin_m} m: the bin width must be > 0 (m of optical path)"
-        )));
-    }
-    let t0_m = match opt_dataset(file, "t_start", ctx)? {
-        Some(ds) => read_scalar(&ds, "t_start", "m", ctx)?,
-        None => {
-            notes.push("t_start absent or empty: time origin 0 m".into());
-            0.0
-        }
-    };
-    let (bin_m, time_source) = resolve_file_bin(bin_m, opts, &mut notes);
+    let (bin_m, t0_m, time_source) = read_time_axis(
+        file,
+        ["delta_t", "t_start"],
+        "t_start absent or empty: time origin 0 m",
+        opts,
+        ctx,
+        &mut notes,
+    )?;
     let bounces = match opt_dataset(file, "t_accounts_first_and_last_bounces", ctx)? {
         Some(ds) => read_flag(&ds, "t_accounts_first_and_last_bounces", ctx)?,
         None => {
@@ -891,6 +913,16 @@ fn zaragoza_from_file(
                   (7-D: two more laser axes of size 1)";
     let layout = {
         let d = &ds_shape;
+        // The two laser axes of 7-D data must be of size 1 (one laser point).
+        let check_laser_axes = |l0: usize, l1: usize| {
+            if l0 != 1 || l1 != 1 {
+                return Err(ctx.unsupported(format!(
+                    "data of shape {d:?} has {l0} x {l1} laser points (exhaustive capture); \
+                     supported: confocal or one laser point"
+                )));
+            }
+            Ok(())
+        };
         let normal = ps.len() == 3
             && ps[0] == 3
             && (d.len() == 5 || d.len() == 7)
@@ -901,12 +933,8 @@ fn zaragoza_from_file(
             d[o] == ps[0] && d[o + 1] == ps[1]
         };
         if normal {
-            if d.len() == 7 && (d[5] != 1 || d[6] != 1) {
-                return Err(ctx.unsupported(format!(
-                    "data of shape {d:?} has {} x {} laser points (exhaustive capture); \
-                     supported: confocal or one laser point",
-                    d[5], d[6]
-                )));
+            if d.len() == 7 {
+                check_laser_axes(d[5], d[6])?;
             }
             ZLayout {
                 reversed: false,
@@ -918,12 +946,8 @@ fn zaragoza_from_file(
                 bounces: d[2],
             }
         } else if reversed {
-            if d.len() == 7 && (d[0] != 1 || d[1] != 1) {
-                return Err(ctx.unsupported(format!(
-                    "data of shape {d:?} has {} x {} laser points (exhaustive capture); \
-                     supported: confocal or one laser point",
-                    d[0], d[1]
-                )));
+            if d.len() == 7 {
+                check_laser_axes(d[0], d[1])?;
             }
             let o = d.len() - 5;
             ZLayout {
@@ -1016,20 +1040,14 @@ fn zaragoza_from_file(
         }
     };
 
-    let bin_m = read_scalar(&dataset(file, "deltaT", ctx)?, "deltaT", "m", ctx)?;
-    if bin_m <= 0.0 {
-        return Err(ctx.invalid(format!(
-            "deltaT = {bin_m} m: the bin width must be > 0 (m of optical path)"
-        )));
-    }
-    let t0_m = match opt_dataset(file, "t0", ctx)? {
-        Some(ds) => read_scalar(&ds, "t0", "m", ctx)?,
-        None => {
-            notes.push("t0 absent: time origin 0 m".into());
-            0.0
-        }
-    };
-    let (bin_m, time_source) = resolve_file_bin(bin_m, opts, &mut notes);
+    let (bin_m, t0_m, time_source) = read_time_axis(
+        file,
+        ["deltaT", "t0"],
+        "t0 absent: time origin 0 m",
+        opts,
+        ctx,
+        &mut notes,
+    )?;
     let origin = |name: &str| -> Result<[f64; 3], CaptureError> {
         let ds = opt_dataset(file, name, ctx)?.ok_or_else(|| {
             ctx.invalid(format!(

@@ -24,27 +24,21 @@ use serde::Serialize;
 
 use crate::cli::PaperFigure;
 use crate::cmd_analysis::{
-    BandReport, CodingEntry, FOCUS_NOTE, FocusReport, Fraunhofer, SAMPLING_DEFINITION,
-    SPECTRUM_PNG_NU_FACTOR, SamplingEntry, WallSpec, band_report, coding_pngs, coding_runs,
-    focus_report, fraunhofer, letters, normalised, sampling_entries, sampling_plot, spectrum_png,
-    write_exr,
+    BandReport, CodingEntry, FOCUS_NOTE, FocusReport, Fraunhofer, PAPER_HALF_SIDE_M,
+    PAPER_SPACING_M, PAPER_WAVELENGTH_M, SAMPLING_DEFINITION, SPECTRUM_PNG_NU_FACTOR,
+    SamplingEntry, WallSpec, band_report, coding_pngs, coding_runs, focus_report, fraunhofer,
+    letters, normalised, sampling_entries, sampling_plot, spectrum_png, write_exr,
 };
 use crate::figures::{self, MapStyle};
 use crate::report::{finite, write_json};
 use crate::term;
 
-/// The paper's wall half side N (m): a 2 m × 2 m wall.
-const HALF_SIDE_M: f64 = 1.0;
-/// The paper's wall spacing Δ (m).
-const SPACING_M: f64 = 0.01;
-/// The paper's central wavelength λ_c (m).
-const WAVELENGTH_M: f64 = 0.04;
 /// The depths of Figs. 3-5 (m): the paper's range 0.5–2 m.
 const DEPTHS_M: [f64; 4] = [0.5, 1.0, 1.5, 2.0];
 
 /// The wall of every figure.
 fn paper_wall() -> Result<WallSpec> {
-    WallSpec::new(HALF_SIDE_M, SPACING_M, WAVELENGTH_M)
+    WallSpec::new(PAPER_HALF_SIDE_M, PAPER_SPACING_M, PAPER_WAVELENGTH_M)
 }
 
 /// Regenerates `figure` into `dir`.
@@ -68,6 +62,26 @@ pub fn run(figure: PaperFigure, dir: &Path, quiet: bool) -> Result<()> {
     Ok(())
 }
 
+/// The first keys of every figure's JSON (flattened into it).
+#[derive(Debug, Serialize)]
+struct FigureHead {
+    figure: &'static str,
+    version: &'static str,
+    description: &'static str,
+    setup: Setup,
+}
+
+impl FigureHead {
+    fn new(figure: &'static str, description: &'static str, w: &WallSpec) -> Self {
+        Self {
+            figure,
+            version: env!("CARGO_PKG_VERSION"),
+            description,
+            setup: setup(w),
+        }
+    }
+}
+
 /// The setup in every figure's JSON.
 #[derive(Debug, Serialize)]
 struct Setup {
@@ -83,6 +97,15 @@ fn setup(w: &WallSpec) -> Setup {
         wall_spacing_m: w.spacing_m,
         wall_samples_per_side: w.samples(),
         wavelength_m: w.wavelength_m,
+    }
+}
+
+/// The PSF setup of Figs. 3 and 5: the whole square wall at the paper's wavelength, no window.
+fn psf_setup(w: &WallSpec) -> PsfSetup {
+    PsfSetup {
+        wall: square(w),
+        wavelength_m: w.wavelength_m,
+        window: None,
     }
 }
 
@@ -168,10 +191,8 @@ struct Checker {
 
 #[derive(Debug, Serialize)]
 struct Fig3Report {
-    figure: &'static str,
-    version: &'static str,
-    description: &'static str,
-    setup: Setup,
+    #[serde(flatten)]
+    head: FigureHead,
     fig3a_png: String,
     fig3a_z_m: f64,
     fig3a_targets_x_m: Vec<f64>,
@@ -194,11 +215,7 @@ fn fig3(dir: &Path) -> Result<String> {
     let start = Instant::now();
     let w = paper_wall()?;
     let lambda = w.wavelength_m;
-    let ps = PsfSetup {
-        wall: square(&w),
-        wavelength_m: lambda,
-        window: None,
-    };
+    let ps = psf_setup(&w);
     let d = 2.0 * w.half_side_m + w.spacing_m;
     let mut exr_layers = Vec::new();
 
@@ -446,15 +463,16 @@ fn fig3(dir: &Path) -> Result<String> {
             .join("/"),
     );
     let report = Fig3Report {
-        figure: "fig3",
-        version: env!("CARGO_PKG_VERSION"),
-        description: "PSF (paper Eq. 16) of point targets on the 2 m wall: a. PSFs of a target \
-                      grid at z = 0.5 m (log, each normalised); b. spectra of the focused field \
-                      at five positions with two bandwidth figures; c. on-axis PSF profiles at \
-                      z = 0.5-2 m and a checkerboard reconstructed (one-way model, u = 1) at 0.5 \
-                      and 2 m; plus the FWHM map over 9x9 positions x 4 depths against the \
-                      Fraunhofer estimate",
-        setup: setup(&w),
+        head: FigureHead::new(
+            "fig3",
+            "PSF (paper Eq. 16) of point targets on the 2 m wall: a. PSFs of a target \
+             grid at z = 0.5 m (log, each normalised); b. spectra of the focused field \
+             at five positions with two bandwidth figures; c. on-axis PSF profiles at \
+             z = 0.5-2 m and a checkerboard reconstructed (one-way model, u = 1) at 0.5 \
+             and 2 m; plus the FWHM map over 9x9 positions x 4 depths against the \
+             Fraunhofer estimate",
+            &w,
+        ),
         fig3a_png,
         fig3a_z_m: FIG3_Z_M,
         fig3a_targets_x_m: FIG3A_POSITIONS_M.to_vec(),
@@ -524,10 +542,8 @@ struct Fig4Depth {
 
 #[derive(Debug, Serialize)]
 struct Fig4Report {
-    figure: &'static str,
-    version: &'static str,
-    description: &'static str,
-    setup: Setup,
+    #[serde(flatten)]
+    head: FigureHead,
     target: String,
     target_width_m: f64,
     target_height_m: f64,
@@ -667,14 +683,15 @@ fn fig4(dir: &Path) -> Result<String> {
             .join(", ")
     );
     let report = Fig4Report {
-        figure: "fig4",
-        version: env!("CARGO_PKG_VERSION"),
-        description: "WDFs (x in m across, nu in cycles/m up) of the line slice y = 0 of the \
-                      captured field p_o = T ((u f) * h_z) (paper Eqs. 18-19), simulated with RSD \
-                      and with Fresnel propagation, each normalised to max |W| = 1, and \
-                      |W_RSD - W_Fre|, per depth, confocal and non-confocal (single point at the \
-                      wall centre)",
-        setup: setup(&w),
+        head: FigureHead::new(
+            "fig4",
+            "WDFs (x in m across, nu in cycles/m up) of the line slice y = 0 of the \
+             captured field p_o = T ((u f) * h_z) (paper Eqs. 18-19), simulated with RSD \
+             and with Fresnel propagation, each normalised to max |W| = 1, and \
+             |W_RSD - W_Fre|, per depth, confocal and non-confocal (single point at the \
+             wall centre)",
+            &w,
+        ),
         target: target.text.clone(),
         target_width_m: target.width_m,
         target_height_m: target.height_m,
@@ -732,10 +749,8 @@ struct Fig5Map {
 
 #[derive(Debug, Serialize)]
 struct Fig5Report {
-    figure: &'static str,
-    version: &'static str,
-    description: &'static str,
-    setup: Setup,
+    #[serde(flatten)]
+    head: FigureHead,
     fresnel_kernel: &'static str,
     map_targets_x_m: Vec<f64>,
     map_targets_y_m: Vec<f64>,
@@ -753,11 +768,7 @@ fn fig5(dir: &Path) -> Result<String> {
     let start = Instant::now();
     let w = paper_wall()?;
     let lambda = w.wavelength_m;
-    let ps = PsfSetup {
-        wall: square(&w),
-        wavelength_m: lambda,
-        window: None,
-    };
+    let ps = psf_setup(&w);
     let con = Illumination::confocal();
     let ncon = Illumination::center_point();
     let fe = |x: f64, y: f64, z: f64, ill: &Illumination| {
@@ -877,14 +888,15 @@ fn fig5(dir: &Path) -> Result<String> {
         DEPTHS_M
     );
     let report = Fig5Report {
-        figure: "fig5",
-        version: env!("CARGO_PKG_VERSION"),
-        description: "Fresnel focusing error E (paper Eq. 20) against the RSD PSF: |E| maps of \
-                      a 3x3 target grid at z = 0.5 and 2 m (confocal; each target's fields \
-                      divided by its RSD peak and summed), and peak shift, peak loss and relative \
-                      L2 difference per target and depth for confocal and non-confocal \
-                      illumination",
-        setup: setup(&w),
+        head: FigureHead::new(
+            "fig5",
+            "Fresnel focusing error E (paper Eq. 20) against the RSD PSF: |E| maps of \
+             a 3x3 target grid at z = 0.5 and 2 m (confocal; each target's fields \
+             divided by its RSD peak and summed), and peak shift, peak loss and relative \
+             L2 difference per target and depth for confocal and non-confocal \
+             illumination",
+            &w,
+        ),
         fresnel_kernel: "alpha(z) exp(j k rho^2 / (2 z)), alpha(z) = exp(j k z) / z",
         map_targets_x_m: FIG5_MAP_POSITIONS_M.to_vec(),
         map_targets_y_m: FIG5_MAP_POSITIONS_M.to_vec(),
@@ -913,10 +925,8 @@ const FIG6_SEED: u64 = 1;
 
 #[derive(Debug, Serialize)]
 struct Fig6Report {
-    figure: &'static str,
-    version: &'static str,
-    description: &'static str,
-    setup: Setup,
+    #[serde(flatten)]
+    head: FigureHead,
     depth_m: f64,
     illumination: &'static str,
     target: String,
@@ -984,14 +994,15 @@ fn fig6(dir: &Path) -> Result<String> {
             .join(", ")
     );
     let report = Fig6Report {
-        figure: "fig6",
-        version: env!("CARGO_PKG_VERSION"),
-        description: "Aperture coding (paper section 4.1): the NLOS letters target imaged \
-                      through Type 1 (square), Type 1 half-blocked, Type 2 (circle) and Type 3a-c \
-                      (random, 50/80/90 % discarded) apertures: T, Re p_o on the wall and the \
-                      RSD reconstruction |p_r|, each normalised; quality of |p_r| against the \
-                      albedo",
-        setup: setup(&w),
+        head: FigureHead::new(
+            "fig6",
+            "Aperture coding (paper section 4.1): the NLOS letters target imaged \
+             through Type 1 (square), Type 1 half-blocked, Type 2 (circle) and Type 3a-c \
+             (random, 50/80/90 % discarded) apertures: T, Re p_o on the wall and the \
+             RSD reconstruction |p_r|, each normalised; quality of |p_r| against the \
+             albedo",
+            &w,
+        ),
         depth_m: FIG6_Z_M,
         illumination: ill.name(),
         target: target.text.clone(),

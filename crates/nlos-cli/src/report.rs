@@ -8,6 +8,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use nlos_core::propagate::AxisDiagnostics;
+use nlos_core::reconstruct::ReconstructionPlan;
 use nlos_core::{Direction, Plan};
 use serde::Serialize;
 
@@ -24,6 +25,39 @@ pub fn direction_name(d: Direction) -> &'static str {
     match d {
         Direction::Forward => "forward",
         Direction::Backward => "backward",
+    }
+}
+
+/// What a reconstruction plan says about itself in the `nlos info` and `nlos demo` reports
+/// (flattened into them, keys in this order).
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanSummary {
+    /// Central wavelength λ_c of the virtual pulse (m).
+    pub wavelength_m: f64,
+    /// Pulse cycles within the envelope's FWHM.
+    pub cycles: f64,
+    /// Name of the planned method.
+    pub method: &'static str,
+    /// Frequency bins kept.
+    pub frequencies_kept: usize,
+    /// Frequency bins of the transform.
+    pub frequencies_total: usize,
+    /// Number of depths.
+    pub depths: usize,
+}
+
+impl PlanSummary {
+    /// The summary of `plan`.
+    pub fn new(plan: &ReconstructionPlan) -> Self {
+        let band = plan.band().report();
+        Self {
+            wavelength_m: plan.pulse().wavelength_m(),
+            cycles: plan.pulse().cycles(),
+            method: plan.method().name(),
+            frequencies_kept: band.kept,
+            frequencies_total: band.total,
+            depths: plan.depths().len(),
+        }
     }
 }
 

@@ -517,18 +517,23 @@ fn dispatch_on_content_not_extension() {
     assert!(e.contains("unknown capture format"), "{e}");
     #[cfg(not(feature = "hdf5"))]
     {
-        let h = dir.0.join("x.hdf5");
-        let mut b = mat::HDF5_SIGNATURE.to_vec();
-        b.resize(64, 0);
-        fs::write(&h, b).unwrap();
-        let e = capture_io::read_capture(&h, &ReadOptions::default())
-            .unwrap_err()
-            .to_string();
+        let e = read_fake_hdf5(&dir);
         assert!(
             e.contains("--features hdf5") && e.contains("libhdf5"),
             "{e}"
         );
     }
+}
+
+/// The error of reading `x.hdf5` in `dir`: the HDF5 signature followed by zeros.
+fn read_fake_hdf5(dir: &TempDir) -> String {
+    let h = dir.0.join("x.hdf5");
+    let mut b = mat::HDF5_SIGNATURE.to_vec();
+    b.resize(64, 0);
+    fs::write(&h, b).unwrap();
+    capture_io::read_capture(&h, &ReadOptions::default())
+        .unwrap_err()
+        .to_string()
 }
 
 #[test]
@@ -557,13 +562,7 @@ fn describe_reports_geometry_and_memory() {
 #[test]
 fn a_corrupt_hdf5_file_is_a_clear_error() {
     let dir = TempDir::new("h5");
-    let h = dir.0.join("x.hdf5");
-    let mut b = mat::HDF5_SIGNATURE.to_vec();
-    b.resize(64, 0);
-    fs::write(&h, b).unwrap();
-    let e = capture_io::read_capture(&h, &ReadOptions::default())
-        .unwrap_err()
-        .to_string();
+    let e = read_fake_hdf5(&dir);
     // A signature followed by zeros is no HDF5 file: the error says so and how to convert
     // layouts the readers do not know.
     assert!(
