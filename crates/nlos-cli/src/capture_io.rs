@@ -412,7 +412,8 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
         })?;
     match detect(&head) {
         Some(Detected::Mat) => {
-            let m = mat::read_mat(path)?;
+            // The reader holds each variable as f64 (twice the f32 capture): bound it too.
+            let m = mat::read_mat_limited(path, opts.max_bytes)?;
             lct_from_mat(&m, path, opts)
         }
         Some(Detected::Npy) => read_npy_capture(path, opts),

@@ -95,6 +95,21 @@ pub enum MatError {
         /// What is not supported.
         detail: String,
     },
+    /// Reading would need more memory than the caller allows.
+    #[error(
+        "{name}: {what} needs about {needed_bytes} bytes to read, above the limit of \
+         {limit_bytes} bytes"
+    )]
+    TooLarge {
+        /// The file name used in messages.
+        name: String,
+        /// What would be allocated.
+        what: String,
+        /// Estimated bytes.
+        needed_bytes: u64,
+        /// The limit in bytes.
+        limit_bytes: u64,
+    },
     /// A variable asked for by name is absent or not numeric.
     #[error("{name}: variable '{var}' {detail}")]
     Variable {
@@ -212,16 +227,27 @@ pub fn looks_like_mat(bytes: &[u8]) -> bool {
 
 /// Reads every numeric variable of the MAT v5 file at `path`.
 pub fn read_mat(path: &Path) -> Result<MatFile, MatError> {
+    read_mat_limited(path, u64::MAX)
+}
+
+/// [`read_mat`] refusing ([`MatError::TooLarge`]) before allocating any decompressed element or
+/// decoded (f64) variable larger than `max_bytes`.
+pub fn read_mat_limited(path: &Path, max_bytes: u64) -> Result<MatFile, MatError> {
     let name = path.display().to_string();
     let bytes = fs::read(path).map_err(|source| MatError::Io {
         name: name.clone(),
         source,
     })?;
-    parse_mat(&bytes, &name)
+    parse_mat_limited(&bytes, &name, max_bytes)
 }
 
 /// Same as [`read_mat`], from the bytes of a file; `name` is used in messages.
 pub fn parse_mat(bytes: &[u8], name: &str) -> Result<MatFile, MatError> {
+    parse_mat_limited(bytes, name, u64::MAX)
+}
+
+/// Same as [`read_mat_limited`], from the bytes of a file.
+pub fn parse_mat_limited(bytes: &[u8], name: &str, max_bytes: u64) -> Result<MatFile, MatError> {
     let malformed = |detail: String| MatError::Malformed {
         name: name.to_string(),
         detail,
@@ -264,7 +290,11 @@ pub fn parse_mat(bytes: &[u8], name: &str) -> Result<MatFile, MatError> {
         variables: Vec::new(),
         skipped: Vec::new(),
     };
-    let ctx = Ctx { name, rd };
+    let ctx = Ctx {
+        name,
+        rd,
+        max_bytes,
+    };
     ctx.elements(&bytes[128..], 128, &mut out, 0)?;
     Ok(out)
 }
@@ -315,9 +345,23 @@ struct Element<'a> {
 struct Ctx<'n> {
     name: &'n str,
     rd: Reader,
+    /// Largest allocation (bytes) a decompressed element or a decoded variable may take.
+    max_bytes: u64,
 }
 
 impl Ctx<'_> {
+    fn check_alloc(&self, what: String, needed_bytes: u64) -> Result<(), MatError> {
+        if needed_bytes > self.max_bytes {
+            return Err(MatError::TooLarge {
+                name: self.name.to_string(),
+                what,
+                needed_bytes,
+                limit_bytes: self.max_bytes,
+            });
+        }
+        Ok(())
+    }
+
     fn malformed(&self, detail: String) -> MatError {
         MatError::Malformed {
             name: self.name.to_string(),
@@ -436,6 +480,7 @@ impl Ctx<'_> {
                 data.len()
             )));
         }
+        self.check_alloc(format!("the compressed element at byte {at}"), want as u64)?;
         let mut out = Vec::with_capacity(want.min(ratio_cap).min(1 << 26));
         out.extend_from_slice(&tag);
         (&mut dec)
@@ -545,6 +590,10 @@ impl Ctx<'_> {
             .ok_or_else(|| {
                 self.malformed(format!("variable '{var}': dimensions {dims:?} overflow"))
             })?;
+        self.check_alloc(
+            format!("variable '{var}' ({dims:?} values as f64)"),
+            (count as u64).saturating_mul(8),
+        )?;
         let real = self.element(buf, name_el.next, base)?;
         let values = self.decode(real.mi_type, real.data, count, &var)?;
         let data = ArrayD::from_shape_vec(IxDyn(&dims).f(), values)

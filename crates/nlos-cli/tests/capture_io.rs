@@ -336,7 +336,8 @@ fn lct_bad_files_give_clear_errors() {
     assert!(matches!(&e, CaptureError::Core { .. }), "{e}");
     let s = e.to_string();
     assert!(s.contains("NaN") && s.contains("[0, 2, 3]"), "{s}");
-    // Too large for the caller's limit: refused before allocating.
+    // Too large for the caller's limit: refused before allocating (here already the MAT
+    // reader's decompression buffer, 464 bytes, is above it).
     let small = ReadOptions {
         max_bytes: 100,
         ..ReadOptions::default()
@@ -344,7 +345,10 @@ fn lct_bad_files_give_clear_errors() {
     let e = capture_io::read_capture(&data("lct_small.mat"), &small)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("768 bytes") && e.contains("limit of 100"), "{e}");
+    assert!(
+        e.contains("needs about") && e.contains("limit of 100"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -415,6 +419,26 @@ fn real_lct_capture() {
     assert_eq!(s.data_bytes, 64 * 64 * 2048 * 4);
     let t = c.into_transient().unwrap();
     assert_eq!(t.total(), total);
+}
+
+#[test]
+fn real_lct_capture_respects_the_memory_limit_while_reading() {
+    // rect_data is 64·64·2048 values: 64 MiB as the reader's f64, 32 MiB as the f32 capture.
+    let f64_bytes = 64 * 64 * 2048 * 8u64;
+    let e = mat::read_mat_limited(Path::new(LCT_FILE), f64_bytes - 1).unwrap_err();
+    assert!(
+        matches!(e, mat::MatError::TooLarge { needed_bytes, .. } if needed_bytes == f64_bytes),
+        "{e}"
+    );
+    assert!(e.to_string().contains("rect_data"), "{e}");
+    let limited = ReadOptions {
+        max_bytes: 40 << 20,
+        ..ReadOptions::default()
+    };
+    let e = capture_io::read_capture(Path::new(LCT_FILE), &limited).unwrap_err();
+    assert!(e.to_string().contains("above the limit"), "{e}");
+    // At the f64 size exactly, the read goes through.
+    assert!(mat::read_mat_limited(Path::new(LCT_FILE), f64_bytes).is_ok());
 }
 
 fn argmax(v: &[f64]) -> (usize, f64) {
