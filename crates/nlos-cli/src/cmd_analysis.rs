@@ -31,7 +31,7 @@ use nlos_core::{Complex64, Grid1, Grid2, NlosError};
 use serde::Serialize;
 
 use crate::figures::{self, MapStyle};
-use crate::report::{finite, write_json};
+use crate::report::{check_output, finite, write_json};
 use crate::term;
 
 /// The paper's wall half side N (m): a 2 m × 2 m wall (also the `--half-side` default).
@@ -193,24 +193,6 @@ fn parse_tuple<const N: usize>(flag: &str, text: &str, what: &str) -> Result<[f6
             v.len()
         )
     })
-}
-
-/// Checks that `path`'s directory exists, so that a run does not compute for nothing.
-pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
-    if path == Path::new("-") {
-        return Ok(());
-    }
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
-    if let Some(d) = dir
-        && !d.is_dir()
-    {
-        bail!(
-            "invalid {flag} {}: the directory {} does not exist",
-            path.display(),
-            d.display()
-        );
-    }
-    Ok(())
 }
 
 /// The validated wall grid and wavelength of [`WallArgs`].
@@ -751,7 +733,7 @@ fn psf_outputs(args: &PsfArgs) -> Result<Vec<String>> {
         ("--exr", &args.exr),
     ] {
         if let Some(p) = p {
-            check_output(flag, p)?;
+            check_output(flag, p, &[])?;
             if flag != "--json" {
                 files.push(p.display().to_string());
             }
@@ -1194,7 +1176,7 @@ pub fn run_fresnel_error(args: &FresnelErrorArgs) -> Result<()> {
         ("--exr", &args.exr),
     ] {
         if let Some(p) = p {
-            check_output(flag, p)?;
+            check_output(flag, p, &[])?;
             if flag != "--json" {
                 files.push(p.display().to_string());
             }
@@ -1446,7 +1428,7 @@ pub fn run_sampling(args: &SamplingArgs) -> Result<()> {
     let target = letters(args.letters_width, &wall)?;
     for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
         if let Some(p) = p {
-            check_output(flag, p)?;
+            check_output(flag, p, &[])?;
         }
     }
     let start = Instant::now();
@@ -1783,7 +1765,7 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
     }
     for (flag, p) in [("--json", &args.json), ("--exr", &args.exr)] {
         if let Some(p) = p {
-            check_output(flag, p)?;
+            check_output(flag, p, &[])?;
         }
     }
     let start = Instant::now();

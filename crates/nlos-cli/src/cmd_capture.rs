@@ -40,7 +40,7 @@ use serde::Serialize;
 use crate::engine::{npy_error, shape_repr};
 use crate::figures::{MapStyle, plane_map};
 use crate::npy;
-use crate::report::{PlanSummary, finite, human_bytes, write_json};
+use crate::report::{PlanSummary, check_output, finite, human_bytes, write_json};
 use crate::term;
 
 /// Default `--max-memory`: this percentage of the total RAM (`MemTotal` of `/proc/meminfo`).
@@ -552,38 +552,6 @@ pub fn parse_points(text: &str) -> Result<Vec<Scatterer>> {
         bail!("invalid --points {text:?}: no point given (expected X,Y,Z[,ALBEDO];...)");
     }
     Ok(out)
-}
-
-/// Checks that `path` can be created: a file name, in an existing directory, not the same as
-/// another output.
-fn check_output(flag: &str, path: &Path, others: &[&Path]) -> Result<()> {
-    if path == Path::new("-") {
-        return Ok(());
-    }
-    if path.file_name().is_none() {
-        bail!("{flag} {}: not a file path", path.display());
-    }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        bail!(
-            "{flag} {}: the directory {} does not exist",
-            path.display(),
-            dir.display()
-        );
-    }
-    if path.is_dir() {
-        bail!("{flag} {}: is a directory", path.display());
-    }
-    if others.contains(&path) {
-        bail!(
-            "{flag} {}: the same path is given for two outputs",
-            path.display()
-        );
-    }
-    Ok(())
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal, or with `quiet`).

@@ -17,7 +17,7 @@ use crate::cli::{WdfArgs, WdfPropagateArg};
 use crate::engine::{npy_error, reference_1d, shape_repr};
 use crate::figures::{self, MapStyle};
 use crate::npy::{self, NpyDtype};
-use crate::report::{finite, write_json};
+use crate::report::{check_output, finite, write_json};
 use crate::term;
 
 /// Above this many `n·n_nu` terms the direct x-marginal reference `F(ν_q)` is skipped.
@@ -101,6 +101,12 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         Grid1::centered(1, dy).context("invalid --dy")?;
     }
     let kernel = propagation_kernel(args)?;
+    check_output("--output", &args.output, &[])?;
+    for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
+        if let Some(p) = p {
+            check_output(flag, p, &[&args.output])?;
+        }
+    }
     let input_name = args.input.display().to_string();
     let (data, dtype) = npy::read_complex(&args.input).map_err(npy_error)?;
     let input_shape = data.shape().to_vec();

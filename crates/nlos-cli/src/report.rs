@@ -6,7 +6,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use nlos_core::propagate::AxisDiagnostics;
 use nlos_core::reconstruct::ReconstructionPlan;
 use nlos_core::{Direction, Plan};
@@ -269,6 +269,39 @@ pub fn write_json<R: Serialize>(path: &Path, report: &R) -> Result<()> {
         npy::write_atomic(path, &bytes)
             .with_context(|| format!("{}: cannot write the JSON report", path.display()))
     }
+}
+
+/// Checks that `path` can be created: a file name, in an existing directory, not the same as
+/// another output (`others`); `-` (stdout) always passes. Called before any work, so that a run
+/// does not compute for nothing and then fail to write.
+pub fn check_output(flag: &str, path: &Path, others: &[&Path]) -> Result<()> {
+    if path == Path::new("-") {
+        return Ok(());
+    }
+    if path.file_name().is_none() {
+        bail!("invalid {flag} {}: not a file path", path.display());
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "invalid {flag} {}: the directory {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    if path.is_dir() {
+        bail!("invalid {flag} {}: is a directory", path.display());
+    }
+    if others.contains(&path) {
+        bail!(
+            "invalid {flag} {}: the same path is given for two outputs",
+            path.display()
+        );
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -785,7 +785,8 @@ fn png_output_is_a_decodable_figure() {
         info.width,
         info.height
     );
-    // A bad PNG path fails before anything is left half-written.
+    // A PNG path in a missing directory is refused before the work: the NPY is not written.
+    fs::remove_file(&out).unwrap();
     let bad = t.path("missing-dir/w.png");
     let o = nlos(&[
         "wdf",
@@ -798,7 +799,8 @@ fn png_output_is_a_decodable_figure() {
         s(&bad),
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(!bad.exists());
+    assert!(stderr(&o).contains("--png") && stderr(&o).contains("does not exist"));
+    assert!(!bad.exists() && !out.exists());
 }
 
 #[test]
