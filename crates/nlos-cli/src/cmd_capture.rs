@@ -598,34 +598,6 @@ pub fn mip(volume: &Array3<f32>) -> Array2<f64> {
     out
 }
 
-/// Pearson correlation of two equally long samples (0 when either is constant).
-pub fn pearson<'a>(
-    a: impl IntoIterator<Item = &'a f64> + Clone,
-    b: impl IntoIterator<Item = &'a f64> + Clone,
-) -> f64 {
-    let (mut n, mut sa, mut sb) = (0.0f64, 0.0f64, 0.0f64);
-    for (x, y) in a.clone().into_iter().zip(b.clone()) {
-        n += 1.0;
-        sa += x;
-        sb += y;
-    }
-    if n == 0.0 {
-        return 0.0;
-    }
-    let (ma, mb) = (sa / n, sb / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.into_iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
-    }
-    if saa == 0.0 || sbb == 0.0 {
-        0.0
-    } else {
-        sab / (saa * sbb).sqrt()
-    }
-}
-
 /// Where a volume peaks.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Peak {
@@ -1633,15 +1605,5 @@ mod tests {
         for bad in ["", "0,0", "0,0,-1", "0,0,1,-1", "x,0,1"] {
             assert!(parse_points(bad).is_err(), "{bad}");
         }
-    }
-
-    #[test]
-    fn pearson_of_known_samples() {
-        let a = [1.0, 2.0, 3.0, 4.0];
-        let b = [2.0, 4.0, 6.0, 8.0];
-        let c = [4.0, 3.0, 2.0, 1.0];
-        assert!((pearson(&a, &b) - 1.0).abs() < 1e-12);
-        assert!((pearson(&a, &c) + 1.0).abs() < 1e-12);
-        assert_eq!(pearson(&a, &[1.0; 4]), 0.0);
     }
 }

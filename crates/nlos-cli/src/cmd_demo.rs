@@ -17,6 +17,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::ValueEnum;
 use ndarray::Array2;
+use nlos_core::aperture::image_quality;
 use nlos_core::phasor::Pulse;
 use nlos_core::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
 use nlos_core::targets::LetterTarget;
@@ -25,7 +26,7 @@ use nlos_core::{Direction, Grid2, KernelKind, Method, Options, Plan, Sampling};
 use serde::Serialize;
 
 use crate::cli::DemoArgs;
-use crate::cmd_capture::{letters_scene, memory_limit, mip, peak, pearson, progress_bar};
+use crate::cmd_capture::{letters_scene, memory_limit, mip, peak, progress_bar};
 use crate::engine::{self, Field, Planned, Spec, npy_error};
 use crate::figures::{MapStyle, plane_map};
 use crate::npy;
@@ -211,7 +212,8 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
     let pk = peak(&rec.intensity, grid, plan.depths());
     let m = mip(&rec.intensity);
     let truth: Array2<f64> = target.albedo(grid)?;
-    let r = pearson(m.iter(), truth.iter());
+    // Pearson correlation of the MIP with the true albedo.
+    let (r, _) = image_quality(m.view(), truth.view())?;
 
     let (volume, mip_png, albedo_png) = (
         dir.join("volume.npy"),

@@ -18,7 +18,7 @@ use crate::cli::{PaperArgs, PaperFigure};
 use crate::cmd_analysis::{PAPER_SPACING_M, PAPER_WAVELENGTH_M};
 use crate::figures::{self, MapStyle};
 use crate::npy;
-use crate::report::{finite, write_json};
+use crate::report::{finite, rel_l2, write_json};
 use crate::term;
 
 /// Runs `nlos paper`.
@@ -156,13 +156,6 @@ fn min_max(a: ArrayView2<f64>) -> (f64, f64) {
         })
 }
 
-/// `‖a − b‖₂ / ‖b‖₂`.
-fn rel_l2(a: &[f64], b: &[f64]) -> f64 {
-    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-    let den: f64 = b.iter().map(|y| y * y).sum();
-    (num / den).sqrt()
-}
-
 fn normalised(a: &[f64]) -> Vec<f64> {
     let m = a.iter().copied().fold(0.0, f64::max);
     a.iter().map(|v| v / m).collect()
@@ -253,9 +246,18 @@ fn fig2(dir: &Path, quiet: bool) -> Result<()> {
             MapStyle::Signed,
         )?,
         intensity_plot: "fig2_intensity.png".into(),
-        rsd_intensity_rel_error_vs_spatial: finite(rel_l2(&i_rsd, &ref_rsd)),
-        fresnel_intensity_rel_error_vs_spatial: finite(rel_l2(&i_fre, &ref_fre)),
-        rsd_vs_fresnel_intensity_rel_difference: finite(rel_l2(&n_fre, &n_rsd)),
+        rsd_intensity_rel_error_vs_spatial: finite(rel_l2(
+            i_rsd.iter().copied(),
+            ref_rsd.iter().copied(),
+        )),
+        fresnel_intensity_rel_error_vs_spatial: finite(rel_l2(
+            i_fre.iter().copied(),
+            ref_fre.iter().copied(),
+        )),
+        rsd_vs_fresnel_intensity_rel_difference: finite(rel_l2(
+            n_fre.iter().copied(),
+            n_rsd.iter().copied(),
+        )),
         rsd_intensity_peak_x_m: argmax_x(&i_rsd, &grid),
         fresnel_intensity_peak_x_m: argmax_x(&i_fre, &grid),
         fresnel_escaped_abs_fraction: shear.escaped_abs_fraction,

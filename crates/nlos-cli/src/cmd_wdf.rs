@@ -17,7 +17,7 @@ use crate::cli::{WdfArgs, WdfPropagateArg};
 use crate::engine::{npy_error, reference_1d, shape_repr};
 use crate::figures::{self, MapStyle};
 use crate::npy::{self, NpyDtype};
-use crate::report::{check_output, finite, write_json};
+use crate::report::{check_output, finite, rel_l2, write_json};
 use crate::term;
 
 /// Above this many `n·n_nu` terms the direct x-marginal reference `F(ν_q)` is skipped.
@@ -414,16 +414,6 @@ fn select_line(args: &WdfArgs, data: ndarray::ArrayD<Complex64>) -> Result<Line>
             shape_repr(&shape)
         ),
     }
-}
-
-/// `‖a − b‖₂ / ‖b‖₂` (NaN when `b` is 0).
-fn rel_l2(a: impl Iterator<Item = f64>, b: impl Iterator<Item = f64>) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for (x, y) in a.zip(b) {
-        num += (x - y) * (x - y);
-        den += y * y;
-    }
-    (num / den).sqrt()
 }
 
 /// `‖Σ_q W Δν − |f|²‖ / ‖|f|²‖`.

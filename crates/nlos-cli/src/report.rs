@@ -271,6 +271,16 @@ pub fn write_json<R: Serialize>(path: &Path, report: &R) -> Result<()> {
     }
 }
 
+/// `‖a − b‖₂ / ‖b‖₂` (NaN when `b` is 0).
+pub fn rel_l2(a: impl Iterator<Item = f64>, b: impl Iterator<Item = f64>) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (x, y) in a.zip(b) {
+        num += (x - y) * (x - y);
+        den += y * y;
+    }
+    (num / den).sqrt()
+}
+
 /// Checks that `path` can be created: a file name, in an existing directory, not the same as
 /// another output (`others`); `-` (stdout) always passes. Called before any work, so that a run
 /// does not compute for nothing and then fail to write.
