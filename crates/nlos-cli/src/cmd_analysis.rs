@@ -162,11 +162,20 @@ fn positive(name: &'static str, v: f64) -> std::result::Result<f64, NlosError> {
     }
 }
 
+/// Most values a comma-separated list flag takes.
+const MAX_LIST: usize = 256;
+
 /// Comma-separated numbers (m): `"0.3,-0.2,1.5"`.
 pub(crate) fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>> {
     let items: Vec<&str> = text.split(',').map(str::trim).collect();
     if items.iter().all(|s| s.is_empty()) {
         bail!("invalid {flag} {text:?}: expected comma-separated numbers, e.g. 0.5,1,2");
+    }
+    if items.len() > MAX_LIST {
+        bail!(
+            "invalid {flag}: {} values given; valid range is 1 ..= {MAX_LIST} values",
+            items.len()
+        );
     }
     items
         .iter()
@@ -302,6 +311,7 @@ fn threshold(t: f64) -> Result<f64> {
 
 /// Luminance in [0, 1] of a PNG, as an array on `grid` (the image's top row at the largest y).
 pub(crate) fn load_mask(path: &Path, grid: &Grid2) -> Result<Array2<f64>> {
+    nlos_cli::atomic::note_input("the --mask image", path);
     let ctx = || format!("invalid --mask {}", path.display());
     let file = std::fs::File::open(path)
         .context("cannot open the file")
@@ -733,7 +743,7 @@ fn psf_outputs(args: &PsfArgs) -> Result<Vec<String>> {
         ("--exr", &args.exr),
     ] {
         if let Some(p) = p {
-            check_output(flag, p, &[])?;
+            check_output(flag, p)?;
             if flag != "--json" {
                 files.push(p.display().to_string());
             }
@@ -1176,7 +1186,7 @@ pub fn run_fresnel_error(args: &FresnelErrorArgs) -> Result<()> {
         ("--exr", &args.exr),
     ] {
         if let Some(p) = p {
-            check_output(flag, p, &[])?;
+            check_output(flag, p)?;
             if flag != "--json" {
                 files.push(p.display().to_string());
             }
@@ -1428,7 +1438,7 @@ pub fn run_sampling(args: &SamplingArgs) -> Result<()> {
     let target = letters(args.letters_width, &wall)?;
     for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
         if let Some(p) = p {
-            check_output(flag, p, &[])?;
+            check_output(flag, p)?;
         }
     }
     let start = Instant::now();
@@ -1765,7 +1775,7 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
     }
     for (flag, p) in [("--json", &args.json), ("--exr", &args.exr)] {
         if let Some(p) = p {
-            check_output(flag, p, &[])?;
+            check_output(flag, p)?;
         }
     }
     let start = Instant::now();

@@ -493,6 +493,15 @@ pub fn memory_limit(flag: Option<&str>) -> Result<(u64, String)> {
     Ok((bytes as u64, "--max-memory".into()))
 }
 
+/// Notes a capture file and, for NPY, its JSON sidecar as inputs that no output may replace.
+fn note_capture_input(path: &Path) {
+    nlos_cli::atomic::note_input("the input capture", path);
+    let side = capture_io::sidecar_path(path);
+    if side != path {
+        nlos_cli::atomic::note_input("the input capture's JSON sidecar", &side);
+    }
+}
+
 /// `--threads N` through rayon's global pool (before any parallel work).
 pub fn apply_threads(threads: Option<usize>) -> Result<()> {
     if let Some(n) = threads {
@@ -775,9 +784,15 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         CaptureFormat::NpyJson
     };
     let sidecar = capture_io::sidecar_path(&args.output);
-    check_output("--output", &args.output, &[])?;
+    if args.output == Path::new("-") {
+        bail!("--output -: the capture needs a file path");
+    }
+    check_output("--output", &args.output)?;
+    if format == CaptureFormat::NpyJson {
+        check_output("--output's JSON sidecar", &sidecar)?;
+    }
     if let Some(j) = &args.json {
-        check_output("--json", j, &[&args.output, &sidecar])?;
+        check_output("--json", j)?;
     }
     let acquisition = match &args.laser {
         Some(l) => Acquisition::NonConfocal {
@@ -1088,6 +1103,7 @@ fn outputs_bytes(args: &ReconstructArgs, voxels: u64) -> u64 {
 /// Runs `nlos reconstruct`. Nothing is written unless the reconstruction succeeded.
 pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let t_all = Instant::now();
+    note_capture_input(&args.input);
     // Flags first: a bad flag should not wait for a large file to load.
     let pulse = Pulse::new(args.wavelength, args.cycles).map_err(|e| {
         anyhow!(
@@ -1113,7 +1129,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         ("--json", args.json.as_ref()),
     ] {
         if let Some(p) = p {
-            check_output(flag, p, &outputs)?;
+            check_output(flag, p)?;
             if p.as_path() != Path::new("-") {
                 outputs.push(p);
             }
@@ -1121,12 +1137,6 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     }
     if args.output == Path::new("-") {
         bail!("--output -: the volume needs a file path");
-    }
-    if outputs.contains(&args.input.as_path()) {
-        bail!(
-            "{}: an output would overwrite the input",
-            args.input.display()
-        );
     }
     apply_threads(args.threads)?;
 
@@ -1387,6 +1397,7 @@ struct InfoPlan {
 
 /// Runs `nlos info`.
 pub fn run_info(args: &InfoArgs) -> Result<()> {
+    note_capture_input(&args.input);
     let depths = args.depths.as_deref().map(parse_depths).transpose()?;
     let pulse = args
         .wavelength
@@ -1400,7 +1411,7 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
         })
         .transpose()?;
     if let Some(j) = &args.json {
-        check_output("--json", j, &[])?;
+        check_output("--json", j)?;
     }
     let (limit, _) = memory_limit(None)?;
     let capture = read(&args.input, args.bin_width, args.unit, limit)?;

@@ -1,13 +1,14 @@
 //! `nlos propagate`: NPY in, propagated field out, optional JSON report.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use nlos_core::{Direction, KernelKind, Method, Options};
 use serde::Serialize;
+use std::path::Path;
 
 use crate::cli::PropagateArgs;
 use crate::engine::{self, Field, Planned, Spec, npy_error};
 use crate::npy;
-use crate::report::{RunReport, write_json};
+use crate::report::{RunReport, check_output, ensure_finite_c64, write_json};
 use crate::term;
 
 /// The `--json` report of `nlos propagate`.
@@ -62,6 +63,14 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
     let spec = spec(args);
     // Parameters first: a bad flag should not wait for a large file to load.
     spec.validate()?;
+    nlos_cli::atomic::note_input("the input", &args.input);
+    if args.output == Path::new("-") {
+        bail!("--output -: the propagated field needs a file path (or /dev/stdout)");
+    }
+    check_output("--output", &args.output)?;
+    if let Some(j) = &args.json {
+        check_output("--json", j)?;
+    }
     let input_name = args.input.display().to_string();
     let (data, dtype) = npy::read_complex(&args.input).map_err(npy_error)?;
     let field = Field::from_dyn(data).with_context(|| input_name.clone())?;
@@ -76,6 +85,10 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
         }
     }
     let outcome = engine::execute(planned, &field)?;
+    ensure_finite_c64(
+        "propagated field (propagation stage)",
+        &outcome.output.view(),
+    )?;
 
     npy::write_complex128(&args.output, &outcome.output.view()).map_err(npy_error)?;
     let run = RunReport::new(&spec, &outcome);

@@ -17,7 +17,7 @@ use crate::cli::{WdfArgs, WdfPropagateArg};
 use crate::engine::{npy_error, reference_1d, shape_repr};
 use crate::figures::{self, MapStyle};
 use crate::npy::{self, NpyDtype};
-use crate::report::{check_output, finite, rel_l2, write_json};
+use crate::report::{check_output, ensure_finite_f64, finite, rel_l2, write_json};
 use crate::term;
 
 /// Above this many `n·n_nu` terms the direct x-marginal reference `F(ν_q)` is skipped.
@@ -92,6 +92,7 @@ struct Line {
 
 /// Runs `nlos wdf`. Nothing is written unless the WDF was computed.
 pub fn run(args: &WdfArgs) -> Result<()> {
+    nlos_cli::atomic::note_input("the input", &args.input);
     // Parameters first: a bad flag should not wait for a large file to load.
     Grid1::centered(1, args.dx).context("invalid --dx")?;
     if let Some(dy) = args.dy {
@@ -101,10 +102,10 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         Grid1::centered(1, dy).context("invalid --dy")?;
     }
     let kernel = propagation_kernel(args)?;
-    check_output("--output", &args.output, &[])?;
+    check_output("--output", &args.output)?;
     for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
         if let Some(p) = p {
-            check_output(flag, p, &[&args.output])?;
+            check_output(flag, p)?;
         }
     }
     let input_name = args.input.display().to_string();
@@ -161,6 +162,14 @@ pub fn run(args: &WdfArgs) -> Result<()> {
     let w = propagated.as_ref().unwrap_or(&w_in);
 
     let (n_x, n_nu) = w.values.dim();
+    ensure_finite_f64(
+        if propagated.is_some() {
+            "propagated WDF (WDF-domain propagation stage)"
+        } else {
+            "WDF (Wigner stage)"
+        },
+        &w.values.view().into_dyn(),
+    )?;
     npy::write_f64(&args.output, &w.values.view().into_dyn()).map_err(npy_error)?;
     if let Some(png) = &args.png {
         let title = match &kernel {

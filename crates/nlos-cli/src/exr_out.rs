@@ -46,6 +46,22 @@ pub enum ExrError {
         /// The target file.
         path: PathBuf,
     },
+    /// A layer holds NaN or infinity: refused, nothing is written.
+    #[error(
+        "{}: refusing to write layer `{name}` with a non-finite value ({value}) at (row, column) \
+         {index:?}; nothing was written",
+        path.display()
+    )]
+    NonFinite {
+        /// The target file.
+        path: PathBuf,
+        /// The offending layer.
+        name: String,
+        /// The first bad value, formatted.
+        value: String,
+        /// Its (row, column).
+        index: (usize, usize),
+    },
     /// Width or height is zero or too large.
     #[error(
         "{}: image size {width}x{height} (width x height, pixels) is invalid: both must be in 1..={}",
@@ -166,6 +182,16 @@ pub fn write_exr_layers(
         });
     }
 
+    for (name, layer) in layers {
+        if let Some((index, v)) = layer.indexed_iter().find(|(_, v)| !v.is_finite()) {
+            return Err(ExrError::NonFinite {
+                path: path.into(),
+                name: name.clone(),
+                value: v.to_string(),
+                index,
+            });
+        }
+    }
     let mut seen = HashSet::new();
     let mut parts = Vec::with_capacity(layers.len());
     for (name, data) in layers {

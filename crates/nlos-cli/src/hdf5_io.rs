@@ -64,7 +64,7 @@
 //! to a temporary name in the same folder and renamed.
 
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::str::FromStr;
 
 use h5::types::{TypeDescriptor, VarLenUnicode};
@@ -1169,20 +1169,31 @@ pub fn write_tal(path: &Path, capture: &CaptureFile) -> Result<(), CaptureError>
     }
     capture_io::check_finite(path, &capture.data)?;
 
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "capture.hdf5".into());
-    let tmp: PathBuf = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let result = write_tal_file(&tmp, capture, ctx).and_then(|()| {
-        fs::rename(&tmp, path).map_err(|source| CaptureError::Io {
+    let io_err = |op: &'static str| {
+        move |source: std::io::Error| CaptureError::Io {
             path: path.to_path_buf(),
-            op: "cannot move the written HDF5 file into place",
+            op,
             source,
-        })
+        }
+    };
+    if fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        return Err(io_err("cannot write an HDF5 file there")(
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "HDF5 needs a regular file (it seeks), not a device, FIFO or directory",
+            ),
+        ));
+    }
+    // A registered temporary (removed on interrupt), staged like every other output.
+    let (tmp, file) =
+        crate::atomic::create_temp(path).map_err(io_err("cannot create a temporary file"))?;
+    drop(file);
+    let result = write_tal_file(&tmp, capture, ctx).and_then(|()| {
+        crate::atomic::finish_temp(&tmp, path)
+            .map_err(io_err("cannot move the written HDF5 file into place"))
     });
     if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+        crate::atomic::discard_temp(&tmp);
     }
     result
 }

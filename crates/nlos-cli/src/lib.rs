@@ -7,6 +7,7 @@
 
 #![deny(missing_docs)]
 
+pub mod atomic;
 pub mod capture_io;
 pub mod exr_out;
 #[cfg(feature = "hdf5")]

@@ -1,8 +1,9 @@
 //! `nlos`: the command-line tool of the nlos phasor-field NLOS imaging toolkit.
 //!
-//! Thin by design: parse ([`cli`]), read ([`npy`]), hand the numerics to `nlos-core`
-//! ([`engine`]), write results and reports ([`report`]). Exit status: 0 success, 1 runtime
-//! error, 2 usage error.
+//! Parse ([`cli`]), read, hand the numerics to `nlos-core`, write results and reports. Every
+//! output goes through [`atomic`]: checked before the work, staged, renamed into place together
+//! at the end. Exit status: 0 success; 1 internal failure (a bug, a full disk); 2 bad input,
+//! flags or paths (as clap's usage errors); 130 / 143 interrupted by SIGINT / SIGTERM.
 
 use std::process::ExitCode;
 
@@ -23,7 +24,7 @@ mod scene;
 mod term;
 
 use cli::{Cli, Command};
-use nlos_cli::npy;
+use nlos_cli::{atomic, npy};
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -34,13 +35,71 @@ fn main() -> ExitCode {
             return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
         }
     };
-    match run(&cli) {
-        Ok(()) => ExitCode::SUCCESS,
+    if let Err(e) = atomic::install_signal_handlers() {
+        term::err(&format!(
+            "warning: cannot install the interrupt handlers: {e}"
+        ));
+    }
+    // Every output of the run is staged and renamed into place together at the end: a failed
+    // or interrupted run leaves the old files (atomic module docs).
+    let tx = match atomic::Transaction::begin() {
+        Ok(tx) => tx,
         Err(e) => {
+            term::err(&format!("error: {e}"));
+            return ExitCode::from(1);
+        }
+    };
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(&cli)));
+    match outcome {
+        Ok(Ok(())) => match tx.commit() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                term::err(&format!("error: {e}"));
+                ExitCode::from(1)
+            }
+        },
+        Ok(Err(e)) => {
+            drop(tx);
             term::err(&format!("error: {e:#}"));
+            ExitCode::from(exit_code(&e))
+        }
+        Err(_) => {
+            drop(tx);
+            term::err(
+                "error: internal failure (a bug in nlos, please report it); no output written",
+            );
             ExitCode::from(1)
         }
     }
+}
+
+/// Exit status of a failed run: 1 for internal failures (a bug, or the machine: disk full, out
+/// of memory), 2 for what the user controls (bad input, flags, paths).
+fn exit_code(e: &anyhow::Error) -> u8 {
+    use std::io::ErrorKind as K;
+    for cause in e.chain() {
+        if let Some(n) = cause.downcast_ref::<nlos_core::NlosError>() {
+            return if matches!(n, nlos_core::NlosError::Internal(_)) {
+                1
+            } else {
+                2
+            };
+        }
+        if let Some(io) = cause.downcast_ref::<std::io::Error>() {
+            return match io.kind() {
+                K::StorageFull
+                | K::OutOfMemory
+                | K::WriteZero
+                | K::QuotaExceeded
+                | K::FileTooLarge
+                | K::ResourceBusy
+                | K::Interrupted
+                | K::Other => 1,
+                _ => 2,
+            };
+        }
+    }
+    2
 }
 
 fn run(cli: &Cli) -> anyhow::Result<()> {

@@ -16,14 +16,12 @@
 //! Format reference:
 //! <https://numpy.org/doc/stable/reference/generated/numpy.lib.format.html>
 
-use std::ffi::OsString;
 use std::fmt;
 use std::fs;
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
-use ndarray::{ArrayD, ArrayViewD, IxDyn, ShapeBuilder};
+use ndarray::{ArrayD, ArrayViewD, Dimension, IxDyn, ShapeBuilder};
 use num_complex::Complex64;
 
 /// The six magic bytes every NPY file starts with.
@@ -58,6 +56,20 @@ pub enum NpyError {
         /// The underlying error.
         #[source]
         source: io::Error,
+    },
+    /// An array to be written holds NaN or infinity: refused, nothing is written.
+    #[error(
+        "{}: refusing to write a result with a non-finite value ({value}) at index {index:?}; \
+         nothing was written",
+        path.display()
+    )]
+    NonFinite {
+        /// The target file.
+        path: PathBuf,
+        /// The first bad element, formatted.
+        value: String,
+        /// Its index.
+        index: Vec<usize>,
     },
     /// The file does not start with `\x93NUMPY`.
     #[error("{name}: not an NPY file (bad magic)")]
@@ -277,6 +289,16 @@ pub fn parse_complex(bytes: &[u8], name: &str) -> Result<(ArrayD<Complex64>, Npy
 /// directory, fsyncs it, renames it over the target; on error the target is untouched and the
 /// temporary file removed.
 pub fn write_complex128(path: &Path, a: &ArrayViewD<'_, Complex64>) -> Result<(), NpyError> {
+    if let Some((i, v)) = a
+        .indexed_iter()
+        .find(|(_, v)| !(v.re.is_finite() && v.im.is_finite()))
+    {
+        return Err(NpyError::NonFinite {
+            path: path.to_path_buf(),
+            value: v.to_string(),
+            index: i.slice().to_vec(),
+        });
+    }
     write_atomic(path, &to_bytes_complex128(a)).map_err(|source| NpyError::Io {
         path: path.to_path_buf(),
         op: "cannot write",
@@ -286,6 +308,13 @@ pub fn write_complex128(path: &Path, a: &ArrayViewD<'_, Complex64>) -> Result<()
 
 /// Writes float64 (`'<f8'`, C order) atomically, with the same rules as [`write_complex128`].
 pub fn write_f64(path: &Path, a: &ArrayViewD<'_, f64>) -> Result<(), NpyError> {
+    if let Some((i, v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(NpyError::NonFinite {
+            path: path.to_path_buf(),
+            value: v.to_string(),
+            index: i.slice().to_vec(),
+        });
+    }
     write_atomic(path, &to_bytes_f64(a)).map_err(|source| NpyError::Io {
         path: path.to_path_buf(),
         op: "cannot write",
@@ -318,78 +347,11 @@ pub fn to_bytes_f64(a: &ArrayViewD<'_, f64>) -> Vec<u8> {
     out
 }
 
-/// Replaces the file at `path` with `bytes` atomically.
-///
-/// Writes a temporary file `.{filename}.tmp.{pid}.{n}` in the same directory, fsyncs it and
-/// renames it over `path` (then, on Unix, fsyncs the directory, best effort). Readers see either
-/// the old file or the complete new one. On error the target is left untouched and the
-/// temporary file is removed. A symbolic link at `path` is replaced, not followed.
+/// Replaces the file at `path` with `bytes` atomically: [`crate::atomic::write_atomic`] (a
+/// temporary file beside it, fsynced and renamed; character devices and FIFOs written in place;
+/// staged until the commit when a [`crate::atomic::Transaction`] is open).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-
-    let file_name = path.file_name().ok_or_else(|| {
-        io::Error::new(
-            io::ErrorKind::InvalidInput,
-            "path does not name a file (no file name component)",
-        )
-    })?;
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-
-    let mut attempt = 0;
-    let (tmp_path, file) = loop {
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let mut tmp_name = OsString::from(".");
-        tmp_name.push(file_name);
-        tmp_name.push(format!(".tmp.{}.{n}", std::process::id()));
-        let tmp_path = dir.join(tmp_name);
-        match fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp_path)
-        {
-            Ok(file) => break (tmp_path, file),
-            // A stale file from a crashed run with the same pid: try the next name.
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists && attempt < 100 => attempt += 1,
-            Err(e) => return Err(e),
-        }
-    };
-
-    let result = write_sync_rename(file, bytes, &tmp_path, path);
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp_path);
-    } else {
-        sync_dir(dir);
-    }
-    result
-}
-
-/// Writes, fsyncs and closes `file`, then renames `tmp_path` to `path`.
-fn write_sync_rename(
-    mut file: fs::File,
-    bytes: &[u8],
-    tmp_path: &Path,
-    path: &Path,
-) -> io::Result<()> {
-    file.write_all(bytes)?;
-    file.flush()?;
-    file.sync_all()?;
-    drop(file);
-    fs::rename(tmp_path, path)
-}
-
-/// Makes a rename in `dir` durable where the platform allows it (best effort).
-fn sync_dir(dir: &Path) {
-    #[cfg(unix)]
-    {
-        if let Ok(d) = fs::File::open(dir) {
-            let _ = d.sync_all();
-        }
-    }
-    #[cfg(not(unix))]
-    let _ = dir;
+    crate::atomic::write_atomic(path, bytes)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1011,6 +973,7 @@ impl Parser<'_> {
 mod tests {
     use super::*;
     use ndarray::{Array, ArrayD, IxDyn};
+    use std::sync::atomic::{AtomicU64, Ordering};
 
     // Fixtures written by numpy 2.4.6 with `np.save` (generated once, pasted here).
 

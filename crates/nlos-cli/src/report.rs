@@ -281,37 +281,44 @@ pub fn rel_l2(a: impl Iterator<Item = f64>, b: impl Iterator<Item = f64>) -> f64
     (num / den).sqrt()
 }
 
-/// Checks that `path` can be created: a file name, in an existing directory, not the same as
-/// another output (`others`); `-` (stdout) always passes. Called before any work, so that a run
-/// does not compute for nothing and then fail to write.
-pub fn check_output(flag: &str, path: &Path, others: &[&Path]) -> Result<()> {
-    if path == Path::new("-") {
-        return Ok(());
-    }
-    if path.file_name().is_none() {
-        bail!("invalid {flag} {}: not a file path", path.display());
-    }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
+/// Refuses to write a result holding NaN or infinity: an error naming the stage and the first
+/// bad element (the inputs were checked finite, so this is an overflow or a bug).
+pub fn ensure_finite_c64(
+    what: &str,
+    a: &ndarray::ArrayViewD<'_, num_complex::Complex64>,
+) -> Result<()> {
+    if let Some((i, v)) = a
+        .indexed_iter()
+        .find(|(_, v)| !(v.re.is_finite() && v.im.is_finite()))
+    {
         bail!(
-            "invalid {flag} {}: the directory {} does not exist",
-            path.display(),
-            dir.display()
-        );
-    }
-    if path.is_dir() {
-        bail!("invalid {flag} {}: is a directory", path.display());
-    }
-    if others.contains(&path) {
-        bail!(
-            "invalid {flag} {}: the same path is given for two outputs",
-            path.display()
+            "{what}: non-finite value {v} at index {:?}; nothing was written (the input's \
+             amplitude may be too close to the float range: scale it towards 1)",
+            ndarray::Dimension::slice(&i)
         );
     }
     Ok(())
+}
+
+/// [`ensure_finite_c64`] for real arrays.
+pub fn ensure_finite_f64(what: &str, a: &ndarray::ArrayViewD<'_, f64>) -> Result<()> {
+    if let Some((i, v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        bail!(
+            "{what}: non-finite value {v} at index {:?}; nothing was written (the input's \
+             amplitude may be too close to the float range: scale it towards 1)",
+            ndarray::Dimension::slice(&i)
+        );
+    }
+    Ok(())
+}
+
+/// Checks that output `path` of `flag` can be written without destroying anything: a file
+/// name in an existing directory, not a directory, not an input of this run (noted with
+/// [`nlos_cli::atomic::note_input`]: the same file by inode, so links count) and not another
+/// output of this run; `-` (stdout) passes once. Called before any work, so that a run does
+/// not compute for nothing and then fail to write.
+pub fn check_output(flag: &str, path: &Path) -> Result<()> {
+    Ok(nlos_cli::atomic::check_output(flag, path)?)
 }
 
 #[cfg(test)]

@@ -266,11 +266,11 @@ fn psf_map_and_mask() {
     assert!((num(&v["wall"], "aperture_width_x_m") - 0.11).abs() < 1e-12);
 }
 
-/// Runs `nlos` expecting exit 1 with every `needles` in stderr and none of `outputs` written.
+/// Runs `nlos` expecting exit 2 (bad input) with every `needles` in stderr and none of `outputs` written.
 fn assert_rejected(args: &[&str], needles: &[&str], outputs: &[&Path]) {
     let o = nlos(args);
     let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
     assert!(!err.contains("panicked"), "{err}");
     for n in needles {
         assert!(err.contains(n), "{args:?}: {n:?} not in {err}");

@@ -491,7 +491,7 @@ fn fresnel_tf_defaults_to_the_fresnel_kernel() {
     let mut args = base.to_vec();
     args.extend_from_slice(&["--kernel", "rsd"]);
     let o = nlos(&args);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("fresnel-tf needs the Fresnel kernel"),
         "{}",
@@ -594,7 +594,7 @@ fn under_sampling_warns_and_strict_refuses() {
     let mut strict = under_sampled_args(&inp, &out2);
     strict.extend_from_slice(&["--strict", "--json", s(&rep2)]);
     let o = nlos(&strict);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let err = stderr(&o);
     assert!(
         err.contains("error: ") && err.contains("under-sampled (strict mode)"),
@@ -658,7 +658,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["non-finite", "NaN", "index [2]"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "inf",
@@ -666,7 +666,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["non-finite", "inf", "index [5]"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "nan-2d",
@@ -678,7 +678,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["non-finite", "index [1, 3]"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "f32-overflow",
@@ -686,7 +686,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec!["--precision", "f32"],
             params: p,
             expect: &["cast to f32", "index [1]"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "zero-wavelength",
@@ -696,7 +696,7 @@ fn bad_input_gives_clear_errors() {
             expect: &[
                 "invalid --wavelength: invalid wavelength (m) = 0: valid range is finite and > 0",
             ],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "negative-wavelength",
@@ -706,7 +706,7 @@ fn bad_input_gives_clear_errors() {
             expect: &[
                 "invalid --wavelength: invalid wavelength (m) = -1: valid range is finite and > 0",
             ],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "nan-wavelength",
@@ -714,7 +714,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: ["nan", DX, Z],
             expect: &["invalid --wavelength", "NaN"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "negative-dx",
@@ -724,7 +724,7 @@ fn bad_input_gives_clear_errors() {
             expect: &[
                 "invalid --dx: invalid spacing (m) = -0.0000005: valid range is finite and > 0",
             ],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "zero-z",
@@ -732,7 +732,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: [LAM, DX, "0"],
             expect: &["invalid --z: invalid z (m) = 0: valid range is finite and > 0"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "bad-out-center",
@@ -740,7 +740,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec!["--out-center", "inf"],
             params: p,
             expect: &["invalid --out-center", "grid centre"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "empty-1d",
@@ -748,7 +748,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["shape (0,)", "empty"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "empty-2d",
@@ -756,7 +756,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["shape (0, 4)", "empty"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "int64",
@@ -764,7 +764,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["unsupported dtype '<i8'", "accepted: complex64"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "rank-3",
@@ -772,7 +772,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["rank 3 (shape (2, 2, 2))", "accepted: rank 1"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "rank-0",
@@ -780,7 +780,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["rank 0"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "truncated",
@@ -792,7 +792,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["truncated"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "truncated-header",
@@ -800,7 +800,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["truncated header"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "missing",
@@ -808,7 +808,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["cannot read", "missing.npy"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "not-npy",
@@ -816,7 +816,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["not an NPY file"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "dy-on-1d",
@@ -824,7 +824,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec!["--dy", "1e-6"],
             params: p,
             expect: &["--dy only applies to 2D input"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "bad-method",
@@ -857,7 +857,7 @@ fn bad_input_gives_clear_errors() {
             params: ["1", "1e-300", "1e-300"],
             // Lengths whose powers leave f64's range are refused by the planner.
             expect: &["invalid z (m) = 1e-300", "1e-60 to 1e60"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "far-asm-window",
@@ -865,7 +865,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec!["--method", "asm", "--out-center", "1e300"],
             params: p,
             expect: &["too far from the input"],
-            code: 1,
+            code: 2,
         },
         Case {
             name: "huge-out-n",
@@ -873,7 +873,7 @@ fn bad_input_gives_clear_errors() {
             extra: vec!["--out-n", "1000000000000000"],
             params: p,
             expect: &["too large"],
-            code: 1,
+            code: 2,
         },
     ];
 
@@ -949,7 +949,7 @@ fn a_failing_run_leaves_existing_files_untouched() {
         s(&rep),
     ];
     let o = nlos(&args);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert_eq!(fs::read(&out).unwrap(), b"previous output");
     assert_eq!(fs::read(&rep).unwrap(), b"previous report");
 
@@ -958,7 +958,7 @@ fn a_failing_run_leaves_existing_files_untouched() {
     let mut strict = under_sampled_args(&inp, &out);
     strict.push("--strict");
     let o = nlos(&strict);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert_eq!(fs::read(&out).unwrap(), b"previous output");
 
     // A successful run replaces it.
@@ -988,10 +988,13 @@ fn unwritable_output_is_an_error_not_a_panic() {
         "--z",
         Z,
     ]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
+    // Refused before the work, naming the flag and the missing directory.
     assert!(
-        err.contains("cannot write") && !err.contains("panicked"),
+        err.contains("invalid --output")
+            && err.contains("does not exist")
+            && !err.contains("panicked"),
         "{err}"
     );
 }

@@ -52,10 +52,10 @@ fn stdout(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
-/// Asserts a failed run: exit 1, the message contains every `needle`, no panic.
+/// Asserts a failed run: exit 2 (bad input), the message contains every `needle`, no panic.
 fn assert_fails(o: &std::process::Output, needles: &[&str]) {
     let e = stderr(o);
-    assert_eq!(o.status.code(), Some(1), "stderr:\n{e}");
+    assert_eq!(o.status.code(), Some(2), "stderr:\n{e}");
     assert!(!e.contains("panicked"), "{e}");
     for n in needles {
         assert!(e.contains(n), "expected {n:?} in:\n{e}");
@@ -425,7 +425,7 @@ fn memory_above_the_limit_is_refused_with_the_estimate() {
 }
 
 #[test]
-fn bad_input_exits_1_and_writes_nothing() {
+fn bad_input_exits_2_and_writes_nothing() {
     let t = TempDir::new("bad");
     let cap = simulate_points(&t, "0,0,0.5", &[]);
     let vol = t.path("v.npy");

@@ -899,15 +899,23 @@ mod exr {
                 (name, a)
             })
             .collect();
-        // Specials survive bit for bit: NaN with a payload, infinities, -0, subnormals.
-        let specials = [
+        // NaN and infinities are refused (a result holding them is never written), and
+        // nothing is left behind.
+        for bad in [
             f32::from_bits(0x7fc0_1234),
             f32::INFINITY,
             f32::NEG_INFINITY,
-            -0.0,
-            f32::MIN_POSITIVE / 8.0,
-            f32::MAX,
-        ];
+        ] {
+            let mut l = layers.clone();
+            l[2].1[[1, 2]] = bad;
+            let views: Vec<(String, _)> = l.iter().map(|(n, a)| (n.clone(), a.view())).collect();
+            let p = dir.0.join("bad.exr");
+            let e = write_exr_layers(&p, w, h, &views).unwrap_err().to_string();
+            assert!(e.contains("non-finite") && e.contains("z=1.000m"), "{e}");
+            assert!(!p.exists());
+        }
+        // Finite specials survive bit for bit: -0, subnormals, the largest f32.
+        let specials = [-0.0, f32::MIN_POSITIVE / 8.0, f32::MAX, -f32::MAX];
         for (i, &v) in specials.iter().enumerate() {
             layers[1].1[[0, i]] = v;
         }

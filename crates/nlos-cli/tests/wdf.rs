@@ -705,7 +705,7 @@ fn propagate_flags_are_checked() {
         assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
         assert!(!out.exists());
     }
-    // Bad values (exit 1) name the flag and the valid range.
+    // Bad values (exit 2) name the flag and the valid range.
     for (extra, flag) in [
         (["--z", "-1e-5", "--wavelength", "1e-6"], "--z"),
         (["--z", "1e-5", "--wavelength", "0"], "--wavelength"),
@@ -724,7 +724,7 @@ fn propagate_flags_are_checked() {
         a.extend_from_slice(&extra);
         let o = nlos(&a);
         let e = stderr(&o);
-        assert_eq!(o.status.code(), Some(1), "{extra:?}: {e}");
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {e}");
         assert!(e.contains(flag) && e.contains("valid range"), "{e}");
         assert!(!out.exists());
     }
@@ -798,7 +798,7 @@ fn png_output_is_a_decodable_figure() {
         "--png",
         s(&bad),
     ]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--png") && stderr(&o).contains("does not exist"));
     assert!(!bad.exists() && !out.exists());
 }

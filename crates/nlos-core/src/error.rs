@@ -49,6 +49,18 @@ pub enum NlosError {
     /// Sampling diagnostics found under-sampling and the caller asked for strict mode.
     #[error("under-sampled (strict mode): {0}")]
     UnderSampled(String),
+    /// A result would leave the range of its number type (overflow to infinity, or underflow of
+    /// every value to zero), with what would fit.
+    #[error("{what}: {detail}")]
+    OutOfRange {
+        /// Which result.
+        what: &'static str,
+        /// The magnitude reached and the range that fits, in words.
+        detail: String,
+    },
+    /// An internal invariant failed: a bug in nlos, not in the input. Please report it.
+    #[error("internal error (a bug in nlos, please report it): {0}")]
+    Internal(String),
     /// The estimated memory exceeds the allowed limit.
     #[error("{what} needs about {needed_bytes} bytes, above the limit of {limit_bytes} bytes")]
     TooLarge {

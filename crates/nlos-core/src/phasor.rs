@@ -259,6 +259,24 @@ pub fn phasor_field_bytes(n_points: usize, nt: usize, nf: usize) -> u64 {
 /// `A_k = (Z_k + Z*_{N−k})/2`, `B_k = (Z_k − Z*_{N−k})/(2j)`); the pulse weight and the `t0`
 /// phase are computed in f64 and cast. Parallel over pairs of wall points.
 pub fn phasor_field(transient: &Transient, band: &FrequencyBand) -> Result<PhasorField> {
+    phasor_field_scaled(transient, band, 1.0)
+}
+
+/// [`phasor_field`] of the capture multiplied by `scale` (applied to each sample as it is
+/// loaded, so a power of two is exact): keeps captures whose counts reach the f32 range, or
+/// lie near its bottom, inside it through the FFT and the depth sums.
+pub fn phasor_field_scaled(
+    transient: &Transient,
+    band: &FrequencyBand,
+    scale: f32,
+) -> Result<PhasorField> {
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(NlosError::InvalidParameter {
+            name: "phasor-field input scale",
+            value: format!("{scale}"),
+            range: "finite and > 0",
+        });
+    }
     let nt = transient.nt();
     if band.total != nt || (band.bin_m - transient.bin_m()).abs() > 1e-12 * transient.bin_m() {
         return Err(NlosError::ShapeMismatch {
@@ -303,7 +321,7 @@ pub fn phasor_field(transient: &Transient, band: &FrequencyBand) -> Result<Phaso
                 let a = &series[..nt];
                 let b = series.get(nt..2 * nt);
                 for (n, z) in buf.iter_mut().enumerate() {
-                    *z = Complex32::new(a[n], b.map_or(0.0, |b| b[n]));
+                    *z = Complex32::new(a[n] * scale, b.map_or(0.0, |b| b[n] * scale));
                 }
                 fft.process_with_scratch(buf, scratch);
                 for (q, &bin) in band.bins.iter().enumerate() {

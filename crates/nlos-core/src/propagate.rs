@@ -1286,7 +1286,7 @@ impl<T: Real> Propagator<T> {
         let out = self.run(view)?;
         let m = out.len();
         out.into_shape_with_order(m)
-            .map_err(|e| NlosError::Unsupported(format!("internal reshape: {e}")))
+            .map_err(|e| NlosError::Internal(format!("reshape: {e}")))
     }
 
     /// Propagates a 2D field of shape `(ny, nx)` = the plan's input; returns the output window.

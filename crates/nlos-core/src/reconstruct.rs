@@ -15,9 +15,10 @@
 //!   depth. The phase `e^{j2πq z}` is stepped in z by a complex multiply and re-seeded in f64
 //!   every [`RESEED_INTERVAL`] depths. Evanescent components (`ν ≥ 2f`) are dropped, and so are
 //!   components whose kernel offset would fall outside the padded window at that depth (the
-//!   band limit of Matsushima & Shimobaba: `|ν_a| ≤ K ρ_a/√(ρ_a² + z²)` per axis, `ρ_a` the
-//!   largest wall-to-voxel offset along axis a), so the periodic transfer-function kernel does
-//!   not wrap around.
+//!   band limit of Matsushima & Shimobaba, taken radially: the component ν comes from the
+//!   offset `ρ = zν/q`, so it is kept while `z|ν_a|/q ≤ ρ_a` on both axes, `ρ_a` the largest
+//!   wall-to-voxel offset along axis a), so the periodic transfer-function kernel does not wrap
+//!   around and `1/q` stays bounded by `ρ_a/(z|ν_a|)`.
 //! - [`Method::ConfocalExact`]: the round-trip kernel `e^{j2kr}/r²` sampled on the grid, FFT
 //!   linear convolution per frequency and depth (the reference: slower, no approximation beyond
 //!   the sampling).
@@ -53,6 +54,16 @@ use crate::transient::{Acquisition, Transient};
 /// more), so between re-seeds the error stays below `2·16·√2·2⁻²⁴ ≈ 2.7e-6` of each term: below
 /// the f32 FFTs' own round-off.
 pub const RESEED_INTERVAL: usize = 16;
+
+/// Most depth planes one reconstruction takes.
+pub const MAX_DEPTHS: usize = 1 << 16;
+
+/// Deepest plane accepted (m): far beyond any capture's time window (one of 10 km needs
+/// 67 µs of paths); the plan checks the window itself.
+pub const MAX_DEPTH_M: f64 = 1e4;
+
+/// Most worker threads [`set_global_threads`] accepts.
+pub const MAX_THREADS: usize = 1024;
 
 /// Default memory limit of a reconstruction (bytes): 8 GiB.
 pub const DEFAULT_MEMORY_LIMIT: u64 = 8 << 30;
@@ -91,14 +102,23 @@ impl Depths {
                 what: "depth range (stop < start)",
             });
         }
-        let n = ((self.stop - self.start) / self.step + 1e-9).floor() as usize + 1;
-        if n > 1 << 20 {
+        if self.stop > MAX_DEPTH_M {
             return Err(NlosError::InvalidParameter {
-                name: "depth count (stop − start)/step + 1",
-                value: format!("{n}"),
-                range: "<= 2^20",
+                name: "depth stop (m)",
+                value: format!("{}", self.stop),
+                range: "<= 1e4 m (and within the capture's time window)",
             });
         }
+        // Counted in f64 first: a tiny step must not overflow the integer count.
+        let count = ((self.stop - self.start) / self.step + 1e-9).floor() + 1.0;
+        if count.is_nan() || count > MAX_DEPTHS as f64 {
+            return Err(NlosError::InvalidParameter {
+                name: "depth count (stop − start)/step + 1",
+                value: format!("{count:.0}"),
+                range: "1 ..= 65536 (raise the step or narrow the range)",
+            });
+        }
+        let n = count as usize;
         Ok((0..n).map(|d| self.start + d as f64 * self.step).collect())
     }
 }
@@ -308,11 +328,24 @@ impl ReconstructionPlan {
             ));
         }
         let t_end = transient.t0_m() + transient.nt() as f64 * transient.bin_m();
-        let z_last = zs[nz - 1];
-        let min_path = match acq {
-            Acquisition::Confocal => 2.0 * z_last,
-            Acquisition::NonConfocal { laser } => (z_last - laser[2]).abs() + z_last,
+        let path_to = |z: f64| match acq {
+            Acquisition::Confocal => 2.0 * z,
+            Acquisition::NonConfocal { laser } => (z - laser[2]).abs() + z,
         };
+        let z_last = zs[nz - 1];
+        let min_path = path_to(z_last);
+        if path_to(zs[0]) > t_end {
+            return Err(NlosError::InvalidParameter {
+                name: "depth start (m)",
+                value: format!(
+                    "{} (needs paths of {:.4} m; the capture's time window ends at {t_end:.4} m)",
+                    zs[0],
+                    path_to(zs[0])
+                ),
+                range: "a depth whose shortest path the time window reaches (confocal: \
+                        z <= window end / 2); beyond it every plane would be empty",
+            });
+        }
         if min_path > t_end {
             warnings.push(format!(
                 "the deepest plane (z = {z_last} m) needs paths >= {min_path:.4} m, beyond the \
@@ -484,11 +517,11 @@ pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
 /// of this crate uses. Must run before the first parallel call of the process: once the pool
 /// has started it cannot be resized, and this returns [`NlosError::Unsupported`].
 pub fn set_global_threads(threads: usize) -> Result<()> {
-    if threads == 0 {
+    if threads == 0 || threads > MAX_THREADS {
         return Err(NlosError::InvalidParameter {
             name: "worker threads",
-            value: "0".into(),
-            range: ">= 1",
+            value: format!("{threads}"),
+            range: "1 ..= 1024",
         });
     }
     rayon::ThreadPoolBuilder::new()
@@ -654,6 +687,32 @@ fn fft_rows(buf: &mut [Complex32], len: usize, fft: &Arc<dyn Fft<f32>>) {
     });
 }
 
+/// The deepest plane (m) at which spectral component `(ν_x, ν_y)` of the transfer function
+/// `j e^{j2πqz}/q` (`q = √(K² − ν²)`, cycles/m) still comes from a kernel offset inside the
+/// padded window, or `None` when it never does.
+///
+/// A component ν of `e^{jKr}/r` at depth z comes from the offset where the kernel's local
+/// frequency `K ρ/r` equals ν, i.e. `ρ = z ν/q` (stationary phase). It lies within the largest
+/// wall-to-voxel offsets `ρ_max` when `z |ν_a|/q ≤ ρ_max,a` on both axes, so
+/// `z_max = min_a ρ_max,a q/|ν_a|`. The limit uses the radial `q`: a per-axis `√(K² − ν_a²)`
+/// passes diagonal components grazing `|ν| → K`, where `1/q` is unbounded (a single entry with
+/// `q ≈ 1e-8 K` was enough to fill whole planes with NaN, or to scale them by 1e8). Entries
+/// with `q ≤ 0` (on or beyond the evanescent edge) are never kept.
+fn band_limit_depth(nux: f64, nuy: f64, q: f64, rho: (f64, f64)) -> Option<f64> {
+    if !(q > 0.0 && q.is_finite()) {
+        return None;
+    }
+    let lim = |nu: f64, r: f64| {
+        if nu == 0.0 {
+            f64::INFINITY
+        } else {
+            r * q / nu.abs()
+        }
+    };
+    let z = lim(nux, rho.0).min(lim(nuy, rho.1));
+    (z > 0.0).then_some(z)
+}
+
 /// One kept frequency's spectral entries, sorted so that the entries still inside the band
 /// limit at depth `d` are the prefix `..active[d]`.
 struct Lane {
@@ -683,30 +742,21 @@ impl Lane {
             if nux.abs() >= kk {
                 continue;
             }
-            // Band limit per axis: offset ρ at depth z has local frequency Kρ/√(ρ²+z²).
-            let zmx = if nux == 0.0 {
-                f64::INFINITY
-            } else {
-                geo.rho.0 * ((kk - nux.abs()) * (kk + nux.abs())).sqrt() / nux.abs()
-            };
             for ky in 0..npy {
                 let nuy = fft_freq(ky, npy, geo.dy);
                 let nu2 = nux * nux + nuy * nuy;
                 if nu2 >= kk * kk {
                     continue;
                 }
-                let zmy = if nuy == 0.0 {
-                    f64::INFINITY
-                } else {
-                    geo.rho.1 * ((kk - nuy.abs()) * (kk + nuy.abs())).sqrt() / nuy.abs()
+                let nu = nu2.sqrt();
+                let q = ((kk - nu) * (kk + nu)).sqrt();
+                let Some(zmax) = band_limit_depth(nux, nuy, q, geo.rho) else {
+                    continue;
                 };
-                let zmax = zmx.min(zmy);
                 let count = zs.partition_point(|&z| z <= zmax);
                 if count == 0 {
                     continue;
                 }
-                let nu = nu2.sqrt();
-                let q = ((kk - nu) * (kk + nu)).sqrt();
                 let i = kx * npy + ky;
                 // RSD transfer function j e^{j2πqz}/q (EQUATIONS.md section 3), shifted to the
                 // output window's origin.
@@ -787,6 +837,87 @@ fn balance(mut lanes: Vec<Lane>, groups: usize) -> Vec<Vec<Lane>> {
         .collect()
 }
 
+/// `2^e` as f32 (`e` within ±126, where it is exact).
+fn pow2(e: i32) -> f32 {
+    f32::from_bits(((e.clamp(-126, 127) + 127) as u32) << 23)
+}
+
+/// The exponent `e` with `max · 2^−e` in `[0.5, 1)`, for `max > 0` (0 otherwise), clamped so
+/// that `2^±e` is a normal f32.
+fn scale_exponent(max: f32) -> i32 {
+    if !(max > 0.0 && max.is_finite()) {
+        return 0;
+    }
+    let (_, e) = frexp(f64::from(max));
+    e.clamp(-120, 120)
+}
+
+/// `(m, e)` with `x = m · 2^e`, `m` in `[0.5, 1)` (x > 0, finite).
+fn frexp(x: f64) -> (f64, i32) {
+    let e = x.log2().floor() as i32 + 1;
+    let m = x / 2f64.powi(e);
+    // log2 can be off by one at exact powers of two.
+    if m >= 1.0 {
+        (m / 2.0, e + 1)
+    } else if m < 0.5 {
+        (m * 2.0, e - 1)
+    } else {
+        (m, e)
+    }
+}
+
+/// Undoes the input scale `2^−e` on the volume (intensity by `2^{2e}`, field by `2^e`),
+/// refusing a volume whose values would not fit in f32 and any non-finite value (naming the
+/// stage), so that no inf or NaN reaches the caller.
+fn unscale_and_check(
+    intensity: &mut Array3<f32>,
+    field: Option<&mut Array3<Complex32>>,
+    e: i32,
+) -> Result<()> {
+    if let Some((idx, v)) = intensity.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        // Finite inputs, bounded weights and a normalised capture: this is a bug.
+        return Err(NlosError::Internal(format!(
+            "reconstructed intensity (depth stage) holds a non-finite value ({v}) at (z, y, x) \
+             {idx:?}; nothing was written"
+        )));
+    }
+    let max = f64::from(intensity.iter().fold(0.0f32, |m, &v| m.max(v)));
+    let gain = 2f64.powi(2 * e);
+    let top = max * gain;
+    if top > f64::from(f32::MAX) {
+        return Err(NlosError::OutOfRange {
+            what: "reconstructed intensity",
+            detail: format!(
+                "its peak would be {top:.3e}, above the f32 range of the volume ({:.3e}): \
+                 scale the capture's counts down (by 2^{} or more)",
+                f32::MAX,
+                ((top / f64::from(f32::MAX)).log2() / 2.0).ceil() as i64
+            ),
+        });
+    }
+    if max > 0.0 && top < f64::from(f32::MIN_POSITIVE) {
+        return Err(NlosError::OutOfRange {
+            what: "reconstructed intensity",
+            detail: format!(
+                "its peak would be {top:.3e}, below the smallest normal f32 ({:.3e}), so the \
+                 volume would be written as zeros: scale the capture's counts up",
+                f32::MIN_POSITIVE
+            ),
+        });
+    }
+    if e != 0 {
+        // In f64, then rounded once: exact for normal results.
+        intensity.par_mapv_inplace(|v| (f64::from(v) * gain) as f32);
+        if let Some(f) = field {
+            let h = 2f64.powi(e);
+            f.par_mapv_inplace(|v| {
+                Complex32::new((f64::from(v.re) * h) as f32, (f64::from(v.im) * h) as f32)
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Runs `plan` on `transient` (which must be the capture it was planned for). `progress` is
 /// called after each depth with `(done, total)`.
 pub fn reconstruct(
@@ -811,7 +942,10 @@ pub fn reconstruct(
         )));
     }
     let t = Instant::now();
-    let pf = crate::phasor::phasor_field(transient, &plan.band)?;
+    // Work on the capture scaled by 2^−e (exact) so that its largest count is near 1: counts
+    // near the f32 range (or its bottom) stay inside it through the FFTs and the sums.
+    let exponent = scale_exponent(transient.data().iter().fold(0.0f32, |m, &v| m.max(v.abs())));
+    let pf = crate::phasor::phasor_field_scaled(transient, &plan.band, pow2(-exponent))?;
     let phasor_s = t.elapsed().as_secs_f64();
     let geo = Geometry::new(plan);
     let (nz, nyo, nxo) = plan.output_shape();
@@ -1051,12 +1185,11 @@ pub fn reconstruct(
             }
         }
         Method::Auto => {
-            return Err(NlosError::Unsupported(
-                "internal: unresolved method in a plan".into(),
-            ));
+            return Err(NlosError::Internal("unresolved method in a plan".into()));
         }
     }
     let depths_s = t_depth.elapsed().as_secs_f64();
+    unscale_and_check(&mut intensity, field.as_mut(), exponent)?;
     Ok(Reconstruction {
         intensity,
         field,

@@ -563,7 +563,7 @@ pub fn simulate(
         });
     }
     let data = Array3::from_shape_vec((ny, nx, nt), data)
-        .map_err(|e| NlosError::Unsupported(format!("internal: simulated array shape ({e})")))?;
+        .map_err(|e| NlosError::Internal(format!("simulated array shape ({e})")))?;
     Transient::new(data, *grid, t0, bin, acquisition)
 }
 

@@ -415,7 +415,7 @@ pub fn wdf(signal: ArrayView1<Complex64>, grid: &Grid1, opts: &WdfOptions) -> Re
         },
     );
     let values = Array2::from_shape_vec((n, m_len), values)
-        .map_err(|e| NlosError::Unsupported(format!("internal shape error: {e}")))?;
+        .map_err(|e| NlosError::Internal(format!("shape error: {e}")))?;
     Ok(Wdf::from_parts(values, lay.axes))
 }
 
@@ -464,7 +464,7 @@ pub fn cross_wdf(
         },
     );
     let values = Array2::from_shape_vec((n, m_len), values)
-        .map_err(|e| NlosError::Unsupported(format!("internal shape error: {e}")))?;
+        .map_err(|e| NlosError::Internal(format!("shape error: {e}")))?;
     Ok((values, lay.axes))
 }
 

@@ -389,7 +389,7 @@ pub fn wdf4(field: ArrayView2<Complex64>, grid: &Grid2, opts: &Wdf2Options) -> R
         },
     );
     let values = Array4::from_shape_vec((ny, nx, my, mx), values)
-        .map_err(|e| NlosError::Unsupported(format!("internal shape error: {e}")))?;
+        .map_err(|e| NlosError::Internal(format!("shape error: {e}")))?;
     Ok(Wdf4 {
         values,
         x: lx.axes,
@@ -480,7 +480,7 @@ pub fn wdf2_slice(
         },
     );
     let values = Array2::from_shape_vec((nx, mx), values)
-        .map_err(|e| NlosError::Unsupported(format!("internal shape error: {e}")))?;
+        .map_err(|e| NlosError::Internal(format!("shape error: {e}")))?;
     Ok(wdf_from(values, lx.axes))
 }
 
@@ -581,7 +581,7 @@ impl WdfKernel {
         let blocks = blocks.as_standard_layout();
         let flat = blocks
             .as_slice()
-            .ok_or_else(|| NlosError::Unsupported("internal layout error".into()))?;
+            .ok_or_else(|| NlosError::Internal("layout error".into()))?;
         let len = no * mo;
         let weight = self.input.dx_m * self.input.dnu_cycles_per_m;
         let win: Vec<f64> = w.values.iter().map(|v| v * weight).collect();
@@ -609,7 +609,7 @@ impl WdfKernel {
                 },
             );
         let values = Array2::from_shape_vec((no, mo), out)
-            .map_err(|e| NlosError::Unsupported(format!("internal shape error: {e}")))?;
+            .map_err(|e| NlosError::Internal(format!("shape error: {e}")))?;
         Ok(wdf_from(values, self.output))
     }
 }
@@ -826,7 +826,7 @@ pub fn general_kernel(
         },
     );
     let values = Array4::from_shape_vec((n_i, mi, n_o, mo), data)
-        .map_err(|e| NlosError::Unsupported(format!("internal shape error: {e}")))?
+        .map_err(|e| NlosError::Internal(format!("shape error: {e}")))?
         .permuted_axes([2, 3, 0, 1]);
     Ok(WdfKernel {
         values,

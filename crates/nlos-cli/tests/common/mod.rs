@@ -59,8 +59,10 @@ pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// Writes a complex128 NPY fixture as is (NaN and infinities included: the library's writer
+/// refuses those, but the tests need them as bad inputs).
 pub fn write_c128(path: &Path, a: &ArrayD<Complex64>) {
-    npy::write_complex128(path, &a.view()).unwrap();
+    fs::write(path, npy::to_bytes_complex128(&a.view())).unwrap();
 }
 
 pub fn json(path: &Path) -> Value {
