@@ -27,8 +27,9 @@
 //! down.)
 //!
 //! ## NPY + JSON sidecar
-//! `capture.npy`: float32, float64 or uint16 (either byte order, C or Fortran order) of shape
-//! `(ny, nx, nt)` in the layout above. Its sidecar is the same path with extension `.json`:
+//! `capture.npy`: float32, float64 or (u)int8/16/32 (any byte order, C or Fortran order; read
+//! with the crate's one NPY parser, see [`crate::npy`]) of shape `(ny, nx, nt)` in the layout
+//! above. Its sidecar is the same path with extension `.json`:
 //! ```json
 //! {
 //!   "wall": { "nx": 64, "ny": 64, "spacing_m": 0.0111, "center_m": [0.0, 0.0] },
@@ -52,7 +53,7 @@ use std::fmt;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use ndarray::{Array3, ArrayD, Axis, IxDyn, ShapeBuilder};
+use ndarray::{Array3, Axis};
 use nlos_core::transient::{Acquisition, C_M_PER_S, Transient};
 use nlos_core::{Grid1, Grid2, NlosError};
 use serde::{Deserialize, Serialize};
@@ -688,6 +689,30 @@ enum SidecarAcq {
 
 /// Reads `capture.npy` and its sidecar `capture.json` (see the module docs for the schema).
 pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    let side = sidecar_path(npy_path);
+    let text = fs::read_to_string(&side).map_err(|source| CaptureError::Io {
+        path: side.clone(),
+        op: "cannot read the JSON sidecar of the NPY capture",
+        source,
+    })?;
+    let bytes = fs::read(npy_path).map_err(|source| CaptureError::Io {
+        path: npy_path.to_path_buf(),
+        op: "cannot read",
+        source,
+    })?;
+    parse_npy_capture(&bytes, &text, npy_path, opts)
+}
+
+/// Same as [`read_npy_capture`], from the NPY file's bytes and the sidecar's text (for tests and
+/// fuzzing); `npy_path` names both files in messages (the sidecar as [`sidecar_path`]). The NPY
+/// is read with the crate's one NPY parser ([`npy::parse_header`], [`npy::decode_array`]) as
+/// f32: float32, float64 and (u)int8/16/32 in any byte order, C or Fortran order.
+pub fn parse_npy_capture(
+    npy_bytes: &[u8],
+    sidecar_json: &str,
+    npy_path: &Path,
+    opts: &ReadOptions,
+) -> Result<CaptureFile, CaptureError> {
     const FMT: &str = "NPY + JSON";
     let side = sidecar_path(npy_path);
     let invalid = |p: &Path, detail: String| CaptureError::Invalid {
@@ -695,12 +720,7 @@ pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFi
         format: FMT,
         detail,
     };
-    let text = fs::read_to_string(&side).map_err(|source| CaptureError::Io {
-        path: side.clone(),
-        op: "cannot read the JSON sidecar of the NPY capture",
-        source,
-    })?;
-    let sc: Sidecar = serde_json::from_str(&text).map_err(|e| {
+    let sc: Sidecar = serde_json::from_str(sidecar_json).map_err(|e| {
         invalid(
             &side,
             format!(
@@ -771,28 +791,22 @@ pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFi
         }
     };
 
-    let bytes = fs::read(npy_path).map_err(|source| CaptureError::Io {
-        path: npy_path.to_path_buf(),
-        op: "cannot read",
-        source,
-    })?;
-    let arr = parse_real_npy(&bytes, opts.max_bytes).map_err(|d| invalid(npy_path, d))?;
+    let name = npy_path.display().to_string();
+    let header = npy::parse_header(npy_bytes, &name, <f32 as npy::NpyElement>::ACCEPTED)?;
+    let shape = &header.shape;
     let expected = [sc.wall.ny, sc.wall.nx];
-    if arr.ndim() != 3 || arr.shape()[..2] != expected || arr.shape()[2] == 0 {
+    if shape.len() != 3 || shape[..2] != expected || shape[2] == 0 {
         return Err(CaptureError::Core {
             path: npy_path.to_path_buf(),
             source: NlosError::ShapeMismatch {
                 what: "NPY capture (ny, nx, nt) vs sidecar wall (ny, nx)",
-                expected: vec![
-                    sc.wall.ny,
-                    sc.wall.nx,
-                    arr.shape().get(2).copied().unwrap_or(0),
-                ],
-                got: arr.shape().to_vec(),
+                expected: vec![sc.wall.ny, sc.wall.nx, shape.get(2).copied().unwrap_or(0)],
+                got: shape.clone(),
             },
         });
     }
-    let data = arr
+    check_size(npy_path, [shape[0], shape[1], shape[2]], opts.max_bytes)?;
+    let data = npy::decode_array::<f32>(npy_bytes, &header, &name, opts.max_bytes)?
         .into_dimensionality::<ndarray::Ix3>()
         .map_err(|e| invalid(npy_path, e.to_string()))?;
     check_finite(npy_path, &data)?;
@@ -816,6 +830,16 @@ pub fn write_npy_capture(npy_path: &Path, capture: &CaptureFile) -> Result<(), C
         op: "cannot write",
         source,
     };
+    let (npy_bytes, json) = npy_capture_bytes(capture);
+    npy::write_atomic(npy_path, &npy_bytes).map_err(|e| io(npy_path, e))?;
+    let side = sidecar_path(npy_path);
+    npy::write_atomic(&side, json.as_bytes()).map_err(|e| io(&side, e))?;
+    Ok(())
+}
+
+/// What [`write_npy_capture`] writes for `capture`: the float32 NPY bytes and the sidecar's
+/// JSON text ([`parse_npy_capture`] reads them back).
+pub fn npy_capture_bytes(capture: &CaptureFile) -> (Vec<u8>, String) {
     let (dx, dy) = (capture.wall.x.spacing(), capture.wall.y.spacing());
     let square = dx == dy;
     let sc = Sidecar {
@@ -839,10 +863,7 @@ pub fn write_npy_capture(npy_path: &Path, capture: &CaptureFile) -> Result<(), C
         notes: capture.notes.clone(),
     };
     let json = serde_json::to_string_pretty(&sc).expect("plain data serialises");
-    npy::write_atomic(npy_path, &f32_npy_bytes(&capture.data)).map_err(|e| io(npy_path, e))?;
-    let side = sidecar_path(npy_path);
-    npy::write_atomic(&side, json.as_bytes()).map_err(|e| io(&side, e))?;
-    Ok(())
+    (npy::to_bytes_f32(&capture.data.view().into_dyn()), json)
 }
 
 /// Writes `capture` in `format`: [`CaptureFormat::NpyJson`] (see [`write_npy_capture`]) or
@@ -870,153 +891,6 @@ pub fn write_capture(
             )),
         }),
     }
-}
-
-/// NPY bytes of a C-ordered float32 array, with the header padded as `numpy.save` pads it.
-fn f32_npy_bytes(a: &Array3<f32>) -> Vec<u8> {
-    let (d0, d1, d2) = a.dim();
-    let mut dict =
-        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({d0}, {d1}, {d2}), }}");
-    // numpy >= 1.22 leaves room for the first axis to grow to 21 digits.
-    dict.extend(std::iter::repeat_n(
-        ' ',
-        21usize.saturating_sub(d0.to_string().len()),
-    ));
-    let total = (10 + dict.len() + 1).div_ceil(64) * 64;
-    dict.extend(std::iter::repeat_n(' ', total - 10 - dict.len() - 1));
-    dict.push('\n');
-    let mut out = Vec::with_capacity(total + a.len() * 4);
-    out.extend_from_slice(NPY_MAGIC);
-    out.extend_from_slice(&[1, 0]);
-    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
-    out.extend_from_slice(dict.as_bytes());
-    for v in a.iter() {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    out
-}
-
-/// Parses a real NPY array (`f4`, `f8`, `u2`, either byte order, C or Fortran order) into f32.
-/// (`npy::parse_complex` converts to complex128, 4x the memory of f32 counts, and has no
-/// uint16.) Errors are plain descriptions.
-fn parse_real_npy(bytes: &[u8], max_bytes: u64) -> Result<ArrayD<f32>, String> {
-    if !bytes.starts_with(NPY_MAGIC) || bytes.len() < 10 {
-        return Err("not an NPY file (bad magic or shorter than 10 bytes)".into());
-    }
-    let (hlen, hstart): (usize, usize) = match bytes[6] {
-        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        2 | 3 if bytes.len() >= 12 => (
-            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-            12,
-        ),
-        v => return Err(format!("unsupported NPY version {v} (accepted 1, 2, 3)")),
-    };
-    let header = bytes
-        .get(hstart..hstart.saturating_add(hlen))
-        .ok_or("truncated NPY header")?;
-    let header = std::str::from_utf8(header).map_err(|_| "NPY header is not UTF-8")?;
-    let field = |key: &str| -> Result<&str, String> {
-        let k = format!("'{key}':");
-        let at = header
-            .find(&k)
-            .ok_or_else(|| format!("NPY header lacks '{key}'"))?;
-        Ok(header[at + k.len()..].trim_start())
-    };
-    let descr_s = field("descr")?;
-    let descr = descr_s
-        .strip_prefix('\'')
-        .and_then(|s| s.split('\'').next())
-        .ok_or("NPY 'descr' is not a string")?;
-    let (little, kind) = match descr.as_bytes() {
-        [b'<' | b'|', rest @ ..] => (true, rest),
-        [b'>', rest @ ..] => (false, rest),
-        _ => return Err(format!("NPY dtype '{descr}' has no byte order")),
-    };
-    let size = match kind {
-        b"f4" => 4,
-        b"f8" => 8,
-        b"u2" => 2,
-        _ => {
-            return Err(format!(
-                "NPY dtype '{descr}' not accepted; accepted: float32 ('<f4'), float64 ('<f8'), \
-                 uint16 ('<u2'), either byte order"
-            ));
-        }
-    };
-    let fortran = field("fortran_order")?.starts_with("True");
-    let shape_s = field("shape")?;
-    let shape_s = shape_s
-        .strip_prefix('(')
-        .and_then(|s| s.split(')').next())
-        .ok_or("NPY 'shape' is not a tuple")?;
-    let mut shape = Vec::new();
-    for p in shape_s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        shape.push(
-            p.parse::<usize>()
-                .map_err(|_| format!("NPY shape entry '{p}' is not a non-negative integer"))?,
-        );
-    }
-    let count = shape
-        .iter()
-        .try_fold(1usize, |a, &d| a.checked_mul(d))
-        .ok_or("NPY shape overflows")?;
-    if (count as u64).saturating_mul(4) > max_bytes {
-        return Err(format!(
-            "NPY array of {count} elements needs {} bytes as f32, above the limit of {max_bytes}",
-            (count as u64).saturating_mul(4)
-        ));
-    }
-    let data = &bytes[(hstart + hlen).min(bytes.len())..];
-    if Some(data.len()) != count.checked_mul(size) {
-        return Err(format!(
-            "NPY shape {shape:?} of {size}-byte elements needs {} data bytes, the file has {}",
-            count.saturating_mul(size),
-            data.len()
-        ));
-    }
-    let values: Vec<f32> = match (kind, little) {
-        (b"f4", l) => data
-            .chunks_exact(4)
-            .map(|c| {
-                let b = [c[0], c[1], c[2], c[3]];
-                if l {
-                    f32::from_le_bytes(b)
-                } else {
-                    f32::from_be_bytes(b)
-                }
-            })
-            .collect(),
-        (b"f8", l) => data
-            .chunks_exact(8)
-            .map(|c| {
-                let mut b = [0u8; 8];
-                b.copy_from_slice(c);
-                (if l {
-                    f64::from_le_bytes(b)
-                } else {
-                    f64::from_be_bytes(b)
-                }) as f32
-            })
-            .collect(),
-        (_, l) => data
-            .chunks_exact(2)
-            .map(|c| {
-                let b = [c[0], c[1]];
-                (if l {
-                    u16::from_le_bytes(b)
-                } else {
-                    u16::from_be_bytes(b)
-                }) as f32
-            })
-            .collect(),
-    };
-    let arr = if fortran {
-        ArrayD::from_shape_vec(IxDyn(&shape).f(), values)
-            .map(|a| a.as_standard_layout().into_owned())
-    } else {
-        ArrayD::from_shape_vec(IxDyn(&shape), values)
-    };
-    arr.map_err(|e| e.to_string())
 }
 
 /// Sums a capture over its wall points: the total time response per bin (f64).

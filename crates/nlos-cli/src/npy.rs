@@ -1,14 +1,36 @@
 //! Reading and writing NumPy `.npy` files.
 //!
-//! The reader accepts format versions 1.0, 2.0 and 3.0 and the element types
-//! complex64, complex128, float32 and float64 in either byte order, in C or
-//! Fortran order. Everything is converted to a C-ordered `ArrayD<Complex64>`.
-//! The header is parsed as the Python dict literal NumPy writes (keys in any
-//! order, optional trailing comma, arbitrary whitespace), with a small
-//! recursive-descent parser rather than by pattern matching.
+//! One header parser, [`parse_header`], serves every NPY read in this crate: the complex reader
+//! [`read_complex`] / [`parse_complex`] and the capture reader (`capture_io`, f32 output), both
+//! through the typed decoder [`decode_array`]. It accepts format versions 1.0, 2.0 and 3.0 and
+//! parses the header as the Python dict literal NumPy writes, with a small recursive-descent
+//! parser rather than by pattern matching: single- or double-quoted keys and strings, keys in
+//! any order, arbitrary whitespace, optional trailing comma, shapes `()`, `(n,)`, `(n, m)`.
+//! What `numpy.load` refuses is refused too (`'fortran_order': 1`, a shape that is a list or has
+//! non-integers, keys other than the three), and so is what it would let through by accident of
+//! using `ast.literal_eval`: duplicate keys and anything but whitespace after the closing `}`.
 //!
-//! The reader never panics and never allocates based on the declared shape
-//! before checking it against the number of data bytes actually present.
+//! ## Element types
+//! `descr` may be a NumPy type string (`'<f4'`, `'>c16'`, `'|u1'`), with byte order `<`
+//! (little), `>` (big), `=` (native), `|` (not applicable; NumPy treats it as native) or none
+//! (native, as `numpy.dtype('f4')` does; some non-NumPy writers omit it). **Native means the
+//! byte order of the machine running the reader**, little endian on x86-64 and aarch64, which is
+//! also what such a file's writer most likely was. The single-character codes and names NumPy's
+//! `dtype()` accepts for the same types (`'f'`, `'d'`, `'F'`, `'D'`, `'B'`, `'b'`, `'h'`,
+//! `'H'`, `'i'`, `'I'`, `'float32'`, `'uint16'`, ...) are accepted as well. Which element types a
+//! reader takes depends on its output: complex64/128 and float32/64 for [`read_complex`], real
+//! ones (float32/64, (u)int8/16/32) for captures.
+//!
+//! Fortran-ordered files are honoured: the result is the same logical array in C order.
+//!
+//! ## Data length
+//! Exactly `product(shape) * itemsize` bytes must follow the header. Fewer is an error
+//! (truncated), and so is more: `numpy.load` reads `count` elements and silently ignores extra
+//! bytes, but extra bytes mean the header does not describe the file (a shape edited by hand, a
+//! second array appended, a writer bug), and reading on would be a silent wrong answer.
+//!
+//! The reader never panics and never allocates based on the declared shape before checking it
+//! against the number of data bytes actually present and the caller's memory limit.
 //!
 //! The writers produce what `numpy.save` produces for a C-contiguous array
 //! (version 1.0 header, same padding), and replace the target atomically.
@@ -36,9 +58,6 @@ const GROWTH_AXIS_MAX_DIGITS: usize = 21;
 const MAX_NESTING: usize = 32;
 /// Longest value representation quoted in an error message.
 const MAX_REPR_CHARS: usize = 120;
-/// The dtypes we accept, as quoted in error messages.
-const ACCEPTED_DTYPES: &str = "complex64 ('<c8'), complex128 ('<c16'), float32 ('<f4'), \
-                               float64 ('<f8') (little or big endian)";
 /// An example of a header we accept, as quoted in error messages.
 const EXAMPLE_HEADER: &str = "{'descr': '<c16', 'fortran_order': False, 'shape': (2, 3)}";
 
@@ -112,13 +131,33 @@ pub enum NpyError {
         /// The key, as Python would print it.
         key: String,
     },
-    /// The element type is not one we read.
-    #[error("{name}: unsupported dtype {descr}; accepted: {accepted}", accepted = ACCEPTED_DTYPES)]
+    /// The element type is not one this reader takes.
+    #[error("{name}: unsupported dtype {descr}; accepted: {accepted}")]
     UnsupportedDtype {
         /// The file name used in messages.
         name: String,
         /// The `descr` value, as Python would print it.
         descr: String,
+        /// The element types the reader takes, e.g. `float32 ('<f4'), float64 ('<f8') (little
+        /// or big endian)`.
+        accepted: String,
+    },
+    /// The decoded array would exceed the caller's memory limit.
+    #[error(
+        "{name}: the array of {elements} elements needs {needed_bytes} bytes as {what}, above \
+         the limit of {limit_bytes} bytes"
+    )]
+    TooLarge {
+        /// The file name used in messages.
+        name: String,
+        /// Number of elements the shape declares.
+        elements: usize,
+        /// The element type of the decoded array, e.g. `float32`.
+        what: &'static str,
+        /// Bytes the decoded array needs.
+        needed_bytes: u64,
+        /// The limit in bytes.
+        limit_bytes: u64,
     },
     /// The shape is not a tuple of non-negative integers of a representable size.
     #[error(
@@ -168,7 +207,8 @@ pub enum NpyError {
     },
 }
 
-/// The element types we read.
+/// The element types the header parser knows (each reader takes a subset, see
+/// [`NpyElement::ACCEPTED`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum NpyDtype {
     /// Two float32 per element (`'c8'`).
@@ -179,30 +219,161 @@ pub enum NpyDtype {
     Float32,
     /// One float64 per element (`'f8'`).
     Float64,
+    /// `'u1'`.
+    UInt8,
+    /// `'i1'`.
+    Int8,
+    /// `'u2'`.
+    UInt16,
+    /// `'i2'`.
+    Int16,
+    /// `'u4'`.
+    UInt32,
+    /// `'i4'`.
+    Int32,
 }
 
 impl NpyDtype {
     /// Bytes per element.
-    fn item_size(self) -> usize {
+    pub fn item_size(self) -> usize {
         match self {
-            NpyDtype::Complex64 => 8,
             NpyDtype::Complex128 => 16,
-            NpyDtype::Float32 => 4,
-            NpyDtype::Float64 => 8,
+            NpyDtype::Complex64 | NpyDtype::Float64 => 8,
+            NpyDtype::Float32 | NpyDtype::UInt32 | NpyDtype::Int32 => 4,
+            NpyDtype::UInt16 | NpyDtype::Int16 => 2,
+            NpyDtype::UInt8 | NpyDtype::Int8 => 1,
         }
+    }
+
+    /// The little-endian type string NumPy writes, e.g. `'<f4'` or `'|u1'`.
+    pub fn descr(self) -> &'static str {
+        match self {
+            NpyDtype::Complex64 => "<c8",
+            NpyDtype::Complex128 => "<c16",
+            NpyDtype::Float32 => "<f4",
+            NpyDtype::Float64 => "<f8",
+            NpyDtype::UInt8 => "|u1",
+            NpyDtype::Int8 => "|i1",
+            NpyDtype::UInt16 => "<u2",
+            NpyDtype::Int16 => "<i2",
+            NpyDtype::UInt32 => "<u4",
+            NpyDtype::Int32 => "<i4",
+        }
+    }
+
+    /// Whether elements are complex (two components).
+    pub fn is_complex(self) -> bool {
+        matches!(self, NpyDtype::Complex64 | NpyDtype::Complex128)
+    }
+
+    /// Maps a type string without byte order (`'f4'`, `'f'`, `'float32'`) to a dtype.
+    fn from_code(code: &str) -> Option<NpyDtype> {
+        Some(match code {
+            "c8" | "F" | "complex64" => NpyDtype::Complex64,
+            "c16" | "D" | "complex128" | "complex" => NpyDtype::Complex128,
+            "f4" | "f" | "float32" => NpyDtype::Float32,
+            "f8" | "d" | "float64" | "float" => NpyDtype::Float64,
+            "u1" | "B" | "uint8" => NpyDtype::UInt8,
+            "i1" | "b" | "int8" => NpyDtype::Int8,
+            "u2" | "H" | "uint16" => NpyDtype::UInt16,
+            "i2" | "h" | "int16" => NpyDtype::Int16,
+            "u4" | "I" | "uint32" => NpyDtype::UInt32,
+            "i4" | "i" | "int32" => NpyDtype::Int32,
+            _ => return None,
+        })
     }
 }
 
 impl fmt::Display for NpyDtype {
-    /// The NumPy name: `complex64`, `complex128`, `float32` or `float64`.
+    /// The NumPy name: `complex64`, `float32`, `uint16`, ...
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             NpyDtype::Complex64 => "complex64",
             NpyDtype::Complex128 => "complex128",
             NpyDtype::Float32 => "float32",
             NpyDtype::Float64 => "float64",
+            NpyDtype::UInt8 => "uint8",
+            NpyDtype::Int8 => "int8",
+            NpyDtype::UInt16 => "uint16",
+            NpyDtype::Int16 => "int16",
+            NpyDtype::UInt32 => "uint32",
+            NpyDtype::Int32 => "int32",
         })
     }
+}
+
+/// The accepted list quoted in [`NpyError::UnsupportedDtype`], e.g. `float32 ('<f4'), float64
+/// ('<f8') (little or big endian)`.
+fn accepted_list(accepted: &[NpyDtype]) -> String {
+    let items: Vec<String> = accepted
+        .iter()
+        .map(|d| format!("{d} ('{}')", d.descr()))
+        .collect();
+    format!("{} (little or big endian)", items.join(", "))
+}
+
+/// An element type a decoded array can have: the output of a typed NPY reader.
+pub trait NpyElement: Sized + Clone {
+    /// The file element types this output takes.
+    const ACCEPTED: &'static [NpyDtype];
+    /// The output type's name in messages, e.g. `float32`.
+    const NAME: &'static str;
+    /// The output element from a file element's real and imaginary parts (0 for real files).
+    fn from_parts(re: f64, im: f64) -> Self;
+}
+
+impl NpyElement for Complex64 {
+    const ACCEPTED: &'static [NpyDtype] = &[
+        NpyDtype::Complex64,
+        NpyDtype::Complex128,
+        NpyDtype::Float32,
+        NpyDtype::Float64,
+    ];
+    const NAME: &'static str = "complex128";
+    fn from_parts(re: f64, im: f64) -> Self {
+        Complex64::new(re, im)
+    }
+}
+
+/// Real element types become f32: exact for float32 and the 8- and 16-bit integers; float64
+/// and 32-bit integers above 2^24 round to the nearest float32 (relative error below 6e-8), the
+/// precision every capture is processed in.
+impl NpyElement for f32 {
+    const ACCEPTED: &'static [NpyDtype] = &[
+        NpyDtype::Float32,
+        NpyDtype::Float64,
+        NpyDtype::UInt8,
+        NpyDtype::Int8,
+        NpyDtype::UInt16,
+        NpyDtype::Int16,
+        NpyDtype::UInt32,
+        NpyDtype::Int32,
+    ];
+    const NAME: &'static str = "float32";
+    fn from_parts(re: f64, _im: f64) -> Self {
+        re as f32
+    }
+}
+
+/// What an NPY header says, checked for consistency but not yet against the data length.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NpyHeader {
+    /// Format version `(major, minor)`: (1, 0), (2, 0) or (3, 0).
+    pub version: (u8, u8),
+    /// The element type.
+    pub dtype: NpyDtype,
+    /// Byte order of the data (`=`, `|` and no marker resolve to the reader's native order).
+    pub little_endian: bool,
+    /// Whether the data is stored in Fortran (column-major) order.
+    pub fortran_order: bool,
+    /// The array shape.
+    pub shape: Vec<usize>,
+    /// Product of `shape` (0 if any axis is 0), at most `isize::MAX`.
+    pub elements: usize,
+    /// Offset of the first data byte in the file.
+    pub data_offset: usize,
+    /// The shape as written, for messages.
+    pub shape_repr: String,
 }
 
 /// Reads an NPY array as complex128, real dtypes become real parts. Returns the dtype it had.
@@ -220,10 +391,44 @@ pub fn read_complex(path: &Path) -> Result<(ArrayD<Complex64>, NpyDtype), NpyErr
 /// Same as [`read_complex`], from the bytes of a file (for tests and fuzzing); `name` is used
 /// in messages.
 pub fn parse_complex(bytes: &[u8], name: &str) -> Result<(ArrayD<Complex64>, NpyDtype), NpyError> {
-    let header = parse_header(bytes, name)?;
-    let data = bytes.get(header.data_start..).unwrap_or_default();
-    let item_size = header.dtype.item_size();
+    let header = parse_header(bytes, name, Complex64::ACCEPTED)?;
+    let array = decode_array::<Complex64>(bytes, &header, name, u64::MAX)?;
+    Ok((array, header.dtype))
+}
 
+/// Parses an NPY file's header and data as `T` (e.g. `f32` for captures) in one go, refusing an
+/// array above `max_bytes` (as `T`) before allocating it.
+pub fn parse_array<T: NpyElement>(
+    bytes: &[u8],
+    name: &str,
+    max_bytes: u64,
+) -> Result<(ArrayD<T>, NpyHeader), NpyError> {
+    let header = parse_header(bytes, name, T::ACCEPTED)?;
+    let array = decode_array::<T>(bytes, &header, name, max_bytes)?;
+    Ok((array, header))
+}
+
+/// Decodes the data of a file whose header is `header` (from [`parse_header`] on the same
+/// `bytes`) as a C-ordered array of `T`.
+///
+/// Checks first that exactly the bytes the shape needs follow the header (fewer: truncated;
+/// more: trailing data, see the module docs) and that the decoded array fits in `max_bytes`;
+/// only then allocates. A Fortran-ordered file becomes the same logical array in C order.
+pub fn decode_array<T: NpyElement>(
+    bytes: &[u8],
+    header: &NpyHeader,
+    name: &str,
+    max_bytes: u64,
+) -> Result<ArrayD<T>, NpyError> {
+    if !T::ACCEPTED.contains(&header.dtype) {
+        return Err(NpyError::UnsupportedDtype {
+            name: name.to_string(),
+            descr: format!("'{}'", header.dtype.descr()),
+            accepted: accepted_list(T::ACCEPTED),
+        });
+    }
+    let data = bytes.get(header.data_offset..).unwrap_or_default();
+    let item_size = header.dtype.item_size();
     let expected = header
         .elements
         .checked_mul(item_size)
@@ -253,24 +458,33 @@ pub fn parse_complex(bytes: &[u8], name: &str) -> Result<(ArrayD<Complex64>, Npy
             available: data.len(),
         });
     }
+    let needed_bytes = (header.elements as u64).saturating_mul(size_of::<T>() as u64);
+    if needed_bytes > max_bytes {
+        return Err(NpyError::TooLarge {
+            name: name.to_string(),
+            elements: header.elements,
+            what: T::NAME,
+            needed_bytes,
+            limit_bytes: max_bytes,
+        });
+    }
 
-    // From here on the allocation is bounded by the data actually present.
-    let values = decode(data, header.dtype, header.little_endian);
+    // From here on the allocation is bounded by the data actually present and the limit.
+    let values = decode::<T>(data, header.dtype, header.little_endian);
     let shape = IxDyn(&header.shape);
     let shape_error = |e: ndarray::ShapeError| NpyError::InvalidShape {
         name: name.to_string(),
         shape: header.shape_repr.clone(),
         detail: e.to_string(),
     };
-    let array = if header.fortran_order {
-        ArrayD::from_shape_vec(shape.f(), values)
+    if header.fortran_order {
+        Ok(ArrayD::from_shape_vec(shape.f(), values)
             .map_err(shape_error)?
             .as_standard_layout()
-            .into_owned()
+            .into_owned())
     } else {
-        ArrayD::from_shape_vec(shape, values).map_err(shape_error)?
-    };
-    Ok((array, header.dtype))
+        ArrayD::from_shape_vec(shape, values).map_err(shape_error)
+    }
 }
 
 /// Writes complex128 (`'<c16'`, C order) atomically: writes to a temporary file in the same
@@ -312,6 +526,17 @@ pub fn to_bytes_complex128(a: &ArrayViewD<'_, Complex64>) -> Vec<u8> {
 pub fn to_bytes_f64(a: &ArrayViewD<'_, f64>) -> Vec<u8> {
     let mut out = header_bytes("<f8", a.shape());
     out.reserve(a.len().saturating_mul(8));
+    for x in a.iter() {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+    out
+}
+
+/// Serialises to NPY bytes as float32 (`'<f4'`, C order), with the same header rules as
+/// [`to_bytes_complex128`].
+pub fn to_bytes_f32(a: &ArrayViewD<'_, f32>) -> Vec<u8> {
+    let mut out = header_bytes("<f4", a.shape());
+    out.reserve(a.len().saturating_mul(4));
     for x in a.iter() {
         out.extend_from_slice(&x.to_le_bytes());
     }
@@ -446,23 +671,15 @@ fn header_bytes(descr: &str, shape: &[usize]) -> Vec<u8> {
 // ---------------------------------------------------------------------------------------------
 // Header reading
 
-/// What the header says, checked for consistency but not yet against the data length.
-#[derive(Debug)]
-struct Header {
-    /// Offset of the first data byte.
-    data_start: usize,
-    dtype: NpyDtype,
-    little_endian: bool,
-    fortran_order: bool,
-    shape: Vec<usize>,
-    /// The shape as written, for messages.
-    shape_repr: String,
-    /// Product of `shape`, at most `isize::MAX`.
-    elements: usize,
-}
-
-/// Parses and validates the preamble and header dict.
-fn parse_header(bytes: &[u8], name: &str) -> Result<Header, NpyError> {
+/// Parses and validates the preamble and header dict of an NPY file; `name` is used in
+/// messages. A `descr` that is no simple type in `accepted` is an
+/// [`NpyError::UnsupportedDtype`] listing `accepted` (pass [`NpyElement::ACCEPTED`] of the
+/// output type). Nothing is allocated from the declared shape.
+pub fn parse_header(
+    bytes: &[u8],
+    name: &str,
+    accepted: &[NpyDtype],
+) -> Result<NpyHeader, NpyError> {
     let name_s = || name.to_string();
     if !bytes.starts_with(MAGIC) {
         return Err(NpyError::BadMagic { name: name_s() });
@@ -566,16 +783,19 @@ fn parse_header(bytes: &[u8], name: &str) -> Result<Header, NpyError> {
     let fortran = fortran.ok_or_else(|| missing("fortran_order"))?;
     let shape = shape.ok_or_else(|| missing("shape"))?;
 
-    let (dtype, little_endian) = parse_descr(&descr).ok_or_else(|| {
-        let mut d = short_repr(&descr);
-        if matches!(descr, Value::List(_)) {
-            d.push_str(" (structured)");
-        }
-        NpyError::UnsupportedDtype {
-            name: name_s(),
-            descr: d,
-        }
-    })?;
+    let (dtype, little_endian) = parse_descr(&descr)
+        .filter(|(d, _)| accepted.contains(d))
+        .ok_or_else(|| {
+            let mut d = short_repr(&descr);
+            if matches!(descr, Value::List(_)) {
+                d.push_str(" (structured)");
+            }
+            NpyError::UnsupportedDtype {
+                name: name_s(),
+                descr: d,
+                accepted: accepted_list(accepted),
+            }
+        })?;
 
     let Value::Bool(fortran_order) = fortran else {
         return Err(malformed(format!(
@@ -626,8 +846,9 @@ fn parse_header(bytes: &[u8], name: &str) -> Result<Header, NpyError> {
         nonzero_product
     };
 
-    Ok(Header {
-        data_start,
+    Ok(NpyHeader {
+        version: (major, minor),
+        data_offset: data_start,
         dtype,
         little_endian,
         fortran_order,
@@ -637,76 +858,75 @@ fn parse_header(bytes: &[u8], name: &str) -> Result<Header, NpyError> {
     })
 }
 
-/// Maps a `descr` value to a dtype and "is little endian"; `None` if unsupported.
+/// Maps a `descr` value to a dtype and "is little endian"; `None` if unknown.
+///
+/// Byte order `<` little, `>` big; `=`, `|` and none mean native (this machine's order), as in
+/// `numpy.dtype`. Names like `'float32'` take no byte-order marker (NumPy refuses
+/// `'<float32'`).
 fn parse_descr(descr: &Value) -> Option<(NpyDtype, bool)> {
     let Value::Str(s) = descr else { return None };
     let native_little = cfg!(target_endian = "little");
-    let (little, code) = if let Some(rest) = s.strip_prefix('<') {
-        (true, rest)
-    } else if let Some(rest) = s.strip_prefix('>') {
-        (false, rest)
-    } else if let Some(rest) = s.strip_prefix(['=', '|']) {
-        (native_little, rest)
-    } else {
-        (native_little, s.as_str())
+    let (little, code) = match s.chars().next()? {
+        '<' => (true, &s[1..]),
+        '>' => (false, &s[1..]),
+        '=' | '|' => (native_little, &s[1..]),
+        _ => return NpyDtype::from_code(s).map(|d| (d, native_little)),
     };
-    let dtype = match code {
-        "c8" => NpyDtype::Complex64,
-        "c16" => NpyDtype::Complex128,
-        "f4" => NpyDtype::Float32,
-        "f8" => NpyDtype::Float64,
-        _ => return None,
-    };
-    Some((dtype, little))
+    // After a marker only type strings and one-character codes, not names.
+    if code.len() > 3 {
+        return None;
+    }
+    NpyDtype::from_code(code).map(|d| (d, little))
 }
 
-/// Decodes `data` (whose length is a multiple of the item size) to complex128.
-fn decode(data: &[u8], dtype: NpyDtype, little: bool) -> Vec<Complex64> {
-    let f64_of = |b: [u8; 8]| {
-        if little {
-            f64::from_le_bytes(b)
-        } else {
-            f64::from_be_bytes(b)
-        }
-    };
-    let f32_of = |b: [u8; 4]| {
-        f64::from(if little {
-            f32::from_le_bytes(b)
-        } else {
-            f32::from_be_bytes(b)
-        })
-    };
+/// Splits `data` into `N`-byte items and maps each (the length is a multiple of `N`).
+fn map_items<const N: usize, T>(data: &[u8], f: impl Fn([u8; N]) -> T) -> Vec<T> {
+    let (items, _) = data.as_chunks::<N>();
+    items.iter().map(|&b| f(b)).collect()
+}
+
+/// Decodes `data` (whose length is a multiple of the item size) as `T`.
+fn decode<T: NpyElement>(data: &[u8], dtype: NpyDtype, little: bool) -> Vec<T> {
+    macro_rules! real {
+        ($t:ty, $n:literal) => {
+            map_items::<$n, T>(data, |b| {
+                let x = if little {
+                    <$t>::from_le_bytes(b)
+                } else {
+                    <$t>::from_be_bytes(b)
+                };
+                T::from_parts(f64::from(x), 0.0)
+            })
+        };
+    }
+    macro_rules! complex {
+        ($t:ty, $n:literal) => {{
+            let (halves, _) = data.as_chunks::<$n>();
+            let (items, _) = halves.as_chunks::<2>();
+            let of = |b: [u8; $n]| {
+                f64::from(if little {
+                    <$t>::from_le_bytes(b)
+                } else {
+                    <$t>::from_be_bytes(b)
+                })
+            };
+            items
+                .iter()
+                .map(|&[re, im]| T::from_parts(of(re), of(im)))
+                .collect()
+        }};
+    }
     match dtype {
-        NpyDtype::Float64 => {
-            let (items, _) = data.as_chunks::<8>();
-            items
-                .iter()
-                .map(|&b| Complex64::new(f64_of(b), 0.0))
-                .collect()
-        }
-        NpyDtype::Float32 => {
-            let (items, _) = data.as_chunks::<4>();
-            items
-                .iter()
-                .map(|&b| Complex64::new(f32_of(b), 0.0))
-                .collect()
-        }
-        NpyDtype::Complex128 => {
-            let (halves, _) = data.as_chunks::<8>();
-            let (items, _) = halves.as_chunks::<2>();
-            items
-                .iter()
-                .map(|&[re, im]| Complex64::new(f64_of(re), f64_of(im)))
-                .collect()
-        }
-        NpyDtype::Complex64 => {
-            let (halves, _) = data.as_chunks::<4>();
-            let (items, _) = halves.as_chunks::<2>();
-            items
-                .iter()
-                .map(|&[re, im]| Complex64::new(f32_of(re), f32_of(im)))
-                .collect()
-        }
+        NpyDtype::Float64 => real!(f64, 8),
+        NpyDtype::Float32 => real!(f32, 4),
+        NpyDtype::UInt8 => real!(u8, 1),
+        NpyDtype::Int8 => real!(i8, 1),
+        NpyDtype::UInt16 => real!(u16, 2),
+        NpyDtype::Int16 => real!(i16, 2),
+        NpyDtype::UInt32 => real!(u32, 4),
+        NpyDtype::Int32 => real!(i32, 4),
+        NpyDtype::Complex128 => complex!(f64, 8),
+        NpyDtype::Complex64 => complex!(f32, 4),
     }
 }
 
