@@ -332,3 +332,42 @@ fn exit_codes_say_whose_fault() {
     ]);
     assert_bad_input(&o, &["missing.npy"]);
 }
+
+/// An NPY capture and its sidecar are one capture: a sidecar beside an NPY it was not written
+/// with (a new NPY beside the old sidecar) is refused instead of reconstructed at the wrong
+/// depth.
+#[test]
+fn a_mismatched_npy_and_sidecar_pair_is_refused() {
+    let t = TempDir::new("pair");
+    let a = capture(&t, "a.npy");
+    let b = t.path("b.npy");
+    let o = nlos(&[
+        "simulate",
+        "-o",
+        s(&b),
+        "--points",
+        "0,0,0.3",
+        "--wall-points",
+        "16",
+        "--wall-size",
+        "0.6",
+        "--bins",
+        "256",
+        "--bin-width",
+        "0.004",
+        "-q",
+    ]);
+    assert_ok(&o);
+    assert_ok(&reconstruct(&a, &["-o", s(&t.path("v.npy"))]));
+    fs::copy(&b, &a).unwrap();
+    let o = reconstruct(&a, &["-o", s(&t.path("v2.npy"))]);
+    assert_bad_input(&o, &["a.json", "describes a different NPY file", "a.npy"]);
+    assert!(!t.path("v2.npy").exists());
+    // A hand-written sidecar without the checksum is still read.
+    let mut side: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(b.with_extension("json")).unwrap()).unwrap();
+    assert!(side["npy"]["fnv1a64"].is_string(), "{side}");
+    side.as_object_mut().unwrap().remove("npy");
+    fs::write(a.with_extension("json"), side.to_string()).unwrap();
+    assert_ok(&reconstruct(&a, &["-o", s(&t.path("v3.npy"))]));
+}
