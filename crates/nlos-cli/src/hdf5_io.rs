@@ -239,8 +239,104 @@ fn opt_dataset(
     Ok((!null).then_some(ds))
 }
 
-/// All values of a numeric dataset as f64 (any shape).
-fn read_f64(ds: &h5::Dataset, name: &str, ctx: Ctx<'_>) -> Result<Vec<f64>, CaptureError> {
+/// Number of values of `ds` from its dataspace, `None` when the product of its dimensions
+/// overflows `u64`. Reads no data.
+fn declared_count(ds: &h5::Dataset) -> Option<u64> {
+    ds.shape()
+        .iter()
+        .try_fold(1u64, |a, &d| a.checked_mul(d as u64))
+}
+
+/// Checks, before anything of `ds` is read, that its values held in memory as `mem_elem`-byte
+/// numbers fit in `limit` bytes (the memory limit, or the little a scalar may take), and that a
+/// contiguous or compact dataset's declared bytes lie within the file (chunked datasets may be
+/// compressed or unallocated, i.e. filled, and legitimately declare more than the file holds:
+/// for them only the memory limit applies). Returns the number of values.
+fn check_read(
+    ds: &h5::Dataset,
+    name: &str,
+    mem_elem: u64,
+    limit: u64,
+    ctx: Ctx<'_>,
+) -> Result<u64, CaptureError> {
+    let shape = ds.shape();
+    let count = declared_count(ds);
+    let bytes = count.and_then(|c| c.checked_mul(mem_elem));
+    match bytes {
+        Some(b) if b <= limit => {}
+        _ => {
+            return Err(ctx.invalid(format!(
+                "dataset '{name}' declares shape {shape:?} ({}), {} as {mem_elem}-byte values, \
+                 above the memory limit of {limit} bytes ({}); refused before reading it",
+                count.map_or("more than 2^64 values".to_string(), |c| format!(
+                    "{c} values"
+                )),
+                bytes.map_or("more than 2^64 bytes".to_string(), |b| format!(
+                    "{b} bytes ({})",
+                    human(b)
+                )),
+                human(limit),
+            )));
+        }
+    }
+    let count = count.unwrap_or(u64::MAX);
+    let file_elem = ds.dtype().map(|t| t.size() as u64).unwrap_or(0);
+    let on_disk = count.saturating_mul(file_elem);
+    let file_len = fs::metadata(ctx.path).map(|m| m.len()).unwrap_or(u64::MAX);
+    let past_end = match ds.layout() {
+        h5::dataset::Layout::Contiguous => ds
+            .offset()
+            .map(|off| (off, off.saturating_add(on_disk) > file_len)),
+        h5::dataset::Layout::Compact => Some((0, on_disk > file_len)),
+        _ => None,
+    };
+    if let Some((off, true)) = past_end {
+        return Err(ctx.invalid(format!(
+            "dataset '{name}' of shape {shape:?} declares {on_disk} bytes of data (at byte \
+             {off}) but the file has only {file_len} bytes: truncated or corrupt"
+        )));
+    }
+    Ok(count)
+}
+
+/// A byte count for messages (binary units).
+fn human(b: u64) -> String {
+    const U: [&str; 6] = ["B", "KiB", "MiB", "GiB", "TiB", "PiB"];
+    let mut v = b as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < U.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    format!("{v:.1} {}", U[u])
+}
+
+/// Refuses a dataset that must hold `want` values before reading it (`what`: the expectation,
+/// for the message).
+fn expect_count(
+    ds: &h5::Dataset,
+    name: &str,
+    want: u64,
+    what: &str,
+    ctx: Ctx<'_>,
+) -> Result<(), CaptureError> {
+    if declared_count(ds) != Some(want) {
+        return Err(ctx.invalid(format!(
+            "'{name}' must hold {what}, it has shape {:?}",
+            ds.shape()
+        )));
+    }
+    Ok(())
+}
+
+/// All values of a numeric dataset as f64 (any shape), after [`check_read`] against `limit`.
+fn read_f64(
+    ds: &h5::Dataset,
+    name: &str,
+    limit: u64,
+    ctx: Ctx<'_>,
+) -> Result<Vec<f64>, CaptureError> {
+    check_read(ds, name, 8, limit, ctx)?;
     ds.read_raw::<f64>()
         .map_err(|e| ctx.invalid(format!("'{name}' is not numeric: {e}")))
 }
@@ -252,7 +348,8 @@ fn read_scalar(
     unit: &str,
     ctx: Ctx<'_>,
 ) -> Result<f64, CaptureError> {
-    let v = read_f64(ds, name, ctx)?;
+    expect_count(ds, name, 1, &format!("one value ({unit})"), ctx)?;
+    let v = read_f64(ds, name, 8, ctx)?;
     match v.as_slice() {
         [x] if x.is_finite() => Ok(*x),
         [x] => Err(ctx.core(NlosError::NonFinite {
@@ -269,7 +366,8 @@ fn read_scalar(
 
 /// Three finite values (a point, m).
 fn read_point(ds: &h5::Dataset, name: &str, ctx: Ctx<'_>) -> Result<[f64; 3], CaptureError> {
-    let v = read_f64(ds, name, ctx)?;
+    expect_count(ds, name, 3, "one point (3 values, m)", ctx)?;
+    let v = read_f64(ds, name, 24, ctx)?;
     match v.as_slice() {
         [x, y, z] if v.iter().all(|a| a.is_finite()) => Ok([*x, *y, *z]),
         _ => Err(ctx.invalid(format!(
@@ -282,12 +380,13 @@ fn read_point(ds: &h5::Dataset, name: &str, ctx: Ctx<'_>) -> Result<[f64; 3], Ca
 
 /// A boolean flag stored as an HDF5 bool enum (h5py) or a number (nonzero = true).
 fn read_flag(ds: &h5::Dataset, name: &str, ctx: Ctx<'_>) -> Result<bool, CaptureError> {
+    expect_count(ds, name, 1, "one boolean", ctx)?;
     if let Ok(v) = ds.read_raw::<bool>()
         && v.len() == 1
     {
         return Ok(v[0]);
     }
-    let v = read_f64(ds, name, ctx)?;
+    let v = read_f64(ds, name, 8, ctx)?;
     match v.as_slice() {
         [x] if x.is_finite() => Ok(*x != 0.0),
         _ => Err(ctx.invalid(format!(
@@ -312,6 +411,7 @@ fn read_tal_enum<T: h5::H5Type + Copy>(
     known: &[&str],
     ctx: Ctx<'_>,
 ) -> Result<Result<T, i64>, CaptureError> {
+    expect_count(ds, name, 1, "one enum or integer value", ctx)?;
     if let Some(members) = enum_members(ds) {
         let unknown: Vec<String> = members
             .iter()
@@ -336,7 +436,7 @@ fn read_tal_enum<T: h5::H5Type + Copy>(
             ))),
         };
     }
-    let v = read_f64(ds, name, ctx)?;
+    let v = read_f64(ds, name, 8, ctx)?;
     match v.as_slice() {
         [x] if x.is_finite() && x.fract() == 0.0 => Ok(Err(*x as i64)),
         _ => Err(ctx.invalid(format!(
@@ -346,28 +446,46 @@ fn read_tal_enum<T: h5::H5Type + Copy>(
     }
 }
 
-/// Reads a whole numeric dataset as f32 after the memory check (`elements` of 4 bytes).
-fn read_f32_checked(
+/// Largest hyperslab (bytes as f32) the capture readers read at a time.
+const BLOCK_BYTES: u64 = 16 << 20;
+
+/// Checks before reading that the capture of `n = (ny, nx, nt)` f32 counts taken from dataset
+/// `name`, plus the grid positions (`grid_values` f64) and one hyperslab of [`BLOCK_BYTES`], fit
+/// in the memory limit.
+fn check_capture_memory(
     ds: &h5::Dataset,
     name: &str,
+    n: [usize; 3],
+    grid_values: u64,
     opts: &ReadOptions,
     ctx: Ctx<'_>,
-) -> Result<Vec<f32>, CaptureError> {
-    let sh = ds.shape();
-    let count = sh
-        .iter()
-        .try_fold(1u64, |a, &d| a.checked_mul(d as u64))
-        .unwrap_or(u64::MAX);
-    let needed = count.saturating_mul(4);
-    if needed > opts.max_bytes {
-        return Err(ctx.core(NlosError::TooLarge {
-            what: "HDF5 capture dataset as f32",
-            needed_bytes: needed,
-            limit_bytes: opts.max_bytes,
-        }));
+) -> Result<(), CaptureError> {
+    let counts = n.iter().fold(4u64, |a, &d| a.saturating_mul(d as u64));
+    let grids = grid_values.saturating_mul(8);
+    let total = counts
+        .saturating_add(grids)
+        .saturating_add(BLOCK_BYTES.min(counts));
+    if total > opts.max_bytes {
+        return Err(ctx.invalid(format!(
+            "dataset '{name}' of shape {:?} is a capture of {} x {} points x {} bins needing \
+             about {total} bytes ({}: counts {counts} bytes as f32, grid positions {grids} bytes, \
+             one read block), above the memory limit of {} bytes ({}); refused before reading \
+             it",
+            ds.shape(),
+            n[0],
+            n[1],
+            n[2],
+            human(total),
+            opts.max_bytes,
+            human(opts.max_bytes)
+        )));
     }
-    ds.read_raw::<f32>()
-        .map_err(|e| ctx.invalid(format!("'{name}' cannot be read as float32 counts: {e}")))
+    Ok(())
+}
+
+/// Number of time bins per hyperslab of `plane` values per bin (at least 1).
+fn bins_per_block(plane: usize) -> usize {
+    ((BLOCK_BYTES / 4) as usize / plane.max(1)).max(1)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -390,6 +508,19 @@ impl WallMap {
         let rx = if self.flip_x { nx - 1 - ix } else { ix };
         let ry = if self.flip_y { ny - 1 - iy } else { iy };
         if self.x_axis == 0 { (rx, ry) } else { (ry, rx) }
+    }
+
+    /// Offsets `(iy·nx + ix)·nt` in the `(ny, nx, nt)` output of every file point `i0·n1 + i1`.
+    fn targets(&self, n1: usize, nt: usize) -> Vec<usize> {
+        let (ny, nx) = self.wall.shape();
+        let mut t = vec![0usize; ny * nx];
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let (i0, i1) = self.source(iy, ix);
+                t[i0 * n1 + i1] = (iy * nx + ix) * nt;
+            }
+        }
+        t
     }
 
     fn describe(&self, what: &str) -> String {
@@ -555,9 +686,10 @@ fn grid_positions(
     ds: &h5::Dataset,
     name: &str,
     channels_first: bool,
+    limit: u64,
     ctx: Ctx<'_>,
 ) -> Result<Vec<f64>, CaptureError> {
-    let v = read_f64(ds, name, ctx)?;
+    let v = read_f64(ds, name, limit, ctx)?;
     if !channels_first {
         return Ok(v);
     }
@@ -614,19 +746,44 @@ fn remove_bounces(
     ));
 }
 
-/// `data[iy, ix, b]` from a source indexed by `(file i0, file i1, b)`.
-fn map_to_wall(map: &WallMap, nt: usize, src: impl Fn(usize, usize, usize) -> f32) -> Array3<f32> {
-    let (ny, nx) = map.wall.shape();
-    let mut out = Array3::<f32>::zeros((ny, nx, nt));
-    for iy in 0..ny {
-        for ix in 0..nx {
-            let (i0, i1) = map.source(iy, ix);
-            for b in 0..nt {
-                out[[iy, ix, b]] = src(i0, i1, b);
+/// Adds a block read from the file to `out` (`(ny, nx, nt)`, standard layout) at bins
+/// `b0..b0 + tb`. `time_first`: the block is `(reps, tb, n0·n1)` row-major (tal, Zaragoza
+/// normal), else `(n0·n1, tb, reps)` (Zaragoza reversed); `reps` (colours) are summed.
+fn add_block(
+    out: &mut Array3<f32>,
+    targets: &[usize],
+    b0: usize,
+    tb: usize,
+    block: &ndarray::ArrayViewD<'_, f32>,
+    time_first: bool,
+) -> Result<(), String> {
+    let np = targets.len();
+    let block = block.as_standard_layout();
+    let vals = block.as_slice().expect("standard layout");
+    if tb == 0 || np == 0 || !vals.len().is_multiple_of(tb * np) {
+        return Err(format!(
+            "a block of {} values does not hold {tb} bins of {np} points",
+            vals.len()
+        ));
+    }
+    let reps = vals.len() / (tb * np);
+    let o = out.as_slice_mut().expect("standard layout");
+    if time_first {
+        for (rj, chunk) in vals.chunks_exact(np).enumerate() {
+            let j = rj % tb;
+            for (&t, &v) in targets.iter().zip(chunk) {
+                o[t + b0 + j] += v;
+            }
+        }
+    } else {
+        for (p, chunk) in vals.chunks_exact(tb * reps).enumerate() {
+            let base = targets[p] + b0;
+            for (j, bin) in chunk.chunks_exact(reps).enumerate() {
+                o[base + j] += bin.iter().sum::<f32>();
             }
         }
     }
-    out
+    Ok(())
 }
 
 /// The bin width and time origin (m of optical path) from the datasets `[bin, t0]`; an absent
@@ -758,7 +915,9 @@ fn tal_from_file(
             what: "tal H (T, Sx, Sy)",
         }));
     }
-    capture_io::check_size(path, [n0, n1, nt], opts.max_bytes)?;
+    // Sensor and laser grids as f64 besides the counts.
+    let grid_values = (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6);
+    check_capture_memory(&h, "H", [n0, n1, nt], grid_values, opts, ctx)?;
     for name in ["sensor_grid_format", "laser_grid_format"] {
         if let Some(ds) = opt_dataset(file, name, ctx)? {
             match read_tal_enum::<GridFormatTal>(&ds, name, &["UNKNOWN", "N_3", "X_Y_3"], ctx)? {
@@ -789,7 +948,7 @@ fn tal_from_file(
             got: sgs,
         }));
     }
-    let sgv = grid_positions(&sg, "sensor_grid_xyz", false, ctx)?;
+    let sgv = grid_positions(&sg, "sensor_grid_xyz", false, opts.max_bytes, ctx)?;
     let map = regular_wall(&sgv, n0, n1, ctx, &mut notes)?;
     notes.push(map.describe("tal H (T, Sx, Sy) and sensor_grid_xyz"));
 
@@ -799,7 +958,14 @@ fn tal_from_file(
              sensor_grid_xyz) from single-laser (one point) captures",
         )
     })?;
-    let lgv = read_f64(&lg, "laser_grid_xyz", ctx)?;
+    if lg.shape() != sgs && declared_count(&lg) != Some(3) {
+        return Err(ctx.unsupported(format!(
+            "laser_grid_xyz of shape {:?} is neither the sensor grid's shape {sgs:?} nor one \
+             point; supported: confocal (laser grid = sensor grid) or one laser point",
+            lg.shape(),
+        )));
+    }
+    let lgv = read_f64(&lg, "laser_grid_xyz", opts.max_bytes, ctx)?;
     let acquisition = if lgv.len() == sgv.len() && lg.shape() == sg.shape() {
         // np.allclose defaults, as tal's is_confocal.
         let close = lgv
@@ -846,10 +1012,24 @@ fn tal_from_file(
         }
     };
 
-    let raw = read_f32_checked(&h, "H", opts, ctx)?;
-    // H[b, i0, i1] at b·n0·n1 + i0·n1 + i1 (row-major (T, Sx, Sy)).
-    let mut data = map_to_wall(&map, nt, |i0, i1, b| raw[(b * n0 + i0) * n1 + i1]);
-    drop(raw);
+    // H[b, i0, i1] (row-major (T, Sx, Sy)), read a block of bins at a time into the wall
+    // layout: memory stays at the counts plus one block.
+    check_read(&h, "H", 4, opts.max_bytes, ctx)?;
+    let (ny, nx) = map.wall.shape();
+    let mut data = Array3::<f32>::zeros((ny, nx, nt));
+    let targets = map.targets(n1, nt);
+    let step = bins_per_block(n0 * n1);
+    for b0 in (0..nt).step_by(step) {
+        let b1 = (b0 + step).min(nt);
+        let block: ArrayD<f32> = if hs.len() == 5 {
+            h.read_slice(s![b0..b1, 0, 0, .., ..])
+        } else {
+            h.read_slice(s![b0..b1, .., ..])
+        }
+        .map_err(|e| ctx.invalid(format!("'H' cannot be read as float32 counts: {e}")))?;
+        add_block(&mut data, &targets, b0, b1 - b0, &block.view(), true)
+            .map_err(|e| ctx.invalid(format!("'H' bins {b0}..{b1}: {e}")))?;
+    }
     capture_io::check_finite(path, &data)?;
     if bounces {
         let origin = |name: &str| -> Result<[f64; 3], CaptureError> {
@@ -978,7 +1158,9 @@ fn zaragoza_from_file(
             what: "Zaragoza data axes",
         }));
     }
-    capture_io::check_size(path, [n0, n1, nt], opts.max_bytes)?;
+    // cameraGridPositions as f64 (twice: it is transposed) besides the counts.
+    let grid_values = (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6);
+    check_capture_memory(&data_ds, "data", [n0, n1, nt], grid_values, opts, ctx)?;
     if let Some(ds) = opt_dataset(file, "t", ctx)? {
         let t = read_scalar(&ds, "t", "bins", ctx)?;
         if t != nt as f64 {
@@ -988,7 +1170,8 @@ fn zaragoza_from_file(
         }
     }
     if let Some(ds) = opt_dataset(file, "cameraGridPoints", ctx)? {
-        let v = read_f64(&ds, "cameraGridPoints", ctx)?;
+        expect_count(&ds, "cameraGridPoints", 2, "the grid size (2 values)", ctx)?;
+        let v = read_f64(&ds, "cameraGridPoints", 16, ctx)?;
         let mut a = v.clone();
         a.sort_by(f64::total_cmp);
         let mut b = vec![n0 as f64, n1 as f64];
@@ -1000,7 +1183,13 @@ fn zaragoza_from_file(
         }
     }
 
-    let gv = grid_positions(&pos, "cameraGridPositions", !layout.reversed, ctx)?;
+    let gv = grid_positions(
+        &pos,
+        "cameraGridPositions",
+        !layout.reversed,
+        opts.max_bytes,
+        ctx,
+    )?;
     let map = regular_wall(&gv, n0, n1, ctx, &mut notes)?;
     notes.push(map.describe(if layout.reversed {
         "Zaragoza data (s0, s1, bounces, t, colors), file axes 0, 1 = data axes 0, 1"
@@ -1025,13 +1214,12 @@ fn zaragoza_from_file(
         }
         (_, _) => {
             let lg = dataset(file, "laserGridPositions", ctx)?;
-            let lgv = read_f64(&lg, "laserGridPositions", ctx)?;
-            if lgv.len() != 3 {
+            if declared_count(&lg) != Some(3) {
                 return Err(ctx.unsupported(format!(
                     "non-confocal capture with laserGridPositions of shape {:?} ({} points); \
                      supported: confocal or one laser point",
                     lg.shape(),
-                    lgv.len() / 3
+                    declared_count(&lg).map_or(u64::MAX, |c| c / 3)
                 )));
             }
             Acquisition::NonConfocal {
@@ -1059,37 +1247,42 @@ fn zaragoza_from_file(
     };
     let (so, lo) = (origin("cameraPosition")?, origin("laserPosition")?);
 
-    // Sum colours and bounces one hyperslab at a time: memory stays at two (t, s0, s1) arrays.
-    let slab_bytes = (nt as u64) * (n0 as u64) * (n1 as u64) * 4;
-    if slab_bytes.saturating_mul(2) > opts.max_bytes {
-        return Err(ctx.core(NlosError::TooLarge {
-            what: "Zaragoza capture: summed counts plus one (colour, bounce) slab as f32",
-            needed_bytes: slab_bytes.saturating_mul(2),
-            limit_bytes: opts.max_bytes,
-        }));
-    }
-    // acc[(b·n0 + i0)·n1 + i1] for the normal layout, [(i0·n1 + i1)·nt + b] reversed.
-    let mut acc = vec![0.0f32; nt * n0 * n1];
-    for c in 0..colors {
-        for k in 0..bounces {
-            let slab: ArrayD<f32> = match (layout.reversed, layout.seven) {
-                (false, false) => data_ds.read_slice(s![c, .., k, .., ..]),
-                (false, true) => data_ds.read_slice(s![c, .., k, .., .., 0, 0]),
-                (true, false) => data_ds.read_slice(s![.., .., k, .., c]),
-                (true, true) => data_ds.read_slice(s![0, 0, .., .., k, .., c]),
-            }
-            .map_err(|e| ctx.h5(&format!("reading data (colour {c}, bounce {k})"), e))?;
-            let slab = slab.as_standard_layout();
-            let sl = slab.as_slice().expect("standard layout");
-            if sl.len() != acc.len() {
-                return Err(ctx.invalid(format!(
-                    "data slab has {} values, expected {}",
-                    sl.len(),
-                    acc.len()
-                )));
-            }
-            for (a, v) in acc.iter_mut().zip(sl) {
-                *a += v;
+    // Sum colours and bounces a bounded hyperslab at a time straight into the wall layout:
+    // memory stays at the counts plus one block of at most BLOCK_BYTES (a colour axis of
+    // millions of entries is read in a few blocks, not one read per colour).
+    check_read(&data_ds, "data", 0, u64::MAX, ctx)?;
+    let (ny, nx) = map.wall.shape();
+    let mut data = Array3::<f32>::zeros((ny, nx, nt));
+    let targets = map.targets(n1, nt);
+    let plane = n0 * n1;
+    let tstep = bins_per_block(plane).min(nt);
+    let cstep = ((BLOCK_BYTES / 4) as usize / (plane * tstep)).clamp(1, colors);
+    for k in 0..bounces {
+        for c0 in (0..colors).step_by(cstep) {
+            let c1 = (c0 + cstep).min(colors);
+            for b0 in (0..nt).step_by(tstep) {
+                let b1 = (b0 + tstep).min(nt);
+                let block: ArrayD<f32> = match (layout.reversed, layout.seven) {
+                    (false, false) => data_ds.read_slice(s![c0..c1, b0..b1, k, .., ..]),
+                    (false, true) => data_ds.read_slice(s![c0..c1, b0..b1, k, .., .., 0, 0]),
+                    (true, false) => data_ds.read_slice(s![.., .., k, b0..b1, c0..c1]),
+                    (true, true) => data_ds.read_slice(s![0, 0, .., .., k, b0..b1, c0..c1]),
+                }
+                .map_err(|e| {
+                    ctx.h5(
+                        &format!("reading data (colours {c0}..{c1}, bounce {k}, bins {b0}..{b1})"),
+                        e,
+                    )
+                })?;
+                add_block(
+                    &mut data,
+                    &targets,
+                    b0,
+                    b1 - b0,
+                    &block.view(),
+                    !layout.reversed,
+                )
+                .map_err(|e| ctx.invalid(format!("data (colours {c0}..{c1}, bounce {k}): {e}")))?;
             }
         }
     }
@@ -1098,12 +1291,6 @@ fn zaragoza_from_file(
             "summed {colors} colour channel(s) and {bounces} bounce bin(s) of data"
         ));
     }
-    let mut data = if layout.reversed {
-        map_to_wall(&map, nt, |i0, i1, b| acc[(i0 * n1 + i1) * nt + b])
-    } else {
-        map_to_wall(&map, nt, |i0, i1, b| acc[(b * n0 + i0) * n1 + i1])
-    };
-    drop(acc);
     capture_io::check_finite(path, &data)?;
     remove_bounces(&mut data, &map.wall, acquisition, so, lo, bin_m, &mut notes);
     notes.push(format!(
