@@ -399,9 +399,51 @@ pub fn detect(head: &[u8]) -> Option<Detected> {
     }
 }
 
+/// The length of the regular file at `path` (symlinks followed), or an error when it is a
+/// FIFO, socket, device or directory: opening a FIFO blocks until a writer comes and a device
+/// may never end, so inputs must be regular files. Opens nothing.
+pub fn regular_file_len(path: &Path) -> std::io::Result<u64> {
+    use std::os::unix::fs::FileTypeExt;
+    let m = fs::metadata(path)?;
+    let t = m.file_type();
+    if t.is_file() {
+        return Ok(m.len());
+    }
+    let kind = if t.is_dir() {
+        "a directory"
+    } else if t.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if t.is_socket() {
+        "a socket"
+    } else if t.is_char_device() || t.is_block_device() {
+        "a device"
+    } else {
+        "not a regular file"
+    };
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!("{kind}: inputs must be regular files (copy the data to a file first)"),
+    ))
+}
+
+/// [`regular_file_len`] as a [`CaptureError`] (`op`: what we were doing).
+pub(crate) fn check_regular_op(path: &Path, op: &'static str) -> Result<u64, CaptureError> {
+    regular_file_len(path).map_err(|source| CaptureError::Io {
+        path: path.to_path_buf(),
+        op,
+        source,
+    })
+}
+
+fn check_regular(path: &Path) -> Result<u64, CaptureError> {
+    check_regular_op(path, "cannot read")
+}
+
 /// Reads a capture file of any supported format, recognised by content (see the module docs).
+/// Refuses anything that is not a regular file before opening it.
 pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
     use std::io::Read;
+    check_regular(path)?;
     let mut head = Vec::with_capacity(32);
     fs::File::open(path)
         .and_then(|f| f.take(32).read_to_end(&mut head))
@@ -542,7 +584,13 @@ pub fn lct_from_mat(
         )));
     }
     let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
-    check_size(path, [n2, n1, nt], opts.max_bytes)?;
+    // The f32 capture is built while the decoded (f64) variables are held.
+    let held: u64 = m
+        .variables
+        .iter()
+        .map(|v| (v.data.len() as u64).saturating_mul(8))
+        .fold(0u64, u64::saturating_add);
+    check_size(path, [n2, n1, nt], opts.max_bytes.saturating_sub(held))?;
     let width = m.get("width", &name).map_err(|e| {
         invalid(format!(
             "{e}; 'width' (half side of the scanned square, m) is required"
@@ -695,6 +743,7 @@ pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFi
         format: FMT,
         detail,
     };
+    check_regular_op(&side, "cannot read the JSON sidecar of the NPY capture")?;
     let text = fs::read_to_string(&side).map_err(|source| CaptureError::Io {
         path: side.clone(),
         op: "cannot read the JSON sidecar of the NPY capture",
@@ -771,12 +820,14 @@ pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFi
         }
     };
 
+    check_regular(npy_path)?;
     let bytes = fs::read(npy_path).map_err(|source| CaptureError::Io {
         path: npy_path.to_path_buf(),
         op: "cannot read",
         source,
     })?;
     let arr = parse_real_npy(&bytes, opts.max_bytes).map_err(|d| invalid(npy_path, d))?;
+    drop(bytes);
     let expected = [sc.wall.ny, sc.wall.nx];
     if arr.ndim() != 3 || arr.shape()[..2] != expected || arr.shape()[2] == 0 {
         return Err(CaptureError::Core {

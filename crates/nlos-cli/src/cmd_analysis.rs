@@ -303,6 +303,10 @@ fn threshold(t: f64) -> Result<f64> {
 /// Luminance in [0, 1] of a PNG, as an array on `grid` (the image's top row at the largest y).
 pub(crate) fn load_mask(path: &Path, grid: &Grid2) -> Result<Array2<f64>> {
     let ctx = || format!("invalid --mask {}", path.display());
+    // Not a FIFO or device: opening one would block or never end.
+    nlos_cli::capture_io::regular_file_len(path)
+        .context("cannot open the file")
+        .with_context(ctx)?;
     let file = std::fs::File::open(path)
         .context("cannot open the file")
         .with_context(ctx)?;
@@ -312,6 +316,16 @@ pub(crate) fn load_mask(path: &Path, grid: &Grid2) -> Result<Array2<f64>> {
         .read_info()
         .context("not a readable PNG")
         .with_context(ctx)?;
+    // The size check comes before the pixel buffer is allocated (a header may claim any size).
+    let (w, h) = (reader.info().width as usize, reader.info().height as usize);
+    let (ny, nx) = grid.shape();
+    if (w, h) != (nx, ny) {
+        bail!(
+            "invalid --mask {}: the image is {w}x{h} pixels, and the wall has {nx}x{ny} samples \
+             (width x height; 2·--half-side/--spacing + 1 per side)",
+            path.display()
+        );
+    }
     let size = reader
         .output_buffer_size()
         .context("PNG too large")

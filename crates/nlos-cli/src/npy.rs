@@ -209,6 +209,12 @@ impl fmt::Display for NpyDtype {
 /// Shape is preserved in C order (a fortran_order file is converted to the same logical array
 /// in standard C layout).
 pub fn read_complex(path: &Path) -> Result<(ArrayD<Complex64>, NpyDtype), NpyError> {
+    // A FIFO or device would block or never end: refuse it before opening.
+    crate::capture_io::regular_file_len(path).map_err(|source| NpyError::Io {
+        path: path.to_path_buf(),
+        op: "cannot read",
+        source,
+    })?;
     let bytes = fs::read(path).map_err(|source| NpyError::Io {
         path: path.to_path_buf(),
         op: "cannot read",
