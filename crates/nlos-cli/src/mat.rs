@@ -234,11 +234,23 @@ pub fn read_mat(path: &Path) -> Result<MatFile, MatError> {
 /// decoded (f64) variable larger than `max_bytes`.
 pub fn read_mat_limited(path: &Path, max_bytes: u64) -> Result<MatFile, MatError> {
     let name = path.display().to_string();
-    let bytes = fs::read(path).map_err(|source| MatError::Io {
+    let io = |source| MatError::Io {
         name: name.clone(),
         source,
-    })?;
-    parse_mat_limited(&bytes, &name, max_bytes)
+    };
+    // Not a FIFO or device (reading one would block or never end), and the file's bytes
+    // themselves count against the limit.
+    let len = crate::capture_io::regular_file_len(path).map_err(io)?;
+    if len > max_bytes {
+        return Err(MatError::TooLarge {
+            name: name.clone(),
+            what: "the file's bytes".into(),
+            needed_bytes: len,
+            limit_bytes: max_bytes,
+        });
+    }
+    let bytes = fs::read(path).map_err(io)?;
+    parse_limited(&bytes, &name, max_bytes, bytes.len() as u64)
 }
 
 /// Same as [`read_mat`], from the bytes of a file; `name` is used in messages.
@@ -248,6 +260,12 @@ pub fn parse_mat(bytes: &[u8], name: &str) -> Result<MatFile, MatError> {
 
 /// Same as [`read_mat_limited`], from the bytes of a file.
 pub fn parse_mat_limited(bytes: &[u8], name: &str, max_bytes: u64) -> Result<MatFile, MatError> {
+    parse_limited(bytes, name, max_bytes, 0)
+}
+
+/// [`parse_mat_limited`] with `held` bytes (the file's, when read from disk) already counted
+/// against `max_bytes`.
+fn parse_limited(bytes: &[u8], name: &str, max_bytes: u64, held: u64) -> Result<MatFile, MatError> {
     let malformed = |detail: String| MatError::Malformed {
         name: name.to_string(),
         detail,
@@ -294,6 +312,7 @@ pub fn parse_mat_limited(bytes: &[u8], name: &str, max_bytes: u64) -> Result<Mat
         name,
         rd,
         max_bytes,
+        used: std::cell::Cell::new(held),
     };
     ctx.elements(&bytes[128..], 128, &mut out, 0)?;
     Ok(out)
@@ -345,21 +364,35 @@ struct Element<'a> {
 struct Ctx<'n> {
     name: &'n str,
     rd: Reader,
-    /// Largest allocation (bytes) a decompressed element or a decoded variable may take.
+    /// Most bytes the file, the decompressed elements and the decoded variables may take
+    /// together.
     max_bytes: u64,
+    /// Bytes held now (file bytes, live decompressed elements, decoded variables).
+    used: std::cell::Cell<u64>,
 }
 
 impl Ctx<'_> {
+    /// Counts `needed_bytes` more as held, refusing when the total would exceed the limit.
     fn check_alloc(&self, what: String, needed_bytes: u64) -> Result<(), MatError> {
-        if needed_bytes > self.max_bytes {
+        let total = self.used.get().saturating_add(needed_bytes);
+        if total > self.max_bytes {
             return Err(MatError::TooLarge {
                 name: self.name.to_string(),
-                what,
-                needed_bytes,
+                what: format!(
+                    "{what} ({needed_bytes} bytes, on top of {} bytes already held)",
+                    self.used.get()
+                ),
+                needed_bytes: total,
                 limit_bytes: self.max_bytes,
             });
         }
+        self.used.set(total);
         Ok(())
+    }
+
+    /// Counts `bytes` as released.
+    fn release(&self, bytes: u64) {
+        self.used.set(self.used.get().saturating_sub(bytes));
     }
 
     fn malformed(&self, detail: String) -> MatError {
@@ -441,7 +474,11 @@ impl Ctx<'_> {
                         return Err(self.malformed("compressed elements nested too deep".into()));
                     }
                     let inflated = self.inflate(el.data, base + pos)?;
-                    self.elements(&inflated, 0, out, depth + 1)?;
+                    let held = inflated.len() as u64;
+                    let r = self.elements(&inflated, 0, out, depth + 1);
+                    drop(inflated);
+                    self.release(held);
+                    r?;
                 }
                 MI_MATRIX => self.matrix(el.data, base + pos + 8, out)?,
                 // Other top-level element types carry no variables (MATLAB never writes them).
@@ -481,13 +518,41 @@ impl Ctx<'_> {
             )));
         }
         self.check_alloc(format!("the compressed element at byte {at}"), want as u64)?;
-        let mut out = Vec::with_capacity(want.min(ratio_cap).min(1 << 26));
+        // Inflate in bounded chunks into a buffer grown step by step (a stream that ends early
+        // never gets the declared size allocated), never past the declared (and counted) size.
+        let fail = |e: std::collections::TryReserveError| {
+            self.release(want as u64);
+            MatError::TooLarge {
+                name: self.name.to_string(),
+                what: format!("the compressed element at byte {at} ({e})"),
+                needed_bytes: want as u64,
+                limit_bytes: self.max_bytes,
+            }
+        };
+        let mut out: Vec<u8> = Vec::new();
+        out.try_reserve_exact(want.min(1 << 20)).map_err(fail)?;
         out.extend_from_slice(&tag);
-        (&mut dec)
-            .take((want - 8) as u64)
-            .read_to_end(&mut out)
-            .map_err(bad)?;
+        let mut chunk = vec![0u8; 1 << 16];
+        while out.len() < want {
+            let n = (want - out.len()).min(chunk.len());
+            let got = match dec.read(&mut chunk[..n]) {
+                Ok(g) => g,
+                Err(e) => {
+                    self.release(want as u64);
+                    return Err(bad(e));
+                }
+            };
+            if got == 0 {
+                break;
+            }
+            if out.len() + got > out.capacity() {
+                let grow = out.capacity().max(1 << 20).min(want - out.len());
+                out.try_reserve_exact(grow.max(got)).map_err(fail)?;
+            }
+            out.extend_from_slice(&chunk[..got]);
+        }
         if out.len() < want {
+            self.release(want as u64);
             return Err(self.malformed(format!(
                 "compressed element at byte {at} inflates to {} bytes, its tag declares {want}",
                 out.len()

@@ -426,19 +426,25 @@ fn real_lct_capture_respects_the_memory_limit_while_reading() {
     // rect_data is 64·64·2048 values: 64 MiB as the reader's f64, 32 MiB as the f32 capture.
     let f64_bytes = 64 * 64 * 2048 * 8u64;
     let e = mat::read_mat_limited(Path::new(LCT_FILE), f64_bytes - 1).unwrap_err();
-    assert!(
-        matches!(e, mat::MatError::TooLarge { needed_bytes, .. } if needed_bytes == f64_bytes),
-        "{e}"
-    );
+    // The limit bounds everything held at once: the file's bytes, the inflated element and the
+    // f64 copy of rect_data.
+    let file_len = fs::metadata(LCT_FILE).unwrap().len();
+    let total = match e {
+        mat::MatError::TooLarge { needed_bytes, .. } => needed_bytes,
+        ref other => panic!("{other}"),
+    };
+    assert!(total >= f64_bytes + file_len, "{e}");
     assert!(e.to_string().contains("rect_data"), "{e}");
+    assert!(e.to_string().contains("already held"), "{e}");
+    assert!(mat::read_mat_limited(Path::new(LCT_FILE), total - 1).is_err());
     let limited = ReadOptions {
         max_bytes: 40 << 20,
         ..ReadOptions::default()
     };
     let e = capture_io::read_capture(Path::new(LCT_FILE), &limited).unwrap_err();
     assert!(e.to_string().contains("above the limit"), "{e}");
-    // At the f64 size exactly, the read goes through.
-    assert!(mat::read_mat_limited(Path::new(LCT_FILE), f64_bytes).is_ok());
+    // At the total exactly, the read goes through.
+    assert!(mat::read_mat_limited(Path::new(LCT_FILE), total).is_ok());
 }
 
 fn argmax(v: &[f64]) -> (usize, f64) {
