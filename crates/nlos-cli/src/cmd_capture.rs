@@ -46,6 +46,19 @@ use crate::term;
 /// Default `--max-memory`: this percentage of the total RAM (`MemTotal` of `/proc/meminfo`).
 pub const DEFAULT_MEMORY_PERCENT: f64 = 75.0;
 
+/// A flag value for messages: plain for ordinary magnitudes, exponent notation otherwise
+/// (1e300 is not printed with 300 digits).
+fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e7).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// Largest `--max-memory` (bytes) where `/proc/meminfo` cannot be read (1 TiB).
+pub const MAX_MEMORY_NO_MEMINFO: u64 = 1 << 40;
+
 /// Depths `nlos info` assumes for its memory estimate without `--depths`.
 pub const INFO_DEFAULT_DEPTHS: usize = 64;
 
@@ -393,6 +406,11 @@ pub struct InfoArgs {
     )]
     pub cycles: f64,
 
+    /// Refuse to read captures needing more memory than this: bytes (suffixes K, M, G, KiB,
+    /// MiB, GiB) or a percentage of the RAM [default: 75%].
+    #[arg(long, value_name = "BYTES|P%")]
+    pub max_memory: Option<String>,
+
     /// Write the summary as JSON to PATH instead of the text on stdout (`-` for stdout).
     #[arg(long, value_name = "PATH")]
     pub json: Option<PathBuf>,
@@ -489,6 +507,20 @@ pub fn memory_limit(flag: Option<&str>) -> Result<(u64, String)> {
     let bytes = v * scale;
     if !(bytes >= 1.0 && bytes < u64::MAX as f64) {
         return Err(bad());
+    }
+    // A limit above the machine's RAM would let an allocation abort the process instead of
+    // being refused.
+    let max = total_ram_bytes().unwrap_or(MAX_MEMORY_NO_MEMINFO);
+    if bytes > max as f64 {
+        bail!(
+            "invalid --max-memory {text:?}: must be in [1 B, {} ({max} bytes)], {}",
+            human_bytes(max),
+            if total_ram_bytes().is_some() {
+                "the RAM (MemTotal of /proc/meminfo)"
+            } else {
+                "the cap used when /proc/meminfo is unreadable"
+            }
+        );
     }
     Ok((bytes as u64, "--max-memory".into()))
 }
@@ -706,6 +738,27 @@ struct SimulateReport {
     memory_estimate_bytes: u64,
     memory_limit_bytes: u64,
     wall_time_s: f64,
+    warnings: Vec<String>,
+}
+
+/// Memory estimate (bytes) of `nlos simulate` on an `n × n` wall with `bins` bins and a jitter
+/// σ of `jitter_bins` bins: f32 counts plus their encoded file bytes (8 per sample), the f64
+/// jitter kernel (`2·⌈4σ⌉ + 1` values) and two f64 histograms per worker thread. `None` when it
+/// overflows `u64`.
+pub fn simulate_bytes(n: usize, bins: usize, jitter_bins: f64) -> Option<u64> {
+    let samples = (n as u64).checked_mul(n as u64)?.checked_mul(bins as u64)?;
+    let counts = samples.checked_mul(8)?;
+    let half = (4.0 * jitter_bins).ceil();
+    if !(half.is_finite() && half < 1e18) {
+        return None;
+    }
+    let kernel = (half as u64)
+        .checked_mul(2)?
+        .checked_add(1)?
+        .checked_mul(8)?;
+    let threads = global_threads().max(1) as u64;
+    let hists = threads.checked_mul(bins as u64)?.checked_mul(16)?;
+    counts.checked_add(kernel)?.checked_add(hists)
 }
 
 /// Runs `nlos simulate`.
@@ -740,8 +793,15 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     if !args.t0.is_finite() {
         bail!("invalid --t0 {}: must be finite ({unit})", args.t0);
     }
-    if !(args.jitter.is_finite() && args.jitter >= 0.0) {
-        bail!("invalid --jitter {}: must be >= 0 ({unit})", args.jitter);
+    // σ beyond the whole time window only smears every count over it (and its sampled kernel,
+    // 8·σ/bin + 1 values, would not fit in memory for absurd values).
+    let window = args.bin_width * args.bins as f64;
+    if !(args.jitter.is_finite() && args.jitter >= 0.0 && args.jitter <= window) {
+        bail!(
+            "invalid --jitter {}: must be in [0, {window}] ({unit}): at most the time window \
+             --bins x --bin-width",
+            num(args.jitter)
+        );
     }
     if let Some(p) = args.photons
         && !(p.is_finite() && p > 0.0)
@@ -789,21 +849,18 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     let spacing = args.wall_size / (n - 1) as f64;
     let wall = Grid2::square(n, spacing).context("invalid --wall-size / --wall-points")?;
     let (limit, limit_source) = memory_limit(args.max_memory.as_deref())?;
-    // Counts (f32) plus their NPY bytes.
-    let estimate = (n as u64)
-        .saturating_mul(n as u64)
-        .saturating_mul(args.bins as u64)
-        .saturating_mul(8);
-    if estimate > limit {
+    let estimate = simulate_bytes(n, args.bins, args.jitter / args.bin_width);
+    if estimate.is_none_or(|e| e > limit) {
         bail!(
-            "the simulated capture needs about {} ({n} x {n} x {} bins, f32 counts and their NPY \
-             bytes), above the memory limit of {} ({limit_source}); use fewer points or bins, or \
-             raise --max-memory",
-            human_bytes(estimate),
+            "the simulated capture needs about {} ({n} x {n} x {} bins: f32 counts and their \
+             file bytes, the jitter kernel and per-thread histograms), above the memory limit of \
+             {} ({limit_source}); use fewer points or bins, or raise --max-memory",
+            estimate.map_or("more than 2^64 bytes".into(), human_bytes),
             args.bins,
             human_bytes(limit)
         );
     }
+    let estimate = estimate.unwrap_or(u64::MAX);
     let (scene, scene_name) = match scene_kind {
         SceneArg::Letters => {
             let target = LetterTarget {
@@ -833,7 +890,27 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
             )
         }
     };
-    let scatterers = scene.scatterers().context("invalid scene")?.len();
+    let scat = scene.scatterers().context("invalid scene")?;
+    let scatterers = scat.len();
+    // Shortest path from the wall of any scatterer (its nearest wall point), to say why a
+    // capture came out all zeros.
+    let span = |g: &Grid1| (g.start(), g.coord(g.len() - 1));
+    let ((x0, x1), (y0, y1)) = (span(&wall.x), span(&wall.y));
+    let shortest_path_m = scat
+        .iter()
+        .map(|sc| {
+            let [x, y, z] = sc.position;
+            let near = [x.clamp(x0, x1), y.clamp(y0, y1), 0.0];
+            let d = |a: [f64; 3], b: [f64; 3]| {
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            };
+            match acquisition {
+                Acquisition::Confocal => 2.0 * d(sc.position, near),
+                Acquisition::NonConfocal { laser } => d(sc.position, laser) + z.abs(),
+            }
+        })
+        .fold(f64::INFINITY, f64::min);
+    drop(scat);
     let jitter = if args.jitter == 0.0 {
         Jitter::None
     } else {
@@ -861,6 +938,26 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     let transient = sim.context("cannot simulate the capture")?;
     let sim_s = t.elapsed().as_secs_f64();
     let total = transient.total();
+    let mut warnings = Vec::new();
+    if total == 0.0 {
+        let t0 = options.t0_m;
+        let t_end = t0 + args.bins as f64 * options.bin_m;
+        warnings.push(format!(
+            "the simulated capture is all zeros: the time window covers optical paths {t0} .. \
+             {t_end} m, and the scene's shortest path is about {shortest_path_m:.4} m{}; raise \
+             --bins or --bin-width (or move --t0) so that the window reaches the scene",
+            if shortest_path_m > t_end {
+                ", beyond its end"
+            } else {
+                ""
+            }
+        ));
+    }
+    if !args.quiet {
+        for w in &warnings {
+            term::warn(w);
+        }
+    }
     let capture = CaptureFile {
         t0_m: transient.t0_m(),
         bin_m: transient.bin_m(),
@@ -912,6 +1009,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         memory_estimate_bytes: estimate,
         memory_limit_bytes: limit,
         wall_time_s: t_all.elapsed().as_secs_f64(),
+        warnings,
     };
     if let Some(j) = &args.json {
         write_json(j, &report)?;
@@ -955,7 +1053,7 @@ fn read(
         }
         _ => None,
     };
-    if !path.is_file() {
+    if fs::metadata(path).is_err() {
         bail!("{}: no such file", path.display());
     }
     let opts = ReadOptions {
@@ -963,6 +1061,23 @@ fn read(
         max_bytes: max,
     };
     Ok(capture_io::read_capture(path, &opts)?)
+}
+
+/// Refuses a central wavelength shorter than two time bins of `capture`: its frequency would
+/// lie above the time axis' Nyquist frequency, and nothing of the capture would be kept.
+fn check_wavelength_bins(wavelength_m: f64, capture: &CaptureFile) -> Result<()> {
+    let min = 2.0 * capture.bin_m;
+    if wavelength_m.is_nan() || wavelength_m < min {
+        bail!(
+            "invalid --wavelength {}: must be >= {min} m, two time bins of this \
+             capture (bin {} m of optical path): a shorter λ_c is above the Nyquist frequency of \
+             the time axis (use at least 2–3 wall spacings, here {} m)",
+            num(wavelength_m),
+            capture.bin_m,
+            capture.wall.x.spacing().max(capture.wall.y.spacing())
+        );
+    }
+    Ok(())
 }
 
 /// Zeroes the first `n` bins (checked against the time axis).
@@ -1133,6 +1248,8 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let t = Instant::now();
     let mut capture = read(&args.input, args.bin_width, args.unit, limit)?;
     trim(&mut capture, args.trim_bins)?;
+    check_wavelength_bins(pulse.wavelength_m(), &capture)?;
+    let capture_zero = capture.data.iter().all(|&v| v == 0.0);
     let (ny, nx, nt) = capture.data.dim();
     let capture_report = CaptureReport {
         format: capture.format.name().to_string(),
@@ -1206,6 +1323,28 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     pb.finish_and_clear();
     let rec = rec.map_err(|e| anyhow!("{name}: reconstruction failed: {e}"))?;
     let wall_time_s = t.elapsed().as_secs_f64();
+    let mut warnings = plan.warnings().to_vec();
+    if rec.intensity.iter().all(|&v| v == 0.0) {
+        let why = if capture_zero {
+            format!(
+                "the capture is all zeros{}",
+                if args.trim_bins > 0 {
+                    " after --trim-bins"
+                } else {
+                    ""
+                }
+            )
+        } else if plan.warnings().is_empty() {
+            "no counts reach the requested depths with the kept frequencies".to_string()
+        } else {
+            format!("see the warnings above: {}", plan.warnings().join("; "))
+        };
+        let w = format!("the reconstructed volume is all zeros: {why}");
+        if !args.quiet {
+            term::warn(&w);
+        }
+        warnings.push(w);
+    }
     drop(transient);
 
     let t = Instant::now();
@@ -1260,7 +1399,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         read_time_s: read_s,
         write_time_s: write_s,
         total_time_s: t_all.elapsed().as_secs_f64(),
-        warnings: plan.warnings().to_vec(),
+        warnings,
     };
     if let Some(j) = &args.json {
         write_json(j, &report)?;
@@ -1402,7 +1541,7 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
     if let Some(j) = &args.json {
         check_output("--json", j, &[])?;
     }
-    let (limit, _) = memory_limit(None)?;
+    let (limit, _) = memory_limit(args.max_memory.as_deref())?;
     let capture = read(&args.input, args.bin_width, args.unit, limit)?;
     let nt = capture.data.dim().2;
     if args.trim_bins >= nt {
@@ -1429,7 +1568,9 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
     let name = args.input.display().to_string();
     let plan = match (pulse, depths) {
         (Some(p), Some(d)) => {
-            let mut c = capture.clone();
+            check_wavelength_bins(p.wavelength_m(), &capture)?;
+            // The summary is taken: the capture itself becomes the transient (no copy).
+            let mut c = capture;
             trim(&mut c, args.trim_bins)?;
             let tr = c
                 .into_transient()

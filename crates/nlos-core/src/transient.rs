@@ -456,6 +456,15 @@ pub fn simulate(
         });
     }
     let sigma_j = options.jitter.sigma_m()?;
+    // σ beyond the time window only smears the counts over it; the sampled kernel
+    // (8σ/bin + 1 values) would not fit in memory for absurd values.
+    if sigma_j > nt as f64 * bin {
+        return Err(NlosError::InvalidParameter {
+            name: "timing jitter σ (m of optical path)",
+            value: format!("{sigma_j}"),
+            range: "at most the time window nt × bin",
+        });
+    }
     if let Some(n) = options.noise {
         positive_finite("photon budget (expected signal photons)", n.photons)?;
         if !(n.background_per_bin.is_finite() && n.background_per_bin >= 0.0) {
