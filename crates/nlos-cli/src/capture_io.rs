@@ -590,7 +590,18 @@ pub fn lct_from_mat(
         .iter()
         .map(|v| (v.data.len() as u64).saturating_mul(8))
         .fold(0u64, u64::saturating_add);
-    check_size(path, [n2, n1, nt], opts.max_bytes.saturating_sub(held))?;
+    check_size(path, [n2, n1, nt], opts.max_bytes)?;
+    let needed = held.saturating_add((n1 as u64) * (n2 as u64) * (nt as u64) * 4);
+    if needed > opts.max_bytes {
+        return Err(CaptureError::Core {
+            path: path.to_path_buf(),
+            source: NlosError::TooLarge {
+                what: "the capture counts (f32) besides the decoded MAT variables (f64)",
+                needed_bytes: needed,
+                limit_bytes: opts.max_bytes,
+            },
+        });
+    }
     let width = m.get("width", &name).map_err(|e| {
         invalid(format!(
             "{e}; 'width' (half side of the scanned square, m) is required"
