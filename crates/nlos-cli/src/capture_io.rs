@@ -400,9 +400,51 @@ pub fn detect(head: &[u8]) -> Option<Detected> {
     }
 }
 
+/// The length of the regular file at `path` (symlinks followed), or an error when it is a
+/// FIFO, socket, device or directory: opening a FIFO blocks until a writer comes and a device
+/// may never end, so inputs must be regular files. Opens nothing.
+pub fn regular_file_len(path: &Path) -> std::io::Result<u64> {
+    use std::os::unix::fs::FileTypeExt;
+    let m = fs::metadata(path)?;
+    let t = m.file_type();
+    if t.is_file() {
+        return Ok(m.len());
+    }
+    let kind = if t.is_dir() {
+        "a directory"
+    } else if t.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if t.is_socket() {
+        "a socket"
+    } else if t.is_char_device() || t.is_block_device() {
+        "a device"
+    } else {
+        "not a regular file"
+    };
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!("{kind}: inputs must be regular files (copy the data to a file first)"),
+    ))
+}
+
+/// [`regular_file_len`] as a [`CaptureError`] (`op`: what we were doing).
+pub(crate) fn check_regular_op(path: &Path, op: &'static str) -> Result<u64, CaptureError> {
+    regular_file_len(path).map_err(|source| CaptureError::Io {
+        path: path.to_path_buf(),
+        op,
+        source,
+    })
+}
+
+fn check_regular(path: &Path) -> Result<u64, CaptureError> {
+    check_regular_op(path, "cannot read")
+}
+
 /// Reads a capture file of any supported format, recognised by content (see the module docs).
+/// Refuses anything that is not a regular file before opening it.
 pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
     use std::io::Read;
+    check_regular(path)?;
     let mut head = Vec::with_capacity(32);
     fs::File::open(path)
         .and_then(|f| f.take(32).read_to_end(&mut head))
@@ -543,7 +585,24 @@ pub fn lct_from_mat(
         )));
     }
     let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
+    // The f32 capture is built while the decoded (f64) variables are held.
+    let held: u64 = m
+        .variables
+        .iter()
+        .map(|v| (v.data.len() as u64).saturating_mul(8))
+        .fold(0u64, u64::saturating_add);
     check_size(path, [n2, n1, nt], opts.max_bytes)?;
+    let needed = held.saturating_add((n1 as u64) * (n2 as u64) * (nt as u64) * 4);
+    if needed > opts.max_bytes {
+        return Err(CaptureError::Core {
+            path: path.to_path_buf(),
+            source: NlosError::TooLarge {
+                what: "the capture counts (f32) besides the decoded MAT variables (f64)",
+                needed_bytes: needed,
+                limit_bytes: opts.max_bytes,
+            },
+        });
+    }
     let width = m.get("width", &name).map_err(|e| {
         invalid(format!(
             "{e}; 'width' (half side of the scanned square, m) is required"
@@ -641,6 +700,9 @@ pub fn lct_from_mat(
 // ---------------------------------------------------------------------------------------------
 // NPY + JSON sidecar
 
+/// Largest JSON sidecar read (bytes).
+const MAX_SIDECAR_BYTES: u64 = 16 << 20;
+
 /// The sidecar path of an NPY capture: same path, extension `.json`.
 pub fn sidecar_path(npy_path: &Path) -> PathBuf {
     npy_path.with_extension("json")
@@ -732,6 +794,29 @@ enum SidecarAcq {
 /// Reads `capture.npy` and its sidecar `capture.json` (see the module docs for the schema).
 pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
     let side = sidecar_path(npy_path);
+    let side_len = check_regular_op(&side, "cannot read the JSON sidecar of the NPY capture")?;
+    if side_len > MAX_SIDECAR_BYTES {
+        return Err(CaptureError::Invalid {
+            path: side.clone(),
+            format: "NPY + JSON",
+            detail: format!(
+                "the sidecar is {side_len} bytes; a capture's JSON sidecar is a few hundred \
+                 (valid range: <= {MAX_SIDECAR_BYTES} bytes)"
+            ),
+        });
+    }
+    let npy_len = check_regular(npy_path)?;
+    // The file's bytes are held while the f32 array is decoded: both count against the limit.
+    if npy_len > opts.max_bytes {
+        return Err(CaptureError::Core {
+            path: npy_path.to_path_buf(),
+            source: NlosError::TooLarge {
+                what: "NPY capture file (read whole before decoding)",
+                needed_bytes: npy_len,
+                limit_bytes: opts.max_bytes,
+            },
+        });
+    }
     let text = fs::read_to_string(&side).map_err(|source| CaptureError::Io {
         path: side.clone(),
         op: "cannot read the JSON sidecar of the NPY capture",
@@ -865,8 +950,10 @@ pub fn parse_npy_capture(
             },
         });
     }
-    check_size(npy_path, [shape[0], shape[1], shape[2]], opts.max_bytes)?;
-    let data = npy::decode_array::<f32>(npy_bytes, &header, &name, opts.max_bytes)?
+    // The decoded f32 array and the file's bytes are alive together.
+    let budget = opts.max_bytes.saturating_sub(npy_bytes.len() as u64);
+    check_size(npy_path, [shape[0], shape[1], shape[2]], budget)?;
+    let data = npy::decode_array::<f32>(npy_bytes, &header, &name, budget)?
         .into_dimensionality::<ndarray::Ix3>()
         .map_err(|e| invalid(npy_path, e.to_string()))?;
     check_finite(npy_path, &data)?;

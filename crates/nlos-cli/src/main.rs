@@ -60,7 +60,7 @@ fn main() -> ExitCode {
         },
         Ok(Err(e)) => {
             drop(tx);
-            term::err(&format!("error: {e:#}"));
+            term::err(&format!("error: {}", message(&e)));
             ExitCode::from(exit_code(&e))
         }
         Err(_) => {
@@ -71,6 +71,20 @@ fn main() -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// The error and its causes, `: `-separated, leaving out a cause whose text the message
+/// already holds (typed errors that print their source).
+fn message(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    msg
 }
 
 /// Exit status of a failed run: 1 for internal failures (a bug, or the machine: disk full, out

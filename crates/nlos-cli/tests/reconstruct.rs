@@ -392,8 +392,9 @@ fn memory_above_the_limit_is_refused_with_the_estimate() {
     let t = TempDir::new("mem");
     let cap = simulate_points(&t, "0,0,0.5", &[]);
     let vol = t.path("v.npy");
-    // The capture itself (32·32·512 f32) fits; capture plus reconstruction does not.
-    let limit = (32 * 32 * 512 * 4 + 1000).to_string();
+    // Reading the capture (its file bytes and the decoded 32·32·512 f32, alive together) fits;
+    // capture plus reconstruction does not.
+    let limit = (2 * (32 * 32 * 512 * 4 + 1000)).to_string();
     let o = nlos(&[
         "reconstruct",
         s(&cap),
