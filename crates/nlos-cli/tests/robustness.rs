@@ -371,3 +371,47 @@ fn a_mismatched_npy_and_sidecar_pair_is_refused() {
     fs::write(a.with_extension("json"), side.to_string()).unwrap();
     assert_ok(&reconstruct(&a, &["-o", s(&t.path("v3.npy"))]));
 }
+
+/// Finite inputs whose results leave the float range are refused, naming the stage — never
+/// written as inf or NaN: a 1e200 signal's WDF (~1e400), counts of 1e30 (intensity ~1e61 in the
+/// f32 volume).
+#[test]
+fn results_beyond_the_float_range_are_refused_not_written() {
+    let t = TempDir::new("range");
+    let sig = t.path("big.npy");
+    let n = 256;
+    let a = ndarray::Array1::from_shape_fn(n, |i| {
+        let x = (i as f64 - n as f64 / 2.0) / 20.0;
+        num_complex::Complex64::new(1e200 * (-x * x).exp(), 0.0)
+    });
+    write_c128(&sig, &a.into_dyn());
+    let w = t.path("w.npy");
+    let o = nlos(&["wdf", s(&sig), "--dx", "1e-6", "-o", s(&w)]);
+    assert_bad_input(
+        &o,
+        &["WDF (Wigner stage)", "non-finite", "nothing was written"],
+    );
+    assert!(!w.exists());
+    let cap = t.path("c.npy");
+    let o = nlos(&[
+        "simulate",
+        "-o",
+        s(&cap),
+        "--wall-points",
+        "16",
+        "--bins",
+        "256",
+        "--points",
+        "0,0,0.4,1e30",
+        "-q",
+    ]);
+    assert_ok(&o);
+    let vol = t.path("v.npy");
+    let o = reconstruct(&cap, &["-o", s(&vol)]);
+    assert_bad_input(
+        &o,
+        &["above the f32 range", "scale the capture's counts down"],
+    );
+    assert!(!vol.exists());
+    assert!(temporaries(&t.0).is_empty());
+}
