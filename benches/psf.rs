@@ -10,8 +10,10 @@
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use nlos_core::aperture::Wall;
-use nlos_core::psf::{PointTarget, PsfPlane, PsfSetup, ResolutionMapSpec, psf, resolution_map};
+use nlos_core::analysis::aperture::Wall;
+use nlos_core::analysis::psf::{
+    PointTarget, PsfPlane, PsfSetup, ResolutionMapSpec, psf, resolution_map,
+};
 
 const N: usize = 201;
 const SPACING: f64 = 0.01;

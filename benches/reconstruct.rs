@@ -11,12 +11,12 @@
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use nlos_core::phasor::Pulse;
-use nlos_core::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
-use nlos_core::targets::LetterTarget;
-use nlos_core::transient::{
+use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::transient::capture::{
     Acquisition, AlbedoPlane, Scatterer, Scene, SimOptions, Transient, simulate,
 };
+use nlos_core::transient::phasor::Pulse;
+use nlos_core::transient::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
 use nlos_core::{Grid1, Grid2};
 
 const WALL_M: f64 = 1.0;

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ndarray::Array1;
-use nlos_core::wdf::{WdfOptions, wdf};
+use nlos_core::wigner::wdf1d::{WdfOptions, wdf};
 use nlos_core::{Complex64, Grid1};
 
 fn chirp(n: usize) -> Array1<Complex64> {

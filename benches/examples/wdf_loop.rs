@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use ndarray::Array1;
-use nlos_core::wdf::{WdfOptions, wdf};
+use nlos_core::wigner::wdf1d::{WdfOptions, wdf};
 use nlos_core::{Complex64, Grid1};
 
 fn main() {

@@ -79,8 +79,8 @@ pub fn csp_beam(rho2: f64, z: f64, z_r: f64, wavelength: f64) -> Complex64 {
 /// `{[C(s₂) − C(s₁)] + j[S(s₂) − S(s₁)]}/√(2j)`, `s₁,₂ = √(2/(λz))(∓a − x)`.
 pub fn fresnel_slit(x: f64, a: f64, z: f64, wavelength: f64) -> Complex64 {
     let s = (2.0 / (wavelength * z)).sqrt();
-    let (c1, s1) = nlos_core::special::fresnel_cs(s * (-a - x));
-    let (c2, s2) = nlos_core::special::fresnel_cs(s * (a - x));
+    let (c1, s1) = nlos_core::math::special::fresnel_cs(s * (-a - x));
+    let (c2, s2) = nlos_core::math::special::fresnel_cs(s * (a - x));
     let sqrt2j = Complex64::new(1.0, 1.0); // √(2j) = 1 + j
     Complex64::new(c2 - c1, s2 - s1) / sqrt2j
 }

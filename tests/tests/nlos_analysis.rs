@@ -6,17 +6,19 @@
 //! needs it; coarser or smaller walls where a test allows (said per test), to keep the run short.
 
 use ndarray::Array2;
-use nlos_core::aperture::{
+use nlos_core::analysis::aperture::{
     Aperture, CodingStudy, Wall, aperture_coding, open_extent, open_fraction,
 };
-use nlos_core::focus_error::{FocusErrorCase, WdfErrorStudy, focus_error, wdf_error_maps};
-use nlos_core::illumination::{ForwardModel, Illumination, Scene};
-use nlos_core::psf::{
+use nlos_core::analysis::focus_error::{
+    FocusErrorCase, WdfErrorStudy, focus_error, wdf_error_maps,
+};
+use nlos_core::analysis::illumination::{ForwardModel, Illumination, Scene};
+use nlos_core::analysis::psf::{
     FRAUNHOFER_FWHM_FACTOR, PointTarget, PsfPlane, PsfSetup, ResolutionMapSpec, bandwidth,
     numerical_aperture_frequency, psf, resolution, resolution_map,
 };
-use nlos_core::sampling::{SamplingStudy, sampling_criterion};
-use nlos_core::targets::LetterTarget;
+use nlos_core::analysis::sampling::{SamplingStudy, sampling_criterion};
+use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::{
     Direction, Grid1, Grid2, Kernel, KernelKind, Method, NlosError, Options, Plan, Propagator,
 };

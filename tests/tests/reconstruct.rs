@@ -2,14 +2,14 @@
 //! synthetic point and letter targets through the analytic simulator and back.
 
 use ndarray::{Array2, Array3};
-use nlos_core::phasor::{FrequencyBand, Pulse};
-use nlos_core::reconstruct::{
-    Depths, Method, ReconOptions, Reconstruction, ReconstructionPlan, reconstruct,
-};
-use nlos_core::targets::LetterTarget;
-use nlos_core::transient::{
+use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::transient::capture::{
     Acquisition, AlbedoPlane, Jitter, PhotonNoise, Scatterer, Scene, SimOptions, SimRng, Transient,
     simulate,
+};
+use nlos_core::transient::phasor::{FrequencyBand, Pulse};
+use nlos_core::transient::reconstruct::{
+    Depths, Method, ReconOptions, Reconstruction, ReconstructionPlan, reconstruct,
 };
 use nlos_core::{Grid1, Grid2, NlosError};
 

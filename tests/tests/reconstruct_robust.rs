@@ -4,10 +4,12 @@
 //! near the f32 range rescaled exactly or refused.
 
 use ndarray::Array3;
-use nlos_core::phasor::Pulse;
-use nlos_core::reconstruct::{Depths, Method, ReconOptions, ReconstructionPlan, reconstruct};
-use nlos_core::transient::{
+use nlos_core::transient::capture::{
     Acquisition, Scatterer, Scene, SimOptions, SimRng, Transient, simulate,
+};
+use nlos_core::transient::phasor::Pulse;
+use nlos_core::transient::reconstruct::{
+    Depths, Method, ReconOptions, ReconstructionPlan, reconstruct,
 };
 use nlos_core::{Grid2, NlosError};
 
@@ -244,7 +246,7 @@ fn absurd_depths_and_threads_are_refused_with_the_range() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("time window ends at 0.3200 m"), "{e}");
-    let e = nlos_core::reconstruct::set_global_threads(100_000)
+    let e = nlos_core::transient::reconstruct::set_global_threads(100_000)
         .unwrap_err()
         .to_string();
     assert!(e.contains("1 ..= 1024"), "{e}");

@@ -4,7 +4,7 @@
 use std::f64::consts::{PI, TAU};
 
 use ndarray::{Array1, Array2};
-use nlos_core::wdf::{WdfOptions, analytic_signal, cross_wdf, wdf, wdf_from_spectrum};
+use nlos_core::wigner::wdf1d::{WdfOptions, analytic_signal, cross_wdf, wdf, wdf_from_spectrum};
 use nlos_core::{Grid1, NlosError};
 use nlos_tests::{Rng, max_rel, rel_l2};
 use num_complex::Complex64;
@@ -58,7 +58,7 @@ fn localized(rng: &mut Rng, grid: &Grid1, band: f64) -> Array1<Complex64> {
     })
 }
 
-fn exact_on(w: &nlos_core::wdf::Wdf, f: impl Fn(f64, f64) -> f64) -> Array2<f64> {
+fn exact_on(w: &nlos_core::wigner::wdf1d::Wdf, f: impl Fn(f64, f64) -> f64) -> Array2<f64> {
     Array2::from_shape_fn(w.values.dim(), |(i, q)| f(w.x(i), w.nu(q)))
 }
 
@@ -291,7 +291,7 @@ fn spectrum_path_equals_time_path() {
 }
 
 /// Column of the largest value of row `i` and of the x-marginal.
-fn peaks(w: &nlos_core::wdf::Wdf, i: usize) -> (f64, f64) {
+fn peaks(w: &nlos_core::wigner::wdf1d::Wdf, i: usize) -> (f64, f64) {
     let argmax = |v: Vec<f64>| (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
     let row = argmax(w.values.row(i).to_vec());
     let marg = argmax(w.x_marginal().to_vec());
@@ -352,7 +352,7 @@ fn analytic_signal_has_no_negative_frequencies() {
         .zip(&z)
         .fold(0.0f64, |m, (r, c)| m.max((r - c.re).abs()));
     assert!(e_re < 1e-14, "{e_re:e}");
-    let neg_fraction = |w: &nlos_core::wdf::Wdf| {
+    let neg_fraction = |w: &nlos_core::wigner::wdf1d::Wdf| {
         let (mut neg, mut all) = (0.0, 0.0);
         for ((_, q), v) in w.values.indexed_iter() {
             all += v.abs();

@@ -4,11 +4,11 @@
 use std::f64::consts::PI;
 
 use ndarray::{Array1, Array2, s};
-use nlos_core::kernel::{Direction, Kernel, KernelKind};
-use nlos_core::special::fresnel_cs;
-use nlos_core::wdf::{Wdf, WdfOptions, wdf};
-use nlos_core::wdf_ops::{fresnel_shear, rsd_propagate_wdf, rsd_propagate_wdf_direct};
-use nlos_core::wdf2d::{
+use nlos_core::math::special::fresnel_cs;
+use nlos_core::propagation::kernel::{Direction, Kernel, KernelKind};
+use nlos_core::wigner::ops::{fresnel_shear, rsd_propagate_wdf, rsd_propagate_wdf_direct};
+use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, wdf};
+use nlos_core::wigner::wdf2d::{
     Wdf2Options, WdfKernelOptions, general_kernel, sample_operator, wdf2_axes,
     wdf2_nu_y_integrated, wdf2_slice, wdf4, wdf4_estimate_bytes,
 };

@@ -4,11 +4,11 @@
 use std::f64::consts::PI;
 
 use ndarray::{Array1, Array2};
-use nlos_core::kernel::{Direction, Kernel, KernelKind};
-use nlos_core::wdf::{Wdf, WdfOptions, wdf};
-use nlos_core::wdf_ops::{
+use nlos_core::propagation::kernel::{Direction, Kernel, KernelKind};
+use nlos_core::wigner::ops::{
     convolve_x, fresnel_shear, fresnel_shear_report, multiply_aperture, rsd_propagate_wdf,
 };
+use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, wdf};
 use nlos_core::{Grid1, Method, NlosError, Options, Plan, Propagator, Sampling};
 use nlos_tests::{Rng, max_rel, rel_l2};
 use num_complex::Complex64;

@@ -1,5 +1,5 @@
 //! Capture files (tal / Zaragoza HDF5, LCT / f-k MAT, NPY with a JSON sidecar) read into one raw
-//! capture value, [`CaptureFile`], which converts to `nlos_core::transient::Transient`.
+//! capture value, [`CaptureFile`], which converts to `nlos_core::transient::capture::Transient`.
 //!
 //! [`read_capture`] dispatches on the file's content, not its extension: MAT v5 header text,
 //! the HDF5 signature `\x89HDF\r\n\x1a\n` (read with the `hdf5` feature, otherwise an error saying
@@ -54,7 +54,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use ndarray::{Array3, Axis};
-use nlos_core::transient::{Acquisition, C_M_PER_S, Transient};
+use nlos_core::transient::capture::{Acquisition, C_M_PER_S, Transient};
 use nlos_core::{Grid1, Grid2, NlosError};
 use serde::{Deserialize, Serialize};
 

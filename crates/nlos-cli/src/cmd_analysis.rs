@@ -2,8 +2,8 @@
 //! (sections 3-4) on a user's own setup.
 //!
 //! Every command validates all of its flags first (ranges in the messages, nothing computed or
-//! written on bad input), then computes with `nlos-core` ([`nlos_core::psf`],
-//! [`nlos_core::focus_error`], [`nlos_core::sampling`], [`nlos_core::aperture`]), then writes its
+//! written on bad input), then computes with `nlos-core` ([`nlos_core::analysis::psf`],
+//! [`nlos_core::analysis::focus_error`], [`nlos_core::analysis::sampling`], [`nlos_core::analysis::aperture`]), then writes its
 //! outputs atomically: PNG figures (x across, +y up, units on the axes, colour bar), EXR float32
 //! data (row 0 = largest y, so that image viewers also show +y up) and a JSON report whose keys
 //! carry their units.
@@ -17,16 +17,16 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use ndarray::{Array2, ArrayView2, Axis};
-use nlos_core::aperture::{Aperture, Wall, image_quality, open_extent, open_fraction};
-use nlos_core::focus_error::{FocusErrorCase, focus_error};
-use nlos_core::illumination::{ForwardModel, Illumination, Scene};
-use nlos_core::psf::{
+use nlos_core::analysis::aperture::{Aperture, Wall, image_quality, open_extent, open_fraction};
+use nlos_core::analysis::focus_error::{FocusErrorCase, focus_error};
+use nlos_core::analysis::illumination::{ForwardModel, Illumination, Scene};
+use nlos_core::analysis::psf::{
     BAND_ENERGY_FRACTION, BAND_POWER_FRACTION, Bandwidth, FRAUNHOFER_FWHM_FACTOR, PointTarget,
     PsfSetup, ResolutionMapSpec, bandwidth, numerical_aperture_frequency, psf, resolution,
     resolution_map,
 };
-use nlos_core::sampling::{SamplingStudy, sampling_criterion};
-use nlos_core::targets::LetterTarget;
+use nlos_core::analysis::sampling::{SamplingStudy, sampling_criterion};
+use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::{Complex64, Grid1, Grid2, NlosError};
 use serde::Serialize;
 
@@ -1109,7 +1109,7 @@ pub(crate) struct FocusReport {
 }
 
 pub(crate) fn focus_report(
-    fe: &nlos_core::focus_error::FocusError,
+    fe: &nlos_core::analysis::focus_error::FocusError,
     ill: &Illumination,
 ) -> FocusReport {
     let (sx, sy) = match ill {
@@ -1153,7 +1153,7 @@ struct FresnelReport {
     target_z_m: f64,
     focus_depth_m: f64,
     window: GridReport,
-    /// The Fresnel kernel α(z) e^{jkρ²/(2z)}, α = e^{jkz}/z (see `nlos_core::illumination`).
+    /// The Fresnel kernel α(z) e^{jkρ²/(2z)}, α = e^{jkz}/z (see `nlos_core::analysis::illumination`).
     fresnel_kernel: &'static str,
     confocal: FocusReport,
     non_confocal: FocusReport,

@@ -24,15 +24,15 @@ use nlos_cli::capture_io::{
     self, CaptureFile, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue,
 };
 use nlos_cli::exr_out;
-use nlos_core::phasor::{DEFAULT_SPECTRUM_THRESHOLD, Pulse};
-use nlos_core::reconstruct::{
-    DEFAULT_MEMORY_LIMIT, Depths, Method as ReconMethod, ReconOptions, Reconstruction,
-    ReconstructionPlan, global_threads, reconstruct, set_global_threads,
-};
-use nlos_core::targets::LetterTarget;
-use nlos_core::transient::{
+use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::transient::capture::{
     Acquisition, AlbedoPlane, C_M_PER_S, Jitter, PhotonNoise, Scatterer, Scene, SimOptions,
     simulate,
+};
+use nlos_core::transient::phasor::{DEFAULT_SPECTRUM_THRESHOLD, Pulse};
+use nlos_core::transient::reconstruct::{
+    DEFAULT_MEMORY_LIMIT, Depths, Method as ReconMethod, ReconOptions, Reconstruction,
+    ReconstructionPlan, global_threads, reconstruct, set_global_threads,
 };
 use nlos_core::{Complex64, Grid1, Grid2};
 use serde::Serialize;

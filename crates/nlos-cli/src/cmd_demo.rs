@@ -17,11 +17,11 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::ValueEnum;
 use ndarray::Array2;
-use nlos_core::aperture::image_quality;
-use nlos_core::phasor::Pulse;
-use nlos_core::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
-use nlos_core::targets::LetterTarget;
-use nlos_core::transient::{Acquisition, SimOptions, simulate};
+use nlos_core::analysis::aperture::image_quality;
+use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::transient::capture::{Acquisition, SimOptions, simulate};
+use nlos_core::transient::phasor::Pulse;
+use nlos_core::transient::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
 use nlos_core::{Direction, Grid2, KernelKind, Method, Options, Plan, Sampling};
 use serde::Serialize;
 

@@ -9,8 +9,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use ndarray::{Array1, ArrayView2};
-use nlos_core::wdf::{Wdf, WdfOptions, wdf};
-use nlos_core::wdf_ops::{fresnel_shear_report, rsd_propagate_wdf};
+use nlos_core::wigner::ops::{fresnel_shear_report, rsd_propagate_wdf};
+use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, wdf};
 use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind};
 use serde::Serialize;
 

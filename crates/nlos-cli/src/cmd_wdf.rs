@@ -1,5 +1,5 @@
 //! `nlos wdf`: NPY signal in, its Wigner distribution function out (float64 NPY), optional JSON
-//! report with the marginal checks. The numerics are `nlos_core::wdf`'s; this module selects the
+//! report with the marginal checks. The numerics are `nlos_core::wigner::wdf1d`'s; this module selects the
 //! line, checks the flags and input, and measures how well the marginals hold.
 
 use std::f64::consts::TAU;
@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use ndarray::{Array1, ArrayView1, Ix1, Ix2};
-use nlos_core::field::{check_finite1, check_finite2};
-use nlos_core::wdf::{Wdf, WdfOptions, analytic_signal, wdf};
-use nlos_core::wdf_ops::{fresnel_shear_report, rsd_propagate_wdf};
+use nlos_core::math::finite::{check_finite1, check_finite2};
+use nlos_core::wigner::ops::{fresnel_shear_report, rsd_propagate_wdf};
+use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, analytic_signal, wdf};
 use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind, NlosError};
 use serde::Serialize;
 
@@ -325,7 +325,7 @@ fn propagation_report(
     w: &Wdf,
     signal: ArrayView1<Complex64>,
     grid: &Grid1,
-    shear: Option<nlos_core::wdf_ops::ShearReport>,
+    shear: Option<nlos_core::wigner::ops::ShearReport>,
 ) -> Result<PropagationReport> {
     let (out, warnings) = reference_1d(kernel, grid, signal)?;
     let marginal = w.nu_marginal();

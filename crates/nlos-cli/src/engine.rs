@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use ndarray::{Array1, Array2, ArrayD, ArrayViewD, Ix1, Ix2};
-use nlos_core::field::{check_finite1, check_finite2};
+use nlos_core::math::finite::{check_finite1, check_finite2};
 use nlos_core::{
     Complex64, Direction, Grid1, Grid2, Kernel, KernelKind, Method, NlosError, Options, Plan,
     Precision, Propagator, Real,

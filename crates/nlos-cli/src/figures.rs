@@ -10,7 +10,7 @@ use nlos_cli::render::{
     Axis, ColorRange, Colormap, Figure, Heatmap, LinePlot, Origin, Scale, Series, render_png,
 };
 use nlos_core::Grid2;
-use nlos_core::wdf::Wdf;
+use nlos_core::wigner::wdf1d::Wdf;
 
 /// How a map's values become colours.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -70,7 +70,7 @@ use std::str::FromStr;
 use h5::types::{TypeDescriptor, VarLenUnicode};
 use hdf5_metno as h5;
 use ndarray::{Array3, ArrayD, s};
-use nlos_core::transient::Acquisition;
+use nlos_core::transient::capture::Acquisition;
 use nlos_core::{Grid1, Grid2, NlosError};
 
 use crate::capture_io::{

@@ -12,13 +12,15 @@ use std::time::Instant;
 
 use anyhow::Result;
 use ndarray::{Array2, s};
-use nlos_core::aperture::{Aperture, Wall};
-use nlos_core::focus_error::{FocusErrorCase, WdfErrorStudy, focus_error, wdf_error_maps};
-use nlos_core::illumination::Illumination;
-use nlos_core::psf::{
+use nlos_core::analysis::aperture::{Aperture, Wall};
+use nlos_core::analysis::focus_error::{
+    FocusErrorCase, WdfErrorStudy, focus_error, wdf_error_maps,
+};
+use nlos_core::analysis::illumination::Illumination;
+use nlos_core::analysis::psf::{
     PointTarget, PsfPlane, PsfSetup, ResolutionMapSpec, bandwidth, resolution, resolution_map,
 };
-use nlos_core::wdf::Wdf;
+use nlos_core::wigner::wdf1d::Wdf;
 use nlos_core::{Complex64, Grid1, Grid2};
 use serde::Serialize;
 

@@ -7,8 +7,8 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use nlos_core::propagate::AxisDiagnostics;
-use nlos_core::reconstruct::ReconstructionPlan;
+use nlos_core::propagation::propagate::AxisDiagnostics;
+use nlos_core::transient::reconstruct::ReconstructionPlan;
 use nlos_core::{Direction, Plan};
 use serde::Serialize;
 

@@ -10,7 +10,7 @@ use nlos_cli::capture_io::{
     self, CaptureError, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue,
 };
 use nlos_cli::mat::{self, MatClass};
-use nlos_core::transient::{Acquisition, C_M_PER_S};
+use nlos_core::transient::capture::{Acquisition, C_M_PER_S};
 
 /// Relative tolerance for values computed from the same f64 expression in two places.
 const EXACT_REL: f64 = 1e-12;

@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 use ndarray::{Array3, ArrayD, IxDyn};
 use nlos_cli::capture_io::{self, CaptureFile, CaptureFormat, ReadOptions, TimeSource};
 use nlos_cli::{mat, npy};
-use nlos_core::transient::Acquisition;
+use nlos_core::transient::capture::Acquisition;
 use nlos_core::{Grid1, Grid2};
 use num_complex::Complex64;
 use proptest::prelude::*;

@@ -15,7 +15,7 @@ use nlos_cli::capture_io::{
     self, CaptureError, CaptureFile, CaptureFormat, ReadOptions, TimeSource,
 };
 use nlos_cli::hdf5_io;
-use nlos_core::transient::Acquisition;
+use nlos_core::transient::capture::Acquisition;
 use nlos_core::{Grid1, Grid2, NlosError};
 
 /// Fixture wall (gen_hdf5_fixtures.py): NX x NY points, NB signal bins.

@@ -287,10 +287,10 @@ fn plain_halves_the_nu_range_as_the_library_reports() {
     // The axes and values are the library's.
     let grid = nlos_core::Grid1::centered(N, DX).unwrap();
     let sig = g.mapv(|v| Complex64::new(v, 0.0));
-    let lib = nlos_core::wdf::wdf(
+    let lib = nlos_core::wigner::wdf1d::wdf(
         sig.view(),
         &grid,
-        &nlos_core::wdf::WdfOptions {
+        &nlos_core::wigner::wdf1d::WdfOptions {
             alias_free: false,
             lag_window: None,
         },
@@ -328,10 +328,10 @@ fn lag_window_is_the_pseudo_wdf() {
     assert!(!r["notes"].as_array().unwrap().is_empty());
     let grid = nlos_core::Grid1::centered(N, DX).unwrap();
     let sig = g.mapv(|v| Complex64::new(v, 0.0));
-    let lib = nlos_core::wdf::wdf(
+    let lib = nlos_core::wigner::wdf1d::wdf(
         sig.view(),
         &grid,
-        &nlos_core::wdf::WdfOptions {
+        &nlos_core::wigner::wdf1d::WdfOptions {
             alias_free: true,
             lag_window: Some(16),
         },

@@ -8,55 +8,29 @@
 //! frequency `ν` in cycles per metre, forward kernel `e^{+jkr}/r`, centred grids
 //! `x_j = c + (j − (n−1)/2)·Δ`, 2D arrays of shape `(ny, nx)` with x along the last axis.
 //!
-//! Modules:
-//! - [`grid`]: sampling grids;
-//! - [`kernel`]: the RSD, Rayleigh–Sommerfeld I and Fresnel kernels and transfer functions,
-//!   with phase-reduced evaluation and cell-integrated near-field samples;
-//! - [`propagate`]: plans and propagators between parallel planes (direct sum, FFT convolution,
-//!   band-limited angular spectrum, Fresnel transfer function), forward and backward, f64 and f32;
-//! - [`field`], [`precision`]: complex fields in f64 and f32;
-//! - [`special`]: Fresnel integrals, Bessel and Hankel functions, Gauss–Legendre rules;
-//! - [`buffers`]: process-wide FFT-plan cache and work-buffer pool;
-//! - [`wdf`]: Wigner Distribution Functions of 1D signals (auto, cross, from the spectrum);
-//! - [`wdf_ops`]: WDF-domain operators (paper Eqs. 8, 9, 17);
-//! - [`wdf2d`]: WDFs of 2D fields (4D blocks, slices) and the general WDF-domain kernel;
-//! - [`aperture`], [`illumination`], [`psf`], [`focus_error`], [`sampling`]: the paper's NLOS
-//!   analysis (relay-wall apertures, confocal / non-confocal illumination, PSF and lateral
-//!   resolution, Fresnel focusing error, spatial-sampling criterion);
-//! - [`transient`], [`phasor`], [`reconstruct`]: time-resolved captures, the phasor-field
-//!   virtual illumination and reconstruction;
-//! - [`targets`]: built-in planar targets (the "NLOS" letters);
+//! Layout, by concept of the paper:
+//! - [`propagation`]: grids, kernels, plans and propagators between parallel planes;
+//! - [`wigner`]: Wigner Distribution Functions of 1D signals and 2D fields, and the WDF-domain
+//!   operators;
+//! - [`analysis`]: the NLOS analysis of a finite relay wall (apertures, illumination, PSF and
+//!   resolution, Fresnel focusing error, sampling criterion, targets);
+//! - [`transient`]: time-resolved captures, the phasor field and its reconstruction;
+//! - [`math`]: special functions, the `Real` trait, the FFT-plan cache;
 //! - [`error`]: typed errors.
 
 #![deny(missing_docs)]
 
-pub mod aperture;
-pub mod buffers;
+pub mod analysis;
 pub mod error;
-pub mod field;
-pub mod focus_error;
-pub mod grid;
-pub mod illumination;
-pub mod kernel;
-pub mod phasor;
-pub mod precision;
-pub mod propagate;
-pub mod psf;
-pub mod reconstruct;
-pub mod sampling;
-pub mod special;
-pub mod targets;
+pub mod math;
+pub mod propagation;
 pub mod transient;
-pub mod wdf;
-pub mod wdf2d;
-pub mod wdf_ops;
+pub mod wigner;
 
 pub use error::{NlosError, Result};
-pub use field::{Field1, Field2};
-pub use grid::{Grid1, Grid2};
-pub use kernel::{Direction, Kernel, KernelKind};
+pub use math::precision::{Precision, Real};
 pub use num_complex::{Complex32, Complex64};
-pub use precision::{Precision, Real};
-pub use propagate::{
-    AxisDiagnostics, Diagnostics, Method, Options, Plan, Propagator, Sampling, Warning,
+pub use propagation::{
+    AxisDiagnostics, Diagnostics, Direction, Grid1, Grid2, Kernel, KernelKind, Method, Options,
+    Plan, Propagator, Sampling, Warning,
 };

@@ -10,7 +10,7 @@
 use ndarray::{Array3, ArrayView3, Axis};
 
 use crate::error::{NlosError, Result, finite, positive_finite};
-use crate::grid::{Grid1, Grid2};
+use crate::propagation::grid::{Grid1, Grid2};
 
 /// Speed of light in vacuum (m/s).
 pub const C_M_PER_S: f64 = 299_792_458.0;

@@ -9,20 +9,20 @@
 //!
 //! `h_z` is the paper's RSD kernel `e^{jkr}/r` ([`KernelKind::Rsd`]), or its paraxial form
 //! `α(z) e^{jkρ²/(2z)}` with `α(z) = e^{jkz}/z` ([`KernelKind::Fresnel`]: the standard Fresnel
-//! kernel of [`crate::kernel`] times `jλ`, so that RSD and Fresnel fields have the same amplitude
+//! kernel of [`crate::propagation::kernel`] times `jλ`, so that RSD and Fresnel fields have the same amplitude
 //! scale and their difference measures only the paraxial error). Convolutions are the discrete
-//! sums `Δ² Σ f[m] h(x_n − x_m)` of [`crate::propagate`]; one [`ForwardModel`] holds its
+//! sums `Δ² Σ f[m] h(x_n − x_m)` of [`crate::propagation::propagate`]; one [`ForwardModel`] holds its
 //! propagators and reuses them across calls.
 
 use ndarray::{Array2, ArrayView2, Zip};
 use num_complex::Complex64;
 
-use crate::aperture::Wall;
+use crate::analysis::aperture::Wall;
 use crate::error::{NlosError, Result, finite, positive_finite};
-use crate::field::check_finite2;
-use crate::grid::Grid2;
-use crate::kernel::{Direction, Kernel, KernelKind};
-use crate::propagate::{Options, Plan, Propagator};
+use crate::math::finite::check_finite2;
+use crate::propagation::grid::Grid2;
+use crate::propagation::kernel::{Direction, Kernel, KernelKind};
+use crate::propagation::propagate::{Options, Plan, Propagator};
 
 /// Largest memory (bytes) the propagators of one analysis may hold: 4 GiB.
 pub const MAX_ANALYSIS_BYTES: u64 = 4 << 30;
@@ -185,7 +185,7 @@ impl ForwardModel {
     ///
     /// Errors: [`NlosError::InvalidParameter`] for a bad wavelength, depth or spacing,
     /// [`NlosError::Unsupported`] for the rs1 kernel, the aperture's errors
-    /// ([`crate::aperture::Aperture::sample`]), [`NlosError::TooLarge`] above
+    /// ([`crate::analysis::aperture::Aperture::sample`]), [`NlosError::TooLarge`] above
     /// [`MAX_ANALYSIS_BYTES`].
     pub fn new(scene: &Scene) -> Result<Self> {
         let lambda = positive_finite("wavelength (m)", scene.wavelength_m)?;

@@ -9,11 +9,11 @@
 
 use ndarray::Array2;
 
-use crate::aperture::Wall;
+use crate::analysis::aperture::Wall;
+use crate::analysis::illumination::{ForwardModel, Illumination, Scene};
+use crate::analysis::psf::{energy_radius, power_spectrum};
 use crate::error::{NlosError, Result, positive_finite};
-use crate::illumination::{ForwardModel, Illumination, Scene};
-use crate::kernel::KernelKind;
-use crate::psf::{energy_radius, power_spectrum};
+use crate::propagation::kernel::KernelKind;
 
 /// The inputs of the sampling study.
 #[derive(Debug, Clone, PartialEq)]

@@ -28,10 +28,10 @@ use rayon::prelude::*;
 use rustfft::{Fft, FftDirection};
 
 use crate::error::{NlosError, Result};
-use crate::field::{check_finite1, check_finite2};
-use crate::grid::{Grid1, Grid2};
-use crate::kernel::{Kernel, KernelKind};
-use crate::precision::{Precision, Real};
+use crate::math::finite::{check_finite1, check_finite2};
+use crate::math::precision::{Precision, Real};
+use crate::propagation::grid::{Grid1, Grid2};
+use crate::propagation::kernel::{Kernel, KernelKind};
 
 /// How a propagation is computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -1150,7 +1150,7 @@ impl<T: Real> Propagator<T> {
             (plan.axes[0], plan.axes[1])
         };
         let (py, px) = (ay.padded, ax.padded);
-        let c64 = crate::buffers::caches_f64();
+        let c64 = crate::math::buffers::caches_f64();
         let caches = T::caches();
         let norm = 1.0 / (px as f64 * py as f64);
 
@@ -1234,9 +1234,10 @@ impl<T: Real> Propagator<T> {
             // Sub-sample window shifts e^{j2πνδ} (separable).
             if fxs != 0.0 || fy != 0.0 {
                 spec64.par_chunks_mut(py).enumerate().for_each(|(jx, col)| {
-                    let sx = crate::kernel::cis_turns(fftfreq(jx, px, dx) * fxs * dx);
+                    let sx = crate::propagation::kernel::cis_turns(fftfreq(jx, px, dx) * fxs * dx);
                     for (iy, v) in col.iter_mut().enumerate() {
-                        *v *= sx * crate::kernel::cis_turns(fftfreq(iy, py, dy) * fy * dy);
+                        *v *= sx
+                            * crate::propagation::kernel::cis_turns(fftfreq(iy, py, dy) * fy * dy);
                     }
                 });
             }
@@ -1491,7 +1492,7 @@ pub fn propagate_2d<T: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kernel::Direction;
+    use crate::propagation::kernel::Direction;
 
     /// Brute force: every kernel sample's local frequency along x and y against Nyquist.
     fn brute_aliased_fraction(plan: &Plan) -> f64 {

@@ -38,11 +38,11 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 use rustfft::FftDirection;
 
-use crate::buffers::caches_f64;
 use crate::error::{NlosError, Result};
-use crate::field::check_finite1;
-use crate::grid::Grid1;
-use crate::propagate::fast_len;
+use crate::math::buffers::caches_f64;
+use crate::math::finite::check_finite1;
+use crate::propagation::grid::Grid1;
+use crate::propagation::propagate::fast_len;
 
 /// Largest memory estimate (bytes) a WDF computation may need: 2 GiB.
 pub const MAX_WDF_BYTES: u64 = 1 << 31;

@@ -9,7 +9,7 @@
 use ndarray::{Array2, ArrayView2};
 
 use crate::error::{NlosError, Result, finite, positive_finite};
-use crate::grid::Grid2;
+use crate::propagation::grid::Grid2;
 
 /// Relative slack on the geometric tests, so that samples exactly on an edge (e.g. `|x| = N`
 /// computed with rounding) count as inside.
@@ -258,7 +258,7 @@ pub fn open_extent(grid: &Grid2, t: ArrayView2<f64>) -> (f64, f64) {
 /// The aperture-coding study of paper section 4.1 (Fig. 6): the planar letters target at one
 /// depth, imaged through several apertures on the same wall grid with the single-frequency
 /// phasor-field model (`p_o = T · ((u f) ⊛ h_z)`, then `p_r = p_o ⊛ h*_z`, see
-/// [`crate::illumination`]).
+/// [`crate::analysis::illumination`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CodingStudy {
     /// The wall grid, also the target-plane grid.
@@ -270,9 +270,9 @@ pub struct CodingStudy {
     /// Target depth z (m), finite and > 0.
     pub depth_m: f64,
     /// The planar target.
-    pub target: crate::targets::LetterTarget,
+    pub target: crate::analysis::targets::LetterTarget,
     /// The illumination u.
-    pub illumination: crate::illumination::Illumination,
+    pub illumination: crate::analysis::illumination::Illumination,
 }
 
 /// The result of one aperture of a [`CodingStudy`].
@@ -334,9 +334,9 @@ pub fn image_quality(image: ArrayView2<f64>, truth: ArrayView2<f64>) -> Result<(
 /// Runs the aperture-coding study (paper Fig. 6).
 ///
 /// Errors: [`NlosError::Empty`] for no aperture, and those of the target, the apertures and
-/// [`crate::illumination::ForwardModel::new`].
+/// [`crate::analysis::illumination::ForwardModel::new`].
 pub fn aperture_coding(study: &CodingStudy) -> Result<Vec<CodingResult>> {
-    use crate::illumination::{ForwardModel, Scene};
+    use crate::analysis::illumination::{ForwardModel, Scene};
     if study.apertures.is_empty() {
         return Err(NlosError::Empty {
             what: "aperture coding apertures",

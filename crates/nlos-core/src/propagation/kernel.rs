@@ -24,7 +24,7 @@ use std::sync::OnceLock;
 use num_complex::Complex64;
 
 use crate::error::{Result, positive_finite};
-use crate::special;
+use crate::math::special;
 
 /// Which propagation kernel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -17,12 +17,12 @@
 use ndarray::{Array2, Zip};
 use num_complex::Complex64;
 
-use crate::aperture::Wall;
+use crate::analysis::aperture::Wall;
+use crate::analysis::illumination::{ForwardModel, Illumination, Scene};
+use crate::analysis::psf::{Peak, PointTarget, PsfPlane, PsfSetup, find_peak};
 use crate::error::{NlosError, Result, finite, positive_finite};
-use crate::illumination::{ForwardModel, Illumination, Scene};
-use crate::kernel::{Direction, Kernel, KernelKind};
-use crate::psf::{Peak, PointTarget, PsfPlane, PsfSetup, find_peak};
-use crate::wdf::{Wdf, WdfOptions, wdf};
+use crate::propagation::kernel::{Direction, Kernel, KernelKind};
+use crate::wigner::wdf1d::{Wdf, WdfOptions, wdf};
 
 /// One slice of paper Eq. 20: the point target, the focus depth and the illumination.
 #[derive(Debug, Clone, PartialEq)]
@@ -104,7 +104,7 @@ pub fn illumination_at(
 
 /// The Fresnel focusing error of one case (paper Eq. 20) against the RSD PSF.
 ///
-/// Errors: those of [`crate::psf::psf`] and [`illumination_at`].
+/// Errors: those of [`crate::analysis::psf::psf`] and [`illumination_at`].
 pub fn focus_error(setup: &PsfSetup, case: &FocusErrorCase) -> Result<FocusError> {
     let t = case.target;
     let zf = case.focus_depth_m.unwrap_or(t.z_m);

@@ -12,7 +12,7 @@
 //! [`Wdf::nu_marginal`]).
 //!
 //! All three are the continuous identities applied to the samples; how exactly they hold for the
-//! discrete WDF of [`crate::wdf::wdf`] is stated at each function.
+//! discrete WDF of [`crate::wigner::wdf1d::wdf`] is stated at each function.
 
 use std::f64::consts::TAU;
 
@@ -21,12 +21,12 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 use rustfft::FftDirection;
 
-use crate::buffers::caches_f64;
 use crate::error::{NlosError, Result, positive_finite};
-use crate::grid::Grid1;
-use crate::kernel::{Direction, Kernel, KernelKind};
-use crate::propagate::fast_len;
-use crate::wdf::{Wdf, WdfOptions, wdf};
+use crate::math::buffers::caches_f64;
+use crate::propagation::grid::Grid1;
+use crate::propagation::kernel::{Direction, Kernel, KernelKind};
+use crate::propagation::propagate::fast_len;
+use crate::wigner::wdf1d::{Wdf, WdfOptions, wdf};
 
 /// Relative tolerance within which two WDF axes (spacings, first ν) count as equal.
 pub const AXIS_REL_TOL: f64 = 1e-12;

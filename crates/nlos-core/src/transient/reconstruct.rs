@@ -4,7 +4,7 @@
 //! the padding and estimates the memory before anything large is allocated (refusing with
 //! [`NlosError::TooLarge`] above the caller's limit); [`reconstruct`] runs it.
 //!
-//! The phasor field `P(s, f)` of [`crate::phasor`] carries `e^{−j2πfτ}` for a return at path `τ`
+//! The phasor field `P(s, f)` of [`crate::transient::phasor`] carries `e^{−j2πfτ}` for a return at path `τ`
 //! (FFT sign), so focusing uses the forward kernels `e^{+jkr}` (module docs of `phasor`); the
 //! intensity `|U|²` is the same as with EQUATIONS.md's `conj(P) ⊛ h*`. Methods:
 //!
@@ -31,7 +31,7 @@
 //!   The illumination phase depends on f, so this needs one inverse FFT per (frequency, depth).
 //!
 //! Work buffers and FFTs are f32 (phases and distances computed in f64, then cast); FFT plans
-//! come from [`crate::buffers::caches_f32`].
+//! come from [`crate::math::buffers::caches_f32`].
 
 use std::fmt;
 use std::sync::Arc;
@@ -43,11 +43,13 @@ use rayon::prelude::*;
 use rustfft::{Fft, FftDirection};
 
 use crate::error::{NlosError, Result};
-use crate::grid::Grid2;
-use crate::kernel::cis_turns;
-use crate::phasor::{DEFAULT_SPECTRUM_THRESHOLD, FrequencyBand, Pulse, phasor_field_bytes};
-use crate::propagate::fast_len;
-use crate::transient::{Acquisition, Transient};
+use crate::propagation::grid::Grid2;
+use crate::propagation::kernel::cis_turns;
+use crate::propagation::propagate::fast_len;
+use crate::transient::capture::{Acquisition, Transient};
+use crate::transient::phasor::{
+    DEFAULT_SPECTRUM_THRESHOLD, FrequencyBand, Pulse, phasor_field_bytes,
+};
 
 /// Depths between two re-seeds of the stepped transfer-function phase. Each step multiplies by
 /// `e^{j2πq·dz}` rounded to f32 (relative error ≤ √2·2⁻²⁴) and rounds the product (≤ √2·2⁻²⁴
@@ -600,7 +602,7 @@ impl Geometry {
                 .abs()
                 .max((shift.1 - (ny - 1) as f64 * dy).abs()),
         );
-        let c = crate::buffers::caches_f32();
+        let c = crate::math::buffers::caches_f32();
         Self {
             npy,
             npx,
@@ -945,7 +947,7 @@ pub fn reconstruct(
     // Work on the capture scaled by 2^−e (exact) so that its largest count is near 1: counts
     // near the f32 range (or its bottom) stay inside it through the FFTs and the sums.
     let exponent = scale_exponent(transient.data().iter().fold(0.0f32, |m, &v| m.max(v.abs())));
-    let pf = crate::phasor::phasor_field_scaled(transient, &plan.band, pow2(-exponent))?;
+    let pf = crate::transient::phasor::phasor_field_scaled(transient, &plan.band, pow2(-exponent))?;
     let phasor_s = t.elapsed().as_secs_f64();
     let geo = Geometry::new(plan);
     let (nz, nyo, nxo) = plan.output_shape();

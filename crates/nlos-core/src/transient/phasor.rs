@@ -17,8 +17,8 @@ use rayon::prelude::*;
 use rustfft::FftDirection;
 
 use crate::error::{NlosError, Result, positive_finite};
-use crate::kernel::cis_turns;
-use crate::transient::Transient;
+use crate::propagation::kernel::cis_turns;
+use crate::transient::capture::Transient;
 
 /// Default relative threshold on the pulse spectrum magnitude `|P̃(f)|/|P̃(f_c)|` for keeping a
 /// bin. The magnitude is Gaussian, `e^{−(f−f_c)²/(2σ_f²)}`, so 1e-2 keeps `|f − f_c| ≤ 3.03σ_f`
@@ -299,7 +299,7 @@ pub fn phasor_field_scaled(
             Complex32::new(c.re as f32, c.im as f32)
         })
         .collect();
-    let fft = crate::buffers::caches_f32().fft(nt, FftDirection::Forward);
+    let fft = crate::math::buffers::caches_f32().fft(nt, FftDirection::Forward);
     let scratch_len = fft.get_inplace_scratch_len();
     let data = transient.data();
     let flat = data

@@ -4,11 +4,11 @@
 //! # 4D WDF of a 2D field
 //!
 //! `W(x, y, ν_x, ν_y) = ∬ f(x+τ_x/2, y+τ_y/2) f*(x−τ_x/2, y−τ_y/2) e^{−j2π(ν_x τ_x + ν_y τ_y)}
-//! dτ_x dτ_y`, discretised as the separable lag-doubling form of [`crate::wdf`] on a working
+//! dτ_x dτ_y`, discretised as the separable lag-doubling form of [`crate::wigner::wdf1d`] on a working
 //! field `u` of spacings `(d_x, d_y)`:
 //! `W[iy, ix, p, q] = 4 d_x d_y Σ_{m,l} u[n+m, k+l] u*[n−m, k−l] w_y[m] w_x[l]
 //! e^{−j2π(p m/M_y + q l/M_x)}` at the working sample `(n, k) = (s_y·iy, s_x·ix)`, with samples
-//! outside the grid taken as 0. Each axis follows [`crate::wdf::wdf`] exactly: alias-free by
+//! outside the grid taken as 0. Each axis follows [`crate::wigner::wdf1d::wdf`] exactly: alias-free by
 //! default (`u` is the band-limited 2× upsampling of `f` along x, then along y, so that
 //! `u[2iy, 2ix] = f[iy, ix]`; the ν axes span the full band `[−1/(2Δ), 1/(2Δ))`), lag FFT lengths
 //! `M_x`, `M_y`, the same [`WdfAxes`] per axis, and an optional separable Hann lag window
@@ -17,7 +17,7 @@
 //!
 //! Exact (to rounding) on the returned grid for any input:
 //! - the ν-marginal `Σ_{p,q} W Δν_y Δν_x = |f[iy, ix]|²` (only the lag `(0, 0)` survives);
-//! - the ν_y-integrated slice `Σ_p W[iy, :, p, :] Δν_y` is the 1D WDF ([`crate::wdf::wdf`], same
+//! - the ν_y-integrated slice `Σ_p W[iy, :, p, :] Δν_y` is the 1D WDF ([`crate::wigner::wdf1d::wdf`], same
 //!   options) of the line slice `f[iy, :]`: `Σ_p e^{−j2πpm/M_y} = M_y δ_{m0}`,
 //!   `w_y[0] = 1`, and row `2iy` of `u` is the 1D upsampling of `f[iy, :]` exactly.
 //!
@@ -43,13 +43,15 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 use rustfft::FftDirection;
 
-use crate::buffers::caches_f64;
 use crate::error::{NlosError, Result};
-use crate::field::check_finite2;
-use crate::grid::{Grid1, Grid2};
-use crate::kernel::Kernel;
-use crate::wdf::{Layout, MAX_WDF_BYTES, Wdf, WdfAxes, WdfOptions, bin, layout, upsample2, wdf};
-use crate::wdf_ops::AXIS_REL_TOL;
+use crate::math::buffers::caches_f64;
+use crate::math::finite::check_finite2;
+use crate::propagation::grid::{Grid1, Grid2};
+use crate::propagation::kernel::Kernel;
+use crate::wigner::ops::AXIS_REL_TOL;
+use crate::wigner::wdf1d::{
+    Layout, MAX_WDF_BYTES, Wdf, WdfAxes, WdfOptions, bin, layout, upsample2, wdf,
+};
 
 const C0: Complex64 = Complex64::new(0.0, 0.0);
 
@@ -78,7 +80,7 @@ impl Default for Wdf2Options {
 }
 
 impl Wdf2Options {
-    /// The equivalent options of the 1D WDF ([`crate::wdf::wdf`]) along one axis.
+    /// The equivalent options of the 1D WDF ([`crate::wigner::wdf1d::wdf`]) along one axis.
     pub fn wdf1(&self) -> WdfOptions {
         WdfOptions {
             alias_free: self.alias_free,
@@ -487,7 +489,7 @@ pub fn wdf2_slice(
 /// The ν_y-integrated slice `Σ_p W[iy, :, p, :] Δν_y` of the 4D WDF at row `iy`, without the 4D
 /// array. The ν_y sum keeps only the y lag `m = 0` (`Σ_p e^{−j2πpm/M_y} = M_y δ_{m0}`,
 /// `w_y[0] = 1`), and the working row `s_y·iy` is exactly the 1D working signal of `f[iy, :]`,
-/// so this is computed as the 1D WDF of the line slice ([`crate::wdf::wdf`] with
+/// so this is computed as the 1D WDF of the line slice ([`crate::wigner::wdf1d::wdf`] with
 /// [`Wdf2Options::wdf1`]) — EQUATIONS.md section 2's identity, exact on the discrete grid.
 ///
 /// Errors: as [`wdf2_slice`] (without `p`).
@@ -648,7 +650,7 @@ fn estimate_kernel(n_o: usize, n_i: usize, lo: &Layout, li: &Layout) -> u64 {
 /// paper's `1/2π` belongs to ν in rad/m): from the sampled operator `h[(o, i)]`
 /// (`f_o[o] = Σ_i h[o, i] f_i[i]`, shape `(output.len(), input.len())`, e.g.
 /// [`sample_operator`]), the kernel `K` with `W_o = Σ K · W_i Δx Δν` between the default
-/// (alias-free, no lag window) discrete WDFs [`crate::wdf::wdf`] of `input` and `output`.
+/// (alias-free, no lag window) discrete WDFs [`crate::wigner::wdf1d::wdf`] of `input` and `output`.
 ///
 /// # Discretisation
 ///
@@ -664,7 +666,7 @@ fn estimate_kernel(n_o: usize, n_i: usize, lo: &Layout, li: &Layout) -> u64 {
 ///    `a + b` odd the centre falls between rows: `R[a, b] = Σ_i sinc((a+b)/2 − i) r_i[a−b]`, the
 ///    band-limited (sinc) interpolation along x of the lag product at fixed lag.
 /// 3. `R_o = h R h^H`, and the output WDF `W_o[o, p] = 2d_o Σ_m U_o R_o U_o^H[2o+m, 2o−m]
-///    e^{−j2πκ_p m/M_o}` (`U_o` the 2× band-limited upsampling of [`crate::wdf`]), exactly the
+///    e^{−j2πκ_p m/M_o}` (`U_o` the 2× band-limited upsampling of [`crate::wigner::wdf1d`]), exactly the
 ///    crate's WDF of `f_o = h f_i` when `R = f_i f_i^H`.
 ///
 /// Written out, `K[o,p,i,q] = (2d_o/Δx_i) Σ_{m_o} e^{−j2πκ_p m_o/M_o} Σ_{a,b} G[2o+m_o, a]
@@ -680,7 +682,7 @@ fn estimate_kernel(n_o: usize, n_i: usize, lo: &Layout, li: &Layout) -> u64 {
 /// inner half of the returned ν axis — and decay at the input window's ends (sinc truncation).
 /// Measured (`tests/tests/wdf2d.rs`, Gaussian σ = 2.5Δ on 32 samples, window ends at 6.4σ), max
 /// error / peak: 2.3e-9 for the identity operator, 3.8e-8 for the band-limited Fresnel
-/// propagator (and 1.6e-8 against [`crate::wdf_ops::fresnel_shear`]); relative L2 of the
+/// propagator (and 1.6e-8 against [`crate::wigner::ops::fresnel_shear`]); relative L2 of the
 /// ν-marginal against `|f ⊛ h|²` for the point-sampled RSD kernel: 1.9e-9 (z = 5λ), 1.2e-9
 /// (z = 10λ). A broadband random input is far off (0.15): the odd pairs are then not determined. An exact inverse for *every* input does not exist
 /// in a usable form: the map from `f f^H` to the alias-free WDF's returned rows is square

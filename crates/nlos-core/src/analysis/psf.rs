@@ -15,13 +15,13 @@ use ndarray::{Array2, ArrayView1, ArrayView2, Zip};
 use num_complex::Complex64;
 use rustfft::FftDirection;
 
-use crate::aperture::{Wall, open_extent};
-use crate::buffers::caches_f64;
+use crate::analysis::aperture::{Wall, open_extent};
+use crate::analysis::illumination::{Scaled, scaled_propagator};
 use crate::error::{NlosError, Result, finite, positive_finite};
-use crate::grid::Grid2;
-use crate::illumination::{Scaled, scaled_propagator};
-use crate::kernel::{Direction, Kernel, KernelKind};
-use crate::propagate::fast_len;
+use crate::math::buffers::caches_f64;
+use crate::propagation::grid::Grid2;
+use crate::propagation::kernel::{Direction, Kernel, KernelKind};
+use crate::propagation::propagate::fast_len;
 
 /// The far-field FWHM of `sinc²(D x/(λz))`, in units of `λz/D` (EQUATIONS.md section 3).
 pub const FRAUNHOFER_FWHM_FACTOR: f64 = 0.886;
@@ -98,7 +98,7 @@ impl PsfPlane {
 
     /// Targets at depth `target_depth_m`, focused at `focus_depth_m` with `conj(h)` of the model
     /// kernel `focus_kernel` (RSD, or Fresnel with `α(z) = e^{jkz}/z`, see
-    /// [`crate::illumination`]): the general slice of paper Eq. 20.
+    /// [`crate::analysis::illumination`]): the general slice of paper Eq. 20.
     pub(crate) fn with_focus(
         setup: &PsfSetup,
         target_depth_m: f64,

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use num_complex::Complex;
 use rustfft::{Fft, FftDirection, FftPlanner};
 
-use crate::precision::Real;
+use crate::math::precision::Real;
 
 /// Buffers kept per element type at most.
 const POOL_BUFFERS: usize = 8;

@@ -4,7 +4,7 @@
 use ndarray::Array2;
 
 use crate::error::{NlosError, Result, positive_finite};
-use crate::grid::Grid2;
+use crate::propagation::grid::Grid2;
 
 /// Glyph cell of the built-in font: 5 columns by 7 rows, row 0 at the top.
 const GLYPH_W: usize = 5;
@@ -136,7 +136,7 @@ impl LetterTarget {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::Grid1;
+    use crate::propagation::grid::Grid1;
 
     #[test]
     fn nlos_letters_cover_the_expected_fraction() {

@@ -34,7 +34,7 @@ pub trait Real: rustfft::FftNum + num_traits::Float + Send + Sync + std::fmt::Di
     /// Casts a whole buffer (no copy for f64; for f32 the f64 buffer goes back to the pool).
     fn vec_from_c64(v: Vec<Complex64>) -> Vec<Complex<Self>>;
     /// The process-wide FFT-plan cache and buffer pool of this type.
-    fn caches() -> &'static crate::buffers::Caches<Self>;
+    fn caches() -> &'static crate::math::buffers::Caches<Self>;
 }
 
 impl Real for f64 {
@@ -50,8 +50,8 @@ impl Real for f64 {
     fn vec_from_c64(v: Vec<Complex64>) -> Vec<Complex<Self>> {
         v
     }
-    fn caches() -> &'static crate::buffers::Caches<Self> {
-        crate::buffers::caches_f64()
+    fn caches() -> &'static crate::math::buffers::Caches<Self> {
+        crate::math::buffers::caches_f64()
     }
 }
 
@@ -71,10 +71,10 @@ impl Real for f32 {
         out.par_iter_mut()
             .zip(v.par_iter())
             .for_each(|(o, c)| *o = Self::from_c64(*c));
-        crate::buffers::caches_f64().give(v);
+        crate::math::buffers::caches_f64().give(v);
         out
     }
-    fn caches() -> &'static crate::buffers::Caches<Self> {
-        crate::buffers::caches_f32()
+    fn caches() -> &'static crate::math::buffers::Caches<Self> {
+        crate::math::buffers::caches_f32()
     }
 }
