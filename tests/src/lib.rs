@@ -1,5 +1,5 @@
 //! Shared helpers of the workspace-level accuracy tests: seeded random fields, error norms, and
-//! closed-form fields of EQUATIONS.md section 3.
+//! closed-form fields of docs/closed_forms.md §2.
 
 #![deny(missing_docs)]
 
@@ -75,7 +75,7 @@ pub fn csp_beam(rho2: f64, z: f64, z_r: f64, wavelength: f64) -> Complex64 {
 }
 
 /// Fresnel-diffracted field of a unit plane wave through the slit `[−a, a]` at `x`, distance `z`
-/// (EQUATIONS.md section 3), without the carrier `e^{jkz}`:
+/// (docs/closed_forms.md §2), without the carrier `e^{jkz}`:
 /// `{[C(s₂) − C(s₁)] + j[S(s₂) − S(s₁)]}/√(2j)`, `s₁,₂ = √(2/(λz))(∓a − x)`.
 pub fn fresnel_slit(x: f64, a: f64, z: f64, wavelength: f64) -> Complex64 {
     let s = (2.0 / (wavelength * z)).sqrt();

@@ -1,4 +1,4 @@
-//! Propagators against the closed forms of EQUATIONS.md section 3.
+//! Propagators against the closed forms of docs/closed_forms.md §2.
 
 use std::f64::consts::TAU;
 

@@ -1,4 +1,4 @@
-//! The paper's NLOS analysis (sections 3–4, EQUATIONS.md section 4): apertures, illumination,
+//! The paper's NLOS analysis (sections 3–4, docs/equations.md §4): apertures, illumination,
 //! PSF and lateral resolution, Fresnel focusing error and the Fig. 4 WDF maps, aperture coding
 //! and the spatial-sampling criterion.
 //!

@@ -1,4 +1,4 @@
-//! Transients, phasor field and reconstruction (EQUATIONS.md section 5, paper Eqs. 11–14):
+//! Transients, phasor field and reconstruction (docs/equations.md §5, paper Eqs. 11–14):
 //! synthetic point and letter targets through the analytic simulator and back.
 
 use ndarray::{Array2, Array3};
@@ -19,7 +19,7 @@ const WALL_SPACING_M: f64 = 0.02;
 /// Time axis: 5 mm of optical path per bin (16.7 ps), 512 bins (2.56 m).
 const BIN_M: f64 = 0.005;
 const NT: usize = 512;
-/// Virtual pulse: λ_c = 6 cm = 3 Δ (EQUATIONS.md: λ_c ≥ 2–3 Δ), 4 cycles.
+/// Virtual pulse: λ_c = 6 cm = 3 Δ (docs/equations.md §5.2: λ_c ≥ 2–3 Δ), 4 cycles.
 const LAMBDA_C_M: f64 = 0.06;
 const CYCLES: f64 = 4.0;
 /// Depth sampling of the test volumes (m).

@@ -1,5 +1,5 @@
-//! The Wigner Distribution Function against the closed forms and identities of EQUATIONS.md
-//! section 2.
+//! The Wigner Distribution Function against the closed forms and identities of docs/closed_forms.md
+//! §1.
 
 use std::f64::consts::{PI, TAU};
 

@@ -1,5 +1,5 @@
 //! WDFs of 2D fields (4D arrays, slices) and the general WDF-domain kernel of paper Eqs. 3–4,
-//! against the closed forms and identities of EQUATIONS.md section 2 and the spatial propagators.
+//! against the closed forms and identities of docs/closed_forms.md §1 and the spatial propagators.
 
 use std::f64::consts::PI;
 

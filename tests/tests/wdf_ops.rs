@@ -1,4 +1,4 @@
-//! WDF-domain operators (paper Eqs. 8, 9, 17; EQUATIONS.md section 2) against the spatial
+//! WDF-domain operators (paper Eqs. 8, 9, 17; docs/equations.md §2.8) against the spatial
 //! propagators and closed forms.
 
 use std::f64::consts::PI;

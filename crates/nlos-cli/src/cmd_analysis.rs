@@ -489,7 +489,7 @@ pub(crate) fn fraunhofer(
     d: (f64, f64),
     fwhm: (Option<f64>, Option<f64>),
 ) -> Fraunhofer {
-    // EQUATIONS.md section 3: FWHM of sinc²(D x/(λz)).
+    // docs/closed_forms.md §2: FWHM of sinc²(D x/(λz)).
     let fx = FRAUNHOFER_FWHM_FACTOR * lambda * z / d.0;
     let fy = FRAUNHOFER_FWHM_FACTOR * lambda * z / d.1;
     Fraunhofer {

@@ -1,5 +1,5 @@
 //! `nlos simulate`, `nlos reconstruct`, `nlos info`: time-resolved captures in and out, and
-//! their phasor-field reconstruction (paper Eqs. 11–14, EQUATIONS.md section 5).
+//! their phasor-field reconstruction (paper Eqs. 11–14, docs/equations.md §5).
 //!
 //! Every command checks its flags before reading anything, estimates memory before large
 //! allocations (refusing above `--max-memory`, default 75 % of the RAM in `/proc/meminfo`), and

@@ -1,5 +1,5 @@
 //! `nlos demo`: the README's main job. Simulates the built-in "NLOS" letters behind a corner
-//! (confocal capture, EQUATIONS.md section 5), reconstructs it with the phasor-field fast path
+//! (confocal capture, docs/equations.md §5), reconstructs it with the phasor-field fast path
 //! (paper Eq. 14), writes the volume, its maximum-intensity projection and a JSON report, and
 //! compares the result with the truth (peak depth, MIP correlation with the true albedo). Then
 //! it runs the propagator check of the earlier demo: a complex-source-point beam propagated by
@@ -57,7 +57,7 @@ const BIN_M: f64 = 0.005;
 const LETTERS_WIDTH_M: f64 = 0.6;
 const LETTERS_HEIGHT_M: f64 = 0.26;
 const LETTERS_Z_M: f64 = 0.5;
-/// Virtual pulse: λ_c = 6 cm ≈ 3.8 wall spacings (EQUATIONS.md: λ_c ≥ 2–3 Δ), 4 cycles.
+/// Virtual pulse: λ_c = 6 cm ≈ 3.8 wall spacings (docs/equations.md §5.2: λ_c ≥ 2–3 Δ), 4 cycles.
 const LAMBDA_C_M: f64 = 0.06;
 const CYCLES: f64 = 4.0;
 /// Depths of the volume (m).

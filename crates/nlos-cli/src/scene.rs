@@ -1,4 +1,4 @@
-//! Built-in scenes with closed-form fields, for the demo (EQUATIONS.md section 3, closed forms).
+//! Built-in scenes with closed-form fields, for the demo (docs/closed_forms.md §2).
 
 use std::f64::consts::{PI, TAU};
 

@@ -25,12 +25,6 @@ const DEMO_REL: f64 = 1e-8;
 // ---------------------------------------------------------------------------------------------
 // Helpers
 
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
-}
-
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }

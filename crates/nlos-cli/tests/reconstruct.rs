@@ -42,12 +42,6 @@ const WALL_SIZE_M: f64 = 0.62;
 const WALL_SPACING_M: f64 = WALL_SIZE_M / 31.0;
 const DEPTH_STEP_M: f64 = 0.02;
 
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
-}
-
 fn stdout(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }

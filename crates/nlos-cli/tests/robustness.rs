@@ -13,12 +13,6 @@ mod common;
 
 use common::*;
 
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
-}
-
 /// Exit status 2 (bad input), no panic, every needle in the message.
 fn assert_bad_input(o: &Output, needles: &[&str]) {
     let e = stderr(o);

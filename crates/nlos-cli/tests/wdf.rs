@@ -14,12 +14,6 @@ mod common;
 use common::npy;
 use common::*;
 
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
-}
-
 fn write_f64(path: &Path, a: &ArrayD<f64>) {
     npy::write_f64(path, &a.view()).unwrap();
 }
@@ -133,7 +127,7 @@ fn gaussian_end_to_end_meets_the_closed_form() {
     assert!(f64_of(&r, "nu_marginal_rel_error") < 1e-12, "{r}");
     assert!(f64_of(&r, "x_marginal_rel_error") < 1e-10, "{r}");
 
-    // EQUATIONS.md §2: W = 2s√π e^{−x²/s²} e^{−4π²s²ν²} for f = e^{−x²/(2s²)}.
+    // docs/closed_forms.md §1: W = 2s√π e^{−x²/s²} e^{−4π²s²ν²} for f = e^{−x²/(2s²)}.
     let closed = |x: f64, nu: f64| {
         2.0 * SIGMA
             * PI.sqrt()

@@ -4,7 +4,7 @@
 //! Function analysis, after Liu & Velten, "The role of Wigner Distribution Function in
 //! Non-Line-of-Sight Imaging".
 //!
-//! Conventions (see `EQUATIONS.md` of the design notes): SI units (metres, seconds), spatial
+//! Conventions (see `docs/conventions.md`): SI units (metres, seconds), spatial
 //! frequency `ν` in cycles per metre, forward kernel `e^{+jkr}/r`, centred grids
 //! `x_j = c + (j − (n−1)/2)·Δ`, 2D arrays of shape `(ny, nx)` with x along the last axis.
 //!

@@ -1,13 +1,18 @@
 //! # nlos-gpu
 //!
-//! The GPU backend of nlos: the same Rayleigh–Sommerfeld convolution as `nlos-core`'s FFT path,
-//! as WGSL compute shaders (`shaders/` at the workspace root) on wgpu, tested under Mesa's
-//! lavapipe software Vulkan driver.
+//! Placeholder for the GPU backend of nlos. **Nothing is implemented yet**: this crate has no
+//! wgpu dependency and no shaders (`shaders/` at the workspace root holds only its README),
+//! `nlos-core` has no backend trait for it to implement yet, and the `nlos` tool does not depend
+//! on it: every computation runs on the CPU.
 //!
-//! **Status:** not implemented yet. This crate only reserves the name and the layout; it will
-//! implement `nlos-core`'s backend trait in the GPU issue. Until then every call reports that the
-//! GPU backend is unavailable, so that a `--backend gpu` request fails loudly instead of silently
-//! running on the CPU.
+//! Today [`availability`] always returns `Err` with the reason [`UNAVAILABLE`], so that a caller
+//! asking for the GPU gets an error, never a silent CPU fallback.
+//!
+//! Planned (the GPU issue): `nlos-core`'s RSD convolution (the FFT path) and the reconstruction
+//! built on it as WGSL compute shaders on wgpu, each tested against the CPU path with a stated
+//! metric, in CI under Mesa's lavapipe. The precision rule of `docs/accuracy.md` §4 applies:
+//! WGSL f32 `sin`/`cos` are accurate only on [−π, π], so phases are evaluated in f64 and
+//! reduced first.
 
 #![deny(missing_docs)]
 

@@ -13,8 +13,15 @@ use serde_json::Value;
 
 pub use nlos_cli::npy;
 
-/// A fresh directory under the system temp dir, removed on drop.
+/// A fresh, empty directory under the system temp dir (`nlos-cli-test-{pid}-{n}-{name}`),
+/// removed with its contents on drop.
 pub struct TempDir(pub PathBuf);
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
 
 impl TempDir {
     pub fn new(name: &str) -> Self {

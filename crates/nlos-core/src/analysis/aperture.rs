@@ -1,7 +1,7 @@
 //! Relay-wall apertures T(x, y) (paper Eq. 15 and section 4.1).
 //!
-//! A [`Wall`] is the sampling grid of the relay wall (positions in metres, EQUATIONS.md
-//! section 1 conventions) together with an [`Aperture`], the real, non-negative weight of every
+//! A [`Wall`] is the sampling grid of the relay wall (positions in metres, docs/conventions.md
+//! §3–4 conventions) together with an [`Aperture`], the real, non-negative weight of every
 //! wall sample: 1 where the wall is scanned, 0 where it is not (or any weight ≥ 0 for
 //! [`Aperture::Weights`]). Shapes are placed in the wall's absolute coordinates (the origin is the
 //! usual wall centre).

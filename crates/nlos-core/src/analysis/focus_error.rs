@@ -1,4 +1,4 @@
-//! Fresnel focusing error (paper Eq. 20, EQUATIONS.md section 4) and the WDF error maps of paper
+//! Fresnel focusing error (paper Eq. 20, docs/equations.md §4.4) and the WDF error maps of paper
 //! Fig. 4.
 //!
 //! - [`focus_error`]: `E = (T · u(x_t, y_t) · h_{z_t}(· − x_t, · − y_t)) ⊛ conj(h^Fre_z)` on a

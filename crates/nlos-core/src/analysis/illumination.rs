@@ -1,5 +1,5 @@
 //! Confocal and non-confocal illumination of the target plane and the captured field (paper
-//! Eqs. 18–19, EQUATIONS.md section 4), at one wavelength:
+//! Eqs. 18–19, docs/equations.md §4.2), at one wavelength:
 //!
 //! - illumination at the target plane (paper Eq. 18): confocal `u_con = (T e^{jφ}) ⊛ h_z`,
 //!   non-confocal from the wall point `(x_i, y_i)`: `u_ncon = h_z(x − x_i, y − y_i)`;

@@ -1,5 +1,5 @@
 //! Point-spread function and lateral resolution of a finite relay wall (paper Eq. 16,
-//! EQUATIONS.md section 4):
+//! docs/equations.md §4.3):
 //! `PSF(x_t, y_t, z, ω) = |(T · h_z(· − x_t, · − y_t)) ⊛ h*_z|²` over an output window at depth z
 //! (default: the wall's grid, i.e. the wall's extent at the target's depth with the same spacing),
 //! with `h_z = e^{jkr}/r` the paper's RSD kernel.
@@ -23,7 +23,7 @@ use crate::propagation::grid::Grid2;
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
 use crate::propagation::propagate::fast_len;
 
-/// The far-field FWHM of `sinc²(D x/(λz))`, in units of `λz/D` (EQUATIONS.md section 3).
+/// The far-field FWHM of `sinc²(D x/(λz))`, in units of `λz/D` (docs/closed_forms.md §2).
 pub const FRAUNHOFER_FWHM_FACTOR: f64 = 0.886;
 /// Power threshold (fraction of the maximum on the `ν_y = 0` line) of
 /// [`Bandwidth::nu_x_half_width_cycles_per_m`].

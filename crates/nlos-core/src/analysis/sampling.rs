@@ -1,4 +1,4 @@
-//! Spatial-sampling criterion (paper section 4.2, Eq. 21, EQUATIONS.md section 4).
+//! Spatial-sampling criterion (paper section 4.2, Eq. 21, docs/equations.md §4.6).
 //!
 //! For a planar target f at depth Z, the captured field `p_o = T · ((u f) ⊛ h_Z)` (paper Eqs.
 //! 19, 21) is simulated on a wall grid fine enough to carry it (`Δ ≤ λ/4` keeps its whole

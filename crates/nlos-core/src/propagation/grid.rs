@@ -1,4 +1,4 @@
-//! Sampling grids (EQUATIONS.md section 1): `x_j = c + (j − (n−1)/2)·Δ`, centred on `c`.
+//! Sampling grids (docs/conventions.md §3): `x_j = c + (j − (n−1)/2)·Δ`, centred on `c`.
 
 use crate::error::{NlosError, Result, finite, positive_finite};
 

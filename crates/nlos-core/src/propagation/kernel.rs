@@ -1,4 +1,4 @@
-//! Propagation kernels between parallel planes a distance `z` apart (EQUATIONS.md section 3).
+//! Propagation kernels between parallel planes a distance `z` apart (docs/equations.md §3.1).
 //!
 //! | kind | 2D kernel `h(x, y)` | 2D transfer function `H(νx, νy)` |
 //! |---|---|---|

@@ -1,4 +1,4 @@
-//! Propagation of a complex field between parallel planes (EQUATIONS.md section 3).
+//! Propagation of a complex field between parallel planes (docs/equations.md §3).
 //!
 //! Plan, then execute: [`Plan::new_1d`] / [`Plan::new_2d`] resolve the method, kernel sampling,
 //! padding and precision and compute the sampling diagnostics; the plan is a plain value that can

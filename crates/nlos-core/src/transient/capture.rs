@@ -1,5 +1,5 @@
 //! Time-resolved captures g(s, t): geometry, validation, binning, and an analytic simulator
-//! (EQUATIONS.md section 5).
+//! (docs/equations.md §5.1).
 //!
 //! A [`Transient`] holds photon counts `g(s, t)` of shape `(ny, nx, nt)`: element `[i, j, b]` is
 //! the count at wall point `(x_j, y_i, 0)` (the wall is the plane z = 0, the hidden scene at
@@ -425,7 +425,7 @@ pub const MAX_SIM_BYTES: u64 = 1 << 34;
 /// Jitter kernels are truncated at this many standard deviations (tail mass 6e-5).
 const JITTER_SIGMAS: f64 = 4.0;
 
-/// Analytic transient of `scene` seen from the wall points of `grid` (EQUATIONS.md section 5):
+/// Analytic transient of `scene` seen from the wall points of `grid` (docs/equations.md §5.1):
 /// each scatterer X adds `albedo × falloff` at path `2|X − s|` (confocal) or
 /// `|X − l| + |X − s|` (non-confocal), split between the two nearest bin centres by linear
 /// interpolation (so the count-weighted mean path is exact to round-off, the sub-bin accuracy).

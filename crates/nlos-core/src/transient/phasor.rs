@@ -1,4 +1,4 @@
-//! Phasor-field virtual illumination (paper Eq. 11, EQUATIONS.md section 5): the pulse, its
+//! Phasor-field virtual illumination (paper Eq. 11, docs/equations.md §5.2): the pulse, its
 //! spectrum, the kept frequency bins, and the phasor field `P(s, ω)` of a capture.
 //!
 //! Time is measured in metres of optical path throughout (`t` in m, temporal frequency `f` in
@@ -7,7 +7,7 @@
 //! Sign convention: the temporal transform is the FFT's `G(f) = Σ_n g(t_n) e^{−j2πf t_n}`, so a
 //! return at path `τ` carries the phase `e^{−j2πfτ}` (the conjugate of the forward kernel
 //! `e^{+jkr}`). Reconstruction therefore focuses with the forward kernel `e^{+jkr}`: this is
-//! EQUATIONS.md's `P ⊛ h*` applied to `conj(P)`, and yields the same intensity `|U|²`.
+//! docs/equations.md §5.3's `P ⊛ h*` applied to `conj(P)`, and yields the same intensity `|U|²`.
 
 use std::fmt;
 

@@ -1,4 +1,4 @@
-//! Phasor-field reconstruction of time-resolved captures (paper Eq. 14, EQUATIONS.md section 5).
+//! Phasor-field reconstruction of time-resolved captures (paper Eq. 14, docs/equations.md §5.3).
 //!
 //! Plan, then execute: [`ReconstructionPlan::new`] checks the inputs, chooses the method, sizes
 //! the padding and estimates the memory before anything large is allocated (refusing with
@@ -6,11 +6,11 @@
 //!
 //! The phasor field `P(s, f)` of [`crate::transient::phasor`] carries `e^{−j2πfτ}` for a return at path `τ`
 //! (FFT sign), so focusing uses the forward kernels `e^{+jkr}` (module docs of `phasor`); the
-//! intensity `|U|²` is the same as with EQUATIONS.md's `conj(P) ⊛ h*`. Methods:
+//! intensity `|U|²` is the same as with docs/equations.md §5.3's `conj(P) ⊛ h*`. Methods:
 //!
 //! - [`Method::ConfocalFast`]: one-way propagation at half speed, `e^{jKr}/r` with `K = 2k` (the
 //!   RSD kernel at wavelength `λ/2`), through its analytic transfer function
-//!   `H = j e^{j2πqz}/q`, `q = √((2f)² − ν²)` (EQUATIONS.md section 3). Because the inverse FFT
+//!   `H = j e^{j2πqz}/q`, `q = √((2f)² − ν²)` (docs/equations.md §5.4). Because the inverse FFT
 //!   is linear the kept frequencies are summed in the spectral domain: one inverse 2D FFT per
 //!   depth. The phase `e^{j2πq z}` is stepped in z by a complex multiply and re-seeded in f64
 //!   every [`RESEED_INTERVAL`] depths. Evanescent components (`ν ≥ 2f`) are dropped, and so are
@@ -24,7 +24,7 @@
 //!   the sampling).
 //! - [`Method::NonConfocal`]: one fixed laser spot `l`. Per voxel `v` and frequency,
 //!   `U(v) = Σ_f e^{+j2πf|v − l|} · [P_f ⊛ e^{jkr}/r](v)`: the laser-to-voxel leg is applied as
-//!   its exact phase (EQUATIONS.md's illumination phase `e^{−jk|v−l|}` in the conjugate
+//!   its exact phase (docs/equations.md §5.6: illumination phase `e^{−jk|v−l|}` in the conjugate
 //!   convention) without its `1/|v − l|` amplitude, and the voxel-to-wall leg is the one-way RSD
 //!   kernel at wavelength `λ` (same transfer function, stepping and band limit as the fast
 //!   path). The approximation is radiometric only: both legs' `1/r` amplitudes are not inverted.
@@ -760,7 +760,7 @@ impl Lane {
                     continue;
                 }
                 let i = kx * npy + ky;
-                // RSD transfer function j e^{j2πqz}/q (EQUATIONS.md section 3), shifted to the
+                // RSD transfer function j e^{j2πqz}/q (docs/equations.md §5.4), shifted to the
                 // output window's origin.
                 let s = Complex64::new(0.0, 1.0 / q)
                     * cis_turns(nux * geo.shift.0 + nuy * geo.shift.1)

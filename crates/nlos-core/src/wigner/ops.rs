@@ -1,4 +1,4 @@
-//! WDF-domain operators (EQUATIONS.md section 2; paper Eqs. 8, 9, 17) on discrete 1D WDFs
+//! WDF-domain operators (docs/equations.md §2.8; paper Eqs. 8, 9, 17) on discrete 1D WDFs
 //! ([`Wdf`], x in metres, ν in cycles per metre):
 //!
 //! - [`fresnel_shear`] (Eq. 9): Fresnel propagation over `z` is the shear

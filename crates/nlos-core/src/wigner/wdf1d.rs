@@ -1,4 +1,4 @@
-//! The Wigner Distribution Function (WDF) of 1D complex signals (EQUATIONS.md section 2, paper
+//! The Wigner Distribution Function (WDF) of 1D complex signals (docs/equations.md §2, paper
 //! Eq. 2), with x in metres and ν in cycles per metre:
 //! `W_f(x, ν) = ∫ f(x+τ/2) f*(x−τ/2) e^{−j2πντ} dτ`.
 //!

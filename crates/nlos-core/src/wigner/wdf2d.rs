@@ -1,5 +1,5 @@
-//! WDFs of 2D fields and the general WDF-domain kernel of paper Eqs. 3–4 (EQUATIONS.md
-//! section 2), with x, y in metres and ν in cycles per metre.
+//! WDFs of 2D fields and the general WDF-domain kernel of paper Eqs. 3–4 (docs/equations.md
+//! §2.7, §2.9), with x, y in metres and ν in cycles per metre.
 //!
 //! # 4D WDF of a 2D field
 //!
@@ -158,7 +158,7 @@ impl Wdf4 {
     }
 
     /// The ν_y-integrated slice `Σ_p W[iy, :, p, :] Δν_y` at row `iy`, a 1D [`Wdf`] on the x axes;
-    /// it equals the 1D WDF of the line slice `f[iy, :]` (EQUATIONS.md section 2; see the module
+    /// it equals the 1D WDF of the line slice `f[iy, :]` (docs/equations.md §2.7; see the module
     /// docs).
     ///
     /// Errors: [`NlosError::InvalidParameter`] when `iy` is out of range.
@@ -490,7 +490,7 @@ pub fn wdf2_slice(
 /// array. The ν_y sum keeps only the y lag `m = 0` (`Σ_p e^{−j2πpm/M_y} = M_y δ_{m0}`,
 /// `w_y[0] = 1`), and the working row `s_y·iy` is exactly the 1D working signal of `f[iy, :]`,
 /// so this is computed as the 1D WDF of the line slice ([`crate::wigner::wdf1d::wdf`] with
-/// [`Wdf2Options::wdf1`]) — EQUATIONS.md section 2's identity, exact on the discrete grid.
+/// [`Wdf2Options::wdf1`]) — docs/equations.md §2.7's identity, exact on the discrete grid.
 ///
 /// Errors: as [`wdf2_slice`] (without `p`).
 pub fn wdf2_nu_y_integrated(
