@@ -59,31 +59,17 @@ pub fn rel_l2<'a>(
     (num / den).sqrt()
 }
 
-/// Complex-source-point beam `e^{jkR_c}/R_c`, `R_c = √(ρ² + q²)`, `q = z − j z_R`, an exact
-/// Helmholtz solution, up to the constant factor `e^{−k z_R}` (evaluated stably as
-/// `e^{jkz} e^{jkρ²/(R_c+q)}/R_c`). The branch of `R_c` has `Im R_c ≤ 0`, the principal value for
-/// `z > 0` and its limit at `z = 0`.
+/// Complex-source-point beam `e^{jkR_c}/R_c` at squared transverse distance `rho2` and axial
+/// position `z` ([`nlos_core::closed_forms::CspBeam::field`]).
 pub fn csp_beam(rho2: f64, z: f64, z_r: f64, wavelength: f64) -> Complex64 {
-    let k = std::f64::consts::TAU / wavelength;
-    let q = Complex64::new(z, -z_r);
-    let mut rc = (Complex64::new(rho2, 0.0) + q * q).sqrt();
-    if rc.im > 0.0 {
-        rc = -rc;
+    nlos_core::closed_forms::CspBeam {
+        wavelength_m: wavelength,
+        rayleigh_range_m: z_r,
     }
-    let phase = Complex64::new(0.0, k * z).exp() * (Complex64::new(0.0, k) * rho2 / (rc + q)).exp();
-    phase / rc
+    .field(rho2, z)
 }
 
-/// Fresnel-diffracted field of a unit plane wave through the slit `[−a, a]` at `x`, distance `z`
-/// (docs/closed_forms.md §2), without the carrier `e^{jkz}`:
-/// `{[C(s₂) − C(s₁)] + j[S(s₂) − S(s₁)]}/√(2j)`, `s₁,₂ = √(2/(λz))(∓a − x)`.
-pub fn fresnel_slit(x: f64, a: f64, z: f64, wavelength: f64) -> Complex64 {
-    let s = (2.0 / (wavelength * z)).sqrt();
-    let (c1, s1) = nlos_core::math::special::fresnel_cs(s * (-a - x));
-    let (c2, s2) = nlos_core::math::special::fresnel_cs(s * (a - x));
-    let sqrt2j = Complex64::new(1.0, 1.0); // √(2j) = 1 + j
-    Complex64::new(c2 - c1, s2 - s1) / sqrt2j
-}
+pub use nlos_core::closed_forms::fresnel_slit;
 
 /// Largest absolute difference over the largest magnitude of `b`: `max|a − b| / max|b|`.
 pub fn max_rel<S1, S2, D>(a: &ArrayBase<S1, D>, b: &ArrayBase<S2, D>) -> f64

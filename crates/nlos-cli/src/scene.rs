@@ -1,58 +1,9 @@
-//! Built-in scenes with closed-form fields, for the demo (docs/closed_forms.md §2).
+//! Built-in scenes with closed-form fields, for the demo (docs/closed_forms.md §2): the beam
+//! itself is [`nlos_core::closed_forms::CspBeam`].
 
-use std::f64::consts::{PI, TAU};
+pub use nlos_core::closed_forms::CspBeam;
 
-use ndarray::Array2;
-use nlos_core::{Complex64, Grid2};
-use serde::Serialize;
-
-/// The complex-source-point (CSP) beam `U(ρ, z) = e^{jkR_c}/R_c`, `R_c = √(ρ² + q²)`,
-/// `q = z − j z_R`: an exact Helmholtz solution whose paraxial limit is the Gaussian beam of
-/// Rayleigh range `z_R`. All lengths in metres.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct CspBeam {
-    /// Wavelength λ (m).
-    pub wavelength_m: f64,
-    /// Rayleigh range z_R (m).
-    pub rayleigh_range_m: f64,
-}
-
-impl CspBeam {
-    /// Wavenumber `k = 2π/λ` (rad/m).
-    pub fn k(&self) -> f64 {
-        TAU / self.wavelength_m
-    }
-
-    /// Waist radius `w₀ = √(z_R λ/π)` (m) of the paraxial (Gaussian) limit.
-    pub fn waist_m(&self) -> f64 {
-        (self.rayleigh_range_m * self.wavelength_m / PI).sqrt()
-    }
-
-    /// The field at squared transverse distance `rho2` (m²) and axial position `z` (m), up to the
-    /// constant factor `e^{−k z_R}`: evaluated as `e^{jkz} e^{jkρ²/(R_c+q)}/R_c`, since
-    /// `R_c − q = ρ²/(R_c + q)` and `e^{jkq} = e^{jkz} e^{k z_R}` would overflow. The branch of
-    /// `R_c` has `Im R_c ≤ 0`: the principal root for `z > 0` and its limit at `z = 0⁺`.
-    /// Singular (infinite) only on the ring `ρ = z_R` of the plane `z = 0`.
-    pub fn field(&self, rho2: f64, z: f64) -> Complex64 {
-        let k = self.k();
-        let q = Complex64::new(z, -self.rayleigh_range_m);
-        let mut rc = (Complex64::new(rho2, 0.0) + q * q).sqrt();
-        if rc.im > 0.0 {
-            rc = -rc;
-        }
-        let carrier = Complex64::new(0.0, k * z).exp();
-        let excess = (Complex64::new(0.0, k * rho2) / (rc + q)).exp();
-        carrier * excess / rc
-    }
-
-    /// The field sampled on `grid` (shape `(ny, nx)`) in the plane at `z` (m).
-    pub fn sample(&self, grid: &Grid2, z: f64) -> Array2<Complex64> {
-        let (xs, ys) = (grid.x.coords(), grid.y.coords());
-        Array2::from_shape_fn(grid.shape(), |(i, j)| {
-            self.field(xs[j] * xs[j] + ys[i] * ys[i], z)
-        })
-    }
-}
+use nlos_core::Complex64;
 
 /// Relative L2 error `‖a − b‖/‖b‖` over the samples where `keep(|b|)` holds; NaN when the
 /// reference there is zero or empty.

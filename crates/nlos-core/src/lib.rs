@@ -16,11 +16,13 @@
 //!   resolution, Fresnel focusing error, sampling criterion, targets);
 //! - [`transient`]: time-resolved captures, the phasor field and its reconstruction;
 //! - [`math`]: special functions, the `Real` trait, the FFT-plan cache;
+//! - [`closed_forms`]: exact fields the tests, benchmarks and demo compare against;
 //! - [`error`]: typed errors.
 
 #![deny(missing_docs)]
 
 pub mod analysis;
+pub mod closed_forms;
 pub mod error;
 pub mod math;
 pub mod propagation;
@@ -34,3 +36,8 @@ pub use propagation::{
     AxisDiagnostics, Diagnostics, Direction, Grid1, Grid2, Kernel, KernelKind, Method, Options,
     Plan, Propagator, Sampling, Warning,
 };
+
+/// The README's library example, compiled and run as a doc-test.
+#[doc = include_str!("../../../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -1,8 +1,14 @@
 //! Process-wide caches that make repeated propagations cheap: FFT plans per length and direction
 //! (re-planning per call was measured 2–2.5x slower), and a small pool of large work buffers (a
 //! fresh multi-megabyte allocation costs a page fault per 4 KiB on first touch).
+//!
+//! Both are bounded, and an embedder can shrink or empty them: [`Caches::set_pool_limit_bytes`]
+//! (default [`DEFAULT_POOL_BYTES`] per element type), [`Caches::release`], or [`release_all`]
+//! for the two process-wide caches. At most [`MAX_PLANS`] FFT plans are kept per element type;
+//! beyond that the cache starts afresh (plans are rebuilt on demand, results do not change).
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use num_complex::Complex;
@@ -12,8 +18,10 @@ use crate::math::precision::Real;
 
 /// Buffers kept per element type at most.
 const POOL_BUFFERS: usize = 8;
-/// Bytes kept per element type at most.
-const POOL_BYTES: usize = 1 << 31;
+/// Default bound on the bytes of pooled buffers per element type: 1 GiB.
+pub const DEFAULT_POOL_BYTES: usize = 1 << 30;
+/// FFT plans kept per element type at most.
+pub const MAX_PLANS: usize = 256;
 
 /// FFT plans by (length, forward?).
 type PlanMap<T> = HashMap<(usize, bool), Arc<dyn Fft<T>>>;
@@ -23,6 +31,7 @@ pub struct Caches<T: Real> {
     planner: Mutex<FftPlanner<T>>,
     plans: Mutex<PlanMap<T>>,
     pool: Mutex<Vec<Vec<Complex<T>>>>,
+    pool_limit: AtomicUsize,
 }
 
 impl<T: Real> std::fmt::Debug for Caches<T> {
@@ -38,6 +47,67 @@ impl<T: Real> Caches<T> {
             planner: Mutex::new(FftPlanner::new()),
             plans: Mutex::new(HashMap::new()),
             pool: Mutex::new(Vec::new()),
+            pool_limit: AtomicUsize::new(DEFAULT_POOL_BYTES),
+        }
+    }
+
+    /// Bounds the bytes of pooled buffers (0 disables pooling) and trims the pool to it now.
+    pub fn set_pool_limit_bytes(&self, bytes: usize) {
+        self.pool_limit.store(bytes, Ordering::Relaxed);
+        if let Ok(mut pool) = self.pool.lock() {
+            Self::trim(&mut pool, bytes);
+        }
+    }
+
+    /// The current bound on pooled bytes.
+    pub fn pool_limit_bytes(&self) -> usize {
+        self.pool_limit.load(Ordering::Relaxed)
+    }
+
+    /// Bytes held by pooled buffers now.
+    pub fn pooled_bytes(&self) -> usize {
+        let elem = std::mem::size_of::<Complex<T>>();
+        self.pool
+            .lock()
+            .map(|p| p.iter().map(|b| b.capacity() * elem).sum())
+            .unwrap_or(0)
+    }
+
+    /// FFT plans cached now.
+    pub fn plan_count(&self) -> usize {
+        self.plans.lock().map(|m| m.len()).unwrap_or(0)
+    }
+
+    /// Frees every pooled buffer and cached plan (plans in use elsewhere stay alive until their
+    /// last user drops them). Later calls plan and allocate afresh.
+    pub fn release(&self) {
+        if let Ok(mut pool) = self.pool.lock() {
+            *pool = Vec::new();
+        }
+        if let Ok(mut m) = self.plans.lock() {
+            *m = HashMap::new();
+        }
+        if let Ok(mut p) = self.planner.lock() {
+            *p = FftPlanner::new();
+        }
+    }
+
+    /// Drops buffers (smallest first: large ones are the expensive ones to refault) until the
+    /// pool holds at most [`POOL_BUFFERS`] buffers and `limit` bytes.
+    fn trim(pool: &mut Vec<Vec<Complex<T>>>, limit: usize) {
+        let elem = std::mem::size_of::<Complex<T>>();
+        while pool.len() > POOL_BUFFERS
+            || pool.iter().map(|b| b.capacity() * elem).sum::<usize>() > limit
+        {
+            let Some(smallest) = pool
+                .iter()
+                .enumerate()
+                .min_by_key(|(_, b)| b.capacity())
+                .map(|(i, _)| i)
+            else {
+                break;
+            };
+            pool.swap_remove(smallest);
         }
     }
 
@@ -52,6 +122,9 @@ impl<T: Real> Caches<T> {
             Err(_) => FftPlanner::new().plan_fft(len, direction),
         };
         if let Ok(mut m) = self.plans.lock() {
+            if m.len() >= MAX_PLANS {
+                m.clear();
+            }
             m.insert(key, Arc::clone(&plan));
         }
         plan
@@ -84,21 +157,13 @@ impl<T: Real> Caches<T> {
         if buf.capacity() == 0 {
             return;
         }
+        let limit = self.pool_limit_bytes();
+        if buf.capacity() * std::mem::size_of::<Complex<T>>() > limit {
+            return;
+        }
         if let Ok(mut pool) = self.pool.lock() {
             pool.push(buf);
-            let elem = std::mem::size_of::<Complex<T>>();
-            while pool.len() > POOL_BUFFERS
-                || pool.iter().map(|b| b.capacity() * elem).sum::<usize>() > POOL_BYTES
-            {
-                // Drop the smallest: large buffers are the expensive ones to refault.
-                let smallest = pool
-                    .iter()
-                    .enumerate()
-                    .min_by_key(|(_, b)| b.capacity())
-                    .map(|(i, _)| i)
-                    .unwrap_or(0);
-                pool.swap_remove(smallest);
-            }
+            Self::trim(&mut pool, limit);
         }
     }
 }
@@ -119,6 +184,13 @@ pub fn caches_f64() -> &'static Caches<f64> {
 pub fn caches_f32() -> &'static Caches<f32> {
     static C: OnceLock<Caches<f32>> = OnceLock::new();
     C.get_or_init(Caches::new)
+}
+
+/// Frees the pooled buffers and cached plans of both process-wide caches
+/// ([`Caches::release`]).
+pub fn release_all() {
+    caches_f64().release();
+    caches_f32().release();
 }
 
 #[cfg(test)]
@@ -143,5 +215,35 @@ mod tests {
             c.give(vec![Complex::new(0.0, 0.0); 16]);
         }
         assert!(c.pool.lock().unwrap().len() <= POOL_BUFFERS);
+    }
+
+    #[test]
+    fn pool_is_bounded_and_releasable() {
+        let c = Caches::<f64>::new();
+        assert_eq!(c.pool_limit_bytes(), DEFAULT_POOL_BYTES);
+        // 4 buffers of 1 MiB (16 B per complex f64), limit 2.5 MiB: the two smallest dropped.
+        c.set_pool_limit_bytes(5 << 19);
+        for k in 0..4 {
+            c.give(vec![Complex::new(0.0, 0.0); (1 << 16) + k]);
+        }
+        assert!(c.pooled_bytes() <= 5 << 19, "{}", c.pooled_bytes());
+        assert_eq!(c.pool.lock().unwrap().len(), 2);
+        // A buffer above the limit is not kept at all.
+        c.give(vec![Complex::new(0.0, 0.0); 1 << 20]);
+        assert_eq!(c.pool.lock().unwrap().len(), 2);
+        c.set_pool_limit_bytes(0);
+        assert_eq!(c.pooled_bytes(), 0);
+        c.set_pool_limit_bytes(DEFAULT_POOL_BYTES);
+        c.give(vec![Complex::new(0.0, 0.0); 64]);
+        let _ = c.fft(64, FftDirection::Forward);
+        assert_eq!(c.plan_count(), 1);
+        c.release();
+        assert_eq!((c.pooled_bytes(), c.plan_count()), (0, 0));
+        // Still works after a release.
+        assert_eq!(c.fft(64, FftDirection::Forward).len(), 64);
+        for n in 1..=(MAX_PLANS + 3) {
+            let _ = c.fft(n, FftDirection::Forward);
+        }
+        assert!(c.plan_count() <= MAX_PLANS);
     }
 }
