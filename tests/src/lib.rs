@@ -6,23 +6,20 @@
 use ndarray::{Array1, Array2, ArrayBase, Data, Dimension};
 use num_complex::Complex64;
 
-/// A small seeded generator (SplitMix64): reproducible inputs without a dependency.
+/// Seeded random test fields on the core's one generator (SplitMix64,
+/// [`nlos_core::transient::capture::SimRng`]): the same streams as before it was shared.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(nlos_core::transient::capture::SimRng);
 
 impl Rng {
     /// A generator from a seed.
     pub fn new(seed: u64) -> Self {
-        Self(seed)
+        Self(nlos_core::transient::capture::SimRng::new(seed))
     }
 
     /// Next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in [-1, 1).

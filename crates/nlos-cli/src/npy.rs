@@ -505,20 +505,27 @@ pub fn decode_array<T: NpyElement>(
     }
 }
 
+/// The first element of `a` that `finite` rejects, as [`NpyError::NonFinite`].
+fn refuse_non_finite<T: fmt::Display>(
+    path: &Path,
+    a: &ArrayViewD<'_, T>,
+    finite: impl Fn(&T) -> bool,
+) -> Result<(), NpyError> {
+    match a.indexed_iter().find(|(_, v)| !finite(v)) {
+        Some((i, v)) => Err(NpyError::NonFinite {
+            path: path.to_path_buf(),
+            value: v.to_string(),
+            index: i.slice().to_vec(),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Writes complex128 (`'<c16'`, C order) atomically: writes to a temporary file in the same
 /// directory, fsyncs it, renames it over the target; on error the target is untouched and the
 /// temporary file removed.
 pub fn write_complex128(path: &Path, a: &ArrayViewD<'_, Complex64>) -> Result<(), NpyError> {
-    if let Some((i, v)) = a
-        .indexed_iter()
-        .find(|(_, v)| !(v.re.is_finite() && v.im.is_finite()))
-    {
-        return Err(NpyError::NonFinite {
-            path: path.to_path_buf(),
-            value: v.to_string(),
-            index: i.slice().to_vec(),
-        });
-    }
+    refuse_non_finite(path, a, |v| v.re.is_finite() && v.im.is_finite())?;
     write_atomic(path, &to_bytes_complex128(a)).map_err(|source| NpyError::Io {
         path: path.to_path_buf(),
         op: "cannot write",
@@ -528,13 +535,7 @@ pub fn write_complex128(path: &Path, a: &ArrayViewD<'_, Complex64>) -> Result<()
 
 /// Writes float64 (`'<f8'`, C order) atomically, with the same rules as [`write_complex128`].
 pub fn write_f64(path: &Path, a: &ArrayViewD<'_, f64>) -> Result<(), NpyError> {
-    if let Some((i, v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
-        return Err(NpyError::NonFinite {
-            path: path.to_path_buf(),
-            value: v.to_string(),
-            index: i.slice().to_vec(),
-        });
-    }
+    refuse_non_finite(path, a, |v| v.is_finite())?;
     write_atomic(path, &to_bytes_f64(a)).map_err(|source| NpyError::Io {
         path: path.to_path_buf(),
         op: "cannot write",
