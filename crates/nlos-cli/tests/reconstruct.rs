@@ -21,12 +21,15 @@ const COORD_EPS_M: f64 = 1e-9;
 const S_DEPTH_RANGE_M: (f64, f64) = (0.45, 0.55);
 /// Pearson correlation of the real capture's MIP with the committed coarse S mask
 /// (tests/data/s_mask.txt, a 5 × 7 glyph on a 64 × 64 wall of a diffuse, noisy target: the
-/// blurred strokes and the background keep it well below 1; measured 0.635, its mirror image
-/// 0.516).
-const S_MIN_CORRELATION: f64 = 0.5;
+/// blurred strokes and the background keep it well below 1; measured 0.651, its mirror image
+/// 0.525, with the radial band limit; 0.635 and 0.516 before). The bound lies between the two, so that the correlation alone tells the S from its
+/// mirror.
+const S_MIN_CORRELATION: f64 = 0.58;
+/// The S must correlate better than its mirror image by at least this (measured 0.126).
+const S_OVER_MIRROR_MIN: f64 = 0.06;
 /// Orientation check (an axis read reversed mirrors the S): the mean MIP on the S's own
 /// vertical strokes over the mean on its mirror image's strokes (1 for no preference; measured
-/// 2.13).
+/// 2.39; 2.13 before the radial band limit).
 const S_STROKE_RATIO: f64 = 1.5;
 /// The demo's letters MIP against the true albedo (the core's letters test bound; the demo
 /// measured 0.959).
@@ -340,7 +343,10 @@ fn real_capture_shows_the_s_at_half_a_metre() {
         own / other
     );
     assert!(r > S_MIN_CORRELATION, "{r}");
-    assert!(r > r_mirror, "{r} vs mirrored {r_mirror}");
+    assert!(
+        r - r_mirror > S_OVER_MIRROR_MIN,
+        "{r} vs mirrored {r_mirror}"
+    );
     assert!(own / other > S_STROKE_RATIO, "{own} vs {other}");
     assert!(fs::metadata(&png).unwrap().len() > 1000);
 }
