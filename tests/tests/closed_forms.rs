@@ -8,8 +8,10 @@ use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::{csp_beam, fresnel_slit, rel_l2};
 use num_complex::Complex64;
 
-/// The bound for a well-sampled complex-source-point beam through RS-I.
-const CSP_REL_L2: f64 = 1e-8;
+/// A well-sampled complex-source-point beam through RS-I (measured 3.1e-14 on the offset windows
+/// and at n = 128, 4.5e-12 at n = 64 where the window cuts the beam's tail; bound ~100× the
+/// largest).
+const CSP_REL_L2: f64 = 5e-10;
 
 fn run2(plan: &Plan, f: &Array2<Complex64>) -> Array2<Complex64> {
     Propagator::<f64>::new(plan)

@@ -21,8 +21,8 @@ use num_complex::Complex64;
 /// at the band edge, so only FFT rounding remains.
 const CLOSED_FORM_REL: f64 = 1e-10;
 /// Exact discrete identities (marginals, slice vs 4D array, ν_y-integrated slice vs 1D WDF):
-/// rounding of O(N²) sums and FFTs (measured ≤ 6.2e-16).
-const IDENTITY_REL: f64 = 1e-12;
+/// rounding of O(N²) sums and FFTs (measured ≤ 6.2e-16; bound 100×).
+const IDENTITY_REL: f64 = 6e-14;
 /// General kernel K of the identity operator on a Gaussian with s = 2.5Δ on 32 samples, max
 /// error / peak of K·W against W. Not rounding: the odd sample pairs of `f f^H` come from a sinc
 /// interpolation of the lag products along x, whose spectrum at the row Nyquist 1/(2Δ) is

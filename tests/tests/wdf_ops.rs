@@ -13,20 +13,20 @@ use nlos_core::{Grid1, Method, NlosError, Options, Plan, Propagator, Sampling};
 use nlos_tests::{Rng, max_rel, rel_l2};
 use num_complex::Complex64;
 
-/// The bound for Fresnel-by-shear against the spatial Fresnel propagator. The Gaussian
-/// is sampled and windowed to e^{−30}, so only FFT rounding remains (measured 3.0e-16).
-const SHEAR_VS_PROPAGATOR_REL_L2: f64 = 1e-6;
+/// Fresnel-by-shear against the spatial Fresnel propagator. The Gaussian is sampled and
+/// windowed to e^{−30}, so only FFT rounding remains (measured 3.0e-16; bound 100×).
+const SHEAR_VS_PROPAGATOR_REL_L2: f64 = 3e-14;
 /// Sheared WDF of f vs the WDF of the propagated field (both discrete WDFs of well-sampled,
 /// well-windowed Gaussians, exact to e^{−30} terms and rounding), relative to the peak
-/// (measured 4.9e-15).
-const SHEAR_VS_WDF_REL_MAX: f64 = 1e-9;
+/// (measured 4.9e-15; bound 100×).
+const SHEAR_VS_WDF_REL_MAX: f64 = 5e-13;
 /// Shear of a shifted Gaussian's WDF vs the closed form (brief's bound): the discrete WDF matches
 /// the closed form to ~1e-13 and the Fourier shift of a Gaussian column is exact to rounding
-/// (measured 3.0e-15).
-const SHEAR_CLOSED_FORM_REL_MAX: f64 = 1e-9;
+/// (measured 3.0e-15; bound 100×).
+const SHEAR_CLOSED_FORM_REL_MAX: f64 = 3e-13;
 /// Everything stays inside the window by construction (the output beam is ~e^{−60} at the ends;
-/// measured escaped |W| fraction 3.2e-15).
-const SHEAR_ESCAPED_MAX: f64 = 1e-12;
+/// measured escaped |W| fraction 3.2e-15; bound 100×).
+const SHEAR_ESCAPED_MAX: f64 = 3e-13;
 /// RSD by Eq. 8 (ν-marginal of the discrete convolution of discrete WDFs) vs the spatial RSD
 /// propagator, relative L2: the bound. Not rounding-level: the kernel WDF's interference
 /// terms (max |W_h| ~ 2e5) cancel in the FFT x-convolution, whose rounding is relative to each
