@@ -207,15 +207,44 @@ fn lane_scale(method: Method) -> f64 {
 }
 
 impl ReconstructionPlan {
-    /// Plans the reconstruction of `transient` with virtual pulse `pulse` into `depths`.
+    /// Plans the reconstruction of `transient` with virtual pulse `pulse` into `depths`
+    /// ([`ReconstructionPlan::for_capture_shape`] of its grid, time axis and acquisition).
     pub fn new(
         transient: &Transient,
         pulse: &Pulse,
         depths: Depths,
         options: &ReconOptions,
     ) -> Result<Self> {
+        Self::for_capture_shape(
+            transient.grid(),
+            transient.nt(),
+            transient.t0_m(),
+            transient.bin_m(),
+            transient.acquisition(),
+            pulse,
+            depths,
+            options,
+        )
+    }
+
+    /// Plans the reconstruction of a capture known only by its shape: wall `grid`, `nt` bins
+    /// of `bin_m` (m of optical path) from `t0_m`, and its `acquisition` (e.g. from a file's
+    /// metadata, before its counts are read). [`reconstruct`] later checks that the capture
+    /// matches.
+    #[allow(clippy::too_many_arguments)]
+    pub fn for_capture_shape(
+        grid: &Grid2,
+        nt: usize,
+        t0_m: f64,
+        bin_m: f64,
+        acquisition: Acquisition,
+        pulse: &Pulse,
+        depths: Depths,
+        options: &ReconOptions,
+    ) -> Result<Self> {
+        let t0_m = crate::error::finite("time origin t0 (m of optical path)", t0_m)?;
         let zs = depths.values()?;
-        let acq = transient.acquisition();
+        let acq = acquisition;
         let (method, reason) = match (options.method, acq) {
             (Method::Auto, Acquisition::Confocal)
             | (Method::ConfocalFast, Acquisition::Confocal) => (
@@ -242,8 +271,8 @@ impl ReconstructionPlan {
                 )));
             }
         };
-        let band = FrequencyBand::new(pulse, transient.nt(), transient.bin_m(), options.threshold)?;
-        let wall = *transient.grid();
+        let band = FrequencyBand::new(pulse, nt, bin_m, options.threshold)?;
+        let wall = *grid;
         let output = options.output.unwrap_or(wall);
         for (a, b, name) in [
             (
@@ -273,7 +302,7 @@ impl ReconstructionPlan {
         let nf = band.len();
         let threads = rayon::current_num_threads().max(1) as u64;
         let c32 = 8u64;
-        let mut mem = phasor_field_bytes(ny * nx, transient.nt(), nf);
+        let mut mem = phasor_field_bytes(ny * nx, nt, nf);
         mem += (nz * nyo * nxo) as u64 * 4;
         if options.keep_field {
             mem += (nz * nyo * nxo) as u64 * c32;
@@ -327,7 +356,7 @@ impl ReconstructionPlan {
                 2.0 * dmax
             ));
         }
-        let t_end = transient.t0_m() + transient.nt() as f64 * transient.bin_m();
+        let t_end = t0_m + nt as f64 * bin_m;
         let path_to = |z: f64| match acq {
             Acquisition::Confocal => 2.0 * z,
             Acquisition::NonConfocal { laser } => (z - laser[2]).abs() + z,
@@ -361,7 +390,7 @@ impl ReconstructionPlan {
             pulse: *pulse,
             wall,
             output,
-            nt: transient.nt(),
+            nt,
             padded,
             memory_bytes: mem,
             keep_field: options.keep_field,
