@@ -245,6 +245,120 @@ pub struct CaptureFile {
     pub notes: Vec<String>,
 }
 
+/// Everything about a capture but its counts, as [`read_capture_meta`] reads it from a file's
+/// headers (and [`CaptureFile::meta`] from a capture read whole).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureMeta {
+    /// The format.
+    pub format: CaptureFormat,
+    /// `[ny, nx, nt]` of the counts once read (the layout of [`CaptureFile::data`]).
+    pub shape: [usize; 3],
+    /// The wall grid (m), shape `(ny, nx)`.
+    pub wall: Grid2,
+    /// Optical path of bin 0's centre (m).
+    pub t0_m: f64,
+    /// Bin width in optical path (m).
+    pub bin_m: f64,
+    /// Where the bin width came from.
+    pub time_source: TimeSource,
+    /// Confocal, or the laser spot (m, wall frame).
+    pub acquisition: Acquisition,
+    /// The same notes as reading the whole capture gives.
+    pub notes: Vec<String>,
+    /// Estimated peak memory (bytes) of reading the counts with [`read_capture`]: the f32 counts
+    /// plus what the format's reader holds besides them (file bytes, decoded variables, grid
+    /// positions, one read block).
+    pub read_bytes: u64,
+    /// The array the counts come from, for messages (e.g. `dataset 'H' of shape [...]`).
+    pub data_source: String,
+}
+
+impl CaptureMeta {
+    /// Bytes of the counts as f32.
+    pub fn data_bytes(&self) -> u64 {
+        self.shape
+            .iter()
+            .fold(4u64, |a, &d| a.saturating_mul(d as u64))
+    }
+
+    /// Refuses, before anything is read, a capture whose reading ([`Self::read_bytes`]) would
+    /// exceed `limit` bytes; `path` names the file.
+    pub fn check_read_memory(&self, path: &Path, limit: u64) -> Result<(), CaptureError> {
+        if self.read_bytes > limit {
+            let [ny, nx, nt] = self.shape;
+            return Err(CaptureError::Invalid {
+                path: path.to_path_buf(),
+                format: self.format.name(),
+                detail: format!(
+                    "{} is a capture of {ny} x {nx} points x {nt} bins needing about {} bytes \
+                     ({}) to read (counts {} bytes as f32 and what the reader holds besides \
+                     them), above the memory limit of {limit} bytes ({}); refused before \
+                     reading it",
+                    self.data_source,
+                    self.read_bytes,
+                    human_bytes(self.read_bytes),
+                    self.data_bytes(),
+                    human_bytes(limit)
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// A summary for `nlos info`, with the memory estimate for `n_depths` planes;
+    /// `total_counts` when the counts were read.
+    pub fn describe(&self, n_depths: usize, total_counts: Option<f64>) -> CaptureSummary {
+        let [ny, nx, nt] = self.shape;
+        let g = &self.wall;
+        let last = self.t0_m + (nt.max(1) - 1) as f64 * self.bin_m;
+        let (laser_m, acq) = match self.acquisition {
+            Acquisition::Confocal => (None, "confocal"),
+            Acquisition::NonConfocal { laser } => (Some(laser), "non-confocal"),
+        };
+        CaptureSummary {
+            format: self.format.name().to_string(),
+            shape: self.shape,
+            wall: WallSummary {
+                nx,
+                ny,
+                dx_m: g.x.spacing(),
+                dy_m: g.y.spacing(),
+                center_m: [g.x.center(), g.y.center()],
+                x_range_m: [g.x.start(), g.x.coord(g.x.len() - 1)],
+                y_range_m: [g.y.start(), g.y.coord(g.y.len() - 1)],
+            },
+            time: TimeSummary {
+                nt,
+                bin_m: self.bin_m,
+                bin_s: self.bin_m / C_M_PER_S,
+                range_m: [self.t0_m, last],
+                depth_range_m: [self.t0_m / 2.0, last / 2.0],
+                source: self.time_source,
+            },
+            acquisition: acq.to_string(),
+            laser_m,
+            total_counts,
+            data_bytes: self.data_bytes(),
+            read_bytes: self.read_bytes,
+            n_depths,
+            reconstruction_bytes: reconstruction_bytes(ny, nx, nt, n_depths),
+            notes: self.notes.clone(),
+        }
+    }
+}
+
+/// A byte count for messages (binary units, one decimal).
+fn human_bytes(b: u64) -> String {
+    const U: [&str; 6] = ["B", "KiB", "MiB", "GiB", "TiB", "PiB"];
+    let mut v = b as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < U.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    format!("{v:.1} {}", U[u])
+}
+
 /// A serialisable summary of a capture, for `nlos info FILE`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CaptureSummary {
@@ -260,10 +374,13 @@ pub struct CaptureSummary {
     pub acquisition: String,
     /// Laser spot (m), non-confocal only.
     pub laser_m: Option<[f64; 3]>,
-    /// Sum of all counts.
-    pub total_counts: f64,
+    /// Sum of all counts; `None` when the counts were not read (`nlos info` without
+    /// `--counts`).
+    pub total_counts: Option<f64>,
     /// Bytes of the counts as f32.
     pub data_bytes: u64,
+    /// Estimated peak memory of reading the counts (bytes), see [`CaptureMeta::read_bytes`].
+    pub read_bytes: u64,
     /// Number of depths the estimate below assumes.
     pub n_depths: usize,
     /// Estimated memory of a reconstruction into `n_depths` planes (bytes), see
@@ -336,43 +453,30 @@ impl CaptureFile {
         )
     }
 
-    /// A summary for `nlos info`, with the memory estimate for `n_depths` planes.
-    pub fn describe(&self, n_depths: usize) -> CaptureSummary {
+    /// The metadata of this capture (`read_bytes`: the f32 counts; `data_source`: the array
+    /// of counts).
+    pub fn meta(&self) -> CaptureMeta {
         let (ny, nx, nt) = self.data.dim();
-        let g = &self.wall;
-        let last = self.t0_m + (nt.max(1) - 1) as f64 * self.bin_m;
-        let (laser_m, acq) = match self.acquisition {
-            Acquisition::Confocal => (None, "confocal"),
-            Acquisition::NonConfocal { laser } => (Some(laser), "non-confocal"),
-        };
-        CaptureSummary {
-            format: self.format.name().to_string(),
-            shape: [ny, nx, nt],
-            wall: WallSummary {
-                nx,
-                ny,
-                dx_m: g.x.spacing(),
-                dy_m: g.y.spacing(),
-                center_m: [g.x.center(), g.y.center()],
-                x_range_m: [g.x.start(), g.x.coord(g.x.len() - 1)],
-                y_range_m: [g.y.start(), g.y.coord(g.y.len() - 1)],
-            },
-            time: TimeSummary {
-                nt,
-                bin_m: self.bin_m,
-                bin_s: self.bin_m / C_M_PER_S,
-                range_m: [self.t0_m, last],
-                depth_range_m: [self.t0_m / 2.0, last / 2.0],
-                source: self.time_source,
-            },
-            acquisition: acq.to_string(),
-            laser_m,
-            total_counts: self.data.iter().map(|&v| v as f64).sum(),
-            data_bytes: (self.data.len() as u64) * 4,
-            n_depths,
-            reconstruction_bytes: reconstruction_bytes(ny, nx, nt, n_depths),
+        let shape = [ny, nx, nt];
+        CaptureMeta {
+            format: self.format,
+            shape,
+            wall: self.wall,
+            t0_m: self.t0_m,
+            bin_m: self.bin_m,
+            time_source: self.time_source,
+            acquisition: self.acquisition,
             notes: self.notes.clone(),
+            read_bytes: shape.iter().fold(4u64, |a, &d| a.saturating_mul(d as u64)),
+            data_source: format!("the counts of shape {shape:?}"),
         }
+    }
+
+    /// A summary for `nlos info`, with the memory estimate for `n_depths` planes and the total
+    /// counts ([`CaptureMeta::describe`] of [`Self::meta`]).
+    pub fn describe(&self, n_depths: usize) -> CaptureSummary {
+        let total = self.data.iter().map(|&v| v as f64).sum();
+        self.meta().describe(n_depths, Some(total))
     }
 }
 
@@ -440,9 +544,9 @@ fn check_regular(path: &Path) -> Result<u64, CaptureError> {
     check_regular_op(path, "cannot read")
 }
 
-/// Reads a capture file of any supported format, recognised by content (see the module docs).
-/// Refuses anything that is not a regular file before opening it.
-pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+/// The format of the regular file at `path` from its first bytes (refusing anything that is
+/// not a regular file before opening it).
+fn detect_file(path: &Path) -> Result<Detected, CaptureError> {
     use std::io::Read;
     check_regular(path)?;
     let mut head = Vec::with_capacity(32);
@@ -453,18 +557,43 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
             op: "cannot read",
             source,
         })?;
-    match detect(&head) {
-        Some(Detected::Mat) => {
+    detect(&head).ok_or_else(|| CaptureError::UnknownFormat {
+        path: path.to_path_buf(),
+        magic: head.into_iter().take(8).collect(),
+    })
+}
+
+/// Reads a capture file of any supported format, recognised by content (see the module docs).
+/// Refuses anything that is not a regular file before opening it.
+pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    match detect_file(path)? {
+        Detected::Mat => {
             // The reader holds each variable as f64 (twice the f32 capture): bound it too.
             let m = mat::read_mat_limited(path, opts.max_bytes)?;
             lct_from_mat(&m, path, opts)
         }
-        Some(Detected::Npy) => read_npy_capture(path, opts),
-        Some(Detected::Hdf5) => read_hdf5(path, opts),
-        None => Err(CaptureError::UnknownFormat {
-            path: path.to_path_buf(),
-            magic: head.into_iter().take(8).collect(),
-        }),
+        Detected::Npy => read_npy_capture(path, opts),
+        Detected::Hdf5 => read_hdf5(path, opts),
+    }
+}
+
+/// Reads everything about a capture but its counts (see [`CaptureMeta`]), without reading the
+/// array of counts: for NPY the header (at most [`MAX_NPY_HEADER_BYTES`]) and the sidecar, whose
+/// recorded NPY length is checked against the file's; for MAT the variables' array headers
+/// ([`mat::read_mat_headers`]: a compressed element is inflated only as far as its header); for
+/// HDF5 the dataspaces, the scalar datasets and the grid positions (the wall grid). The counts'
+/// declared size is not checked against `opts.max_bytes` (see
+/// [`CaptureMeta::check_read_memory`]); what the metadata reader itself reads is.
+/// The metadata equals [`CaptureFile::meta`] of [`read_capture`] on the same file, but for
+/// `read_bytes` and `data_source`.
+pub fn read_capture_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta, CaptureError> {
+    match detect_file(path)? {
+        Detected::Mat => {
+            let h = mat::read_mat_headers(path)?;
+            lct_meta(&h, path, opts)
+        }
+        Detected::Npy => read_npy_meta(path, opts),
+        Detected::Hdf5 => read_hdf5_meta(path, opts),
     }
 }
 
@@ -475,6 +604,18 @@ fn read_hdf5(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureErro
 
 #[cfg(not(feature = "hdf5"))]
 fn read_hdf5(path: &Path, _opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    Err(CaptureError::NoHdf5 {
+        path: path.to_path_buf(),
+    })
+}
+
+#[cfg(feature = "hdf5")]
+fn read_hdf5_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta, CaptureError> {
+    crate::hdf5_io::read_hdf5_meta(path, opts)
+}
+
+#[cfg(not(feature = "hdf5"))]
+fn read_hdf5_meta(path: &Path, _opts: &ReadOptions) -> Result<CaptureMeta, CaptureError> {
     Err(CaptureError::NoHdf5 {
         path: path.to_path_buf(),
     })
@@ -551,13 +692,16 @@ pub(crate) fn resolve_bin(
     }
 }
 
-/// Builds an LCT / f-k confocal capture from the variables of a MAT file (see the module docs
-/// for the variables, defaults and orientation). `path` is used in messages.
-pub fn lct_from_mat(
-    m: &MatFile,
+/// The capture variable of an LCT MAT file: the first of `rect_data`, `meas`, `data` present.
+const LCT_DATA_VARS: [&str; 3] = ["rect_data", "meas", "data"];
+
+/// The metadata of an LCT / f-k confocal capture from the array headers of a MAT file (see the
+/// module docs for the variables, defaults and orientation). `path` is used in messages.
+pub fn lct_meta(
+    h: &mat::MatHeaders,
     path: &Path,
     opts: &ReadOptions,
-) -> Result<CaptureFile, CaptureError> {
+) -> Result<CaptureMeta, CaptureError> {
     const FMT: &str = "LCT MAT";
     let invalid = |detail: String| CaptureError::Invalid {
         path: path.to_path_buf(),
@@ -565,66 +709,53 @@ pub fn lct_from_mat(
         detail,
     };
     let name = path.display().to_string();
-    let var = ["rect_data", "meas", "data"]
+    let var = LCT_DATA_VARS
         .iter()
-        .find_map(|n| m.find(n))
+        .find_map(|n| h.find(n))
         .ok_or_else(|| {
-            let names: Vec<&str> = m.variables.iter().map(|v| v.name.as_str()).collect();
+            let names: Vec<&str> = h.arrays.iter().map(|v| v.name.as_str()).collect();
             invalid(format!(
                 "no capture variable: expected 'rect_data' or 'meas' (or 'data') of shape \
                  (x, y, t); numeric variables present: [{}]",
                 names.join(", ")
             ))
         })?;
-    let a = &var.data;
-    if a.ndim() != 3 || a.shape().contains(&0) {
+    if var.dims.len() != 3 || var.dims.contains(&0) {
         return Err(invalid(format!(
             "'{}' has shape {:?}; expected 3 non-empty axes (x, y, t)",
-            var.name,
-            a.shape()
+            var.name, var.dims
         )));
     }
-    let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
-    // The f32 capture is built while the decoded (f64) variables are held.
-    let held: u64 = m
-        .variables
-        .iter()
-        .map(|v| (v.data.len() as u64).saturating_mul(8))
-        .fold(0u64, u64::saturating_add);
-    check_size(path, [n2, n1, nt], opts.max_bytes)?;
-    let needed = held.saturating_add((n1 as u64) * (n2 as u64) * (nt as u64) * 4);
-    if needed > opts.max_bytes {
-        return Err(CaptureError::Core {
-            path: path.to_path_buf(),
-            source: NlosError::TooLarge {
-                what: "the capture counts (f32) besides the decoded MAT variables (f64)",
-                needed_bytes: needed,
-                limit_bytes: opts.max_bytes,
-            },
-        });
-    }
-    let width = m.get("width", &name).map_err(|e| {
+    let (n1, n2, nt) = (var.dims[0], var.dims[1], var.dims[2]);
+    let width = h.get("width", &name).map_err(|e| {
         invalid(format!(
-            "{e}; 'width' (half side of the scanned square, m) is required"
+            "{e}; 'width' (half the side of the scanned square, m) is required"
         ))
     })?;
-    let w = match width.data.iter().next() {
-        Some(&w) if width.data.len() == 1 && w.is_finite() && w > 0.0 => w,
+    let one = |v: &mat::MatArrayHeader| match v.values.as_deref() {
+        Some(&[x]) => Some(x),
+        _ => None,
+    };
+    let w = match one(width) {
+        Some(w) if w.is_finite() && w > 0.0 => w,
         _ => {
             return Err(invalid(format!(
                 "'width' must be one finite value > 0 (m), got {:?}",
-                width.data.iter().take(4).collect::<Vec<_>>()
+                width
+                    .values
+                    .as_deref()
+                    .map_or(&[][..], |v| &v[..v.len().min(4)])
             )));
         }
     };
     let scalar = |n: &str| -> Result<Option<f64>, CaptureError> {
-        match m.find(n) {
+        match h.find(n) {
             None => Ok(None),
-            Some(v) => match v.data.iter().next() {
-                Some(&x) if v.data.len() == 1 && x.is_finite() && x > 0.0 => Ok(Some(x)),
+            Some(v) => match one(v) {
+                Some(x) if x.is_finite() && x > 0.0 => Ok(Some(x)),
                 _ => Err(invalid(format!(
                     "'{n}' must be one finite value > 0, got {} values",
-                    v.data.len()
+                    v.count()
                 ))),
             },
         }
@@ -670,11 +801,6 @@ pub fn lct_from_mat(
         source,
     };
     let wall = Grid2::new(grid_axis(n1).map_err(core)?, grid_axis(n2).map_err(core)?);
-    // data[iy, ix, b] = A[n1-1-ix, n2-1-iy, b] (module docs: orientation).
-    let data = Array3::from_shape_fn((n2, n1, nt), |(iy, ix, b)| {
-        a[[n1 - 1 - ix, n2 - 1 - iy, b]] as f32
-    });
-    check_finite(path, &data)?;
     notes.push(format!(
         "'{}' ({}) mapped as data[iy, ix, t] = {}(N1-ix, N2-iy, t+1): MATLAB axis 1 = x, axis 2 \
          = y, both reversed; view with y up",
@@ -685,15 +811,82 @@ pub fn lct_from_mat(
     notes.push(format!(
         "confocal; wall {n1} x {n2} points spanning -{w}..{w} m"
     ));
-    Ok(CaptureFile {
-        data,
+    let counts = (n1 as u64)
+        .saturating_mul(n2 as u64)
+        .saturating_mul(nt as u64)
+        .saturating_mul(4);
+    Ok(CaptureMeta {
+        format: CaptureFormat::LctMat,
+        shape: [n2, n1, nt],
         wall,
         t0_m: 0.0,
         bin_m,
         time_source,
         acquisition: Acquisition::Confocal,
-        format: CaptureFormat::LctMat,
         notes,
+        // The file's bytes, the decoded (f64) variables and the largest inflated element are
+        // held while the f32 capture is built.
+        read_bytes: h
+            .file_bytes
+            .saturating_add(h.decoded_bytes())
+            .saturating_add(h.largest_inflated)
+            .saturating_add(counts),
+        data_source: format!(
+            "variable '{}' ({}) of size {:?}",
+            var.name,
+            var.class.name(),
+            var.dims
+        ),
+    })
+}
+
+/// Builds an LCT / f-k confocal capture from the variables of a MAT file (see the module docs
+/// for the variables, defaults and orientation; [`lct_meta`] of the same variables). `path` is
+/// used in messages.
+pub fn lct_from_mat(
+    m: &MatFile,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<CaptureFile, CaptureError> {
+    let meta = lct_meta(&m.headers(0), path, opts)?;
+    let var = LCT_DATA_VARS
+        .iter()
+        .find_map(|n| m.find(n))
+        .expect("lct_meta found it");
+    let a = &var.data;
+    let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
+    // The f32 capture is built while the decoded (f64) variables are held.
+    let held: u64 = m
+        .variables
+        .iter()
+        .map(|v| (v.data.len() as u64).saturating_mul(8))
+        .fold(0u64, u64::saturating_add);
+    check_size(path, [n2, n1, nt], opts.max_bytes)?;
+    let needed = held.saturating_add((n1 as u64) * (n2 as u64) * (nt as u64) * 4);
+    if needed > opts.max_bytes {
+        return Err(CaptureError::Core {
+            path: path.to_path_buf(),
+            source: NlosError::TooLarge {
+                what: "the capture counts (f32) besides the decoded MAT variables (f64)",
+                needed_bytes: needed,
+                limit_bytes: opts.max_bytes,
+            },
+        });
+    }
+    // data[iy, ix, b] = A[n1-1-ix, n2-1-iy, b] (module docs: orientation).
+    let data = Array3::from_shape_fn((n2, n1, nt), |(iy, ix, b)| {
+        a[[n1 - 1 - ix, n2 - 1 - iy, b]] as f32
+    });
+    check_finite(path, &data)?;
+    Ok(CaptureFile {
+        data,
+        wall: meta.wall,
+        t0_m: meta.t0_m,
+        bin_m: meta.bin_m,
+        time_source: meta.time_source,
+        acquisition: meta.acquisition,
+        format: meta.format,
+        notes: meta.notes,
     })
 }
 
@@ -791,8 +984,12 @@ enum SidecarAcq {
     Laser { laser_m: [f64; 3] },
 }
 
-/// Reads `capture.npy` and its sidecar `capture.json` (see the module docs for the schema).
-pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+/// Largest NPY header the metadata reader accepts (bytes; numpy itself refuses headers above
+/// 10 000 bytes unless told otherwise).
+pub const MAX_NPY_HEADER_BYTES: usize = 1 << 20;
+
+/// The text of the JSON sidecar of `npy_path`, refusing a non-regular or oversized file.
+fn read_sidecar(npy_path: &Path) -> Result<String, CaptureError> {
     let side = sidecar_path(npy_path);
     let side_len = check_regular_op(&side, "cannot read the JSON sidecar of the NPY capture")?;
     if side_len > MAX_SIDECAR_BYTES {
@@ -805,6 +1002,16 @@ pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFi
             ),
         });
     }
+    fs::read_to_string(&side).map_err(|source| CaptureError::Io {
+        path: side.clone(),
+        op: "cannot read the JSON sidecar of the NPY capture",
+        source,
+    })
+}
+
+/// Reads `capture.npy` and its sidecar `capture.json` (see the module docs for the schema).
+pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
+    let text = read_sidecar(npy_path)?;
     let npy_len = check_regular(npy_path)?;
     // The file's bytes are held while the f32 array is decoded: both count against the limit.
     if npy_len > opts.max_bytes {
@@ -817,11 +1024,6 @@ pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFi
             },
         });
     }
-    let text = fs::read_to_string(&side).map_err(|source| CaptureError::Io {
-        path: side.clone(),
-        op: "cannot read the JSON sidecar of the NPY capture",
-        source,
-    })?;
     let bytes = fs::read(npy_path).map_err(|source| CaptureError::Io {
         path: npy_path.to_path_buf(),
         op: "cannot read",
@@ -830,16 +1032,144 @@ pub fn read_npy_capture(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureFi
     parse_npy_capture(&bytes, &text, npy_path, opts)
 }
 
-/// Same as [`read_npy_capture`], from the NPY file's bytes and the sidecar's text (for tests and
-/// fuzzing); `npy_path` names both files in messages (the sidecar as [`sidecar_path`]). The NPY
-/// is read with the crate's one NPY parser ([`npy::parse_header`], [`npy::decode_array`]) as
-/// f32: float32, float64 and (u)int8/16/32 in any byte order, C or Fortran order.
-pub fn parse_npy_capture(
-    npy_bytes: &[u8],
+/// The metadata of `capture.npy` with its sidecar (see [`read_capture_meta`]): the sidecar, the
+/// NPY header (the first bytes of the file, at most [`MAX_NPY_HEADER_BYTES`]) and the file's
+/// length, which must be the header's plus the data's the shape declares (and the sidecar's
+/// record of it, when present). The data is not read, nor its checksum verified.
+pub fn read_npy_meta(npy_path: &Path, opts: &ReadOptions) -> Result<CaptureMeta, CaptureError> {
+    use std::io::Read;
+    let text = read_sidecar(npy_path)?;
+    let npy_len = check_regular(npy_path)?;
+    let want = npy_len.min(MAX_NPY_HEADER_BYTES as u64);
+    let mut head = Vec::with_capacity(want as usize);
+    fs::File::open(npy_path)
+        .and_then(|f| f.take(want).read_to_end(&mut head))
+        .map_err(|source| CaptureError::Io {
+            path: npy_path.to_path_buf(),
+            op: "cannot read",
+            source,
+        })?;
+    parse_npy_meta(&head, npy_len, &text, npy_path, opts)
+}
+
+/// Same as [`read_npy_meta`], from the first bytes of the NPY file (`head`, at least its
+/// header, or all of a shorter file), the file's length and the sidecar's text.
+pub fn parse_npy_meta(
+    head: &[u8],
+    npy_len: u64,
     sidecar_json: &str,
     npy_path: &Path,
     opts: &ReadOptions,
-) -> Result<CaptureFile, CaptureError> {
+) -> Result<CaptureMeta, CaptureError> {
+    let sc = parse_sidecar(sidecar_json, npy_path, opts)?;
+    if let Some(want) = &sc.npy
+        && want.bytes != npy_len
+    {
+        return Err(CaptureError::Invalid {
+            path: sidecar_path(npy_path),
+            format: "NPY + JSON",
+            detail: format!(
+                "describes a different NPY file ({} bytes) than {} ({npy_len} bytes): the pair \
+                 was not written together (an interrupted or concurrent write, or a copied \
+                 file); write the capture again",
+                want.bytes,
+                npy_path.display(),
+            ),
+        });
+    }
+    let name = npy_path.display().to_string();
+    let header = match npy::parse_header(head, &name, <f32 as npy::NpyElement>::ACCEPTED) {
+        Err(npy::NpyError::TruncatedHeader { .. }) if npy_len > head.len() as u64 => {
+            return Err(CaptureError::Invalid {
+                path: npy_path.to_path_buf(),
+                format: "NPY + JSON",
+                detail: format!(
+                    "the NPY header does not end within the first {} bytes of the file; an NPY \
+                     header is a few hundred bytes (valid range: <= {MAX_NPY_HEADER_BYTES} \
+                     bytes)",
+                    head.len()
+                ),
+            });
+        }
+        r => r?,
+    };
+    let shape = npy_shape(&header, &sc, npy_path)?;
+    // The data's length from the file's: exactly what the shape needs must follow the header.
+    let item_size = header.dtype.item_size();
+    let available = npy_len.saturating_sub(header.data_offset as u64);
+    let expected = (header.elements as u64).checked_mul(item_size as u64);
+    match expected {
+        Some(e) if e == available => {}
+        Some(e) if e > available => {
+            return Err(npy::NpyError::Truncated {
+                name,
+                elements: header.elements,
+                item_size,
+                available: available as usize,
+            }
+            .into());
+        }
+        Some(e) => {
+            return Err(npy::NpyError::TrailingData {
+                name,
+                elements: header.elements,
+                item_size,
+                expected: e as usize,
+                available: available as usize,
+            }
+            .into());
+        }
+        None => {
+            return Err(npy::NpyError::InvalidShape {
+                name,
+                shape: header.shape_repr.clone(),
+                detail: format!(
+                    "{} elements of {item_size} bytes overflow the address space",
+                    header.elements
+                ),
+            }
+            .into());
+        }
+    }
+    let counts = shape.iter().fold(4u64, |a, &d| a.saturating_mul(d as u64));
+    Ok(CaptureMeta {
+        format: CaptureFormat::NpyJson,
+        shape,
+        wall: sc.wall,
+        t0_m: sc.t0_m,
+        bin_m: sc.bin_m,
+        time_source: sc.time_source,
+        acquisition: sc.acquisition,
+        notes: sc.notes,
+        // The file's bytes and the decoded f32 array are held together.
+        read_bytes: npy_len.saturating_add(counts),
+        data_source: format!(
+            "NPY array of shape {} ({})",
+            header.shape_repr,
+            header.dtype.descr()
+        ),
+    })
+}
+
+/// What a sidecar says, checked.
+struct SidecarParts {
+    wall: Grid2,
+    ny: usize,
+    nx: usize,
+    t0_m: f64,
+    bin_m: f64,
+    time_source: TimeSource,
+    acquisition: Acquisition,
+    notes: Vec<String>,
+    npy: Option<SidecarNpy>,
+}
+
+/// Parses and checks the sidecar of `npy_path` (messages name the sidecar).
+fn parse_sidecar(
+    sidecar_json: &str,
+    npy_path: &Path,
+    opts: &ReadOptions,
+) -> Result<SidecarParts, CaptureError> {
     const FMT: &str = "NPY + JSON";
     let side = sidecar_path(npy_path);
     let invalid = |p: &Path, detail: String| CaptureError::Invalid {
@@ -917,13 +1247,58 @@ pub fn parse_npy_capture(
             Acquisition::NonConfocal { laser: laser_m }
         }
     };
+    Ok(SidecarParts {
+        wall,
+        ny: sc.wall.ny,
+        nx: sc.wall.nx,
+        t0_m,
+        bin_m,
+        time_source,
+        acquisition,
+        notes,
+        npy: sc.npy,
+    })
+}
 
+/// The `(ny, nx, nt)` of an NPY capture's header, checked against its sidecar's wall.
+fn npy_shape(
+    header: &npy::NpyHeader,
+    sc: &SidecarParts,
+    npy_path: &Path,
+) -> Result<[usize; 3], CaptureError> {
+    let shape = &header.shape;
+    let expected = [sc.ny, sc.nx];
+    if shape.len() != 3 || shape[..2] != expected || shape[2] == 0 {
+        return Err(CaptureError::Core {
+            path: npy_path.to_path_buf(),
+            source: NlosError::ShapeMismatch {
+                what: "NPY capture (ny, nx, nt) vs sidecar wall (ny, nx)",
+                expected: vec![sc.ny, sc.nx, shape.get(2).copied().unwrap_or(0)],
+                got: shape.clone(),
+            },
+        });
+    }
+    Ok([shape[0], shape[1], shape[2]])
+}
+
+/// Same as [`read_npy_capture`], from the NPY file's bytes and the sidecar's text (for tests and
+/// fuzzing); `npy_path` names both files in messages (the sidecar as [`sidecar_path`]). The NPY
+/// is read with the crate's one NPY parser ([`npy::parse_header`], [`npy::decode_array`]) as
+/// f32: float32, float64 and (u)int8/16/32 in any byte order, C or Fortran order.
+pub fn parse_npy_capture(
+    npy_bytes: &[u8],
+    sidecar_json: &str,
+    npy_path: &Path,
+    opts: &ReadOptions,
+) -> Result<CaptureFile, CaptureError> {
+    let sc = parse_sidecar(sidecar_json, npy_path, opts)?;
     if let Some(want) = &sc.npy {
         let got = SidecarNpy::of(npy_bytes);
         if got != *want {
-            return Err(invalid(
-                &side,
-                format!(
+            return Err(CaptureError::Invalid {
+                path: sidecar_path(npy_path),
+                format: "NPY + JSON",
+                detail: format!(
                     "describes a different NPY file ({} bytes, FNV-1a {}) than {} ({} bytes, \
                      FNV-1a {}): the pair was not written together (an interrupted or \
                      concurrent write, or a copied file); write the capture again",
@@ -933,39 +1308,32 @@ pub fn parse_npy_capture(
                     got.bytes,
                     got.fnv1a64
                 ),
-            ));
+            });
         }
     }
     let name = npy_path.display().to_string();
     let header = npy::parse_header(npy_bytes, &name, <f32 as npy::NpyElement>::ACCEPTED)?;
-    let shape = &header.shape;
-    let expected = [sc.wall.ny, sc.wall.nx];
-    if shape.len() != 3 || shape[..2] != expected || shape[2] == 0 {
-        return Err(CaptureError::Core {
-            path: npy_path.to_path_buf(),
-            source: NlosError::ShapeMismatch {
-                what: "NPY capture (ny, nx, nt) vs sidecar wall (ny, nx)",
-                expected: vec![sc.wall.ny, sc.wall.nx, shape.get(2).copied().unwrap_or(0)],
-                got: shape.clone(),
-            },
-        });
-    }
+    let shape = npy_shape(&header, &sc, npy_path)?;
     // The decoded f32 array and the file's bytes are alive together.
     let budget = opts.max_bytes.saturating_sub(npy_bytes.len() as u64);
-    check_size(npy_path, [shape[0], shape[1], shape[2]], budget)?;
+    check_size(npy_path, shape, budget)?;
     let data = npy::decode_array::<f32>(npy_bytes, &header, &name, budget)?
         .into_dimensionality::<ndarray::Ix3>()
-        .map_err(|e| invalid(npy_path, e.to_string()))?;
+        .map_err(|e| CaptureError::Invalid {
+            path: npy_path.to_path_buf(),
+            format: "NPY + JSON",
+            detail: e.to_string(),
+        })?;
     check_finite(npy_path, &data)?;
     Ok(CaptureFile {
         data,
-        wall,
-        t0_m,
-        bin_m,
-        time_source,
-        acquisition,
+        wall: sc.wall,
+        t0_m: sc.t0_m,
+        bin_m: sc.bin_m,
+        time_source: sc.time_source,
+        acquisition: sc.acquisition,
         format: CaptureFormat::NpyJson,
-        notes,
+        notes: sc.notes,
     })
 }
 

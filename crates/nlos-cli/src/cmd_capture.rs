@@ -21,7 +21,7 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use ndarray::{Array2, Array3, Axis, s};
 use nlos_cli::capture_io::{
-    self, CaptureFile, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue,
+    self, CaptureFile, CaptureFormat, CaptureMeta, ReadOptions, TimeSource, TimeUnit, TimeValue,
 };
 use nlos_cli::exr_out;
 use nlos_core::phasor::{DEFAULT_SPECTRUM_THRESHOLD, Pulse};
@@ -379,9 +379,16 @@ pub struct InfoArgs {
     #[arg(long, value_enum, requires = "bin_width")]
     pub unit: Option<UnitArg>,
 
-    /// Ignore the first N bins when locating the peak of the summed time response.
+    /// With --counts: ignore the first N bins when locating the peak of the summed time
+    /// response (and report the fraction of the counts in them).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub trim_bins: usize,
+
+    /// Also read the counts (bounded by --max-memory) for the total, the peak of the summed
+    /// time response and the fraction in the first --trim-bins bins; without it only the
+    /// metadata is read (headers, sidecar, scalars and grids).
+    #[arg(long)]
+    pub counts: bool,
 
     /// Depths START:STOP:STEP (m) for the memory estimate [default: 64 depths].
     #[arg(long, value_name = "START:STOP:STEP", allow_hyphen_values = true)]
@@ -1049,13 +1056,13 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
 // ---------------------------------------------------------------------------------------------
 // nlos reconstruct
 
-/// Reads a capture with the `--bin-width` / `--unit` override and a size limit.
-fn read(
+/// The read options of `--bin-width` / `--unit` and the size limit; checks that `path` exists.
+fn read_options(
     path: &Path,
     bin_width: Option<f64>,
     unit: Option<UnitArg>,
     max: u64,
-) -> Result<CaptureFile> {
+) -> Result<ReadOptions> {
     let bin_width = match (bin_width, unit) {
         (Some(v), Some(u)) => {
             if !(v.is_finite() && v > 0.0) {
@@ -1071,36 +1078,59 @@ fn read(
     if fs::metadata(path).is_err() {
         bail!("{}: no such file", path.display());
     }
-    let opts = ReadOptions {
+    Ok(ReadOptions {
         bin_width,
         max_bytes: max,
-    };
-    Ok(capture_io::read_capture(path, &opts)?)
+    })
 }
 
-/// Refuses a central wavelength shorter than two time bins of `capture`: its frequency would
+/// Refuses a central wavelength shorter than two time bins of the capture: its frequency would
 /// lie above the time axis' Nyquist frequency, and nothing of the capture would be kept.
-fn check_wavelength_bins(wavelength_m: f64, capture: &CaptureFile) -> Result<()> {
-    let min = 2.0 * capture.bin_m;
+fn check_wavelength_bins(wavelength_m: f64, meta: &CaptureMeta) -> Result<()> {
+    let min = 2.0 * meta.bin_m;
     if wavelength_m.is_nan() || wavelength_m < min {
         bail!(
             "invalid --wavelength {}: must be >= {min} m, two time bins of this \
              capture (bin {} m of optical path): a shorter λ_c is above the Nyquist frequency of \
              the time axis (use at least 2–3 wall spacings, here {} m)",
             num(wavelength_m),
-            capture.bin_m,
-            capture.wall.x.spacing().max(capture.wall.y.spacing())
+            meta.bin_m,
+            meta.wall.x.spacing().max(meta.wall.y.spacing())
         );
     }
     Ok(())
 }
 
-/// Zeroes the first `n` bins (checked against the time axis).
-fn trim(capture: &mut CaptureFile, n: usize) -> Result<()> {
-    let nt = capture.data.dim().2;
+/// Refuses `--trim-bins` of `n` bins on a time axis of `nt`.
+fn check_trim(n: usize, nt: usize) -> Result<()> {
     if n >= nt {
         bail!("invalid --trim-bins {n}: must be < the number of time bins ({nt})");
     }
+    Ok(())
+}
+
+/// A plan for the capture described by `meta` (no counts needed).
+fn plan_for(
+    meta: &CaptureMeta,
+    pulse: &Pulse,
+    depths: Depths,
+    options: &ReconOptions,
+) -> nlos_core::Result<ReconstructionPlan> {
+    ReconstructionPlan::for_capture_shape(
+        &meta.wall,
+        meta.shape[2],
+        meta.t0_m,
+        meta.bin_m,
+        meta.acquisition,
+        pulse,
+        depths,
+        options,
+    )
+}
+
+/// Zeroes the first `n` bins (checked against the time axis).
+fn trim(capture: &mut CaptureFile, n: usize) -> Result<()> {
+    check_trim(n, capture.data.dim().2)?;
     if n > 0 {
         capture.data.slice_mut(s![.., .., ..n]).fill(0.0);
         capture
@@ -1256,35 +1286,15 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     apply_threads(args.threads)?;
 
     let t = Instant::now();
-    let mut capture = read(&args.input, args.bin_width, args.unit, limit)?;
-    trim(&mut capture, args.trim_bins)?;
-    check_wavelength_bins(pulse.wavelength_m(), &capture)?;
-    let capture_zero = capture.data.iter().all(|&v| v == 0.0);
-    let (ny, nx, nt) = capture.data.dim();
-    let capture_report = CaptureReport {
-        format: capture.format.name().to_string(),
-        shape: [ny, nx, nt],
-        acquisition: capture.acquisition.name(),
-        laser_m: match capture.acquisition {
-            Acquisition::NonConfocal { laser } => Some(laser),
-            Acquisition::Confocal => None,
-        },
-        wall_dx_m: capture.wall.x.spacing(),
-        wall_dy_m: capture.wall.y.spacing(),
-        t0_m: capture.t0_m,
-        bin_m: capture.bin_m,
-        bin_s: capture.bin_m / C_M_PER_S,
-        time_source: capture.time_source,
-        trimmed_bins: args.trim_bins,
-        notes: capture.notes.clone(),
-    };
+    let opts = read_options(&args.input, args.bin_width, args.unit, limit)?;
     let name = args.input.display().to_string();
-    let transient = capture
-        .into_transient()
-        .with_context(|| format!("{name}: invalid capture"))?;
-    let read_s = t.elapsed().as_secs_f64();
-
-    let t = Instant::now();
+    // The metadata first (headers, sidecar, scalars, grids): every check it allows runs before
+    // the counts are read, so a bad flag does not wait for (or run out of memory on) a large
+    // file.
+    let meta = capture_io::read_capture_meta(&args.input, &opts)?;
+    check_wavelength_bins(pulse.wavelength_m(), &meta)?;
+    check_trim(args.trim_bins, meta.shape[2])?;
+    meta.check_read_memory(&args.input, limit)?;
     let options = ReconOptions {
         method: args.method.into(),
         threshold: args.threshold,
@@ -1292,16 +1302,18 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         memory_limit_bytes: u64::MAX,
         keep_field: args.complex.is_some(),
     };
-    let plan = ReconstructionPlan::new(&transient, &pulse, depths, &options)
+    let t_plan = Instant::now();
+    let plan = plan_for(&meta, &pulse, depths, &options)
         .map_err(|e| anyhow!("{name}: cannot plan the reconstruction: {e}"))?;
+    let plan_s = t_plan.elapsed().as_secs_f64();
     let (nz, nyo, nxo) = plan.output_shape();
     let voxels = (nz * nyo * nxo) as u64;
+    let capture_bytes = meta.data_bytes();
     let memory = MemoryReport {
-        capture_bytes: transient.memory_bytes(),
+        capture_bytes,
         reconstruction_bytes: plan.memory_bytes(),
         outputs_bytes: outputs_bytes(args, voxels),
-        total_estimate_bytes: transient
-            .memory_bytes()
+        total_estimate_bytes: capture_bytes
             .saturating_add(plan.memory_bytes())
             .saturating_add(outputs_bytes(args, voxels)),
         limit_bytes: limit,
@@ -1322,6 +1334,34 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
             memory.limit_source
         );
     }
+
+    let mut capture = capture_io::read_capture(&args.input, &opts)?;
+    trim(&mut capture, args.trim_bins)?;
+    let capture_zero = capture.data.iter().all(|&v| v == 0.0);
+    let (ny, nx, nt) = capture.data.dim();
+    let capture_report = CaptureReport {
+        format: capture.format.name().to_string(),
+        shape: [ny, nx, nt],
+        acquisition: capture.acquisition.name(),
+        laser_m: match capture.acquisition {
+            Acquisition::NonConfocal { laser } => Some(laser),
+            Acquisition::Confocal => None,
+        },
+        wall_dx_m: capture.wall.x.spacing(),
+        wall_dy_m: capture.wall.y.spacing(),
+        t0_m: capture.t0_m,
+        bin_m: capture.bin_m,
+        bin_s: capture.bin_m / C_M_PER_S,
+        time_source: capture.time_source,
+        trimmed_bins: args.trim_bins,
+        notes: capture.notes.clone(),
+    };
+    let transient = capture
+        .into_transient()
+        .with_context(|| format!("{name}: invalid capture"))?;
+    let read_s = t.elapsed().as_secs_f64() - plan_s;
+
+    let t = Instant::now();
     if !args.quiet {
         for w in plan.warnings() {
             term::warn(w);
@@ -1332,7 +1372,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let rec = reconstruct(&transient, &plan, Some(&progress));
     pb.finish_and_clear();
     let rec = rec.map_err(|e| anyhow!("{name}: reconstruction failed: {e}"))?;
-    let wall_time_s = t.elapsed().as_secs_f64();
+    let wall_time_s = t.elapsed().as_secs_f64() + plan_s;
     let mut warnings = plan.warnings().to_vec();
     if rec.intensity.iter().all(|&v| v == 0.0) {
         let why = if capture_zero {
@@ -1511,13 +1551,17 @@ struct InfoReport {
     input: String,
     #[serde(flatten)]
     summary: capture_io::CaptureSummary,
+    /// Whether the counts were read (`--counts`); without, the count statistics are `null`.
+    counts_computed: bool,
+    /// Why the count statistics are `null`, when they are.
+    counts_note: Option<String>,
     /// Bins ignored before locating the response peak.
     trim_bins: usize,
     /// Bin of the peak of the summed time response (after `trim_bins`).
-    response_peak_bin: usize,
-    response_peak_path_m: f64,
+    response_peak_bin: Option<usize>,
+    response_peak_path_m: Option<f64>,
     /// Half the peak path: the depth of the peak for a confocal capture (m).
-    response_peak_confocal_depth_m: f64,
+    response_peak_confocal_depth_m: Option<f64>,
     /// Fraction of all counts in the first `trim_bins` bins.
     fraction_in_trimmed_bins: Option<f64>,
     /// With --wavelength: the plan of a reconstruction.
@@ -1534,7 +1578,22 @@ struct InfoPlan {
     warnings: Vec<String>,
 }
 
-/// Runs `nlos info`.
+/// What `nlos info` says about the count statistics without `--counts`.
+const COUNTS_NOT_COMPUTED: &str = "not computed: info reads only the metadata (headers, \
+     sidecar, scalars, grids); pass --counts to read the data (bounded by --max-memory) for the \
+     total counts, the peak of the summed time response and the fraction in the first \
+     --trim-bins bins";
+
+/// Count statistics of `nlos info --counts`.
+struct CountStats {
+    total: f64,
+    peak_bin: usize,
+    peak_path_m: f64,
+    fraction_trimmed: Option<f64>,
+}
+
+/// Runs `nlos info`: describes the capture from its metadata; reads the counts only with
+/// `--counts`.
 pub fn run_info(args: &InfoArgs) -> Result<()> {
     note_capture_input(&args.input);
     let depths = args.depths.as_deref().map(parse_depths).transpose()?;
@@ -1553,41 +1612,23 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
         check_output("--json", j)?;
     }
     let (limit, _) = memory_limit(args.max_memory.as_deref())?;
-    let capture = read(&args.input, args.bin_width, args.unit, limit)?;
-    let nt = capture.data.dim().2;
-    if args.trim_bins >= nt {
-        bail!(
-            "invalid --trim-bins {}: must be < the number of time bins ({nt})",
-            args.trim_bins
-        );
-    }
+    let opts = read_options(&args.input, args.bin_width, args.unit, limit)?;
+    let meta = capture_io::read_capture_meta(&args.input, &opts)?;
+    let nt = meta.shape[2];
+    check_trim(args.trim_bins, nt)?;
     let n_depths = match &depths {
         Some(d) => d.values()?.len(),
         None => INFO_DEFAULT_DEPTHS,
     };
-    let summary = capture.describe(n_depths);
-    let response = capture_io::time_response(&capture.data);
-    let total: f64 = response.iter().sum();
-    let trimmed: f64 = response[..args.trim_bins].iter().sum();
-    let peak_bin = response
-        .iter()
-        .enumerate()
-        .skip(args.trim_bins)
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(args.trim_bins, |(b, _)| b);
-    let peak_path = capture.t0_m + peak_bin as f64 * capture.bin_m;
     let name = args.input.display().to_string();
     let plan = match (pulse, depths) {
         (Some(p), Some(d)) => {
-            check_wavelength_bins(p.wavelength_m(), &capture)?;
-            // The summary is taken: the capture itself becomes the transient (no copy).
-            let mut c = capture;
-            trim(&mut c, args.trim_bins)?;
-            let tr = c
-                .into_transient()
-                .with_context(|| format!("{name}: invalid capture"))?;
-            let plan = ReconstructionPlan::new(
-                &tr,
+            check_wavelength_bins(p.wavelength_m(), &meta)?;
+            // A capture that cannot be read within the limit cannot be reconstructed either
+            // (and its time axis may be too long to plan).
+            meta.check_read_memory(&args.input, limit)?;
+            let plan = plan_for(
+                &meta,
                 &p,
                 d,
                 &ReconOptions {
@@ -1599,22 +1640,45 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
             Some(InfoPlan {
                 plan: PlanSummary::new(&plan),
                 padding: [plan.padded().0, plan.padded().1],
-                memory_estimate_bytes: plan.memory_bytes() + tr.memory_bytes(),
+                memory_estimate_bytes: plan.memory_bytes().saturating_add(meta.data_bytes()),
                 warnings: plan.warnings().to_vec(),
             })
         }
         _ => None,
     };
+    let stats = if args.counts {
+        let capture = capture_io::read_capture(&args.input, &opts)?;
+        let response = capture_io::time_response(&capture.data);
+        drop(capture);
+        let total: f64 = response.iter().sum();
+        let trimmed: f64 = response[..args.trim_bins].iter().sum();
+        let peak_bin = response
+            .iter()
+            .enumerate()
+            .skip(args.trim_bins)
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map_or(args.trim_bins, |(b, _)| b);
+        Some(CountStats {
+            total,
+            peak_bin,
+            peak_path_m: meta.t0_m + peak_bin as f64 * meta.bin_m,
+            fraction_trimmed: (total > 0.0).then(|| trimmed / total).and_then(finite),
+        })
+    } else {
+        None
+    };
     let report = InfoReport {
         command: "info",
         version: env!("CARGO_PKG_VERSION"),
         input: name.clone(),
-        summary,
+        summary: meta.describe(n_depths, stats.as_ref().map(|c| c.total)),
+        counts_computed: stats.is_some(),
+        counts_note: stats.is_none().then(|| COUNTS_NOT_COMPUTED.to_string()),
         trim_bins: args.trim_bins,
-        response_peak_bin: peak_bin,
-        response_peak_path_m: peak_path,
-        response_peak_confocal_depth_m: peak_path / 2.0,
-        fraction_in_trimmed_bins: (total > 0.0).then(|| trimmed / total).and_then(finite),
+        response_peak_bin: stats.as_ref().map(|c| c.peak_bin),
+        response_peak_path_m: stats.as_ref().map(|c| c.peak_path_m),
+        response_peak_confocal_depth_m: stats.as_ref().map(|c| c.peak_path_m / 2.0),
+        fraction_in_trimmed_bins: stats.as_ref().and_then(|c| c.fraction_trimmed),
         plan,
     };
     if let Some(j) = &args.json {
@@ -1623,6 +1687,29 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
     let s = &report.summary;
     let w = &s.wall;
     let tm = &s.time;
+    let counts_line = match &stats {
+        Some(c) => format!(
+            "  counts: total {:.6e}; summed response peaks at bin {}{} (path {:.4} m, \
+             confocal depth {:.4} m){}",
+            c.total,
+            c.peak_bin,
+            if args.trim_bins > 0 {
+                format!(" after the first {} bins", args.trim_bins)
+            } else {
+                String::new()
+            },
+            c.peak_path_m,
+            c.peak_path_m / 2.0,
+            c.fraction_trimmed
+                .filter(|_| args.trim_bins > 0)
+                .map_or_else(String::new, |f| format!(
+                    "; {:.1} % of the counts are in the first {} bins",
+                    f * 100.0,
+                    args.trim_bins
+                ))
+        ),
+        None => format!("  counts: {COUNTS_NOT_COMPUTED}"),
+    };
     let mut lines = vec![
         format!(
             "{name}: {} capture, {}{}, shape (ny, nx, nt) = {}",
@@ -1660,29 +1747,12 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
             tm.depth_range_m[0],
             tm.depth_range_m[1]
         ),
+        counts_line,
         format!(
-            "  counts: total {:.6e}; summed response peaks at bin {peak_bin}{} (path {:.4} m, \
-             confocal depth {:.4} m){}",
-            s.total_counts,
-            if args.trim_bins > 0 {
-                format!(" after the first {} bins", args.trim_bins)
-            } else {
-                String::new()
-            },
-            peak_path,
-            peak_path / 2.0,
-            report
-                .fraction_in_trimmed_bins
-                .filter(|_| args.trim_bins > 0)
-                .map_or_else(String::new, |f| format!(
-                    "; {:.1} % of the counts are in the first {} bins",
-                    f * 100.0,
-                    args.trim_bins
-                ))
-        ),
-        format!(
-            "  memory: counts {} as f32; a reconstruction into {} depths needs about {}",
+            "  memory: counts {} as f32 (reading them needs about {}); a reconstruction into {} \
+             depths needs about {}",
             human_bytes(s.data_bytes),
+            human_bytes(s.read_bytes),
             s.n_depths,
             human_bytes(s.reconstruction_bytes)
         ),

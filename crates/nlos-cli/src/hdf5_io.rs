@@ -74,7 +74,8 @@ use nlos_core::transient::Acquisition;
 use nlos_core::{Grid1, Grid2, NlosError};
 
 use crate::capture_io::{
-    self, CaptureError, CaptureFile, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue,
+    self, CaptureError, CaptureFile, CaptureFormat, CaptureMeta, ReadOptions, TimeSource, TimeUnit,
+    TimeValue,
 };
 
 /// Relative tolerance of the sensor-grid regularity check (see the module docs): a few float32
@@ -190,6 +191,30 @@ pub fn read_hdf5_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile,
         tal_from_file(&file, path, opts)
     } else if file.link_exists("data") {
         zaragoza_from_file(&file, path, opts)
+    } else {
+        let names = file.member_names().unwrap_or_default();
+        Err(ctx.invalid(format!(
+            "neither 'H' (tal) nor 'data' (Zaragoza) found; top-level names: [{}]; \
+             {OTHER_HDF5_HINT}",
+            names.join(", ")
+        )))
+    }
+}
+
+/// The metadata of a tal or Zaragoza capture (see `capture_io::read_capture_meta`): the
+/// dataspaces, the scalar datasets and the grid positions, not the counts; the counts' declared
+/// size is not checked against the memory limit (what is read is).
+pub fn read_hdf5_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta, CaptureError> {
+    let ctx = Ctx { path, fmt: "HDF5" };
+    let file = h5::File::open(path).map_err(|e| {
+        ctx.invalid(format!(
+            "cannot open as HDF5 (truncated or corrupt?): {e}; {OTHER_HDF5_HINT}"
+        ))
+    })?;
+    if file.link_exists("H") {
+        Ok(tal_parts(&file, path, opts, false)?.0)
+    } else if file.link_exists("data") {
+        Ok(zaragoza_parts(&file, path, opts, false)?.0)
     } else {
         let names = file.member_names().unwrap_or_default();
         Err(ctx.invalid(format!(
@@ -462,9 +487,7 @@ fn check_capture_memory(
 ) -> Result<(), CaptureError> {
     let counts = n.iter().fold(4u64, |a, &d| a.saturating_mul(d as u64));
     let grids = grid_values.saturating_mul(8);
-    let total = counts
-        .saturating_add(grids)
-        .saturating_add(BLOCK_BYTES.min(counts));
+    let total = capture_read_bytes(n, grid_values);
     if total > opts.max_bytes {
         return Err(ctx.invalid(format!(
             "dataset '{name}' of shape {:?} is a capture of {} x {} points x {} bins needing \
@@ -481,6 +504,15 @@ fn check_capture_memory(
         )));
     }
     Ok(())
+}
+
+/// Peak memory of reading a capture of `n = (ny, nx, nt)` f32 counts with `grid_values` f64
+/// grid positions: the counts, the grids and one hyperslab of at most [`BLOCK_BYTES`].
+fn capture_read_bytes(n: [usize; 3], grid_values: u64) -> u64 {
+    let counts = n.iter().fold(4u64, |a, &d| a.saturating_mul(d as u64));
+    counts
+        .saturating_add(grid_values.saturating_mul(8))
+        .saturating_add(BLOCK_BYTES.min(counts))
 }
 
 /// Number of time bins per hyperslab of `plane` values per bin (at least 1).
@@ -704,22 +736,22 @@ fn grid_positions(
     Ok(out)
 }
 
-/// Removes the first and last bounces (see the module docs) in place.
-fn remove_bounces(
-    data: &mut Array3<f32>,
+/// The shift (bins) of each wall point `iy·nx + ix` that removes the first and last bounces
+/// (see the module docs), and the note saying so.
+fn bounce_shifts(
     wall: &Grid2,
     acquisition: Acquisition,
     sensor_origin: [f64; 3],
     laser_origin: [f64; 3],
     bin_m: f64,
-    notes: &mut Vec<String>,
-) {
+) -> (Vec<usize>, String) {
     let dist = |a: [f64; 3], b: [f64; 3]| {
         ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
     };
-    let (ny, nx, nt) = data.dim();
+    let (ny, nx) = wall.shape();
     let (mut dmin, mut dmax) = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut kmin, mut kmax) = (usize::MAX, 0usize);
+    let mut shifts = Vec::with_capacity(ny * nx);
     for iy in 0..ny {
         for ix in 0..nx {
             let sp = [wall.x.coord(ix), wall.y.coord(iy), 0.0];
@@ -733,17 +765,29 @@ fn remove_bounces(
             let k = (d / bin_m).round().max(0.0) as usize;
             kmin = kmin.min(k);
             kmax = kmax.max(k);
+            shifts.push(k);
+        }
+    }
+    let note = format!(
+        "first and last bounces removed: laser origin -> laser spot plus sensor point -> sensor \
+         origin = {dmin:.6} .. {dmax:.6} m, each response moved {kmin} .. {kmax} bins earlier \
+         (rounded to whole bins: at most half a bin off)"
+    );
+    (shifts, note)
+}
+
+/// Moves each wall point's response `shifts[iy·nx + ix]` bins earlier (zeros shifted in).
+fn apply_shifts(data: &mut Array3<f32>, shifts: &[usize]) {
+    let (ny, nx, nt) = data.dim();
+    for iy in 0..ny {
+        for ix in 0..nx {
+            let k = shifts[iy * nx + ix];
             let mut lane = data.slice_mut(s![iy, ix, ..]);
             for b in 0..nt {
                 lane[b] = if b + k < nt { lane[b + k] } else { 0.0 };
             }
         }
     }
-    notes.push(format!(
-        "first and last bounces removed: laser origin -> laser spot plus sensor point -> sensor \
-         origin = {dmin:.6} .. {dmax:.6} m, each response moved {kmin} .. {kmax} bins earlier \
-         (rounded to whole bins: at most half a bin off)"
-    ));
 }
 
 /// Adds a block read from the file to `out` (`(ny, nx, nt)`, standard layout) at bins
@@ -839,11 +883,65 @@ enum HFormat {
     Number(i64),
 }
 
+/// What reading the counts of a tal file needs besides its metadata.
+struct TalParts {
+    h: h5::Dataset,
+    /// `H` is 5-D (`T_Lx_Ly_Sx_Sy` with one laser point).
+    five: bool,
+    map: WallMap,
+    n1: usize,
+    /// Bounce removal shifts per wall point, when the times include them.
+    shifts: Option<Vec<usize>>,
+}
+
 fn tal_from_file(
     file: &h5::File,
     path: &Path,
     opts: &ReadOptions,
 ) -> Result<CaptureFile, CaptureError> {
+    let ctx = Ctx { path, fmt: TAL };
+    let (meta, p) = tal_parts(file, path, opts, true)?;
+    let [ny, nx, nt] = meta.shape;
+    // H[b, i0, i1] (row-major (T, Sx, Sy)), read a block of bins at a time into the wall
+    // layout: memory stays at the counts plus one block.
+    let mut data = Array3::<f32>::zeros((ny, nx, nt));
+    let targets = p.map.targets(p.n1, nt);
+    let step = bins_per_block(ny * nx);
+    for b0 in (0..nt).step_by(step) {
+        let b1 = (b0 + step).min(nt);
+        let block: ArrayD<f32> = if p.five {
+            p.h.read_slice(s![b0..b1, 0, 0, .., ..])
+        } else {
+            p.h.read_slice(s![b0..b1, .., ..])
+        }
+        .map_err(|e| ctx.invalid(format!("'H' cannot be read as float32 counts: {e}")))?;
+        add_block(&mut data, &targets, b0, b1 - b0, &block.view(), true)
+            .map_err(|e| ctx.invalid(format!("'H' bins {b0}..{b1}: {e}")))?;
+    }
+    capture_io::check_finite(path, &data)?;
+    if let Some(sh) = &p.shifts {
+        apply_shifts(&mut data, sh);
+    }
+    Ok(CaptureFile {
+        data,
+        wall: meta.wall,
+        t0_m: meta.t0_m,
+        bin_m: meta.bin_m,
+        time_source: meta.time_source,
+        acquisition: meta.acquisition,
+        format: CaptureFormat::TalHdf5,
+        notes: meta.notes,
+    })
+}
+
+/// The metadata of a tal capture and what reading its counts needs; `read_counts`: check
+/// first that the counts fit in the memory limit (they are about to be read).
+fn tal_parts(
+    file: &h5::File,
+    path: &Path,
+    opts: &ReadOptions,
+    read_counts: bool,
+) -> Result<(CaptureMeta, TalParts), CaptureError> {
     let ctx = Ctx { path, fmt: TAL };
     let mut notes = Vec::new();
     let h = dataset(file, "H", ctx)?;
@@ -917,7 +1015,9 @@ fn tal_from_file(
     }
     // Sensor and laser grids as f64 besides the counts.
     let grid_values = (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6);
-    check_capture_memory(&h, "H", [n0, n1, nt], grid_values, opts, ctx)?;
+    if read_counts {
+        check_capture_memory(&h, "H", [n0, n1, nt], grid_values, opts, ctx)?;
+    }
     for name in ["sensor_grid_format", "laser_grid_format"] {
         if let Some(ds) = opt_dataset(file, name, ctx)? {
             match read_tal_enum::<GridFormatTal>(&ds, name, &["UNKNOWN", "N_3", "X_Y_3"], ctx)? {
@@ -1012,26 +1112,13 @@ fn tal_from_file(
         }
     };
 
-    // H[b, i0, i1] (row-major (T, Sx, Sy)), read a block of bins at a time into the wall
-    // layout: memory stays at the counts plus one block.
-    check_read(&h, "H", 4, opts.max_bytes, ctx)?;
-    let (ny, nx) = map.wall.shape();
-    let mut data = Array3::<f32>::zeros((ny, nx, nt));
-    let targets = map.targets(n1, nt);
-    let step = bins_per_block(n0 * n1);
-    for b0 in (0..nt).step_by(step) {
-        let b1 = (b0 + step).min(nt);
-        let block: ArrayD<f32> = if hs.len() == 5 {
-            h.read_slice(s![b0..b1, 0, 0, .., ..])
-        } else {
-            h.read_slice(s![b0..b1, .., ..])
-        }
-        .map_err(|e| ctx.invalid(format!("'H' cannot be read as float32 counts: {e}")))?;
-        add_block(&mut data, &targets, b0, b1 - b0, &block.view(), true)
-            .map_err(|e| ctx.invalid(format!("'H' bins {b0}..{b1}: {e}")))?;
+    // The declared size against the limit (when reading) and a contiguous H against the file.
+    if read_counts {
+        check_read(&h, "H", 4, opts.max_bytes, ctx)?;
+    } else {
+        check_read(&h, "H", 0, u64::MAX, ctx)?;
     }
-    capture_io::check_finite(path, &data)?;
-    if bounces {
+    let shifts = if bounces {
         let origin = |name: &str| -> Result<[f64; 3], CaptureError> {
             let ds = opt_dataset(file, name, ctx)?.ok_or_else(|| {
                 ctx.invalid(format!(
@@ -1042,22 +1129,37 @@ fn tal_from_file(
             read_point(&ds, name, ctx)
         };
         let (so, lo) = (origin("sensor_xyz")?, origin("laser_xyz")?);
-        remove_bounces(&mut data, &map.wall, acquisition, so, lo, bin_m, &mut notes);
-    }
+        let (sh, note) = bounce_shifts(&map.wall, acquisition, so, lo, bin_m);
+        notes.push(note);
+        Some(sh)
+    } else {
+        None
+    };
     notes.push(format!(
         "{}; time axis in metres of optical path",
         acquisition.name()
     ));
-    Ok(CaptureFile {
-        data,
+    let (ny, nx) = map.wall.shape();
+    let meta = CaptureMeta {
+        format: CaptureFormat::TalHdf5,
+        shape: [ny, nx, nt],
         wall: map.wall,
         t0_m,
         bin_m,
         time_source,
         acquisition,
-        format: CaptureFormat::TalHdf5,
         notes,
-    })
+        read_bytes: capture_read_bytes([n0, n1, nt], grid_values),
+        data_source: format!("dataset 'H' of shape {hs:?}"),
+    };
+    let parts = TalParts {
+        h,
+        five: hs.len() == 5,
+        map,
+        n1,
+        shifts,
+    };
+    Ok((meta, parts))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1077,11 +1179,90 @@ struct ZLayout {
     bounces: usize,
 }
 
+/// What reading the counts of a Zaragoza file needs besides its metadata.
+struct ZarParts {
+    data: h5::Dataset,
+    layout: ZLayout,
+    map: WallMap,
+    shifts: Vec<usize>,
+}
+
 fn zaragoza_from_file(
     file: &h5::File,
     path: &Path,
     opts: &ReadOptions,
 ) -> Result<CaptureFile, CaptureError> {
+    let ctx = Ctx { path, fmt: ZAR };
+    let (meta, p) = zaragoza_parts(file, path, opts, true)?;
+    let (layout, data_ds) = (p.layout, &p.data);
+    let ZLayout {
+        nt,
+        n0,
+        n1,
+        colors,
+        bounces,
+        ..
+    } = layout;
+    // Sum colours and bounces a bounded hyperslab at a time straight into the wall layout:
+    // memory stays at the counts plus one block of at most BLOCK_BYTES (a colour axis of
+    // millions of entries is read in a few blocks, not one read per colour).
+    let (ny, nx) = p.map.wall.shape();
+    let mut data = Array3::<f32>::zeros((ny, nx, nt));
+    let targets = p.map.targets(n1, nt);
+    let plane = n0 * n1;
+    let tstep = bins_per_block(plane).min(nt);
+    let cstep = ((BLOCK_BYTES / 4) as usize / (plane * tstep)).clamp(1, colors);
+    for k in 0..bounces {
+        for c0 in (0..colors).step_by(cstep) {
+            let c1 = (c0 + cstep).min(colors);
+            for b0 in (0..nt).step_by(tstep) {
+                let b1 = (b0 + tstep).min(nt);
+                let block: ArrayD<f32> = match (layout.reversed, layout.seven) {
+                    (false, false) => data_ds.read_slice(s![c0..c1, b0..b1, k, .., ..]),
+                    (false, true) => data_ds.read_slice(s![c0..c1, b0..b1, k, .., .., 0, 0]),
+                    (true, false) => data_ds.read_slice(s![.., .., k, b0..b1, c0..c1]),
+                    (true, true) => data_ds.read_slice(s![0, 0, .., .., k, b0..b1, c0..c1]),
+                }
+                .map_err(|e| {
+                    ctx.h5(
+                        &format!("reading data (colours {c0}..{c1}, bounce {k}, bins {b0}..{b1})"),
+                        e,
+                    )
+                })?;
+                add_block(
+                    &mut data,
+                    &targets,
+                    b0,
+                    b1 - b0,
+                    &block.view(),
+                    !layout.reversed,
+                )
+                .map_err(|e| ctx.invalid(format!("data (colours {c0}..{c1}, bounce {k}): {e}")))?;
+            }
+        }
+    }
+    capture_io::check_finite(path, &data)?;
+    apply_shifts(&mut data, &p.shifts);
+    Ok(CaptureFile {
+        data,
+        wall: meta.wall,
+        t0_m: meta.t0_m,
+        bin_m: meta.bin_m,
+        time_source: meta.time_source,
+        acquisition: meta.acquisition,
+        format: CaptureFormat::ZaragozaHdf5,
+        notes: meta.notes,
+    })
+}
+
+/// The metadata of a Zaragoza capture and what reading its counts needs; `read_counts`: check
+/// first that the counts fit in the memory limit (they are about to be read).
+fn zaragoza_parts(
+    file: &h5::File,
+    path: &Path,
+    opts: &ReadOptions,
+    read_counts: bool,
+) -> Result<(CaptureMeta, ZarParts), CaptureError> {
     let ctx = Ctx { path, fmt: ZAR };
     let mut notes = Vec::new();
     let data_ds = dataset(file, "data", ctx)?;
@@ -1160,7 +1341,9 @@ fn zaragoza_from_file(
     }
     // cameraGridPositions as f64 (twice: it is transposed) besides the counts.
     let grid_values = (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6);
-    check_capture_memory(&data_ds, "data", [n0, n1, nt], grid_values, opts, ctx)?;
+    if read_counts {
+        check_capture_memory(&data_ds, "data", [n0, n1, nt], grid_values, opts, ctx)?;
+    }
     if let Some(ds) = opt_dataset(file, "t", ctx)? {
         let t = read_scalar(&ds, "t", "bins", ctx)?;
         if t != nt as f64 {
@@ -1247,66 +1430,39 @@ fn zaragoza_from_file(
     };
     let (so, lo) = (origin("cameraPosition")?, origin("laserPosition")?);
 
-    // Sum colours and bounces a bounded hyperslab at a time straight into the wall layout:
-    // memory stays at the counts plus one block of at most BLOCK_BYTES (a colour axis of
-    // millions of entries is read in a few blocks, not one read per colour).
+    // A contiguous data set must lie within the file.
     check_read(&data_ds, "data", 0, u64::MAX, ctx)?;
-    let (ny, nx) = map.wall.shape();
-    let mut data = Array3::<f32>::zeros((ny, nx, nt));
-    let targets = map.targets(n1, nt);
-    let plane = n0 * n1;
-    let tstep = bins_per_block(plane).min(nt);
-    let cstep = ((BLOCK_BYTES / 4) as usize / (plane * tstep)).clamp(1, colors);
-    for k in 0..bounces {
-        for c0 in (0..colors).step_by(cstep) {
-            let c1 = (c0 + cstep).min(colors);
-            for b0 in (0..nt).step_by(tstep) {
-                let b1 = (b0 + tstep).min(nt);
-                let block: ArrayD<f32> = match (layout.reversed, layout.seven) {
-                    (false, false) => data_ds.read_slice(s![c0..c1, b0..b1, k, .., ..]),
-                    (false, true) => data_ds.read_slice(s![c0..c1, b0..b1, k, .., .., 0, 0]),
-                    (true, false) => data_ds.read_slice(s![.., .., k, b0..b1, c0..c1]),
-                    (true, true) => data_ds.read_slice(s![0, 0, .., .., k, b0..b1, c0..c1]),
-                }
-                .map_err(|e| {
-                    ctx.h5(
-                        &format!("reading data (colours {c0}..{c1}, bounce {k}, bins {b0}..{b1})"),
-                        e,
-                    )
-                })?;
-                add_block(
-                    &mut data,
-                    &targets,
-                    b0,
-                    b1 - b0,
-                    &block.view(),
-                    !layout.reversed,
-                )
-                .map_err(|e| ctx.invalid(format!("data (colours {c0}..{c1}, bounce {k}): {e}")))?;
-            }
-        }
-    }
     if colors * bounces > 1 {
         notes.push(format!(
             "summed {colors} colour channel(s) and {bounces} bounce bin(s) of data"
         ));
     }
-    capture_io::check_finite(path, &data)?;
-    remove_bounces(&mut data, &map.wall, acquisition, so, lo, bin_m, &mut notes);
+    let (shifts, note) = bounce_shifts(&map.wall, acquisition, so, lo, bin_m);
+    notes.push(note);
     notes.push(format!(
         "{}; time axis in metres of optical path",
         acquisition.name()
     ));
-    Ok(CaptureFile {
-        data,
+    let (ny, nx) = map.wall.shape();
+    let meta = CaptureMeta {
+        format: CaptureFormat::ZaragozaHdf5,
+        shape: [ny, nx, nt],
         wall: map.wall,
         t0_m,
         bin_m,
         time_source,
         acquisition,
-        format: CaptureFormat::ZaragozaHdf5,
         notes,
-    })
+        read_bytes: capture_read_bytes([n0, n1, nt], grid_values),
+        data_source: format!("dataset 'data' of shape {ds_shape:?}"),
+    };
+    let parts = ZarParts {
+        data: data_ds,
+        layout,
+        map,
+        shifts,
+    };
+    Ok((meta, parts))
 }
 
 // ---------------------------------------------------------------------------------------------

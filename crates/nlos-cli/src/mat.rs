@@ -728,3 +728,468 @@ impl Ctx<'_> {
         Ok(v)
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Array headers only
+
+/// Most bytes of a variable's `miMATRIX` payload the header scan reads (inflated, for a
+/// compressed element): the array flags, dimensions and name come first and take a few hundred
+/// bytes; the values of small variables ([`SMALL_VALUES`]) follow them.
+pub const HEADER_READ_BYTES: usize = 64 << 10;
+/// Variables of at most this many values have their values read by the header scan (scalars
+/// such as `width` or `bin_resolution`).
+pub const SMALL_VALUES: usize = 64;
+
+/// One numeric variable as described by its array header, its data not read (except the
+/// values of small variables).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatArrayHeader {
+    /// The variable name.
+    pub name: String,
+    /// Its MATLAB class.
+    pub class: MatClass,
+    /// Its dimensions as MATLAB reports them (`size(a)`).
+    pub dims: Vec<usize>,
+    /// The values (MATLAB's column-major order, as f64) of a variable of at most
+    /// [`SMALL_VALUES`] values, `None` for larger ones.
+    pub values: Option<Vec<f64>>,
+}
+
+impl MatArrayHeader {
+    /// Number of values (product of the dimensions; the scan refuses an overflow).
+    pub fn count(&self) -> usize {
+        self.dims.iter().product()
+    }
+}
+
+/// The array headers of a MAT v5 file's numeric variables, read without their data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatHeaders {
+    /// The descriptive header text (trailing spaces removed).
+    pub header_text: String,
+    /// The numeric variables, in file order.
+    pub arrays: Vec<MatArrayHeader>,
+    /// Variables skipped, with the reason (as [`MatFile::skipped`]).
+    pub skipped: Vec<(String, String)>,
+    /// Largest declared inflated size of a compressed element (bytes; 0 without any): what the
+    /// full reader holds besides the decoded variables while it reads that element.
+    pub largest_inflated: u64,
+    /// Length of the file (bytes).
+    pub file_bytes: u64,
+}
+
+impl MatHeaders {
+    /// The numeric variable `var`, or an error as [`MatFile::get`].
+    pub fn get(&self, var: &str, name: &str) -> Result<&MatArrayHeader, MatError> {
+        if let Some(v) = self.find(var) {
+            return Ok(v);
+        }
+        let detail = if let Some((_, why)) = self.skipped.iter().find(|(n, _)| n == var) {
+            format!("is a {why}, only numeric arrays are read")
+        } else {
+            let names: Vec<&str> = self.arrays.iter().map(|v| v.name.as_str()).collect();
+            format!(
+                "is missing; numeric variables present: [{}]",
+                names.join(", ")
+            )
+        };
+        Err(MatError::Variable {
+            name: name.to_string(),
+            var: var.to_string(),
+            detail,
+        })
+    }
+
+    /// The numeric variable `var` if present.
+    pub fn find(&self, var: &str) -> Option<&MatArrayHeader> {
+        self.arrays.iter().find(|v| v.name == var)
+    }
+
+    /// Bytes the decoded variables take as f64 (saturating).
+    pub fn decoded_bytes(&self) -> u64 {
+        self.arrays
+            .iter()
+            .map(|v| (v.count() as u64).saturating_mul(8))
+            .fold(0, u64::saturating_add)
+    }
+}
+
+impl MatFile {
+    /// The array headers of the variables read (what [`read_mat_headers`] returns for the same
+    /// file, less `largest_inflated`, which is 0 here, and `file_bytes`, given).
+    pub fn headers(&self, file_bytes: u64) -> MatHeaders {
+        MatHeaders {
+            header_text: self.header_text.clone(),
+            arrays: self
+                .variables
+                .iter()
+                .map(|v| MatArrayHeader {
+                    name: v.name.clone(),
+                    class: v.class,
+                    dims: v.data.shape().to_vec(),
+                    values: (v.data.len() <= SMALL_VALUES)
+                        .then(|| v.data.t().iter().copied().collect()),
+                })
+                .collect(),
+            skipped: self.skipped.clone(),
+            largest_inflated: 0,
+            file_bytes,
+        }
+    }
+}
+
+/// Reads the array headers (class, dimensions, name) of every variable of the MAT v5 file at
+/// `path` without reading the variables' data: uncompressed elements are skipped by seeking,
+/// a compressed element is inflated only as far as its array header (at most
+/// [`HEADER_READ_BYTES`]). The values of variables of at most [`SMALL_VALUES`] values are read.
+/// Memory stays at a few hundred KiB per variable whatever the file declares.
+pub fn read_mat_headers(path: &Path) -> Result<MatHeaders, MatError> {
+    let name = path.display().to_string();
+    let io = |source| MatError::Io {
+        name: name.clone(),
+        source,
+    };
+    let len = crate::capture_io::regular_file_len(path).map_err(io)?;
+    let f = fs::File::open(path).map_err(io)?;
+    scan_headers(std::io::BufReader::new(f), len, &name)
+}
+
+/// Same as [`read_mat_headers`], from the bytes of a file; `name` is used in messages.
+pub fn parse_mat_headers(bytes: &[u8], name: &str) -> Result<MatHeaders, MatError> {
+    scan_headers(std::io::Cursor::new(bytes), bytes.len() as u64, name)
+}
+
+fn scan_headers<R: Read + std::io::Seek>(
+    mut r: R,
+    len: u64,
+    name: &str,
+) -> Result<MatHeaders, MatError> {
+    use std::io::SeekFrom;
+    let io = |source| MatError::Io {
+        name: name.to_string(),
+        source,
+    };
+    // The 128-byte header, and bytes 512..520 for the v7.3 signature.
+    let mut head = Vec::with_capacity(520);
+    (&mut r).take(520).read_to_end(&mut head).map_err(io)?;
+    let is_v73_text = head.starts_with(b"MATLAB 7.3");
+    let hdf5_at_512 = head.get(512..520) == Some(&HDF5_SIGNATURE[..]);
+    if is_v73_text || (hdf5_at_512 && head.starts_with(b"MATLAB")) {
+        return Err(MatError::V73 {
+            name: name.to_string(),
+        });
+    }
+    // The header checks of the full parser, on the first 128 bytes only.
+    let first = &head[..head.len().min(128)];
+    let probe = parse_limited(first, name, 0, 0);
+    let header_text = match probe {
+        Ok(m) => m.header_text,
+        Err(e) => return Err(e),
+    };
+    let little = &head[126..128] == b"IM";
+    let ctx = Ctx {
+        name,
+        rd: Reader { little },
+        max_bytes: u64::MAX,
+        used: std::cell::Cell::new(0),
+    };
+    let mut out = MatHeaders {
+        header_text,
+        arrays: Vec::new(),
+        skipped: Vec::new(),
+        largest_inflated: 0,
+        file_bytes: len,
+    };
+    let mut pos: u64 = 128;
+    while pos < len {
+        r.seek(SeekFrom::Start(pos)).map_err(io)?;
+        let mut tag = [0u8; 8];
+        let got = read_up_to(&mut r, &mut tag).map_err(io)?;
+        if got < 8 {
+            // Trailing zero padding after the last element is harmless.
+            if tag[..got].iter().all(|&b| b == 0) {
+                break;
+            }
+            return Err(ctx.malformed(format!(
+                "truncated element tag at byte {pos} ({got} bytes left)"
+            )));
+        }
+        let word = ctx.rd.u32(&tag[..4]);
+        if word >> 16 != 0 {
+            // A small element at top level carries no variable.
+            pos += 8;
+            continue;
+        }
+        let n = u64::from(ctx.rd.u32(&tag[4..8]));
+        let left = len - pos - 8;
+        if n > left {
+            return Err(ctx.malformed(format!(
+                "element at byte {pos} (type {word}) declares {n} bytes but only {left} remain \
+                 (truncated file?)"
+            )));
+        }
+        let start = pos + 8;
+        match word {
+            MI_COMPRESSED => {
+                let (inner, declared) = ctx.inflate_head((&mut r).take(n), n, pos)?;
+                out.largest_inflated = out.largest_inflated.max(declared.saturating_add(8));
+                let inner_word = ctx.rd.u32(&inner[..4]);
+                match inner_word {
+                    MI_MATRIX => {
+                        ctx.matrix_header(&inner[8..], declared as usize, pos as usize, &mut out)?
+                    }
+                    MI_COMPRESSED => {
+                        return Err(MatError::Unsupported {
+                            name: name.to_string(),
+                            detail: format!(
+                                "the compressed element at byte {pos} holds another compressed \
+                                 element, which the array-header scan does not follow"
+                            ),
+                        });
+                    }
+                    _ => {}
+                }
+                pos = start + n;
+            }
+            MI_MATRIX => {
+                let want = (n as usize).min(HEADER_READ_BYTES);
+                let mut buf = vec![0u8; want];
+                r.read_exact(&mut buf).map_err(io)?;
+                ctx.matrix_header(&buf, n as usize, start as usize, &mut out)?;
+                pos = (start + n).div_ceil(8).saturating_mul(8).min(len);
+            }
+            _ => pos = (start + n).div_ceil(8).saturating_mul(8).min(len),
+        }
+    }
+    Ok(out)
+}
+
+/// Reads until `buf` is full or the input ends; returns the bytes read.
+fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut got = 0;
+    while got < buf.len() {
+        match r.read(&mut buf[got..]) {
+            Ok(0) => break,
+            Ok(k) => got += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(got)
+}
+
+impl Ctx<'_> {
+    /// Inflates the start of a compressed element of `compressed` bytes read from `src`: its
+    /// inner tag and at most [`HEADER_READ_BYTES`] of the payload. Returns the inflated bytes
+    /// (tag included) and the payload size the inner tag declares.
+    fn inflate_head(
+        &self,
+        src: impl Read,
+        compressed: u64,
+        at: u64,
+    ) -> Result<(Vec<u8>, u64), MatError> {
+        let bad = |e: std::io::Error| {
+            self.malformed(format!(
+                "corrupt zlib stream in compressed element at byte {at}: {e}"
+            ))
+        };
+        let mut dec = flate2::read::ZlibDecoder::new(std::io::BufReader::with_capacity(8192, src));
+        let mut tag = [0u8; 8];
+        dec.read_exact(&mut tag).map_err(bad)?;
+        let word = self.rd.u32(&tag[..4]);
+        let declared = if word >> 16 != 0 {
+            0
+        } else {
+            u64::from(self.rd.u32(&tag[4..8]))
+        };
+        let ratio_cap = compressed
+            .saturating_mul(MAX_INFLATE_RATIO as u64)
+            .saturating_add(64);
+        if declared.saturating_add(8) > ratio_cap {
+            return Err(self.malformed(format!(
+                "compressed element at byte {at} declares {declared} bytes, more than \
+                 {MAX_INFLATE_RATIO}x its {compressed} compressed bytes"
+            )));
+        }
+        let want = (declared as usize).min(HEADER_READ_BYTES);
+        let mut out = vec![0u8; 8 + want];
+        out[..8].copy_from_slice(&tag);
+        let got = read_up_to(&mut dec, &mut out[8..]).map_err(bad)?;
+        if got < want {
+            return Err(self.malformed(format!(
+                "compressed element at byte {at} inflates to {} bytes, its tag declares {}",
+                got + 8,
+                declared + 8
+            )));
+        }
+        Ok((out, declared))
+    }
+
+    /// Reads the array header of a `miMATRIX` payload of `total` bytes of which `buf` holds the
+    /// first ones (all of them, or at least [`HEADER_READ_BYTES`]).
+    fn matrix_header(
+        &self,
+        buf: &[u8],
+        total: usize,
+        base: usize,
+        out: &mut MatHeaders,
+    ) -> Result<(), MatError> {
+        if total == 0 {
+            return Ok(()); // empty matrix placeholder
+        }
+        let cut = buf.len() < total;
+        let long = |e: MatError| {
+            if cut {
+                self.malformed(format!(
+                    "the array header of the matrix at byte {base} is longer than the \
+                     {HEADER_READ_BYTES} bytes read for it"
+                ))
+            } else {
+                e
+            }
+        };
+        let flags = self.element(buf, 0, base).map_err(long)?;
+        if flags.mi_type != MI_UINT32 || flags.data.len() < 8 {
+            return Err(self.malformed(format!(
+                "array flags at byte {base}: expected 8 bytes of miUINT32, got type {} with {} \
+                 bytes",
+                flags.mi_type,
+                flags.data.len()
+            )));
+        }
+        let f = self.rd.u32(&flags.data[..4]);
+        let class_code = f & 0xff;
+        let complex = f & 0x800 != 0;
+        let logical = f & 0x200 != 0;
+        let dims_el = self.element(buf, flags.next, base).map_err(long)?;
+        if dims_el.mi_type != MI_INT32 || dims_el.data.len() % 4 != 0 {
+            return Err(self.malformed(format!(
+                "dimensions of a matrix at byte {}: expected miINT32, got type {} with {} bytes",
+                base + flags.next,
+                dims_el.mi_type,
+                dims_el.data.len()
+            )));
+        }
+        let ndims = dims_el.data.len() / 4;
+        if !(2..=MAX_DIMS).contains(&ndims) {
+            return Err(self.malformed(format!(
+                "matrix at byte {base} has {ndims} dimensions (expected 2 to {MAX_DIMS})"
+            )));
+        }
+        let mut dims = Vec::with_capacity(ndims);
+        for c in dims_el.data.chunks_exact(4) {
+            let d = self.rd.u32(c) as i32;
+            if d < 0 {
+                return Err(self.malformed(format!("negative dimension {d} at byte {base}")));
+            }
+            dims.push(d as usize);
+        }
+        let name_el = self.element(buf, dims_el.next, base).map_err(long)?;
+        if name_el.mi_type != MI_INT8 && name_el.mi_type != MI_UINT8 {
+            return Err(self.malformed(format!(
+                "array name at byte {}: expected miINT8, got type {}",
+                base + dims_el.next,
+                name_el.mi_type
+            )));
+        }
+        let var = String::from_utf8_lossy(name_el.data).into_owned();
+        let class = match class_code {
+            6 => MatClass::Double,
+            7 => MatClass::Single,
+            8 => MatClass::Int8,
+            9 if logical => MatClass::Logical,
+            9 => MatClass::Uint8,
+            10 => MatClass::Int16,
+            11 => MatClass::Uint16,
+            12 => MatClass::Int32,
+            13 => MatClass::Uint32,
+            14 => MatClass::Int64,
+            15 => MatClass::Uint64,
+            other => {
+                let what = match other {
+                    1 => "cell array",
+                    2 => "struct",
+                    3 => "object",
+                    4 => "char array",
+                    5 => "sparse array",
+                    16 => "function handle",
+                    _ => "variable of unknown class",
+                };
+                out.skipped.push((var, what.to_string()));
+                return Ok(());
+            }
+        };
+        if complex {
+            return Err(MatError::Unsupported {
+                name: self.name.to_string(),
+                detail: format!(
+                    "variable '{var}' is complex; only real arrays are read (NLOS captures are \
+                     real photon counts)"
+                ),
+            });
+        }
+        let count = dims
+            .iter()
+            .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+            .ok_or_else(|| {
+                self.malformed(format!("variable '{var}': dimensions {dims:?} overflow"))
+            })?;
+        // The data element's tag: its type and byte count must match the dimensions.
+        let at = name_el.next;
+        let tag = buf.get(at..at + 8).ok_or_else(|| {
+            long(self.malformed(format!(
+                "truncated element tag at byte {} ({} bytes left)",
+                base + at,
+                total.saturating_sub(at)
+            )))
+        })?;
+        let word = self.rd.u32(&tag[..4]);
+        let (ty, n, data_at) = if word >> 16 != 0 {
+            ((word & 0xffff), (word >> 16) as usize, at + 4)
+        } else {
+            (word, self.rd.u32(&tag[4..8]) as usize, at + 8)
+        };
+        if data_at + n > total {
+            return Err(self.malformed(format!(
+                "element at byte {} (type {ty}) declares {n} bytes but only {} remain \
+                 (truncated file?)",
+                base + at,
+                total.saturating_sub(data_at)
+            )));
+        }
+        let size = match ty {
+            MI_INT8 | MI_UINT8 => 1,
+            MI_INT16 | MI_UINT16 => 2,
+            MI_INT32 | MI_UINT32 | MI_SINGLE => 4,
+            MI_DOUBLE | MI_INT64 | MI_UINT64 => 8,
+            other => {
+                return Err(self.malformed(format!(
+                    "variable '{var}': data stored with miType {other}, not a numeric type"
+                )));
+            }
+        };
+        let need = count.checked_mul(size);
+        if need != Some(n) {
+            return Err(self.malformed(format!(
+                "variable '{var}': {count} elements of {size} bytes need {} bytes, the data \
+                 element holds {n}",
+                need.map_or("too many".to_string(), |n| n.to_string()),
+            )));
+        }
+        let values = if count <= SMALL_VALUES {
+            let data = buf.get(data_at..data_at + n).ok_or_else(|| {
+                long(self.malformed(format!("variable '{var}': values past the header")))
+            })?;
+            Some(self.decode(ty, data, count, &var)?)
+        } else {
+            None
+        };
+        out.arrays.push(MatArrayHeader {
+            name: var,
+            class,
+            dims,
+            values,
+        });
+        Ok(())
+    }
+}

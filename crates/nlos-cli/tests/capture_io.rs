@@ -415,7 +415,7 @@ fn real_lct_capture() {
     let s = c.describe(128);
     println!("{}", serde_json::to_string(&s).unwrap());
     assert_eq!(s.shape, [64, 64, 2048]);
-    assert_eq!(s.total_counts, total);
+    assert_eq!(s.total_counts, Some(total));
     assert_eq!(s.data_bytes, 64 * 64 * 2048 * 4);
     let t = c.into_transient().unwrap();
     assert_eq!(t.total(), total);
@@ -598,5 +598,136 @@ fn a_corrupt_hdf5_file_is_a_clear_error() {
     assert!(
         e.contains("cannot open as HDF5") && e.contains("NPY + JSON"),
         "{e}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Metadata without the counts
+
+/// `read_capture_meta` agrees with the metadata of `read_capture` on every fixture of every
+/// format (the real LCT capture included): same shape, wall, time axis, acquisition and notes;
+/// its read estimate covers at least the f32 counts. Where the full read fails on the metadata,
+/// the metadata reader fails too, naming the file; where it fails on the counts (NaN), the
+/// metadata reader succeeds.
+#[test]
+fn metadata_agrees_with_the_full_read_for_every_fixture() {
+    let mut files: Vec<PathBuf> = fs::read_dir(data(""))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let e = p.extension().and_then(|e| e.to_str()).unwrap_or("");
+            e == "mat" || e == "npy" || (cfg!(feature = "hdf5") && e == "hdf5")
+        })
+        .collect();
+    files.sort();
+    files.push(PathBuf::from(LCT_FILE));
+    let opts = ReadOptions::default();
+    let mut agreed = 0;
+    for p in &files {
+        let full = capture_io::read_capture(p, &opts);
+        let meta = capture_io::read_capture_meta(p, &opts);
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        match (&full, &meta) {
+            (Ok(c), Ok(m)) => {
+                let want = c.meta();
+                assert_eq!(m.format, want.format, "{name}");
+                assert_eq!(m.shape, want.shape, "{name}");
+                assert_eq!(m.wall, want.wall, "{name}");
+                assert_eq!((m.t0_m, m.bin_m), (want.t0_m, want.bin_m), "{name}");
+                assert_eq!(m.time_source, want.time_source, "{name}");
+                assert_eq!(m.acquisition, want.acquisition, "{name}");
+                assert_eq!(m.notes, want.notes, "{name}");
+                assert!(m.read_bytes >= want.data_bytes(), "{name}");
+                let s = m.describe(8, None);
+                let mut f = c.describe(8);
+                assert!(f.total_counts.is_some());
+                f.total_counts = None;
+                f.read_bytes = s.read_bytes;
+                assert_eq!(s, f, "{name}");
+                agreed += 1;
+            }
+            (Err(e), Err(me)) => {
+                println!("{name}: both refuse: {e} / {me}");
+                assert!(me.to_string().contains(&name), "{me}");
+            }
+            (Err(e), Ok(_)) => {
+                println!("{name}: the counts are refused, the metadata is not: {e}");
+                assert!(e.to_string().contains("NonFinite") || e.to_string().contains("NaN"));
+            }
+            (Ok(_), Err(me)) => panic!("{name}: read whole but its metadata is refused: {me}"),
+        }
+    }
+    println!("{agreed} of {} fixtures agree", files.len());
+    assert!(
+        agreed >= if cfg!(feature = "hdf5") { 9 } else { 3 },
+        "{agreed}"
+    );
+}
+
+/// The NPY metadata comes from the header and the file's length: a prefix of the file is
+/// enough, and a length that disagrees with the shape or the sidecar's record is refused.
+#[test]
+fn npy_metadata_reads_only_the_header() {
+    let dir = TempDir::new("npymeta");
+    let p = dir.0.join("c.npy");
+    let c = capture_io::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
+    capture_io::write_npy_capture(&p, &c).unwrap();
+    let bytes = fs::read(&p).unwrap();
+    let side = fs::read_to_string(capture_io::sidecar_path(&p)).unwrap();
+    let opts = ReadOptions::default();
+    let len = bytes.len() as u64;
+    // The header alone (128 bytes here) with the file's length.
+    let m = capture_io::parse_npy_meta(&bytes[..128], len, &side, &p, &opts).unwrap();
+    assert_eq!(m.shape, [2, 3, 4]);
+    assert_eq!(m.read_bytes, len + 2 * 3 * 4 * 4);
+    assert!(m.data_source.contains("(2, 3, 4)"), "{}", m.data_source);
+    // One byte more or less than the sidecar recorded.
+    for l in [len - 1, len + 1] {
+        let e = capture_io::parse_npy_meta(&bytes[..128], l, &side, &p, &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("c.json") && e.contains("different NPY file"),
+            "{e}"
+        );
+    }
+    // Without the record, the shape's length is checked instead.
+    let mut v: serde_json::Value = serde_json::from_str(&side).unwrap();
+    v.as_object_mut().unwrap().remove("npy");
+    let hand = v.to_string();
+    for l in [len - 4, len + 4] {
+        let e = capture_io::parse_npy_meta(&bytes[..128], l, &hand, &p, &opts)
+            .unwrap_err()
+            .to_string();
+        println!("{e}");
+        assert!(e.contains("c.npy") && e.contains("24 elements"), "{e}");
+    }
+    // A header that does not end within the bytes read is refused, not read further.
+    let e = capture_io::parse_npy_meta(&bytes[..20], 2 << 20, &hand, &p, &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("does not end within the first 20 bytes"), "{e}");
+}
+
+/// The MAT header scan reads dims and classes without the data, inflating a compressed
+/// element only as far as its header; small variables carry their values.
+#[test]
+fn mat_headers_without_the_data() {
+    for f in ["mat_plain.mat", "mat_zlib.mat", "lct_small.mat"] {
+        let full = mat::read_mat(&data(f)).unwrap();
+        let h = mat::read_mat_headers(&data(f)).unwrap();
+        let want = full.headers(h.file_bytes);
+        assert_eq!(h.arrays, want.arrays, "{f}");
+        assert_eq!(h.skipped, want.skipped, "{f}");
+        assert_eq!(h.header_text, want.header_text, "{f}");
+    }
+    let h = mat::read_mat_headers(Path::new(LCT_FILE)).unwrap();
+    let v = h.get("rect_data", "lct").unwrap();
+    assert_eq!(v.dims, [64, 64, 2048]);
+    assert!(v.values.is_none());
+    assert!(h.largest_inflated > 64 * 64 * 2048);
+    assert_eq!(
+        h.get("width", "lct").unwrap().values.as_deref(),
+        Some(&[0.35][..])
     );
 }

@@ -354,11 +354,47 @@ fn real_capture_shows_the_s_at_half_a_metre() {
 #[test]
 fn info_describes_the_real_capture() {
     let file = lct_capture();
-    let o = nlos(&["info", s(&file), "--trim-bins", "600", "--json", "-"]);
+    let o = nlos(&[
+        "info",
+        s(&file),
+        "--trim-bins",
+        "600",
+        "--counts",
+        "--json",
+        "-",
+    ]);
     assert_ok(&o);
     let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["shape"], serde_json::json!([64, 64, 2048]));
     assert_eq!(v["acquisition"], "confocal");
+    assert_eq!(v["counts_computed"], true);
+    assert!(v["total_counts"].as_f64().unwrap() > 0.0);
+    // Without --counts: the same description from the metadata, the count statistics null
+    // and a note saying why.
+    let o = nlos(&["info", s(&file), "--trim-bins", "600", "--json", "-"]);
+    assert_ok(&o);
+    let m: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    for key in [
+        "shape",
+        "wall",
+        "time",
+        "acquisition",
+        "notes",
+        "data_bytes",
+    ] {
+        assert_eq!(m[key], v[key], "{key}");
+    }
+    assert_eq!(m["counts_computed"], false);
+    for key in [
+        "total_counts",
+        "response_peak_bin",
+        "response_peak_path_m",
+        "response_peak_confocal_depth_m",
+        "fraction_in_trimmed_bins",
+    ] {
+        assert!(m[key].is_null(), "{key}: {}", m[key]);
+    }
+    assert!(m["counts_note"].as_str().unwrap().contains("--counts"));
     let d = v["response_peak_confocal_depth_m"].as_f64().unwrap();
     let f = v["fraction_in_trimmed_bins"].as_f64().unwrap();
     println!("info: response peak at confocal depth {d} m; {f} of the counts in bins < 600");
@@ -382,6 +418,8 @@ fn info_describes_the_real_capture() {
         "2048 bins",
         "confocal-fast",
         "memory",
+        "counts: not computed",
+        "pass --counts",
     ] {
         assert!(text.contains(needle), "{needle} in\n{text}");
     }

@@ -246,6 +246,116 @@ fn all_zero_capture_and_volume_warn_and_say_why() {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Metadata first: cheap checks before a large read
+
+/// A float32 NPY capture of `(ny, nx, nt)` zeros, written as a header and a sparse extent (no
+/// disk blocks, no time), with a hand-written sidecar (no size record): 0.01 m bins, 0.02 m
+/// wall spacing.
+fn sparse_npy_capture(path: &Path, ny: usize, nx: usize, nt: usize) -> u64 {
+    let mut h =
+        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({ny}, {nx}, {nt}), }}");
+    while (10 + h.len() + 1) % 64 != 0 {
+        h.push(' ');
+    }
+    h.push('\n');
+    let mut b = b"\x93NUMPY\x01\x00".to_vec();
+    b.extend_from_slice(&(h.len() as u16).to_le_bytes());
+    b.extend_from_slice(h.as_bytes());
+    let len = b.len() as u64 + (ny * nx * nt * 4) as u64;
+    let f = std::fs::File::create(path).unwrap();
+    (&f).write_all(&b).unwrap();
+    f.set_len(len).unwrap();
+    std::fs::write(
+        path.with_extension("json"),
+        format!(
+            r#"{{"wall": {{"nx": {nx}, "ny": {ny}, "spacing_m": 0.02}},
+               "time": {{"unit": "m", "t0": 0.0, "bin": 0.01}}, "acquisition": "confocal"}}"#
+        ),
+    )
+    .unwrap();
+    len
+}
+
+#[test]
+fn reconstruct_checks_the_metadata_before_reading_a_large_capture() {
+    let t = TempDir::new("metafirst");
+    let p = t.path("big.npy");
+    // 64 x 64 x 65536 float32: 1 GiB of counts.
+    let len = sparse_npy_capture(&p, 64, 64, 65536);
+    assert!(len > 1 << 30);
+    let out = t.path("v.npy");
+    // 64 MiB of counts on 4096 bins: its time window ends at 40.96 m of path.
+    let q = t.path("window.npy");
+    sparse_npy_capture(&q, 64, 64, 4096);
+    let recon = |wl: &'static str, depths: &'static str, extra: &[&'static str]| {
+        let input = if depths.starts_with("1000") { &q } else { &p };
+        let mut a = vec![
+            "reconstruct",
+            s(input),
+            "--wavelength",
+            wl,
+            "--depths",
+            depths,
+            "-o",
+            s(&out),
+        ];
+        a.extend_from_slice(extra);
+        a.iter().map(|x| x.to_string()).collect::<Vec<String>>()
+    };
+    // Each refusal: exit 2, well under a second's work, and (with /usr/bin/time) a peak RSS far
+    // below the 1 GiB the counts would take. The 16 MiB limit is far below the data: a
+    // wavelength error (not a memory error) shows the counts were never read.
+    let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
+        (
+            recon("0.001", "0.3:0.5:0.1", &["--max-memory", "16M"]),
+            vec!["invalid --wavelength", "must be >= 0.02 m", "two time bins"],
+        ),
+        (
+            recon(
+                "0.1",
+                "0.3:0.5:0.1",
+                &["--trim-bins", "65536", "--max-memory", "16M"],
+            ),
+            vec!["invalid --trim-bins 65536", "(65536)"],
+        ),
+        (
+            // A plane at 1000 m is out of the time window's reach: refused by the plan, made
+            // from the metadata (the limit admits reading the 64 MiB).
+            recon("0.1", "1000:1001:1", &["--max-memory", "1G"]),
+            vec!["cannot plan the reconstruction", "depth start"],
+        ),
+        (
+            recon("0.1", "0.3:0.5:0.1", &["--max-memory", "16M"]),
+            vec![
+                "big.npy",
+                "NPY array of shape (64, 64, 65536)",
+                "above the memory limit of 16000000 bytes",
+                "refused before reading",
+            ],
+        ),
+    ];
+    for (args, needles) in &cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (o, dt) = run(&args);
+        assert_refused(&o, needles);
+        println!("{:?}: refused in {dt:?}", &args[5..]);
+        assert!(dt < Duration::from_secs(2), "{dt:?}");
+        assert!(!out.exists());
+        if let Some((o, rss)) = peak_rss_bytes(&args) {
+            assert_eq!(o.status.code(), Some(2));
+            println!("  peak RSS {rss} bytes ({:.1} MiB)", rss as f64 / 1048576.0);
+            assert!(rss < 64 << 20, "peak RSS {rss}");
+        }
+    }
+    // info describes it from the metadata within 16 MiB; with --counts it must read the data.
+    let (o, _) = run(&["info", s(&p), "--max-memory", "16M"]);
+    assert_ok(&o);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("65536 bins"));
+    let (o, _) = run(&["info", s(&p), "--counts", "--max-memory", "16M"]);
+    assert_refused(&o, &["big.npy", "above the limit"]);
+}
+
+// ---------------------------------------------------------------------------------------------
 // FIFOs and other non-regular inputs
 
 fn mkfifo(path: &Path) -> bool {
@@ -382,12 +492,38 @@ fn mat_zip_bomb_is_refused_at_the_limit() {
     let t = TempDir::new("bomb");
     let p = t.path("bomb.mat");
     // 512 x 512 x 640 doubles: 1.34 GB inflated, ~1.3 MiB on disk.
-    let bytes = mat_bomb([512, 512, 640]);
+    let mut bytes = mat_bomb([512, 512, 640]);
     let bomb_inflated = 512u64 * 512 * 640 * 8;
     assert!(bytes.len() < 8 << 20, "{}", bytes.len());
+    // With the required `width`, its metadata is valid.
+    bytes.extend_from_slice(&mat_scalar("width", 0.5));
     std::fs::write(&p, &bytes).unwrap();
     let limit = "1G";
-    let args = ["info", s(&p), "--max-memory", limit];
+    // Without --counts, info reads the array headers only (the compressed element is inflated
+    // as far as its header): described at once, at a small RSS.
+    let meta_args = ["info", s(&p), "--max-memory", limit];
+    let (o, dt) = run(&meta_args);
+    assert_ok(&o);
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("(640, 512, 512)")
+            || String::from_utf8_lossy(&o.stdout).contains("512 x 512"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    println!("MAT bomb, metadata only: described in {dt:?}");
+    assert!(dt < Duration::from_secs(2), "{dt:?}");
+    if let Some((o, rss)) = peak_rss_bytes(&meta_args) {
+        assert!(o.status.success());
+        println!("MAT bomb, metadata only: peak RSS {rss} bytes");
+        assert!(rss < 64 << 20, "peak RSS {rss}");
+    }
+    // Without the width, the metadata says so (still without inflating the element).
+    let nw = t.path("nowidth.mat");
+    std::fs::write(&nw, mat_bomb([512, 512, 640])).unwrap();
+    let (o, dt) = run(&["info", s(&nw), "--counts", "--max-memory", limit]);
+    assert_refused(&o, &["nowidth.mat", "'width'", "is required"]);
+    assert!(dt < Duration::from_secs(2), "{dt:?}");
+    let args = ["info", s(&p), "--counts", "--max-memory", limit];
     let (o, dt) = run(&args);
     assert_refused(
         &o,
@@ -410,9 +546,12 @@ fn mat_zip_bomb_is_refused_at_the_limit() {
     // Add the required `width` (a 1x1 double 0.5) uncompressed after the bomb.
     b.extend_from_slice(&mat_scalar("width", 0.5));
     std::fs::write(&small, &b).unwrap();
-    let (o, _) = run(&["info", s(&small), "--max-memory", "1G"]);
+    let (o, _) = run(&["info", s(&small), "--counts", "--max-memory", "1G"]);
     assert_ok(&o);
-    let args = ["info", s(&small), "--max-memory", "10M"];
+    // Its metadata is read within 10 MB; its counts are not.
+    let (o, _) = run(&["info", s(&small), "--max-memory", "10M"]);
+    assert_ok(&o);
+    let args = ["info", s(&small), "--counts", "--max-memory", "10M"];
     let (o, _) = run(&args);
     assert_refused(&o, &["small.mat", "above the limit of 10000000"]);
 }
@@ -468,6 +607,42 @@ mod hdf5_huge {
             .unwrap();
     }
 
+    /// A tal file with `nt` bins on a 2 x 2 confocal grid (0.1 m spacing, 0.01 m bins), `H`
+    /// chunked and never written: a few KiB declaring `16·nt` bytes of counts.
+    fn tal_declared_bins(path: &Path, nt: usize) {
+        let f = h5::File::create(path).unwrap();
+        f.new_dataset::<f32>()
+            .chunk([nt.min(1 << 16), 2, 2])
+            .shape([nt, 2, 2])
+            .create("H")
+            .unwrap();
+        f.new_dataset::<i32>()
+            .shape([1])
+            .create("H_format")
+            .unwrap()
+            .write_raw(&[1i32])
+            .unwrap();
+        let g = [
+            0.0f32, 0.0, 0.0, 0.0, 0.1, 0.0, 0.1, 0.0, 0.0, 0.1, 0.1, 0.0,
+        ];
+        for n in ["sensor_grid_xyz", "laser_grid_xyz"] {
+            f.new_dataset::<f32>()
+                .shape([2, 2, 3])
+                .create(n)
+                .unwrap()
+                .write_raw(&g)
+                .unwrap();
+        }
+        for (n, v) in [("delta_t", 0.01f64), ("t_start", 0.0)] {
+            f.new_dataset::<f64>()
+                .shape(())
+                .create(n)
+                .unwrap()
+                .write_scalar(&v)
+                .unwrap();
+        }
+    }
+
     fn reconstruct_args<'a>(input: &'a str, out: &'a str, limit: &'a str) -> Vec<&'a str> {
         vec![
             "reconstruct",
@@ -491,16 +666,35 @@ mod hdf5_huge {
         tal_declared(&p, [5000, 2000, 2000]);
         assert!(std::fs::metadata(&p).unwrap().len() < 1 << 20);
         let out = t.path("v.npy");
+        // Only H and H_format: the metadata (read first, with or without --counts) stops at
+        // the missing sensor grid.
+        for args in [vec!["info", s(&p)], vec!["info", s(&p), "--counts"]] {
+            let (o, dt) = run(&args);
+            assert_refused(&o, &["huge.hdf5", "'sensor_grid_xyz' is missing"]);
+            assert!(dt < Duration::from_secs(5), "{dt:?}");
+        }
+        // A complete tal file declaring 80 GB (5·10^9 bins of 2 x 2 points): info describes it
+        // from its metadata; reconstruct and info --counts refuse it before reading.
+        let q = t.path("huge2.hdf5");
+        tal_declared_bins(&q, 5_000_000_000);
+        assert!(std::fs::metadata(&q).unwrap().len() < 1 << 20);
+        let j = t.path("info.json");
+        let (o, dt) = run(&["info", s(&q), "--max-memory", "1G", "--json", s(&j)]);
+        assert_ok(&o);
+        assert!(dt < Duration::from_secs(5), "{dt:?}");
+        let v = json(&j);
+        assert_eq!(v["shape"], serde_json::json!([2, 2, 5_000_000_000u64]));
+        assert_eq!(v["data_bytes"], 80_000_000_000u64);
+        assert!(v["total_counts"].is_null());
         for args in [
-            vec!["info", s(&p)],
-            vec!["info", s(&p), "--max-memory", "1G"],
-            reconstruct_args(s(&p), s(&out), "1G"),
+            vec!["info", s(&q), "--counts", "--max-memory", "1G"],
+            reconstruct_args(s(&q), s(&out), "1G"),
         ] {
             let (o, dt) = run(&args);
             assert_refused(
                 &o,
                 &[
-                    "huge.hdf5",
+                    "huge2.hdf5",
                     "dataset 'H'",
                     "above the memory limit",
                     "refused before reading",
@@ -601,7 +795,7 @@ mod hdf5_huge {
         zaragoza_declared(&p, 1, 10_000_000_000);
         let out = t.path("v.npy");
         for args in [
-            vec!["info", s(&p), "--max-memory", "1G"],
+            vec!["info", s(&p), "--counts", "--max-memory", "1G"],
             reconstruct_args(s(&p), s(&out), "1G"),
         ] {
             let (o, dt) = run(&args);
@@ -611,6 +805,10 @@ mod hdf5_huge {
             );
             assert!(dt < Duration::from_secs(5), "{dt:?}");
         }
+        // Described from its metadata without reading it.
+        let (o, dt) = run(&["info", s(&p), "--max-memory", "1G"]);
+        assert_ok(&o);
+        assert!(dt < Duration::from_secs(5), "{dt:?}");
     }
 
     #[test]
