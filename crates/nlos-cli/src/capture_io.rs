@@ -824,13 +824,13 @@ pub fn lct_meta(
         time_source,
         acquisition: Acquisition::Confocal,
         notes,
-        // The file's bytes, the decoded (f64) variables and the largest inflated element are
-        // held while the f32 capture is built.
+        // While parsing: the file's bytes, the largest inflated element and the decoded (f64)
+        // variables; then the decoded variables and the f32 capture built from them.
         read_bytes: h
             .file_bytes
-            .saturating_add(h.decoded_bytes())
             .saturating_add(h.largest_inflated)
-            .saturating_add(counts),
+            .max(counts)
+            .saturating_add(h.decoded_bytes()),
         data_source: format!(
             "variable '{}' ({}) of size {:?}",
             var.name,

@@ -1145,7 +1145,14 @@ impl Ctx<'_> {
         })?;
         let word = self.rd.u32(&tag[..4]);
         let (ty, n, data_at) = if word >> 16 != 0 {
-            ((word & 0xffff), (word >> 16) as usize, at + 4)
+            let n = (word >> 16) as usize;
+            if n > 4 {
+                return Err(self.malformed(format!(
+                    "small element at byte {} claims {n} bytes (at most 4)",
+                    base + at
+                )));
+            }
+            ((word & 0xffff), n, at + 4)
         } else {
             (word, self.rd.u32(&tag[4..8]) as usize, at + 8)
         };

@@ -13,7 +13,10 @@
 //! shape the input declares. The last one is measured with a counting global allocator (the
 //! largest single allocation made on the test's thread while parsing).
 //!
-//! HDF5 metadata checks are fuzzed elsewhere (they need libhdf5 files, not byte strings).
+//! The MAT array-header scan (`mat::parse_mat_headers`, the metadata `nlos info` reads) is
+//! checked on every MAT input too: bounded allocations, and the same variables as the full
+//! parse wherever that succeeds. HDF5 metadata checks are fuzzed in `hdf5_meta.rs` (they need
+//! libhdf5 files, not byte strings).
 
 // The counting allocator below needs `unsafe impl GlobalAlloc`; it forwards to `System`.
 #![allow(unsafe_code)]
@@ -483,11 +486,26 @@ fn check_mat(bytes: &[u8]) {
         "MAT reader allocated {largest} bytes for a {}-byte file",
         bytes.len()
     );
+    // The array-header scan (metadata) allocates a bounded amount whatever the file declares,
+    // and agrees with the full parse wherever that succeeds.
+    let (h, largest) = largest_alloc(|| mat::parse_mat_headers(bytes, "f.mat"));
+    assert!(
+        largest <= 2 * mat::HEADER_READ_BYTES + 4096,
+        "MAT header scan allocated {largest} bytes for a {}-byte file",
+        bytes.len()
+    );
+    if let Err(e) = &h {
+        assert!(e.to_string().starts_with("f.mat"), "{e}");
+    }
     match r {
         Ok(m) => {
             for v in &m.variables {
                 assert!(v.data.len() as u64 * 8 <= LIMIT, "{}", v.name);
             }
+            let h = h.unwrap_or_else(|e| panic!("parsed whole, header scan refused: {e}"));
+            let want = m.headers(bytes.len() as u64);
+            assert_eq!(h.arrays, want.arrays);
+            assert_eq!(h.skipped, want.skipped);
         }
         Err(e) => assert!(e.to_string().starts_with("f.mat"), "{e}"),
     }
