@@ -515,6 +515,32 @@ fn capture_read_bytes(n: [usize; 3], grid_values: u64) -> u64 {
         .saturating_add(BLOCK_BYTES.min(counts))
 }
 
+/// Refuses to sum a `data` set (colours and bounces) whose declared values, as f32, exceed both
+/// the memory limit and what the file could hold even compressed
+/// ([`crate::mat::MAX_INFLATE_RATIO`] times its length): the reading time grows with the
+/// declared size, and such a set is unallocated (fill values) or corrupt. The counts themselves
+/// are checked by [`check_capture_memory`].
+fn check_summed_source(
+    ds: &h5::Dataset,
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+) -> Result<(), CaptureError> {
+    let declared = declared_count(ds).map_or(u64::MAX, |c| c.saturating_mul(4));
+    let file_len = fs::metadata(ctx.path).map(|m| m.len()).unwrap_or(0);
+    let could_hold = file_len.saturating_mul(crate::mat::MAX_INFLATE_RATIO as u64);
+    if declared > opts.max_bytes.max(could_hold) {
+        return Err(ctx.invalid(format!(
+            "dataset 'data' of shape {:?} declares {declared} bytes of values to sum ({}), above \
+             the memory limit of {} bytes and more than a {file_len}-byte file can hold even \
+             compressed: unallocated or corrupt; refused before reading it",
+            ds.shape(),
+            human(declared),
+            opts.max_bytes
+        )));
+    }
+    Ok(())
+}
+
 /// Number of time bins per hyperslab of `plane` values per bin (at least 1).
 fn bins_per_block(plane: usize) -> usize {
     ((BLOCK_BYTES / 4) as usize / plane.max(1)).max(1)
@@ -1009,9 +1035,9 @@ fn tal_parts(
         }
     };
     if nt == 0 || n0 == 0 || n1 == 0 {
-        return Err(ctx.core(NlosError::Empty {
-            what: "tal H (T, Sx, Sy)",
-        }));
+        return Err(ctx.invalid(format!(
+            "dataset 'H' (T, Sx, Sy) has shape {hs:?}: every axis needs at least one sample"
+        )));
     }
     // Sensor and laser grids as f64 besides the counts.
     let grid_values = (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6);
@@ -1335,14 +1361,16 @@ fn zaragoza_parts(
         ..
     } = layout;
     if nt == 0 || n0 == 0 || n1 == 0 || colors == 0 || bounces == 0 {
-        return Err(ctx.core(NlosError::Empty {
-            what: "Zaragoza data axes",
-        }));
+        return Err(ctx.invalid(format!(
+            "dataset 'data' has shape {ds_shape:?}: every axis (colours, bins, bounces, grid) \
+             needs at least one sample"
+        )));
     }
     // cameraGridPositions as f64 (twice: it is transposed) besides the counts.
     let grid_values = (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6);
     if read_counts {
         check_capture_memory(&data_ds, "data", [n0, n1, nt], grid_values, opts, ctx)?;
+        check_summed_source(&data_ds, opts, ctx)?;
     }
     if let Some(ds) = opt_dataset(file, "t", ctx)? {
         let t = read_scalar(&ds, "t", "bins", ctx)?;

@@ -827,5 +827,16 @@ mod hdf5_huge {
             notes.contains("summed 20000000 colour channel(s)"),
             "{notes}"
         );
+        // Reading them (640 MB declared, under the limit) sums them a block at a time.
+        let (o, dt) = run(&["info", s(&p), "--counts", "--json", s(&j)]);
+        assert_ok(&o);
+        println!("20M colours: info --counts in {dt:?}");
+        assert_eq!(json(&j)["total_counts"], 0.0);
+        // 10^10 colours (160 GB declared, unallocated) are refused before the first block.
+        let q = t.path("zcol10.hdf5");
+        zaragoza_declared(&q, 10_000_000_000, 4);
+        let (o, dt) = run(&["info", s(&q), "--counts", "--max-memory", "1G"]);
+        assert_refused(&o, &["zcol10.hdf5", "dataset 'data'", "values to sum"]);
+        assert!(dt < Duration::from_secs(5), "{dt:?}");
     }
 }
