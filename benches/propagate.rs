@@ -14,7 +14,7 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ndarray::Array2;
 use nlos_benches::csp;
-use nlos_core::propagation::propagate::{Method, Options, Plan, Propagator};
+use nlos_core::propagation::{Method, Options, Plan, Propagator};
 use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision, Real};
 
 const SIZES: [usize; 4] = [128, 256, 512, 1024];

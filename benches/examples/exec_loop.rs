@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use nlos_benches::csp;
-use nlos_core::propagation::propagate::{Method, Options, Plan, Propagator};
+use nlos_core::propagation::{Method, Options, Plan, Propagator};
 use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision, Real};
 
 fn main() {

@@ -1,7 +1,7 @@
 //! Bad input gets a typed error naming the parameter and its valid range, never a panic.
 
 use ndarray::{Array1, Array2};
-use nlos_core::propagation::propagate::{Method, Options, Plan, Propagator};
+use nlos_core::propagation::{Method, Options, Plan, Propagator};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind, NlosError};
 use num_complex::Complex64;
 

@@ -3,7 +3,7 @@
 use std::f64::consts::TAU;
 
 use ndarray::{Array1, Array2};
-use nlos_core::propagation::propagate::{Method, Options, Plan, Propagator, Sampling};
+use nlos_core::propagation::{Method, Options, Plan, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::{csp_beam, fresnel_slit, rel_l2};
 use num_complex::Complex64;

@@ -2,7 +2,7 @@
 //! must agree to round-off on seeded random fields of odd, even and prime sizes, 1D and 2D,
 //! forward and backward, for off-centre output windows of other sizes.
 
-use nlos_core::propagation::propagate::{Method, Options, Plan, Propagator, Sampling};
+use nlos_core::propagation::{Method, Options, Plan, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::{Rng, rel_l2};
 

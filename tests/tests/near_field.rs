@@ -6,7 +6,7 @@
 use std::f64::consts::TAU;
 
 use ndarray::{Array1, Array2};
-use nlos_core::propagation::propagate::{Method, Options, Plan, Propagator, Sampling};
+use nlos_core::propagation::{Method, Options, Plan, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::{fresnel_slit, rel_l2};
 use num_complex::Complex64;
@@ -160,13 +160,13 @@ fn auto_sampling_switches_to_cells_in_the_near_field() {
         assert_eq!(plan.sampling(), want, "z = {z}");
         assert!(plan.diagnostics().warnings.iter().all(|w| !matches!(
             w,
-            nlos_core::propagation::propagate::Warning::NearFieldPointSamples { .. }
+            nlos_core::propagation::Warning::NearFieldPointSamples { .. }
         )));
     }
     let kern = Kernel::new(KernelKind::Rsd, 1.0, 0.1, Direction::Forward).unwrap();
     let plan = Plan::new_1d(g, g, kern, options(Sampling::Point)).unwrap();
     assert!(plan.diagnostics().warnings.iter().any(|w| matches!(
         w,
-        nlos_core::propagation::propagate::Warning::NearFieldPointSamples { .. }
+        nlos_core::propagation::Warning::NearFieldPointSamples { .. }
     )));
 }

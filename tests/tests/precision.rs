@@ -4,7 +4,7 @@
 use std::f64::consts::TAU;
 
 use ndarray::Array1;
-use nlos_core::propagation::propagate::{Method, Options, Plan, Propagator};
+use nlos_core::propagation::{Method, Options, Plan, Propagator};
 use nlos_core::{Direction, Grid1, Kernel, KernelKind, Precision, Real};
 use nlos_tests::Rng;
 use num_complex::{Complex32, Complex64};

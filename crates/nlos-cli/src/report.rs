@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use nlos_core::propagation::propagate::AxisDiagnostics;
+use nlos_core::propagation::AxisDiagnostics;
 use nlos_core::transient::reconstruct::ReconstructionPlan;
 use nlos_core::{Direction, Plan};
 use serde::Serialize;

@@ -11,7 +11,7 @@
 //! `α(z) e^{jkρ²/(2z)}` with `α(z) = e^{jkz}/z` ([`KernelKind::Fresnel`]: the standard Fresnel
 //! kernel of [`crate::propagation::kernel`] times `jλ`, so that RSD and Fresnel fields have the same amplitude
 //! scale and their difference measures only the paraxial error). Convolutions are the discrete
-//! sums `Δ² Σ f[m] h(x_n − x_m)` of [`crate::propagation::propagate`]; one [`ForwardModel`] holds its
+//! sums `Δ² Σ f[m] h(x_n − x_m)` of [`crate::propagation::propagator`]; one [`ForwardModel`] holds its
 //! propagators and reuses them across calls.
 
 use ndarray::{Array2, ArrayView2, Zip};
@@ -22,7 +22,7 @@ use crate::error::{NlosError, Result, finite, positive_finite};
 use crate::math::finite::check_finite2;
 use crate::propagation::grid::Grid2;
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
-use crate::propagation::propagate::{Options, Plan, Propagator};
+use crate::propagation::{Options, Plan, Propagator};
 
 /// Largest memory (bytes) the propagators of one analysis may hold: 4 GiB.
 pub const MAX_ANALYSIS_BYTES: u64 = 4 << 30;

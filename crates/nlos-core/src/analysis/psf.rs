@@ -19,9 +19,9 @@ use crate::analysis::aperture::{Wall, open_extent};
 use crate::analysis::illumination::{Scaled, scaled_propagator};
 use crate::error::{NlosError, Result, finite, positive_finite};
 use crate::math::buffers::caches_f64;
+use crate::propagation::fast_len;
 use crate::propagation::grid::Grid2;
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
-use crate::propagation::propagate::fast_len;
 
 /// The far-field FWHM of `sinc²(D x/(λz))`, in units of `λz/D` (docs/closed_forms.md §2).
 pub const FRAUNHOFER_FWHM_FACTOR: f64 = 0.886;

@@ -43,9 +43,9 @@ use rayon::prelude::*;
 use rustfft::{Fft, FftDirection};
 
 use crate::error::{NlosError, Result};
+use crate::propagation::fast_len;
 use crate::propagation::grid::Grid2;
 use crate::propagation::kernel::cis_turns;
-use crate::propagation::propagate::fast_len;
 use crate::transient::capture::{Acquisition, Transient};
 use crate::transient::phasor::{
     DEFAULT_SPECTRUM_THRESHOLD, FrequencyBand, Pulse, phasor_field_bytes,

@@ -23,9 +23,9 @@ use rustfft::FftDirection;
 
 use crate::error::{NlosError, Result, positive_finite};
 use crate::math::buffers::caches_f64;
+use crate::propagation::fast_len;
 use crate::propagation::grid::Grid1;
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
-use crate::propagation::propagate::fast_len;
 use crate::wigner::wdf1d::{Wdf, WdfOptions, wdf};
 
 /// Relative tolerance within which two WDF axes (spacings, first ν) count as equal.

@@ -41,8 +41,8 @@ use rustfft::FftDirection;
 use crate::error::{NlosError, Result};
 use crate::math::buffers::caches_f64;
 use crate::math::finite::check_finite1;
+use crate::propagation::fast_len;
 use crate::propagation::grid::Grid1;
-use crate::propagation::propagate::fast_len;
 
 /// Largest memory estimate (bytes) a WDF computation may need: 2 GiB.
 pub const MAX_WDF_BYTES: u64 = 1 << 31;

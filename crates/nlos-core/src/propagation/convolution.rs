@@ -1,0 +1,381 @@
+//! FFT linear convolution (Shen & Wang 2006): the weighted kernel tables of the direct and FFT
+//! methods, and the padded 2D FFT convolution engine that the FFT, ASM and Fresnel-TF methods
+//! all run (row FFTs, a blocked transpose, column FFTs with the kernel spectrum, and back).
+
+use std::sync::{Arc, Mutex};
+
+use ndarray::{Array2, ArrayView2};
+use num_complex::{Complex, Complex64};
+use rayon::prelude::*;
+use rustfft::{Fft, FftDirection};
+
+use crate::math::precision::Real;
+use crate::propagation::grid::Grid1;
+use crate::propagation::plan::Sampling;
+use crate::propagation::plan::{Axis, Method, Plan};
+use crate::propagation::spectral::transfer_spectrum;
+
+/// For offsets symmetric about zero (`o[t] = −o[L−1−t]`, e.g. centred windows), the number of
+/// leading entries that determine the rest by mirroring; `L` otherwise.
+fn mirror_len(offsets: &[f64], spacing: f64) -> usize {
+    let l = offsets.len();
+    let symmetric = (0..l / 2).all(|t| (offsets[t] + offsets[l - 1 - t]).abs() <= 1e-9 * spacing);
+    if symmetric { l.div_ceil(2) } else { l }
+}
+
+/// Fills `buf` (row stride `stride`) with the weighted kernel table `Δ^d · h(offset)` (or cell
+/// integrals), times `scale`, shape `(Ly, Lx)` (`Ly = 1` in 1D), in f64. The kernel is even in each offset, so
+/// for symmetric offsets only a quarter is evaluated and the rest mirrored.
+fn fill_kernel_table(plan: &Plan, buf: &mut [Complex64], stride: usize, scale: f64) {
+    let k = plan.kernel;
+    let cell = plan.sampling == Sampling::Cell;
+    let one_d = plan.axes.len() == 1;
+    let ax = plan.axes[plan.axes.len() - 1];
+    let dx = ax.input.spacing();
+    let ox = ax.kernel_offsets();
+    let (oy, dy) = if one_d {
+        (vec![0.0], 1.0)
+    } else {
+        (plan.axes[0].kernel_offsets(), plan.axes[0].input.spacing())
+    };
+    let (lx, ly) = (ox.len(), oy.len());
+    let (hx, hy) = (mirror_len(&ox, dx), mirror_len(&oy, dy));
+    let weight = scale * if one_d { dx } else { dx * dy };
+    buf[..hy * stride]
+        .par_chunks_mut(stride)
+        .zip(oy[..hy].par_iter())
+        .for_each(|(row, &y)| {
+            for (v, &x) in row[..hx].iter_mut().zip(&ox[..hx]) {
+                let h = match (one_d, cell) {
+                    (true, false) => k.eval1(x),
+                    (true, true) => k.cell1(x, dx),
+                    (false, false) => k.eval2(x, y),
+                    (false, true) => k.cell2(x, y, dx, dy),
+                };
+                *v = h * weight;
+            }
+            for t in hx..lx {
+                row[t] = row[lx - 1 - t];
+            }
+            row[lx..].fill(Complex64::new(0.0, 0.0));
+        });
+    let (top, bottom) = buf.split_at_mut(hy * stride);
+    bottom
+        .par_chunks_mut(stride)
+        .take(ly - hy)
+        .enumerate()
+        .for_each(|(i, row)| {
+            let src = ly - 1 - (hy + i);
+            row[..lx].copy_from_slice(&top[src * stride..src * stride + lx]);
+            row[lx..].fill(Complex64::new(0.0, 0.0));
+        });
+}
+
+/// The weighted kernel table as an array of shape `(Ly, Lx)`.
+pub(super) fn kernel_table(plan: &Plan) -> Array2<Complex64> {
+    let lens: Vec<usize> = plan
+        .axes
+        .iter()
+        .map(|a| a.input.len() + a.output.len() - 1)
+        .collect();
+    let (ly, lx) = if lens.len() == 1 {
+        (1, lens[0])
+    } else {
+        (lens[0], lens[1])
+    };
+    let mut buf = vec![Complex64::new(0.0, 0.0); ly * lx];
+    fill_kernel_table(plan, &mut buf, lx, 1.0);
+    Array2::from_shape_vec((ly, lx), buf).unwrap_or_else(|_| unreachable!())
+}
+
+/// Work buffers of one spectral run: input (then output) rows, transposed columns.
+type Work<T> = (Vec<Complex<T>>, Vec<Complex<T>>);
+
+/// Precomputed state of a spectral (FFT-based) propagation.
+pub(super) struct Spectral<T: Real> {
+    py: usize,
+    px: usize,
+    /// Kernel spectrum, transposed layout `[jx * py + iy]`, scaled by `1/(px·py)`.
+    spectrum: Vec<Complex<T>>,
+    start_y: usize,
+    start_x: usize,
+    fwd_x: Arc<dyn Fft<T>>,
+    inv_x: Arc<dyn Fft<T>>,
+    fwd_y: Arc<dyn Fft<T>>,
+    inv_y: Arc<dyn Fft<T>>,
+    /// Reused work buffers (taken while in use; a concurrent call allocates its own).
+    work: Mutex<Option<Work<T>>>,
+}
+
+impl<T: Real> Drop for Spectral<T> {
+    fn drop(&mut self) {
+        let c = T::caches();
+        c.give(std::mem::take(&mut self.spectrum));
+        if let Some((a, b)) = self.work.get_mut().ok().and_then(Option::take) {
+            c.give(a);
+            c.give(b);
+        }
+    }
+}
+
+/// FFTs of every `len`-long chunk of `buf`, in parallel.
+fn fft_rows<T: Real>(fft: &Arc<dyn Fft<T>>, buf: &mut [Complex<T>]) {
+    let len = fft.len();
+    if len <= 1 || buf.is_empty() {
+        return;
+    }
+    let scratch_len = fft.get_inplace_scratch_len();
+    let rows = buf.len() / len;
+    // A few rows per task amortise the scratch allocation.
+    let per_task = rows_per_task(rows);
+    buf.par_chunks_mut(len * per_task).for_each_init(
+        || vec![Complex::new(T::zero(), T::zero()); scratch_len],
+        |scratch, chunk| fft.process_with_scratch(chunk, scratch),
+    );
+}
+
+/// Rows per parallel task: enough to amortise the task, few enough to balance two or more threads.
+fn rows_per_task(rows: usize) -> usize {
+    (rows / (4 * rayon::current_num_threads()).max(1)).clamp(1, 16)
+}
+
+/// For each `len`-long chunk of `buf`: forward FFT, multiply by the matching chunk of
+/// `spectrum`, inverse FFT — in parallel, each chunk while it is in cache.
+fn convolve_columns<T: Real>(
+    fwd: &Arc<dyn Fft<T>>,
+    inv: &Arc<dyn Fft<T>>,
+    buf: &mut [Complex<T>],
+    spectrum: &[Complex<T>],
+) {
+    let len = fwd.len();
+    let scratch_len = fwd
+        .get_inplace_scratch_len()
+        .max(inv.get_inplace_scratch_len());
+    let rows = buf.len() / len;
+    let per_task = rows_per_task(rows);
+    buf.par_chunks_mut(len * per_task)
+        .zip(spectrum.par_chunks(len * per_task))
+        .for_each_init(
+            || vec![Complex::new(T::zero(), T::zero()); scratch_len],
+            |scratch, (chunk, spec)| {
+                if len > 1 {
+                    fwd.process_with_scratch(chunk, scratch);
+                }
+                for (c, s) in chunk.iter_mut().zip(spec) {
+                    *c = *c * *s;
+                }
+                if len > 1 {
+                    inv.process_with_scratch(chunk, scratch);
+                }
+            },
+        );
+}
+
+/// `dst[c * rows + r] = src[r * cols + c]` for `r < src_rows`, zero for `src_rows <= r < rows`.
+fn transpose_pad<T: Real>(
+    src: &[Complex<T>],
+    src_rows: usize,
+    cols: usize,
+    dst: &mut [Complex<T>],
+    rows: usize,
+) {
+    const B: usize = 32;
+    let zero = Complex::new(T::zero(), T::zero());
+    dst.par_chunks_mut(rows * B)
+        .enumerate()
+        .for_each(|(cb, block)| {
+            let c0 = cb * B;
+            let nc = block.len() / rows;
+            for r0 in (0..rows).step_by(B) {
+                let r1 = (r0 + B).min(rows);
+                for dc in 0..nc {
+                    let c = c0 + dc;
+                    let out = &mut block[dc * rows..(dc + 1) * rows];
+                    for r in r0..r1 {
+                        out[r] = if r < src_rows {
+                            src[r * cols + c]
+                        } else {
+                            zero
+                        };
+                    }
+                }
+            }
+        });
+}
+
+impl<T: Real> Spectral<T> {
+    /// The engine of an FFT, ASM or Fresnel-TF plan: kernel spectrum and FFT plans.
+    pub(super) fn new(plan: &Plan) -> Self {
+        // Array order [y, x]; a 1D plan is a 2D one with a single row.
+        let (ay, ax) = if plan.axes.len() == 1 {
+            let one =
+                Grid1::centered(1, plan.axes[0].input.spacing()).unwrap_or_else(|_| unreachable!());
+            (
+                Axis {
+                    input: one,
+                    output: one,
+                    padded: 1,
+                },
+                plan.axes[0],
+            )
+        } else {
+            (plan.axes[0], plan.axes[1])
+        };
+        let (py, px) = (ay.padded, ax.padded);
+        let caches = T::caches();
+        let norm = 1.0 / (px as f64 * py as f64);
+
+        // Kernel spectrum, transposed layout [jx * py + iy]. Kernel samples and transfer
+        // functions are evaluated in f64 (distances, reduced phases); the FFT of the sampled
+        // kernel runs in the working precision.
+        let (spectrum, start_y, start_x) = if plan.method == Method::Fft {
+            sampled_kernel_spectrum(plan, ay, ax, norm)
+        } else {
+            transfer_spectrum(plan, ay, ax, norm)
+        };
+        Spectral {
+            py,
+            px,
+            spectrum,
+            start_y,
+            start_x,
+            fwd_x: caches.fft(px, FftDirection::Forward),
+            inv_x: caches.fft(px, FftDirection::Inverse),
+            fwd_y: caches.fft(py, FftDirection::Forward),
+            inv_y: caches.fft(py, FftDirection::Inverse),
+            work: Mutex::new(None),
+        }
+    }
+}
+
+impl<T: Real> Spectral<T> {
+    /// Convolves `input` (shape `(niy, nix)`) and returns the `(noy, nox)` output window.
+    pub(super) fn run(
+        &self,
+        input: ArrayView2<Complex<T>>,
+        noy: usize,
+        nox: usize,
+    ) -> Array2<Complex<T>> {
+        let (niy, nix) = input.dim();
+        let (py, px) = (self.py, self.px);
+        let zero = Complex::new(T::zero(), T::zero());
+        let taken = self.work.lock().ok().and_then(|mut g| g.take());
+        let (mut rows, mut cols) = taken.unwrap_or_else(|| {
+            let c = T::caches();
+            (c.take(niy * px), c.take(px * py))
+        });
+        // Every element of these buffers is overwritten below, so no zeroing pass is needed.
+        rows.resize(niy * px, zero);
+        cols.resize(px * py, zero);
+
+        // Input rows with their zero padding, transformed while in cache (the padding rows
+        // below them are implicit zeros).
+        let fwd_x = &self.fwd_x;
+        let per = rows_per_task(niy);
+        let scratch_x = fwd_x
+            .get_inplace_scratch_len()
+            .max(self.inv_x.get_inplace_scratch_len());
+        rows.par_chunks_mut(px * per)
+            .zip(
+                input
+                    .axis_chunks_iter(ndarray::Axis(0), per)
+                    .into_par_iter(),
+            )
+            .for_each_init(
+                || vec![zero; scratch_x],
+                |scratch, (dst, src)| {
+                    for (drow, srow) in dst.chunks_mut(px).zip(src.outer_iter()) {
+                        for (d, s) in drow[..nix].iter_mut().zip(srow.iter()) {
+                            *d = *s;
+                        }
+                        drow[nix..].fill(zero);
+                    }
+                    if px > 1 {
+                        fwd_x.process_with_scratch(dst, scratch);
+                    }
+                },
+            );
+        transpose_pad(&rows, niy, px, &mut cols, py);
+        // Columns: forward FFT, kernel spectrum, inverse FFT in one cache-hot pass per chunk.
+        convolve_columns(&self.fwd_y, &self.inv_y, &mut cols, &self.spectrum);
+        // The input rows are consumed: their buffer receives the output rows.
+        let mut outrows = rows;
+        outrows.resize(noy * px, zero);
+        // Per block of B output rows: gather them from the columns (a blocked transpose),
+        // inverse-transform them and copy out the window, all while the block is in cache.
+        let (sy, sx) = (self.start_y, self.start_x);
+        const B: usize = 32;
+        let inv_x = &self.inv_x;
+        let mut out = Array2::<Complex<T>>::zeros((noy, nox));
+        out.axis_chunks_iter_mut(ndarray::Axis(0), B)
+            .into_par_iter()
+            .zip(outrows.par_chunks_mut(px * B))
+            .enumerate()
+            .for_each_init(
+                || vec![zero; scratch_x],
+                |scratch, (blk, (mut o, dst))| {
+                    let rows_here = dst.len() / px;
+                    // Row indices wrap at most once (windows are shorter than the padding).
+                    let first = (sy + blk * B) % py;
+                    // Tiles of B columns: contiguous writes, strided reads that stay in cache
+                    // from one row to the next.
+                    for j0 in (0..px).step_by(B) {
+                        let j1 = (j0 + B).min(px);
+                        let mut iy = first;
+                        for r in 0..rows_here {
+                            let drow = &mut dst[r * px + j0..r * px + j1];
+                            for (d, jx) in drow.iter_mut().zip(j0..j1) {
+                                *d = cols[jx * py + iy];
+                            }
+                            iy += 1;
+                            if iy == py {
+                                iy = 0;
+                            }
+                        }
+                    }
+                    if px > 1 {
+                        inv_x.process_with_scratch(dst, scratch);
+                    }
+                    for (mut orow, src) in o.outer_iter_mut().zip(dst.chunks(px)) {
+                        // src[(sx + nx) mod px] as at most two contiguous runs.
+                        let head = (px - sx).min(orow.len());
+                        for (v, x) in orow.iter_mut().zip(&src[sx..sx + head]) {
+                            *v = *x;
+                        }
+                        for (v, x) in orow.iter_mut().skip(head).zip(src.iter()) {
+                            *v = *x;
+                        }
+                    }
+                },
+            );
+        if let Ok(mut g) = self.work.lock() {
+            *g = Some((outrows, cols));
+        }
+        out
+    }
+}
+
+/// The FFT of the sampled kernel table (times `norm`), transposed layout `[jx * py + iy]`, on
+/// the padded grid of the axes `ay`, `ax` (array order), and the output window's start
+/// `(start_y, start_x)` in the periodic result.
+fn sampled_kernel_spectrum<T: Real>(
+    plan: &Plan,
+    ay: Axis,
+    ax: Axis,
+    norm: f64,
+) -> (Vec<Complex<T>>, usize, usize) {
+    let (py, px) = (ay.padded, ax.padded);
+    let c64 = crate::math::buffers::caches_f64();
+    let caches = T::caches();
+    let ly = ay.input.len() + ay.output.len() - 1;
+    let mut table = c64.take(ly * px);
+    // The inverse-FFT normalisation rides on the table weights.
+    fill_kernel_table(plan, &mut table, px, norm);
+    let mut rows = T::vec_from_c64(table);
+    fft_rows(&caches.fft(px, FftDirection::Forward), &mut rows);
+    let mut spec = caches.take(px * py); // fully overwritten by the transpose
+    transpose_pad(&rows, ly, px, &mut spec, py);
+    caches.give(rows);
+    fft_rows(&caches.fft(py, FftDirection::Forward), &mut spec);
+    (spec, ay.input.len() - 1, ax.input.len() - 1)
+}
