@@ -5,7 +5,7 @@
 use std::fmt;
 
 use crate::propagation::kernel::{Kernel, KernelKind};
-use crate::propagation::plan::Axis;
+use crate::propagation::plan::{Axis, Method, NEAR_FIELD_SPACINGS, Sampling};
 
 /// Sampling diagnostics of one axis.
 #[derive(Debug, Clone, PartialEq)]
@@ -132,6 +132,140 @@ pub struct Diagnostics {
     pub warnings: Vec<Warning>,
 }
 
+/// What the planner measures of the kernel and the windows before it chooses the method.
+pub(super) struct Measured {
+    /// `z / Δ` (largest spacing).
+    pub(super) z_over_spacing: f64,
+    /// Fraction of point kernel samples that alias on some axis.
+    pub(super) aliased_fraction: f64,
+    /// Offset of the output window's centre from the input's (m), largest axis.
+    pub(super) offset_m: f64,
+    /// Whether the output window overlaps the input window on every axis.
+    pub(super) windows_overlap: bool,
+}
+
+impl Measured {
+    pub(super) fn new(kernel: &Kernel, axes: &[Axis]) -> Self {
+        let max_spacing = axes
+            .iter()
+            .map(|a| a.input.spacing())
+            .fold(0.0_f64, f64::max);
+        let mut offset_m = 0.0_f64;
+        for a in axes {
+            offset_m = offset_m.max((a.output.center() - a.input.center()).abs());
+        }
+        let windows_overlap = axes.iter().all(|a| {
+            let half = 0.5 * (a.input.extent() + a.output.extent());
+            (a.output.center() - a.input.center()).abs() < half
+        });
+        Self {
+            z_over_spacing: kernel.z() / max_spacing,
+            aliased_fraction: aliased_fraction(kernel, axes),
+            offset_m,
+            windows_overlap,
+        }
+    }
+}
+
+/// The diagnostics of a plan whose method, sampling and padding are resolved: per axis, then
+/// the warnings (aliased point samples, Fresnel validity, near-field point samples, offset
+/// angular-spectrum windows) and the band kept by the spectral methods.
+pub(super) fn diagnose(
+    kernel: &Kernel,
+    axes: &[Axis],
+    method: Method,
+    sampling: Sampling,
+    measured: &Measured,
+) -> Diagnostics {
+    let names: &[&'static str] = if axes.len() == 1 { &["x"] } else { &["y", "x"] };
+    let axis_aliases = axis_aliases(kernel, axes);
+    let aliased_fraction = measured.aliased_fraction;
+    let z_over_spacing = measured.z_over_spacing;
+    let mut warnings = Vec::new();
+    let mut diag_axes = Vec::new();
+    let mut rho2 = 0.0;
+    for (i, a) in axes.iter().enumerate() {
+        let max_off = a.max_offset();
+        rho2 += max_off * max_off;
+        let ad = axis_diagnostics(kernel, axes, i, names[i], method);
+        if method.samples_kernel() && ad.local_frequency_ratio() > 1.0 && axis_aliases[i] {
+            warnings.push(Warning::UnderSampled {
+                axis: names[i],
+                alias_offset_m: ad.alias_offset_m.unwrap_or(f64::INFINITY),
+                max_offset_m: max_off,
+                ratio: ad.local_frequency_ratio(),
+                aliased_fraction,
+            });
+        }
+        diag_axes.push(ad);
+    }
+    let fresnel_bound = kernel.fresnel_phase_error_bound(rho2.sqrt());
+    if kernel.kind() == KernelKind::Fresnel && fresnel_bound > 1.0 {
+        warnings.push(Warning::FresnelValidity {
+            phase_error_bound_rad: fresnel_bound,
+        });
+    }
+    if method.samples_kernel()
+        && sampling == Sampling::Point
+        && z_over_spacing < NEAR_FIELD_SPACINGS
+    {
+        warnings.push(Warning::NearFieldPointSamples { z_over_spacing });
+    }
+    if !method.samples_kernel() && !measured.windows_overlap {
+        warnings.push(Warning::OffsetAsmWindow {
+            offset_m: measured.offset_m,
+        });
+    }
+    let band_kept_fraction = (!method.samples_kernel()).then(|| band_kept_fraction(kernel, axes));
+    Diagnostics {
+        axes: diag_axes,
+        aliased_fraction: if method.samples_kernel() {
+            aliased_fraction
+        } else {
+            0.0
+        },
+        fresnel_phase_error_bound_rad: fresnel_bound,
+        z_over_spacing,
+        band_kept_fraction,
+        warnings,
+    }
+}
+
+/// The diagnostics of axis `i` (named `name`) of a padded plan.
+fn axis_diagnostics(
+    kernel: &Kernel,
+    axes: &[Axis],
+    i: usize,
+    name: &'static str,
+    method: Method,
+) -> AxisDiagnostics {
+    let a = &axes[i];
+    let d = a.input.spacing();
+    let max_off = a.max_offset();
+    // Largest along-axis local frequency: at this axis' largest offset, others at their
+    // smallest.
+    let min_other: f64 = axes
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| *j != i)
+        .map(|(_, b)| {
+            let o = b.kernel_offsets();
+            o.iter().fold(f64::INFINITY, |m, v| m.min(v.abs()))
+        })
+        .sum();
+    let rho = (max_off * max_off + min_other * min_other).sqrt();
+    AxisDiagnostics {
+        axis: name,
+        spacing_m: d,
+        nyquist_cycles_per_m: 0.5 / d,
+        max_offset_m: max_off,
+        max_local_frequency_cycles_per_m: kernel.local_frequency(max_off, rho),
+        alias_offset_m: kernel.alias_offset(d),
+        padded_len: a.padded,
+        band_limit_cycles_per_m: (!method.samples_kernel()).then(|| band_limit(kernel, a)),
+    }
+}
+
 /// `|u|` beyond which point samples alias along an axis of spacing `d`, when the offset along the
 /// other axis is `v` (local frequency `|u|/(λ√(u²+v²+z²))` for RSD/RS-I, `|u|/(λz)` for Fresnel,
 /// against `1/(2d)`); `None`: never.
@@ -147,7 +281,7 @@ fn alias_threshold(kernel: &Kernel, d: f64, v: f64) -> Option<f64> {
 }
 
 /// Per axis, whether any kernel offset aliases along it (at the other offsets' smallest).
-pub(super) fn axis_aliases(kernel: &Kernel, axes: &[Axis]) -> Vec<bool> {
+fn axis_aliases(kernel: &Kernel, axes: &[Axis]) -> Vec<bool> {
     axes.iter()
         .map(|a| match alias_threshold(kernel, a.input.spacing(), 0.0) {
             Some(t) => a.max_offset() > t * (1.0 + 1e-12),
@@ -158,7 +292,7 @@ pub(super) fn axis_aliases(kernel: &Kernel, axes: &[Axis]) -> Vec<bool> {
 
 /// Exact fraction of kernel samples whose local frequency exceeds Nyquist along at least one
 /// axis, counted per row with sorted offsets (`O(L log L)`).
-pub(super) fn aliased_fraction(kernel: &Kernel, axes: &[Axis]) -> f64 {
+fn aliased_fraction(kernel: &Kernel, axes: &[Axis]) -> f64 {
     let sorted_abs = |a: &Axis| {
         let mut v: Vec<f64> = a.kernel_offsets().iter().map(|o| o.abs()).collect();
         v.sort_by(f64::total_cmp);
@@ -250,7 +384,7 @@ pub(super) fn in_band(kind: KernelKind, nus: &[f64], limits: &[f64]) -> bool {
 
 /// Fraction of the padded frequency grid inside the band limit, counted per row with sorted
 /// frequencies (`O(P log P)`); agrees with [`in_band`] bin by bin.
-pub(super) fn band_kept_fraction(kernel: &Kernel, axes: &[Axis]) -> f64 {
+fn band_kept_fraction(kernel: &Kernel, axes: &[Axis]) -> f64 {
     let limits: Vec<f64> = axes.iter().map(|a| band_limit(kernel, a)).collect();
     let sorted_ratios = |a: &Axis, l: f64| {
         let mut v: Vec<f64> = (0..a.padded)
@@ -294,7 +428,7 @@ mod tests {
     use super::*;
     use crate::propagation::grid::{Grid1, Grid2};
     use crate::propagation::kernel::Direction;
-    use crate::propagation::plan::{Method, Options, Plan};
+    use crate::propagation::plan::{Options, Plan};
 
     /// Brute force: every kernel sample's local frequency along x and y against Nyquist.
     fn brute_aliased_fraction(plan: &Plan) -> f64 {

@@ -6,10 +6,7 @@ use std::fmt;
 
 use crate::error::{NlosError, Result};
 use crate::math::precision::Precision;
-use crate::propagation::diagnostics::{
-    AxisDiagnostics, Diagnostics, Warning, aliased_fraction, axis_aliases, band_kept_fraction,
-    band_limit,
-};
+use crate::propagation::diagnostics::{Diagnostics, Measured, Warning, diagnose};
 use crate::propagation::grid::{Grid1, Grid2};
 use crate::propagation::kernel::{Kernel, KernelKind};
 
@@ -209,6 +206,119 @@ fn check_spacings(input: &Grid1, output: &Grid1, axis: &'static str) -> Result<(
     Ok(())
 }
 
+/// Every length the plan squares or raises to the fourth power: wavelength, z, and per axis the
+/// spacing, the window offset and the largest kernel offset.
+fn check_lengths(kernel: &Kernel, axes: &[Axis]) -> Result<()> {
+    check_length("wavelength (m)", kernel.wavelength())?;
+    check_length("z (m)", kernel.z())?;
+    for a in axes {
+        check_length("spacing (m)", a.input.spacing())?;
+        check_length(
+            "output window offset (m)",
+            a.output.center() - a.input.center(),
+        )?;
+        check_length("largest kernel offset (m)", a.max_offset())?;
+    }
+    Ok(())
+}
+
+/// The method to run and why: as requested, or for [`Method::Auto`] the band-limited transfer
+/// function where point samples alias and the windows overlap, FFT convolution otherwise.
+fn resolve_method(
+    requested: Method,
+    kernel: &Kernel,
+    measured: &Measured,
+) -> Result<(Method, &'static str)> {
+    Ok(match requested {
+        Method::FresnelTf if kernel.kind() != KernelKind::Fresnel => {
+            return Err(NlosError::Unsupported(format!(
+                "method fresnel-tf needs the Fresnel kernel, not {}",
+                kernel.kind().name()
+            )));
+        }
+        Method::Auto if measured.aliased_fraction > 0.0 && measured.windows_overlap => (
+            if kernel.kind() == KernelKind::Fresnel {
+                Method::FresnelTf
+            } else {
+                Method::Asm
+            },
+            "auto: kernel samples alias and the windows overlap, so the band-limited transfer function",
+        ),
+        Method::Auto => (Method::Fft, "auto: FFT convolution of the sampled kernel"),
+        m => (m, "requested"),
+    })
+}
+
+/// The kernel sampling: cell integrals in the near field for [`Sampling::Auto`]; point values
+/// for the transfer-function methods, which do not sample the kernel.
+fn resolve_sampling(method: Method, requested: Sampling, z_over_spacing: f64) -> Sampling {
+    if method.samples_kernel() {
+        match requested {
+            Sampling::Auto if z_over_spacing < NEAR_FIELD_SPACINGS => Sampling::Cell,
+            Sampling::Auto => Sampling::Point,
+            s => s,
+        }
+    } else {
+        Sampling::Point
+    }
+}
+
+/// Sets each axis' padded length: none for the direct sum, the linear-convolution length for
+/// FFT, twice the span of both windows for the spectral methods (refusing absurd window offsets
+/// before any arithmetic on them).
+fn pad_axes(method: Method, axes: &mut [Axis]) -> Result<()> {
+    if !method.samples_kernel() {
+        for a in axes.iter() {
+            let s = a.first_offset() / a.input.spacing();
+            if s.abs() > MAX_PADDED_ELEMENTS as f64 {
+                return Err(NlosError::InvalidParameter {
+                    name: "output window offset (samples)",
+                    value: format!("{s:e}"),
+                    range: "at most 2^34 samples for asm / fresnel-tf (use --method fft)",
+                });
+            }
+        }
+    }
+    for a in axes.iter_mut() {
+        a.padded = match method {
+            Method::Direct => 1,
+            Method::Fft => fast_len(a.input.len() + a.output.len() - 1),
+            _ => fast_len(2 * a.span()),
+        };
+    }
+    Ok(())
+}
+
+/// Refuses a padded grid above [`MAX_PADDED_ELEMENTS`].
+fn check_padded_size(axes: &[Axis]) -> Result<()> {
+    let padded: u64 = axes
+        .iter()
+        .map(|a| a.padded as u64)
+        .fold(1u64, u64::saturating_mul);
+    if padded > MAX_PADDED_ELEMENTS {
+        return Err(NlosError::TooLarge {
+            what: "the padded FFT grid",
+            needed_bytes: padded.saturating_mul(16),
+            limit_bytes: MAX_PADDED_ELEMENTS * 16,
+        });
+    }
+    Ok(())
+}
+
+/// With `strict`: the under-sampling warnings as one error.
+fn refuse_under_sampling(warnings: &[Warning]) -> Result<()> {
+    let msgs: Vec<String> = warnings
+        .iter()
+        .filter(|w| w.is_under_sampling())
+        .map(ToString::to_string)
+        .collect();
+    if msgs.is_empty() {
+        Ok(())
+    } else {
+        Err(NlosError::UnderSampled(msgs.join("; ")))
+    }
+}
+
 impl Plan {
     /// Plans a 1D propagation from `input` to the `output` window (same spacing).
     pub fn new_1d(input: Grid1, output: Grid1, kernel: Kernel, options: Options) -> Result<Self> {
@@ -246,169 +356,19 @@ impl Plan {
         )
     }
 
+    /// Checks the lengths, measures the windows, resolves method and sampling, pads the axes,
+    /// computes the diagnostics and checks the limits.
     fn build(kernel: Kernel, options: Options, mut axes: Vec<Axis>) -> Result<Self> {
-        let names: &[&'static str] = if axes.len() == 1 { &["x"] } else { &["y", "x"] };
-        check_length("wavelength (m)", kernel.wavelength())?;
-        check_length("z (m)", kernel.z())?;
-        for a in &axes {
-            check_length("spacing (m)", a.input.spacing())?;
-            check_length(
-                "output window offset (m)",
-                a.output.center() - a.input.center(),
-            )?;
-            check_length("largest kernel offset (m)", a.max_offset())?;
-        }
-        let max_spacing = axes
-            .iter()
-            .map(|a| a.input.spacing())
-            .fold(0.0_f64, f64::max);
-        let z_over_spacing = kernel.z() / max_spacing;
-
-        // Aliasing of point samples, per axis and as a fraction of all kernel samples.
-        let axis_aliases = axis_aliases(&kernel, &axes);
-        let aliased_fraction = aliased_fraction(&kernel, &axes);
-
-        let mut offset_m = 0.0_f64;
-        for a in &axes {
-            offset_m = offset_m.max((a.output.center() - a.input.center()).abs());
-        }
-        let windows_overlap = axes.iter().all(|a| {
-            let half = 0.5 * (a.input.extent() + a.output.extent());
-            (a.output.center() - a.input.center()).abs() < half
-        });
-
-        let (method, method_reason) = match options.method {
-            Method::FresnelTf if kernel.kind() != KernelKind::Fresnel => {
-                return Err(NlosError::Unsupported(format!(
-                    "method fresnel-tf needs the Fresnel kernel, not {}",
-                    kernel.kind().name()
-                )));
-            }
-            Method::Auto if aliased_fraction > 0.0 && windows_overlap => (
-                if kernel.kind() == KernelKind::Fresnel {
-                    Method::FresnelTf
-                } else {
-                    Method::Asm
-                },
-                "auto: kernel samples alias and the windows overlap, so the band-limited transfer function",
-            ),
-            Method::Auto => (Method::Fft, "auto: FFT convolution of the sampled kernel"),
-            m => (m, "requested"),
-        };
-        let sampling = if method.samples_kernel() {
-            match options.sampling {
-                Sampling::Auto if z_over_spacing < NEAR_FIELD_SPACINGS => Sampling::Cell,
-                Sampling::Auto => Sampling::Point,
-                s => s,
-            }
-        } else {
-            Sampling::Point
-        };
-
-        // Padding. The spectral methods pad over the span of both windows: refuse absurd offsets
-        // before any arithmetic on them.
-        if !method.samples_kernel() {
-            for a in &axes {
-                let s = a.first_offset() / a.input.spacing();
-                if s.abs() > MAX_PADDED_ELEMENTS as f64 {
-                    return Err(NlosError::InvalidParameter {
-                        name: "output window offset (samples)",
-                        value: format!("{s:e}"),
-                        range: "at most 2^34 samples for asm / fresnel-tf (use --method fft)",
-                    });
-                }
-            }
-        }
-        for a in axes.iter_mut() {
-            a.padded = match method {
-                Method::Direct => 1,
-                Method::Fft => fast_len(a.input.len() + a.output.len() - 1),
-                _ => fast_len(2 * a.span()),
-            };
-        }
-
-        let mut warnings = Vec::new();
-        let mut diag_axes = Vec::new();
-        let mut rho2 = 0.0;
-        for (i, a) in axes.iter().enumerate() {
-            let d = a.input.spacing();
-            let max_off = a.max_offset();
-            rho2 += max_off * max_off;
-            // Largest along-axis local frequency: at this axis' largest offset, others at their
-            // smallest.
-            let min_other: f64 = axes
-                .iter()
-                .enumerate()
-                .filter(|(j, _)| *j != i)
-                .map(|(_, b)| {
-                    let o = b.kernel_offsets();
-                    o.iter().fold(f64::INFINITY, |m, v| m.min(v.abs()))
-                })
-                .sum();
-            let rho = (max_off * max_off + min_other * min_other).sqrt();
-            let band_limit = (!method.samples_kernel()).then(|| band_limit(&kernel, a));
-            let ad = AxisDiagnostics {
-                axis: names[i],
-                spacing_m: d,
-                nyquist_cycles_per_m: 0.5 / d,
-                max_offset_m: max_off,
-                max_local_frequency_cycles_per_m: kernel.local_frequency(max_off, rho),
-                alias_offset_m: kernel.alias_offset(d),
-                padded_len: a.padded,
-                band_limit_cycles_per_m: band_limit,
-            };
-            if method.samples_kernel() && ad.local_frequency_ratio() > 1.0 && axis_aliases[i] {
-                warnings.push(Warning::UnderSampled {
-                    axis: names[i],
-                    alias_offset_m: ad.alias_offset_m.unwrap_or(f64::INFINITY),
-                    max_offset_m: max_off,
-                    ratio: ad.local_frequency_ratio(),
-                    aliased_fraction,
-                });
-            }
-            diag_axes.push(ad);
-        }
-        let fresnel_bound = kernel.fresnel_phase_error_bound(rho2.sqrt());
-        if kernel.kind() == KernelKind::Fresnel && fresnel_bound > 1.0 {
-            warnings.push(Warning::FresnelValidity {
-                phase_error_bound_rad: fresnel_bound,
-            });
-        }
-        if method.samples_kernel()
-            && sampling == Sampling::Point
-            && z_over_spacing < NEAR_FIELD_SPACINGS
-        {
-            warnings.push(Warning::NearFieldPointSamples { z_over_spacing });
-        }
-        if !method.samples_kernel() && !windows_overlap {
-            warnings.push(Warning::OffsetAsmWindow { offset_m });
-        }
-        let band_kept_fraction =
-            (!method.samples_kernel()).then(|| band_kept_fraction(&kernel, &axes));
-
-        let padded: u64 = axes
-            .iter()
-            .map(|a| a.padded as u64)
-            .fold(1u64, u64::saturating_mul);
-        if padded > MAX_PADDED_ELEMENTS {
-            return Err(NlosError::TooLarge {
-                what: "the padded FFT grid",
-                needed_bytes: padded.saturating_mul(16),
-                limit_bytes: MAX_PADDED_ELEMENTS * 16,
-            });
-        }
-
+        check_lengths(&kernel, &axes)?;
+        let measured = Measured::new(&kernel, &axes);
+        let (method, method_reason) = resolve_method(options.method, &kernel, &measured)?;
+        let sampling = resolve_sampling(method, options.sampling, measured.z_over_spacing);
+        pad_axes(method, &mut axes)?;
+        let diagnostics = diagnose(&kernel, &axes, method, sampling, &measured);
+        check_padded_size(&axes)?;
         if options.strict {
-            let msgs: Vec<String> = warnings
-                .iter()
-                .filter(|w| w.is_under_sampling())
-                .map(ToString::to_string)
-                .collect();
-            if !msgs.is_empty() {
-                return Err(NlosError::UnderSampled(msgs.join("; ")));
-            }
+            refuse_under_sampling(&diagnostics.warnings)?;
         }
-
         let plan = Self {
             kernel,
             method,
@@ -416,30 +376,25 @@ impl Plan {
             sampling,
             precision: options.precision,
             axes,
-            diagnostics: Diagnostics {
-                axes: diag_axes,
-                aliased_fraction: if method.samples_kernel() {
-                    aliased_fraction
-                } else {
-                    0.0
-                },
-                fresnel_phase_error_bound_rad: fresnel_bound,
-                z_over_spacing,
-                band_kept_fraction,
-                warnings,
-            },
+            diagnostics,
         };
         if let Some(limit) = options.max_memory_bytes {
-            let needed = plan.memory_bytes();
-            if needed > limit {
-                return Err(NlosError::TooLarge {
-                    what: "this propagation",
-                    needed_bytes: needed,
-                    limit_bytes: limit,
-                });
-            }
+            plan.check_memory(limit)?;
         }
         Ok(plan)
+    }
+
+    /// Refuses a plan whose [`Plan::memory_bytes`] estimate exceeds `limit`.
+    fn check_memory(&self, limit: u64) -> Result<()> {
+        let needed = self.memory_bytes();
+        if needed > limit {
+            return Err(NlosError::TooLarge {
+                what: "this propagation",
+                needed_bytes: needed,
+                limit_bytes: limit,
+            });
+        }
+        Ok(())
     }
 
     /// The kernel.

@@ -48,7 +48,7 @@ use crate::propagation::grid::Grid2;
 use crate::propagation::kernel::cis_turns;
 use crate::transient::capture::{Acquisition, Transient};
 use crate::transient::phasor::{
-    DEFAULT_SPECTRUM_THRESHOLD, FrequencyBand, Pulse, phasor_field_bytes,
+    DEFAULT_SPECTRUM_THRESHOLD, FrequencyBand, PhasorField, Pulse, phasor_field_bytes,
 };
 
 /// Depths between two re-seeds of the stepped transfer-function phase. Each step multiplies by
@@ -625,6 +625,13 @@ impl Geometry {
         self.npx * self.npy
     }
 
+    /// The spatial spectrum of the phasor field at kept frequency `q` into `out` (transposed
+    /// layout, see [`Geometry::forward`]); `work` is `npy × npx` scratch.
+    fn spectrum(&self, pf: &PhasorField, q: usize, work: &mut [Complex32], out: &mut [Complex32]) {
+        self.place(pf.data.index_axis(ndarray::Axis(0), q), work);
+        self.forward(self.ny, work, out);
+    }
+
     /// Forward 2D FFT of `src` (`rows × npx` row-major, rows beyond are zero) into `out` in
     /// transposed layout `out[kx·npy + ky]`; `work` is `npy × npx` scratch.
     fn forward(&self, src_rows: usize, work: &mut [Complex32], out: &mut [Complex32]) {
@@ -928,6 +935,44 @@ pub fn reconstruct(
     progress: Option<Progress<'_>>,
 ) -> Result<Reconstruction> {
     let t_all = Instant::now();
+    check_capture(transient, plan)?;
+    let t = Instant::now();
+    // Work on the capture scaled by 2^−e (exact) so that its largest count is near 1: counts
+    // near the f32 range (or its bottom) stay inside it through the FFTs and the sums.
+    let exponent = scale_exponent(transient.data().iter().fold(0.0f32, |m, &v| m.max(v.abs())));
+    let pf = crate::transient::phasor::phasor_field_scaled(transient, &plan.band, pow2(-exponent))?;
+    let phasor_s = t.elapsed().as_secs_f64();
+    let geo = Geometry::new(plan);
+    let mut volume = Volume::new(plan, progress);
+    let stages = match plan.method {
+        Method::ConfocalFast => confocal_fast(plan, &geo, &pf, &mut volume),
+        Method::NonConfocal => non_confocal(plan, &geo, &pf, &mut volume)?,
+        Method::ConfocalExact => confocal_exact(plan, &geo, &pf, &mut volume),
+        Method::Auto => {
+            return Err(NlosError::Internal("unresolved method in a plan".into()));
+        }
+    };
+    let Volume {
+        mut intensity,
+        mut field,
+        ..
+    } = volume;
+    unscale_and_check(&mut intensity, field.as_mut(), exponent)?;
+    Ok(Reconstruction {
+        intensity,
+        field,
+        timings: Timings {
+            phasor_s,
+            spectra_s: stages.spectra_s,
+            depths_s: stages.depths_s,
+            total_s: t_all.elapsed().as_secs_f64(),
+        },
+        plan: plan.clone(),
+    })
+}
+
+/// Refuses a capture other than the one `plan` was made for (grid, time bins, acquisition).
+fn check_capture(transient: &Transient, plan: &ReconstructionPlan) -> Result<()> {
     if *transient.grid() != plan.wall || transient.nt() != plan.nt {
         let (ny, nx) = plan.wall.shape();
         return Err(NlosError::ShapeMismatch {
@@ -943,264 +988,304 @@ pub fn reconstruct(
             transient.acquisition().name()
         )));
     }
-    let t = Instant::now();
-    // Work on the capture scaled by 2^−e (exact) so that its largest count is near 1: counts
-    // near the f32 range (or its bottom) stay inside it through the FFTs and the sums.
-    let exponent = scale_exponent(transient.data().iter().fold(0.0f32, |m, &v| m.max(v.abs())));
-    let pf = crate::transient::phasor::phasor_field_scaled(transient, &plan.band, pow2(-exponent))?;
-    let phasor_s = t.elapsed().as_secs_f64();
-    let geo = Geometry::new(plan);
-    let (nz, nyo, nxo) = plan.output_shape();
-    let mut intensity = Array3::<f32>::zeros((nz, nyo, nxo));
-    let mut field = plan
-        .keep_field
-        .then(|| Array3::<Complex32>::zeros((nz, nyo, nxo)));
-    let zs = &plan.depths;
-    let threads = rayon::current_num_threads().max(1);
-    let np = geo.np();
-    let zero = Complex32::new(0.0, 0.0);
+    Ok(())
+}
 
-    // Spatial spectra of every kept frequency, turned into lanes (or kept whole for the exact
-    // path) as soon as computed so that only `threads` full spectra exist at once.
-    let t = Instant::now();
-    let nf = plan.band.len();
-    let spectrum_of = |q: usize, work: &mut Vec<Complex32>, out: &mut Vec<Complex32>| {
-        geo.place(pf.data.index_axis(ndarray::Axis(0), q), work);
-        geo.forward(geo.ny, work, out);
-    };
-    let mut done = 0usize;
-    let report = |d: usize| {
-        if let Some(p) = progress {
-            p(d, nz);
+/// Wall-clock time of a path's two stages (s): the spatial spectra (and lanes), the depth loop.
+struct StageTimes {
+    spectra_s: f64,
+    depths_s: f64,
+}
+
+/// The volume being filled plane by plane, and the progress callback told of each plane.
+struct Volume<'a> {
+    intensity: Array3<f32>,
+    field: Option<Array3<Complex32>>,
+    done: usize,
+    progress: Option<Progress<'a>>,
+}
+
+impl<'a> Volume<'a> {
+    fn new(plan: &ReconstructionPlan, progress: Option<Progress<'a>>) -> Self {
+        let (nz, nyo, nxo) = plan.output_shape();
+        Self {
+            intensity: Array3::<f32>::zeros((nz, nyo, nxo)),
+            field: plan
+                .keep_field
+                .then(|| Array3::<Complex32>::zeros((nz, nyo, nxo))),
+            done: 0,
+            progress,
         }
-    };
-    let write_plane = |d: usize,
-                       work: &[Complex32],
-                       intensity: &mut Array3<f32>,
-                       field: &mut Option<Array3<Complex32>>| {
-        let mut plane = intensity.index_axis_mut(ndarray::Axis(0), d);
+    }
+
+    /// Writes plane `d` from the field `u` (rows of stride `stride`, the output window at the
+    /// top left): `|u|²` and, if kept, `u`; then reports the progress.
+    fn write_plane(&mut self, d: usize, u: &[Complex32], stride: usize) {
+        let mut plane = self.intensity.index_axis_mut(ndarray::Axis(0), d);
         for ((i, j), v) in plane.indexed_iter_mut() {
-            *v = work[i * geo.npx + j].norm_sqr();
+            *v = u[i * stride + j].norm_sqr();
         }
-        if let Some(fl) = field.as_mut() {
+        if let Some(fl) = self.field.as_mut() {
             let mut fp = fl.index_axis_mut(ndarray::Axis(0), d);
             for ((i, j), v) in fp.indexed_iter_mut() {
-                *v = work[i * geo.npx + j];
+                *v = u[i * stride + j];
             }
         }
-    };
+        self.done += 1;
+        if let Some(p) = self.progress {
+            p(self.done, self.intensity.dim().0);
+        }
+    }
+}
 
-    let spectra_s;
-    let t_depth;
-    match plan.method {
-        Method::ConfocalFast | Method::NonConfocal => {
-            let kscale = lane_scale(plan.method);
-            let lanes: Vec<Lane> = (0..nf)
-                .into_par_iter()
-                .map_init(
-                    || (vec![zero; np], vec![zero; np]),
-                    |(work, out), q| {
-                        spectrum_of(q, work, out);
-                        Lane::build(&geo, plan.band.freqs[q], kscale, out, zs)
-                    },
-                )
-                .collect();
-            spectra_s = t.elapsed().as_secs_f64();
-            t_depth = Instant::now();
-            let mut groups = balance(lanes, threads);
-            if plan.method == Method::ConfocalFast {
-                let mut accs: Vec<Vec<Complex32>> = groups.iter().map(|_| vec![zero; np]).collect();
-                let mut work = vec![zero; geo.nyo * geo.npx];
-                for d in 0..nz {
-                    groups
-                        .par_iter_mut()
-                        .zip(accs.par_iter_mut())
-                        .for_each(|(g, acc)| {
-                            acc.iter_mut().for_each(|v| *v = zero);
-                            for lane in g.iter_mut() {
-                                lane.accumulate(d, zs, acc);
-                            }
-                        });
-                    let (first, rest) = accs.split_at_mut(1);
-                    let first = &mut first[0];
-                    if !rest.is_empty() {
-                        first
-                            .par_chunks_mut(4096)
-                            .enumerate()
-                            .for_each(|(c, chunk)| {
-                                for r in rest.iter() {
-                                    for (v, w) in chunk.iter_mut().zip(&r[c * 4096..]) {
-                                        *v += *w;
-                                    }
-                                }
-                            });
-                    }
-                    geo.inverse(first, &mut work);
-                    write_plane(d, &work, &mut intensity, &mut field);
-                    done += 1;
-                    report(done);
+/// The lanes of every kept frequency (fast and non-confocal paths), each built as soon as its
+/// spatial spectrum is computed so that only `threads` full spectra exist at once.
+fn build_lanes(plan: &ReconstructionPlan, geo: &Geometry, pf: &PhasorField) -> Vec<Lane> {
+    let zero = Complex32::new(0.0, 0.0);
+    let np = geo.np();
+    let kscale = lane_scale(plan.method);
+    (0..plan.band.len())
+        .into_par_iter()
+        .map_init(
+            || (vec![zero; np], vec![zero; np]),
+            |(work, out), q| {
+                geo.spectrum(pf, q, work, out);
+                Lane::build(geo, plan.band.freqs[q], kscale, out, &plan.depths)
+            },
+        )
+        .collect()
+}
+
+/// [`Method::ConfocalFast`]: per depth, the lanes' stepped spectral terms summed per group in
+/// parallel, the groups summed, and one inverse 2D FFT.
+fn confocal_fast(
+    plan: &ReconstructionPlan,
+    geo: &Geometry,
+    pf: &PhasorField,
+    volume: &mut Volume<'_>,
+) -> StageTimes {
+    let t = Instant::now();
+    let lanes = build_lanes(plan, geo, pf);
+    let spectra_s = t.elapsed().as_secs_f64();
+    let t_depth = Instant::now();
+    let zs = &plan.depths;
+    let zero = Complex32::new(0.0, 0.0);
+    let np = geo.np();
+    let mut groups = balance(lanes, rayon::current_num_threads().max(1));
+    let mut accs: Vec<Vec<Complex32>> = groups.iter().map(|_| vec![zero; np]).collect();
+    let mut work = vec![zero; geo.nyo * geo.npx];
+    for d in 0..zs.len() {
+        groups
+            .par_iter_mut()
+            .zip(accs.par_iter_mut())
+            .for_each(|(g, acc)| {
+                acc.iter_mut().for_each(|v| *v = zero);
+                for lane in g.iter_mut() {
+                    lane.accumulate(d, zs, acc);
                 }
-            } else {
-                let Acquisition::NonConfocal { laser } = plan.acquisition else {
-                    return Err(NlosError::Unsupported(
-                        "non-confocal method on a confocal capture".into(),
-                    ));
-                };
-                let nwin = nyo * nxo;
-                let ox = plan.output.x.coords();
-                let oy = plan.output.y.coords();
-                let mut bufs: Vec<(Vec<Complex32>, Vec<Complex32>, Vec<Complex32>)> = groups
-                    .iter()
-                    .map(|_| (vec![zero; np], vec![zero; nyo * geo.npx], vec![zero; nwin]))
-                    .collect();
-                let mut dist = vec![0.0f64; nwin];
-                for (d, &z) in zs.iter().enumerate() {
-                    // |v − l| per voxel of this plane, f64.
-                    dist.par_iter_mut().enumerate().for_each(|(p, r)| {
-                        let (x, y) = (ox[p % nxo], oy[p / nxo]);
-                        *r = ((x - laser[0]).powi(2)
-                            + (y - laser[1]).powi(2)
-                            + (z - laser[2]).powi(2))
-                        .sqrt();
-                    });
-                    let dist = &dist;
-                    groups.par_iter_mut().zip(bufs.par_iter_mut()).for_each(
-                        |(g, (spec, work, acc))| {
-                            acc.iter_mut().for_each(|v| *v = zero);
-                            for lane in g.iter_mut() {
-                                spec.iter_mut().for_each(|v| *v = zero);
-                                lane.accumulate(d, zs, spec);
-                                geo.inverse(spec, work);
-                                let f = lane.f;
-                                for (p, a) in acc.iter_mut().enumerate() {
-                                    // Illumination leg |v − l| as a phase (module docs).
-                                    let c = cis_turns(f * dist[p]);
-                                    let u = work[(p / nxo) * geo.npx + p % nxo];
-                                    *a += u * Complex32::new(c.re as f32, c.im as f32);
-                                }
-                            }
-                        },
-                    );
-                    let (first, rest) = bufs.split_at_mut(1);
-                    let acc0 = &mut first[0].2;
+            });
+        let (first, rest) = accs.split_at_mut(1);
+        let first = &mut first[0];
+        if !rest.is_empty() {
+            first
+                .par_chunks_mut(4096)
+                .enumerate()
+                .for_each(|(c, chunk)| {
                     for r in rest.iter() {
-                        for (v, w) in acc0.iter_mut().zip(&r.2) {
+                        for (v, w) in chunk.iter_mut().zip(&r[c * 4096..]) {
                             *v += *w;
                         }
                     }
-                    let mut plane = intensity.index_axis_mut(ndarray::Axis(0), d);
-                    for ((i, j), v) in plane.indexed_iter_mut() {
-                        *v = acc0[i * nxo + j].norm_sqr();
-                    }
-                    if let Some(fl) = field.as_mut() {
-                        let mut fp = fl.index_axis_mut(ndarray::Axis(0), d);
-                        for ((i, j), v) in fp.indexed_iter_mut() {
-                            *v = acc0[i * nxo + j];
-                        }
-                    }
-                    done += 1;
-                    report(done);
-                }
-            }
+                });
         }
-        Method::ConfocalExact => {
-            let spectra: Vec<Vec<Complex32>> = (0..nf)
-                .into_par_iter()
-                .map_init(
-                    || vec![zero; np],
-                    |work, q| {
-                        let mut out = vec![zero; np];
-                        spectrum_of(q, work, &mut out);
-                        out
-                    },
-                )
-                .collect();
-            spectra_s = t.elapsed().as_secs_f64();
-            t_depth = Instant::now();
-            let freqs = &plan.band.freqs;
-            let chunks: Vec<Vec<usize>> = {
-                let g = threads.min(nf).max(1);
-                (0..g).map(|k| (k..nf).step_by(g).collect()).collect()
-            };
-            let mut bufs: Vec<(Vec<Complex32>, Vec<Complex32>, Vec<Complex32>)> = chunks
-                .iter()
-                .map(|_| (vec![zero; np], vec![zero; np], vec![zero; np]))
-                .collect();
-            let mut work = vec![zero; geo.nyo * geo.npx];
-            // Kernel offsets per padded index (None: never needed by the output window).
-            let offs = |n: usize, nin: usize, nout: usize, d: f64, s: f64| -> Vec<Option<f64>> {
-                (0..n)
-                    .map(|a| {
-                        if a < nout {
-                            Some(s + a as f64 * d)
-                        } else if a + nin > n {
-                            Some(s + (a as f64 - n as f64) * d)
-                        } else {
-                            None
-                        }
-                    })
-                    .collect()
-            };
-            let offx = offs(geo.npx, geo.nx, geo.nxo, geo.dx, geo.shift.0);
-            let offy = offs(geo.npy, geo.ny, geo.nyo, geo.dy, geo.shift.1);
-            let cell = geo.dx * geo.dy;
-            for (d, &z) in zs.iter().enumerate() {
-                chunks
-                    .par_iter()
-                    .zip(bufs.par_iter_mut())
-                    .for_each(|(qs, (kbuf, kspec, acc))| {
-                        acc.iter_mut().for_each(|v| *v = zero);
-                        for &q in qs {
-                            let f = freqs[q];
-                            for (a, oy) in offy.iter().enumerate() {
-                                let row = &mut kbuf[a * geo.npx..(a + 1) * geo.npx];
-                                for (b, ox) in offx.iter().enumerate() {
-                                    row[b] = match (oy, ox) {
-                                        (Some(y), Some(x)) => {
-                                            let r = (x * x + y * y + z * z).sqrt();
-                                            // Round-trip kernel e^{j2kr}/r², k = 2πf, times
-                                            // the cell area (discrete convolution sum).
-                                            let c = cis_turns(2.0 * f * r) * (cell / (r * r));
-                                            Complex32::new(c.re as f32, c.im as f32)
-                                        }
-                                        _ => zero,
-                                    };
-                                }
-                            }
-                            geo.forward(geo.npy, kbuf, kspec);
-                            for ((a, s), k) in acc.iter_mut().zip(&spectra[q]).zip(kspec.iter()) {
-                                *a += *s * *k;
-                            }
-                        }
-                    });
-                let (first, rest) = bufs.split_at_mut(1);
-                let acc0 = &mut first[0].2;
-                for r in rest.iter() {
-                    for (v, w) in acc0.iter_mut().zip(&r.2) {
-                        *v += *w;
+        geo.inverse(first, &mut work);
+        volume.write_plane(d, &work, geo.npx);
+    }
+    StageTimes {
+        spectra_s,
+        depths_s: t_depth.elapsed().as_secs_f64(),
+    }
+}
+
+/// [`Method::NonConfocal`]: per depth and lane, the lane's spectral terms through one inverse
+/// 2D FFT, times the illumination phase of each voxel, summed over the lanes.
+fn non_confocal(
+    plan: &ReconstructionPlan,
+    geo: &Geometry,
+    pf: &PhasorField,
+    volume: &mut Volume<'_>,
+) -> Result<StageTimes> {
+    let Acquisition::NonConfocal { laser } = plan.acquisition else {
+        return Err(NlosError::Unsupported(
+            "non-confocal method on a confocal capture".into(),
+        ));
+    };
+    let t = Instant::now();
+    let lanes = build_lanes(plan, geo, pf);
+    let spectra_s = t.elapsed().as_secs_f64();
+    let t_depth = Instant::now();
+    let zs = &plan.depths;
+    let zero = Complex32::new(0.0, 0.0);
+    let np = geo.np();
+    let (nyo, nxo) = (geo.nyo, geo.nxo);
+    let mut groups = balance(lanes, rayon::current_num_threads().max(1));
+    let nwin = nyo * nxo;
+    let ox = plan.output.x.coords();
+    let oy = plan.output.y.coords();
+    let mut bufs: Vec<(Vec<Complex32>, Vec<Complex32>, Vec<Complex32>)> = groups
+        .iter()
+        .map(|_| (vec![zero; np], vec![zero; nyo * geo.npx], vec![zero; nwin]))
+        .collect();
+    let mut dist = vec![0.0f64; nwin];
+    for (d, &z) in zs.iter().enumerate() {
+        // |v − l| per voxel of this plane, f64.
+        dist.par_iter_mut().enumerate().for_each(|(p, r)| {
+            let (x, y) = (ox[p % nxo], oy[p / nxo]);
+            *r = ((x - laser[0]).powi(2) + (y - laser[1]).powi(2) + (z - laser[2]).powi(2)).sqrt();
+        });
+        let dist = &dist;
+        groups
+            .par_iter_mut()
+            .zip(bufs.par_iter_mut())
+            .for_each(|(g, (spec, work, acc))| {
+                acc.iter_mut().for_each(|v| *v = zero);
+                for lane in g.iter_mut() {
+                    spec.iter_mut().for_each(|v| *v = zero);
+                    lane.accumulate(d, zs, spec);
+                    geo.inverse(spec, work);
+                    let f = lane.f;
+                    for (p, a) in acc.iter_mut().enumerate() {
+                        // Illumination leg |v − l| as a phase (module docs).
+                        let c = cis_turns(f * dist[p]);
+                        let u = work[(p / nxo) * geo.npx + p % nxo];
+                        *a += u * Complex32::new(c.re as f32, c.im as f32);
                     }
                 }
-                geo.inverse(acc0, &mut work);
-                write_plane(d, &work, &mut intensity, &mut field);
-                done += 1;
-                report(done);
+            });
+        let (first, rest) = bufs.split_at_mut(1);
+        let acc0 = &mut first[0].2;
+        for r in rest.iter() {
+            for (v, w) in acc0.iter_mut().zip(&r.2) {
+                *v += *w;
             }
         }
-        Method::Auto => {
-            return Err(NlosError::Internal("unresolved method in a plan".into()));
+        volume.write_plane(d, acc0, nxo);
+    }
+    Ok(StageTimes {
+        spectra_s,
+        depths_s: t_depth.elapsed().as_secs_f64(),
+    })
+}
+
+/// [`Method::ConfocalExact`]: per depth and frequency, the sampled round-trip kernel's spectrum
+/// times the phasor field's, summed over the frequencies, and one inverse 2D FFT.
+fn confocal_exact(
+    plan: &ReconstructionPlan,
+    geo: &Geometry,
+    pf: &PhasorField,
+    volume: &mut Volume<'_>,
+) -> StageTimes {
+    let t = Instant::now();
+    let zero = Complex32::new(0.0, 0.0);
+    let np = geo.np();
+    let nf = plan.band.len();
+    let spectra: Vec<Vec<Complex32>> = (0..nf)
+        .into_par_iter()
+        .map_init(
+            || vec![zero; np],
+            |work, q| {
+                let mut out = vec![zero; np];
+                geo.spectrum(pf, q, work, &mut out);
+                out
+            },
+        )
+        .collect();
+    let spectra_s = t.elapsed().as_secs_f64();
+    let t_depth = Instant::now();
+    let freqs = &plan.band.freqs;
+    let chunks: Vec<Vec<usize>> = {
+        let g = rayon::current_num_threads().max(1).min(nf).max(1);
+        (0..g).map(|k| (k..nf).step_by(g).collect()).collect()
+    };
+    let mut bufs: Vec<(Vec<Complex32>, Vec<Complex32>, Vec<Complex32>)> = chunks
+        .iter()
+        .map(|_| (vec![zero; np], vec![zero; np], vec![zero; np]))
+        .collect();
+    let mut work = vec![zero; geo.nyo * geo.npx];
+    let offx = padded_offsets(geo.npx, geo.nx, geo.nxo, geo.dx, geo.shift.0);
+    let offy = padded_offsets(geo.npy, geo.ny, geo.nyo, geo.dy, geo.shift.1);
+    for (d, &z) in plan.depths.iter().enumerate() {
+        chunks
+            .par_iter()
+            .zip(bufs.par_iter_mut())
+            .for_each(|(qs, (kbuf, kspec, acc))| {
+                acc.iter_mut().for_each(|v| *v = zero);
+                for &q in qs {
+                    round_trip_kernel(geo, &offy, &offx, freqs[q], z, kbuf);
+                    geo.forward(geo.npy, kbuf, kspec);
+                    for ((a, s), k) in acc.iter_mut().zip(&spectra[q]).zip(kspec.iter()) {
+                        *a += *s * *k;
+                    }
+                }
+            });
+        let (first, rest) = bufs.split_at_mut(1);
+        let acc0 = &mut first[0].2;
+        for r in rest.iter() {
+            for (v, w) in acc0.iter_mut().zip(&r.2) {
+                *v += *w;
+            }
+        }
+        geo.inverse(acc0, &mut work);
+        volume.write_plane(d, &work, geo.npx);
+    }
+    StageTimes {
+        spectra_s,
+        depths_s: t_depth.elapsed().as_secs_f64(),
+    }
+}
+
+/// Kernel offsets (m) per padded index `0..n` of an axis with `nin` wall and `nout` output
+/// samples of spacing `d`, output start minus wall start `s` (`None`: never needed by the
+/// output window).
+fn padded_offsets(n: usize, nin: usize, nout: usize, d: f64, s: f64) -> Vec<Option<f64>> {
+    (0..n)
+        .map(|a| {
+            if a < nout {
+                Some(s + a as f64 * d)
+            } else if a + nin > n {
+                Some(s + (a as f64 - n as f64) * d)
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
+/// Fills `kbuf` (`npy × npx`) with the round-trip kernel `e^{j2kr}/r²` (`k = 2πf`) at depth
+/// `z`, times the cell area (discrete convolution sum), at the padded offsets `offy`, `offx`.
+fn round_trip_kernel(
+    geo: &Geometry,
+    offy: &[Option<f64>],
+    offx: &[Option<f64>],
+    f: f64,
+    z: f64,
+    kbuf: &mut [Complex32],
+) {
+    let zero = Complex32::new(0.0, 0.0);
+    let cell = geo.dx * geo.dy;
+    for (a, oy) in offy.iter().enumerate() {
+        let row = &mut kbuf[a * geo.npx..(a + 1) * geo.npx];
+        for (b, ox) in offx.iter().enumerate() {
+            row[b] = match (oy, ox) {
+                (Some(y), Some(x)) => {
+                    let r = (x * x + y * y + z * z).sqrt();
+                    // Round-trip kernel e^{j2kr}/r², k = 2πf, times
+                    // the cell area (discrete convolution sum).
+                    let c = cis_turns(2.0 * f * r) * (cell / (r * r));
+                    Complex32::new(c.re as f32, c.im as f32)
+                }
+                _ => zero,
+            };
         }
     }
-    let depths_s = t_depth.elapsed().as_secs_f64();
-    unscale_and_check(&mut intensity, field.as_mut(), exponent)?;
-    Ok(Reconstruction {
-        intensity,
-        field,
-        timings: Timings {
-            phasor_s,
-            spectra_s,
-            depths_s,
-            total_s: t_all.elapsed().as_secs_f64(),
-        },
-        plan: plan.clone(),
-    })
 }
