@@ -14,36 +14,36 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ndarray::Array2;
 use nlos_benches::csp;
-use nlos_core::propagation::{Method, Options, Plan, Propagator};
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision, Real};
 
 const SIZES: [usize; 4] = [128, 256, 512, 1024];
 
-fn plan(n: usize, method: Method, precision: Precision) -> Plan {
+fn plan(n: usize, method: PropagationMethod, precision: Precision) -> Plan {
     let g = Grid2::square(n, csp::SPACING).expect("grid");
     // The Fresnel transfer function needs the Fresnel kernel (not exact for this beam: timing only).
-    let kind = if method == Method::FresnelTf {
+    let kind = if method == PropagationMethod::FresnelTf {
         KernelKind::Fresnel
     } else {
         KernelKind::Rs1
     };
     let k = Kernel::new(kind, csp::WAVELENGTH, csp::DISTANCE, Direction::Forward).expect("kernel");
-    let opts = Options {
+    let opts = PropagationOptions {
         method,
         precision,
-        ..Options::default()
+        ..PropagationOptions::default()
     };
     Plan::new_2d(g, g, k, opts).expect("plan")
 }
 
 fn bench(c: &mut Criterion) {
     let cases = [
-        (Method::Fft, Precision::F64),
-        (Method::Fft, Precision::F32),
-        (Method::Asm, Precision::F64),
-        (Method::Asm, Precision::F32),
-        (Method::FresnelTf, Precision::F64),
-        (Method::FresnelTf, Precision::F32),
+        (PropagationMethod::Fft, Precision::F64),
+        (PropagationMethod::Fft, Precision::F32),
+        (PropagationMethod::Asm, Precision::F64),
+        (PropagationMethod::Asm, Precision::F32),
+        (PropagationMethod::FresnelTf, Precision::F64),
+        (PropagationMethod::FresnelTf, Precision::F32),
     ];
     let mut full = c.benchmark_group("propagate");
     full.sample_size(10).warm_up_time(Duration::from_secs(1));
@@ -74,7 +74,7 @@ fn bench(c: &mut Criterion) {
     let f = csp::field(n, 0.0);
     full.throughput(Throughput::Elements((n * n) as u64));
     full.bench_function(BenchmarkId::new("cpu-direct-f64", n), |b| {
-        let p = plan(n, Method::Direct, Precision::F64);
+        let p = plan(n, PropagationMethod::Direct, Precision::F64);
         let prop = Propagator::<f64>::new(&p).expect("propagator");
         b.iter(|| prop.propagate_2d(f.view()))
     });

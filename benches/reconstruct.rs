@@ -13,7 +13,7 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::transient::capture::{
-    Acquisition, AlbedoPlane, Scatterer, Scene, SimOptions, Transient, simulate,
+    Acquisition, AlbedoPlane, Scatterer, SimOptions, SimScene, Transient, simulate,
 };
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
@@ -25,12 +25,12 @@ const LAMBDA_C_M: f64 = 0.06;
 const CYCLES: f64 = 4.0;
 
 /// The letters "NLOS" (0.5 × 0.2 m) at z = 0.6 m and two points.
-fn scene() -> Scene {
+fn scene() -> SimScene {
     let tg = Grid2::new(
         Grid1::centered(50, 0.01).unwrap(),
         Grid1::centered(20, 0.01).unwrap(),
     );
-    Scene {
+    SimScene {
         points: vec![
             Scatterer {
                 position: [0.25, 0.2, 0.45],

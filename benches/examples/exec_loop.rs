@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use nlos_benches::csp;
-use nlos_core::propagation::{Method, Options, Plan, Propagator};
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision, Real};
 
 fn main() {
@@ -22,10 +22,10 @@ fn main() {
     let f = csp::field(n, 0.0);
     let mut times = Vec::new();
     if prec == "f32" {
-        let opts = Options {
-            method: Method::Fft,
+        let opts = PropagationOptions {
+            method: PropagationMethod::Fft,
             precision: Precision::F32,
-            ..Options::default()
+            ..PropagationOptions::default()
         };
         let p = Propagator::<f32>::new(&Plan::new_2d(g, g, k, opts).unwrap()).unwrap();
         let f32_in = f.mapv(f32::from_c64);
@@ -36,9 +36,9 @@ fn main() {
             times.push(t.elapsed().as_secs_f64());
         }
     } else {
-        let opts = Options {
-            method: Method::Fft,
-            ..Options::default()
+        let opts = PropagationOptions {
+            method: PropagationMethod::Fft,
+            ..PropagationOptions::default()
         };
         let p = Propagator::<f64>::new(&Plan::new_2d(g, g, k, opts).unwrap()).unwrap();
         let _ = p.propagate_2d(f.view()).unwrap();

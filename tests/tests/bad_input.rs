@@ -1,7 +1,7 @@
 //! Bad input gets a typed error naming the parameter and its valid range, never a panic.
 
 use ndarray::{Array1, Array2};
-use nlos_core::propagation::{Method, Options, Plan, Propagator};
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind, NlosError};
 use num_complex::Complex64;
 
@@ -43,8 +43,10 @@ fn physical_parameters_are_validated_with_their_range() {
 #[test]
 fn non_finite_fields_are_rejected_with_their_index() {
     let g = Grid1::centered(8, 0.5).unwrap();
-    let prop =
-        Propagator::<f64>::new(&Plan::new_1d(g, g, kernel(), Options::default()).unwrap()).unwrap();
+    let prop = Propagator::<f64>::new(
+        &Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap(),
+    )
+    .unwrap();
     let mut f = Array1::from_elem(8, Complex64::new(1.0, 0.0));
     f[5] = Complex64::new(f64::NAN, 0.0);
     let s = prop.propagate_1d(f.view()).unwrap_err().to_string();
@@ -53,10 +55,14 @@ fn non_finite_fields_are_rejected_with_their_index() {
     assert!(prop.propagate_1d(f.view()).is_err());
 
     let g2 = Grid2::square(4, 0.5).unwrap();
-    for method in [Method::Direct, Method::Fft, Method::Asm] {
-        let opts = Options {
+    for method in [
+        PropagationMethod::Direct,
+        PropagationMethod::Fft,
+        PropagationMethod::Asm,
+    ] {
+        let opts = PropagationOptions {
             method,
-            ..Options::default()
+            ..PropagationOptions::default()
         };
         let prop = Propagator::<f64>::new(&Plan::new_2d(g2, g2, kernel(), opts).unwrap()).unwrap();
         let mut f = Array2::from_elem((4, 4), Complex64::new(1.0, 0.0));
@@ -69,15 +75,17 @@ fn non_finite_fields_are_rejected_with_their_index() {
 #[test]
 fn shapes_and_spacings_must_match() {
     let g = Grid1::centered(8, 0.5).unwrap();
-    let prop =
-        Propagator::<f64>::new(&Plan::new_1d(g, g, kernel(), Options::default()).unwrap()).unwrap();
+    let prop = Propagator::<f64>::new(
+        &Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap(),
+    )
+    .unwrap();
     let s = prop
         .propagate_1d(Array1::zeros(7).view())
         .unwrap_err()
         .to_string();
     assert!(s.contains("expected [8]") && s.contains("[7]"), "{s}");
     let other = Grid1::centered(8, 0.25).unwrap();
-    let s = Plan::new_1d(g, other, kernel(), Options::default())
+    let s = Plan::new_1d(g, other, kernel(), PropagationOptions::default())
         .unwrap_err()
         .to_string();
     assert!(s.contains("output spacing"), "{s}");
@@ -87,18 +95,19 @@ fn shapes_and_spacings_must_match() {
         .unwrap_err()
         .to_string();
     assert!(s.contains("1D plan"), "{s}");
-    let prop2 =
-        Propagator::<f64>::new(&Plan::new_2d(g2, g2, kernel(), Options::default()).unwrap())
-            .unwrap();
+    let prop2 = Propagator::<f64>::new(
+        &Plan::new_2d(g2, g2, kernel(), PropagationOptions::default()).unwrap(),
+    )
+    .unwrap();
     assert!(prop2.propagate_2d(Array2::zeros((3, 4)).view()).is_err());
 }
 
 #[test]
 fn fresnel_tf_requires_the_fresnel_kernel() {
     let g = Grid1::centered(8, 0.5).unwrap();
-    let opts = Options {
-        method: Method::FresnelTf,
-        ..Options::default()
+    let opts = PropagationOptions {
+        method: PropagationMethod::FresnelTf,
+        ..PropagationOptions::default()
     };
     let s = Plan::new_1d(g, g, kernel(), opts).unwrap_err().to_string();
     assert!(
@@ -111,9 +120,9 @@ fn fresnel_tf_requires_the_fresnel_kernel() {
 fn strict_mode_refuses_under_sampled_kernels() {
     // Δ = 2λ: the RSD kernel aliases beyond |x| = z tan(asin(1/4)).
     let g = Grid1::centered(256, 2.0).unwrap();
-    let opts = Options {
-        method: Method::Fft,
-        ..Options::default()
+    let opts = PropagationOptions {
+        method: PropagationMethod::Fft,
+        ..PropagationOptions::default()
     };
     let plan = Plan::new_1d(g, g, kernel(), opts).unwrap();
     let d = plan.diagnostics();
@@ -121,7 +130,7 @@ fn strict_mode_refuses_under_sampled_kernels() {
     let alias = d.axes[0].alias_offset_m.unwrap();
     assert!((alias - 10.0 * (0.25f64).asin().tan()).abs() < 1e-12);
     assert!(d.warnings.iter().any(|w| w.is_under_sampling()));
-    let strict = Options {
+    let strict = PropagationOptions {
         strict: true,
         ..opts
     };
@@ -140,18 +149,18 @@ fn absurd_windows_and_scales_are_refused_not_computed() {
     let g = Grid1::centered(64, 0.5).unwrap();
     // An output window 1e12 samples away with the angular spectrum: refused before padding.
     let far = g.window(8, 0.5e12).unwrap();
-    let opts = Options {
-        method: Method::Asm,
-        ..Options::default()
+    let opts = PropagationOptions {
+        method: PropagationMethod::Asm,
+        ..PropagationOptions::default()
     };
     let s = Plan::new_1d(g, far, kernel(), opts)
         .unwrap_err()
         .to_string();
     assert!(s.contains("output window offset"), "{s}");
     // The FFT path handles any offset with its N_in + N_out − 1 kernel samples.
-    let fft = Options {
-        method: Method::Fft,
-        ..Options::default()
+    let fft = PropagationOptions {
+        method: PropagationMethod::Fft,
+        ..PropagationOptions::default()
     };
     assert!(Plan::new_1d(g, far, kernel(), fft).is_ok());
     // Lengths whose squares leave f64's range.
@@ -161,7 +170,7 @@ fn absurd_windows_and_scales_are_refused_not_computed() {
     assert!(s.contains("1e-60 to 1e60"), "{s}");
     // A memory limit is honoured with the estimate in the message.
     let g2 = Grid2::square(512, 0.5).unwrap();
-    let limited = Options {
+    let limited = PropagationOptions {
         max_memory_bytes: Some(1 << 20),
         ..fft
     };

@@ -3,7 +3,7 @@
 use std::f64::consts::TAU;
 
 use ndarray::{Array1, Array2};
-use nlos_core::propagation::{Method, Options, Plan, Propagator, Sampling};
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::{csp_beam, fresnel_slit, rel_l2};
 use num_complex::Complex64;
@@ -28,7 +28,7 @@ fn run1(plan: &Plan, f: &Array1<Complex64>) -> Array1<Complex64> {
 /// The diffractio comparison problem (scripts/peer_diffractio.py): λ = 0.6328 µm, Δ = 0.3 µm,
 /// beam with z_R = 20 µm from z = 0 to z = 40 µm, onto an output window of `n_out` samples
 /// centred at `(cx, cy)` spacings (off the input samples when fractional).
-fn csp_error_window(n: usize, method: Method, n_out: usize, cx: f64, cy: f64) -> f64 {
+fn csp_error_window(n: usize, method: PropagationMethod, n_out: usize, cx: f64, cy: f64) -> f64 {
     let (lam, dx, z_r, d) = (0.6328e-6, 0.3e-6, 20e-6, 40e-6);
     let g = Grid2::square(n, dx).unwrap();
     let go = Grid2::new(
@@ -43,9 +43,9 @@ fn csp_error_window(n: usize, method: Method, n_out: usize, cx: f64, cy: f64) ->
     };
     let (input, reference) = (field(&g, 0.0), field(&go, d));
     let kern = Kernel::new(KernelKind::Rs1, lam, d, Direction::Forward).unwrap();
-    let opts = Options {
+    let opts = PropagationOptions {
         method,
-        ..Options::default()
+        ..PropagationOptions::default()
     };
     let plan = Plan::new_2d(g, go, kern, opts).unwrap();
     assert!(plan.diagnostics().warnings.is_empty(), "{plan}");
@@ -61,14 +61,14 @@ fn csp_error_window(n: usize, method: Method, n_out: usize, cx: f64, cy: f64) ->
     rel_l2(&a, &b)
 }
 
-fn csp_error(n: usize, method: Method) -> f64 {
+fn csp_error(n: usize, method: PropagationMethod) -> f64 {
     csp_error_window(n, method, n, 0.0, 0.0)
 }
 
 #[test]
 fn csp_beam_on_offset_windows() {
     // Whole-sample and sub-sample window offsets, smaller windows, both spatial methods.
-    for method in [Method::Fft, Method::Asm] {
+    for method in [PropagationMethod::Fft, PropagationMethod::Asm] {
         for (cx, cy) in [(6.0, -4.0), (7.3, -4.5)] {
             let e = csp_error_window(128, method, 72, cx, cy);
             eprintln!("csp {method:?} window ({cx}, {cy}): rel L2 {e:e}");
@@ -80,7 +80,7 @@ fn csp_beam_on_offset_windows() {
 #[test]
 fn csp_beam_through_rs1_fft() {
     for n in [64, 128] {
-        let e = csp_error(n, Method::Fft);
+        let e = csp_error(n, PropagationMethod::Fft);
         eprintln!("csp fft n={n}: rel L2 {e:e}");
         assert!(e <= CSP_REL_L2, "n={n}: {e:e}");
     }
@@ -88,7 +88,7 @@ fn csp_beam_through_rs1_fft() {
 
 #[test]
 fn csp_beam_through_rs1_asm() {
-    let e = csp_error(128, Method::Asm);
+    let e = csp_error(128, PropagationMethod::Asm);
     eprintln!("csp asm n=128: rel L2 {e:e}");
     assert!(e <= CSP_REL_L2, "{e:e}");
 }
@@ -96,7 +96,7 @@ fn csp_beam_through_rs1_asm() {
 /// Circular aperture of radius `a`, unit plane wave: on-axis values. The aperture is sampled with
 /// each cell weighted by its area fraction inside the circle (32×32 sub-samples), so the only
 /// error left is the sub-cell shape of the rim.
-fn circle_on_axis(kind: KernelKind, method: Method, dx: f64) -> (Complex64, Complex64) {
+fn circle_on_axis(kind: KernelKind, method: PropagationMethod, dx: f64) -> (Complex64, Complex64) {
     let lam = 1.0;
     let (a, z) = (12.0, 60.0);
     let n = (28.0 / dx) as usize; // covers ±14 > a
@@ -116,9 +116,9 @@ fn circle_on_axis(kind: KernelKind, method: Method, dx: f64) -> (Complex64, Comp
     });
     let out_grid = Grid2::new(g.x.window(1, 0.0).unwrap(), g.y.window(1, 0.0).unwrap());
     let kern = Kernel::new(kind, lam, z, Direction::Forward).unwrap();
-    let opts = Options {
+    let opts = PropagationOptions {
         method,
-        ..Options::default()
+        ..PropagationOptions::default()
     };
     let plan = Plan::new_2d(g, out_grid, kern, opts).unwrap();
     let got = run2(&plan, &t)[[0, 0]];
@@ -143,9 +143,9 @@ const CIRCLE_ABS_AT_LAMBDA_16: f64 = 3.5e-4;
 #[test]
 fn circular_aperture_on_axis_rs1_and_fresnel() {
     for (kind, method) in [
-        (KernelKind::Rs1, Method::Fft),
-        (KernelKind::Rs1, Method::Direct),
-        (KernelKind::Fresnel, Method::Fft),
+        (KernelKind::Rs1, PropagationMethod::Fft),
+        (KernelKind::Rs1, PropagationMethod::Direct),
+        (KernelKind::Fresnel, PropagationMethod::Fft),
     ] {
         let err = |dx| {
             let (got, want) = circle_on_axis(kind, method, dx);
@@ -178,10 +178,10 @@ fn fresnel_slit_and_rectangle_exact_with_cell_kernels() {
     });
     for z in [0.05, 3.0, 40.0, 400.0] {
         let kern = Kernel::new(KernelKind::Fresnel, lam, z, Direction::Forward).unwrap();
-        let opts = Options {
-            method: Method::Fft,
+        let opts = PropagationOptions {
+            method: PropagationMethod::Fft,
             sampling: Sampling::Cell,
-            ..Options::default()
+            ..PropagationOptions::default()
         };
         let plan = Plan::new_1d(g, g, kern, opts).unwrap();
         let out = run1(&plan, &slit);
@@ -240,11 +240,11 @@ fn fresnel_slit_point_samples_and_transfer_function() {
         .iter()
         .map(|&x| ekz * fresnel_slit(x, half, z, lam))
         .collect();
-    for method in [Method::Fft, Method::FresnelTf] {
-        let opts = Options {
+    for method in [PropagationMethod::Fft, PropagationMethod::FresnelTf] {
+        let opts = PropagationOptions {
             method,
             sampling: Sampling::Point,
-            ..Options::default()
+            ..PropagationOptions::default()
         };
         let plan = Plan::new_1d(g, g, kern, opts).unwrap();
         let out = run1(&plan, &slit);
@@ -270,14 +270,14 @@ fn asm_matches_fft_for_smooth_fields() {
         let f = Array1::from_shape_fn(n, |j| Complex64::new((-(xs[j] / 6.0).powi(2)).exp(), 0.0));
         let kern = Kernel::new(kind, lam, 20.0, Direction::Forward).unwrap();
         let run = |method| {
-            let opts = Options {
+            let opts = PropagationOptions {
                 method,
                 sampling: Sampling::Point,
-                ..Options::default()
+                ..PropagationOptions::default()
             };
             run1(&Plan::new_1d(g, g, kern, opts).unwrap(), &f)
         };
-        let (a, b) = (run(Method::Fft), run(Method::Asm));
+        let (a, b) = (run(PropagationMethod::Fft), run(PropagationMethod::Asm));
         let e = rel_l2(
             a.slice(ndarray::s![128..384]),
             b.slice(ndarray::s![128..384]),
@@ -296,14 +296,14 @@ fn asm_matches_fft_for_smooth_fields() {
     for kind in [KernelKind::Rsd, KernelKind::Rs1] {
         let kern = Kernel::new(kind, lam, 8.0, Direction::Forward).unwrap();
         let run = |method| {
-            let opts = Options {
+            let opts = PropagationOptions {
                 method,
                 sampling: Sampling::Point,
-                ..Options::default()
+                ..PropagationOptions::default()
             };
             run2(&Plan::new_2d(g, g, kern, opts).unwrap(), &f)
         };
-        let (a, b) = (run(Method::Fft), run(Method::Asm));
+        let (a, b) = (run(PropagationMethod::Fft), run(PropagationMethod::Asm));
         let c = ndarray::s![32..96, 32..96];
         let e = rel_l2(a.slice(c), b.slice(c));
         eprintln!("2D {kind:?}: fft vs asm {e:e}");

@@ -2,7 +2,7 @@
 //! must agree to round-off on seeded random fields of odd, even and prime sizes, 1D and 2D,
 //! forward and backward, for off-centre output windows of other sizes.
 
-use nlos_core::propagation::{Method, Options, Plan, Propagator, Sampling};
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::{Rng, rel_l2};
 
@@ -12,11 +12,11 @@ const FFT_VS_DIRECT: f64 = 1e-12;
 
 const LAMBDA: f64 = 0.5e-6;
 
-fn options(method: Method, sampling: Sampling) -> Options {
-    Options {
+fn options(method: PropagationMethod, sampling: Sampling) -> PropagationOptions {
+    PropagationOptions {
         method,
         sampling,
-        ..Options::default()
+        ..PropagationOptions::default()
     }
 }
 
@@ -50,7 +50,7 @@ fn one_d_all_kernels_sizes_windows_directions() {
                             .propagate_1d(f.view())
                             .unwrap()
                     };
-                    let (a, b) = (run(Method::Fft), run(Method::Direct));
+                    let (a, b) = (run(PropagationMethod::Fft), run(PropagationMethod::Direct));
                     let e = rel_l2(&a, &b);
                     assert!(
                         e <= FFT_VS_DIRECT,
@@ -96,7 +96,7 @@ fn two_d_sizes_windows_directions() {
                             .propagate_2d(f.view())
                             .unwrap()
                     };
-                    let (a, b) = (run(Method::Fft), run(Method::Direct));
+                    let (a, b) = (run(PropagationMethod::Fft), run(PropagationMethod::Direct));
                     let e = rel_l2(&a, &b);
                     assert!(
                         e <= FFT_VS_DIRECT,
@@ -116,7 +116,7 @@ fn backward_is_the_conjugate_kernel() {
     let f = rng.field2(24, 24);
     let kf = Kernel::new(KernelKind::Rsd, LAMBDA, 3e-6, Direction::Forward).unwrap();
     let run = |k: Kernel, x: &ndarray::Array2<num_complex::Complex64>| {
-        let plan = Plan::new_2d(g, g, k, options(Method::Fft, Sampling::Auto)).unwrap();
+        let plan = Plan::new_2d(g, g, k, options(PropagationMethod::Fft, Sampling::Auto)).unwrap();
         Propagator::<f64>::new(&plan)
             .unwrap()
             .propagate_2d(x.view())

@@ -6,7 +6,7 @@
 use std::f64::consts::TAU;
 
 use ndarray::{Array1, Array2};
-use nlos_core::propagation::{Method, Options, Plan, Propagator, Sampling};
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::{fresnel_slit, rel_l2};
 use num_complex::Complex64;
@@ -14,11 +14,11 @@ use num_complex::Complex64;
 /// Required improvement of cell over point samples at z = Δ/10.
 const IMPROVEMENT: f64 = 100.0;
 
-fn options(sampling: Sampling) -> Options {
-    Options {
-        method: Method::Fft,
+fn options(sampling: Sampling) -> PropagationOptions {
+    PropagationOptions {
+        method: PropagationMethod::Fft,
         sampling,
-        ..Options::default()
+        ..PropagationOptions::default()
     }
 }
 

@@ -12,7 +12,7 @@ use nlos_core::analysis::aperture::{
 use nlos_core::analysis::focus_error::{
     FocusErrorCase, WdfErrorStudy, focus_error, wdf_error_maps,
 };
-use nlos_core::analysis::illumination::{ForwardModel, Illumination, Scene};
+use nlos_core::analysis::illumination::{ForwardModel, Illumination, TargetScene};
 use nlos_core::analysis::psf::{
     FRAUNHOFER_FWHM_FACTOR, PointTarget, PsfPlane, PsfSetup, ResolutionMapSpec, bandwidth,
     numerical_aperture_frequency, psf, resolution, resolution_map,
@@ -20,7 +20,8 @@ use nlos_core::analysis::psf::{
 use nlos_core::analysis::sampling::{SamplingStudy, sampling_criterion};
 use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::{
-    Direction, Grid1, Grid2, Kernel, KernelKind, Method, NlosError, Options, Plan, Propagator,
+    Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Plan, PropagationMethod,
+    PropagationOptions, Propagator,
 };
 use nlos_tests::max_rel;
 use num_complex::Complex64;
@@ -186,9 +187,9 @@ fn psf_equals_direct_reference() {
         grid,
         window,
         h.reversed(),
-        Options {
-            method: Method::Direct,
-            ..Options::default()
+        PropagationOptions {
+            method: PropagationMethod::Direct,
+            ..PropagationOptions::default()
         },
     )
     .unwrap();
@@ -403,7 +404,7 @@ fn aperture_coding_quality() {
 fn forward_model_reuse_and_reconstruction() {
     // A 61 × 61 wall at 2 cm, z = 0.5 m: p_r of the letters peaks on the letters.
     let wall = Wall::full_square(61, 0.02).unwrap();
-    let model = ForwardModel::new(&Scene::rsd(wall.clone(), LAMBDA, 0.5)).unwrap();
+    let model = ForwardModel::new(&TargetScene::rsd(wall.clone(), LAMBDA, 0.5)).unwrap();
     let f = LetterTarget::nlos(0.8, 0.3).albedo(&wall.grid).unwrap();
     let a = model.simulate(&Illumination::confocal(), f.view()).unwrap();
     let b = model.simulate(&Illumination::confocal(), f.view()).unwrap();
@@ -515,13 +516,13 @@ fn bad_inputs_are_clear_errors() {
         sampling_criterion(&study),
         Err(NlosError::ShapeMismatch { .. })
     ));
-    let mut scene = Scene::rsd(wall.clone(), LAMBDA, 1.0);
+    let mut scene = TargetScene::rsd(wall.clone(), LAMBDA, 1.0);
     scene.kernel = KernelKind::Rs1;
     assert!(matches!(
         ForwardModel::new(&scene),
         Err(NlosError::Unsupported(_))
     ));
-    let model = ForwardModel::new(&Scene::rsd(wall.clone(), LAMBDA, 1.0)).unwrap();
+    let model = ForwardModel::new(&TargetScene::rsd(wall.clone(), LAMBDA, 1.0)).unwrap();
     let e = msg(model
         .illumination(&Illumination::NonConfocal {
             x_m: f64::INFINITY,

@@ -4,7 +4,7 @@
 use std::f64::consts::TAU;
 
 use ndarray::Array1;
-use nlos_core::propagation::{Method, Options, Plan, Propagator};
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::{Direction, Grid1, Kernel, KernelKind, Precision, Real};
 use nlos_tests::Rng;
 use num_complex::{Complex32, Complex64};
@@ -61,10 +61,10 @@ fn f32_propagation_keeps_its_phase() {
             g,
             g,
             kern,
-            Options {
-                method: Method::Fft,
+            PropagationOptions {
+                method: PropagationMethod::Fft,
                 precision,
-                ..Options::default()
+                ..PropagationOptions::default()
             },
         )
         .unwrap()
@@ -93,7 +93,7 @@ fn f32_propagation_keeps_its_phase() {
 fn precision_must_match_the_plan() {
     let g = Grid1::centered(8, 1.0).unwrap();
     let kern = Kernel::new(KernelKind::Rsd, 1.0, 10.0, Direction::Forward).unwrap();
-    let plan = Plan::new_1d(g, g, kern, Options::default()).unwrap();
+    let plan = Plan::new_1d(g, g, kern, PropagationOptions::default()).unwrap();
     let err = Propagator::<f32>::new(&plan).unwrap_err().to_string();
     assert!(err.contains("f32") && err.contains("f64"), "{err}");
 }

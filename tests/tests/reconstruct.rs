@@ -4,12 +4,12 @@
 use ndarray::{Array2, Array3};
 use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::transient::capture::{
-    Acquisition, AlbedoPlane, Jitter, PhotonNoise, Scatterer, Scene, SimOptions, SimRng, Transient,
-    simulate,
+    Acquisition, AlbedoPlane, Jitter, PhotonNoise, Scatterer, SimOptions, SimRng, SimScene,
+    Transient, simulate,
 };
 use nlos_core::transient::phasor::{FrequencyBand, Pulse};
 use nlos_core::transient::reconstruct::{
-    Depths, Method, ReconOptions, Reconstruction, ReconstructionPlan, reconstruct,
+    Depths, ReconMethod, ReconOptions, Reconstruction, ReconstructionPlan, reconstruct,
 };
 use nlos_core::{Grid1, Grid2, NlosError};
 
@@ -55,7 +55,7 @@ fn depths() -> Depths {
 
 fn point_capture(points: &[(usize, usize, f64)], acq: Acquisition) -> Transient {
     let g = wall();
-    let scene = Scene {
+    let scene = SimScene {
         points: points
             .iter()
             .map(|&(ix, iy, z)| Scatterer {
@@ -80,7 +80,7 @@ fn argmax3(v: &Array3<f32>) -> (usize, usize, usize) {
     best
 }
 
-fn run(t: &Transient, method: Method) -> Reconstruction {
+fn run(t: &Transient, method: ReconMethod) -> Reconstruction {
     let opts = ReconOptions {
         method,
         ..ReconOptions::default()
@@ -118,7 +118,7 @@ const POINTS: [(usize, usize, f64); 4] =
 fn confocal_points_peak_within_one_voxel() {
     for &(ix, iy, z) in &POINTS {
         let t = point_capture(&[(ix, iy, z)], Acquisition::Confocal);
-        for m in [Method::ConfocalFast, Method::ConfocalExact] {
+        for m in [ReconMethod::ConfocalFast, ReconMethod::ConfocalExact] {
             let rec = run(&t, m);
             check_peak(&rec, ix, iy, z, m.name());
         }
@@ -132,8 +132,8 @@ fn non_confocal_points_peak_within_one_voxel() {
     };
     for &(ix, iy, z) in &POINTS {
         let t = point_capture(&[(ix, iy, z)], acq);
-        let rec = run(&t, Method::Auto);
-        assert_eq!(rec.plan.method(), Method::NonConfocal);
+        let rec = run(&t, ReconMethod::Auto);
+        assert_eq!(rec.plan.method(), ReconMethod::NonConfocal);
         check_peak(&rec, ix, iy, z, "non-confocal");
     }
 }
@@ -146,8 +146,8 @@ fn normalised(v: &Array3<f32>) -> Vec<f64> {
 #[test]
 fn fast_confocal_matches_exact_path() {
     let t = point_capture(&[(12, 18, 0.45), (22, 9, 0.55)], Acquisition::Confocal);
-    let fast = run(&t, Method::ConfocalFast);
-    let exact = run(&t, Method::ConfocalExact);
+    let fast = run(&t, ReconMethod::ConfocalFast);
+    let exact = run(&t, ReconMethod::ConfocalExact);
     let (a, b) = (normalised(&fast.intensity), normalised(&exact.intensity));
     let num: f64 = a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum();
     let den: f64 = b.iter().map(|y| y * y).sum();
@@ -181,7 +181,7 @@ fn letters_mip_correlates_with_albedo() {
         Grid1::centered(80, 0.0075).unwrap(),
         Grid1::centered(40, 0.0075).unwrap(),
     );
-    let scene = Scene {
+    let scene = SimScene {
         points: vec![],
         planes: vec![AlbedoPlane {
             albedo: target.albedo(&tgrid).unwrap(),
@@ -317,7 +317,7 @@ fn poisson_mean_and_variance_within_three_sigma() {
     }
     // Through the simulator: total counts = photon budget + background, within 3σ.
     let g = Grid2::square(8, 0.05).unwrap();
-    let scene = Scene {
+    let scene = SimScene {
         points: vec![Scatterer {
             position: [0.0, 0.0, 0.5],
             albedo: 1.0,
@@ -344,7 +344,7 @@ fn poisson_mean_and_variance_within_three_sigma() {
 fn simulator_splats_with_sub_bin_accuracy_and_jitter_keeps_the_centroid() {
     let g = Grid2::square(3, 0.1).unwrap();
     let x = [0.013, -0.021, 0.437];
-    let scene = Scene {
+    let scene = SimScene {
         points: vec![Scatterer {
             position: x,
             albedo: 1.0,
@@ -469,7 +469,7 @@ fn bad_inputs_are_clear_errors() {
         },
     );
     let exact = ReconOptions {
-        method: Method::ConfocalExact,
+        method: ReconMethod::ConfocalExact,
         ..o
     };
     assert!(matches!(

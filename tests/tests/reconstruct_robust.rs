@@ -5,16 +5,16 @@
 
 use ndarray::Array3;
 use nlos_core::transient::capture::{
-    Acquisition, Scatterer, Scene, SimOptions, SimRng, Transient, simulate,
+    Acquisition, Scatterer, SimOptions, SimRng, SimScene, Transient, simulate,
 };
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
-    Depths, Method, ReconOptions, ReconstructionPlan, reconstruct,
+    Depths, ReconMethod, ReconOptions, ReconstructionPlan, reconstruct,
 };
 use nlos_core::{Grid2, NlosError};
 
-fn point_scene(p: [f64; 3]) -> Scene {
-    Scene {
+fn point_scene(p: [f64; 3]) -> SimScene {
+    SimScene {
         points: vec![Scatterer {
             position: p,
             albedo: 1.0,
@@ -27,7 +27,7 @@ fn run(
     t: &Transient,
     lambda: f64,
     depths: Depths,
-    method: Method,
+    method: ReconMethod,
 ) -> nlos_core::Result<Array3<f32>> {
     let opts = ReconOptions {
         method,
@@ -62,7 +62,13 @@ fn issue_reproduction_has_no_nan_planes() {
         &SimOptions::new(512, 0.005),
     )
     .unwrap();
-    let v = run(&t, 0.03, Depths::new(0.3, 0.7, 0.005), Method::ConfocalFast).unwrap();
+    let v = run(
+        &t,
+        0.03,
+        Depths::new(0.3, 0.7, 0.005),
+        ReconMethod::ConfocalFast,
+    )
+    .unwrap();
     assert_eq!(v.dim().0, 81);
     assert_eq!(non_finite(&v), 0);
     let ((d, _, _), peak) = argmax(&v);
@@ -90,12 +96,13 @@ fn bins_a_hair_below_round_values_do_not_blow_up() {
             &SimOptions::new(128.max((2.0 / bin) as usize), bin),
         )
         .unwrap();
-        let (ref_idx, ref_peak) = argmax(&run(&t0, 0.2, depths, Method::ConfocalFast).unwrap());
+        let (ref_idx, ref_peak) =
+            argmax(&run(&t0, 0.2, depths, ReconMethod::ConfocalFast).unwrap());
         for &rel in &[f64::EPSILON / 2.0, 1e-16, 1e-12, 1e-9] {
             let b = bin * (1.0 - rel);
             let t =
                 Transient::new(t0.data().to_owned(), wall, 0.0, b, Acquisition::Confocal).unwrap();
-            let v = run(&t, 0.2, depths, Method::ConfocalFast).unwrap();
+            let v = run(&t, 0.2, depths, ReconMethod::ConfocalFast).unwrap();
             assert_eq!(non_finite(&v), 0);
             let (idx, peak) = argmax(&v);
             let ratio = f64::from(peak) / f64::from(ref_peak);
@@ -130,10 +137,10 @@ fn random_setups_give_finite_volumes_for_every_method() {
         let nt = ((2.0 * z1 + 1.0) / bin) as usize;
         let laser = [u(-0.2, 0.2), u(-0.2, 0.2), 0.0];
         let target = [u(-0.2, 0.2) * size, u(-0.2, 0.2) * size, u(z0, z1)];
-        let methods: &[(Method, Acquisition)] = &[
-            (Method::ConfocalFast, Acquisition::Confocal),
-            (Method::ConfocalExact, Acquisition::Confocal),
-            (Method::NonConfocal, Acquisition::NonConfocal { laser }),
+        let methods: &[(ReconMethod, Acquisition)] = &[
+            (ReconMethod::ConfocalFast, Acquisition::Confocal),
+            (ReconMethod::ConfocalExact, Acquisition::Confocal),
+            (ReconMethod::NonConfocal, Acquisition::NonConfocal { laser }),
         ];
         let (method, acq) = methods[case % 3];
         let t = simulate(&point_scene(target), &wall, acq, &SimOptions::new(nt, bin)).unwrap();
@@ -164,7 +171,7 @@ fn counts_near_the_float_range_are_rescaled_or_refused() {
     )
     .unwrap();
     let depths = Depths::new(0.3, 0.5, 0.05);
-    let base = run(&t, 0.1, depths, Method::ConfocalFast).unwrap();
+    let base = run(&t, 0.1, depths, ReconMethod::ConfocalFast).unwrap();
     let scaled = |s: f32| {
         Transient::new(
             t.data().mapv(|v| v * s),
@@ -179,7 +186,7 @@ fn counts_near_the_float_range_are_rescaled_or_refused() {
     // Counts of the base capture reach ~1e-3: up to 2^60 the intensity (×2^120) still fits.
     for k in [-40i32, -20, 20, 50] {
         let s = 2f32.powi(k);
-        let v = run(&scaled(s), 0.1, depths, Method::ConfocalFast).unwrap();
+        let v = run(&scaled(s), 0.1, depths, ReconMethod::ConfocalFast).unwrap();
         let g = 2f64.powi(2 * k);
         let worst = v
             .iter()
@@ -203,7 +210,7 @@ fn counts_near_the_float_range_are_rescaled_or_refused() {
             Acquisition::Confocal,
         )
         .unwrap();
-        let e = run(&c, 0.1, depths, Method::ConfocalFast).unwrap_err();
+        let e = run(&c, 0.1, depths, ReconMethod::ConfocalFast).unwrap_err();
         println!("largest count {top:e}: {e}");
         assert!(matches!(e, NlosError::OutOfRange { .. }), "{top:e}: {e}");
         let m = e.to_string();

@@ -12,7 +12,9 @@ use nlos_core::wigner::wdf2d::{
     Wdf2Options, WdfKernelOptions, general_kernel, sample_operator, wdf2_axes,
     wdf2_nu_y_integrated, wdf2_slice, wdf4, wdf4_estimate_bytes,
 };
-use nlos_core::{Grid1, Grid2, Method, NlosError, Options, Plan, Propagator, Sampling};
+use nlos_core::{
+    Grid1, Grid2, NlosError, Plan, PropagationMethod, PropagationOptions, Propagator, Sampling,
+};
 use nlos_tests::{Rng, max_rel, rel_l2};
 use num_complex::Complex64;
 
@@ -326,8 +328,8 @@ fn kernel_of_rsd_reproduces_the_propagated_intensity() {
         let h = sample_operator(&kernel, &grid, &grid);
         let kk = general_kernel(h.view(), &grid, &grid, &WdfKernelOptions::default()).unwrap();
         let marginal = kk.apply(&w).unwrap().nu_marginal();
-        let options = Options {
-            method: Method::Fft,
+        let options = PropagationOptions {
+            method: PropagationMethod::Fft,
             sampling: Sampling::Point,
             ..Default::default()
         };
@@ -532,8 +534,8 @@ fn direct_x_sum_rsd_wdf_beats_the_fft_route() {
     let f = gaussian(&grid, 0.0, 3.0 * wavelength, 0.0);
     for z in [10.0 * wavelength, 20.0 * wavelength] {
         let kernel = Kernel::new(KernelKind::Rsd, wavelength, z, Direction::Forward).unwrap();
-        let options = Options {
-            method: Method::Fft,
+        let options = PropagationOptions {
+            method: PropagationMethod::Fft,
             sampling: Sampling::Point,
             ..Default::default()
         };

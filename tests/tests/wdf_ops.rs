@@ -9,7 +9,9 @@ use nlos_core::wigner::ops::{
     convolve_x, fresnel_shear, fresnel_shear_report, multiply_aperture, rsd_propagate_wdf,
 };
 use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, wdf};
-use nlos_core::{Grid1, Method, NlosError, Options, Plan, Propagator, Sampling};
+use nlos_core::{
+    Grid1, NlosError, Plan, PropagationMethod, PropagationOptions, Propagator, Sampling,
+};
 use nlos_tests::{Rng, max_rel, rel_l2};
 use num_complex::Complex64;
 
@@ -64,8 +66,8 @@ fn spatial(
         grid,
         grid,
         kernel,
-        Options {
-            method: Method::Fft,
+        PropagationOptions {
+            method: PropagationMethod::Fft,
             sampling: Sampling::Point,
             ..Default::default()
         },

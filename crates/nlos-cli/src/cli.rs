@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use nlos_core::{KernelKind, Method, Precision, Sampling};
+use nlos_core::{KernelKind, Precision, PropagationMethod, Sampling};
 
 /// Phasor-field NLOS imaging toolkit.
 #[derive(Debug, Parser)]
@@ -315,14 +315,14 @@ pub enum MethodArg {
     Auto,
 }
 
-impl From<MethodArg> for Method {
+impl From<MethodArg> for PropagationMethod {
     fn from(m: MethodArg) -> Self {
         match m {
-            MethodArg::Direct => Method::Direct,
-            MethodArg::Fft => Method::Fft,
-            MethodArg::Asm => Method::Asm,
-            MethodArg::FresnelTf => Method::FresnelTf,
-            MethodArg::Auto => Method::Auto,
+            MethodArg::Direct => PropagationMethod::Direct,
+            MethodArg::Fft => PropagationMethod::Fft,
+            MethodArg::Asm => PropagationMethod::Asm,
+            MethodArg::FresnelTf => PropagationMethod::FresnelTf,
+            MethodArg::Auto => PropagationMethod::Auto,
         }
     }
 }
@@ -409,7 +409,7 @@ mod tests {
     fn method_names_match_the_library() {
         for m in MethodArg::value_variants() {
             let name = m.to_possible_value().unwrap().get_name().to_string();
-            assert_eq!(name, Method::from(*m).name());
+            assert_eq!(name, PropagationMethod::from(*m).name());
         }
         for k in KernelArg::value_variants() {
             let name = k.to_possible_value().unwrap().get_name().to_string();

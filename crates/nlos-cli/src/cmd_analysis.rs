@@ -19,7 +19,7 @@ use clap::{Args, ValueEnum};
 use ndarray::{Array2, ArrayView2, Axis};
 use nlos_core::analysis::aperture::{Aperture, Wall, image_quality, open_extent, open_fraction};
 use nlos_core::analysis::focus_error::{FocusErrorCase, focus_error};
-use nlos_core::analysis::illumination::{ForwardModel, Illumination, Scene};
+use nlos_core::analysis::illumination::{ForwardModel, Illumination, TargetScene};
 use nlos_core::analysis::psf::{
     BAND_ENERGY_FRACTION, BAND_POWER_FRACTION, Bandwidth, FRAUNHOFER_FWHM_FACTOR, PointTarget,
     PsfSetup, ResolutionMapSpec, bandwidth, numerical_aperture_frequency, psf, resolution,
@@ -1627,7 +1627,8 @@ pub(crate) fn coding_runs(
     apertures
         .iter()
         .map(|a| {
-            let model = ForwardModel::new(&Scene::rsd(Wall::new(*grid, a.clone()), lambda, z))?;
+            let model =
+                ForwardModel::new(&TargetScene::rsd(Wall::new(*grid, a.clone()), lambda, z))?;
             let cap = model.simulate(ill, albedo)?;
             let p_r = model.reconstruct(cap.captured.view())?;
             let (correlation, nrmse) = image_quality(p_r.mapv(|v| v.norm()).view(), albedo)?;

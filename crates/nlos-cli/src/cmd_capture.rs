@@ -26,13 +26,13 @@ use nlos_cli::capture_io::{
 use nlos_cli::exr_out;
 use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::transient::capture::{
-    Acquisition, AlbedoPlane, C_M_PER_S, Jitter, PhotonNoise, Scatterer, Scene, SimOptions,
+    Acquisition, AlbedoPlane, C_M_PER_S, Jitter, PhotonNoise, Scatterer, SimOptions, SimScene,
     simulate,
 };
 use nlos_core::transient::phasor::{DEFAULT_SPECTRUM_THRESHOLD, Pulse};
 use nlos_core::transient::reconstruct::{
-    DEFAULT_MEMORY_LIMIT, Depths, Method as ReconMethod, ReconOptions, Reconstruction,
-    ReconstructionPlan, global_threads, reconstruct, set_global_threads,
+    DEFAULT_MEMORY_LIMIT, Depths, ReconMethod, ReconOptions, Reconstruction, ReconstructionPlan,
+    global_threads, reconstruct, set_global_threads,
 };
 use nlos_core::{Complex64, Grid1, Grid2};
 use serde::Serialize;
@@ -686,7 +686,7 @@ pub fn peak(volume: &Array3<f32>, grid: &Grid2, depths: &[f64]) -> Peak {
 
 /// The letters scene of `nlos simulate` / `nlos demo`: the text target on a pixel grid fine
 /// enough for the wall (half its spacing, at least 4 samples per glyph row), at depth `z_m`.
-pub fn letters_scene(target: &LetterTarget, wall: &Grid2, z_m: f64) -> Result<Scene> {
+pub fn letters_scene(target: &LetterTarget, wall: &Grid2, z_m: f64) -> Result<SimScene> {
     if !(z_m.is_finite() && z_m > 0.0) {
         bail!("invalid --depth {z_m}: the letters depth must be > 0 (m, in front of the wall)");
     }
@@ -710,7 +710,7 @@ pub fn letters_scene(target: &LetterTarget, wall: &Grid2, z_m: f64) -> Result<Sc
         Grid1::new(ny, pixel, target.center_y_m)?,
     );
     let albedo = target.albedo(&grid).context("invalid letters target")?;
-    Ok(Scene {
+    Ok(SimScene {
         points: vec![],
         planes: vec![AlbedoPlane { albedo, grid, z_m }],
     })
@@ -897,7 +897,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
             let pts = parse_points(args.points.as_deref().unwrap_or(""))?;
             let name = format!("{} point scatterer(s)", pts.len());
             (
-                Scene {
+                SimScene {
                     points: pts,
                     planes: vec![],
                 },

@@ -22,7 +22,9 @@ use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::transient::capture::{Acquisition, SimOptions, simulate};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
-use nlos_core::{Direction, Grid2, KernelKind, Method, Options, Plan, Sampling};
+use nlos_core::{
+    Direction, Grid2, KernelKind, Plan, PropagationMethod, PropagationOptions, Sampling,
+};
 use serde::Serialize;
 
 use crate::cli::DemoArgs;
@@ -361,12 +363,12 @@ fn run_beam(args: &DemoArgs, dir: &Path) -> Result<(f64, f64)> {
         z: DISTANCE,
         dx: SPACING,
         dy: None,
-        options: Options {
-            method: Method::Fft,
+        options: PropagationOptions {
+            method: PropagationMethod::Fft,
             sampling: Sampling::Auto,
             precision: args.precision.into(),
             strict: false,
-            ..Options::default()
+            ..PropagationOptions::default()
         },
         out_n: None,
         out_nx: None,
@@ -379,8 +381,8 @@ fn run_beam(args: &DemoArgs, dir: &Path) -> Result<(f64, f64)> {
         grid,
         grid,
         spec.kernel()?,
-        Options {
-            method: Method::Auto,
+        PropagationOptions {
+            method: PropagationMethod::Auto,
             ..spec.options
         },
     )

@@ -1,7 +1,7 @@
 //! `nlos propagate`: NPY in, propagated field out, optional JSON report.
 
 use anyhow::{Context, Result, bail};
-use nlos_core::{Direction, KernelKind, Method, Options};
+use nlos_core::{Direction, KernelKind, PropagationMethod, PropagationOptions};
 use serde::Serialize;
 use std::path::Path;
 
@@ -26,10 +26,10 @@ struct PropagateReport {
 /// The run's parameters from the command line. Without `--kernel`, `--method fresnel-tf`
 /// implies the Fresnel kernel and everything else the RSD kernel.
 pub fn spec(args: &PropagateArgs) -> Spec {
-    let method = Method::from(args.method);
+    let method = PropagationMethod::from(args.method);
     let kernel = match args.kernel {
         Some(k) => k.into(),
-        None if method == Method::FresnelTf => KernelKind::Fresnel,
+        None if method == PropagationMethod::FresnelTf => KernelKind::Fresnel,
         None => KernelKind::Rsd,
     };
     Spec {
@@ -43,12 +43,12 @@ pub fn spec(args: &PropagateArgs) -> Spec {
         z: args.z,
         dx: args.dx,
         dy: args.dy,
-        options: Options {
+        options: PropagationOptions {
             method,
             sampling: args.sampling.into(),
             precision: args.precision.into(),
             strict: args.strict,
-            ..Options::default()
+            ..PropagationOptions::default()
         },
         out_n: args.out_n,
         out_nx: args.out_nx,

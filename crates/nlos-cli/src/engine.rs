@@ -8,8 +8,8 @@ use anyhow::{Context, Result, bail};
 use ndarray::{Array1, Array2, ArrayD, ArrayViewD, Ix1, Ix2};
 use nlos_core::math::finite::{check_finite1, check_finite2};
 use nlos_core::{
-    Complex64, Direction, Grid1, Grid2, Kernel, KernelKind, Method, NlosError, Options, Plan,
-    Precision, Propagator, Real,
+    Complex64, Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Plan, Precision,
+    PropagationMethod, PropagationOptions, Propagator, Real,
 };
 
 /// An input field of rank 1 or 2, in f64 (the file's dtype widened).
@@ -109,7 +109,7 @@ pub struct Spec {
     /// Spacing along y (m), 2D only; `None`: same as `dx`.
     pub dy: Option<f64>,
     /// Method, sampling, precision, strictness.
-    pub options: Options,
+    pub options: PropagationOptions,
     /// Output size along every axis; `None`: the input's.
     pub out_n: Option<usize>,
     /// Output size along x (overrides `out_n`).
@@ -282,7 +282,10 @@ impl Planned {
             .map(|(&a, &b)| a as f64 + b as f64)
             .sum();
         let mut needed = 64.0 * axes + 32.0 * product(&out_shape);
-        if matches!(spec.options.method, Method::Asm | Method::FresnelTf) {
+        if matches!(
+            spec.options.method,
+            PropagationMethod::Asm | PropagationMethod::FresnelTf
+        ) {
             let padded: f64 = (0..shape.len())
                 .map(|i| {
                     let span = (centers[i] / spacings[i]).abs() + (shape[i] + out_shape[i]) as f64;
@@ -324,8 +327,10 @@ impl Planned {
             .map(ToString::to_string)
             .collect();
         let requested = spec.options.sampling;
-        if matches!(plan.method(), Method::Asm | Method::FresnelTf)
-            && requested != nlos_core::Sampling::Auto
+        if matches!(
+            plan.method(),
+            PropagationMethod::Asm | PropagationMethod::FresnelTf
+        ) && requested != nlos_core::Sampling::Auto
         {
             warnings.push(format!(
                 "--sampling {} has no effect with method {}: it uses the analytic transfer \
@@ -453,14 +458,14 @@ pub fn reference_1d(
     grid: &Grid1,
     signal: ndarray::ArrayView1<Complex64>,
 ) -> Result<(Array1<Complex64>, Vec<String>)> {
-    let options = Options {
+    let options = PropagationOptions {
         method: if kernel.kind() == KernelKind::Fresnel {
-            Method::FresnelTf
+            PropagationMethod::FresnelTf
         } else {
-            Method::Fft
+            PropagationMethod::Fft
         },
         sampling: nlos_core::Sampling::Point,
-        ..Options::default()
+        ..PropagationOptions::default()
     };
     let plan = Plan::new_1d(*grid, *grid, *kernel, options)?;
     let warnings = plan
@@ -486,7 +491,7 @@ mod tests {
             z: 1e-3,
             dx: 1e-6,
             dy: None,
-            options: Options::default(),
+            options: PropagationOptions::default(),
             out_n: None,
             out_nx: None,
             out_ny: None,
@@ -595,12 +600,12 @@ mod tests {
                 out_center_x: c,
                 ..spec()
             };
-            s.options.method = Method::Asm;
+            s.options.method = PropagationMethod::Asm;
             let e = Planned::new(&s, &f).unwrap_err();
             assert!(format!("{e:#}").contains("too far"), "{e:#}");
             // The FFT method does not pad by the offset; 1e300 m is outside the library's
             // length range for every method.
-            s.options.method = Method::Fft;
+            s.options.method = PropagationMethod::Fft;
             assert_eq!(Planned::new(&s, &f).is_ok(), c < 1e60, "{c}");
         }
     }

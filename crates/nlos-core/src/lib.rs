@@ -31,6 +31,6 @@ pub use error::{NlosError, Result};
 pub use math::precision::{Precision, Real};
 pub use num_complex::{Complex32, Complex64};
 pub use propagation::{
-    AxisDiagnostics, Diagnostics, Direction, Grid1, Grid2, Kernel, KernelKind, Method, Options,
-    Plan, Propagator, Sampling, Warning,
+    AxisDiagnostics, Diagnostics, Direction, Grid1, Grid2, Kernel, KernelKind, Plan,
+    PropagationMethod, PropagationOptions, Propagator, Sampling, Warning,
 };

@@ -336,7 +336,7 @@ pub fn image_quality(image: ArrayView2<f64>, truth: ArrayView2<f64>) -> Result<(
 /// Errors: [`NlosError::Empty`] for no aperture, and those of the target, the apertures and
 /// [`crate::analysis::illumination::ForwardModel::new`].
 pub fn aperture_coding(study: &CodingStudy) -> Result<Vec<CodingResult>> {
-    use crate::analysis::illumination::{ForwardModel, Scene};
+    use crate::analysis::illumination::{ForwardModel, TargetScene};
     if study.apertures.is_empty() {
         return Err(NlosError::Empty {
             what: "aperture coding apertures",
@@ -345,7 +345,7 @@ pub fn aperture_coding(study: &CodingStudy) -> Result<Vec<CodingResult>> {
     let albedo = study.target.albedo(&study.grid)?;
     let mut out = Vec::with_capacity(study.apertures.len());
     for a in &study.apertures {
-        let model = ForwardModel::new(&Scene::rsd(
+        let model = ForwardModel::new(&TargetScene::rsd(
             Wall::new(study.grid, a.clone()),
             study.wavelength_m,
             study.depth_m,

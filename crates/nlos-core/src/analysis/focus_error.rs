@@ -18,7 +18,7 @@ use ndarray::{Array2, Zip};
 use num_complex::Complex64;
 
 use crate::analysis::aperture::Wall;
-use crate::analysis::illumination::{ForwardModel, Illumination, Scene};
+use crate::analysis::illumination::{ForwardModel, Illumination, TargetScene};
 use crate::analysis::psf::{Peak, PointTarget, PsfPlane, PsfSetup, find_peak};
 use crate::error::{NlosError, Result, finite, positive_finite};
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
@@ -214,7 +214,7 @@ pub fn wdf_error_maps(study: &WdfErrorStudy) -> Result<Vec<WdfErrorMap>> {
         positive_finite("WDF error study depth (m)", z)?;
         let mut models = Vec::new();
         for kind in [KernelKind::Rsd, KernelKind::Fresnel] {
-            models.push(ForwardModel::new(&Scene {
+            models.push(ForwardModel::new(&TargetScene {
                 wall: study.wall.clone(),
                 wavelength_m: study.wavelength_m,
                 depth_m: z,

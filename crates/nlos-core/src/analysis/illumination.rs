@@ -22,7 +22,7 @@ use crate::error::{NlosError, Result, finite, positive_finite};
 use crate::math::finite::check_finite2;
 use crate::propagation::grid::Grid2;
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
-use crate::propagation::{Options, Plan, Propagator};
+use crate::propagation::{Plan, PropagationOptions, Propagator};
 
 /// Largest memory (bytes) the propagators of one analysis may hold: 4 GiB.
 pub const MAX_ANALYSIS_BYTES: u64 = 4 << 30;
@@ -71,7 +71,7 @@ impl Illumination {
 
 /// One wall, one wavelength, one target depth: the parameters of a [`ForwardModel`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct Scene {
+pub struct TargetScene {
     /// The relay wall (grid and aperture).
     pub wall: Wall,
     /// Wavelength λ (m), finite and > 0.
@@ -85,7 +85,7 @@ pub struct Scene {
     pub target_grid: Option<Grid2>,
 }
 
-impl Scene {
+impl TargetScene {
     /// An RSD scene on the wall grid.
     pub fn rsd(wall: Wall, wavelength_m: f64, depth_m: f64) -> Self {
         Self {
@@ -142,9 +142,9 @@ pub(crate) fn scaled_propagator(
 ) -> Result<Scaled> {
     let scale = model_scale(kind, wavelength, dir)?;
     let kernel = Kernel::new(kind, wavelength, z, dir)?;
-    let opts = Options {
+    let opts = PropagationOptions {
         max_memory_bytes: Some(MAX_ANALYSIS_BYTES),
-        ..Options::default()
+        ..PropagationOptions::default()
     };
     let plan = Plan::new_2d(input, output, kernel, opts)?;
     Ok(Scaled {
@@ -164,10 +164,10 @@ pub struct Capture {
     pub captured: Array2<Complex64>,
 }
 
-/// The single-frequency forward model of a [`Scene`], with its propagators built once.
+/// The single-frequency forward model of a [`TargetScene`], with its propagators built once.
 #[derive(Debug)]
 pub struct ForwardModel {
-    scene: Scene,
+    scene: TargetScene,
     target_grid: Grid2,
     transmission: Array2<f64>,
     kernel: Kernel,
@@ -187,7 +187,7 @@ impl ForwardModel {
     /// [`NlosError::Unsupported`] for the rs1 kernel, the aperture's errors
     /// ([`crate::analysis::aperture::Aperture::sample`]), [`NlosError::TooLarge`] above
     /// [`MAX_ANALYSIS_BYTES`].
-    pub fn new(scene: &Scene) -> Result<Self> {
+    pub fn new(scene: &TargetScene) -> Result<Self> {
         let lambda = positive_finite("wavelength (m)", scene.wavelength_m)?;
         let z = positive_finite("target depth z (m)", scene.depth_m)?;
         let wall_grid = scene.wall.grid;
@@ -223,7 +223,7 @@ impl ForwardModel {
     }
 
     /// The scene.
-    pub fn scene(&self) -> &Scene {
+    pub fn scene(&self) -> &TargetScene {
         &self.scene
     }
 

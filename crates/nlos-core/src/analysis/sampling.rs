@@ -10,7 +10,7 @@
 use ndarray::Array2;
 
 use crate::analysis::aperture::Wall;
-use crate::analysis::illumination::{ForwardModel, Illumination, Scene};
+use crate::analysis::illumination::{ForwardModel, Illumination, TargetScene};
 use crate::analysis::psf::{energy_radius, power_spectrum};
 use crate::error::{NlosError, Result, positive_finite};
 use crate::propagation::kernel::KernelKind;
@@ -80,7 +80,7 @@ pub fn sampling_criterion(study: &SamplingStudy) -> Result<Vec<SamplingPoint>> {
     let mut out = Vec::with_capacity(study.depths_m.len());
     for &z in &study.depths_m {
         positive_finite("sampling study depth Z (m)", z)?;
-        let model = ForwardModel::new(&Scene {
+        let model = ForwardModel::new(&TargetScene {
             wall: study.wall.clone(),
             wavelength_m: lambda,
             depth_m: z,

@@ -12,7 +12,7 @@ use rustfft::{Fft, FftDirection};
 use crate::math::precision::Real;
 use crate::propagation::grid::Grid1;
 use crate::propagation::plan::Sampling;
-use crate::propagation::plan::{Axis, Method, Plan};
+use crate::propagation::plan::{Axis, Plan, PropagationMethod};
 use crate::propagation::spectral::transfer_spectrum;
 
 /// For offsets symmetric about zero (`o[t] = −o[L−1−t]`, e.g. centred windows), the number of
@@ -228,7 +228,7 @@ impl<T: Real> Spectral<T> {
         // Kernel spectrum, transposed layout [jx * py + iy]. Kernel samples and transfer
         // functions are evaluated in f64 (distances, reduced phases); the FFT of the sampled
         // kernel runs in the working precision.
-        let (spectrum, start_y, start_x) = if plan.method == Method::Fft {
+        let (spectrum, start_y, start_x) = if plan.method == PropagationMethod::Fft {
             sampled_kernel_spectrum(plan, ay, ax, norm)
         } else {
             transfer_spectrum(plan, ay, ax, norm)

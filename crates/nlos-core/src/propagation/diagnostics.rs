@@ -5,7 +5,7 @@
 use std::fmt;
 
 use crate::propagation::kernel::{Kernel, KernelKind};
-use crate::propagation::plan::{Axis, Method, NEAR_FIELD_SPACINGS, Sampling};
+use crate::propagation::plan::{Axis, NEAR_FIELD_SPACINGS, PropagationMethod, Sampling};
 
 /// Sampling diagnostics of one axis.
 #[derive(Debug, Clone, PartialEq)]
@@ -173,7 +173,7 @@ impl Measured {
 pub(super) fn diagnose(
     kernel: &Kernel,
     axes: &[Axis],
-    method: Method,
+    method: PropagationMethod,
     sampling: Sampling,
     measured: &Measured,
 ) -> Diagnostics {
@@ -237,7 +237,7 @@ fn axis_diagnostics(
     axes: &[Axis],
     i: usize,
     name: &'static str,
-    method: Method,
+    method: PropagationMethod,
 ) -> AxisDiagnostics {
     let a = &axes[i];
     let d = a.input.spacing();
@@ -428,7 +428,7 @@ mod tests {
     use super::*;
     use crate::propagation::grid::{Grid1, Grid2};
     use crate::propagation::kernel::Direction;
-    use crate::propagation::plan::{Options, Plan};
+    use crate::propagation::plan::{Plan, PropagationOptions};
 
     /// Brute force: every kernel sample's local frequency along x and y against Nyquist.
     fn brute_aliased_fraction(plan: &Plan) -> f64 {
@@ -463,9 +463,9 @@ mod tests {
                 );
                 let gout = Grid2::new(gin.x.window(nx / 2, c).unwrap(), gin.y);
                 let k = Kernel::new(kind, 1.0, z, Direction::Forward).unwrap();
-                let opts = Options {
-                    method: Method::Fft,
-                    ..Options::default()
+                let opts = PropagationOptions {
+                    method: PropagationMethod::Fft,
+                    ..PropagationOptions::default()
                 };
                 let plan = Plan::new_2d(gin, gout, k, opts).unwrap();
                 let (got, want) = (
@@ -489,13 +489,13 @@ mod tests {
                     Grid1::centered(n + 7, d * 1.3).unwrap(),
                 );
                 let k = Kernel::new(kind, 1.0, z, Direction::Forward).unwrap();
-                let opts = Options {
+                let opts = PropagationOptions {
                     method: if kind == KernelKind::Fresnel {
-                        Method::FresnelTf
+                        PropagationMethod::FresnelTf
                     } else {
-                        Method::Asm
+                        PropagationMethod::Asm
                     },
-                    ..Options::default()
+                    ..PropagationOptions::default()
                 };
                 let plan = Plan::new_2d(g, g, k, opts).unwrap();
                 let limits: Vec<f64> = plan.axes.iter().map(|a| band_limit(&k, a)).collect();

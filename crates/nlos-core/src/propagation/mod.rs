@@ -9,13 +9,13 @@
 //!
 //! All methods compute `f_o(x_n) = Δ^d Σ_m f_i(x_m) h(x_n − x_m)` on an output window of the same
 //! spacing as the input, at any offset and size:
-//! - [`Method::Direct`]: the direct sum in f64 with compensated (Neumaier) accumulation — the
+//! - [`PropagationMethod::Direct`]: the direct sum in f64 with compensated (Neumaier) accumulation — the
 //!   reference, `O(N_out·N_in)`;
-//! - [`Method::Fft`]: the same sum as a linear convolution by FFT (Shen & Wang 2006), padded to a
+//! - [`PropagationMethod::Fft`]: the same sum as a linear convolution by FFT (Shen & Wang 2006), padded to a
 //!   fast length `≥ N_in + N_out − 1`: equal to the direct sum to round-off;
-//! - [`Method::Asm`]: band-limited angular spectrum with the analytic transfer function
+//! - [`PropagationMethod::Asm`]: band-limited angular spectrum with the analytic transfer function
 //!   (Matsushima & Shimobaba 2009), padded to twice the span of input and output windows;
-//! - [`Method::FresnelTf`]: the Fresnel transfer function on the same padded grid.
+//! - [`PropagationMethod::FresnelTf`]: the Fresnel transfer function on the same padded grid.
 //!
 //! Kernel samples are point values, or, in the near field (`z < 3Δ`, [`Sampling::Auto`]) cell
 //! integrals ([`Kernel::cell1`], [`Kernel::cell2`]), the exact weights for a field that is constant
@@ -41,7 +41,7 @@ pub use diagnostics::{AxisDiagnostics, Diagnostics, Warning};
 pub use grid::{Grid1, Grid2};
 pub use kernel::{Direction, Kernel, KernelKind};
 pub use plan::{
-    LENGTH_RANGE_M, MAX_PADDED_ELEMENTS, Method, NEAR_FIELD_SPACINGS, Options, Plan, Sampling,
-    fast_len,
+    LENGTH_RANGE_M, MAX_PADDED_ELEMENTS, NEAR_FIELD_SPACINGS, Plan, PropagationMethod,
+    PropagationOptions, Sampling, fast_len,
 };
 pub use propagator::{Propagator, propagate_1d, propagate_2d};

@@ -12,7 +12,7 @@ use crate::propagation::kernel::{Kernel, KernelKind};
 
 /// How a propagation is computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum Method {
+pub enum PropagationMethod {
     /// Direct summation in f64 with compensated accumulation (the reference).
     Direct,
     /// FFT linear convolution of the sampled kernel.
@@ -26,7 +26,7 @@ pub enum Method {
     Auto,
 }
 
-impl Method {
+impl PropagationMethod {
     /// Name as used on the command line.
     pub fn name(self) -> &'static str {
         match self {
@@ -73,9 +73,9 @@ pub const NEAR_FIELD_SPACINGS: f64 = 3.0;
 
 /// Options of a plan.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Options {
-    /// The method (default [`Method::Auto`]).
-    pub method: Method,
+pub struct PropagationOptions {
+    /// The method (default [`PropagationMethod::Auto`]).
+    pub method: PropagationMethod,
     /// Kernel sampling (default [`Sampling::Auto`]).
     pub sampling: Sampling,
     /// Working precision (default f64).
@@ -164,7 +164,7 @@ impl Axis {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
     pub(super) kernel: Kernel,
-    pub(super) method: Method,
+    pub(super) method: PropagationMethod,
     method_reason: &'static str,
     pub(super) sampling: Sampling,
     pub(super) precision: Precision,
@@ -222,36 +222,43 @@ fn check_lengths(kernel: &Kernel, axes: &[Axis]) -> Result<()> {
     Ok(())
 }
 
-/// The method to run and why: as requested, or for [`Method::Auto`] the band-limited transfer
+/// The method to run and why: as requested, or for [`PropagationMethod::Auto`] the band-limited transfer
 /// function where point samples alias and the windows overlap, FFT convolution otherwise.
 fn resolve_method(
-    requested: Method,
+    requested: PropagationMethod,
     kernel: &Kernel,
     measured: &Measured,
-) -> Result<(Method, &'static str)> {
+) -> Result<(PropagationMethod, &'static str)> {
     Ok(match requested {
-        Method::FresnelTf if kernel.kind() != KernelKind::Fresnel => {
+        PropagationMethod::FresnelTf if kernel.kind() != KernelKind::Fresnel => {
             return Err(NlosError::Unsupported(format!(
                 "method fresnel-tf needs the Fresnel kernel, not {}",
                 kernel.kind().name()
             )));
         }
-        Method::Auto if measured.aliased_fraction > 0.0 && measured.windows_overlap => (
+        PropagationMethod::Auto if measured.aliased_fraction > 0.0 && measured.windows_overlap => (
             if kernel.kind() == KernelKind::Fresnel {
-                Method::FresnelTf
+                PropagationMethod::FresnelTf
             } else {
-                Method::Asm
+                PropagationMethod::Asm
             },
             "auto: kernel samples alias and the windows overlap, so the band-limited transfer function",
         ),
-        Method::Auto => (Method::Fft, "auto: FFT convolution of the sampled kernel"),
+        PropagationMethod::Auto => (
+            PropagationMethod::Fft,
+            "auto: FFT convolution of the sampled kernel",
+        ),
         m => (m, "requested"),
     })
 }
 
 /// The kernel sampling: cell integrals in the near field for [`Sampling::Auto`]; point values
 /// for the transfer-function methods, which do not sample the kernel.
-fn resolve_sampling(method: Method, requested: Sampling, z_over_spacing: f64) -> Sampling {
+fn resolve_sampling(
+    method: PropagationMethod,
+    requested: Sampling,
+    z_over_spacing: f64,
+) -> Sampling {
     if method.samples_kernel() {
         match requested {
             Sampling::Auto if z_over_spacing < NEAR_FIELD_SPACINGS => Sampling::Cell,
@@ -266,7 +273,7 @@ fn resolve_sampling(method: Method, requested: Sampling, z_over_spacing: f64) ->
 /// Sets each axis' padded length: none for the direct sum, the linear-convolution length for
 /// FFT, twice the span of both windows for the spectral methods (refusing absurd window offsets
 /// before any arithmetic on them).
-fn pad_axes(method: Method, axes: &mut [Axis]) -> Result<()> {
+fn pad_axes(method: PropagationMethod, axes: &mut [Axis]) -> Result<()> {
     if !method.samples_kernel() {
         for a in axes.iter() {
             let s = a.first_offset() / a.input.spacing();
@@ -281,8 +288,8 @@ fn pad_axes(method: Method, axes: &mut [Axis]) -> Result<()> {
     }
     for a in axes.iter_mut() {
         a.padded = match method {
-            Method::Direct => 1,
-            Method::Fft => fast_len(a.input.len() + a.output.len() - 1),
+            PropagationMethod::Direct => 1,
+            PropagationMethod::Fft => fast_len(a.input.len() + a.output.len() - 1),
             _ => fast_len(2 * a.span()),
         };
     }
@@ -321,7 +328,12 @@ fn refuse_under_sampling(warnings: &[Warning]) -> Result<()> {
 
 impl Plan {
     /// Plans a 1D propagation from `input` to the `output` window (same spacing).
-    pub fn new_1d(input: Grid1, output: Grid1, kernel: Kernel, options: Options) -> Result<Self> {
+    pub fn new_1d(
+        input: Grid1,
+        output: Grid1,
+        kernel: Kernel,
+        options: PropagationOptions,
+    ) -> Result<Self> {
         check_spacings(&input, &output, "x")?;
         Self::build(
             kernel,
@@ -335,7 +347,12 @@ impl Plan {
     }
 
     /// Plans a 2D propagation from `input` to the `output` window (same spacings).
-    pub fn new_2d(input: Grid2, output: Grid2, kernel: Kernel, options: Options) -> Result<Self> {
+    pub fn new_2d(
+        input: Grid2,
+        output: Grid2,
+        kernel: Kernel,
+        options: PropagationOptions,
+    ) -> Result<Self> {
         check_spacings(&input.x, &output.x, "x")?;
         check_spacings(&input.y, &output.y, "y")?;
         Self::build(
@@ -358,7 +375,7 @@ impl Plan {
 
     /// Checks the lengths, measures the windows, resolves method and sampling, pads the axes,
     /// computes the diagnostics and checks the limits.
-    fn build(kernel: Kernel, options: Options, mut axes: Vec<Axis>) -> Result<Self> {
+    fn build(kernel: Kernel, options: PropagationOptions, mut axes: Vec<Axis>) -> Result<Self> {
         check_lengths(&kernel, &axes)?;
         let measured = Measured::new(&kernel, &axes);
         let (method, method_reason) = resolve_method(options.method, &kernel, &measured)?;
@@ -402,8 +419,8 @@ impl Plan {
         &self.kernel
     }
 
-    /// The resolved method (never [`Method::Auto`]).
-    pub fn method(&self) -> Method {
+    /// The resolved method (never [`PropagationMethod::Auto`]).
+    pub fn method(&self) -> PropagationMethod {
         self.method
     }
 
@@ -470,7 +487,7 @@ impl Plan {
             .map(|a| (a.input.len() + a.output.len() - 1) as u64)
             .product();
         match self.method {
-            Method::Direct => 16 * table,
+            PropagationMethod::Direct => 16 * table,
             _ => elem * 3 * padded + 16 * padded,
         }
     }
@@ -545,9 +562,9 @@ mod tests {
     fn plan_is_printable_with_its_diagnostics() {
         let g = Grid1::centered(256, 2.0).unwrap();
         let k = Kernel::new(KernelKind::Rsd, 1.0, 10.0, Direction::Forward).unwrap();
-        let plan = Plan::new_1d(g, g, k, Options::default()).unwrap();
+        let plan = Plan::new_1d(g, g, k, PropagationOptions::default()).unwrap();
         // Auto picks the band-limited transfer function for an aliased kernel on overlapping windows.
-        assert_eq!(plan.method(), Method::Asm);
+        assert_eq!(plan.method(), PropagationMethod::Asm);
         let text = plan.to_string();
         assert!(
             text.contains("method asm") && text.contains("axis x"),
@@ -557,9 +574,9 @@ mod tests {
             g,
             g,
             k,
-            Options {
-                method: Method::Fft,
-                ..Options::default()
+            PropagationOptions {
+                method: PropagationMethod::Fft,
+                ..PropagationOptions::default()
             },
         )
         .unwrap();

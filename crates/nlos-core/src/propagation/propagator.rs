@@ -14,7 +14,7 @@ use crate::propagation::convolution::{Spectral, kernel_table};
 use crate::propagation::direct::direct;
 use crate::propagation::grid::{Grid1, Grid2};
 use crate::propagation::kernel::Kernel;
-use crate::propagation::plan::{Method, Options, Plan};
+use crate::propagation::plan::{Plan, PropagationMethod, PropagationOptions};
 
 enum Engine<T: Real> {
     Direct(Array2<Complex64>),
@@ -47,11 +47,11 @@ impl<T: Real> Propagator<T> {
             )));
         }
         let engine = match plan.method {
-            Method::Direct => Engine::Direct(kernel_table(plan)),
-            Method::Fft | Method::Asm | Method::FresnelTf => {
+            PropagationMethod::Direct => Engine::Direct(kernel_table(plan)),
+            PropagationMethod::Fft | PropagationMethod::Asm | PropagationMethod::FresnelTf => {
                 Engine::Spectral(Box::new(Spectral::new(plan)))
             }
-            Method::Auto => unreachable!("plans resolve auto"),
+            PropagationMethod::Auto => unreachable!("plans resolve auto"),
         };
         Ok(Self {
             plan: plan.clone(),
@@ -130,9 +130,9 @@ pub fn propagate_1d<T: Real>(
     input_grid: Grid1,
     output_grid: Grid1,
     kernel: Kernel,
-    options: Options,
+    options: PropagationOptions,
 ) -> Result<(Array1<Complex<T>>, Plan)> {
-    let options = Options {
+    let options = PropagationOptions {
         precision: T::PRECISION,
         ..options
     };
@@ -147,9 +147,9 @@ pub fn propagate_2d<T: Real>(
     input_grid: Grid2,
     output_grid: Grid2,
     kernel: Kernel,
-    options: Options,
+    options: PropagationOptions,
 ) -> Result<(Array2<Complex<T>>, Plan)> {
-    let options = Options {
+    let options = PropagationOptions {
         precision: T::PRECISION,
         ..options
     };

@@ -281,14 +281,14 @@ pub struct AlbedoPlane {
 
 /// A hidden scene: point scatterers and planar albedo images.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct Scene {
+pub struct SimScene {
     /// Point scatterers.
     pub points: Vec<Scatterer>,
     /// Planar albedo images.
     pub planes: Vec<AlbedoPlane>,
 }
 
-impl Scene {
+impl SimScene {
     /// All scatterers: the points plus one per non-zero pixel of every plane.
     pub fn scatterers(&self) -> Result<Vec<Scatterer>> {
         let mut out = Vec::with_capacity(self.points.len());
@@ -432,7 +432,7 @@ const JITTER_SIGMAS: f64 = 4.0;
 /// Jitter convolves every histogram with a sampled, unit-sum Gaussian; noise then draws Poisson
 /// counts. Parallel over wall points; the result does not depend on the thread count.
 pub fn simulate(
-    scene: &Scene,
+    scene: &SimScene,
     grid: &Grid2,
     acquisition: Acquisition,
     options: &SimOptions,

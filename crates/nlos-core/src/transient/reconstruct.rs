@@ -8,7 +8,7 @@
 //! (FFT sign), so focusing uses the forward kernels `e^{+jkr}` (module docs of `phasor`); the
 //! intensity `|U|²` is the same as with docs/equations.md §5.3's `conj(P) ⊛ h*`. Methods:
 //!
-//! - [`Method::ConfocalFast`]: one-way propagation at half speed, `e^{jKr}/r` with `K = 2k` (the
+//! - [`ReconMethod::ConfocalFast`]: one-way propagation at half speed, `e^{jKr}/r` with `K = 2k` (the
 //!   RSD kernel at wavelength `λ/2`), through its analytic transfer function
 //!   `H = j e^{j2πqz}/q`, `q = √((2f)² − ν²)` (docs/equations.md §5.4). Because the inverse FFT
 //!   is linear the kept frequencies are summed in the spectral domain: one inverse 2D FFT per
@@ -19,10 +19,10 @@
 //!   offset `ρ = zν/q`, so it is kept while `z|ν_a|/q ≤ ρ_a` on both axes, `ρ_a` the largest
 //!   wall-to-voxel offset along axis a), so the periodic transfer-function kernel does not wrap
 //!   around and `1/q` stays bounded by `ρ_a/(z|ν_a|)`.
-//! - [`Method::ConfocalExact`]: the round-trip kernel `e^{j2kr}/r²` sampled on the grid, FFT
+//! - [`ReconMethod::ConfocalExact`]: the round-trip kernel `e^{j2kr}/r²` sampled on the grid, FFT
 //!   linear convolution per frequency and depth (the reference: slower, no approximation beyond
 //!   the sampling).
-//! - [`Method::NonConfocal`]: one fixed laser spot `l`. Per voxel `v` and frequency,
+//! - [`ReconMethod::NonConfocal`]: one fixed laser spot `l`. Per voxel `v` and frequency,
 //!   `U(v) = Σ_f e^{+j2πf|v − l|} · [P_f ⊛ e^{jkr}/r](v)`: the laser-to-voxel leg is applied as
 //!   its exact phase (docs/equations.md §5.6: illumination phase `e^{−jk|v−l|}` in the conjugate
 //!   convention) without its `1/|v − l|` amplitude, and the voxel-to-wall leg is the one-way RSD
@@ -127,8 +127,8 @@ impl Depths {
 
 /// Reconstruction method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum Method {
-    /// Confocal captures: [`Method::ConfocalFast`]; non-confocal: [`Method::NonConfocal`].
+pub enum ReconMethod {
+    /// Confocal captures: [`ReconMethod::ConfocalFast`]; non-confocal: [`ReconMethod::NonConfocal`].
     #[default]
     Auto,
     /// Confocal, analytic transfer function at half speed, spectral sum, stepped phase.
@@ -139,7 +139,7 @@ pub enum Method {
     NonConfocal,
 }
 
-impl Method {
+impl ReconMethod {
     /// Name (`auto`, `confocal-fast`, `confocal-exact`, `non-confocal`).
     pub fn name(self) -> &'static str {
         match self {
@@ -154,8 +154,8 @@ impl Method {
 /// Options of [`ReconstructionPlan::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReconOptions {
-    /// Method (default [`Method::Auto`]).
-    pub method: Method,
+    /// Method (default [`ReconMethod::Auto`]).
+    pub method: ReconMethod,
     /// Relative pulse-spectrum threshold for keeping a frequency bin (see
     /// [`FrequencyBand::new`]).
     pub threshold: f64,
@@ -170,7 +170,7 @@ pub struct ReconOptions {
 impl Default for ReconOptions {
     fn default() -> Self {
         Self {
-            method: Method::Auto,
+            method: ReconMethod::Auto,
             threshold: DEFAULT_SPECTRUM_THRESHOLD,
             output: None,
             memory_limit_bytes: DEFAULT_MEMORY_LIMIT,
@@ -182,7 +182,7 @@ impl Default for ReconOptions {
 /// A checked reconstruction: what will be computed, how, and at what memory cost.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReconstructionPlan {
-    method: Method,
+    method: ReconMethod,
     reason: &'static str,
     acquisition: Acquisition,
     depths: Vec<f64>,
@@ -200,8 +200,8 @@ pub struct ReconstructionPlan {
 
 /// Wave number scale of the one-way kernel per temporal frequency: 2 for the confocal round
 /// trip at half speed (K = 2k), 1 for the non-confocal sensor leg.
-fn lane_scale(method: Method) -> f64 {
-    if method == Method::NonConfocal {
+fn lane_scale(method: ReconMethod) -> f64 {
+    if method == ReconMethod::NonConfocal {
         1.0
     } else {
         2.0
@@ -219,20 +219,20 @@ impl ReconstructionPlan {
         let zs = depths.values()?;
         let acq = transient.acquisition();
         let (method, reason) = match (options.method, acq) {
-            (Method::Auto, Acquisition::Confocal)
-            | (Method::ConfocalFast, Acquisition::Confocal) => (
-                Method::ConfocalFast,
+            (ReconMethod::Auto, Acquisition::Confocal)
+            | (ReconMethod::ConfocalFast, Acquisition::Confocal) => (
+                ReconMethod::ConfocalFast,
                 "confocal capture: analytic RSD transfer function at half speed (K = 2k), \
                  frequencies summed in the spectral domain, one inverse FFT per depth",
             ),
-            (Method::ConfocalExact, Acquisition::Confocal) => (
-                Method::ConfocalExact,
+            (ReconMethod::ConfocalExact, Acquisition::Confocal) => (
+                ReconMethod::ConfocalExact,
                 "requested: sampled round-trip kernel e^{j2kr}/r², FFT convolution per \
                  frequency and depth (reference)",
             ),
-            (Method::Auto, Acquisition::NonConfocal { .. })
-            | (Method::NonConfocal, Acquisition::NonConfocal { .. }) => (
-                Method::NonConfocal,
+            (ReconMethod::Auto, Acquisition::NonConfocal { .. })
+            | (ReconMethod::NonConfocal, Acquisition::NonConfocal { .. }) => (
+                ReconMethod::NonConfocal,
                 "single laser spot: per-voxel illumination phase with the one-way RSD \
                  sensor kernel, one inverse FFT per frequency and depth",
             ),
@@ -290,19 +290,19 @@ impl ReconstructionPlan {
             (disk.ceil() as u64).min(np as u64)
         };
         match method {
-            Method::ConfocalFast => {
+            ReconMethod::ConfocalFast => {
                 mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
                 mem += threads * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
             }
-            Method::NonConfocal => {
+            ReconMethod::NonConfocal => {
                 mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
                 mem += threads * (np + nyo * padded.1 + nyo * nxo) as u64 * c32;
             }
-            Method::ConfocalExact => {
+            ReconMethod::ConfocalExact => {
                 mem += nf as u64 * np as u64 * c32;
                 mem += threads * 3 * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
             }
-            Method::Auto => {}
+            ReconMethod::Auto => {}
         }
         if mem > options.memory_limit_bytes {
             return Err(NlosError::TooLarge {
@@ -372,7 +372,7 @@ impl ReconstructionPlan {
     }
 
     /// The method chosen.
-    pub fn method(&self) -> Method {
+    pub fn method(&self) -> ReconMethod {
         self.method
     }
 
@@ -468,7 +468,7 @@ impl fmt::Display for ReconstructionPlan {
             self.padded.1,
             self.padded.0
         )?;
-        if self.method != Method::ConfocalExact {
+        if self.method != ReconMethod::ConfocalExact {
             writeln!(
                 f,
                 "  phase stepping: re-seeded every {RESEED_INTERVAL} depths (drift < 3e-6)"
@@ -945,10 +945,10 @@ pub fn reconstruct(
     let geo = Geometry::new(plan);
     let mut volume = Volume::new(plan, progress);
     let stages = match plan.method {
-        Method::ConfocalFast => confocal_fast(plan, &geo, &pf, &mut volume),
-        Method::NonConfocal => non_confocal(plan, &geo, &pf, &mut volume)?,
-        Method::ConfocalExact => confocal_exact(plan, &geo, &pf, &mut volume),
-        Method::Auto => {
+        ReconMethod::ConfocalFast => confocal_fast(plan, &geo, &pf, &mut volume),
+        ReconMethod::NonConfocal => non_confocal(plan, &geo, &pf, &mut volume)?,
+        ReconMethod::ConfocalExact => confocal_exact(plan, &geo, &pf, &mut volume),
+        ReconMethod::Auto => {
             return Err(NlosError::Internal("unresolved method in a plan".into()));
         }
     };
@@ -1056,7 +1056,7 @@ fn build_lanes(plan: &ReconstructionPlan, geo: &Geometry, pf: &PhasorField) -> V
         .collect()
 }
 
-/// [`Method::ConfocalFast`]: per depth, the lanes' stepped spectral terms summed per group in
+/// [`ReconMethod::ConfocalFast`]: per depth, the lanes' stepped spectral terms summed per group in
 /// parallel, the groups summed, and one inverse 2D FFT.
 fn confocal_fast(
     plan: &ReconstructionPlan,
@@ -1107,7 +1107,7 @@ fn confocal_fast(
     }
 }
 
-/// [`Method::NonConfocal`]: per depth and lane, the lane's spectral terms through one inverse
+/// [`ReconMethod::NonConfocal`]: per depth and lane, the lane's spectral terms through one inverse
 /// 2D FFT, times the illumination phase of each voxel, summed over the lanes.
 fn non_confocal(
     plan: &ReconstructionPlan,
@@ -1177,7 +1177,7 @@ fn non_confocal(
     })
 }
 
-/// [`Method::ConfocalExact`]: per depth and frequency, the sampled round-trip kernel's spectrum
+/// [`ReconMethod::ConfocalExact`]: per depth and frequency, the sampled round-trip kernel's spectrum
 /// times the phasor field's, summed over the frequencies, and one inverse 2D FFT.
 fn confocal_exact(
     plan: &ReconstructionPlan,
