@@ -4,7 +4,7 @@
 //! `cargo run --release -p nlos-core --example propagate`
 
 use nlos_core::closed_forms::CspBeam;
-use nlos_core::propagation::{Options, Plan, Propagator};
+use nlos_core::propagation::{Plan, PropagationOptions, Propagator};
 use nlos_core::{Direction, Grid2, Kernel, KernelKind};
 
 fn main() -> Result<(), nlos_core::NlosError> {
@@ -22,7 +22,7 @@ fn main() -> Result<(), nlos_core::NlosError> {
         z_out - z_in,
         Direction::Forward,
     )?;
-    let plan = Plan::new_2d(grid, grid, kernel, Options::default())?;
+    let plan = Plan::new_2d(grid, grid, kernel, PropagationOptions::default())?;
     println!("{plan}");
     let propagator = Propagator::<f64>::new(&plan)?;
     let output = propagator.propagate_2d(beam.sample(&grid, z_in).view())?;

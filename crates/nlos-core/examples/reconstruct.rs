@@ -4,14 +4,14 @@
 //! `cargo run --release -p nlos-core --example reconstruct`
 
 use nlos_core::Grid2;
-use nlos_core::transient::capture::{Acquisition, Scatterer, Scene, SimOptions, simulate};
+use nlos_core::transient::capture::{Acquisition, Scatterer, SimOptions, SimScene, simulate};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{Depths, ReconOptions, reconstruct_with};
 
 fn main() -> Result<(), nlos_core::NlosError> {
     let wall = Grid2::square(64, 1.0 / 63.0)?;
     let truth = [0.1, -0.15, 0.5];
-    let scene = Scene {
+    let scene = SimScene {
         points: vec![Scatterer {
             position: truth,
             albedo: 1.0,
