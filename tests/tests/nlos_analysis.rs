@@ -222,7 +222,10 @@ fn confocal_fresnel_error_is_smaller() {
              |W_RSD − W_Fre| mean {:.4} max {:.3}",
             m.depth_m, m.illumination, m.captured_rel_l2, m.mean_abs_diff, m.max_abs_diff
         );
-        assert!(m.max_abs_diff <= 2.0 + 1e-12 && m.mean_abs_diff >= 0.0);
+        // Normalised WDFs differ by at most 2; RSD and Fresnel do differ at these depths, and
+        // the mean difference cannot exceed the largest.
+        assert!(m.max_abs_diff <= 2.0 + 1e-12);
+        assert!(m.mean_abs_diff > 0.0 && m.mean_abs_diff <= m.max_abs_diff);
         assert!(m.captured_rel_l2.is_finite());
     }
     for z in [0.5, 1.0] {

@@ -218,10 +218,7 @@ impl Spec {
 
 /// Bytes of memory this machine has, if known (Linux: `MemTotal` of `/proc/meminfo`).
 fn memory_total_bytes() -> Option<u128> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
+    crate::cmd_capture::total_ram_bytes().map(u128::from)
 }
 
 /// Refuses work whose memory estimate (bytes; may be infinite) exceeds the machine's memory,
