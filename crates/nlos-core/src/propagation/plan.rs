@@ -474,7 +474,7 @@ impl Plan {
         &self.diagnostics
     }
 
-    /// Bytes a [`Propagator`] of this plan holds and uses per call (estimate).
+    /// Bytes a [`Propagator`](super::Propagator) of this plan holds and uses per call (estimate).
     pub fn memory_bytes(&self) -> u64 {
         let elem: u64 = match self.precision {
             Precision::F64 => 16,
