@@ -18,11 +18,6 @@
 //! parse wherever that succeeds. HDF5 metadata checks are fuzzed in `hdf5_meta.rs` (they need
 //! libhdf5 files, not byte strings).
 
-// The counting allocator below needs `unsafe impl GlobalAlloc`; it forwards to `System`.
-#![allow(unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -35,45 +30,12 @@ use num_complex::Complex64;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 
-// ---------------------------------------------------------------------------------------------
-// Allocation measurement
+// The counting allocator needs `unsafe impl GlobalAlloc`; it forwards to `System`.
+#[allow(unsafe_code)]
+#[path = "common/alloc.rs"]
+mod alloc;
 
-/// Forwards to `System`, recording the largest single request on the current thread.
-struct Counting;
-
-thread_local! {
-    static LARGEST: Cell<usize> = const { Cell::new(0) };
-}
-
-// SAFETY: every method forwards to `System` with the caller's arguments unchanged; the
-// thread-local is a const-initialised `Cell<usize>`, whose access does not allocate.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        LARGEST.with(|l| l.set(l.get().max(layout.size())));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        LARGEST.with(|l| l.set(l.get().max(layout.size())));
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        LARGEST.with(|l| l.set(l.get().max(new_size)));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Runs `f`, returning its result and the largest single allocation it made on this thread.
-fn largest_alloc<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    LARGEST.with(|l| l.set(0));
-    let r = f();
-    (r, LARGEST.with(Cell::get))
-}
+use alloc::largest_alloc;
 
 #[test]
 fn the_allocation_counter_sees_allocations() {

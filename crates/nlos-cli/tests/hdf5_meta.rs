@@ -19,11 +19,6 @@
 //! must be read, `bad_*` refused by the full reader.
 
 #![cfg(feature = "hdf5")]
-// The counting allocator below needs `unsafe impl GlobalAlloc`; it forwards to `System`.
-#![allow(unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::time::{Duration, Instant};
@@ -34,43 +29,12 @@ use nlos_cli::capture_io::{self, ReadOptions};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 
-// ---------------------------------------------------------------------------------------------
-// Allocation measurement (as in fuzz_parsers.rs)
+// The counting allocator needs `unsafe impl GlobalAlloc`; it forwards to `System`.
+#[allow(unsafe_code)]
+#[path = "common/alloc.rs"]
+mod alloc;
 
-struct Counting;
-
-thread_local! {
-    static LARGEST: Cell<usize> = const { Cell::new(0) };
-}
-
-// SAFETY: every method forwards to `System` with the caller's arguments unchanged; the
-// thread-local is a const-initialised `Cell<usize>`, whose access does not allocate.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        LARGEST.with(|l| l.set(l.get().max(layout.size())));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        LARGEST.with(|l| l.set(l.get().max(layout.size())));
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        LARGEST.with(|l| l.set(l.get().max(new_size)));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn largest_alloc<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    LARGEST.with(|l| l.set(0));
-    let r = f();
-    (r, LARGEST.with(Cell::get))
-}
+use alloc::largest_alloc;
 
 // ---------------------------------------------------------------------------------------------
 // Configuration
