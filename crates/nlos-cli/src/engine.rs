@@ -23,7 +23,7 @@ pub enum Field {
 
 /// An NPY error as a plain message. `NpyError::Io` both prints its `io::Error` and returns it
 /// as `source()`, so `{:#}` would print the OS message twice; its `Display` already says it all.
-pub fn npy_error(e: crate::npy::NpyError) -> anyhow::Error {
+pub fn npy_error(e: nlos_cli::io::npy::NpyError) -> anyhow::Error {
     anyhow::Error::msg(e.to_string())
 }
 
@@ -218,7 +218,7 @@ impl Spec {
 
 /// Bytes of memory this machine has, if known (Linux: `MemTotal` of `/proc/meminfo`).
 fn memory_total_bytes() -> Option<u128> {
-    crate::cmd_capture::total_ram_bytes().map(u128::from)
+    crate::commands::transient::total_ram_bytes().map(u128::from)
 }
 
 /// Refuses work whose memory estimate (bytes; may be infinite) exceeds the machine's memory,

@@ -1,4 +1,4 @@
-//! The figures the commands write, on top of [`nlos_cli::render`]: WDF maps (x across, ν up),
+//! The figures the commands write, on top of [`nlos_cli::plot`]: WDF maps (x across, ν up),
 //! images on a wall or target-plane grid (x across, +y up) and line plots, with the units in the
 //! labels.
 
@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use ndarray::{Array2, ArrayView2};
-use nlos_cli::render::{
+use nlos_cli::plot::{
     Axis, ColorRange, Colormap, Figure, Heatmap, LinePlot, Origin, Scale, Series, render_png,
 };
 use nlos_core::Grid2;

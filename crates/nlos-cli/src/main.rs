@@ -1,6 +1,6 @@
 //! `nlos`: the command-line tool of the nlos phasor-field NLOS imaging toolkit.
 //!
-//! Parse ([`cli`]), read, hand the numerics to `nlos-core`, write results and reports. Every
+//! Parse ([`args`]), run one of the [`commands`], read, hand the numerics to `nlos-core`, write results and reports. Every
 //! output goes through [`atomic`]: checked before the work, staged, renamed into place together
 //! at the end. Exit status: 0 success; 1 internal failure (a bug, a full disk); 2 bad input,
 //! flags or paths (as clap's usage errors); 130 / 143 interrupted by SIGINT / SIGTERM.
@@ -9,22 +9,20 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
-mod cli;
-mod cmd_analysis;
-mod cmd_capture;
-mod cmd_demo;
-mod cmd_paper;
-mod cmd_propagate;
-mod cmd_wdf;
+mod args;
+mod commands;
 mod engine;
 mod figures;
-mod paper_nlos;
 mod report;
 mod scene;
 mod term;
 
-use cli::{Cli, Command};
-use nlos_cli::{atomic, npy};
+use args::{Cli, Command};
+use commands::{
+    aperture, demo, fresnel_error, info, paper, propagate, psf, reconstruct, sampling, simulate,
+    wdf,
+};
+use nlos_cli::io::atomic;
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -118,16 +116,16 @@ fn exit_code(e: &anyhow::Error) -> u8 {
 
 fn run(cli: &Cli) -> anyhow::Result<()> {
     match &cli.command {
-        Command::Propagate(args) => cmd_propagate::run(args),
-        Command::Demo(args) => cmd_demo::run(args),
-        Command::Wdf(args) => cmd_wdf::run(args),
-        Command::Paper(args) => cmd_paper::run(args),
-        Command::Psf(args) => cmd_analysis::run_psf(args),
-        Command::FresnelError(args) => cmd_analysis::run_fresnel_error(args),
-        Command::Sampling(args) => cmd_analysis::run_sampling(args),
-        Command::Aperture(args) => cmd_analysis::run_aperture(args),
-        Command::Simulate(args) => cmd_capture::run_simulate(args),
-        Command::Reconstruct(args) => cmd_capture::run_reconstruct(args),
-        Command::Info(args) => cmd_capture::run_info(args),
+        Command::Propagate(args) => propagate::run(args),
+        Command::Demo(args) => demo::run(args),
+        Command::Wdf(args) => wdf::run(args),
+        Command::Paper(args) => paper::run(args),
+        Command::Psf(args) => psf::run_psf(args),
+        Command::FresnelError(args) => fresnel_error::run_fresnel_error(args),
+        Command::Sampling(args) => sampling::run_sampling(args),
+        Command::Aperture(args) => aperture::run_aperture(args),
+        Command::Simulate(args) => simulate::run_simulate(args),
+        Command::Reconstruct(args) => reconstruct::run_reconstruct(args),
+        Command::Info(args) => info::run_info(args),
     }
 }

@@ -13,7 +13,7 @@ use nlos_core::{Direction, Plan};
 use serde::Serialize;
 
 use crate::engine::{Outcome, Spec, shape_repr};
-use crate::npy;
+use nlos_cli::io::npy;
 
 /// `Some(v)` for finite `v`, `None` (JSON `null`) for NaN and infinities.
 pub fn finite(v: f64) -> Option<f64> {
@@ -314,11 +314,11 @@ pub fn ensure_finite_f64(what: &str, a: &ndarray::ArrayViewD<'_, f64>) -> Result
 
 /// Checks that output `path` of `flag` can be written without destroying anything: a file
 /// name in an existing directory, not a directory, not an input of this run (noted with
-/// [`nlos_cli::atomic::note_input`]: the same file by inode, so links count) and not another
+/// [`nlos_cli::io::atomic::note_input`]: the same file by inode, so links count) and not another
 /// output of this run; `-` (stdout) passes once. Called before any work, so that a run does
 /// not compute for nothing and then fail to write.
 pub fn check_output(flag: &str, path: &Path) -> Result<()> {
-    Ok(nlos_cli::atomic::check_output(flag, path)?)
+    Ok(nlos_cli::io::atomic::check_output(flag, path)?)
 }
 
 #[cfg(test)]

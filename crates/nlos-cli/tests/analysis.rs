@@ -7,7 +7,7 @@ use std::fs;
 use std::path::Path;
 
 use common::{TempDir, assert_ok, json, nlos, s, stderr};
-use nlos_cli::exr_out::read_exr_layers;
+use nlos_cli::io::exr::read_exr_layers;
 use serde_json::Value;
 
 /// The example: a 2 m wall every 1 cm at λ = 4 cm, a target at (0.3, −0.2, 1.5) m.

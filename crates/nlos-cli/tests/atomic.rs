@@ -1,10 +1,10 @@
-//! The process-wide output transaction of `nlos_cli::atomic`, in a test binary of its own (a
+//! The process-wide output transaction of `nlos_cli::io::atomic`, in a test binary of its own (a
 //! transaction stages every write of the process, so it must not share one with other tests).
 
 use std::fs;
 use std::path::PathBuf;
 
-use nlos_cli::atomic::{Transaction, write_atomic};
+use nlos_cli::io::atomic::{Transaction, write_atomic};
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("nlos-atomic-{}-{name}", std::process::id()));

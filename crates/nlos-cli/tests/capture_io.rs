@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use ndarray::Dimension;
-use nlos_cli::capture_io::{
+use nlos_cli::io::capture::{
     self, CaptureError, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue,
 };
-use nlos_cli::mat::{self, MatClass};
+use nlos_cli::io::mat::{self, MatClass};
 use nlos_core::transient::capture::{Acquisition, C_M_PER_S};
 
 /// Relative tolerance for values computed from the same f64 expression in two places.
@@ -279,7 +279,7 @@ fn mat_v73_is_refused_with_advice() {
 #[test]
 fn lct_small_fixture_orientation_and_bin() {
     let p = data("lct_small.mat");
-    let c = capture_io::read_capture(&p, &ReadOptions::default()).unwrap();
+    let c = capture::read_capture(&p, &ReadOptions::default()).unwrap();
     assert_eq!(c.format, CaptureFormat::LctMat);
     // rect_data (x, y, t) = (4, 3, 16) -> (ny, nx, nt) = (3, 4, 16).
     assert_eq!(c.data.dim(), (3, 4, 16));
@@ -306,7 +306,7 @@ fn lct_small_fixture_orientation_and_bin() {
         }),
         ..ReadOptions::default()
     };
-    let c2 = capture_io::read_capture(&p, &opts).unwrap();
+    let c2 = capture::read_capture(&p, &opts).unwrap();
     assert_eq!(c2.bin_m, c.bin_m);
     assert!(
         c2.notes
@@ -320,18 +320,18 @@ fn lct_small_fixture_orientation_and_bin() {
 #[test]
 fn lct_bad_files_give_clear_errors() {
     let o = ReadOptions::default();
-    let e = capture_io::read_capture(&data("lct_nowidth.mat"), &o)
+    let e = capture::read_capture(&data("lct_nowidth.mat"), &o)
         .unwrap_err()
         .to_string();
     assert!(e.contains("'width'") && e.contains("required"), "{e}");
-    let e = capture_io::read_capture(&data("lct_2d.mat"), &o)
+    let e = capture::read_capture(&data("lct_2d.mat"), &o)
         .unwrap_err()
         .to_string();
     assert!(
         e.contains("'rect_data' has shape [4, 3]") && e.contains("3 non-empty"),
         "{e}"
     );
-    let e = capture_io::read_capture(&data("lct_nan.mat"), &o).unwrap_err();
+    let e = capture::read_capture(&data("lct_nan.mat"), &o).unwrap_err();
     // rect_data(1, 2, 3) (0-based x=1, y=2) -> iy = 3-1-2 = 0, ix = 4-1-1 = 2.
     assert!(matches!(&e, CaptureError::Core { .. }), "{e}");
     let s = e.to_string();
@@ -342,7 +342,7 @@ fn lct_bad_files_give_clear_errors() {
         max_bytes: 100,
         ..ReadOptions::default()
     };
-    let e = capture_io::read_capture(&data("lct_small.mat"), &small)
+    let e = capture::read_capture(&data("lct_small.mat"), &small)
         .unwrap_err()
         .to_string();
     assert!(
@@ -370,7 +370,7 @@ fn real_lct_capture() {
             .iter()
             .all(|&v| v >= 0.0 && v == v.trunc() && v <= 65535.0)
     );
-    let c = capture_io::read_capture(p, &ReadOptions::default()).unwrap();
+    let c = capture::read_capture(p, &ReadOptions::default()).unwrap();
     assert_eq!(c.data.dim(), (64, 64, 2048));
     assert!(close(c.wall.x.spacing(), 0.7 / 63.0) && close(c.wall.x.start(), -0.35));
     assert_eq!(c.time_source, TimeSource::Default);
@@ -388,7 +388,7 @@ fn real_lct_capture() {
             }
         }
     }
-    let resp = capture_io::time_response(&c.data);
+    let resp = capture::time_response(&c.data);
     let total: f64 = resp.iter().sum();
     let (peak_all, _) = argmax(&resp);
     let (peak_late, peak_val) = argmax(&resp[LCT_Z_TRIM..]);
@@ -441,7 +441,7 @@ fn real_lct_capture_respects_the_memory_limit_while_reading() {
         max_bytes: 40 << 20,
         ..ReadOptions::default()
     };
-    let e = capture_io::read_capture(Path::new(LCT_FILE), &limited).unwrap_err();
+    let e = capture::read_capture(Path::new(LCT_FILE), &limited).unwrap_err();
     assert!(e.to_string().contains("above the limit"), "{e}");
     // At the total exactly, the read goes through.
     assert!(mat::read_mat_limited(Path::new(LCT_FILE), total).is_ok());
@@ -456,7 +456,7 @@ fn argmax(v: &[f64]) -> (usize, f64) {
 
 #[test]
 fn npy_json_round_trip_and_u16_fixture() {
-    let c = capture_io::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
+    let c = capture::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
     assert_eq!(c.format, CaptureFormat::NpyJson);
     assert_eq!(c.data.dim(), (2, 3, 4));
     for (idx, &v) in c.data.indexed_iter() {
@@ -475,14 +475,14 @@ fn npy_json_round_trip_and_u16_fixture() {
     let p = dir.0.join("cap.npy");
     let mut c2 = c.clone();
     c2.notes = vec!["round trip".into()];
-    capture_io::write_npy_capture(&p, &c2).unwrap();
-    let back = capture_io::read_capture(&p, &ReadOptions::default()).unwrap();
+    capture::write_npy_capture(&p, &c2).unwrap();
+    let back = capture::read_capture(&p, &ReadOptions::default()).unwrap();
     assert_eq!(back, c2);
     // The LCT fixture round-trips too (confocal, square spacing).
-    let l = capture_io::read_capture(&data("lct_small.mat"), &ReadOptions::default()).unwrap();
+    let l = capture::read_capture(&data("lct_small.mat"), &ReadOptions::default()).unwrap();
     let q = dir.0.join("lct.npy");
-    capture_io::write_npy_capture(&q, &l).unwrap();
-    let back = capture_io::read_capture(&q, &ReadOptions::default()).unwrap();
+    capture::write_npy_capture(&q, &l).unwrap();
+    let back = capture::read_capture(&q, &ReadOptions::default()).unwrap();
     // serde_json's float parsing may differ from the written value in the last bit.
     assert_eq!(back.data, l.data);
     assert!(close(back.wall.x.spacing(), l.wall.x.spacing()) && close(back.bin_m, l.bin_m));
@@ -501,7 +501,7 @@ fn npy_bad_sidecars() {
     fs::copy(data("u16_capture.npy"), &p).unwrap();
     let side = dir.0.join("c.json");
     let o = ReadOptions::default();
-    let e = capture_io::read_capture(&p, &o).unwrap_err().to_string();
+    let e = capture::read_capture(&p, &o).unwrap_err().to_string();
     assert!(e.contains("c.json") && e.contains("sidecar"), "{e}");
     let good = fs::read_to_string(data("u16_capture.json")).unwrap();
     let cases = [
@@ -527,7 +527,7 @@ fn npy_bad_sidecars() {
     ];
     for (text, needle) in cases {
         fs::write(&side, &text).unwrap();
-        let e = capture_io::read_capture(&p, &o).unwrap_err().to_string();
+        let e = capture::read_capture(&p, &o).unwrap_err().to_string();
         assert!(e.contains(needle), "{needle}: {e}");
     }
 }
@@ -537,11 +537,11 @@ fn dispatch_on_content_not_extension() {
     let dir = TempDir::new("disp");
     let p = dir.0.join("capture.dat");
     fs::copy(data("lct_small.mat"), &p).unwrap();
-    let c = capture_io::read_capture(&p, &ReadOptions::default()).unwrap();
+    let c = capture::read_capture(&p, &ReadOptions::default()).unwrap();
     assert_eq!(c.format, CaptureFormat::LctMat);
     let q = dir.0.join("junk.mat");
     fs::write(&q, b"hello world").unwrap();
-    let e = capture_io::read_capture(&q, &ReadOptions::default())
+    let e = capture::read_capture(&q, &ReadOptions::default())
         .unwrap_err()
         .to_string();
     assert!(e.contains("unknown capture format"), "{e}");
@@ -561,14 +561,14 @@ fn read_fake_hdf5(dir: &TempDir) -> String {
     let mut b = mat::HDF5_SIGNATURE.to_vec();
     b.resize(64, 0);
     fs::write(&h, b).unwrap();
-    capture_io::read_capture(&h, &ReadOptions::default())
+    capture::read_capture(&h, &ReadOptions::default())
         .unwrap_err()
         .to_string()
 }
 
 #[test]
 fn describe_reports_geometry_and_memory() {
-    let c = capture_io::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
+    let c = capture::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
     let s = c.describe(10);
     assert_eq!(s.shape, [2, 3, 4]);
     assert_eq!(s.acquisition, "non-confocal");
@@ -577,13 +577,10 @@ fn describe_reports_geometry_and_memory() {
     assert!(close(s.time.range_m[1], c.t0_m + 3.0 * c.bin_m));
     assert_eq!(
         s.reconstruction_bytes,
-        capture_io::reconstruction_bytes(2, 3, 4, 10)
+        capture::reconstruction_bytes(2, 3, 4, 10)
     );
     // Formula: 4·10·6 + 16·3·6 + 48·4·6.
-    assert_eq!(
-        capture_io::reconstruction_bytes(2, 3, 4, 10),
-        240 + 288 + 1152
-    );
+    assert_eq!(capture::reconstruction_bytes(2, 3, 4, 10), 240 + 288 + 1152);
     let j = serde_json::to_value(&s).unwrap();
     assert_eq!(j["time"]["source"], "file");
 }
@@ -624,8 +621,8 @@ fn metadata_agrees_with_the_full_read_for_every_fixture() {
     let opts = ReadOptions::default();
     let mut agreed = 0;
     for p in &files {
-        let full = capture_io::read_capture(p, &opts);
-        let meta = capture_io::read_capture_meta(p, &opts);
+        let full = capture::read_capture(p, &opts);
+        let meta = capture::read_capture_meta(p, &opts);
         let name = p.file_name().unwrap().to_string_lossy().into_owned();
         match (&full, &meta) {
             (Ok(c), Ok(m)) => {
@@ -670,20 +667,20 @@ fn metadata_agrees_with_the_full_read_for_every_fixture() {
 fn npy_metadata_reads_only_the_header() {
     let dir = TempDir::new("npymeta");
     let p = dir.0.join("c.npy");
-    let c = capture_io::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
-    capture_io::write_npy_capture(&p, &c).unwrap();
+    let c = capture::read_capture(&data("u16_capture.npy"), &ReadOptions::default()).unwrap();
+    capture::write_npy_capture(&p, &c).unwrap();
     let bytes = fs::read(&p).unwrap();
-    let side = fs::read_to_string(capture_io::sidecar_path(&p)).unwrap();
+    let side = fs::read_to_string(capture::sidecar_path(&p)).unwrap();
     let opts = ReadOptions::default();
     let len = bytes.len() as u64;
     // The header alone (128 bytes here) with the file's length.
-    let m = capture_io::parse_npy_meta(&bytes[..128], len, &side, &p, &opts).unwrap();
+    let m = capture::parse_npy_meta(&bytes[..128], len, &side, &p, &opts).unwrap();
     assert_eq!(m.shape, [2, 3, 4]);
     assert_eq!(m.read_bytes, len + 2 * 3 * 4 * 4);
     assert!(m.data_source.contains("(2, 3, 4)"), "{}", m.data_source);
     // One byte more or less than the sidecar recorded.
     for l in [len - 1, len + 1] {
-        let e = capture_io::parse_npy_meta(&bytes[..128], l, &side, &p, &opts)
+        let e = capture::parse_npy_meta(&bytes[..128], l, &side, &p, &opts)
             .unwrap_err()
             .to_string();
         assert!(
@@ -696,14 +693,14 @@ fn npy_metadata_reads_only_the_header() {
     v.as_object_mut().unwrap().remove("npy");
     let hand = v.to_string();
     for l in [len - 4, len + 4] {
-        let e = capture_io::parse_npy_meta(&bytes[..128], l, &hand, &p, &opts)
+        let e = capture::parse_npy_meta(&bytes[..128], l, &hand, &p, &opts)
             .unwrap_err()
             .to_string();
         println!("{e}");
         assert!(e.contains("c.npy") && e.contains("24 elements"), "{e}");
     }
     // A header that does not end within the bytes read is refused, not read further.
-    let e = capture_io::parse_npy_meta(&bytes[..20], 2 << 20, &hand, &p, &opts)
+    let e = capture::parse_npy_meta(&bytes[..20], 2 << 20, &hand, &p, &opts)
         .unwrap_err()
         .to_string();
     assert!(e.contains("does not end within the first 20 bytes"), "{e}");

@@ -22,8 +22,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use ndarray::{Array3, ArrayD, IxDyn};
-use nlos_cli::capture_io::{self, CaptureFile, CaptureFormat, ReadOptions, TimeSource};
-use nlos_cli::{mat, npy};
+use nlos_cli::io::capture::{self, CaptureFile, CaptureFormat, ReadOptions, TimeSource};
+use nlos_cli::io::{mat, npy};
 use nlos_core::transient::capture::Acquisition;
 use nlos_core::{Grid1, Grid2};
 use num_complex::Complex64;
@@ -607,7 +607,7 @@ fn check_sidecar(npy_bytes: &[u8], text: &str) {
         ..ReadOptions::default()
     };
     let (r, largest) =
-        largest_alloc(|| capture_io::parse_npy_capture(npy_bytes, text, Path::new("c.npy"), &opts));
+        largest_alloc(|| capture::parse_npy_capture(npy_bytes, text, Path::new("c.npy"), &opts));
     assert!(
         largest <= 64 * (text.len() + npy_bytes.len()) + 4096,
         "{largest}"
@@ -638,7 +638,7 @@ fn sidecar_corpus_replays_without_panics() {
         }
         check_sidecar(&npy_bytes, &text);
         let opts = ReadOptions::default();
-        let ok = capture_io::parse_npy_capture(&npy_bytes, &text, Path::new("c.npy"), &opts);
+        let ok = capture::parse_npy_capture(&npy_bytes, &text, Path::new("c.npy"), &opts);
         accepted += usize::from(ok.is_ok());
         if name.starts_with("valid") {
             ok.unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -695,8 +695,8 @@ proptest! {
 
     #[test]
     fn sidecar_valid_captures_round_trip(c in capture()) {
-        let (npy_bytes, json) = capture_io::npy_capture_bytes(&c);
-        let back = capture_io::parse_npy_capture(
+        let (npy_bytes, json) = capture::npy_capture_bytes(&c);
+        let back = capture::parse_npy_capture(
             &npy_bytes, &json, Path::new("c.npy"), &ReadOptions::default(),
         ).unwrap();
         prop_assert_eq!(&back.data, &c.data);

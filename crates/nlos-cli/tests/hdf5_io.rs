@@ -11,10 +11,10 @@ use std::path::{Path, PathBuf};
 use common::TempDir;
 use hdf5_metno as h5;
 use ndarray::{Array3, ArrayD, IxDyn};
-use nlos_cli::capture_io::{
+use nlos_cli::io::capture::{
     self, CaptureError, CaptureFile, CaptureFormat, ReadOptions, TimeSource,
 };
-use nlos_cli::hdf5_io;
+use nlos_cli::io::hdf5;
 use nlos_core::transient::capture::Acquisition;
 use nlos_core::{Grid1, Grid2, NlosError};
 
@@ -45,7 +45,7 @@ fn val(iy: usize, ix: usize, b: usize) -> f32 {
 }
 
 fn read(p: &Path) -> Result<CaptureFile, CaptureError> {
-    capture_io::read_capture(p, &ReadOptions::default())
+    capture::read_capture(p, &ReadOptions::default())
 }
 
 fn err(p: &Path) -> String {
@@ -206,7 +206,7 @@ fn write_read_round_trip() {
     {
         let c = synthetic(acq, 7 + i as u64);
         let p = dir.path(&format!("rt{i}.hdf5"));
-        capture_io::write_capture(&p, &c, CaptureFormat::TalHdf5).unwrap();
+        capture::write_capture(&p, &c, CaptureFormat::TalHdf5).unwrap();
         // For checking by hand with h5py / tal: NLOS_HDF5_KEEP=<folder> keeps the files.
         if let Some(keep) = std::env::var_os("NLOS_HDF5_KEEP") {
             fs::copy(&p, Path::new(&keep).join(format!("rt{i}.hdf5"))).unwrap();
@@ -242,7 +242,7 @@ fn write_read_round_trip() {
         assert_eq!(t.data().dim(), (5, 7, 33));
     }
     let p = dir.path("x.mat");
-    let e = capture_io::write_capture(
+    let e = capture::write_capture(
         &p,
         &synthetic(Acquisition::Confocal, 1),
         CaptureFormat::LctMat,
@@ -258,7 +258,7 @@ fn writer_refuses_bad_captures() {
     let p = dir.path("bad.hdf5");
     let mut c = synthetic(Acquisition::Confocal, 3);
     c.data[[1, 2, 3]] = f32::NAN;
-    let e = hdf5_io::write_tal(&p, &c).unwrap_err();
+    let e = hdf5::write_tal(&p, &c).unwrap_err();
     assert!(
         matches!(
             e,
@@ -271,11 +271,11 @@ fn writer_refuses_bad_captures() {
     );
     let mut c = synthetic(Acquisition::Confocal, 3);
     c.bin_m = 0.0;
-    let e = hdf5_io::write_tal(&p, &c).unwrap_err().to_string();
+    let e = hdf5::write_tal(&p, &c).unwrap_err().to_string();
     assert!(e.contains("bin width"), "{e}");
     let mut c = synthetic(Acquisition::Confocal, 3);
     c.wall = Grid2::square(4, 0.01).unwrap();
-    let e = hdf5_io::write_tal(&p, &c).unwrap_err().to_string();
+    let e = hdf5::write_tal(&p, &c).unwrap_err().to_string();
     assert!(e.contains("wall grid"), "{e}");
     assert!(!p.exists(), "no file is left behind");
     assert_eq!(
@@ -288,7 +288,7 @@ fn writer_refuses_bad_captures() {
 /// Writes a valid tal file and applies `edit` to it.
 fn edited(dir: &TempDir, name: &str, edit: impl FnOnce(&h5::File)) -> PathBuf {
     let p = dir.path(name);
-    hdf5_io::write_tal(&p, &synthetic(Acquisition::Confocal, 11)).unwrap();
+    hdf5::write_tal(&p, &synthetic(Acquisition::Confocal, 11)).unwrap();
     let f = h5::File::open_rw(&p).unwrap();
     edit(&f);
     f.close().unwrap();
@@ -541,7 +541,7 @@ fn size_limit_is_checked_before_reading() {
         ..ReadOptions::default()
     };
     for name in ["tal_confocal.hdf5", "zaragoza_confocal.hdf5"] {
-        let e = capture_io::read_capture(&fixture(name), &opts)
+        let e = capture::read_capture(&fixture(name), &opts)
             .unwrap_err()
             .to_string();
         assert!(e.contains("300"), "{name}: {e}");

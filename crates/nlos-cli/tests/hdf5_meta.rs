@@ -25,7 +25,7 @@ use std::time::{Duration, Instant};
 
 use h5::types::VarLenUnicode;
 use hdf5_metno as h5;
-use nlos_cli::capture_io::{self, ReadOptions};
+use nlos_cli::io::capture::{self, ReadOptions};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 
@@ -229,8 +229,8 @@ const NAMED: [&str; 17] = [
 fn check(path: &Path, counts_bytes: Option<u64>) -> (bool, bool) {
     let name = path.display().to_string();
     let t = Instant::now();
-    let (meta, largest_meta) = largest_alloc(|| capture_io::read_capture_meta(path, &opts()));
-    let (full, largest_full) = largest_alloc(|| capture_io::read_capture(path, &opts()));
+    let (meta, largest_meta) = largest_alloc(|| capture::read_capture_meta(path, &opts()));
+    let (full, largest_full) = largest_alloc(|| capture::read_capture(path, &opts()));
     let dt = t.elapsed();
     assert!(dt < Duration::from_secs(5), "{name}: {dt:?}");
     for (what, largest) in [("metadata", largest_meta), ("full", largest_full)] {

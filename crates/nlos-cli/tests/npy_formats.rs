@@ -2,7 +2,7 @@
 //! `tests/data/npy_styles/`, written by `tests/data/gen_npy_styles.py` with numpy itself; the
 //! expected values come from the script's `npy_styles_manifest.json`, so no numpy is needed
 //! here. Each file is read through both NPY readers that take its element type: the complex
-//! reader (`npy::read_complex`) and the capture reader (`capture_io::read_capture`, f32), which
+//! reader (`npy::read_complex`) and the capture reader (`capture::read_capture`, f32), which
 //! share one header parser. Also: headers NumPy refuses (or that only `ast.literal_eval`'s
 //! leniency lets through) are refused by both readers with a message naming the file and field.
 
@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use ndarray::ArrayD;
-use nlos_cli::capture_io::{self, ReadOptions};
-use nlos_cli::npy::{self, NpyDtype};
+use nlos_cli::io::capture::{self, ReadOptions};
+use nlos_cli::io::npy::{self, NpyDtype};
 use num_complex::Complex64;
 use serde_json::Value;
 
@@ -150,8 +150,8 @@ fn every_numpy_style_reads_the_same_values_through_both_readers() {
             if shape.len() == 3 {
                 let p = dir.0.join(file);
                 fs::copy(&path, &p).unwrap();
-                fs::write(capture_io::sidecar_path(&p), sidecar(shape[0], shape[1])).unwrap();
-                let c = capture_io::read_capture(&p, &ReadOptions::default())
+                fs::write(capture::sidecar_path(&p), sidecar(shape[0], shape[1])).unwrap();
+                let c = capture::read_capture(&p, &ReadOptions::default())
                     .unwrap_or_else(|e| panic!("{e}"));
                 assert_eq!(c.data.shape(), &shape[..], "{file}");
                 assert_eq!(c.data.iter().copied().collect::<Vec<_>>(), want32, "{file}");
@@ -201,12 +201,12 @@ fn npy_file(header: &str, data: &[u8]) -> Vec<u8> {
 fn both_errors(dir: &TempDir, tag: &str, bytes: &[u8]) -> [String; 2] {
     let p = dir.0.join(format!("{tag}.npy"));
     fs::write(&p, bytes).unwrap();
-    fs::write(capture_io::sidecar_path(&p), sidecar(2, 3)).unwrap();
+    fs::write(capture::sidecar_path(&p), sidecar(2, 3)).unwrap();
     let complex = match npy::read_complex(&p) {
         Ok((a, _)) => panic!("{tag}: complex reader accepted, shape {:?}", a.shape()),
         Err(e) => e.to_string(),
     };
-    let capture = match capture_io::read_capture(&p, &ReadOptions::default()) {
+    let capture = match capture::read_capture(&p, &ReadOptions::default()) {
         Ok(c) => panic!("{tag}: capture reader accepted, shape {:?}", c.data.shape()),
         Err(e) => e.to_string(),
     };
@@ -318,8 +318,8 @@ fn fortran_order_is_transposed_not_read_as_c_order() {
     let dir = TempDir::new("fortran");
     let p = dir.0.join("f.npy");
     fs::write(&p, bytes_of(true)).unwrap();
-    fs::write(capture_io::sidecar_path(&p), sidecar(2, 3)).unwrap();
-    let c = capture_io::read_capture(&p, &ReadOptions::default()).unwrap();
+    fs::write(capture::sidecar_path(&p), sidecar(2, 3)).unwrap();
+    let c = capture::read_capture(&p, &ReadOptions::default()).unwrap();
     for ((i, j, k), &v) in c.data.indexed_iter() {
         assert_eq!(v, (i + 2 * j + 6 * k) as f32);
     }
@@ -340,7 +340,7 @@ fn capture_reader_bounds_memory_before_allocating() {
         max_bytes: 1 << 20,
         ..ReadOptions::default()
     };
-    let e = capture_io::parse_npy_capture(&bytes, &sidecar(2, 3), Path::new("big.npy"), &opts)
+    let e = capture::parse_npy_capture(&bytes, &sidecar(2, 3), Path::new("big.npy"), &opts)
         .unwrap_err()
         .to_string();
     assert!(
@@ -351,7 +351,7 @@ fn capture_reader_bounds_memory_before_allocating() {
     let header = "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3, 1048576)}";
     let short = npy_file(header, &[0; 96]);
     let opts = ReadOptions::default();
-    let e = capture_io::parse_npy_capture(&short, &sidecar(2, 3), Path::new("big.npy"), &opts)
+    let e = capture::parse_npy_capture(&short, &sidecar(2, 3), Path::new("big.npy"), &opts)
         .unwrap_err()
         .to_string();
     assert!(e.contains("big.npy") && e.contains("truncated"), "{e}");

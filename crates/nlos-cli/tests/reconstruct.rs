@@ -241,7 +241,7 @@ fn point_round_trip_confocal_and_non_confocal() {
     assert!((u_peak - max).abs() <= FIELD_REL * max, "{u_peak} vs {max}");
     assert!(fs::metadata(&png).unwrap().len() > 1000);
     // EXR: one layer per depth, flipped so that row 0 is the top (+y largest).
-    let layers = nlos_cli::exr_out::read_exr_layers(&exr).unwrap();
+    let layers = nlos_cli::io::exr::read_exr_layers(&exr).unwrap();
     assert_eq!(layers.len(), 21);
     let (name, l) = &layers[idx[0]];
     assert!(name.starts_with("z=0.46"), "{name}");

@@ -1,10 +1,10 @@
-//! Tests of the PNG figures (`nlos_cli::render`) and EXR outputs (`nlos_cli::exr_out`).
+//! Tests of the PNG figures (`nlos_cli::plot`) and EXR outputs (`nlos_cli::io::exr`).
 
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
 use ndarray::Array2;
-use nlos_cli::render::*;
+use nlos_cli::plot::*;
 
 fn samples_dir() -> PathBuf {
     let d = std::env::temp_dir().join("render-samples");
@@ -881,7 +881,7 @@ fn line_plot_errors_are_clear() {
 
 mod exr {
     use super::*;
-    use nlos_cli::exr_out::*;
+    use nlos_cli::io::exr::*;
 
     fn bits(a: &Array2<f32>) -> Vec<u32> {
         a.iter().map(|v| v.to_bits()).collect()

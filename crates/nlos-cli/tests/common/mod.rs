@@ -11,7 +11,7 @@ use ndarray::ArrayD;
 use num_complex::Complex64;
 use serde_json::Value;
 
-pub use nlos_cli::npy;
+pub use nlos_cli::io::npy;
 
 /// A fresh, empty directory under the system temp dir (`nlos-cli-test-{pid}-{n}-{name}`),
 /// removed with its contents on drop.

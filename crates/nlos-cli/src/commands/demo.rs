@@ -17,6 +17,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::ValueEnum;
 use ndarray::Array2;
+use nlos_cli::io::npy;
 use nlos_core::analysis::aperture::image_quality;
 use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::transient::capture::{Acquisition, SimOptions, simulate};
@@ -27,11 +28,10 @@ use nlos_core::{
 };
 use serde::Serialize;
 
-use crate::cli::DemoArgs;
-use crate::cmd_capture::{letters_scene, memory_limit, mip, peak, progress_bar};
+use crate::args::DemoArgs;
+use crate::commands::transient::{letters_scene, memory_limit, mip, peak, progress_bar};
 use crate::engine::{self, Field, Planned, Spec, npy_error};
 use crate::figures::{MapStyle, plane_map};
-use crate::npy;
 use crate::report::{PlanSummary, RunReport, finite, human_bytes, write_json};
 use crate::scene::{CspBeam, rel_l2_where};
 use crate::term;

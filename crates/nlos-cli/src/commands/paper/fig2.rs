@@ -1,35 +1,21 @@
-//! `nlos paper FIGURE --out DIR`: regenerates the paper's figures as PNGs plus the JSON of the
-//! numbers behind them. Each figure's numerics come from `nlos-core`; this module picks the
-//! paper's parameters, runs them, checks them against the space-domain propagators and writes
-//! the results.
+//! Fig. 2: the WDF of a field and its propagation by the RSD (Eq. 8) and Fresnel (shear)
+//! operators, checked against the space-domain propagators (paper section 2).
 
-use std::fs;
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use ndarray::{Array1, ArrayView2};
+use nlos_cli::io::npy;
 use nlos_core::wigner::ops::{fresnel_shear_report, rsd_propagate_wdf};
 use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, wdf};
 use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind};
 use serde::Serialize;
 
-use crate::cli::{PaperArgs, PaperFigure};
-use crate::cmd_analysis::{PAPER_SPACING_M, PAPER_WAVELENGTH_M};
+use crate::commands::wall::{PAPER_SPACING_M, PAPER_WAVELENGTH_M};
 use crate::figures::{self, MapStyle};
-use crate::npy;
 use crate::report::{finite, rel_l2, write_json};
 use crate::term;
-
-/// Runs `nlos paper`.
-pub fn run(args: &PaperArgs) -> Result<()> {
-    fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
-    match args.figure {
-        PaperFigure::Fig2 => fig2(&args.out, args.quiet),
-        other => crate::paper_nlos::run(other, &args.out, args.quiet),
-    }
-}
 
 /// The parameters of Fig. 2 (the paper gives none for this illustration; these are the NLOS
 /// scale of its other figures): a Gaussian spot of `s = λ/2` (wide angular spectrum, so the
@@ -180,7 +166,7 @@ fn spatial_intensity(kind: KernelKind, f: &Array1<Complex64>, grid: &Grid1) -> R
 
 /// Paper Fig. 2: the input WDF; the RSD kernel's WDF and the RSD-propagated WDF (Eq. 8); the
 /// Fresnel-propagated (sheared, Eq. 9) WDF; the intensity projections of both (Eq. 10).
-fn fig2(dir: &Path, quiet: bool) -> Result<()> {
+pub(super) fn fig2(dir: &Path, quiet: bool) -> Result<()> {
     let p = FIG2;
     let start = Instant::now();
     let grid = Grid1::centered(p.samples, p.spacing_m)?;

@@ -28,7 +28,7 @@
 //!
 //! ## NPY + JSON sidecar
 //! `capture.npy`: float32, float64 or (u)int8/16/32 (any byte order, C or Fortran order; read
-//! with the crate's one NPY parser, see [`crate::npy`]) of shape `(ny, nx, nt)` in the layout
+//! with the crate's one NPY parser, see [`crate::io::npy`]) of shape `(ny, nx, nt)` in the layout
 //! above. Its sidecar is the same path with extension `.json`:
 //! ```json
 //! {
@@ -58,8 +58,8 @@ use nlos_core::transient::capture::{Acquisition, C_M_PER_S, Transient};
 use nlos_core::{Grid1, Grid2, NlosError};
 use serde::{Deserialize, Serialize};
 
-use crate::mat::{self, MatError, MatFile};
-use crate::npy;
+use crate::io::mat::{self, MatError, MatFile};
+use crate::io::npy;
 
 /// LCT's default bin width (s): `bin_resolution = 4e-12` in the LCT reference code.
 pub const LCT_DEFAULT_BIN_S: f64 = 4e-12;
@@ -599,7 +599,7 @@ pub fn read_capture_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta,
 
 #[cfg(feature = "hdf5")]
 fn read_hdf5(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
-    crate::hdf5_io::read_hdf5_capture(path, opts)
+    crate::io::hdf5::read_hdf5_capture(path, opts)
 }
 
 #[cfg(not(feature = "hdf5"))]
@@ -611,7 +611,7 @@ fn read_hdf5(path: &Path, _opts: &ReadOptions) -> Result<CaptureFile, CaptureErr
 
 #[cfg(feature = "hdf5")]
 fn read_hdf5_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta, CaptureError> {
-    crate::hdf5_io::read_hdf5_meta(path, opts)
+    crate::io::hdf5::read_hdf5_meta(path, opts)
 }
 
 #[cfg(not(feature = "hdf5"))]
@@ -1388,7 +1388,7 @@ pub fn npy_capture_bytes(capture: &CaptureFile) -> (Vec<u8>, String) {
 }
 
 /// Writes `capture` in `format`: [`CaptureFormat::NpyJson`] (see [`write_npy_capture`]) or
-/// [`CaptureFormat::TalHdf5`] (`hdf5_io::write_tal`, feature `hdf5`; without it a
+/// [`CaptureFormat::TalHdf5`] (`io::hdf5::write_tal`, feature `hdf5`; without it a
 /// [`CaptureError::NoHdf5`] saying how to enable it). Both write atomically. LCT MAT and
 /// Zaragoza HDF5 are read-only formats here: an `NlosError::Unsupported` error.
 pub fn write_capture(
@@ -1399,7 +1399,7 @@ pub fn write_capture(
     match format {
         CaptureFormat::NpyJson => write_npy_capture(path, capture),
         #[cfg(feature = "hdf5")]
-        CaptureFormat::TalHdf5 => crate::hdf5_io::write_tal(path, capture),
+        CaptureFormat::TalHdf5 => crate::io::hdf5::write_tal(path, capture),
         #[cfg(not(feature = "hdf5"))]
         CaptureFormat::TalHdf5 => Err(CaptureError::NoHdf5 {
             path: path.to_path_buf(),

@@ -1,9 +1,9 @@
 //! tal / Zaragoza HDF5 captures (feature `hdf5`, needs the system libhdf5).
 //!
-//! Entry points: [`read_hdf5_capture`] (called by `capture_io::read_capture` for any file with
+//! Entry points: [`read_hdf5_capture`] (called by `capture::read_capture` for any file with
 //! the HDF5 signature; it picks the layout by its datasets), [`read_tal`], [`read_zaragoza`]
 //! and the writer [`write_tal`] (also reachable as
-//! `capture_io::write_capture(path, &capture, CaptureFormat::TalHdf5)`).
+//! `capture::write_capture(path, &capture, CaptureFormat::TalHdf5)`).
 //!
 //! ## tal layout (`H` present)
 //! Datasets as `tal.io.write_capture` (tal's `NLOSCaptureData`) writes them, in h5py order:
@@ -73,7 +73,7 @@ use ndarray::{Array3, ArrayD, s};
 use nlos_core::transient::capture::Acquisition;
 use nlos_core::{Grid1, Grid2, NlosError};
 
-use crate::capture_io::{
+use crate::io::capture::{
     self, CaptureError, CaptureFile, CaptureFormat, CaptureMeta, ReadOptions, TimeSource, TimeUnit,
     TimeValue,
 };
@@ -176,7 +176,7 @@ impl Ctx<'_> {
 /// What to say about an HDF5 file whose content is not a capture we read.
 const OTHER_HDF5_HINT: &str = "HDF5 readers are implemented for tal captures (dataset 'H', \
      'H_format', …) and Zaragoza captures ('data', 'cameraGridPositions', …) only; reading other \
-     HDF5 layouts is not implemented: convert to NPY + JSON sidecar (see the capture_io docs)";
+     HDF5 layouts is not implemented: convert to NPY + JSON sidecar (see the io::capture docs)";
 
 /// Reads a tal or Zaragoza capture, chosen by the datasets present (`H`: tal, `data`:
 /// Zaragoza); see the module docs for the layouts, orientation and notes.
@@ -201,7 +201,7 @@ pub fn read_hdf5_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile,
     }
 }
 
-/// The metadata of a tal or Zaragoza capture (see `capture_io::read_capture_meta`): the
+/// The metadata of a tal or Zaragoza capture (see `capture::read_capture_meta`): the
 /// dataspaces, the scalar datasets and the grid positions, not the counts; the counts' declared
 /// size is not checked against the memory limit (what is read is).
 pub fn read_hdf5_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta, CaptureError> {
@@ -517,7 +517,7 @@ fn capture_read_bytes(n: [usize; 3], grid_values: u64) -> u64 {
 
 /// Refuses to sum a `data` set (colours and bounces) whose declared values, as f32, exceed both
 /// the memory limit and what the file could hold even compressed
-/// ([`crate::mat::MAX_INFLATE_RATIO`] times its length): the reading time grows with the
+/// ([`crate::io::mat::MAX_INFLATE_RATIO`] times its length): the reading time grows with the
 /// declared size, and such a set is unallocated (fill values) or corrupt. The counts themselves
 /// are checked by [`check_capture_memory`].
 fn check_summed_source(
@@ -527,7 +527,7 @@ fn check_summed_source(
 ) -> Result<(), CaptureError> {
     let declared = declared_count(ds).map_or(u64::MAX, |c| c.saturating_mul(4));
     let file_len = fs::metadata(ctx.path).map(|m| m.len()).unwrap_or(0);
-    let could_hold = file_len.saturating_mul(crate::mat::MAX_INFLATE_RATIO as u64);
+    let could_hold = file_len.saturating_mul(crate::io::mat::MAX_INFLATE_RATIO as u64);
     if declared > opts.max_bytes.max(could_hold) {
         return Err(ctx.invalid(format!(
             "dataset 'data' of shape {:?} declares {declared} bytes of values to sum ({}), above \
@@ -885,7 +885,7 @@ fn read_time_axis(
 }
 
 fn resolve_file_bin(bin_m: f64, opts: &ReadOptions, notes: &mut Vec<String>) -> (f64, TimeSource) {
-    capture_io::resolve_bin(
+    capture::resolve_bin(
         Some(TimeValue {
             value: bin_m,
             unit: TimeUnit::Metres,
@@ -944,7 +944,7 @@ fn tal_from_file(
         add_block(&mut data, &targets, b0, b1 - b0, &block.view(), true)
             .map_err(|e| ctx.invalid(format!("'H' bins {b0}..{b1}: {e}")))?;
     }
-    capture_io::check_finite(path, &data)?;
+    capture::check_finite(path, &data)?;
     if let Some(sh) = &p.shifts {
         apply_shifts(&mut data, sh);
     }
@@ -1267,7 +1267,7 @@ fn zaragoza_from_file(
             }
         }
     }
-    capture_io::check_finite(path, &data)?;
+    capture::check_finite(path, &data)?;
     apply_shifts(&mut data, &p.shifts);
     Ok(CaptureFile {
         data,
@@ -1538,7 +1538,7 @@ pub fn write_tal(path: &Path, capture: &CaptureFile) -> Result<(), CaptureError>
             range: "finite",
         }));
     }
-    capture_io::check_finite(path, &capture.data)?;
+    capture::check_finite(path, &capture.data)?;
 
     let io_err = |op: &'static str| {
         move |source: std::io::Error| CaptureError::Io {
@@ -1557,14 +1557,14 @@ pub fn write_tal(path: &Path, capture: &CaptureFile) -> Result<(), CaptureError>
     }
     // A registered temporary (removed on interrupt), staged like every other output.
     let (tmp, file) =
-        crate::atomic::create_temp(path).map_err(io_err("cannot create a temporary file"))?;
+        crate::io::atomic::create_temp(path).map_err(io_err("cannot create a temporary file"))?;
     drop(file);
     let result = write_tal_file(&tmp, capture, ctx).and_then(|()| {
-        crate::atomic::finish_temp(&tmp, path)
+        crate::io::atomic::finish_temp(&tmp, path)
             .map_err(io_err("cannot move the written HDF5 file into place"))
     });
     if result.is_err() {
-        crate::atomic::discard_temp(&tmp);
+        crate::io::atomic::discard_temp(&tmp);
     }
     result
 }

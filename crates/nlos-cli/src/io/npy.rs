@@ -1,7 +1,7 @@
 //! Reading and writing NumPy `.npy` files.
 //!
 //! One header parser, [`parse_header`], serves every NPY read in this crate: the complex reader
-//! [`read_complex`] / [`parse_complex`] and the capture reader (`capture_io`, f32 output), both
+//! [`read_complex`] / [`parse_complex`] and the capture reader (`io::capture`, f32 output), both
 //! through the typed decoder [`decode_array`]. It accepts format versions 1.0, 2.0 and 3.0 and
 //! parses the header as the Python dict literal NumPy writes, with a small recursive-descent
 //! parser rather than by pattern matching: single- or double-quoted keys and strings, keys in
@@ -393,7 +393,7 @@ pub struct NpyHeader {
 /// in standard C layout).
 pub fn read_complex(path: &Path) -> Result<(ArrayD<Complex64>, NpyDtype), NpyError> {
     // A FIFO or device would block or never end: refuse it before opening.
-    crate::capture_io::regular_file_len(path).map_err(|source| NpyError::Io {
+    crate::io::capture::regular_file_len(path).map_err(|source| NpyError::Io {
         path: path.to_path_buf(),
         op: "cannot read",
         source,
@@ -579,11 +579,11 @@ pub fn to_bytes_f32(a: &ArrayViewD<'_, f32>) -> Vec<u8> {
     out
 }
 
-/// Replaces the file at `path` with `bytes` atomically: [`crate::atomic::write_atomic`] (a
+/// Replaces the file at `path` with `bytes` atomically: [`crate::io::atomic::write_atomic`] (a
 /// temporary file beside it, fsynced and renamed; character devices and FIFOs written in place;
-/// staged until the commit when a [`crate::atomic::Transaction`] is open).
+/// staged until the commit when a [`crate::io::atomic::Transaction`] is open).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    crate::atomic::write_atomic(path, bytes)
+    crate::io::atomic::write_atomic(path, bytes)
 }
 
 // ---------------------------------------------------------------------------------------------

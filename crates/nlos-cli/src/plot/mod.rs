@@ -674,7 +674,7 @@ pub fn to_png_bytes(figure: &Figure<'_>) -> Result<Vec<u8>, RenderError> {
 pub fn render_png(figure: &Figure<'_>, path: impl AsRef<Path>) -> Result<(), RenderError> {
     let path = path.as_ref();
     let bytes = to_png_bytes(figure)?;
-    crate::npy::write_atomic(path, &bytes).map_err(|source| RenderError::Io {
+    crate::io::npy::write_atomic(path, &bytes).map_err(|source| RenderError::Io {
         path: path.into(),
         source,
     })

@@ -1,13 +1,14 @@
 //! `nlos propagate`: NPY in, propagated field out, optional JSON report.
 
-use anyhow::{Context, Result, bail};
-use nlos_core::{Direction, KernelKind, PropagationMethod, PropagationOptions};
-use serde::Serialize;
 use std::path::Path;
 
-use crate::cli::PropagateArgs;
+use anyhow::{Context, Result, bail};
+use nlos_cli::io::npy;
+use nlos_core::{Direction, KernelKind, PropagationMethod, PropagationOptions};
+use serde::Serialize;
+
+use crate::args::PropagateArgs;
 use crate::engine::{self, Field, Planned, Spec, npy_error};
-use crate::npy;
 use crate::report::{RunReport, check_output, ensure_finite_c64, write_json};
 use crate::term;
 
@@ -63,7 +64,7 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
     let spec = spec(args);
     // Parameters first: a bad flag should not wait for a large file to load.
     spec.validate()?;
-    nlos_cli::atomic::note_input("the input", &args.input);
+    nlos_cli::io::atomic::note_input("the input", &args.input);
     if args.output == Path::new("-") {
         bail!("--output -: the propagated field needs a file path (or /dev/stdout)");
     }

@@ -7,16 +7,16 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use ndarray::{Array1, ArrayView1, Ix1, Ix2};
+use nlos_cli::io::npy::{self, NpyDtype};
 use nlos_core::math::finite::{check_finite1, check_finite2};
 use nlos_core::wigner::ops::{fresnel_shear_report, rsd_propagate_wdf};
 use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, analytic_signal, wdf};
 use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind, NlosError};
 use serde::Serialize;
 
-use crate::cli::{WdfArgs, WdfPropagateArg};
+use crate::args::{WdfArgs, WdfPropagateArg};
 use crate::engine::{npy_error, reference_1d, shape_repr};
 use crate::figures::{self, MapStyle};
-use crate::npy::{self, NpyDtype};
 use crate::report::{check_output, ensure_finite_f64, finite, rel_l2, write_json};
 use crate::term;
 
@@ -92,7 +92,7 @@ struct Line {
 
 /// Runs `nlos wdf`. Nothing is written unless the WDF was computed.
 pub fn run(args: &WdfArgs) -> Result<()> {
-    nlos_cli::atomic::note_input("the input", &args.input);
+    nlos_cli::io::atomic::note_input("the input", &args.input);
     // Parameters first: a bad flag should not wait for a large file to load.
     Grid1::centered(1, args.dx).context("invalid --dx")?;
     if let Some(dy) = args.dy {

@@ -8,7 +8,7 @@
 //! Orientation: array row 0 is the first EXR scan line, which viewers show at the TOP; x is the
 //! last array axis. An array of shape `(ny, nx)` becomes an image `nx` pixels wide and `ny` high.
 //!
-//! Files are replaced atomically through [`crate::npy::write_atomic`] (temp file in the same
+//! Files are replaced atomically through [`crate::io::npy::write_atomic`] (temp file in the same
 //! directory, then rename): a failed write leaves an existing target untouched. The whole file is
 //! encoded in memory first, so writing needs about three times the raw sample bytes
 //! (`4 · width · height · layers`); that raw size is capped at [`MAX_EXR_SAMPLE_BYTES`].
@@ -273,7 +273,7 @@ fn encode_atomic<'img, L: WritableLayers<'img>>(
             path: path.into(),
             source,
         })?;
-    crate::npy::write_atomic(path, bytes.get_ref()).map_err(|source| ExrError::Io {
+    crate::io::npy::write_atomic(path, bytes.get_ref()).map_err(|source| ExrError::Io {
         path: path.into(),
         source,
     })

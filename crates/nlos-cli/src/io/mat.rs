@@ -240,7 +240,7 @@ pub fn read_mat_limited(path: &Path, max_bytes: u64) -> Result<MatFile, MatError
     };
     // Not a FIFO or device (reading one would block or never end), and the file's bytes
     // themselves count against the limit.
-    let len = crate::capture_io::regular_file_len(path).map_err(io)?;
+    let len = crate::io::capture::regular_file_len(path).map_err(io)?;
     if len > max_bytes {
         return Err(MatError::TooLarge {
             name: name.clone(),
@@ -849,7 +849,7 @@ pub fn read_mat_headers(path: &Path) -> Result<MatHeaders, MatError> {
         name: name.clone(),
         source,
     };
-    let len = crate::capture_io::regular_file_len(path).map_err(io)?;
+    let len = crate::io::capture::regular_file_len(path).map_err(io)?;
     let f = fs::File::open(path).map_err(io)?;
     scan_headers(std::io::BufReader::new(f), len, &name)
 }

@@ -1,0 +1,1143 @@
+//! Every command-line definition of `nlos` (clap derive): parsing only; each command lives in its
+//! own module of [`crate::commands`].
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use nlos_cli::io::capture::TimeValue;
+use nlos_core::transient::phasor::DEFAULT_SPECTRUM_THRESHOLD;
+use nlos_core::{KernelKind, Precision, PropagationMethod, Sampling};
+
+use crate::commands::wall::{PAPER_HALF_SIDE_M, PAPER_SPACING_M, PAPER_WAVELENGTH_M};
+
+/// Phasor-field NLOS imaging toolkit.
+#[derive(Debug, Parser)]
+#[command(name = "nlos", version, about, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Propagate a 1D or 2D complex field (NPY) between parallel planes a distance z apart.
+    Propagate(PropagateArgs),
+    /// The main job on built-in scenes: simulate the "NLOS" letters behind a corner, reconstruct
+    /// them by phasor fields and compare with the truth; then propagate a complex-source-point
+    /// beam and compare with its closed form.
+    Demo(DemoArgs),
+    /// Wigner distribution function (float64 NPY, shape (n_x, n_nu)) of a 1D signal, or of one
+    /// row or column of a 2D field.
+    Wdf(WdfArgs),
+    /// Regenerate one of the paper's figures (PNGs, NPY data and a JSON of the numbers).
+    Paper(PaperArgs),
+    /// Point-spread function and lateral resolution of a relay wall (paper Eq. 16).
+    Psf(PsfArgs),
+    /// Fresnel focusing error against the RSD PSF, confocal and non-confocal (paper Eq. 20).
+    FresnelError(FresnelErrorArgs),
+    /// Spatial-sampling criterion: k_max(Z) and the recommended wall spacing (paper Eq. 21).
+    Sampling(SamplingArgs),
+    /// Aperture coding: reconstruct the letters target through relay-wall apertures.
+    Aperture(ApertureArgs),
+    /// Simulate a time-resolved capture of a built-in or point scene.
+    Simulate(SimulateArgs),
+    /// Phasor-field reconstruction of a capture (MAT, NPY + JSON, HDF5) into a volume.
+    Reconstruct(ReconstructArgs),
+    /// Describe a capture file: shape, units, grid, acquisition, memory needs.
+    Info(InfoArgs),
+}
+
+/// Positive integer sizes (sample counts).
+fn count() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(1..)
+}
+
+/// `nlos propagate`.
+#[derive(Debug, Args)]
+pub struct PropagateArgs {
+    /// Input field: NPY of rank 1 (n,) or 2 (ny, nx), x along the last axis; complex64,
+    /// complex128, float32 or float64 (real arrays are real fields).
+    #[arg(value_name = "INPUT.npy")]
+    pub input: PathBuf,
+
+    /// Output field, written atomically as complex128 NPY of the output shape.
+    #[arg(short, long, value_name = "OUTPUT.npy")]
+    pub output: PathBuf,
+
+    /// Sample spacing along x (m).
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub dx: f64,
+
+    /// Sample spacing along y (m), 2D input only [default: the value of --dx].
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub dy: Option<f64>,
+
+    /// Wavelength (m).
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub wavelength: f64,
+
+    /// Distance between the input and output planes (m).
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub z: f64,
+
+    /// Propagation kernel [default: rsd, or fresnel with --method fresnel-tf].
+    #[arg(long, value_enum)]
+    pub kernel: Option<KernelArg>,
+
+    /// How to compute the propagation.
+    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
+    pub method: MethodArg,
+
+    /// Kernel sampling of the direct and FFT methods (auto: cell integrals when z < 3 spacings).
+    #[arg(long, value_enum, default_value_t = SamplingArg::Auto)]
+    pub sampling: SamplingArg,
+
+    /// Propagate backward (conjugate kernel: focusing, reconstruction).
+    #[arg(long)]
+    pub backward: bool,
+
+    /// Working precision (the output is written as complex128 either way).
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
+    pub precision: PrecisionArg,
+
+    /// Output window size along every axis [default: the input's].
+    #[arg(long, value_name = "N", value_parser = count())]
+    pub out_n: Option<usize>,
+
+    /// Output window size along y (2D only; overrides --out-n for y).
+    #[arg(long, value_name = "N", value_parser = count())]
+    pub out_ny: Option<usize>,
+
+    /// Output window size along x (overrides --out-n for x).
+    #[arg(long, value_name = "N", value_parser = count())]
+    pub out_nx: Option<usize>,
+
+    /// Centre of the output window along x (m); the input grid is centred at 0.
+    #[arg(
+        long,
+        value_name = "X",
+        default_value_t = 0.0,
+        allow_hyphen_values = true
+    )]
+    pub out_center: f64,
+
+    /// Centre of the output window along y (m), 2D only [default: 0].
+    #[arg(long, value_name = "Y", allow_hyphen_values = true)]
+    pub out_center_y: Option<f64>,
+
+    /// Treat kernel under-sampling as an error (nothing is written).
+    #[arg(long)]
+    pub strict: bool,
+
+    /// Write a JSON report of the run to PATH (atomically; `-` for stdout).
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// Print no warnings or summary (errors are still printed).
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `nlos wdf`.
+#[derive(Debug, Args)]
+pub struct WdfArgs {
+    /// Input signal: NPY of rank 1 (n,), or rank 2 (ny, nx) with --row or --col; complex64,
+    /// complex128, float32 or float64 (real arrays are real signals).
+    #[arg(value_name = "INPUT.npy")]
+    pub input: PathBuf,
+
+    /// Output WDF, written atomically as float64 NPY of shape (n_x, n_nu): row i at
+    /// x_i = x0 + i·dx (m), column q at ν_q = nu0 + q·dnu (cycles/m), ν ascending.
+    #[arg(short, long, value_name = "OUTPUT.npy")]
+    pub output: PathBuf,
+
+    /// Sample spacing along x (m).
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub dx: f64,
+
+    /// Sample spacing along y (m), with --col only [default: the value of --dx].
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub dy: Option<f64>,
+
+    /// 2D input: the WDF of row I (the line y = y_I, along x, spacing --dx).
+    #[arg(long, value_name = "I", conflicts_with = "col")]
+    pub row: Option<usize>,
+
+    /// 2D input: the WDF of column J (the line x = x_J, along y, spacing --dy).
+    #[arg(long, value_name = "J")]
+    pub col: Option<usize>,
+
+    /// Plain discrete WDF: no alias-free 2x upsampling, so ν spans only [−1/(4Δ), 1/(4Δ)).
+    #[arg(long)]
+    pub plain: bool,
+
+    /// Pseudo-WDF: Hann lag window of half-length L input samples (smooths along ν).
+    #[arg(long, value_name = "L", value_parser = count())]
+    pub lag_window: Option<usize>,
+
+    /// Convert a real input to its analytic signal first (no energy at ν < 0, no ±ν cross
+    /// terms); an error for complex input.
+    #[arg(long)]
+    pub analytic: bool,
+
+    /// Also render the written WDF as a PNG: x (m) across, ν (cycles/m) up, a perceptual
+    /// diverging colour map centred on 0 (the WDF is signed), labelled axes and a colour bar.
+    #[arg(long, value_name = "PATH")]
+    pub png: Option<PathBuf>,
+
+    /// Write the WDF of the propagated signal instead: rsd by the x-convolution with the
+    /// kernel's WDF (paper Eq. 8), fresnel by the shear x − λzν (paper Eq. 9). Output on the
+    /// input's x window; needs --z and --wavelength.
+    #[arg(long, value_enum, value_name = "KERNEL", requires_all = ["z", "wavelength"])]
+    pub propagate: Option<WdfPropagateArg>,
+
+    /// Propagation distance (m), with --propagate.
+    #[arg(
+        long,
+        value_name = "M",
+        allow_hyphen_values = true,
+        requires = "propagate"
+    )]
+    pub z: Option<f64>,
+
+    /// Wavelength (m), with --propagate.
+    #[arg(
+        long,
+        value_name = "M",
+        allow_hyphen_values = true,
+        requires = "propagate"
+    )]
+    pub wavelength: Option<f64>,
+
+    /// Write a JSON report of the run to PATH (atomically; `-` for stdout).
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// Print no summary (errors are still printed).
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `nlos paper`.
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// Which figure.
+    #[arg(value_enum)]
+    pub figure: PaperFigure,
+
+    /// Output directory (created if missing; files in it are replaced atomically).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// Print no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// The figures `nlos paper` regenerates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PaperFigure {
+    /// Fig. 2: RSD (Eq. 8) and Fresnel (Eq. 9) propagation in the WDF domain.
+    Fig2,
+    /// Fig. 3: PSF, lateral resolution and focused-field spectra on the 2 m wall.
+    Fig3,
+    /// Fig. 4: WDF error maps of RSD vs Fresnel, confocal and non-confocal.
+    Fig4,
+    /// Fig. 5: Fresnel focusing error.
+    Fig5,
+    /// Fig. 6: aperture coding of the letters target.
+    Fig6,
+    /// Section 4.2: the spatial-sampling criterion over depth.
+    Sampling,
+}
+
+/// `nlos wdf --propagate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum WdfPropagateArg {
+    /// Rayleigh-Sommerfeld diffraction (paper Eq. 8: x-convolution with the kernel's WDF).
+    Rsd,
+    /// Fresnel (paper Eq. 9: the shear x − λzν).
+    Fresnel,
+}
+
+/// `nlos demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output directory: the letters' capture, volume, MIP and report.json at the top, the beam
+    /// check in DIR/beam/.
+    #[arg(long, value_name = "DIR", default_value = "out/demo")]
+    pub out: PathBuf,
+
+    /// Which built-in scenes to run.
+    #[arg(long, value_enum, default_value_t = crate::commands::demo::DemoScene::All)]
+    pub scene: crate::commands::demo::DemoScene,
+
+    /// Beam part: grid size N (the scene is N x N samples).
+    #[arg(long, value_name = "N", default_value_t = 256,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=8192))]
+    pub n: usize,
+
+    /// Beam part: working precision.
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
+    pub precision: PrecisionArg,
+}
+
+/// `--kernel`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum KernelArg {
+    /// Rayleigh-Sommerfeld diffraction kernel e^{jkr}/r (the paper's).
+    Rsd,
+    /// Exact Rayleigh-Sommerfeld I kernel.
+    Rs1,
+    /// Fresnel (paraxial) kernel.
+    Fresnel,
+}
+
+impl From<KernelArg> for KernelKind {
+    fn from(k: KernelArg) -> Self {
+        match k {
+            KernelArg::Rsd => KernelKind::Rsd,
+            KernelArg::Rs1 => KernelKind::Rs1,
+            KernelArg::Fresnel => KernelKind::Fresnel,
+        }
+    }
+}
+
+/// `--method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// Direct summation in f64 (the reference; O(N_out N_in)).
+    Direct,
+    /// FFT linear convolution of the sampled kernel.
+    Fft,
+    /// Band-limited angular spectrum.
+    Asm,
+    /// Fresnel transfer function (Fresnel kernel).
+    FresnelTf,
+    /// fft, or asm where the kernel samples alias.
+    Auto,
+}
+
+impl From<MethodArg> for PropagationMethod {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Direct => PropagationMethod::Direct,
+            MethodArg::Fft => PropagationMethod::Fft,
+            MethodArg::Asm => PropagationMethod::Asm,
+            MethodArg::FresnelTf => PropagationMethod::FresnelTf,
+            MethodArg::Auto => PropagationMethod::Auto,
+        }
+    }
+}
+
+/// `--sampling`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SamplingArg {
+    /// Cell integrals in the near field, point values otherwise.
+    Auto,
+    /// Point values of the kernel.
+    Point,
+    /// Kernel integrated over each sample cell.
+    Cell,
+}
+
+impl From<SamplingArg> for Sampling {
+    fn from(s: SamplingArg) -> Self {
+        match s {
+            SamplingArg::Auto => Sampling::Auto,
+            SamplingArg::Point => Sampling::Point,
+            SamplingArg::Cell => Sampling::Cell,
+        }
+    }
+}
+
+/// `--precision`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PrecisionArg {
+    /// Double precision.
+    F64,
+    /// Single precision (FFTs and products in f32).
+    F32,
+}
+
+impl From<PrecisionArg> for Precision {
+    fn from(p: PrecisionArg) -> Self {
+        match p {
+            PrecisionArg::F64 => Precision::F64,
+            PrecisionArg::F32 => Precision::F32,
+        }
+    }
+}
+
+// ---- The relay-wall analysis commands: psf, fresnel-error, sampling, aperture.
+
+/// The relay wall and the wavelength.
+#[derive(Debug, Args)]
+pub struct WallArgs {
+    /// Half side N of the square relay wall (m): the wall is sampled on [-N, N]^2 (paper Eq. 15;
+    /// N = 1 is the paper's 2 m x 2 m wall).
+    #[arg(
+        long,
+        default_value_t = PAPER_HALF_SIDE_M,
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
+    pub half_side: f64,
+
+    /// Wall sample spacing Δ (m).
+    #[arg(
+        long,
+        default_value_t = PAPER_SPACING_M,
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
+    pub spacing: f64,
+
+    /// Phasor-field wavelength λ (m); at least 2·spacing (paper Eq. 14).
+    #[arg(
+        long,
+        default_value_t = PAPER_WAVELENGTH_M,
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
+    pub wavelength: f64,
+}
+
+/// Aperture kinds of `--aperture`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ApertureArg {
+    /// The whole square wall (paper Eq. 15, Fig. 6 Type 1).
+    Square,
+    /// The disc of radius N inscribed in the wall (Fig. 6 Type 2).
+    Circle,
+    /// The square with its x > 0 half blocked (section 4.1).
+    Half,
+    /// Random binary pattern discarding a fraction --discard of the samples (Fig. 6 Type 3).
+    Random,
+}
+
+/// One aperture on the wall.
+#[derive(Debug, Args)]
+pub struct ApertureSelect {
+    /// Scanned pattern T(x, y) on the wall.
+    #[arg(long, value_enum, default_value_t = ApertureArg::Square)]
+    pub aperture: ApertureArg,
+
+    /// Discard fraction p of --aperture random, in [0, 1).
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub discard: f64,
+
+    /// Seed of --aperture random.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+
+    /// Aperture from a PNG mask of the wall's size (width = height = samples per side), drawn as
+    /// seen in the figures (top row = largest y): T = 1 where the luminance (0..1) is at least
+    /// --threshold. Replaces --aperture.
+    #[arg(long, value_name = "FILE.png")]
+    pub mask: Option<PathBuf>,
+
+    /// Luminance threshold of --mask, in [0, 1].
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub threshold: f64,
+}
+
+/// Illuminations of `--illumination`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum IlluminationArg {
+    /// Confocal scanning, u = T ⊛ h_z (paper Eq. 18).
+    Confocal,
+    /// One illumination point --source on the wall, u = h_z(x − x_i, y − y_i) (paper Eq. 18).
+    NonConfocal,
+    /// u = 1: the one-way model (paper footnote b).
+    Uniform,
+}
+
+/// `nlos psf`.
+#[derive(Debug, Args)]
+pub struct PsfArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub wall: WallArgs,
+
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub aperture: ApertureSelect,
+
+    /// Point target x,y,z (m); z > 0 is its depth. Required unless --map.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        required_unless_present = "map"
+    )]
+    pub target: Option<String>,
+
+    /// Output window of N x N samples at the wall spacing, centred on the target (default: the
+    /// wall's grid, at the target's depth).
+    #[arg(long, value_name = "N")]
+    pub window_n: Option<usize>,
+
+    /// Resolution map instead of one PSF: FWHM over --xs x --ys x --depths (PSF over the wall's
+    /// grid for each).
+    #[arg(long, requires_all = ["xs", "ys", "depths"], conflicts_with_all = ["target", "window_n"])]
+    pub map: bool,
+
+    /// Target x positions of --map (m), comma-separated.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    pub xs: Option<String>,
+
+    /// Target y positions of --map (m), comma-separated.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    pub ys: Option<String>,
+
+    /// Depths of --map (m), comma-separated, each > 0.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    pub depths: Option<String>,
+
+    /// JSON report (every scalar, units in the key names); `-` for stdout.
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// PSF figure (log scale); with --map, FWHM_x / Fraunhofer against x_t per depth.
+    #[arg(long, value_name = "PATH")]
+    pub png: Option<PathBuf>,
+
+    /// Figure of the focused field's 2D power spectrum (log), |ν| <= 1.25/λ.
+    #[arg(long, value_name = "PATH")]
+    pub spectrum_png: Option<PathBuf>,
+
+    /// EXR float32: layers `psf` (|field|^2), `field_re`, `field_im`; with --map, `fwhm_x z=..`
+    /// and `fwhm_y z=..` over (ys, xs) per depth (m).
+    #[arg(long, value_name = "PATH")]
+    pub exr: Option<PathBuf>,
+
+    /// Print no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `nlos fresnel-error`.
+#[derive(Debug, Args)]
+pub struct FresnelErrorArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub wall: WallArgs,
+
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub aperture: ApertureSelect,
+
+    /// Point target x,y,z (m), z > 0.
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub target: String,
+
+    /// Focus depth z of the Fresnel reconstruction (m); default: the target's depth.
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub focus_depth: Option<f64>,
+
+    /// The illumination whose |E| is drawn (--png, --exr); the JSON holds both.
+    #[arg(long, value_enum, default_value_t = IlluminationArg::Confocal)]
+    pub illumination: IlluminationArg,
+
+    /// Non-confocal illumination point x,y on the wall (m).
+    #[arg(
+        long,
+        value_name = "X,Y",
+        default_value = "0,0",
+        allow_hyphen_values = true
+    )]
+    pub source: String,
+
+    /// Output window of N x N samples at the wall spacing, centred on the target (default: the
+    /// wall's grid).
+    #[arg(long, value_name = "N")]
+    pub window_n: Option<usize>,
+
+    /// JSON report; `-` for stdout.
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// |E| map of --illumination (linear).
+    #[arg(long, value_name = "PATH")]
+    pub png: Option<PathBuf>,
+
+    /// EXR float32: layers `abs_E` and `abs_rsd` (the RSD reference |u|·sqrt(PSF)) of
+    /// --illumination.
+    #[arg(long, value_name = "PATH")]
+    pub exr: Option<PathBuf>,
+
+    /// Print no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `nlos sampling`.
+#[derive(Debug, Args)]
+pub struct SamplingArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub wall: WallArgs,
+
+    /// Target depths Z (m), comma-separated, each > 0.
+    #[arg(
+        long,
+        value_name = "LIST",
+        default_value = "0.5,1,1.5,2",
+        allow_hyphen_values = true
+    )]
+    pub depths: String,
+
+    /// ε: fraction of the captured field's spectral energy allowed beyond ν_max (paper Eq. 21),
+    /// in (0, 1).
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
+    pub epsilon: f64,
+
+    /// Illumination u of paper Eq. 21.
+    #[arg(long, value_enum, default_value_t = IlluminationArg::Confocal)]
+    pub illumination: IlluminationArg,
+
+    /// Non-confocal illumination point x,y on the wall (m).
+    #[arg(
+        long,
+        value_name = "X,Y",
+        default_value = "0,0",
+        allow_hyphen_values = true
+    )]
+    pub source: String,
+
+    /// Width of the built-in "NLOS" letters target (m); default 0.6 x the wall side.
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub letters_width: Option<f64>,
+
+    /// JSON report; `-` for stdout.
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// Line plot of the recommended spacing 1/(2 ν_max) against Z, with λ/2.
+    #[arg(long, value_name = "PATH")]
+    pub png: Option<PathBuf>,
+
+    /// Print no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `nlos aperture`.
+#[derive(Debug, Args)]
+pub struct ApertureArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub wall: WallArgs,
+
+    /// Apertures to compare, comma-separated: square (Type 1), half (Type 1 half-blocked),
+    /// circle (Type 2), random-P (Type 3, discarding a fraction P in [0, 1)), mask (--mask).
+    #[arg(
+        long,
+        value_name = "LIST",
+        default_value = "square,half,circle,random-0.5,random-0.8,random-0.9"
+    )]
+    pub types: String,
+
+    /// Seed of the random apertures.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+
+    /// Mask PNG of the `mask` type (the wall's size, top row = largest y).
+    #[arg(long, value_name = "FILE.png")]
+    pub mask: Option<PathBuf>,
+
+    /// Luminance threshold of --mask, in [0, 1].
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub threshold: f64,
+
+    /// Depth of the letters target (m), > 0.
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
+    pub depth: f64,
+
+    /// Illumination u of the target.
+    #[arg(long, value_enum, default_value_t = IlluminationArg::Confocal)]
+    pub illumination: IlluminationArg,
+
+    /// Non-confocal illumination point x,y on the wall (m).
+    #[arg(
+        long,
+        value_name = "X,Y",
+        default_value = "0,0",
+        allow_hyphen_values = true
+    )]
+    pub source: String,
+
+    /// Width of the built-in "NLOS" letters target (m); default 0.6 x the wall side.
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub letters_width: Option<f64>,
+
+    /// Directory for the PNGs: `target.png`, and per aperture `aperture_<name>_T.png`,
+    /// `aperture_<name>_input.png` (Re p_o) and `aperture_<name>_result.png` (|p_r|).
+    #[arg(long, value_name = "DIR")]
+    pub png_dir: Option<PathBuf>,
+
+    /// EXR float32 with one layer `|p_r| <name>` per aperture, on the wall grid (row 0 = largest y).
+    #[arg(long, value_name = "PATH")]
+    pub exr: Option<PathBuf>,
+
+    /// JSON report; `-` for stdout.
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// Print no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+// ---- The capture commands: simulate, reconstruct, info.
+
+/// Unit of a time flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UnitArg {
+    /// Metres of optical path.
+    M,
+    /// Seconds (converted with c = 299 792 458 m/s).
+    S,
+}
+
+impl UnitArg {
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            UnitArg::M => "m",
+            UnitArg::S => "s",
+        }
+    }
+
+    pub(crate) fn metres(self, v: f64) -> f64 {
+        TimeValue {
+            value: v,
+            unit: self.into(),
+        }
+        .metres()
+    }
+}
+
+/// `nlos simulate --scene`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SceneArg {
+    /// The built-in planar "NLOS" letters target (albedo 1 on the strokes) at `--depth`.
+    Letters,
+    /// The point scatterers of `--points`.
+    Points,
+}
+
+/// `nlos simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Output capture: float32 NPY of shape (ny, nx, nt) plus its JSON sidecar (same path,
+    /// extension .json) holding the geometry, both written atomically; or, for a .h5 / .hdf5
+    /// path, a tal HDF5 file (needs the hdf5 feature).
+    #[arg(short, long, value_name = "CAPTURE.npy")]
+    pub output: PathBuf,
+
+    /// Hidden scene [default: letters, or points when --points is given].
+    #[arg(long, value_enum)]
+    pub scene: Option<SceneArg>,
+
+    /// Point scatterers `x,y,z[,albedo];…` (m; z > 0 in front of the wall; albedo ≥ 0,
+    /// default 1).
+    #[arg(long, value_name = "X,Y,Z[,A];...", allow_hyphen_values = true)]
+    pub points: Option<String>,
+
+    /// Depth of the letters plane (m, > 0).
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.5,
+        allow_hyphen_values = true
+    )]
+    pub depth: f64,
+
+    /// Text of the letters target (letters from N, L, O, S).
+    #[arg(long, default_value = "NLOS")]
+    pub text: String,
+
+    /// Width of the letters box (m), centred on the axis.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.6,
+        allow_hyphen_values = true
+    )]
+    pub letters_width: f64,
+
+    /// Height of the letters box (m).
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.26,
+        allow_hyphen_values = true
+    )]
+    pub letters_height: f64,
+
+    /// Non-confocal acquisition with one laser spot at `x,y,z` (m, wall frame, z = 0 on the
+    /// wall) [default: confocal].
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub laser: Option<String>,
+
+    /// Side of the scanned square on the wall (m), from the first to the last sample (the
+    /// spacing is size/(points − 1)), centred on 0.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 1.0,
+        allow_hyphen_values = true
+    )]
+    pub wall_size: f64,
+
+    /// Wall points per side (the scan is points × points).
+    #[arg(long, value_name = "N", default_value_t = 64, value_parser = count())]
+    pub wall_points: usize,
+
+    /// Number of time bins.
+    #[arg(long, value_name = "N", default_value_t = 1024, value_parser = count())]
+    pub bins: usize,
+
+    /// Time-bin width, in --unit.
+    #[arg(
+        long,
+        value_name = "V",
+        default_value_t = 0.005,
+        allow_hyphen_values = true
+    )]
+    pub bin_width: f64,
+
+    /// Centre of the first bin, in --unit.
+    #[arg(
+        long,
+        value_name = "V",
+        default_value_t = 0.0,
+        allow_hyphen_values = true
+    )]
+    pub t0: f64,
+
+    /// Unit of --bin-width, --t0 and --jitter: m (optical path) or s.
+    #[arg(long, value_enum, default_value_t = UnitArg::M)]
+    pub unit: UnitArg,
+
+    /// Gaussian timing jitter σ of the detector, in --unit (0: none).
+    #[arg(
+        long,
+        value_name = "V",
+        default_value_t = 0.0,
+        allow_hyphen_values = true
+    )]
+    pub jitter: f64,
+
+    /// Poisson photon noise: expected signal photons of the whole capture [default:
+    /// noiseless expected counts].
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
+    pub photons: Option<f64>,
+
+    /// Expected ambient counts per time bin and wall point (with --photons).
+    #[arg(
+        long,
+        value_name = "COUNTS",
+        default_value_t = 0.0,
+        allow_hyphen_values = true,
+        requires = "photons"
+    )]
+    pub background: f64,
+
+    /// Seed of the photon noise (the same seed gives the same capture on any thread count).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+
+    /// No radiometric falloff (1/r⁴ confocal, 1/(r_l² r_s²) non-confocal).
+    #[arg(long)]
+    pub no_falloff: bool,
+
+    /// Refuse to allocate more than this: bytes (suffixes K, M, G, KiB, MiB, GiB) or a
+    /// percentage of the RAM [default: 75%].
+    #[arg(long, value_name = "BYTES|P%")]
+    pub max_memory: Option<String>,
+
+    /// Worker threads [default: one per core].
+    #[arg(long, value_name = "N", value_parser = count())]
+    pub threads: Option<usize>,
+
+    /// Write a JSON report of the run to PATH (atomically; `-` for stdout).
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// Print no summary or progress (errors are still printed).
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `nlos reconstruct --method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ReconMethodArg {
+    /// fast for confocal captures, non-confocal for single-laser ones.
+    Auto,
+    /// Confocal: analytic transfer function at half speed, frequencies summed in the spectral
+    /// domain, one inverse FFT per depth.
+    Fast,
+    /// Confocal: the sampled round-trip kernel e^{j2kr}/r², one FFT convolution per
+    /// (frequency, depth) (the slow reference).
+    Exact,
+    /// One laser spot: per-voxel illumination phase with the one-way sensor kernel.
+    NonConfocal,
+}
+
+/// `nlos reconstruct`.
+#[derive(Debug, Args)]
+pub struct ReconstructArgs {
+    /// The capture: LCT / f-k MAT, NPY with its JSON sidecar, or HDF5 (with the hdf5 feature);
+    /// recognised by content.
+    #[arg(value_name = "FILE")]
+    pub input: PathBuf,
+
+    /// Central wavelength λ_c of the virtual phasor pulse (m, > 0; use at least 2–3 wall
+    /// spacings).
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub wavelength: f64,
+
+    /// Carrier cycles within the pulse envelope's FWHM (> 0, typically 3–6).
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 4.0,
+        allow_hyphen_values = true
+    )]
+    pub cycles: f64,
+
+    /// Depths of the volume (m): START:STOP:STEP, STOP included, e.g. 0.3:0.8:0.01.
+    #[arg(long, value_name = "START:STOP:STEP", allow_hyphen_values = true)]
+    pub depths: String,
+
+    /// Reconstruction method.
+    #[arg(long, value_enum, default_value_t = ReconMethodArg::Auto)]
+    pub method: ReconMethodArg,
+
+    /// Output intensity volume |U|²: float64 NPY of shape (nz, ny, nx), row i at y_i.
+    #[arg(short, long, value_name = "VOL.npy")]
+    pub output: PathBuf,
+
+    /// Also write the volume as EXR, one float32 layer per depth named `z=<depth>m`; layers are
+    /// flipped vertically so that viewers show +y up.
+    #[arg(long, value_name = "VOL.exr")]
+    pub exr: Option<PathBuf>,
+
+    /// Also write the maximum-intensity projection over depth as a PNG (+y up).
+    #[arg(long, value_name = "MIP.png")]
+    pub mip: Option<PathBuf>,
+
+    /// Also write the complex field U as complex128 NPY of shape (nz, ny, nx).
+    #[arg(long, value_name = "FIELD.npy")]
+    pub complex: Option<PathBuf>,
+
+    /// Write a JSON report of the run to PATH (atomically; `-` for stdout).
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// Zero the first N time bins before reconstructing (the direct bounce: 600 for LCT
+    /// captures).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub trim_bins: usize,
+
+    /// Time-bin width for files that lack one (LCT MAT: default 4 ps), in --unit.
+    #[arg(long, value_name = "V", allow_hyphen_values = true, requires = "unit")]
+    pub bin_width: Option<f64>,
+
+    /// Unit of --bin-width: s or m (optical path).
+    #[arg(long, value_enum, requires = "bin_width")]
+    pub unit: Option<UnitArg>,
+
+    /// Relative pulse-spectrum threshold for keeping a frequency bin, in (0, 1).
+    #[arg(long, value_name = "T", default_value_t = DEFAULT_SPECTRUM_THRESHOLD,
+          allow_hyphen_values = true)]
+    pub threshold: f64,
+
+    /// Worker threads [default: one per core].
+    #[arg(long, value_name = "N", value_parser = count())]
+    pub threads: Option<usize>,
+
+    /// Refuse runs whose memory estimate exceeds this: bytes (suffixes K, M, G, KiB, MiB,
+    /// GiB) or a percentage of the RAM [default: 75%].
+    #[arg(long, value_name = "BYTES|P%")]
+    pub max_memory: Option<String>,
+
+    /// Print no warnings, progress or summary (errors are still printed).
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `nlos info`.
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The capture (MAT, NPY + JSON sidecar, HDF5 with the hdf5 feature).
+    #[arg(value_name = "FILE")]
+    pub input: PathBuf,
+
+    /// Time-bin width for files that lack one, in --unit.
+    #[arg(long, value_name = "V", allow_hyphen_values = true, requires = "unit")]
+    pub bin_width: Option<f64>,
+
+    /// Unit of --bin-width: s or m (optical path).
+    #[arg(long, value_enum, requires = "bin_width")]
+    pub unit: Option<UnitArg>,
+
+    /// With --counts: ignore the first N bins when locating the peak of the summed time
+    /// response (and report the fraction of the counts in them).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub trim_bins: usize,
+
+    /// Also read the counts (bounded by --max-memory) for the total, the peak of the summed
+    /// time response and the fraction in the first --trim-bins bins; without it only the
+    /// metadata is read (headers, sidecar, scalars and grids).
+    #[arg(long)]
+    pub counts: bool,
+
+    /// Depths START:STOP:STEP (m) for the memory estimate [default: 64 depths].
+    #[arg(long, value_name = "START:STOP:STEP", allow_hyphen_values = true)]
+    pub depths: Option<String>,
+
+    /// With --depths: also plan a reconstruction with this central wavelength (m) and report
+    /// its method, kept frequencies and memory estimate.
+    #[arg(
+        long,
+        value_name = "M",
+        allow_hyphen_values = true,
+        requires = "depths"
+    )]
+    pub wavelength: Option<f64>,
+
+    /// Pulse cycles for --wavelength.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 4.0,
+        allow_hyphen_values = true
+    )]
+    pub cycles: f64,
+
+    /// Refuse to read captures needing more memory than this: bytes (suffixes K, M, G, KiB,
+    /// MiB, GiB) or a percentage of the RAM [default: 75%].
+    #[arg(long, value_name = "BYTES|P%")]
+    pub max_memory: Option<String>,
+
+    /// Write the summary as JSON to PATH instead of the text on stdout (`-` for stdout).
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Flag parsing shared by the commands (and the demo)
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn negative_values_parse_as_values() {
+        let cli = Cli::try_parse_from([
+            "nlos",
+            "propagate",
+            "in.npy",
+            "-o",
+            "out.npy",
+            "--dx",
+            "-1e-6",
+            "--wavelength",
+            "-1",
+            "--z",
+            "-2",
+            "--out-center",
+            "-3e-6",
+        ])
+        .unwrap();
+        let Command::Propagate(a) = cli.command else {
+            panic!("not propagate")
+        };
+        assert_eq!(
+            (a.dx, a.wavelength, a.z, a.out_center),
+            (-1e-6, -1.0, -2.0, -3e-6)
+        );
+        assert_eq!(a.method, MethodArg::Auto);
+        assert_eq!(a.kernel, None);
+    }
+
+    #[test]
+    fn method_names_match_the_library() {
+        for m in MethodArg::value_variants() {
+            let name = m.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(name, PropagationMethod::from(*m).name());
+        }
+        for k in KernelArg::value_variants() {
+            let name = k.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(name, KernelKind::from(*k).name());
+        }
+    }
+
+    #[test]
+    fn zero_sizes_are_usage_errors() {
+        let e = Cli::try_parse_from([
+            "nlos",
+            "propagate",
+            "in.npy",
+            "-o",
+            "o.npy",
+            "--dx",
+            "1",
+            "--wavelength",
+            "1",
+            "--z",
+            "1",
+            "--out-n",
+            "0",
+        ])
+        .unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        let e = Cli::try_parse_from(["nlos", "demo", "--n", "0"]).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        let e = Cli::try_parse_from([
+            "nlos",
+            "wdf",
+            "in.npy",
+            "-o",
+            "o.npy",
+            "--dx",
+            "1",
+            "--lag-window",
+            "0",
+        ])
+        .unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+    }
+
+    #[test]
+    fn wdf_row_and_col_conflict() {
+        let base = ["nlos", "wdf", "in.npy", "-o", "o.npy", "--dx", "-1e-6"];
+        let a = Cli::try_parse_from(base.iter().copied().chain(["--row", "3"])).unwrap();
+        let Command::Wdf(a) = a.command else {
+            panic!("not wdf")
+        };
+        assert_eq!(
+            (a.dx, a.row, a.col, a.plain, a.analytic),
+            (-1e-6, Some(3), None, false, false)
+        );
+        let e = Cli::try_parse_from(base.iter().copied().chain(["--row", "1", "--col", "2"]))
+            .unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+    }
+}

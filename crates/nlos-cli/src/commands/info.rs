@@ -1,0 +1,258 @@
+//! `nlos info`: a capture's metadata (headers only, never the counts unless `--counts`) and the
+//! reconstruction plan it would get.
+
+use anyhow::{Result, anyhow};
+use nlos_cli::io::capture::{self as capture_io, TimeSource};
+use nlos_core::transient::phasor::Pulse;
+use nlos_core::transient::reconstruct::ReconOptions;
+use serde::Serialize;
+
+use crate::args::InfoArgs;
+use crate::commands::transient::{
+    INFO_DEFAULT_DEPTHS, check_trim, check_wavelength_bins, memory_limit, note_capture_input,
+    parse_depths, plan_for, read_options,
+};
+use crate::engine::shape_repr;
+use crate::report::{PlanSummary, check_output, finite, human_bytes, write_json};
+use crate::term;
+
+/// `nlos info --json`.
+#[derive(Debug, Serialize)]
+struct InfoReport {
+    command: &'static str,
+    version: &'static str,
+    input: String,
+    #[serde(flatten)]
+    summary: capture_io::CaptureSummary,
+    /// Whether the counts were read (`--counts`); without, the count statistics are `null`.
+    counts_computed: bool,
+    /// Why the count statistics are `null`, when they are.
+    counts_note: Option<String>,
+    /// Bins ignored before locating the response peak.
+    trim_bins: usize,
+    /// Bin of the peak of the summed time response (after `trim_bins`).
+    response_peak_bin: Option<usize>,
+    response_peak_path_m: Option<f64>,
+    /// Half the peak path: the depth of the peak for a confocal capture (m).
+    response_peak_confocal_depth_m: Option<f64>,
+    /// Fraction of all counts in the first `trim_bins` bins.
+    fraction_in_trimmed_bins: Option<f64>,
+    /// With --wavelength: the plan of a reconstruction.
+    plan: Option<InfoPlan>,
+}
+
+/// The reconstruction plan part of `nlos info`.
+#[derive(Debug, Serialize)]
+struct InfoPlan {
+    #[serde(flatten)]
+    plan: PlanSummary,
+    padding: [usize; 2],
+    memory_estimate_bytes: u64,
+    warnings: Vec<String>,
+}
+
+/// What `nlos info` says about the count statistics without `--counts`.
+const COUNTS_NOT_COMPUTED: &str = "not computed: info reads only the metadata (headers, \
+     sidecar, scalars, grids); pass --counts to read the data (bounded by --max-memory) for the \
+     total counts, the peak of the summed time response and the fraction in the first \
+     --trim-bins bins";
+
+/// Count statistics of `nlos info --counts`.
+struct CountStats {
+    total: f64,
+    peak_bin: usize,
+    peak_path_m: f64,
+    fraction_trimmed: Option<f64>,
+}
+
+/// Runs `nlos info`: describes the capture from its metadata; reads the counts only with
+/// `--counts`.
+pub fn run_info(args: &InfoArgs) -> Result<()> {
+    note_capture_input(&args.input);
+    let depths = args.depths.as_deref().map(parse_depths).transpose()?;
+    let pulse = args
+        .wavelength
+        .map(|w| {
+            Pulse::new(w, args.cycles).map_err(|e| {
+                anyhow!(
+                    "invalid --wavelength {w} / --cycles {}: both must be > 0 ({e})",
+                    args.cycles
+                )
+            })
+        })
+        .transpose()?;
+    if let Some(j) = &args.json {
+        check_output("--json", j)?;
+    }
+    let (limit, _) = memory_limit(args.max_memory.as_deref())?;
+    let opts = read_options(&args.input, args.bin_width, args.unit, limit)?;
+    let meta = capture_io::read_capture_meta(&args.input, &opts)?;
+    let nt = meta.shape[2];
+    check_trim(args.trim_bins, nt)?;
+    let n_depths = match &depths {
+        Some(d) => d.values()?.len(),
+        None => INFO_DEFAULT_DEPTHS,
+    };
+    let name = args.input.display().to_string();
+    let plan = match (pulse, depths) {
+        (Some(p), Some(d)) => {
+            check_wavelength_bins(p.wavelength_m(), &meta)?;
+            // A capture that cannot be read within the limit cannot be reconstructed either
+            // (and its time axis may be too long to plan).
+            meta.check_read_memory(&args.input, limit)?;
+            let plan = plan_for(
+                &meta,
+                &p,
+                d,
+                &ReconOptions {
+                    memory_limit_bytes: u64::MAX,
+                    ..ReconOptions::default()
+                },
+            )
+            .map_err(|e| anyhow!("{name}: cannot plan a reconstruction: {e}"))?;
+            Some(InfoPlan {
+                plan: PlanSummary::new(&plan),
+                padding: [plan.padded().0, plan.padded().1],
+                memory_estimate_bytes: plan.memory_bytes().saturating_add(meta.data_bytes()),
+                warnings: plan.warnings().to_vec(),
+            })
+        }
+        _ => None,
+    };
+    let stats = if args.counts {
+        let capture = capture_io::read_capture(&args.input, &opts)?;
+        let response = capture_io::time_response(&capture.data);
+        drop(capture);
+        let total: f64 = response.iter().sum();
+        let trimmed: f64 = response[..args.trim_bins].iter().sum();
+        let peak_bin = response
+            .iter()
+            .enumerate()
+            .skip(args.trim_bins)
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map_or(args.trim_bins, |(b, _)| b);
+        Some(CountStats {
+            total,
+            peak_bin,
+            peak_path_m: meta.t0_m + peak_bin as f64 * meta.bin_m,
+            fraction_trimmed: (total > 0.0).then(|| trimmed / total).and_then(finite),
+        })
+    } else {
+        None
+    };
+    let report = InfoReport {
+        command: "info",
+        version: env!("CARGO_PKG_VERSION"),
+        input: name.clone(),
+        summary: meta.describe(n_depths, stats.as_ref().map(|c| c.total)),
+        counts_computed: stats.is_some(),
+        counts_note: stats.is_none().then(|| COUNTS_NOT_COMPUTED.to_string()),
+        trim_bins: args.trim_bins,
+        response_peak_bin: stats.as_ref().map(|c| c.peak_bin),
+        response_peak_path_m: stats.as_ref().map(|c| c.peak_path_m),
+        response_peak_confocal_depth_m: stats.as_ref().map(|c| c.peak_path_m / 2.0),
+        fraction_in_trimmed_bins: stats.as_ref().and_then(|c| c.fraction_trimmed),
+        plan,
+    };
+    if let Some(j) = &args.json {
+        return write_json(j, &report);
+    }
+    let s = &report.summary;
+    let w = &s.wall;
+    let tm = &s.time;
+    let counts_line = match &stats {
+        Some(c) => format!(
+            "  counts: total {:.6e}; summed response peaks at bin {}{} (path {:.4} m, \
+             confocal depth {:.4} m){}",
+            c.total,
+            c.peak_bin,
+            if args.trim_bins > 0 {
+                format!(" after the first {} bins", args.trim_bins)
+            } else {
+                String::new()
+            },
+            c.peak_path_m,
+            c.peak_path_m / 2.0,
+            c.fraction_trimmed
+                .filter(|_| args.trim_bins > 0)
+                .map_or_else(String::new, |f| format!(
+                    "; {:.1} % of the counts are in the first {} bins",
+                    f * 100.0,
+                    args.trim_bins
+                ))
+        ),
+        None => format!("  counts: {COUNTS_NOT_COMPUTED}"),
+    };
+    let mut lines = vec![
+        format!(
+            "{name}: {} capture, {}{}, shape (ny, nx, nt) = {}",
+            s.format,
+            s.acquisition,
+            s.laser_m
+                .map_or_else(String::new, |l| format!(" (laser at {l:?} m)")),
+            shape_repr(&s.shape)
+        ),
+        format!(
+            "  wall: {} x {} points (x by y), spacing {:.6} x {:.6} m, x {:.4}..{:.4} m, y \
+             {:.4}..{:.4} m",
+            w.nx,
+            w.ny,
+            w.dx_m,
+            w.dy_m,
+            w.x_range_m[0],
+            w.x_range_m[1],
+            w.y_range_m[0],
+            w.y_range_m[1]
+        ),
+        format!(
+            "  time: {} bins of {:.6e} m of optical path ({:.4e} s, {}), path {:.4}..{:.4} m \
+             (confocal depth {:.4}..{:.4} m)",
+            tm.nt,
+            tm.bin_m,
+            tm.bin_s,
+            match tm.source {
+                TimeSource::File => "from the file",
+                TimeSource::Flag => "from --bin-width",
+                TimeSource::Default => "the format's default",
+            },
+            tm.range_m[0],
+            tm.range_m[1],
+            tm.depth_range_m[0],
+            tm.depth_range_m[1]
+        ),
+        counts_line,
+        format!(
+            "  memory: counts {} as f32 (reading them needs about {}); a reconstruction into {} \
+             depths needs about {}",
+            human_bytes(s.data_bytes),
+            human_bytes(s.read_bytes),
+            s.n_depths,
+            human_bytes(s.reconstruction_bytes)
+        ),
+    ];
+    if let Some(p) = &report.plan {
+        lines.push(format!(
+            "  plan (λ_c = {} m, {} cycles): {}, {}/{} frequencies, {} depths, padding {}x{}, \
+             memory estimate {}",
+            p.plan.wavelength_m,
+            p.plan.cycles,
+            p.plan.method,
+            p.plan.frequencies_kept,
+            p.plan.frequencies_total,
+            p.plan.depths,
+            p.padding[1],
+            p.padding[0],
+            human_bytes(p.memory_estimate_bytes)
+        ));
+        for w in &p.warnings {
+            lines.push(format!("  warning: {w}"));
+        }
+    }
+    for n in &s.notes {
+        lines.push(format!("  note: {n}"));
+    }
+    for l in lines {
+        term::out(&l);
+    }
+    Ok(())
+}

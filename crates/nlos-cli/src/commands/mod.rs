@@ -1,0 +1,17 @@
+//! The commands of `nlos`, one module each (`paper` one per figure); their flags are in
+//! [`crate::args`]. Each checks its flags and outputs before any work, computes with `nlos-core`,
+//! and writes through [`nlos_cli::io::atomic`].
+
+pub mod aperture;
+pub mod demo;
+pub mod fresnel_error;
+pub mod info;
+pub mod paper;
+pub mod propagate;
+pub mod psf;
+pub mod reconstruct;
+pub mod sampling;
+pub mod simulate;
+pub mod transient;
+pub mod wall;
+pub mod wdf;

@@ -1,0 +1,138 @@
+//! `nlos paper FIGURE --out DIR`: the paper's figures as PNGs, EXR data and the JSON of the
+//! numbers behind them, one module per figure.
+//!
+//! All NLOS figures (3–6, sampling) use the paper's setup: the 2 m × 2 m relay wall (N = 1 m,
+//! Eq. 15) sampled every 1 cm (201 × 201 samples, the paper's Δ), λ = 4 cm, depths 0.5–2 m. The
+//! numerics are `nlos-core`'s; these modules pick the parameters the paper gives (and state the
+//! ones it does not: target positions, the letters' size, ε, seeds) and lay out the results.
+
+mod fig2;
+mod fig3;
+mod fig4;
+mod fig5;
+mod fig6;
+mod sampling;
+
+use std::fs;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use ndarray::s;
+use nlos_core::analysis::aperture::{Aperture, Wall};
+use nlos_core::analysis::psf::PsfSetup;
+use nlos_core::wigner::wdf1d::Wdf;
+use serde::Serialize;
+
+use crate::args::{PaperArgs, PaperFigure};
+use crate::commands::wall::{PAPER_HALF_SIDE_M, PAPER_SPACING_M, PAPER_WAVELENGTH_M, WallSpec};
+use crate::term;
+
+/// The depths of Figs. 3-5 (m): the paper's range 0.5–2 m.
+pub(crate) const DEPTHS_M: [f64; 4] = [0.5, 1.0, 1.5, 2.0];
+
+/// The wall of every figure.
+pub(crate) fn paper_wall() -> Result<WallSpec> {
+    WallSpec::new(PAPER_HALF_SIDE_M, PAPER_SPACING_M, PAPER_WAVELENGTH_M)
+}
+
+/// Regenerates `figure` into `dir`.
+pub fn run(args: &PaperArgs) -> Result<()> {
+    fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    if args.figure == PaperFigure::Fig2 {
+        return fig2::fig2(&args.out, args.quiet);
+    }
+    let dir = args.out.as_path();
+    let start = Instant::now();
+    let summary = match args.figure {
+        PaperFigure::Fig3 => fig3::fig3(dir)?,
+        PaperFigure::Fig4 => fig4::fig4(dir)?,
+        PaperFigure::Fig5 => fig5::fig5(dir)?,
+        PaperFigure::Fig6 => fig6::fig6(dir)?,
+        PaperFigure::Sampling => sampling::sampling(dir)?,
+        PaperFigure::Fig2 => unreachable!("returned above"),
+    };
+    if !args.quiet {
+        term::out(&format!(
+            "{summary}; -> {}; {:.2} s",
+            dir.display(),
+            start.elapsed().as_secs_f64()
+        ));
+    }
+    Ok(())
+}
+
+/// The first keys of every figure's JSON (flattened into it).
+#[derive(Debug, Serialize)]
+pub(crate) struct FigureHead {
+    figure: &'static str,
+    version: &'static str,
+    description: &'static str,
+    setup: Setup,
+}
+
+impl FigureHead {
+    fn new(figure: &'static str, description: &'static str, w: &WallSpec) -> Self {
+        Self {
+            figure,
+            version: env!("CARGO_PKG_VERSION"),
+            description,
+            setup: setup(w),
+        }
+    }
+}
+
+/// The setup in every figure's JSON.
+#[derive(Debug, Serialize)]
+pub(crate) struct Setup {
+    wall_half_side_m: f64,
+    wall_spacing_m: f64,
+    wall_samples_per_side: usize,
+    wavelength_m: f64,
+}
+
+pub(crate) fn setup(w: &WallSpec) -> Setup {
+    Setup {
+        wall_half_side_m: w.half_side_m,
+        wall_spacing_m: w.spacing_m,
+        wall_samples_per_side: w.samples(),
+        wavelength_m: w.wavelength_m,
+    }
+}
+
+/// The PSF setup of Figs. 3 and 5: the whole square wall at the paper's wavelength, no window.
+pub(crate) fn psf_setup(w: &WallSpec) -> PsfSetup {
+    PsfSetup {
+        wall: square(w),
+        wavelength_m: w.wavelength_m,
+        window: None,
+    }
+}
+
+pub(crate) fn square(w: &WallSpec) -> Wall {
+    Wall::new(
+        w.grid,
+        Aperture::Square {
+            half_side_m: w.half_side_m,
+        },
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Fig. 3
+
+/// Crops a WDF to `|ν| ≤ nu_max` for display.
+pub(crate) fn crop_nu(w: &Wdf, nu_max: f64) -> Wdf {
+    let nnu = w.values.dim().1;
+    let cols: Vec<usize> = (0..nnu).filter(|&q| w.nu(q).abs() <= nu_max).collect();
+    let (Some(&q0), Some(&q1)) = (cols.first(), cols.last()) else {
+        return w.clone();
+    };
+    Wdf {
+        values: w.values.slice(s![.., q0..=q1]).to_owned(),
+        x0_m: w.x0_m,
+        dx_m: w.dx_m,
+        nu0_cycles_per_m: w.nu(q0),
+        dnu_cycles_per_m: w.dnu_cycles_per_m,
+    }
+}

@@ -1,0 +1,419 @@
+//! `nlos reconstruct`: phasor-field reconstruction of a time-resolved capture (paper Eqs. 11–14,
+//! docs/equations.md §5).
+//!
+//! Checks its flags and the capture's metadata before reading the counts, estimates memory before
+//! large allocations (refusing above `--max-memory`), and writes nothing when it fails: output
+//! paths are checked up front and every file is replaced atomically.
+//!
+//! ## LCT / f-k captures
+//! Their first ~600 bins hold the direct bounce off the wall (93.7 % of the counts of
+//! `lct_data_diffuse_s.mat`), which would swamp the hidden scene: reconstruct them with
+//! `--trim-bins 600`, as LCT's reference code does (`z_trim = 600`). Their bin width is not in
+//! the file: the reader uses LCT's 4 ps unless `--bin-width V --unit s|m` says otherwise.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow, bail};
+use ndarray::s;
+use nlos_cli::io::capture::{self as capture_io, CaptureFile, TimeSource};
+use nlos_cli::io::npy;
+use nlos_core::Complex64;
+use nlos_core::transient::capture::{Acquisition, C_M_PER_S};
+use nlos_core::transient::phasor::Pulse;
+use nlos_core::transient::reconstruct::{
+    ReconOptions, Reconstruction, global_threads, reconstruct,
+};
+use serde::Serialize;
+
+use crate::args::ReconstructArgs;
+use crate::commands::transient::{
+    apply_threads, check_trim, check_wavelength_bins, memory_limit, mip, note_capture_input,
+    parse_depths, peak, plan_for, progress_bar, read_options, write_volume_exr,
+};
+use crate::engine::npy_error;
+use crate::figures::{MapStyle, plane_map};
+use crate::report::{check_output, finite, human_bytes, write_json};
+use crate::term;
+
+/// Zeroes the first `n` bins (checked against the time axis).
+fn trim(capture: &mut CaptureFile, n: usize) -> Result<()> {
+    check_trim(n, capture.data.dim().2)?;
+    if n > 0 {
+        capture.data.slice_mut(s![.., .., ..n]).fill(0.0);
+        capture
+            .notes
+            .push(format!("the first {n} time bins were zeroed (--trim-bins)"));
+    }
+    Ok(())
+}
+
+/// Depths of the `--json` report.
+#[derive(Debug, Serialize)]
+struct DepthsReport {
+    count: usize,
+    start_m: f64,
+    stop_m: f64,
+    step_m: f64,
+    values_m: Vec<f64>,
+}
+
+/// The capture part of a report.
+#[derive(Debug, Serialize)]
+struct CaptureReport {
+    format: String,
+    /// `[ny, nx, nt]`.
+    shape: [usize; 3],
+    acquisition: &'static str,
+    laser_m: Option<[f64; 3]>,
+    wall_dx_m: f64,
+    wall_dy_m: f64,
+    t0_m: f64,
+    bin_m: f64,
+    bin_s: f64,
+    time_source: TimeSource,
+    trimmed_bins: usize,
+    notes: Vec<String>,
+}
+
+/// Memory accounting of a run (bytes).
+#[derive(Debug, Serialize)]
+struct MemoryReport {
+    /// The capture's f32 counts.
+    capture_bytes: u64,
+    /// The reconstruction plan's estimate (phasor field, spectra, lanes, volume).
+    reconstruction_bytes: u64,
+    /// Conversions and encoded bytes of the output files, at most one at a time.
+    outputs_bytes: u64,
+    /// The sum, checked against the limit before the reconstruction allocates.
+    total_estimate_bytes: u64,
+    limit_bytes: u64,
+    limit_source: String,
+}
+
+/// The `--json` report of `nlos reconstruct`.
+#[derive(Debug, Serialize)]
+struct ReconstructReport {
+    command: &'static str,
+    version: &'static str,
+    input: String,
+    output: String,
+    exr: Option<String>,
+    mip: Option<String>,
+    complex: Option<String>,
+    capture: CaptureReport,
+    wavelength_m: f64,
+    cycles: f64,
+    pulse_sigma_m: f64,
+    method: &'static str,
+    method_reason: &'static str,
+    spectrum_threshold: f64,
+    frequencies_kept: usize,
+    frequencies_total: usize,
+    frequency_range_cycles_per_m: [Option<f64>; 2],
+    wavelength_range_m: [Option<f64>; 2],
+    depths: DepthsReport,
+    /// `[nz, ny, nx]`.
+    output_shape: [usize; 3],
+    output_x_range_m: [f64; 2],
+    output_y_range_m: [f64; 2],
+    /// Padded FFT shape `[npy, npx]`.
+    padding: [usize; 2],
+    memory: MemoryReport,
+    threads: usize,
+    peak_x_m: f64,
+    peak_y_m: f64,
+    peak_z_m: f64,
+    /// `[iz, iy, ix]`.
+    peak_index: [usize; 3],
+    peak_intensity: Option<f64>,
+    brightest_plane_z_m: f64,
+    /// Plan and reconstruction (s), no file I/O.
+    wall_time_s: f64,
+    phasor_time_s: f64,
+    spectra_time_s: f64,
+    depths_time_s: f64,
+    read_time_s: f64,
+    write_time_s: f64,
+    total_time_s: f64,
+    warnings: Vec<String>,
+}
+
+/// Extra bytes the outputs need after the reconstruction, the largest one at a time: f64 copy
+/// plus NPY bytes (16/voxel), EXR layers and encoding (≈ 16/voxel), complex128 copy plus bytes
+/// (32/voxel).
+fn outputs_bytes(args: &ReconstructArgs, voxels: u64) -> u64 {
+    let mut b = voxels.saturating_mul(16);
+    if args.exr.is_some() {
+        b = b.max(voxels.saturating_mul(16));
+    }
+    if args.complex.is_some() {
+        b = b.max(voxels.saturating_mul(32));
+    }
+    b
+}
+
+/// Runs `nlos reconstruct`. Nothing is written unless the reconstruction succeeded.
+pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
+    let t_all = Instant::now();
+    note_capture_input(&args.input);
+    // Flags first: a bad flag should not wait for a large file to load.
+    let pulse = Pulse::new(args.wavelength, args.cycles).map_err(|e| {
+        anyhow!(
+            "invalid --wavelength {} / --cycles {}: both must be > 0 (m, cycles) ({e})",
+            args.wavelength,
+            args.cycles
+        )
+    })?;
+    let depths = parse_depths(&args.depths)?;
+    if !(args.threshold > 0.0 && args.threshold < 1.0) {
+        bail!(
+            "invalid --threshold {}: must be in (0, 1) (relative pulse spectrum)",
+            args.threshold
+        );
+    }
+    let (limit, limit_source) = memory_limit(args.max_memory.as_deref())?;
+    let mut outputs: Vec<&Path> = vec![];
+    for (flag, p) in [
+        ("--output", Some(&args.output)),
+        ("--exr", args.exr.as_ref()),
+        ("--mip", args.mip.as_ref()),
+        ("--complex", args.complex.as_ref()),
+        ("--json", args.json.as_ref()),
+    ] {
+        if let Some(p) = p {
+            check_output(flag, p)?;
+            if p.as_path() != Path::new("-") {
+                outputs.push(p);
+            }
+        }
+    }
+    if args.output == Path::new("-") {
+        bail!("--output -: the volume needs a file path");
+    }
+    apply_threads(args.threads)?;
+
+    let t = Instant::now();
+    let opts = read_options(&args.input, args.bin_width, args.unit, limit)?;
+    let name = args.input.display().to_string();
+    // The metadata first (headers, sidecar, scalars, grids): every check it allows runs before
+    // the counts are read, so a bad flag does not wait for (or run out of memory on) a large
+    // file.
+    let meta = capture_io::read_capture_meta(&args.input, &opts)?;
+    check_wavelength_bins(pulse.wavelength_m(), &meta)?;
+    check_trim(args.trim_bins, meta.shape[2])?;
+    meta.check_read_memory(&args.input, limit)?;
+    let options = ReconOptions {
+        method: args.method.into(),
+        threshold: args.threshold,
+        output: None,
+        memory_limit_bytes: u64::MAX,
+        keep_field: args.complex.is_some(),
+    };
+    let t_plan = Instant::now();
+    let plan = plan_for(&meta, &pulse, depths, &options)
+        .map_err(|e| anyhow!("{name}: cannot plan the reconstruction: {e}"))?;
+    let plan_s = t_plan.elapsed().as_secs_f64();
+    let (nz, nyo, nxo) = plan.output_shape();
+    let voxels = (nz * nyo * nxo) as u64;
+    let capture_bytes = meta.data_bytes();
+    let memory = MemoryReport {
+        capture_bytes,
+        reconstruction_bytes: plan.memory_bytes(),
+        outputs_bytes: outputs_bytes(args, voxels),
+        total_estimate_bytes: capture_bytes
+            .saturating_add(plan.memory_bytes())
+            .saturating_add(outputs_bytes(args, voxels)),
+        limit_bytes: limit,
+        limit_source,
+    };
+    if memory.total_estimate_bytes > limit {
+        bail!(
+            "{name}: the reconstruction needs an estimated {} ({} bytes: capture {}, \
+             reconstruction {}, outputs {}) for {nz} depths of {nxo} x {nyo}, above the memory \
+             limit of {} ({} bytes, {}); use fewer depths, bin the capture, or raise --max-memory",
+            human_bytes(memory.total_estimate_bytes),
+            memory.total_estimate_bytes,
+            human_bytes(memory.capture_bytes),
+            human_bytes(memory.reconstruction_bytes),
+            human_bytes(memory.outputs_bytes),
+            human_bytes(limit),
+            limit,
+            memory.limit_source
+        );
+    }
+
+    let mut capture = capture_io::read_capture(&args.input, &opts)?;
+    trim(&mut capture, args.trim_bins)?;
+    let capture_zero = capture.data.iter().all(|&v| v == 0.0);
+    let (ny, nx, nt) = capture.data.dim();
+    let capture_report = CaptureReport {
+        format: capture.format.name().to_string(),
+        shape: [ny, nx, nt],
+        acquisition: capture.acquisition.name(),
+        laser_m: match capture.acquisition {
+            Acquisition::NonConfocal { laser } => Some(laser),
+            Acquisition::Confocal => None,
+        },
+        wall_dx_m: capture.wall.x.spacing(),
+        wall_dy_m: capture.wall.y.spacing(),
+        t0_m: capture.t0_m,
+        bin_m: capture.bin_m,
+        bin_s: capture.bin_m / C_M_PER_S,
+        time_source: capture.time_source,
+        trimmed_bins: args.trim_bins,
+        notes: capture.notes.clone(),
+    };
+    let transient = capture
+        .into_transient()
+        .with_context(|| format!("{name}: invalid capture"))?;
+    let read_s = t.elapsed().as_secs_f64() - plan_s;
+
+    let t = Instant::now();
+    if !args.quiet {
+        for w in plan.warnings() {
+            term::warn(w);
+        }
+    }
+    let pb = progress_bar(Some(nz as u64), args.quiet, "reconstructing");
+    let progress = |done: usize, _total: usize| pb.set_position(done as u64);
+    let rec = reconstruct(&transient, &plan, Some(&progress));
+    pb.finish_and_clear();
+    let rec = rec.map_err(|e| anyhow!("{name}: reconstruction failed: {e}"))?;
+    let wall_time_s = t.elapsed().as_secs_f64() + plan_s;
+    let mut warnings = plan.warnings().to_vec();
+    if rec.intensity.iter().all(|&v| v == 0.0) {
+        let why = if capture_zero {
+            format!(
+                "the capture is all zeros{}",
+                if args.trim_bins > 0 {
+                    " after --trim-bins"
+                } else {
+                    ""
+                }
+            )
+        } else if plan.warnings().is_empty() {
+            "no counts reach the requested depths with the kept frequencies".to_string()
+        } else {
+            format!("see the warnings above: {}", plan.warnings().join("; "))
+        };
+        let w = format!("the reconstructed volume is all zeros: {why}");
+        if !args.quiet {
+            term::warn(&w);
+        }
+        warnings.push(w);
+    }
+    drop(transient);
+
+    let t = Instant::now();
+    write_outputs(args, &rec)?;
+    let write_s = t.elapsed().as_secs_f64();
+
+    let pk = peak(&rec.intensity, plan.output_grid(), plan.depths());
+    let band = plan.band().report();
+    let g = plan.output_grid();
+    let report = ReconstructReport {
+        command: "reconstruct",
+        version: env!("CARGO_PKG_VERSION"),
+        input: name.clone(),
+        output: args.output.display().to_string(),
+        exr: args.exr.as_ref().map(|p| p.display().to_string()),
+        mip: args.mip.as_ref().map(|p| p.display().to_string()),
+        complex: args.complex.as_ref().map(|p| p.display().to_string()),
+        capture: capture_report,
+        wavelength_m: pulse.wavelength_m(),
+        cycles: pulse.cycles(),
+        pulse_sigma_m: pulse.sigma_m(),
+        method: plan.method().name(),
+        method_reason: plan.reason(),
+        spectrum_threshold: args.threshold,
+        frequencies_kept: band.kept,
+        frequencies_total: band.total,
+        frequency_range_cycles_per_m: [finite(band.f_min), finite(band.f_max)],
+        wavelength_range_m: [finite(band.wavelength_min_m), finite(band.wavelength_max_m)],
+        depths: DepthsReport {
+            count: nz,
+            start_m: depths.start,
+            stop_m: plan.depths()[nz - 1],
+            step_m: depths.step,
+            values_m: plan.depths().to_vec(),
+        },
+        output_shape: [nz, nyo, nxo],
+        output_x_range_m: [g.x.coord(0), g.x.coord(nxo - 1)],
+        output_y_range_m: [g.y.coord(0), g.y.coord(nyo - 1)],
+        padding: [plan.padded().0, plan.padded().1],
+        memory,
+        threads: global_threads(),
+        peak_x_m: pk.x_m,
+        peak_y_m: pk.y_m,
+        peak_z_m: pk.z_m,
+        peak_index: pk.index,
+        peak_intensity: finite(pk.intensity),
+        brightest_plane_z_m: pk.brightest_plane_z_m,
+        wall_time_s,
+        phasor_time_s: rec.timings.phasor_s,
+        spectra_time_s: rec.timings.spectra_s,
+        depths_time_s: rec.timings.depths_s,
+        read_time_s: read_s,
+        write_time_s: write_s,
+        total_time_s: t_all.elapsed().as_secs_f64(),
+        warnings,
+    };
+    if let Some(j) = &args.json {
+        write_json(j, &report)?;
+    }
+    if !args.quiet {
+        term::err(&format!(
+            "{name} -> {}: {} on {nx} x {ny} x {nt}, {nz} depths {}..{} m, {}/{} frequencies; \
+             peak at (x, y, z) = ({:.4}, {:.4}, {:.4}) m, brightest plane z = {:.4} m; {:.3} s \
+             (read {:.3} s, write {:.3} s), memory estimate {}",
+            args.output.display(),
+            plan.method().name(),
+            plan.depths()[0],
+            plan.depths()[nz - 1],
+            band.kept,
+            band.total,
+            pk.x_m,
+            pk.y_m,
+            pk.z_m,
+            pk.brightest_plane_z_m,
+            wall_time_s,
+            read_s,
+            write_s,
+            human_bytes(report.memory.total_estimate_bytes)
+        ));
+    }
+    Ok(())
+}
+
+/// Writes the volume, EXR, MIP and complex field of `rec`.
+fn write_outputs(args: &ReconstructArgs, rec: &Reconstruction) -> Result<()> {
+    let plan = &rec.plan;
+    let vol64 = rec.intensity.mapv(f64::from);
+    npy::write_f64(&args.output, &vol64.view().into_dyn()).map_err(npy_error)?;
+    drop(vol64);
+    if let Some(path) = &args.exr {
+        write_volume_exr(path, &rec.intensity, plan.depths())?;
+    }
+    if let Some(path) = &args.mip {
+        let m = mip(&rec.intensity);
+        let (z0, z1) = (plan.depths()[0], plan.depths()[plan.depths().len() - 1]);
+        plane_map(
+            path,
+            m.view(),
+            plan.output_grid(),
+            &format!(
+                "max over z = {z0:.3}..{z1:.3} m of |U|^2 (lambda_c = {} m, {})",
+                plan.pulse().wavelength_m(),
+                plan.method().name()
+            ),
+            "|U|^2 (arb.)",
+            MapStyle::Intensity,
+        )?;
+    }
+    if let (Some(path), Some(field)) = (&args.complex, &rec.field) {
+        let f64s = field.mapv(|c| Complex64::new(f64::from(c.re), f64::from(c.im)));
+        npy::write_complex128(path, &f64s.view().into_dyn()).map_err(npy_error)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,803 @@
+//! The relay wall, its aperture and illumination as the analysis commands (`psf`,
+//! `fresnel-error`, `sampling`, `aperture`) and `paper` set them up, and the pieces of their
+//! reports and figures they share.
+//!
+//! The wall is the square `[−N, N]²` sampled every `Δ` (`⌊2N/Δ⌋ + 1` samples per side, centred on
+//! the origin); the aperture T(x, y) (paper Eq. 15 and section 4.1) is placed on it.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use ndarray::{Array2, ArrayView2, Axis};
+use nlos_core::analysis::aperture::{Aperture, Wall, image_quality, open_extent, open_fraction};
+use nlos_core::analysis::illumination::{ForwardModel, Illumination, TargetScene};
+use nlos_core::analysis::psf::{
+    BAND_ENERGY_FRACTION, BAND_POWER_FRACTION, Bandwidth, FRAUNHOFER_FWHM_FACTOR, PointTarget,
+    numerical_aperture_frequency,
+};
+use nlos_core::analysis::sampling::{SamplingStudy, sampling_criterion};
+use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::{Complex64, Grid1, Grid2, NlosError};
+use serde::Serialize;
+
+use crate::args::{ApertureArg, ApertureSelect, IlluminationArg, WallArgs};
+use crate::figures::{self, MapStyle};
+use crate::report::finite;
+
+/// The paper's wall half side N (m): a 2 m × 2 m wall (also the `--half-side` default).
+pub const PAPER_HALF_SIDE_M: f64 = 1.0;
+
+/// The paper's wall spacing Δ (m) (also the `--spacing` default).
+pub const PAPER_SPACING_M: f64 = 0.01;
+
+/// The paper's central wavelength λ_c (m) (also the `--wavelength` default).
+pub const PAPER_WAVELENGTH_M: f64 = 0.04;
+
+/// Largest number of wall samples per side (a 4001² wall already takes ~1 GiB of FFT buffers).
+pub const MAX_WALL_SAMPLES: usize = 4001;
+
+/// Rounding slack when counting the wall samples `2N/Δ + 1` (so that `N = 1, Δ = 0.01` gives 201).
+pub(crate) const COUNT_SLACK: f64 = 1e-9;
+
+/// Decades below the maximum that the log-scaled PSF and spectrum PNGs show.
+pub const PSF_PNG_DECADES: f64 = 4.0;
+
+/// Decades of the spectrum PNGs.
+pub const SPECTRUM_PNG_DECADES: f64 = 6.0;
+
+/// The spectrum PNGs show `|ν| ≤ SPECTRUM_PNG_NU_FACTOR / λ` (the propagating band and a margin).
+pub const SPECTRUM_PNG_NU_FACTOR: f64 = 1.25;
+
+/// The Fraunhofer estimate `0.886 λz/D` assumes paraxial focusing: it is reported as applicable
+/// when `z ≥ FRAUNHOFER_MIN_Z_OVER_D · D` (then NA ≤ 0.1).
+pub const FRAUNHOFER_MIN_Z_OVER_D: f64 = 5.0;
+
+/// Default letter-box width of the built-in "NLOS" target, as a fraction of the wall side.
+pub const LETTERS_WIDTH_FRACTION: f64 = 0.6;
+
+/// Height / width of the "NLOS" box that keeps the 5×7 glyph cells square (23 columns, 7 rows).
+pub const LETTERS_ASPECT: f64 = 7.0 / 23.0;
+
+// ---------------------------------------------------------------------------------------------
+// Shared flags.
+
+pub(crate) fn invalid(
+    name: &'static str,
+    value: impl std::fmt::Display,
+    range: &'static str,
+) -> NlosError {
+    NlosError::InvalidParameter {
+        name,
+        value: value.to_string(),
+        range,
+    }
+}
+
+pub(crate) fn positive(name: &'static str, v: f64) -> std::result::Result<f64, NlosError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(name, v, "finite and > 0"))
+    }
+}
+
+/// Most values a comma-separated list flag takes.
+pub(crate) const MAX_LIST: usize = 256;
+
+/// Comma-separated numbers (m): `"0.3,-0.2,1.5"`.
+pub(crate) fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>> {
+    let items: Vec<&str> = text.split(',').map(str::trim).collect();
+    if items.iter().all(|s| s.is_empty()) {
+        bail!("invalid {flag} {text:?}: expected comma-separated numbers, e.g. 0.5,1,2");
+    }
+    if items.len() > MAX_LIST {
+        bail!(
+            "invalid {flag}: {} values given; valid range is 1 ..= {MAX_LIST} values",
+            items.len()
+        );
+    }
+    items
+        .iter()
+        .map(|s| {
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .with_context(|| {
+                    format!(
+                        "invalid {flag} {text:?}: {s:?} is not a finite number (expected \
+                         comma-separated numbers)"
+                    )
+                })
+        })
+        .collect()
+}
+
+/// Exactly `n` comma-separated numbers.
+pub(crate) fn parse_tuple<const N: usize>(flag: &str, text: &str, what: &str) -> Result<[f64; N]> {
+    let v = parse_list(flag, text).with_context(|| format!("{flag} is {what}"))?;
+    <[f64; N]>::try_from(v.as_slice()).map_err(|_| {
+        anyhow::anyhow!(
+            "invalid {flag} {text:?}: expected {what} ({N} comma-separated numbers), got {}",
+            v.len()
+        )
+    })
+}
+
+/// The validated wall grid and wavelength of [`WallArgs`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct WallSpec {
+    pub half_side_m: f64,
+    pub spacing_m: f64,
+    pub wavelength_m: f64,
+    pub grid: Grid2,
+}
+
+impl WallSpec {
+    /// Validates `N`, `Δ`, `λ` (λ ≥ 2Δ, paper Eq. 14) and builds the centred wall grid.
+    pub(crate) fn new(half_side_m: f64, spacing_m: f64, wavelength_m: f64) -> Result<Self> {
+        let n_half =
+            positive("wall half side N (m)", half_side_m).context("invalid --half-side")?;
+        let d = positive("wall spacing Δ (m)", spacing_m).context("invalid --spacing")?;
+        let lambda = positive("wavelength λ (m)", wavelength_m).context("invalid --wavelength")?;
+        if lambda < 2.0 * d {
+            return Err(invalid(
+                "wavelength λ (m)",
+                lambda,
+                ">= 2·spacing: the wall samples must carry the phasor field (paper Eq. 14)",
+            ))
+            .with_context(|| format!("invalid --wavelength (spacing {d} m)"));
+        }
+        let cells = 2.0 * n_half / d;
+        if cells + 1.0 > MAX_WALL_SAMPLES as f64 {
+            return Err(invalid(
+                "wall samples per side 2N/Δ + 1",
+                format!("{:.0}", cells + 1.0),
+                "<= 4001 (raise --spacing or lower --half-side)",
+            ))
+            .context("invalid --half-side / --spacing");
+        }
+        let n = (cells + COUNT_SLACK).floor() as usize + 1;
+        let g = Grid1::centered(n, d)?;
+        Ok(Self {
+            half_side_m: n_half,
+            spacing_m: d,
+            wavelength_m: lambda,
+            grid: Grid2::new(g, g),
+        })
+    }
+
+    pub(crate) fn from_args(a: &WallArgs) -> Result<Self> {
+        Self::new(a.half_side, a.spacing, a.wavelength)
+    }
+
+    pub(crate) fn samples(&self) -> usize {
+        self.grid.x.len()
+    }
+}
+
+/// The validated aperture of [`ApertureSelect`], sampled once on the wall.
+#[derive(Debug, Clone)]
+pub(crate) struct ApertureSpec {
+    pub aperture: Aperture,
+    pub mask_file: Option<String>,
+}
+
+impl ApertureSpec {
+    pub(crate) fn from_args(a: &ApertureSelect, wall: &WallSpec) -> Result<Self> {
+        let (aperture, flag, mask_file) = if let Some(path) = &a.mask {
+            let values = load_mask(path, &wall.grid)?;
+            (
+                Aperture::Mask {
+                    values,
+                    threshold: threshold(a.threshold)?,
+                },
+                "invalid --mask",
+                Some(path.display().to_string()),
+            )
+        } else {
+            let n = wall.half_side_m;
+            let ap = match a.aperture {
+                ApertureArg::Square => Aperture::Square { half_side_m: n },
+                ApertureArg::Circle => Aperture::Circle { radius_m: n },
+                ApertureArg::Half => Aperture::HalfBlockedSquare { half_side_m: n },
+                ApertureArg::Random => Aperture::Random {
+                    discard_fraction: a.discard,
+                    seed: a.seed,
+                },
+            };
+            let flag = if a.aperture == ApertureArg::Random {
+                "invalid --discard"
+            } else {
+                "invalid --aperture"
+            };
+            (ap, flag, None)
+        };
+        aperture.sample(&wall.grid).context(flag)?;
+        Ok(Self {
+            aperture,
+            mask_file,
+        })
+    }
+}
+
+pub(crate) fn threshold(t: f64) -> Result<f64> {
+    if t.is_finite() && (0.0..=1.0).contains(&t) {
+        Ok(t)
+    } else {
+        Err(invalid("mask luminance threshold", t, "in [0, 1]")).context("invalid --threshold")
+    }
+}
+
+/// Luminance in [0, 1] of a PNG, as an array on `grid` (the image's top row at the largest y).
+pub(crate) fn load_mask(path: &Path, grid: &Grid2) -> Result<Array2<f64>> {
+    nlos_cli::io::atomic::note_input("the --mask image", path);
+    let ctx = || format!("invalid --mask {}", path.display());
+    // Not a FIFO or device: opening one would block or never end.
+    nlos_cli::io::capture::regular_file_len(path)
+        .context("cannot open the file")
+        .with_context(ctx)?;
+    let file = std::fs::File::open(path)
+        .context("cannot open the file")
+        .with_context(ctx)?;
+    let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
+    decoder.set_transformations(png::Transformations::normalize_to_color8());
+    let mut reader = decoder
+        .read_info()
+        .context("not a readable PNG")
+        .with_context(ctx)?;
+    // The size check comes before the pixel buffer is allocated (a header may claim any size).
+    let (w, h) = (reader.info().width as usize, reader.info().height as usize);
+    let (ny, nx) = grid.shape();
+    if (w, h) != (nx, ny) {
+        bail!(
+            "invalid --mask {}: the image is {w}x{h} pixels, and the wall has {nx}x{ny} samples \
+             (width x height; 2·--half-side/--spacing + 1 per side)",
+            path.display()
+        );
+    }
+    let size = reader
+        .output_buffer_size()
+        .context("PNG too large")
+        .with_context(ctx)?;
+    let mut buf = vec![0u8; size];
+    let info = reader
+        .next_frame(&mut buf)
+        .context("cannot decode the PNG")
+        .with_context(ctx)?;
+    let (w, h) = (info.width as usize, info.height as usize);
+    let (ny, nx) = grid.shape();
+    if (w, h) != (nx, ny) {
+        bail!(
+            "invalid --mask {}: the image is {w}x{h} pixels, and the wall has {nx}x{ny} samples \
+             (width x height; 2·--half-side/--spacing + 1 per side)",
+            path.display()
+        );
+    }
+    let channels = info.color_type.samples();
+    let stride = info.line_size;
+    Ok(Array2::from_shape_fn((ny, nx), |(i, j)| {
+        // Wall row i is at y_i ascending; image row 0 is the top (largest y).
+        let p = &buf[(ny - 1 - i) * stride + j * channels..];
+        let v = match channels {
+            1 | 2 => f64::from(p[0]),
+            _ => 0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2]),
+        };
+        v / 255.0
+    }))
+}
+
+/// A point target `x,y,z` (m), checked to be in front of the wall (z > 0).
+pub(crate) fn parse_target(text: &str) -> Result<PointTarget> {
+    let [x, y, z] = parse_tuple::<3>("--target", text, "the target position x,y,z in metres")?;
+    positive("target depth z (m)", z).context("invalid --target")?;
+    Ok(PointTarget {
+        x_m: x,
+        y_m: y,
+        z_m: z,
+    })
+}
+
+pub(crate) fn check_in_window(flag: &str, what: &str, v: f64, axis: &Grid1) -> Result<()> {
+    let (lo, hi) = (axis.coord(0), axis.coord(axis.len() - 1));
+    let slack = 1e-9 * axis.spacing();
+    if v < lo - slack || v > hi + slack {
+        bail!(
+            "invalid {flag}: {what} = {v} m is outside the output window; valid range is \
+             [{lo}, {hi}] m (the wall's extent; --window-n centres a window on the target)"
+        );
+    }
+    Ok(())
+}
+
+/// `[y]` flipped so that row 0 is the largest y (the EXR / image convention), as f32.
+pub(crate) fn exr_rows(a: ArrayView2<f64>) -> Array2<f32> {
+    let mut f = a.mapv(|v| v as f32);
+    f.invert_axis(Axis(0));
+    f
+}
+
+/// Writes EXR layers (shape `(ny, nx)` each, +y up) to `path`.
+pub(crate) fn write_exr(path: &Path, layers: &[(String, Array2<f64>)]) -> Result<()> {
+    let data: Vec<(String, Array2<f32>)> = layers
+        .iter()
+        .map(|(n, a)| (n.clone(), exr_rows(a.view())))
+        .collect();
+    let Some((_, first)) = data.first() else {
+        bail!("no EXR layer to write");
+    };
+    let (h, w) = first.dim();
+    let views: Vec<(String, ArrayView2<f32>)> =
+        data.iter().map(|(n, a)| (n.clone(), a.view())).collect();
+    nlos_cli::io::exr::write_exr_layers(path, w, h, &views)
+        .with_context(|| format!("cannot write the EXR file {}", path.display()))
+}
+
+/// The part of a spectrum with `|ν_x|, |ν_y| ≤ nu_max`, with its first ν and spacing per axis.
+pub(crate) struct SpectrumView {
+    pub power: Array2<f64>,
+    pub nu_x: (f64, f64),
+    pub nu_y: (f64, f64),
+}
+
+pub(crate) fn crop_spectrum(b: &Bandwidth, nu_max: f64) -> SpectrumView {
+    let (py, px) = b.power.dim();
+    let keep = |n: usize, nu0: f64, d: f64| -> (usize, usize) {
+        let idx: Vec<usize> = (0..n)
+            .filter(|&k| (nu0 + k as f64 * d).abs() <= nu_max)
+            .collect();
+        match (idx.first(), idx.last()) {
+            (Some(&a), Some(&z)) => (a, z + 1),
+            _ => (0, n),
+        }
+    };
+    let (j0, j1) = keep(px, b.nu_x0_cycles_per_m, b.dnu_x_cycles_per_m);
+    let (i0, i1) = keep(py, b.nu_y0_cycles_per_m, b.dnu_y_cycles_per_m);
+    let power = b.power.slice(ndarray::s![i0..i1, j0..j1]).to_owned();
+    let m = power.iter().fold(0.0f64, |m, &v| m.max(v));
+    SpectrumView {
+        power: if m > 0.0 { power / m } else { power },
+        nu_x: (
+            b.nu_x0_cycles_per_m + j0 as f64 * b.dnu_x_cycles_per_m,
+            b.dnu_x_cycles_per_m,
+        ),
+        nu_y: (
+            b.nu_y0_cycles_per_m + i0 as f64 * b.dnu_y_cycles_per_m,
+            b.dnu_y_cycles_per_m,
+        ),
+    }
+}
+
+/// Writes a focused field's power spectrum (normalised, log) cropped to the propagating band.
+pub(crate) fn spectrum_png(path: &Path, b: &Bandwidth, wavelength: f64, title: &str) -> Result<()> {
+    // The spectrum's axes start at −Nyquist.
+    let nyq = b.nu_x0_cycles_per_m.abs().min(b.nu_y0_cycles_per_m.abs());
+    let v = crop_spectrum(b, (SPECTRUM_PNG_NU_FACTOR / wavelength).min(nyq));
+    figures::spectrum_map(
+        path,
+        v.power.view(),
+        v.nu_x,
+        v.nu_y,
+        title,
+        "|F|^2 (normalised)",
+        MapStyle::IntensityLog(SPECTRUM_PNG_DECADES),
+    )
+}
+
+/// `a / max(a)` (unchanged if the maximum is not positive).
+pub(crate) fn normalised(a: &Array2<f64>) -> Array2<f64> {
+    let m = a.iter().fold(0.0f64, |m, &v| m.max(v));
+    if m > 0.0 { a / m } else { a.clone() }
+}
+
+/// The Fraunhofer estimate and whether it applies.
+#[derive(Debug, Serialize)]
+pub(crate) struct Fraunhofer {
+    /// `0.886 λ z / D_x` (m), D the open aperture's bounding box along x.
+    pub fraunhofer_fwhm_x_m: f64,
+    /// `0.886 λ z / D_y` (m).
+    pub fraunhofer_fwhm_y_m: f64,
+    pub fwhm_x_over_fraunhofer: Option<f64>,
+    pub fwhm_y_over_fraunhofer: Option<f64>,
+    /// `z ≥ 5·max(D_x, D_y)`: paraxial focusing, where the sinc² far-field estimate holds.
+    pub fraunhofer_applies: bool,
+}
+
+pub(crate) fn fraunhofer(
+    lambda: f64,
+    z: f64,
+    d: (f64, f64),
+    fwhm: (Option<f64>, Option<f64>),
+) -> Fraunhofer {
+    // docs/closed_forms.md §2: FWHM of sinc²(D x/(λz)).
+    let fx = FRAUNHOFER_FWHM_FACTOR * lambda * z / d.0;
+    let fy = FRAUNHOFER_FWHM_FACTOR * lambda * z / d.1;
+    Fraunhofer {
+        fraunhofer_fwhm_x_m: fx,
+        fraunhofer_fwhm_y_m: fy,
+        fwhm_x_over_fraunhofer: fwhm.0.and_then(|f| finite(f / fx)),
+        fwhm_y_over_fraunhofer: fwhm.1.and_then(|f| finite(f / fy)),
+        fraunhofer_applies: z >= FRAUNHOFER_MIN_Z_OVER_D * d.0.max(d.1),
+    }
+}
+
+/// The wall in a JSON report.
+#[derive(Debug, Serialize)]
+pub(crate) struct WallReport {
+    pub half_side_m: f64,
+    pub spacing_m: f64,
+    pub samples_x: usize,
+    pub samples_y: usize,
+    pub x0_m: f64,
+    pub y0_m: f64,
+    pub aperture: String,
+    pub aperture_open_fraction: f64,
+    /// Bounding box of the open samples (m): the `D` of the Fraunhofer estimate.
+    pub aperture_width_x_m: f64,
+    pub aperture_width_y_m: f64,
+    pub mask_file: Option<String>,
+}
+
+pub(crate) fn wall_report(
+    w: &WallSpec,
+    ap: &Aperture,
+    mask_file: Option<String>,
+) -> Result<WallReport> {
+    let t = ap.sample(&w.grid)?;
+    let (dx, dy) = open_extent(&w.grid, t.view());
+    let name = match ap {
+        Aperture::Random { seed, .. } => format!("{} (seed {seed})", ap.name()),
+        _ => ap.name(),
+    };
+    Ok(WallReport {
+        half_side_m: w.half_side_m,
+        spacing_m: w.spacing_m,
+        samples_x: w.grid.x.len(),
+        samples_y: w.grid.y.len(),
+        x0_m: w.grid.x.coord(0),
+        y0_m: w.grid.y.coord(0),
+        aperture: name,
+        aperture_open_fraction: open_fraction(t.view()),
+        aperture_width_x_m: dx,
+        aperture_width_y_m: dy,
+        mask_file,
+    })
+}
+
+/// An output grid in a JSON report.
+#[derive(Debug, Serialize)]
+pub(crate) struct GridReport {
+    pub x0_m: f64,
+    pub y0_m: f64,
+    pub dx_m: f64,
+    pub dy_m: f64,
+    pub nx: usize,
+    pub ny: usize,
+}
+
+impl From<&Grid2> for GridReport {
+    fn from(g: &Grid2) -> Self {
+        Self {
+            x0_m: g.x.coord(0),
+            y0_m: g.y.coord(0),
+            dx_m: g.x.spacing(),
+            dy_m: g.y.spacing(),
+            nx: g.x.len(),
+            ny: g.y.len(),
+        }
+    }
+}
+
+/// The illumination of `--illumination` / `--source`.
+pub(crate) fn illumination(kind: IlluminationArg, source: &str) -> Result<Illumination> {
+    let [x, y] = parse_tuple::<2>("--source", source, "the illumination point x,y in metres")?;
+    Ok(match kind {
+        IlluminationArg::Confocal => Illumination::confocal(),
+        IlluminationArg::NonConfocal => Illumination::NonConfocal { x_m: x, y_m: y },
+        IlluminationArg::Uniform => Illumination::Uniform,
+    })
+}
+
+/// The built-in "NLOS" letters of `width_m` (height from [`LETTERS_ASPECT`]), on the axis.
+pub(crate) fn letters(width_m: Option<f64>, wall: &WallSpec) -> Result<LetterTarget> {
+    let w = match width_m {
+        Some(w) => positive("letters width (m)", w).context("invalid --letters-width")?,
+        None => LETTERS_WIDTH_FRACTION * 2.0 * wall.half_side_m,
+    };
+    Ok(LetterTarget::nlos(w, w * LETTERS_ASPECT))
+}
+
+// ---------------------------------------------------------------------------------------------
+// nlos psf
+
+/// Bandwidth figures in a JSON report.
+#[derive(Debug, Serialize)]
+pub(crate) struct BandReport {
+    /// Radius (cycles/m) of the disc about ν = 0 holding 95 % of the focused field's spectral
+    /// energy: the "radial 95 %" figure.
+    pub bandwidth_radius_cycles_per_m: Option<f64>,
+    pub bandwidth_radius_definition: String,
+    /// ν_x band on the ν_y = 0 line where the power is >= 10 % of that line's maximum.
+    pub nu_x_band_low_cycles_per_m: Option<f64>,
+    pub nu_x_band_high_cycles_per_m: Option<f64>,
+    /// Half the width of that band: for an on-axis target comparable with NA/λ.
+    pub nu_x_half_width_cycles_per_m: Option<f64>,
+    pub nu_x_band_definition: String,
+    /// `sin(atan(N / z)) / λ`: the largest |ν| an on-axis point's wavefront carries on the wall.
+    pub na_over_lambda_cycles_per_m: Option<f64>,
+}
+
+pub(crate) fn band_report(b: &Bandwidth, half_side: f64, z: f64, lambda: f64) -> BandReport {
+    BandReport {
+        bandwidth_radius_cycles_per_m: finite(b.radial_radius_cycles_per_m),
+        bandwidth_radius_definition: format!(
+            "radial: radius of the disc about nu = 0 holding {:.0} % of the spectral energy of \
+             the focused complex field",
+            BAND_ENERGY_FRACTION * 100.0
+        ),
+        nu_x_band_low_cycles_per_m: finite(b.nu_x_band_cycles_per_m.0),
+        nu_x_band_high_cycles_per_m: finite(b.nu_x_band_cycles_per_m.1),
+        nu_x_half_width_cycles_per_m: finite(b.nu_x_half_width_cycles_per_m),
+        nu_x_band_definition: format!(
+            "on the nu_y = 0 line, the outermost nu_x where the power is >= {:.0} % of that \
+             line's maximum",
+            BAND_POWER_FRACTION * 100.0
+        ),
+        na_over_lambda_cycles_per_m: numerical_aperture_frequency(half_side, z, lambda)
+            .ok()
+            .and_then(finite),
+    }
+}
+
+/// One illumination's Fresnel focusing error in a JSON report.
+#[derive(Debug, Serialize)]
+pub(crate) struct FocusReport {
+    pub illumination: &'static str,
+    pub source_x_m: Option<f64>,
+    pub source_y_m: Option<f64>,
+    /// |u(x_t, y_t)| of paper Eq. 18 (RSD), in the units of h = e^{jkr}/r (1/m for
+    /// non-confocal, dimensionless Δ² Σ T h for confocal).
+    pub illumination_abs_at_target: f64,
+    pub illumination_phase_at_target_rad: f64,
+    pub error_peak_abs: f64,
+    pub rsd_peak_abs: f64,
+    pub error_peak_x_m: f64,
+    pub error_peak_y_m: f64,
+    pub rsd_peak_x_m: f64,
+    pub rsd_peak_y_m: f64,
+    pub peak_shift_x_m: f64,
+    pub peak_shift_y_m: f64,
+    pub peak_shift_m: f64,
+    /// `1 − max|E|² / max|E_RSD|²`.
+    pub peak_loss: f64,
+    /// `‖E − E_RSD‖ / ‖E_RSD‖`.
+    pub rel_l2_vs_rsd: f64,
+}
+
+pub(crate) fn focus_report(
+    fe: &nlos_core::analysis::focus_error::FocusError,
+    ill: &Illumination,
+) -> FocusReport {
+    let (sx, sy) = match ill {
+        Illumination::NonConfocal { x_m, y_m } => (Some(*x_m), Some(*y_m)),
+        _ => (None, None),
+    };
+    FocusReport {
+        illumination: ill.name(),
+        source_x_m: sx,
+        source_y_m: sy,
+        illumination_abs_at_target: fe.illumination_at_target.norm(),
+        illumination_phase_at_target_rad: fe.illumination_at_target.arg(),
+        error_peak_abs: fe.error_peak.value.sqrt(),
+        rsd_peak_abs: fe.rsd_peak.value.sqrt(),
+        error_peak_x_m: fe.error_peak.x_m,
+        error_peak_y_m: fe.error_peak.y_m,
+        rsd_peak_x_m: fe.rsd_peak.x_m,
+        rsd_peak_y_m: fe.rsd_peak.y_m,
+        peak_shift_x_m: fe.peak_shift_m.0,
+        peak_shift_y_m: fe.peak_shift_m.1,
+        peak_shift_m: fe.peak_shift_m.0.hypot(fe.peak_shift_m.1),
+        peak_loss: fe.peak_loss,
+        rel_l2_vs_rsd: fe.rel_l2_vs_rsd,
+    }
+}
+
+/// The note on what differs between the illuminations, for the JSON reports.
+pub(crate) const FOCUS_NOTE: &str = "u(x_t, y_t) enters E and the RSD reference as the same \
+    complex factor (paper Eq. 20), so peak shift, peak loss and rel_l2_vs_rsd are the same for \
+    confocal and non-confocal illumination; only |E| scales with |u|. The confocal vs \
+    non-confocal difference of the captured field (paper Fig. 4) is in `nlos paper fig4`.";
+
+/// One depth of the sampling criterion in a JSON report.
+#[derive(Debug, Serialize)]
+pub(crate) struct SamplingEntry {
+    pub depth_m: f64,
+    pub nu_max_cycles_per_m: f64,
+    pub recommended_spacing_m: f64,
+    pub samples_recommended: u64,
+    pub samples_half_wavelength: u64,
+    /// `1 − samples_recommended / samples_half_wavelength` (negative: more than λ/2 asks).
+    pub samples_saved_fraction: f64,
+}
+
+/// Runs the sampling study on `wall` (validated: spacing ≤ λ/4) and returns the entries.
+pub(crate) fn sampling_entries(
+    wall: &WallSpec,
+    depths: &[f64],
+    epsilon: f64,
+    ill: &Illumination,
+    target: &LetterTarget,
+) -> Result<Vec<SamplingEntry>> {
+    let albedo = target.albedo(&wall.grid)?;
+    let study = SamplingStudy {
+        wall: Wall::full_square(wall.samples(), wall.spacing_m)?,
+        wavelength_m: wall.wavelength_m,
+        depths_m: depths.to_vec(),
+        albedo,
+        illumination: ill.clone(),
+        energy_epsilon: epsilon,
+    };
+    Ok(sampling_criterion(&study)?
+        .into_iter()
+        .map(|p| SamplingEntry {
+            depth_m: p.depth_m,
+            nu_max_cycles_per_m: p.nu_max_cycles_per_m,
+            recommended_spacing_m: p.recommended_spacing_m,
+            samples_recommended: p.samples_recommended,
+            samples_half_wavelength: p.samples_half_wavelength,
+            samples_saved_fraction: p.saved_fraction,
+        })
+        .collect())
+}
+
+/// Checks the simulation grid of the sampling study: `Δ ≤ λ/4` carries the whole propagating
+/// band `|ν| ≤ 1/λ` below Nyquist, so ν_max is not capped by the grid.
+pub(crate) fn check_sampling_grid(wall: &WallSpec) -> Result<()> {
+    if wall.spacing_m > 0.25 * wall.wavelength_m * (1.0 + 1e-9) {
+        return Err(invalid(
+            "simulation spacing Δ (m)",
+            wall.spacing_m,
+            "<= λ/4, so that the grid carries the whole propagating band |nu| <= 1/λ",
+        ))
+        .with_context(|| format!("invalid --spacing (wavelength {} m)", wall.wavelength_m));
+    }
+    Ok(())
+}
+
+/// What ν_max is, for the JSON reports.
+pub(crate) const SAMPLING_DEFINITION: &str = "nu_max = radius of the disc about nu = 0 holding \
+    (1 - epsilon) of the 2D spectral energy of the captured field p_o = T ((u f) * h_Z) (paper \
+    Eq. 21); recommended spacing 1/(2 nu_max); samples are the cells of the wall's extent";
+
+/// The recommended spacing against depth, with the λ/2 rule.
+pub(crate) fn sampling_plot(
+    path: &Path,
+    entries: &[SamplingEntry],
+    lambda: f64,
+    eps: f64,
+    ill: &str,
+) -> Result<()> {
+    let z: Vec<f64> = entries.iter().map(|e| e.depth_m).collect();
+    let rec: Vec<f64> = entries.iter().map(|e| e.recommended_spacing_m).collect();
+    let half = vec![0.5 * lambda; z.len()];
+    figures::line_plot(
+        path,
+        &format!("Sampling criterion, paper Eq. 21 (epsilon = {eps}, {ill})"),
+        "target depth Z (m)",
+        "wall spacing (m)",
+        &[
+            ("recommended 1/(2 nu_max)", &z, &rec),
+            ("lambda/2 rule", &z, &half),
+        ],
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// nlos aperture
+
+/// One aperture's reconstruction.
+#[derive(Debug)]
+pub(crate) struct CodingRun {
+    pub name: String,
+    pub transmission: Array2<f64>,
+    pub captured: Array2<Complex64>,
+    pub reconstruction: Array2<Complex64>,
+    pub open_fraction: f64,
+    pub correlation: f64,
+    pub nrmse: f64,
+}
+
+/// Reconstructs the letters target through each aperture (paper section 4.1, Fig. 6):
+/// `p_o = T ((u f) ⊛ h_z)`, `p_r = p_o ⊛ h*_z`, quality of `|p_r|` against the albedo.
+pub(crate) fn coding_runs(
+    grid: &Grid2,
+    apertures: &[Aperture],
+    lambda: f64,
+    z: f64,
+    ill: &Illumination,
+    albedo: ArrayView2<f64>,
+) -> Result<Vec<CodingRun>> {
+    apertures
+        .iter()
+        .map(|a| {
+            let model =
+                ForwardModel::new(&TargetScene::rsd(Wall::new(*grid, a.clone()), lambda, z))?;
+            let cap = model.simulate(ill, albedo)?;
+            let p_r = model.reconstruct(cap.captured.view())?;
+            let (correlation, nrmse) = image_quality(p_r.mapv(|v| v.norm()).view(), albedo)?;
+            Ok(CodingRun {
+                name: a.name(),
+                open_fraction: open_fraction(model.transmission().view()),
+                transmission: model.transmission().clone(),
+                captured: cap.captured,
+                reconstruction: p_r,
+                correlation,
+                nrmse,
+            })
+        })
+        .collect()
+}
+
+/// One aperture in a JSON report.
+#[derive(Debug, Serialize)]
+pub(crate) struct CodingEntry {
+    pub aperture: String,
+    pub open_fraction: f64,
+    /// Pearson correlation of |p_r| with the albedo (1 = perfect, up to scale).
+    pub correlation: f64,
+    /// `‖s |p_r| − f‖ / ‖f‖` after the least-squares scale s (0 = perfect).
+    pub nrmse: f64,
+    pub files: Vec<String>,
+}
+
+/// Writes the three panels of one aperture (T, Re p_o, |p_r|) into `dir` as `{prefix}_<name>_*`.
+pub(crate) fn coding_pngs(
+    dir: &Path,
+    prefix: &str,
+    r: &CodingRun,
+    grid: &Grid2,
+    sub: &str,
+) -> Result<Vec<String>> {
+    let stem = format!("{prefix}_{}", r.name);
+    let names = [
+        format!("{stem}_T.png"),
+        format!("{stem}_input.png"),
+        format!("{stem}_result.png"),
+    ];
+    figures::plane_map(
+        &dir.join(&names[0]),
+        r.transmission.view(),
+        grid,
+        &format!(
+            "Aperture T(x, y): {} (open {:.1} %)",
+            r.name,
+            r.open_fraction * 100.0
+        ),
+        "T",
+        MapStyle::Intensity,
+    )?;
+    let re = r.captured.mapv(|c| c.re);
+    let m = re.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    figures::plane_map(
+        &dir.join(&names[1]),
+        (if m > 0.0 { re / m } else { re }).view(),
+        grid,
+        &format!(
+            "Captured phasor field Re p_o on the wall: {} ({sub})",
+            r.name
+        ),
+        "Re p_o (normalised)",
+        MapStyle::Signed,
+    )?;
+    figures::plane_map(
+        &dir.join(&names[2]),
+        normalised(&r.reconstruction.mapv(|c| c.norm())).view(),
+        grid,
+        &format!(
+            "Reconstruction |p_r|: {} (corr {:.3}, nrmse {:.3})",
+            r.name, r.correlation, r.nrmse
+        ),
+        "|p_r| (normalised)",
+        MapStyle::Intensity,
+    )?;
+    Ok(names.to_vec())
+}
