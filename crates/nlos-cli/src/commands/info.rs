@@ -1,10 +1,12 @@
 //! `nlos info`: a capture's metadata (headers only, never the counts unless `--counts`) and the
 //! reconstruction plan it would get.
 
+use std::path::Path;
+
 use anyhow::{Result, anyhow};
-use nlos_cli::io::capture::{self as capture_io, TimeSource};
+use nlos_cli::io::capture::{self as capture_io, CaptureMeta, ReadOptions, TimeSource};
 use nlos_core::transient::phasor::Pulse;
-use nlos_core::transient::reconstruct::ReconOptions;
+use nlos_core::transient::reconstruct::{Depths, ReconOptions};
 use serde::Serialize;
 
 use crate::args::InfoArgs;
@@ -95,48 +97,11 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
     };
     let name = args.input.display().to_string();
     let plan = match (pulse, depths) {
-        (Some(p), Some(d)) => {
-            check_wavelength_bins(p.wavelength_m(), &meta)?;
-            // A capture that cannot be read within the limit cannot be reconstructed either
-            // (and its time axis may be too long to plan).
-            meta.check_read_memory(&args.input, limit)?;
-            let plan = plan_for(
-                &meta,
-                &p,
-                d,
-                &ReconOptions {
-                    memory_limit_bytes: u64::MAX,
-                    ..ReconOptions::default()
-                },
-            )
-            .map_err(|e| anyhow!("{name}: cannot plan a reconstruction: {e}"))?;
-            Some(InfoPlan {
-                plan: PlanSummary::new(&plan),
-                padding: [plan.padded().0, plan.padded().1],
-                memory_estimate_bytes: plan.memory_bytes().saturating_add(meta.data_bytes()),
-                warnings: plan.warnings().to_vec(),
-            })
-        }
+        (Some(p), Some(d)) => Some(info_plan(&args.input, &meta, &p, d, limit)?),
         _ => None,
     };
     let stats = if args.counts {
-        let capture = capture_io::read_capture(&args.input, &opts)?;
-        let response = capture_io::time_response(&capture.data);
-        drop(capture);
-        let total: f64 = response.iter().sum();
-        let trimmed: f64 = response[..args.trim_bins].iter().sum();
-        let peak_bin = response
-            .iter()
-            .enumerate()
-            .skip(args.trim_bins)
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map_or(args.trim_bins, |(b, _)| b);
-        Some(CountStats {
-            total,
-            peak_bin,
-            peak_path_m: meta.t0_m + peak_bin as f64 * meta.bin_m,
-            fraction_trimmed: (total > 0.0).then(|| trimmed / total).and_then(finite),
-        })
+        Some(count_stats(&args.input, &opts, &meta, args.trim_bins)?)
     } else {
         None
     };
@@ -157,32 +122,101 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
     if let Some(j) = &args.json {
         return write_json(j, &report);
     }
-    let s = &report.summary;
-    let w = &s.wall;
-    let tm = &s.time;
-    let counts_line = match &stats {
+    for l in text_lines(&report, stats.as_ref()) {
+        term::out(&l);
+    }
+    Ok(())
+}
+
+/// The reconstruction plan the capture would get with `--wavelength` and `--depths`.
+fn info_plan(
+    input: &Path,
+    meta: &CaptureMeta,
+    pulse: &Pulse,
+    depths: Depths,
+    limit: u64,
+) -> Result<InfoPlan> {
+    check_wavelength_bins(pulse.wavelength_m(), meta)?;
+    // A capture that cannot be read within the limit cannot be reconstructed either (and its
+    // time axis may be too long to plan).
+    meta.check_read_memory(input, limit)?;
+    let plan = plan_for(
+        meta,
+        pulse,
+        depths,
+        &ReconOptions {
+            memory_limit_bytes: u64::MAX,
+            ..ReconOptions::default()
+        },
+    )
+    .map_err(|e| anyhow!("{}: cannot plan a reconstruction: {e}", input.display()))?;
+    Ok(InfoPlan {
+        plan: PlanSummary::new(&plan),
+        padding: [plan.padded().0, plan.padded().1],
+        memory_estimate_bytes: plan.memory_bytes().saturating_add(meta.data_bytes()),
+        warnings: plan.warnings().to_vec(),
+    })
+}
+
+/// `--counts`: reads the counts and summarises the wall-summed time response.
+fn count_stats(
+    input: &Path,
+    opts: &ReadOptions,
+    meta: &CaptureMeta,
+    trim_bins: usize,
+) -> Result<CountStats> {
+    let capture = capture_io::read_capture(input, opts)?;
+    let response = capture_io::time_response(&capture.data);
+    drop(capture);
+    let total: f64 = response.iter().sum();
+    let trimmed: f64 = response[..trim_bins].iter().sum();
+    let peak_bin = response
+        .iter()
+        .enumerate()
+        .skip(trim_bins)
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(trim_bins, |(b, _)| b);
+    Ok(CountStats {
+        total,
+        peak_bin,
+        peak_path_m: meta.t0_m + peak_bin as f64 * meta.bin_m,
+        fraction_trimmed: (total > 0.0).then(|| trimmed / total).and_then(finite),
+    })
+}
+
+/// The counts line of the text output.
+fn counts_line(stats: Option<&CountStats>, trim_bins: usize) -> String {
+    match stats {
         Some(c) => format!(
             "  counts: total {:.6e}; summed response peaks at bin {}{} (path {:.4} m, \
              confocal depth {:.4} m){}",
             c.total,
             c.peak_bin,
-            if args.trim_bins > 0 {
-                format!(" after the first {} bins", args.trim_bins)
+            if trim_bins > 0 {
+                format!(" after the first {trim_bins} bins")
             } else {
                 String::new()
             },
             c.peak_path_m,
             c.peak_path_m / 2.0,
             c.fraction_trimmed
-                .filter(|_| args.trim_bins > 0)
+                .filter(|_| trim_bins > 0)
                 .map_or_else(String::new, |f| format!(
-                    "; {:.1} % of the counts are in the first {} bins",
+                    "; {:.1} % of the counts are in the first {trim_bins} bins",
                     f * 100.0,
-                    args.trim_bins
                 ))
         ),
         None => format!("  counts: {COUNTS_NOT_COMPUTED}"),
-    };
+    }
+}
+
+/// The text output (without `--json`).
+fn text_lines(report: &InfoReport, stats: Option<&CountStats>) -> Vec<String> {
+    let name = &report.input;
+    let s = &report.summary;
+    let w = &s.wall;
+    let tm = &s.time;
+    let counts_line = counts_line(stats, report.trim_bins);
     let mut lines = vec![
         format!(
             "{name}: {} capture, {}{}, shape (ny, nx, nt) = {}",
@@ -251,8 +285,5 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
     for n in &s.notes {
         lines.push(format!("  note: {n}"));
     }
-    for l in lines {
-        term::out(&l);
-    }
-    Ok(())
+    lines
 }

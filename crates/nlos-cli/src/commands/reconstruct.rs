@@ -16,13 +16,13 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use ndarray::s;
-use nlos_cli::io::capture::{self as capture_io, CaptureFile, TimeSource};
+use nlos_cli::io::capture::{self as capture_io, CaptureFile, CaptureMeta, TimeSource};
 use nlos_cli::io::npy;
 use nlos_core::Complex64;
 use nlos_core::transient::capture::{Acquisition, C_M_PER_S};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
-    ReconOptions, Reconstruction, global_threads, reconstruct,
+    Depths, ReconOptions, Reconstruction, ReconstructionPlan, global_threads, reconstruct,
 };
 use serde::Serialize;
 
@@ -158,39 +158,9 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let t_all = Instant::now();
     note_capture_input(&args.input);
     // Flags first: a bad flag should not wait for a large file to load.
-    let pulse = Pulse::new(args.wavelength, args.cycles).map_err(|e| {
-        anyhow!(
-            "invalid --wavelength {} / --cycles {}: both must be > 0 (m, cycles) ({e})",
-            args.wavelength,
-            args.cycles
-        )
-    })?;
-    let depths = parse_depths(&args.depths)?;
-    if !(args.threshold > 0.0 && args.threshold < 1.0) {
-        bail!(
-            "invalid --threshold {}: must be in (0, 1) (relative pulse spectrum)",
-            args.threshold
-        );
-    }
+    let (pulse, depths) = check_flags(args)?;
     let (limit, limit_source) = memory_limit(args.max_memory.as_deref())?;
-    let mut outputs: Vec<&Path> = vec![];
-    for (flag, p) in [
-        ("--output", Some(&args.output)),
-        ("--exr", args.exr.as_ref()),
-        ("--mip", args.mip.as_ref()),
-        ("--complex", args.complex.as_ref()),
-        ("--json", args.json.as_ref()),
-    ] {
-        if let Some(p) = p {
-            check_output(flag, p)?;
-            if p.as_path() != Path::new("-") {
-                outputs.push(p);
-            }
-        }
-    }
-    if args.output == Path::new("-") {
-        bail!("--output -: the volume needs a file path");
-    }
+    check_outputs(args)?;
     apply_threads(args.threads)?;
 
     let t = Instant::now();
@@ -215,55 +185,13 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         .map_err(|e| anyhow!("{name}: cannot plan the reconstruction: {e}"))?;
     let plan_s = t_plan.elapsed().as_secs_f64();
     let (nz, nyo, nxo) = plan.output_shape();
-    let voxels = (nz * nyo * nxo) as u64;
-    let capture_bytes = meta.data_bytes();
-    let memory = MemoryReport {
-        capture_bytes,
-        reconstruction_bytes: plan.memory_bytes(),
-        outputs_bytes: outputs_bytes(args, voxels),
-        total_estimate_bytes: capture_bytes
-            .saturating_add(plan.memory_bytes())
-            .saturating_add(outputs_bytes(args, voxels)),
-        limit_bytes: limit,
-        limit_source,
-    };
-    if memory.total_estimate_bytes > limit {
-        bail!(
-            "{name}: the reconstruction needs an estimated {} ({} bytes: capture {}, \
-             reconstruction {}, outputs {}) for {nz} depths of {nxo} x {nyo}, above the memory \
-             limit of {} ({} bytes, {}); use fewer depths, bin the capture, or raise --max-memory",
-            human_bytes(memory.total_estimate_bytes),
-            memory.total_estimate_bytes,
-            human_bytes(memory.capture_bytes),
-            human_bytes(memory.reconstruction_bytes),
-            human_bytes(memory.outputs_bytes),
-            human_bytes(limit),
-            limit,
-            memory.limit_source
-        );
-    }
+    let memory = check_memory(args, &name, &meta, &plan, limit, limit_source)?;
 
     let mut capture = capture_io::read_capture(&args.input, &opts)?;
     trim(&mut capture, args.trim_bins)?;
     let capture_zero = capture.data.iter().all(|&v| v == 0.0);
     let (ny, nx, nt) = capture.data.dim();
-    let capture_report = CaptureReport {
-        format: capture.format.name().to_string(),
-        shape: [ny, nx, nt],
-        acquisition: capture.acquisition.name(),
-        laser_m: match capture.acquisition {
-            Acquisition::NonConfocal { laser } => Some(laser),
-            Acquisition::Confocal => None,
-        },
-        wall_dx_m: capture.wall.x.spacing(),
-        wall_dy_m: capture.wall.y.spacing(),
-        t0_m: capture.t0_m,
-        bin_m: capture.bin_m,
-        bin_s: capture.bin_m / C_M_PER_S,
-        time_source: capture.time_source,
-        trimmed_bins: args.trim_bins,
-        notes: capture.notes.clone(),
-    };
+    let capture_report = CaptureReport::new(&capture, args.trim_bins);
     let transient = capture
         .into_transient()
         .with_context(|| format!("{name}: invalid capture"))?;
@@ -283,21 +211,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let wall_time_s = t.elapsed().as_secs_f64() + plan_s;
     let mut warnings = plan.warnings().to_vec();
     if rec.intensity.iter().all(|&v| v == 0.0) {
-        let why = if capture_zero {
-            format!(
-                "the capture is all zeros{}",
-                if args.trim_bins > 0 {
-                    " after --trim-bins"
-                } else {
-                    ""
-                }
-            )
-        } else if plan.warnings().is_empty() {
-            "no counts reach the requested depths with the kept frequencies".to_string()
-        } else {
-            format!("see the warnings above: {}", plan.warnings().join("; "))
-        };
-        let w = format!("the reconstructed volume is all zeros: {why}");
+        let w = zero_volume_warning(capture_zero, args.trim_bins, plan.warnings());
         if !args.quiet {
             term::warn(&w);
         }
@@ -384,6 +298,128 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// The flags that need no file, checked first (a bad flag should not wait for a large file to
+/// load): the pulse, the depths and the spectrum threshold.
+fn check_flags(args: &ReconstructArgs) -> Result<(Pulse, Depths)> {
+    let pulse = Pulse::new(args.wavelength, args.cycles).map_err(|e| {
+        anyhow!(
+            "invalid --wavelength {} / --cycles {}: both must be > 0 (m, cycles) ({e})",
+            args.wavelength,
+            args.cycles
+        )
+    })?;
+    let depths = parse_depths(&args.depths)?;
+    if !(args.threshold > 0.0 && args.threshold < 1.0) {
+        bail!(
+            "invalid --threshold {}: must be in (0, 1) (relative pulse spectrum)",
+            args.threshold
+        );
+    }
+    Ok((pulse, depths))
+}
+
+/// Every output path checked before any work.
+fn check_outputs(args: &ReconstructArgs) -> Result<()> {
+    for (flag, p) in [
+        ("--output", Some(&args.output)),
+        ("--exr", args.exr.as_ref()),
+        ("--mip", args.mip.as_ref()),
+        ("--complex", args.complex.as_ref()),
+        ("--json", args.json.as_ref()),
+    ] {
+        if let Some(p) = p {
+            check_output(flag, p)?;
+        }
+    }
+    if args.output == Path::new("-") {
+        bail!("--output -: the volume needs a file path");
+    }
+    Ok(())
+}
+
+/// The memory estimate (capture, reconstruction, outputs) against the limit, before the counts
+/// are read.
+fn check_memory(
+    args: &ReconstructArgs,
+    name: &str,
+    meta: &CaptureMeta,
+    plan: &ReconstructionPlan,
+    limit: u64,
+    limit_source: String,
+) -> Result<MemoryReport> {
+    let (nz, nyo, nxo) = plan.output_shape();
+    let voxels = (nz * nyo * nxo) as u64;
+    let capture_bytes = meta.data_bytes();
+    let memory = MemoryReport {
+        capture_bytes,
+        reconstruction_bytes: plan.memory_bytes(),
+        outputs_bytes: outputs_bytes(args, voxels),
+        total_estimate_bytes: capture_bytes
+            .saturating_add(plan.memory_bytes())
+            .saturating_add(outputs_bytes(args, voxels)),
+        limit_bytes: limit,
+        limit_source,
+    };
+    if memory.total_estimate_bytes > limit {
+        bail!(
+            "{name}: the reconstruction needs an estimated {} ({} bytes: capture {}, \
+             reconstruction {}, outputs {}) for {nz} depths of {nxo} x {nyo}, above the memory \
+             limit of {} ({} bytes, {}); use fewer depths, bin the capture, or raise --max-memory",
+            human_bytes(memory.total_estimate_bytes),
+            memory.total_estimate_bytes,
+            human_bytes(memory.capture_bytes),
+            human_bytes(memory.reconstruction_bytes),
+            human_bytes(memory.outputs_bytes),
+            human_bytes(limit),
+            limit,
+            memory.limit_source
+        );
+    }
+    Ok(memory)
+}
+
+impl CaptureReport {
+    fn new(capture: &CaptureFile, trimmed_bins: usize) -> Self {
+        let (ny, nx, nt) = capture.data.dim();
+        CaptureReport {
+            format: capture.format.name().to_string(),
+            shape: [ny, nx, nt],
+            acquisition: capture.acquisition.name(),
+            laser_m: match capture.acquisition {
+                Acquisition::NonConfocal { laser } => Some(laser),
+                Acquisition::Confocal => None,
+            },
+            wall_dx_m: capture.wall.x.spacing(),
+            wall_dy_m: capture.wall.y.spacing(),
+            t0_m: capture.t0_m,
+            bin_m: capture.bin_m,
+            bin_s: capture.bin_m / C_M_PER_S,
+            time_source: capture.time_source,
+            trimmed_bins,
+            notes: capture.notes.clone(),
+        }
+    }
+}
+
+/// Why a reconstructed volume is all zeros.
+fn zero_volume_warning(capture_zero: bool, trim_bins: usize, plan_warnings: &[String]) -> String {
+    let why = if capture_zero {
+        format!(
+            "the capture is all zeros{}",
+            if trim_bins > 0 {
+                " after --trim-bins"
+            } else {
+                ""
+            }
+        )
+    } else if plan_warnings.is_empty() {
+        "no counts reach the requested depths with the kept frequencies".to_string()
+    } else {
+        format!("see the warnings above: {}", plan_warnings.join("; "))
+    };
+    format!("the reconstructed volume is all zeros: {why}")
 }
 
 /// Writes the volume, EXR, MIP and complex field of `rec`.

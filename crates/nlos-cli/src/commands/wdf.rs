@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use ndarray::{Array1, ArrayView1, Ix1, Ix2};
 use nlos_cli::io::npy::{self, NpyDtype};
 use nlos_core::math::finite::{check_finite1, check_finite2};
-use nlos_core::wigner::ops::{fresnel_shear_report, rsd_propagate_wdf};
+use nlos_core::wigner::ops::{ShearReport, fresnel_shear_report, rsd_propagate_wdf};
 use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, analytic_signal, wdf};
 use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind, NlosError};
 use serde::Serialize;
@@ -93,21 +93,7 @@ struct Line {
 /// Runs `nlos wdf`. Nothing is written unless the WDF was computed.
 pub fn run(args: &WdfArgs) -> Result<()> {
     nlos_cli::io::atomic::note_input("the input", &args.input);
-    // Parameters first: a bad flag should not wait for a large file to load.
-    Grid1::centered(1, args.dx).context("invalid --dx")?;
-    if let Some(dy) = args.dy {
-        if args.col.is_none() {
-            bail!("--dy only applies with --col (the line along y)");
-        }
-        Grid1::centered(1, dy).context("invalid --dy")?;
-    }
-    let kernel = propagation_kernel(args)?;
-    check_output("--output", &args.output)?;
-    for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
-        if let Some(p) = p {
-            check_output(flag, p)?;
-        }
-    }
+    let kernel = check_flags(args)?;
     let input_name = args.input.display().to_string();
     let (data, dtype) = npy::read_complex(&args.input).map_err(npy_error)?;
     let input_shape = data.shape().to_vec();
@@ -136,27 +122,8 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         lag_window: args.lag_window,
     };
     let start = Instant::now();
-    let lag_context = |e: NlosError| match e {
-        NlosError::InvalidParameter { .. } => anyhow::Error::new(e).context("invalid --lag-window"),
-        e => anyhow::Error::new(e),
-    };
-    let w_in = wdf(signal.view(), &grid, &opts)
-        .map_err(lag_context)
-        .with_context(|| format!("{input_name}: cannot compute the WDF"))?;
-    let mut shear = None;
-    let mut propagated = None;
-    if let Some(kernel) = &kernel {
-        propagated = Some(match kernel.kind() {
-            KernelKind::Fresnel => {
-                let (o, r) = fresnel_shear_report(&w_in, kernel.wavelength(), kernel.z())?;
-                shear = Some(r);
-                o
-            }
-            _ => rsd_propagate_wdf(signal.view(), &grid, kernel.wavelength(), kernel.z(), &opts)
-                .map_err(lag_context)
-                .with_context(|| format!("{input_name}: cannot propagate the WDF"))?,
-        });
-    }
+    let (w_in, propagated, shear) =
+        compute(signal.view(), &grid, &opts, kernel.as_ref(), &input_name)?;
     let wall_time_s = start.elapsed().as_secs_f64();
     // What is written: the propagated WDF with --propagate, else the input's.
     let w = propagated.as_ref().unwrap_or(&w_in);
@@ -172,20 +139,12 @@ pub fn run(args: &WdfArgs) -> Result<()> {
     )?;
     npy::write_f64(&args.output, &w.values.view().into_dyn()).map_err(npy_error)?;
     if let Some(png) = &args.png {
-        let title = match &kernel {
-            Some(k) => format!(
-                "WDF after {} propagation, z = {} m, lambda = {} m",
-                if k.kind() == KernelKind::Fresnel {
-                    "Fresnel"
-                } else {
-                    "RSD"
-                },
-                k.z(),
-                k.wavelength()
-            ),
-            None => format!("WDF of {input_name}"),
-        };
-        figures::wdf_map(png, w, &title, MapStyle::Signed)?;
+        figures::wdf_map(
+            png,
+            w,
+            &png_title(kernel.as_ref(), &input_name),
+            MapStyle::Signed,
+        )?;
     }
 
     let mut notes = Vec::new();
@@ -212,17 +171,7 @@ pub fn run(args: &WdfArgs) -> Result<()> {
                 .into(),
         );
     }
-    let nu_err = nu_marginal_rel_error(&w_in, signal.view());
-    let x_err = if signal.len().saturating_mul(n_nu) > MAX_DIRECT_SPECTRUM_TERMS {
-        notes.push(format!(
-            "x_marginal_rel_error skipped: the direct spectrum takes n·n_nu = {} terms, above {}",
-            signal.len().saturating_mul(n_nu),
-            MAX_DIRECT_SPECTRUM_TERMS
-        ));
-        None
-    } else {
-        Some(x_marginal_rel_error(&w_in, signal.view(), &grid))
-    };
+    let (nu_err, x_err) = marginal_errors(&w_in, signal.view(), &grid, n_nu, &mut notes);
     if args.lag_window.is_some() {
         notes.push(
             "pseudo-WDF: the lag window smooths along ν, so the x-marginal is not exact".into(),
@@ -291,6 +240,96 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         write_json(path, &report)?;
     }
     Ok(())
+}
+
+/// The flags that need no file, checked first (a bad flag should not wait for a large file to
+/// load), and the outputs; returns the propagation kernel of `--propagate`.
+fn check_flags(args: &WdfArgs) -> Result<Option<Kernel>> {
+    Grid1::centered(1, args.dx).context("invalid --dx")?;
+    if let Some(dy) = args.dy {
+        if args.col.is_none() {
+            bail!("--dy only applies with --col (the line along y)");
+        }
+        Grid1::centered(1, dy).context("invalid --dy")?;
+    }
+    let kernel = propagation_kernel(args)?;
+    check_output("--output", &args.output)?;
+    for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
+        if let Some(p) = p {
+            check_output(flag, p)?;
+        }
+    }
+    Ok(kernel)
+}
+
+/// The input's WDF and, with a kernel, the propagated WDF (Fresnel shear, Eq. 9, with its
+/// report; or the RSD by Eq. 8).
+fn compute(
+    signal: ArrayView1<Complex64>,
+    grid: &Grid1,
+    opts: &WdfOptions,
+    kernel: Option<&Kernel>,
+    input_name: &str,
+) -> Result<(Wdf, Option<Wdf>, Option<ShearReport>)> {
+    let lag_context = |e: NlosError| match e {
+        NlosError::InvalidParameter { .. } => anyhow::Error::new(e).context("invalid --lag-window"),
+        e => anyhow::Error::new(e),
+    };
+    let w_in = wdf(signal, grid, opts)
+        .map_err(lag_context)
+        .with_context(|| format!("{input_name}: cannot compute the WDF"))?;
+    let Some(kernel) = kernel else {
+        return Ok((w_in, None, None));
+    };
+    if kernel.kind() == KernelKind::Fresnel {
+        let (o, r) = fresnel_shear_report(&w_in, kernel.wavelength(), kernel.z())?;
+        return Ok((w_in, Some(o), Some(r)));
+    }
+    let o = rsd_propagate_wdf(signal, grid, kernel.wavelength(), kernel.z(), opts)
+        .map_err(lag_context)
+        .with_context(|| format!("{input_name}: cannot propagate the WDF"))?;
+    Ok((w_in, Some(o), None))
+}
+
+/// The title of `--png`.
+fn png_title(kernel: Option<&Kernel>, input_name: &str) -> String {
+    match kernel {
+        Some(k) => format!(
+            "WDF after {} propagation, z = {} m, lambda = {} m",
+            if k.kind() == KernelKind::Fresnel {
+                "Fresnel"
+            } else {
+                "RSD"
+            },
+            k.z(),
+            k.wavelength()
+        ),
+        None => format!("WDF of {input_name}"),
+    }
+}
+
+/// The marginal checks of the input's WDF (Eq. 10): the ν marginal against `|f|²`, the x
+/// marginal against the direct spectrum (skipped, with a note, when its `n · n_nu` terms are
+/// too many; `n_nu` of the WDF written).
+fn marginal_errors(
+    w_in: &Wdf,
+    signal: ArrayView1<Complex64>,
+    grid: &Grid1,
+    n_nu: usize,
+    notes: &mut Vec<String>,
+) -> (f64, Option<f64>) {
+    let nu_err = nu_marginal_rel_error(w_in, signal);
+    let x_err = if signal.len().saturating_mul(n_nu) > MAX_DIRECT_SPECTRUM_TERMS {
+        notes.push(format!(
+            "x_marginal_rel_error skipped: the direct spectrum takes n·n_nu = {} terms, above {}",
+            signal.len().saturating_mul(n_nu),
+            MAX_DIRECT_SPECTRUM_TERMS
+        ));
+        None
+    } else {
+        Some(x_marginal_rel_error(w_in, signal, grid))
+    };
+    (nu_err, x_err)
 }
 
 /// Above this escaped `Σ|W|` fraction the Fresnel shear warns that the window is too small.
