@@ -1,0 +1,85 @@
+//! [`ReconMethod::NonConfocal`](super::ReconMethod::NonConfocal): one fixed laser spot, the
+//! laser-to-voxel leg as its exact phase, one inverse FFT per (frequency, depth) (module docs of
+//! [`super`]).
+
+use std::time::Instant;
+
+use num_complex::Complex32;
+use rayon::prelude::*;
+
+use crate::error::{NlosError, Result};
+use crate::propagation::kernel::cis_turns;
+use crate::transient::capture::Acquisition;
+use crate::transient::phasor::PhasorField;
+use crate::transient::reconstruct::lanes::{Geometry, balance, build_lanes};
+use crate::transient::reconstruct::{ReconstructionPlan, StageTimes, Volume};
+
+/// [`ReconMethod::NonConfocal`]: per depth and lane, the lane's spectral terms through one inverse
+/// 2D FFT, times the illumination phase of each voxel, summed over the lanes.
+pub(super) fn non_confocal(
+    plan: &ReconstructionPlan,
+    geo: &Geometry,
+    pf: &PhasorField,
+    volume: &mut Volume<'_>,
+) -> Result<StageTimes> {
+    let Acquisition::NonConfocal { laser } = plan.acquisition else {
+        return Err(NlosError::Unsupported(
+            "non-confocal method on a confocal capture".into(),
+        ));
+    };
+    let t = Instant::now();
+    let lanes = build_lanes(plan, geo, pf);
+    let spectra_s = t.elapsed().as_secs_f64();
+    let t_depth = Instant::now();
+    let zs = &plan.depths;
+    let zero = Complex32::new(0.0, 0.0);
+    let np = geo.np();
+    let (nyo, nxo) = (geo.nyo, geo.nxo);
+    let mut groups = balance(lanes, rayon::current_num_threads().max(1));
+    let nwin = nyo * nxo;
+    let ox = plan.output.x.coords();
+    let oy = plan.output.y.coords();
+    let mut bufs: Vec<(Vec<Complex32>, Vec<Complex32>, Vec<Complex32>)> = groups
+        .iter()
+        .map(|_| (vec![zero; np], vec![zero; nyo * geo.npx], vec![zero; nwin]))
+        .collect();
+    let mut dist = vec![0.0f64; nwin];
+    for (d, &z) in zs.iter().enumerate() {
+        // |v − l| per voxel of this plane, f64.
+        dist.par_iter_mut().enumerate().for_each(|(p, r)| {
+            let (x, y) = (ox[p % nxo], oy[p / nxo]);
+            *r = ((x - laser[0]).powi(2) + (y - laser[1]).powi(2) + (z - laser[2]).powi(2)).sqrt();
+        });
+        let dist = &dist;
+        groups
+            .par_iter_mut()
+            .zip(bufs.par_iter_mut())
+            .for_each(|(g, (spec, work, acc))| {
+                acc.iter_mut().for_each(|v| *v = zero);
+                for lane in g.iter_mut() {
+                    spec.iter_mut().for_each(|v| *v = zero);
+                    lane.accumulate(d, zs, spec);
+                    geo.inverse(spec, work);
+                    let f = lane.f;
+                    for (p, a) in acc.iter_mut().enumerate() {
+                        // Illumination leg |v − l| as a phase (module docs).
+                        let c = cis_turns(f * dist[p]);
+                        let u = work[(p / nxo) * geo.npx + p % nxo];
+                        *a += u * Complex32::new(c.re as f32, c.im as f32);
+                    }
+                }
+            });
+        let (first, rest) = bufs.split_at_mut(1);
+        let acc0 = &mut first[0].2;
+        for r in rest.iter() {
+            for (v, w) in acc0.iter_mut().zip(&r.2) {
+                *v += *w;
+            }
+        }
+        volume.write_plane(d, acc0, nxo);
+    }
+    Ok(StageTimes {
+        spectra_s,
+        depths_s: t_depth.elapsed().as_secs_f64(),
+    })
+}
