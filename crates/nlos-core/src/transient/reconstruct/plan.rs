@@ -175,7 +175,7 @@ impl ReconstructionPlan {
 
     /// Plans the reconstruction of a capture known only by its shape: wall `grid`, `nt` bins
     /// of `bin_m` (m of optical path) from `t0_m`, and its `acquisition` (e.g. from a file's
-    /// metadata, before its counts are read). [`reconstruct`] later checks that the capture
+    /// metadata, before its counts are read). [`reconstruct`](super::reconstruct) later checks that the capture
     /// matches.
     #[allow(clippy::too_many_arguments)]
     pub fn for_capture_shape(
