@@ -191,92 +191,25 @@ impl ReconstructionPlan {
         let t0_m = crate::error::finite("time origin t0 (m of optical path)", t0_m)?;
         let zs = depths.values()?;
         let acq = acquisition;
-        let (method, reason) = match (options.method, acq) {
-            (ReconMethod::Auto, Acquisition::Confocal)
-            | (ReconMethod::ConfocalFast, Acquisition::Confocal) => (
-                ReconMethod::ConfocalFast,
-                "confocal capture: analytic RSD transfer function at half speed (K = 2k), \
-                 frequencies summed in the spectral domain, one inverse FFT per depth",
-            ),
-            (ReconMethod::ConfocalExact, Acquisition::Confocal) => (
-                ReconMethod::ConfocalExact,
-                "requested: sampled round-trip kernel e^{j2kr}/r², FFT convolution per \
-                 frequency and depth (reference)",
-            ),
-            (ReconMethod::Auto, Acquisition::NonConfocal { .. })
-            | (ReconMethod::NonConfocal, Acquisition::NonConfocal { .. }) => (
-                ReconMethod::NonConfocal,
-                "single laser spot: per-voxel illumination phase with the one-way RSD \
-                 sensor kernel, one inverse FFT per frequency and depth",
-            ),
-            (m, a) => {
-                return Err(NlosError::Unsupported(format!(
-                    "method {} on a {} capture",
-                    m.name(),
-                    a.name()
-                )));
-            }
-        };
+        let (method, reason) = choose_method(options.method, acq)?;
         let band = FrequencyBand::new(pulse, nt, bin_m, options.threshold)?;
         let wall = *grid;
         let output = options.output.unwrap_or(wall);
-        for (a, b, name) in [
-            (
-                wall.x.spacing(),
-                output.x.spacing(),
-                "output spacing along x (m)",
-            ),
-            (
-                wall.y.spacing(),
-                output.y.spacing(),
-                "output spacing along y (m)",
-            ),
-        ] {
-            if ((a - b) / a).abs() > SPACING_RTOL {
-                return Err(NlosError::InvalidParameter {
-                    name,
-                    value: format!("{b}"),
-                    range: "equal to the wall spacing (relative difference <= 1e-9)",
-                });
-            }
-        }
+        check_output_spacing(&wall, &output)?;
         let (ny, nx) = wall.shape();
         let (nyo, nxo) = output.shape();
         let padded = (fast_len(ny + nyo - 1), fast_len(nx + nxo - 1));
-        let np = padded.0 * padded.1;
         let nz = zs.len();
-        let nf = band.len();
-        let threads = rayon::current_num_threads().max(1) as u64;
-        let c32 = 8u64;
-        let mut mem = phasor_field_bytes(ny * nx, nt, nf);
-        mem += (nz * nyo * nxo) as u64 * 4;
-        if options.keep_field {
-            mem += (nz * nyo * nxo) as u64 * c32;
-        }
-        // Forward transforms of P_f run in parallel, two padded buffers each.
-        mem += threads * 2 * np as u64 * c32;
-        let area =
-            wall.x.extent() * wall.y.extent() / (ny * nx) as f64 * (padded.0 * padded.1) as f64;
-        let entries = |f: f64| -> u64 {
-            let kk = lane_scale(method) * f;
-            let disk = std::f64::consts::PI * kk * kk * area + 4.0 * (padded.0 + padded.1) as f64;
-            (disk.ceil() as u64).min(np as u64)
-        };
-        match method {
-            ReconMethod::ConfocalFast => {
-                mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
-                mem += threads * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
-            }
-            ReconMethod::NonConfocal => {
-                mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
-                mem += threads * (np + nyo * padded.1 + nyo * nxo) as u64 * c32;
-            }
-            ReconMethod::ConfocalExact => {
-                mem += nf as u64 * np as u64 * c32;
-                mem += threads * 3 * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
-            }
-            ReconMethod::Auto => {}
-        }
+        let mem = memory_estimate(
+            method,
+            &band,
+            &wall,
+            &output,
+            padded,
+            nz,
+            nt,
+            options.keep_field,
+        );
         if mem > options.memory_limit_bytes {
             return Err(NlosError::TooLarge {
                 what: "phasor-field reconstruction (plan estimate)",
@@ -284,24 +217,7 @@ impl ReconstructionPlan {
                 limit_bytes: options.memory_limit_bytes,
             });
         }
-        let mut warnings = Vec::new();
-        let dmax = wall.x.spacing().max(wall.y.spacing());
-        if pulse.wavelength_m() < 2.0 * dmax {
-            warnings.push(format!(
-                "central wavelength λ_c = {} m is below 2× the wall spacing ({} m): the phasor \
-                 wavefronts are spatially aliased on the wall (use λ_c >= 2–3 Δ)",
-                pulse.wavelength_m(),
-                2.0 * dmax
-            ));
-        }
-        let rep = band.report();
-        if rep.wavelength_min_m < 2.0 * dmax && pulse.wavelength_m() >= 2.0 * dmax {
-            warnings.push(format!(
-                "the shortest kept wavelength {:.4} m is below 2× the wall spacing ({} m)",
-                rep.wavelength_min_m,
-                2.0 * dmax
-            ));
-        }
+        let mut warnings = sampling_warnings(pulse, &band, &wall);
         let t_end = t0_m + nt as f64 * bin_m;
         let path_to = |z: f64| match acq {
             Acquisition::Confocal => 2.0 * z,
@@ -457,4 +373,133 @@ impl fmt::Display for ReconstructionPlan {
         }
         Ok(())
     }
+}
+
+/// The method of a plan (`Auto` resolved by the acquisition) and why it was chosen.
+fn choose_method(requested: ReconMethod, acq: Acquisition) -> Result<(ReconMethod, &'static str)> {
+    Ok(match (requested, acq) {
+        (ReconMethod::Auto, Acquisition::Confocal)
+        | (ReconMethod::ConfocalFast, Acquisition::Confocal) => (
+            ReconMethod::ConfocalFast,
+            "confocal capture: analytic RSD transfer function at half speed (K = 2k), \
+             frequencies summed in the spectral domain, one inverse FFT per depth",
+        ),
+        (ReconMethod::ConfocalExact, Acquisition::Confocal) => (
+            ReconMethod::ConfocalExact,
+            "requested: sampled round-trip kernel e^{j2kr}/r², FFT convolution per \
+             frequency and depth (reference)",
+        ),
+        (ReconMethod::Auto, Acquisition::NonConfocal { .. })
+        | (ReconMethod::NonConfocal, Acquisition::NonConfocal { .. }) => (
+            ReconMethod::NonConfocal,
+            "single laser spot: per-voxel illumination phase with the one-way RSD \
+             sensor kernel, one inverse FFT per frequency and depth",
+        ),
+        (m, a) => {
+            return Err(NlosError::Unsupported(format!(
+                "method {} on a {} capture",
+                m.name(),
+                a.name()
+            )));
+        }
+    })
+}
+
+/// The output window must share the wall's spacing (the paths convolve on one grid).
+fn check_output_spacing(wall: &Grid2, output: &Grid2) -> Result<()> {
+    for (a, b, name) in [
+        (
+            wall.x.spacing(),
+            output.x.spacing(),
+            "output spacing along x (m)",
+        ),
+        (
+            wall.y.spacing(),
+            output.y.spacing(),
+            "output spacing along y (m)",
+        ),
+    ] {
+        if ((a - b) / a).abs() > SPACING_RTOL {
+            return Err(NlosError::InvalidParameter {
+                name,
+                value: format!("{b}"),
+                range: "equal to the wall spacing (relative difference <= 1e-9)",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The plan's memory estimate (bytes): phasor field, volume (and complex field), the parallel
+/// forward transforms, and the method's lanes or kernel spectra.
+#[allow(clippy::too_many_arguments)]
+fn memory_estimate(
+    method: ReconMethod,
+    band: &FrequencyBand,
+    wall: &Grid2,
+    output: &Grid2,
+    padded: (usize, usize),
+    nz: usize,
+    nt: usize,
+    keep_field: bool,
+) -> u64 {
+    let (ny, nx) = wall.shape();
+    let (nyo, nxo) = output.shape();
+    let np = padded.0 * padded.1;
+    let nf = band.len();
+    let threads = rayon::current_num_threads().max(1) as u64;
+    let c32 = 8u64;
+    let mut mem = phasor_field_bytes(ny * nx, nt, nf);
+    mem += (nz * nyo * nxo) as u64 * 4;
+    if keep_field {
+        mem += (nz * nyo * nxo) as u64 * c32;
+    }
+    // Forward transforms of P_f run in parallel, two padded buffers each.
+    mem += threads * 2 * np as u64 * c32;
+    let area = wall.x.extent() * wall.y.extent() / (ny * nx) as f64 * (padded.0 * padded.1) as f64;
+    let entries = |f: f64| -> u64 {
+        let kk = lane_scale(method) * f;
+        let disk = std::f64::consts::PI * kk * kk * area + 4.0 * (padded.0 + padded.1) as f64;
+        (disk.ceil() as u64).min(np as u64)
+    };
+    match method {
+        ReconMethod::ConfocalFast => {
+            mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
+            mem += threads * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
+        }
+        ReconMethod::NonConfocal => {
+            mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
+            mem += threads * (np + nyo * padded.1 + nyo * nxo) as u64 * c32;
+        }
+        ReconMethod::ConfocalExact => {
+            mem += nf as u64 * np as u64 * c32;
+            mem += threads * 3 * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
+        }
+        ReconMethod::Auto => {}
+    }
+    mem
+}
+
+/// Warnings of spatial aliasing on the wall: the central or the shortest kept wavelength below
+/// twice the wall spacing.
+fn sampling_warnings(pulse: &Pulse, band: &FrequencyBand, wall: &Grid2) -> Vec<String> {
+    let mut warnings = Vec::new();
+    let dmax = wall.x.spacing().max(wall.y.spacing());
+    if pulse.wavelength_m() < 2.0 * dmax {
+        warnings.push(format!(
+            "central wavelength λ_c = {} m is below 2× the wall spacing ({} m): the phasor \
+             wavefronts are spatially aliased on the wall (use λ_c >= 2–3 Δ)",
+            pulse.wavelength_m(),
+            2.0 * dmax
+        ));
+    }
+    let rep = band.report();
+    if rep.wavelength_min_m < 2.0 * dmax && pulse.wavelength_m() >= 2.0 * dmax {
+        warnings.push(format!(
+            "the shortest kept wavelength {:.4} m is below 2× the wall spacing ({} m)",
+            rep.wavelength_min_m,
+            2.0 * dmax
+        ));
+    }
+    warnings
 }
