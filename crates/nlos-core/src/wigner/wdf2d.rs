@@ -37,11 +37,12 @@
 //! WDFs, and [`WdfKernel::apply`] applies it.
 
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 use ndarray::{Array2, Array4, ArrayView2, Axis};
 use num_complex::Complex64;
 use rayon::prelude::*;
-use rustfft::FftDirection;
+use rustfft::{Fft, FftDirection};
 
 use crate::error::{NlosError, Result};
 use crate::math::buffers::caches_f64;
@@ -705,19 +706,8 @@ pub fn general_kernel(
     output: &Grid1,
     opts: &WdfKernelOptions,
 ) -> Result<WdfKernel> {
-    let what = "operator matrix h";
-    if h.is_empty() {
-        return Err(NlosError::Empty { what });
-    }
+    check_operator(h, input, output)?;
     let (n_o, n_i) = (output.len(), input.len());
-    if h.dim() != (n_o, n_i) {
-        return Err(NlosError::ShapeMismatch {
-            what,
-            expected: vec![n_o, n_i],
-            got: vec![h.nrows(), h.ncols()],
-        });
-    }
-    check_finite2(what, h)?;
     let o1 = WdfOptions::default();
     let li = layout(n_i, input, &o1)?;
     let lo = layout(n_o, output, &o1)?;
@@ -728,14 +718,7 @@ pub fn general_kernel(
     )?;
     let (mi, mo) = (li.m_len, lo.m_len);
     let wo = 2 * n_o;
-    // G = U_o h (2n_o × n_i, row-major): the output upsampling applied to each column of h.
-    let mut g = vec![C0; wo * n_i];
-    for a in 0..n_i {
-        let col: Vec<Complex64> = h.column(a).iter().copied().collect();
-        for (c, v) in upsample2(&col).into_iter().enumerate() {
-            g[c * n_i + a] = v;
-        }
-    }
+    let g = upsampled_operator(h);
     // e^{j2π j/M_i}, indexed by (κ·m mod M_i).
     let ph: Vec<Complex64> = (0..mi)
         .map(|j| Complex64::cis(2.0 * PI * j as f64 / mi as f64))
@@ -756,75 +739,16 @@ pub fn general_kernel(
         |(r, pm, buf, scratch), (idx, out)| {
             let (i, q) = (idx / mi, idx % mi);
             let kappa = q as i64 - (mi / 2) as i64;
-            let lim_i = (2 * i).min(2 * n_i - 1 - 2 * i) as i64;
-            // Step 2 for the unit WDF at (i, q) (Δν factored out of K).
-            for a in 0..n_i {
-                for b in 0..n_i {
-                    let m = a as i64 - b as i64;
-                    let sum = (a + b) as i64;
-                    let e = ph[(kappa * m).rem_euclid(mi as i64) as usize];
-                    r[a * n_i + b] = if sum % 2 == 0 {
-                        if sum == 2 * i as i64 { e } else { C0 }
-                    } else if m.abs() <= lim_i {
-                        // sinc(t) at t = (sum − 2i)/2 = k + 1/2: (−1)^k / (πt).
-                        let t2 = sum - 2 * i as i64;
-                        let sign = if (t2 - 1).div_euclid(2) % 2 == 0 {
-                            1.0
-                        } else {
-                            -1.0
-                        };
-                        e * (2.0 * sign / (PI * t2 as f64))
-                    } else {
-                        C0
-                    };
-                }
-            }
+            unit_wdf_lags(r, i, kappa, n_i, &ph);
             // P = G R.
-            for c in 0..wo {
-                let grow = &g[c * n_i..(c + 1) * n_i];
-                let prow = &mut pm[c * n_i..(c + 1) * n_i];
-                prow.fill(C0);
-                for (a, &gv) in grow.iter().enumerate() {
-                    if gv == C0 {
-                        continue;
-                    }
-                    for (pv, &rv) in prow.iter_mut().zip(&r[a * n_i..(a + 1) * n_i]) {
-                        *pv += gv * rv;
-                    }
-                }
-            }
-            // Step 3, two output rows per FFT: lag m of row o is (P G^H)[2o+m, 2o−m], Hermitian
-            // in m.
-            let lag = |o: usize, m: usize| -> Complex64 {
-                let pr = &pm[(2 * o + m) * n_i..(2 * o + m + 1) * n_i];
-                let gr = &g[(2 * o - m) * n_i..(2 * o - m + 1) * n_i];
-                pr.iter().zip(gr).map(|(p, gv)| p * gv.conj()).sum()
+            mat_mul(pm, &g, r, n_i);
+            // Step 3: the WDF of every output row of P G^H.
+            let rows = RowTransform {
+                fft: &plan,
+                mo,
+                scale,
             };
-            for o0 in (0..n_o).step_by(2) {
-                let o2 = (o0 + 1 < n_o).then_some(o0 + 1);
-                let lim = |o: usize| (2 * o).min(wo - 1 - 2 * o);
-                let (l1, l2) = (lim(o0), o2.map_or(0, lim));
-                buf.fill(C0);
-                for m in 0..=l1.max(l2) {
-                    let y1 = if m <= l1 { lag(o0, m) } else { C0 };
-                    let y2 = match o2 {
-                        Some(o) if m <= l2 => lag(o, m),
-                        _ => C0,
-                    };
-                    buf[m] = pack(y1, y2);
-                    if m > 0 {
-                        buf[mo - m] = pack(y1.conj(), y2.conj());
-                    }
-                }
-                plan.process_with_scratch(buf, scratch);
-                for p in 0..mo {
-                    let v = buf[bin(p, mo)];
-                    out[o0 * mo + p] = v.re * scale;
-                    if o2.is_some() {
-                        out[(o0 + 1) * mo + p] = v.im * scale;
-                    }
-                }
-            }
+            rows.lag_spectra(out, pm, &g, n_o, n_i, buf, scratch);
         },
     );
     let values = Array4::from_shape_vec((n_i, mi, n_o, mo), data)
@@ -835,4 +759,134 @@ pub fn general_kernel(
         output: lo.axes,
         input: li.axes,
     })
+}
+
+/// `h` must be a finite, non-empty `(output.len(), input.len())` matrix.
+fn check_operator(h: ArrayView2<Complex64>, input: &Grid1, output: &Grid1) -> Result<()> {
+    let what = "operator matrix h";
+    if h.is_empty() {
+        return Err(NlosError::Empty { what });
+    }
+    let (n_o, n_i) = (output.len(), input.len());
+    if h.dim() != (n_o, n_i) {
+        return Err(NlosError::ShapeMismatch {
+            what,
+            expected: vec![n_o, n_i],
+            got: vec![h.nrows(), h.ncols()],
+        });
+    }
+    check_finite2(what, h)
+}
+
+/// `G = U_o h` (`2n_o × n_i`, row-major): the output upsampling applied to each column of `h`.
+fn upsampled_operator(h: ArrayView2<Complex64>) -> Vec<Complex64> {
+    let (n_o, n_i) = h.dim();
+    let mut g = vec![C0; 2 * n_o * n_i];
+    for a in 0..n_i {
+        let col: Vec<Complex64> = h.column(a).iter().copied().collect();
+        for (c, v) in upsample2(&col).into_iter().enumerate() {
+            g[c * n_i + a] = v;
+        }
+    }
+    g
+}
+
+/// Step 2 for the unit WDF at (i, κ) (Δν factored out of K): the `n_i × n_i` matrix `R` it
+/// corresponds to, with `ph[j] = e^{j2πj/M_i}`.
+fn unit_wdf_lags(r: &mut [Complex64], i: usize, kappa: i64, n_i: usize, ph: &[Complex64]) {
+    let mi = ph.len();
+    let lim_i = (2 * i).min(2 * n_i - 1 - 2 * i) as i64;
+    for a in 0..n_i {
+        for b in 0..n_i {
+            let m = a as i64 - b as i64;
+            let sum = (a + b) as i64;
+            let e = ph[(kappa * m).rem_euclid(mi as i64) as usize];
+            r[a * n_i + b] = if sum % 2 == 0 {
+                if sum == 2 * i as i64 { e } else { C0 }
+            } else if m.abs() <= lim_i {
+                // sinc(t) at t = (sum − 2i)/2 = k + 1/2: (−1)^k / (πt).
+                let t2 = sum - 2 * i as i64;
+                let sign = if (t2 - 1).div_euclid(2) % 2 == 0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+                e * (2.0 * sign / (PI * t2 as f64))
+            } else {
+                C0
+            };
+        }
+    }
+}
+
+/// `P = G R` (`G`: `rows × n_i`, `R`: `n_i × n_i`, row-major), skipping zero entries of `G`.
+fn mat_mul(pm: &mut [Complex64], g: &[Complex64], r: &[Complex64], n_i: usize) {
+    for c in 0..g.len() / n_i {
+        let grow = &g[c * n_i..(c + 1) * n_i];
+        let prow = &mut pm[c * n_i..(c + 1) * n_i];
+        prow.fill(C0);
+        for (a, &gv) in grow.iter().enumerate() {
+            if gv == C0 {
+                continue;
+            }
+            for (pv, &rv) in prow.iter_mut().zip(&r[a * n_i..(a + 1) * n_i]) {
+                *pv += gv * rv;
+            }
+        }
+    }
+}
+
+/// The lag FFT of step 3: length `mo`, scaled by `scale`.
+struct RowTransform<'a> {
+    fft: &'a Arc<dyn Fft<f64>>,
+    mo: usize,
+    scale: f64,
+}
+
+impl RowTransform<'_> {
+    /// Two output rows per FFT: lag m of row o is `(P G^H)[2o+m, 2o−m]`, Hermitian in m.
+    #[allow(clippy::too_many_arguments)]
+    fn lag_spectra(
+        &self,
+        out: &mut [f64],
+        pm: &[Complex64],
+        g: &[Complex64],
+        n_o: usize,
+        n_i: usize,
+        buf: &mut [Complex64],
+        scratch: &mut [Complex64],
+    ) {
+        let (plan, mo, scale) = (self.fft, self.mo, self.scale);
+        let wo = 2 * n_o;
+        let lag = |o: usize, m: usize| -> Complex64 {
+            let pr = &pm[(2 * o + m) * n_i..(2 * o + m + 1) * n_i];
+            let gr = &g[(2 * o - m) * n_i..(2 * o - m + 1) * n_i];
+            pr.iter().zip(gr).map(|(p, gv)| p * gv.conj()).sum()
+        };
+        for o0 in (0..n_o).step_by(2) {
+            let o2 = (o0 + 1 < n_o).then_some(o0 + 1);
+            let lim = |o: usize| (2 * o).min(wo - 1 - 2 * o);
+            let (l1, l2) = (lim(o0), o2.map_or(0, lim));
+            buf.fill(C0);
+            for m in 0..=l1.max(l2) {
+                let y1 = if m <= l1 { lag(o0, m) } else { C0 };
+                let y2 = match o2 {
+                    Some(o) if m <= l2 => lag(o, m),
+                    _ => C0,
+                };
+                buf[m] = pack(y1, y2);
+                if m > 0 {
+                    buf[mo - m] = pack(y1.conj(), y2.conj());
+                }
+            }
+            plan.process_with_scratch(buf, scratch);
+            for p in 0..mo {
+                let v = buf[bin(p, mo)];
+                out[o0 * mo + p] = v.re * scale;
+                if o2.is_some() {
+                    out[(o0 + 1) * mo + p] = v.im * scale;
+                }
+            }
+        }
+    }
 }
