@@ -17,6 +17,8 @@
 //! - [`transient`]: time-resolved captures, the phasor field and its reconstruction;
 //! - [`math`]: special functions, the `Real` trait, the FFT-plan cache;
 //! - [`closed_forms`]: exact fields the tests, benchmarks and demo compare against;
+//! - [`metrics`]: error metrics between a result and its reference (relative L2, max errors,
+//!   Pearson correlation);
 //! - [`error`]: typed errors.
 
 #![deny(missing_docs)]
@@ -25,6 +27,7 @@ pub mod analysis;
 pub mod closed_forms;
 pub mod error;
 pub mod math;
+pub mod metrics;
 pub mod propagation;
 pub mod transient;
 pub mod wigner;
