@@ -100,6 +100,37 @@ fn shapes_and_spacings_must_match() {
     )
     .unwrap();
     assert!(prop2.propagate_2d(Array2::zeros((3, 4)).view()).is_err());
+    let e = prop2.propagate_1d(Array1::zeros(3).view()).unwrap_err();
+    assert_eq!(
+        e,
+        NlosError::DimensionMismatch {
+            call: "propagate_1d",
+            plan_dims: 2
+        }
+    );
+    assert!(e.to_string().contains("2D plan"), "{e}");
+}
+
+/// A strided (non-contiguous) 1D view propagates like the same samples copied.
+#[test]
+fn strided_1d_input_propagates_like_a_copy() {
+    let g = Grid1::centered(5, 0.5).unwrap();
+    let prop = Propagator::<f64>::new(
+        &Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap(),
+    )
+    .unwrap();
+    let long = Array1::from_shape_fn(10, |i| Complex64::new(i as f64, 1.0 - i as f64));
+    let strided = long.slice(ndarray::s![..;2]);
+    let copied = strided.to_owned();
+    assert_eq!(
+        prop.propagate_1d(strided).unwrap(),
+        prop.propagate_1d(copied.view()).unwrap()
+    );
+    let reversed = long.slice(ndarray::s![..;-2]);
+    assert_eq!(
+        prop.propagate_1d(reversed).unwrap(),
+        prop.propagate_1d(reversed.to_owned().view()).unwrap()
+    );
 }
 
 #[test]

@@ -523,7 +523,7 @@ fn bad_inputs_are_clear_errors() {
     scene.kernel = KernelKind::Rs1;
     assert!(matches!(
         ForwardModel::new(&scene),
-        Err(NlosError::Unsupported(_))
+        Err(NlosError::KernelNotSupported { kernel: "rs1", .. })
     ));
     let model = ForwardModel::new(&TargetScene::rsd(wall.clone(), LAMBDA, 1.0)).unwrap();
     let e = msg(model

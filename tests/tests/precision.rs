@@ -5,7 +5,7 @@ use std::f64::consts::TAU;
 
 use ndarray::Array1;
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
-use nlos_core::{Direction, Grid1, Kernel, KernelKind, Precision, Real};
+use nlos_core::{Direction, Grid1, Kernel, KernelKind, NlosError, Precision, Real};
 use nlos_tests::Rng;
 use num_complex::{Complex32, Complex64};
 
@@ -94,6 +94,17 @@ fn precision_must_match_the_plan() {
     let g = Grid1::centered(8, 1.0).unwrap();
     let kern = Kernel::new(KernelKind::Rsd, 1.0, 10.0, Direction::Forward).unwrap();
     let plan = Plan::new_1d(g, g, kern, PropagationOptions::default()).unwrap();
-    let err = Propagator::<f32>::new(&plan).unwrap_err().to_string();
-    assert!(err.contains("f32") && err.contains("f64"), "{err}");
+    let err = Propagator::<f32>::new(&plan).unwrap_err();
+    assert_eq!(
+        err,
+        NlosError::PrecisionMismatch {
+            plan: Precision::F64,
+            propagator: Precision::F32,
+        }
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.contains("Propagator<f32>") && msg.contains("f64"),
+        "{msg}"
+    );
 }

@@ -472,10 +472,41 @@ fn bad_inputs_are_clear_errors() {
         method: ReconMethod::ConfocalExact,
         ..o
     };
-    assert!(matches!(
-        ReconstructionPlan::new(&nc, &p, depths(), &exact),
-        Err(NlosError::Unsupported(_))
-    ));
+    let e = ReconstructionPlan::new(&nc, &p, depths(), &exact).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            NlosError::AcquisitionMismatch {
+                what: "method confocal-exact",
+                expected: "confocal",
+                got: "non-confocal",
+            }
+        ),
+        "{e}"
+    );
+    // A non-confocal plan run on a confocal capture of the same grid, and on a capture lit from
+    // another laser spot.
+    let nc_plan = ReconstructionPlan::new(&nc, &p, depths(), &o).unwrap();
+    let e = reconstruct(&t, &nc_plan, None).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            NlosError::AcquisitionMismatch {
+                expected: "non-confocal",
+                got: "confocal",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let moved = point_capture(
+        &[(16, 16, 0.4)],
+        Acquisition::NonConfocal {
+            laser: [0.01, 0.0, 0.0],
+        },
+    );
+    let e = reconstruct(&moved, &nc_plan, None).unwrap_err();
+    assert!(e.to_string().contains("laser spot"), "{e}");
     // A plan run on another capture.
     let other = t.bin_space(2).unwrap();
     let e = reconstruct(&other, &fine, None).unwrap_err();

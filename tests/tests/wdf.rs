@@ -393,6 +393,17 @@ fn bad_inputs() {
     ));
     let g = Array1::from_elem(7, Complex64::new(1.0, 0.0));
     let ok = Array1::from_elem(8, Complex64::new(1.0, 0.0));
+    let pseudo = WdfOptions {
+        lag_window: Some(4),
+        ..opts
+    };
+    assert!(matches!(
+        wdf_from_spectrum(ok.view(), &grid, &pseudo),
+        Err(NlosError::OptionNotSupported {
+            function: "wdf_from_spectrum",
+            ..
+        })
+    ));
     assert!(matches!(
         cross_wdf(ok.view(), g.view(), &grid, &opts),
         Err(NlosError::ShapeMismatch { .. })

@@ -3,6 +3,8 @@
 
 use thiserror::Error;
 
+use crate::math::precision::Precision;
+
 /// Everything that can go wrong in `nlos-core` for reasons a user controls.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[non_exhaustive]
@@ -43,9 +45,72 @@ pub enum NlosError {
         /// The shape given.
         got: Vec<usize>,
     },
-    /// A combination of options that this build does not support, with the reason.
+    /// An input format or feature that this build does not read, in words. The core itself no
+    /// longer returns it (its refusals are the structured variants below); the `nlos` tool's
+    /// readers use it for file formats.
     #[error("unsupported: {0}")]
     Unsupported(String),
+    /// A [`Propagator`](crate::Propagator) whose working precision differs from its plan's.
+    #[error(
+        "a Propagator<{}> cannot run a plan of precision {}: plan with that precision or use \
+         Propagator<{}>",
+        .propagator.name(), .plan.name(), .plan.name()
+    )]
+    PrecisionMismatch {
+        /// The plan's precision.
+        plan: Precision,
+        /// The propagator's precision (its type parameter).
+        propagator: Precision,
+    },
+    /// A 1D call on a 2D plan or the reverse.
+    #[error("{call} called on a {plan_dims}D plan")]
+    DimensionMismatch {
+        /// The function called (e.g. `"propagate_1d"`).
+        call: &'static str,
+        /// The plan's number of dimensions.
+        plan_dims: usize,
+    },
+    /// A method or model that needs another kernel than the one given.
+    #[error("{what} needs {needs}, not the {kernel} kernel")]
+    KernelNotSupported {
+        /// The method or model (e.g. `"method fresnel-tf"`).
+        what: &'static str,
+        /// What it needs, in words (e.g. `"the Fresnel kernel"`).
+        needs: &'static str,
+        /// The kernel given ([`KernelKind::name`](crate::KernelKind::name)).
+        kernel: &'static str,
+    },
+    /// A reconstruction method or plan made for another acquisition than the capture's.
+    #[error("{what} is for a {expected} capture, given a {got} capture")]
+    AcquisitionMismatch {
+        /// The method or plan (e.g. `"method confocal-exact"`).
+        what: &'static str,
+        /// The acquisition it is for
+        /// ([`Acquisition::name`](crate::transient::capture::Acquisition::name)).
+        expected: &'static str,
+        /// The capture's acquisition.
+        got: &'static str,
+    },
+    /// An option that the called function does not take, with what to use instead.
+    #[error("{function} does not support {option}; {instead}")]
+    OptionNotSupported {
+        /// The function (e.g. `"wdf_from_spectrum"`).
+        function: &'static str,
+        /// The option, in words.
+        option: &'static str,
+        /// What to do instead.
+        instead: &'static str,
+    },
+    /// The worker-thread count was set after the global thread pool had started (or from inside
+    /// it).
+    #[error(
+        "cannot set the global thread pool to {threads} worker threads: it has already started \
+         (set the threads before the first parallel call)"
+    )]
+    ThreadPoolStarted {
+        /// The count asked for.
+        threads: usize,
+    },
     /// Sampling diagnostics found under-sampling and the caller asked for strict mode.
     #[error("under-sampled (strict mode): {0}")]
     UnderSampled(String),

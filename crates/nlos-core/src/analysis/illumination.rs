@@ -124,10 +124,11 @@ pub(crate) fn model_scale(kind: KernelKind, wavelength: f64, dir: Direction) -> 
             Direction::Forward => Complex64::new(0.0, wavelength),
             Direction::Backward => Complex64::new(0.0, -wavelength),
         }),
-        KernelKind::Rs1 => Err(NlosError::Unsupported(
-            "the NLOS model uses the paper's RSD kernel or its Fresnel approximation, not rs1"
-                .into(),
-        )),
+        KernelKind::Rs1 => Err(NlosError::KernelNotSupported {
+            what: "the NLOS model",
+            needs: "the paper's RSD kernel or its Fresnel approximation",
+            kernel: KernelKind::Rs1.name(),
+        }),
     }
 }
 
@@ -184,7 +185,7 @@ impl ForwardModel {
     /// Validates the scene, samples the aperture and plans the three propagations.
     ///
     /// Errors: [`NlosError::InvalidParameter`] for a bad wavelength, depth or spacing,
-    /// [`NlosError::Unsupported`] for the rs1 kernel, the aperture's errors
+    /// [`NlosError::KernelNotSupported`] for the rs1 kernel, the aperture's errors
     /// ([`crate::analysis::aperture::Aperture::sample`]), [`NlosError::TooLarge`] above
     /// [`MAX_ANALYSIS_BYTES`].
     pub fn new(scene: &TargetScene) -> Result<Self> {

@@ -231,10 +231,11 @@ fn resolve_method(
 ) -> Result<(PropagationMethod, &'static str)> {
     Ok(match requested {
         PropagationMethod::FresnelTf if kernel.kind() != KernelKind::Fresnel => {
-            return Err(NlosError::Unsupported(format!(
-                "method fresnel-tf needs the Fresnel kernel, not {}",
-                kernel.kind().name()
-            )));
+            return Err(NlosError::KernelNotSupported {
+                what: "method fresnel-tf",
+                needs: "the Fresnel kernel",
+                kernel: kernel.kind().name(),
+            });
         }
         PropagationMethod::Auto if measured.aliased_fraction > 0.0 && measured.windows_overlap => (
             if kernel.kind() == KernelKind::Fresnel {

@@ -4,7 +4,7 @@
 
 use std::fmt;
 
-use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 use num_complex::{Complex, Complex64};
 
 use crate::error::{NlosError, Result};
@@ -40,11 +40,10 @@ impl<T: Real> Propagator<T> {
     /// Builds the propagator. Fails if `T` differs from the plan's precision.
     pub fn new(plan: &Plan) -> Result<Self> {
         if T::PRECISION != plan.precision {
-            return Err(NlosError::Unsupported(format!(
-                "a Propagator<{}> cannot run a plan of precision {}",
-                T::PRECISION.name(),
-                plan.precision.name()
-            )));
+            return Err(NlosError::PrecisionMismatch {
+                plan: plan.precision,
+                propagator: T::PRECISION,
+            });
         }
         let engine = match plan.method {
             PropagationMethod::Direct => Engine::Direct(kernel_table(plan)),
@@ -67,9 +66,10 @@ impl<T: Real> Propagator<T> {
     /// Propagates a 1D field (length = the plan's input length); returns the output window.
     pub fn propagate_1d(&self, input: ArrayView1<Complex<T>>) -> Result<Array1<Complex<T>>> {
         if self.plan.dims() != 1 {
-            return Err(NlosError::Unsupported(
-                "propagate_1d called on a 2D plan".into(),
-            ));
+            return Err(NlosError::DimensionMismatch {
+                call: "propagate_1d",
+                plan_dims: self.plan.dims(),
+            });
         }
         let n = self.plan.axes[0].input.len();
         if input.len() != n {
@@ -80,11 +80,8 @@ impl<T: Real> Propagator<T> {
             });
         }
         check_finite1("input field", input)?;
-        let len = input.len();
-        let view = input
-            .into_shape_with_order((1, len))
-            .map_err(|e| NlosError::Unsupported(format!("non-contiguous 1D input: {e}")))?;
-        let out = self.run(view)?;
+        // A leading axis of length 1 (any stride): a 1 × n 2D problem.
+        let out = self.run(input.insert_axis(Axis(0)))?;
         let m = out.len();
         out.into_shape_with_order(m)
             .map_err(|e| NlosError::Internal(format!("reshape: {e}")))
@@ -93,9 +90,10 @@ impl<T: Real> Propagator<T> {
     /// Propagates a 2D field of shape `(ny, nx)` = the plan's input; returns the output window.
     pub fn propagate_2d(&self, input: ArrayView2<Complex<T>>) -> Result<Array2<Complex<T>>> {
         if self.plan.dims() != 2 {
-            return Err(NlosError::Unsupported(
-                "propagate_2d called on a 1D plan".into(),
-            ));
+            return Err(NlosError::DimensionMismatch {
+                call: "propagate_2d",
+                plan_dims: self.plan.dims(),
+            });
         }
         let shape = self.plan.input_shape();
         if input.shape() != shape.as_slice() {

@@ -266,11 +266,22 @@ impl ReconstructionPlan {
                  sensor kernel, one inverse FFT per frequency and depth",
             ),
             (m, a) => {
-                return Err(NlosError::Unsupported(format!(
-                    "method {} on a {} capture",
-                    m.name(),
-                    a.name()
-                )));
+                let (what, expected) = match m {
+                    ReconMethod::ConfocalFast => ("method confocal-fast", "confocal"),
+                    ReconMethod::ConfocalExact => ("method confocal-exact", "confocal"),
+                    ReconMethod::NonConfocal => ("method non-confocal", "non-confocal"),
+                    ReconMethod::Auto => {
+                        return Err(NlosError::Internal(format!(
+                            "method auto found no path for a {} capture",
+                            a.name()
+                        )));
+                    }
+                };
+                return Err(NlosError::AcquisitionMismatch {
+                    what,
+                    expected,
+                    got: a.name(),
+                });
             }
         };
         let band = FrequencyBand::new(pulse, nt, bin_m, options.threshold)?;
@@ -546,7 +557,7 @@ pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
 
 /// Sets the number of worker threads (≥ 1) of rayon's global pool, which every parallel step
 /// of this crate uses. Must run before the first parallel call of the process: once the pool
-/// has started it cannot be resized, and this returns [`NlosError::Unsupported`].
+/// has started it cannot be resized, and this returns [`NlosError::ThreadPoolStarted`].
 pub fn set_global_threads(threads: usize) -> Result<()> {
     if threads == 0 || threads > MAX_THREADS {
         return Err(NlosError::InvalidParameter {
@@ -559,9 +570,13 @@ pub fn set_global_threads(threads: usize) -> Result<()> {
         .num_threads(threads)
         .build_global()
         .map_err(|e| {
-            NlosError::Unsupported(format!(
-                "cannot set the global pool to {threads} threads: {e}"
-            ))
+            // Rayon's two "a pool is already there" kinds have no source; a failure to spawn
+            // the threads carries the OS error.
+            if std::error::Error::source(&e).is_none() {
+                NlosError::ThreadPoolStarted { threads }
+            } else {
+                NlosError::Internal(format!("cannot start {threads} worker threads: {e}"))
+            }
         })
 }
 
@@ -1010,12 +1025,22 @@ fn check_capture(transient: &Transient, plan: &ReconstructionPlan) -> Result<()>
             got: transient.data().shape().to_vec(),
         });
     }
+    if let (Acquisition::NonConfocal { laser: got }, Acquisition::NonConfocal { laser: planned }) =
+        (transient.acquisition(), plan.acquisition)
+        && got != planned
+    {
+        return Err(NlosError::InvalidParameter {
+            name: "capture's laser spot [x, y, z] (m)",
+            value: format!("{got:?}"),
+            range: "the laser spot of the capture the plan was made for",
+        });
+    }
     if transient.acquisition() != plan.acquisition {
-        return Err(NlosError::Unsupported(format!(
-            "plan made for a {} capture, given a {} capture",
-            plan.acquisition.name(),
-            transient.acquisition().name()
-        )));
+        return Err(NlosError::AcquisitionMismatch {
+            what: "the reconstruction plan",
+            expected: plan.acquisition.name(),
+            got: transient.acquisition().name(),
+        });
     }
     Ok(())
 }
@@ -1144,9 +1169,11 @@ fn non_confocal(
     pf: &PhasorField,
     volume: &mut Volume<'_>,
 ) -> Result<StageTimes> {
+    // Planning pairs this method with non-confocal captures only, and `check_capture` holds
+    // the capture to the plan's acquisition.
     let Acquisition::NonConfocal { laser } = plan.acquisition else {
-        return Err(NlosError::Unsupported(
-            "non-confocal method on a confocal capture".into(),
+        return Err(NlosError::Internal(
+            "non-confocal path reached with a confocal plan".into(),
         ));
     };
     let t = Instant::now();

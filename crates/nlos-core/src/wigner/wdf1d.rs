@@ -478,7 +478,7 @@ pub fn cross_wdf(
 /// It equals [`wdf`] (to rounding) for signals band-limited within the returned ν span and
 /// decaying to ~0 at the window edges; unlike [`wdf`] with `alias_free = false` it never aliases.
 ///
-/// Errors: as [`wdf`]; [`NlosError::Unsupported`] for a lag window (pseudo-WDF).
+/// Errors: as [`wdf`]; [`NlosError::OptionNotSupported`] for a lag window (pseudo-WDF).
 pub fn wdf_from_spectrum(
     signal: ArrayView1<Complex64>,
     grid: &Grid1,
@@ -486,9 +486,11 @@ pub fn wdf_from_spectrum(
 ) -> Result<Wdf> {
     validate("WDF signal", signal, grid)?;
     if opts.lag_window.is_some() {
-        return Err(NlosError::Unsupported(
-            "a lag window (pseudo-WDF) in wdf_from_spectrum; use wdf".into(),
-        ));
+        return Err(NlosError::OptionNotSupported {
+            function: "wdf_from_spectrum",
+            option: "a lag window (pseudo-WDF)",
+            instead: "use wdf",
+        });
     }
     let n = signal.len();
     let lay = layout(n, grid, opts)?;
