@@ -4,17 +4,18 @@
 #![deny(missing_docs)]
 
 use ndarray::{Array1, Array2, ArrayBase, Data, Dimension};
+use nlos_core::math::rng::SplitMix64;
 use num_complex::Complex64;
 
-/// Seeded random test fields on the core's one generator (SplitMix64,
-/// [`nlos_core::transient::capture::SimRng`]): the same streams as before it was shared.
+/// Seeded random test fields on the core's one generator
+/// ([`nlos_core::math::rng::SplitMix64`]): the same streams as before it was shared.
 #[derive(Debug, Clone)]
-pub struct Rng(nlos_core::transient::capture::SimRng);
+pub struct Rng(SplitMix64);
 
 impl Rng {
     /// A generator from a seed.
     pub fn new(seed: u64) -> Self {
-        Self(nlos_core::transient::capture::SimRng::new(seed))
+        Self(SplitMix64::new(seed))
     }
 
     /// Next 64 random bits.
@@ -24,7 +25,7 @@ impl Rng {
 
     /// Uniform in [-1, 1).
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        self.0.signed_unit()
     }
 
     /// A complex value with both parts uniform in [-1, 1).

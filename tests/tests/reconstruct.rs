@@ -3,9 +3,10 @@
 
 use ndarray::{Array2, Array3};
 use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::math::rng::SplitMix64;
 use nlos_core::transient::capture::{
-    Acquisition, AlbedoPlane, Jitter, PhotonNoise, Scatterer, SimOptions, SimRng, SimScene,
-    Transient, simulate,
+    Acquisition, AlbedoPlane, Jitter, PhotonNoise, Scatterer, SimOptions, SimScene, Transient,
+    simulate,
 };
 use nlos_core::transient::phasor::{FrequencyBand, Pulse};
 use nlos_core::transient::reconstruct::{
@@ -297,7 +298,7 @@ fn binning_preserves_total_counts() {
 #[test]
 fn poisson_mean_and_variance_within_three_sigma() {
     for (seed, lambda) in [(1u64, 0.7), (2, 4.5), (3, 25.0), (4, 900.0)] {
-        let mut rng = SimRng::new(seed);
+        let mut rng = SplitMix64::new(seed);
         let draws: Vec<f64> = (0..POISSON_SAMPLES)
             .map(|_| rng.poisson(lambda) as f64)
             .collect();

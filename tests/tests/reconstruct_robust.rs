@@ -4,8 +4,9 @@
 //! near the f32 range rescaled exactly or refused.
 
 use ndarray::Array3;
+use nlos_core::math::rng::SplitMix64;
 use nlos_core::transient::capture::{
-    Acquisition, Scatterer, SimOptions, SimRng, SimScene, Transient, simulate,
+    Acquisition, Scatterer, SimOptions, SimScene, Transient, simulate,
 };
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
@@ -121,7 +122,7 @@ fn bins_a_hair_below_round_values_do_not_blow_up() {
 /// method; each volume is finite and not all zero.
 #[test]
 fn random_setups_give_finite_volumes_for_every_method() {
-    let mut rng = SimRng::new(0x5eed_0009);
+    let mut rng = SplitMix64::new(0x5eed_0009);
     let mut u = |a: f64, b: f64| a + (b - a) * rng.uniform();
     let mut cases = 0;
     for case in 0..18 {

@@ -15,6 +15,7 @@ use nlos_cli::capture_io::{
     self, CaptureError, CaptureFile, CaptureFormat, ReadOptions, TimeSource,
 };
 use nlos_cli::hdf5_io;
+use nlos_core::math::rng::SplitMix64;
 use nlos_core::transient::capture::Acquisition;
 use nlos_core::{Grid1, Grid2, NlosError};
 
@@ -167,15 +168,13 @@ fn tal_exhaustive_is_refused_by_name() {
     );
 }
 
-/// A deterministic pseudo-random capture (seeded LCG) on a non-square, off-centre grid.
+/// A deterministic pseudo-random capture (seeded [`SplitMix64`]) on a non-square, off-centre
+/// grid: values in [0, 1000).
 fn synthetic(acq: Acquisition, seed: u64) -> CaptureFile {
     let (ny, nx, nt) = (5, 7, 33);
-    let mut state = seed;
+    let mut rng = SplitMix64::new(seed);
     let data = Array3::from_shape_simple_fn((ny, nx, nt), || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 40) as f32 / (1u64 << 24) as f32 * 1000.0
+        (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32 * 1000.0
     });
     CaptureFile {
         data,

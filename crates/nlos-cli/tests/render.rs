@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use ndarray::Array2;
 use nlos_cli::render::*;
+use nlos_core::math::rng::SplitMix64;
 
 fn samples_dir() -> PathBuf {
     let d = std::env::temp_dir().join("render-samples");
@@ -224,30 +225,14 @@ impl Drop for TempDir {
     }
 }
 
-/// xorshift64* with a fixed seed: reproducible test data without extra dependencies.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 // ---------------------------------------------------------------------------------------------
 // Heatmaps.
 
 #[test]
 fn png_is_rgb8_and_sizes_follow_the_rules() {
-    let mut rng = Rng(0x5eed_0001);
+    let mut rng = SplitMix64::new(0x5eed_0001);
     for (ny, nx) in [(3, 5), (37, 53), (700, 900), (1500, 1200), (2, 1000)] {
-        let a = Array2::from_shape_fn((ny, nx), |_| rng.uniform());
+        let a = Array2::from_shape_fn((ny, nx), |_| rng.unit());
         let (png, l) = render_view(&Heatmap::new(a.view()).title("random").into());
         println!(
             "data {ny}x{nx} -> plot {}x{} px, canvas {}x{} px",
@@ -890,12 +875,12 @@ mod exr {
     #[test]
     fn layers_round_trip_bit_for_bit_with_names() {
         let dir = TempDir::new("exr");
-        let mut rng = Rng(0x5eed_0e72);
+        let mut rng = SplitMix64::new(0x5eed_0e72);
         let (w, h) = (37, 23);
         let mut layers: Vec<(String, Array2<f32>)> = (0..4)
             .map(|k| {
                 let name = format!("z={:.3}m", 0.5 + 0.25 * k as f64);
-                let a = Array2::from_shape_fn((h, w), |_| ((rng.uniform() - 0.5) * 1e3) as f32);
+                let a = Array2::from_shape_fn((h, w), |_| ((rng.unit() - 0.5) * 1e3) as f32);
                 (name, a)
             })
             .collect();

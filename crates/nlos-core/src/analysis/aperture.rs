@@ -9,6 +9,7 @@
 use ndarray::{Array2, ArrayView2};
 
 use crate::error::{NlosError, Result, finite, positive_finite};
+use crate::math::rng::SplitMix64;
 use crate::propagation::grid::Grid2;
 
 /// Relative slack on the geometric tests, so that samples exactly on an edge (e.g. `|x| = N`
@@ -40,7 +41,7 @@ pub enum Aperture {
     Random {
         /// Discard fraction p, in [0, 1).
         discard_fraction: f64,
-        /// Seed of the generator (SplitMix64).
+        /// Seed of the generator ([`SplitMix64`]).
         seed: u64,
     },
     /// A mask image of the wall's shape `(ny, nx)`: `T = 1` where the value is ≥ `threshold`,
@@ -119,7 +120,7 @@ impl Aperture {
                         range: "finite, in [0, 1)",
                     });
                 }
-                let mut rng = SplitMix64(*seed);
+                let mut rng = SplitMix64::new(*seed);
                 let mut t = Array2::zeros((ny, nx));
                 for v in t.iter_mut() {
                     *v = f64::from(u8::from(rng.unit() > p));
@@ -169,25 +170,6 @@ fn check_shape(what: &'static str, a: ArrayView2<f64>, grid: &Grid2) -> Result<(
         });
     }
     Ok(())
-}
-
-/// SplitMix64: a small, well-mixed, seedable generator (no dependency needed).
-#[derive(Debug, Clone)]
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1) with 53 random bits.
-    fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 /// A relay wall: its sampling grid (m) and the scanned aperture on it.

@@ -10,6 +10,7 @@
 use ndarray::{Array3, ArrayView3, Axis};
 
 use crate::error::{NlosError, Result, finite, positive_finite};
+use crate::math::rng::SplitMix64;
 use crate::propagation::grid::{Grid1, Grid2};
 
 /// Speed of light in vacuum (m/s).
@@ -565,7 +566,8 @@ pub fn simulate(
             0.0
         };
         data.par_chunks_mut(nt).enumerate().for_each(|(p, d)| {
-            let mut rng = SimRng::new(noise.seed ^ (p as u64).wrapping_mul(0xA24B_AED4_963E_E407));
+            let mut rng =
+                SplitMix64::new(noise.seed ^ (p as u64).wrapping_mul(0xA24B_AED4_963E_E407));
             for v in d.iter_mut() {
                 *v = rng.poisson(f64::from(*v) * scale + noise.background_per_bin) as f32;
             }
@@ -574,91 +576,4 @@ pub fn simulate(
     let data = Array3::from_shape_vec((ny, nx, nt), data)
         .map_err(|e| NlosError::Internal(format!("simulated array shape ({e})")))?;
     Transient::new(data, *grid, t0, bin, acquisition)
-}
-
-/// A small deterministic generator (SplitMix64) with uniform and Poisson draws, used by the
-/// simulator's photon noise.
-#[derive(Debug, Clone)]
-pub struct SimRng(u64);
-
-impl SimRng {
-    /// A generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in (0, 1) (never exactly 0, so its logarithm is finite).
-    pub fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-
-    /// A Poisson draw of mean `lambda` (≥ 0; non-finite or negative means give 0). Knuth's
-    /// product method below 10, Hörmann's transformed rejection (PTRS, 1993) above.
-    pub fn poisson(&mut self, lambda: f64) -> u64 {
-        if lambda.is_nan() || lambda <= 0.0 || !lambda.is_finite() {
-            return 0;
-        }
-        if lambda < 10.0 {
-            let l = (-lambda).exp();
-            let (mut k, mut p) = (0u64, 1.0);
-            loop {
-                p *= self.uniform();
-                if p <= l {
-                    return k;
-                }
-                k += 1;
-            }
-        }
-        let slam = lambda.sqrt();
-        let loglam = lambda.ln();
-        let b = 0.931 + 2.53 * slam;
-        let a = -0.059 + 0.02483 * b;
-        let inv_alpha = 1.1239 + 1.1328 / (b - 3.4);
-        let vr = 0.9277 - 3.6224 / (b - 2.0);
-        loop {
-            let u = self.uniform() - 0.5;
-            let v = self.uniform();
-            let us = 0.5 - u.abs();
-            let k = ((2.0 * a / us + b) * u + lambda + 0.43).floor();
-            if us >= 0.07 && v <= vr {
-                return k as u64;
-            }
-            if k < 0.0 || (us < 0.013 && v > us) {
-                continue;
-            }
-            if v.ln() + inv_alpha.ln() - (a / (us * us) + b).ln()
-                <= -lambda + k * loglam - ln_factorial(k)
-            {
-                return k as u64;
-            }
-        }
-    }
-}
-
-/// `ln k!` for integer-valued `k ≥ 0`: exact products below 16, Stirling's series (error below
-/// 1e-12) above.
-fn ln_factorial(k: f64) -> f64 {
-    if k < 16.0 {
-        let mut p = 1.0f64;
-        let mut i = 2.0;
-        while i <= k {
-            p *= i;
-            i += 1.0;
-        }
-        return p.ln();
-    }
-    let x = k + 1.0;
-    let ix2 = 1.0 / (x * x);
-    (x - 0.5) * x.ln() - x
-        + 0.5 * (std::f64::consts::TAU).ln()
-        + (1.0 / 12.0 - ix2 * (1.0 / 360.0 - ix2 / 1260.0)) / x
 }
