@@ -1,9 +1,9 @@
-//! Shared helpers of the workspace-level accuracy tests: seeded random fields, error norms, and
-//! closed-form fields of docs/closed_forms.md §2.
+//! Shared helpers of the workspace-level accuracy tests: seeded random fields and closed-form
+//! fields of docs/closed_forms.md §2. The error norms are [`nlos_core::metrics`].
 
 #![deny(missing_docs)]
 
-use ndarray::{Array1, Array2, ArrayBase, Data, Dimension};
+use ndarray::{Array1, Array2};
 use nlos_core::math::rng::SplitMix64;
 use num_complex::Complex64;
 
@@ -44,19 +44,6 @@ impl Rng {
     }
 }
 
-/// Relative L2 error `‖a − b‖ / ‖b‖` over matching elements.
-pub fn rel_l2<'a>(
-    a: impl IntoIterator<Item = &'a Complex64>,
-    b: impl IntoIterator<Item = &'a Complex64>,
-) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for (x, y) in a.into_iter().zip(b) {
-        num += (x - y).norm_sqr();
-        den += y.norm_sqr();
-    }
-    (num / den).sqrt()
-}
-
 /// Complex-source-point beam `e^{jkR_c}/R_c` at squared transverse distance `rho2` and axial
 /// position `z` ([`nlos_core::closed_forms::CspBeam::field`]).
 pub fn csp_beam(rho2: f64, z: f64, z_r: f64, wavelength: f64) -> Complex64 {
@@ -68,17 +55,3 @@ pub fn csp_beam(rho2: f64, z: f64, z_r: f64, wavelength: f64) -> Complex64 {
 }
 
 pub use nlos_core::closed_forms::fresnel_slit;
-
-/// Largest absolute difference over the largest magnitude of `b`: `max|a − b| / max|b|`.
-pub fn max_rel<S1, S2, D>(a: &ArrayBase<S1, D>, b: &ArrayBase<S2, D>) -> f64
-where
-    S1: Data<Elem = f64>,
-    S2: Data<Elem = f64>,
-    D: Dimension,
-{
-    let max = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    a.iter()
-        .zip(b)
-        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
-        / max
-}

@@ -3,9 +3,10 @@
 use std::f64::consts::TAU;
 
 use ndarray::{Array1, Array2};
+use nlos_core::metrics::rel_l2;
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
-use nlos_tests::{csp_beam, fresnel_slit, rel_l2};
+use nlos_tests::{csp_beam, fresnel_slit};
 use num_complex::Complex64;
 
 /// A well-sampled complex-source-point beam through RS-I (measured 3.1e-14 on the offset windows

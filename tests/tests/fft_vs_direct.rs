@@ -2,9 +2,10 @@
 //! must agree to round-off on seeded random fields of odd, even and prime sizes, 1D and 2D,
 //! forward and backward, for off-centre output windows of other sizes.
 
+use nlos_core::metrics::rel_l2;
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
-use nlos_tests::{Rng, rel_l2};
+use nlos_tests::Rng;
 
 /// f64 FFT vs direct sum: the issue asks for 1e-12 relative. Round-off of a length-P FFT pair is
 /// about `ε·log2 P` ≈ 2e-15 for P ≤ 4096, far below.

@@ -6,9 +6,10 @@
 use std::f64::consts::TAU;
 
 use ndarray::{Array1, Array2};
+use nlos_core::metrics::rel_l2;
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
-use nlos_tests::{fresnel_slit, rel_l2};
+use nlos_tests::fresnel_slit;
 use num_complex::Complex64;
 
 /// Required improvement of cell over point samples at z = Δ/10.

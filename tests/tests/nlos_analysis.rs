@@ -19,11 +19,11 @@ use nlos_core::analysis::psf::{
 };
 use nlos_core::analysis::sampling::{SamplingStudy, sampling_criterion};
 use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::metrics::max_rel_diff;
 use nlos_core::{
     Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Plan, PropagationMethod,
     PropagationOptions, Propagator,
 };
-use nlos_tests::max_rel;
 use num_complex::Complex64;
 
 /// The paper's wavelength λ_c (m).
@@ -198,7 +198,7 @@ fn psf_equals_direct_reference() {
         .propagate_2d(captured.view())
         .unwrap()
         .mapv(|v: Complex64| v.norm_sqr());
-    let err = max_rel(&p.intensity, &reference);
+    let err = max_rel_diff(&p.intensity, &reference);
     println!("PSF (FFT) vs direct reference: max rel {err:.2e}");
     assert!(err < PSF_DIRECT_REL_MAX, "{err}");
 }

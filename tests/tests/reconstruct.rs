@@ -4,6 +4,7 @@
 use ndarray::{Array2, Array3};
 use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::math::rng::SplitMix64;
+use nlos_core::metrics::pearson;
 use nlos_core::transient::capture::{
     Acquisition, AlbedoPlane, Jitter, PhotonNoise, Scatterer, SimOptions, SimScene, Transient,
     simulate,
@@ -159,18 +160,6 @@ fn fast_confocal_matches_exact_path() {
         fast.timings, exact.timings
     );
     assert!(err < FAST_VS_EXACT_REL_L2, "{err}");
-}
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
 }
 
 #[test]

@@ -4,9 +4,10 @@
 use std::f64::consts::{PI, TAU};
 
 use ndarray::{Array1, Array2};
+use nlos_core::metrics::{max_rel_diff, rel_l2};
 use nlos_core::wigner::wdf1d::{WdfOptions, analytic_signal, cross_wdf, wdf, wdf_from_spectrum};
 use nlos_core::{Grid1, NlosError};
-use nlos_tests::{Rng, max_rel, rel_l2};
+use nlos_tests::Rng;
 use num_complex::Complex64;
 
 /// Closed forms on well-sampled, well-windowed Gaussians: the sampling and truncation errors are
@@ -73,7 +74,7 @@ fn gaussian_closed_form() {
         let w = wdf(f.view(), &grid, &WdfOptions::default()).unwrap();
         assert_eq!(w.values.nrows(), n);
         assert!((w.nu(0) + 0.5 / grid.spacing()).abs() < w.dnu_cycles_per_m);
-        let err = max_rel(&w.values, &exact_on(&w, |x, nu| gaussian_wdf(x, nu, s)));
+        let err = max_rel_diff(&w.values, &exact_on(&w, |x, nu| gaussian_wdf(x, nu, s)));
         eprintln!("gaussian n {n}: max rel error {err:.2e}");
         assert!(err <= CLOSED_FORM_REL, "n {n}: {err:e}");
     }
@@ -87,7 +88,7 @@ fn shifted_modulated_gaussian() {
         Complex64::cis(TAU * nu0 * x) * (-(x - x0).powi(2) / (2.0 * s * s)).exp()
     });
     let w = wdf(f.view(), &grid, &WdfOptions::default()).unwrap();
-    let err = max_rel(
+    let err = max_rel_diff(
         &w.values,
         &exact_on(&w, |x, nu| gaussian_wdf(x - x0, nu - nu0, s)),
     );
@@ -103,7 +104,7 @@ fn chirp_ridge_and_closed_form() {
         Complex64::cis(PI * alpha * x * x) * (-x * x / (2.0 * s * s)).exp()
     });
     let w = wdf(f.view(), &grid, &WdfOptions::default()).unwrap();
-    let err = max_rel(
+    let err = max_rel_diff(
         &w.values,
         &exact_on(&w, |x, nu| gaussian_wdf(x, nu - alpha * x, s)),
     );
@@ -186,7 +187,7 @@ fn marginals_on_random_band_limited_signals() {
         let f = localized(&mut rng, &grid, 0.35);
         let w = wdf(f.view(), &grid, &WdfOptions::default()).unwrap();
         let intensity = f.mapv(|v| v.norm_sqr());
-        let e_nu = max_rel(&w.nu_marginal(), &intensity);
+        let e_nu = max_rel_diff(&w.nu_marginal(), &intensity);
         let coords = grid.coords();
         let spectrum = Array1::from_shape_fn(w.values.ncols(), |q| {
             let nu = w.nu(q);
@@ -197,7 +198,7 @@ fn marginals_on_random_band_limited_signals() {
                 .sum();
             (s * grid.spacing()).norm_sqr()
         });
-        let e_x = max_rel(&w.x_marginal(), &spectrum);
+        let e_x = max_rel_diff(&w.x_marginal(), &spectrum);
         eprintln!("marginals n {n}: nu-marginal {e_nu:.2e}, x-marginal {e_x:.2e}");
         assert!(
             e_nu <= IDENTITY_REL && e_x <= IDENTITY_REL,
@@ -225,7 +226,7 @@ fn nu_marginal_exact_for_any_signal_and_window() {
             },
         ] {
             let w = wdf(f.view(), &grid, &opts).unwrap();
-            let e = max_rel(&w.nu_marginal(), &intensity);
+            let e = max_rel_diff(&w.nu_marginal(), &intensity);
             eprintln!("nu-marginal white n {n} {opts:?}: {e:.2e}");
             assert!(e <= IDENTITY_REL, "{opts:?}: {e:e}");
         }
@@ -254,7 +255,7 @@ fn cross_wdf_symmetry_and_auto_term() {
             assert_eq!(axes, w.axes());
             let max = w.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let e_im = wff.iter().fold(0.0f64, |m, v| m.max(v.im.abs())) / max;
-            let e_re = max_rel(&wff.mapv(|v| v.re), &w.values);
+            let e_re = max_rel_diff(&wff.mapv(|v| v.re), &w.values);
             eprintln!("cross n {n} {opts:?}: sym {e_sym:.2e}, W_ff imag {e_im:.2e}, re {e_re:.2e}");
             assert!(e_sym <= IDENTITY_REL && e_im <= IDENTITY_REL && e_re <= IDENTITY_REL);
         }
@@ -280,7 +281,7 @@ fn spectrum_path_equals_time_path() {
             let a = wdf(f.view(), &grid, &opts).unwrap();
             let b = wdf_from_spectrum(f.view(), &grid, &opts).unwrap();
             assert_eq!(a.axes(), b.axes());
-            let e = max_rel(&b.values, &a.values);
+            let e = max_rel_diff(&b.values, &a.values);
             eprintln!(
                 "spectrum vs time n {n} alias_free {}: {e:.2e}",
                 opts.alias_free

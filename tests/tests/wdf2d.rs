@@ -5,6 +5,7 @@ use std::f64::consts::PI;
 
 use ndarray::{Array1, Array2, s};
 use nlos_core::math::special::fresnel_cs;
+use nlos_core::metrics::{max_abs, max_abs_diff, max_rel_diff, rel_l2};
 use nlos_core::propagation::kernel::{Direction, Kernel, KernelKind};
 use nlos_core::wigner::ops::{fresnel_shear, rsd_propagate_wdf, rsd_propagate_wdf_direct};
 use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, wdf};
@@ -15,7 +16,7 @@ use nlos_core::wigner::wdf2d::{
 use nlos_core::{
     Grid1, Grid2, NlosError, Plan, PropagationMethod, PropagationOptions, Propagator, Sampling,
 };
-use nlos_tests::{Rng, max_rel, rel_l2};
+use nlos_tests::Rng;
 use num_complex::Complex64;
 
 /// The brief's bound for the separable Gaussian against the product of the 1D closed forms,
@@ -63,16 +64,12 @@ fn separable(gx: &Array1<Complex64>, gy: &Array1<Complex64>) -> Array2<Complex64
     Array2::from_shape_fn((gy.len(), gx.len()), |(i, j)| gy[i] * gx[j])
 }
 
-fn max_abs(a: impl IntoIterator<Item = f64>) -> f64 {
-    a.into_iter().fold(0.0, |m, v| m.max(v.abs()))
-}
-
 /// Largest difference of two 1D WDFs relative to the largest |value| of `b`, after checking the
 /// axes agree.
 fn wdf_rel(a: &Wdf, b: &Wdf) -> f64 {
     assert_eq!(a.values.dim(), b.values.dim());
     assert_eq!(a.axes(), b.axes());
-    max_rel(&a.values, &b.values)
+    max_rel_diff(&a.values, &b.values)
 }
 
 #[test]
@@ -95,7 +92,7 @@ fn separable_gaussian_matches_product_of_closed_forms() {
     let exact = ndarray::Array4::from_shape_fn(w.values.dim(), |(iy, ix, p, q)| {
         gaussian_wdf(w.y.x(iy), w.y.nu(p), sy) * gaussian_wdf(w.x.x(ix), w.x.nu(q), sx)
     });
-    let err = max_rel(&w.values, &exact);
+    let err = max_rel_diff(&w.values, &exact);
     eprintln!("separable gaussian 4D WDF: max error / peak {err:.2e}");
     assert!(err <= CLOSED_FORM_REL, "{err:e}");
 }
@@ -120,7 +117,7 @@ fn shifted_modulated_gaussian() {
         gaussian_wdf(w.y.x(iy) - y0, w.y.nu(p) - nuy, sy)
             * gaussian_wdf(w.x.x(ix) - x0, w.x.nu(q) - nux, sx)
     });
-    let err = max_rel(&w.values, &exact);
+    let err = max_rel_diff(&w.values, &exact);
     eprintln!("shifted/modulated gaussian 4D WDF: max error / peak {err:.2e}");
     assert!(err <= CLOSED_FORM_REL, "{err:e}");
 }
@@ -146,7 +143,7 @@ fn marginals_are_exact_for_any_field() {
         },
     ] {
         let w = wdf4(f.view(), &grid, &opts).unwrap();
-        let err = max_rel(&w.nu_marginal(), &intensity);
+        let err = max_rel_diff(&w.nu_marginal(), &intensity);
         eprintln!("ν-marginal vs |f|² ({opts:?}): {err:.2e}");
         assert!(err <= IDENTITY_REL, "{opts:?}: {err:e}");
     }
@@ -171,7 +168,7 @@ fn space_marginal_of_gaussian_is_its_spectrum() {
     let exact = Array2::from_shape_fn(w.space_marginal().dim(), |(p, q)| {
         spec(sy, w.y.nu(p)) * spec(sx, w.x.nu(q))
     });
-    let err = max_rel(&w.space_marginal(), &exact);
+    let err = max_rel_diff(&w.space_marginal(), &exact);
     eprintln!("space marginal vs |F|²: {err:.2e}");
     assert!(err <= CLOSED_FORM_REL, "{err:e}");
 }
@@ -201,8 +198,8 @@ fn slice_equals_the_4d_array_slice() {
                 let a = wdf2_slice(f.view(), &grid, iy, p, &opts).unwrap();
                 let b = w.slice(iy, p).unwrap();
                 assert_eq!(a.axes(), b.axes());
-                let scale = max_abs(w.values.iter().copied());
-                let diff = max_abs(a.values.iter().zip(&b.values).map(|(x, y)| x - y));
+                let scale = max_abs(&w.values);
+                let diff = max_abs_diff(&a.values, &b.values);
                 worst = worst.max(diff / scale);
             }
         }

@@ -4,6 +4,7 @@
 use std::f64::consts::PI;
 
 use ndarray::{Array1, Array2};
+use nlos_core::metrics::{max_rel_diff, rel_l2};
 use nlos_core::propagation::kernel::{Direction, Kernel, KernelKind};
 use nlos_core::wigner::ops::{
     convolve_x, fresnel_shear, fresnel_shear_report, multiply_aperture, rsd_propagate_wdf,
@@ -12,7 +13,7 @@ use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, wdf};
 use nlos_core::{
     Grid1, NlosError, Plan, PropagationMethod, PropagationOptions, Propagator, Sampling,
 };
-use nlos_tests::{Rng, max_rel, rel_l2};
+use nlos_tests::Rng;
 use num_complex::Complex64;
 
 /// Fresnel-by-shear against the spatial Fresnel propagator. The Gaussian is sampled and
@@ -46,12 +47,6 @@ fn gaussian(grid: &Grid1, x0: f64, s: f64, nu0: f64) -> Array1<Complex64> {
         let e = (-(x - x0) * (x - x0) / (2.0 * s * s)).exp();
         Complex64::from_polar(e, 2.0 * PI * nu0 * x)
     }))
-}
-
-fn rel_l2_real(a: &Array1<f64>, b: &Array1<f64>) -> f64 {
-    let ca: Vec<Complex64> = a.iter().map(|&v| Complex64::new(v, 0.0)).collect();
-    let cb: Vec<Complex64> = b.iter().map(|&v| Complex64::new(v, 0.0)).collect();
-    rel_l2(&ca, &cb)
 }
 
 fn spatial(
@@ -113,7 +108,7 @@ fn fresnel_shear_matches_spatial_propagator() {
     let (wo, report) = fresnel_shear_report(&wi, wavelength, z).unwrap();
     let g = spatial(KernelKind::Fresnel, grid, &f, wavelength, z);
     let intensity = g.mapv(|v| v.norm_sqr());
-    let err = rel_l2_real(&wo.nu_marginal(), &intensity);
+    let err = rel_l2(&wo.nu_marginal(), &intensity);
     eprintln!("fresnel shear marginal vs propagator: rel L2 {err:.3e}; report {report:?}");
     assert!(err <= SHEAR_VS_PROPAGATOR_REL_L2, "rel L2 {err:e}");
     assert!(
@@ -125,7 +120,7 @@ fn fresnel_shear_matches_spatial_propagator() {
     assert!((0.2..0.4).contains(&peak), "peak {peak}");
 
     let wg = wdf(g.view(), &grid, &WdfOptions::default()).unwrap();
-    let err2 = max_rel(&wo.values, &wg.values);
+    let err2 = max_rel_diff(&wo.values, &wg.values);
     eprintln!("fresnel shear vs WDF of propagated field: rel max {err2:.3e}");
     assert!(err2 <= SHEAR_VS_WDF_REL_MAX, "rel max {err2:e}");
 }
@@ -145,12 +140,12 @@ fn shear_of_shifted_gaussian_matches_closed_form() {
         let u = x - wavelength * z * nu - x0;
         2.0 * s * PI.sqrt() * (-u * u / (s * s)).exp() * (-4.0 * PI * PI * s * s * nu * nu).exp()
     });
-    let err = max_rel(&wo.values, &closed);
+    let err = max_rel_diff(&wo.values, &closed);
     eprintln!("shear vs closed form: rel max {err:.3e}");
     assert!(err <= SHEAR_CLOSED_FORM_REL_MAX, "rel max {err:e}");
     // Nothing is sheared: z → tiny keeps the WDF (a sanity check that the shift is the shear).
     let same = fresnel_shear(&wi, wavelength, 1e-30).unwrap();
-    assert!(max_rel(&same.values, &wi.values) <= SHEAR_CLOSED_FORM_REL_MAX);
+    assert!(max_rel_diff(&same.values, &wi.values) <= SHEAR_CLOSED_FORM_REL_MAX);
 }
 
 #[test]
@@ -176,7 +171,7 @@ fn rsd_by_eq8_matches_spatial_propagator() {
     let wo = rsd_propagate_wdf(f.view(), &grid, wavelength, z, &WdfOptions::default()).unwrap();
     let g = spatial(KernelKind::Rsd, grid, &f, wavelength, z);
     let intensity = g.mapv(|v| v.norm_sqr());
-    let err = rel_l2_real(&wo.nu_marginal(), &intensity);
+    let err = rel_l2(&wo.nu_marginal(), &intensity);
     eprintln!("RSD Eq. 8 marginal vs propagator: rel L2 {err:.3e}");
     assert!(err <= RSD_EQ8_REL_L2, "rel L2 {err:e}");
 }
@@ -193,12 +188,12 @@ fn multiplication_theorem_on_gaussians() {
     let wf = wdf(f.view(), &grid, &opts).unwrap();
     let want = wdf(tf.view(), &grid, &opts).unwrap();
     let got = multiply_aperture(&wf, &wt).unwrap();
-    let err = max_rel(&got.values, &want.values);
+    let err = max_rel_diff(&got.values, &want.values);
     eprintln!("multiplication theorem: rel max {err:.3e}");
     assert!(err <= MULTIPLY_REL_MAX, "rel max {err:e}");
     // Symmetric in its arguments.
     let swapped = multiply_aperture(&wt, &wf).unwrap();
-    assert!(max_rel(&swapped.values, &want.values) <= MULTIPLY_REL_MAX);
+    assert!(max_rel_diff(&swapped.values, &want.values) <= MULTIPLY_REL_MAX);
 }
 
 #[test]

@@ -7,6 +7,7 @@ use std::path::Path;
 use std::process::Output;
 
 use ndarray::{Array1, Array2, ArrayD};
+use nlos_core::metrics::rel_l2;
 use num_complex::Complex64;
 use serde_json::Value;
 
@@ -31,18 +32,6 @@ fn stdout(o: &Output) -> String {
 
 fn read(path: &Path) -> (ArrayD<Complex64>, npy::NpyDtype) {
     npy::read_complex(path).unwrap()
-}
-
-fn rel_l2<'a>(
-    a: impl IntoIterator<Item = &'a Complex64>,
-    b: impl IntoIterator<Item = &'a Complex64>,
-) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for (x, y) in a.into_iter().zip(b) {
-        num += (x - y).norm_sqr();
-        den += y.norm_sqr();
-    }
-    (num / den).sqrt()
 }
 
 /// A smooth deterministic test field.

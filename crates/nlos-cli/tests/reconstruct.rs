@@ -6,6 +6,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use ndarray::{Array2, Array3};
+use nlos_core::metrics::pearson;
 use serde_json::Value;
 
 mod common;
@@ -106,18 +107,6 @@ fn mip(v: &Array3<f64>) -> Array2<f64> {
         v.slice(ndarray::s![.., i, j])
             .fold(0.0f64, |a, &b| a.max(b))
     })
-}
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
 }
 
 /// The committed S mask rasterised on a wall grid (x and y sample coordinates), `mirror`
