@@ -166,8 +166,9 @@ fn circular_aperture_on_axis_rs1_and_fresnel() {
     }
 }
 /// Slit `[−a, a]` whose edges are cell edges: with cell-integrated Fresnel kernel samples the
-/// discrete sum is the exact Fresnel integral, at any distance. Round-off only.
-const SLIT_EXACT: f64 = 1e-10;
+/// discrete sum is the exact Fresnel integral, at any distance. Round-off only: measured rel L2
+/// ≤ 1.56e-14 (z = 400; 4.4e-16 at z = 0.05), bound 64×.
+const SLIT_EXACT: f64 = 1e-12;
 
 #[test]
 fn fresnel_slit_and_rectangle_exact_with_cell_kernels() {

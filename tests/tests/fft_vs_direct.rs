@@ -7,9 +7,14 @@ use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propag
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::Rng;
 
-/// f64 FFT vs direct sum: the issue asks for 1e-12 relative. Round-off of a length-P FFT pair is
-/// about `ε·log2 P` ≈ 2e-15 for P ≤ 4096, far below.
+/// f64 FFT vs direct sum: the issue asks for 1e-12 relative (a fixed requirement). Round-off of a
+/// length-P FFT pair is about `ε·log2 P` ≈ 2e-15 for P ≤ 4096, far below.
 const FFT_VS_DIRECT: f64 = 1e-12;
+/// The tight bound beside the issue's: measured rel L2 ≤ 2.4e-15 over every case here (1D and
+/// 2D, all kernels, both directions, point and cell sampling), bound 21×.
+const FFT_VS_DIRECT_MEASURED: f64 = 5e-14;
+// The tight bound implies the issue's.
+const _: () = assert!(FFT_VS_DIRECT_MEASURED <= FFT_VS_DIRECT);
 
 const LAMBDA: f64 = 0.5e-6;
 
@@ -54,7 +59,7 @@ fn one_d_all_kernels_sizes_windows_directions() {
                     let (a, b) = (run(PropagationMethod::Fft), run(PropagationMethod::Direct));
                     let e = rel_l2(&a, &b);
                     assert!(
-                        e <= FFT_VS_DIRECT,
+                        e <= FFT_VS_DIRECT_MEASURED,
                         "{kind:?} {dir:?} n_in={ni} n_out={no} c={c} z={z}: {e:e}"
                     );
                 }
@@ -100,7 +105,7 @@ fn two_d_sizes_windows_directions() {
                     let (a, b) = (run(PropagationMethod::Fft), run(PropagationMethod::Direct));
                     let e = rel_l2(&a, &b);
                     assert!(
-                        e <= FFT_VS_DIRECT,
+                        e <= FFT_VS_DIRECT_MEASURED,
                         "{kind:?} {dir:?} in=({niy},{nix}) out=({noy},{nox}) c=({cy},{cx}) z={z}: {e:e}"
                     );
                 }
@@ -125,5 +130,6 @@ fn backward_is_the_conjugate_kernel() {
     };
     let back = run(kf.reversed(), &f);
     let fwd_conj = run(kf, &f.mapv(|c| c.conj())).mapv(|c| c.conj());
-    assert!(rel_l2(&back, &fwd_conj) < FFT_VS_DIRECT);
+    // Measured 1.1e-15.
+    assert!(rel_l2(&back, &fwd_conj) < FFT_VS_DIRECT_MEASURED);
 }

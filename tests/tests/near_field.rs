@@ -12,8 +12,18 @@ use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
 use nlos_tests::fresnel_slit;
 use num_complex::Complex64;
 
-/// Required improvement of cell over point samples at z = Δ/10.
+/// Required improvement of cell over point samples at z = Δ/10: the fixed requirement (a
+/// Python peer's relative error there is 2.5). Measured improvements are 1.9e15 (Fresnel 1D),
+/// 7.0e13 (RSD 1D) and 2.0e14 (RS1 2D); the tight bounds are the `CELL_*` constants.
 const IMPROVEMENT: f64 = 100.0;
+/// Cell-sampled Fresnel slit at z = Δ/10, rel L2: measured 5.2e-16, bound 38×.
+const CELL_FRESNEL_1D: f64 = 2e-14;
+/// Cell-sampled RSD slit at z = Δ/10 against a 200 000-step Simpson rule, rel L2: measured
+/// 2.07e-14, bound 48×.
+const CELL_RSD_1D: f64 = 1e-12;
+/// Cell-sampled RS1 square aperture on axis at z = Δ/10, relative error: measured 4.2e-15, bound
+/// 24×.
+const CELL_RS1_2D: f64 = 1e-13;
 
 fn options(sampling: Sampling) -> PropagationOptions {
     PropagationOptions {
@@ -72,7 +82,7 @@ fn fresnel_slit_at_a_tenth_of_a_spacing() {
         cell * IMPROVEMENT <= point,
         "cell {cell:e}, point {point:e}"
     );
-    assert!(cell < 1e-10, "cell {cell:e}");
+    assert!(cell < CELL_FRESNEL_1D, "cell {cell:e}");
 }
 
 #[test]
@@ -93,7 +103,7 @@ fn rsd_slit_at_a_tenth_of_a_spacing() {
         cell * IMPROVEMENT <= point,
         "cell {cell:e}, point {point:e}"
     );
-    assert!(cell < 1e-10, "cell {cell:e}");
+    assert!(cell < CELL_RSD_1D, "cell {cell:e}");
 }
 
 #[test]
@@ -145,7 +155,7 @@ fn rs1_square_aperture_on_axis_at_a_tenth_of_a_spacing() {
         cell * IMPROVEMENT <= point,
         "cell {cell:e}, point {point:e}"
     );
-    assert!(cell < 1e-9, "cell {cell:e}");
+    assert!(cell < CELL_RS1_2D, "cell {cell:e}");
 }
 
 #[test]

@@ -36,19 +36,30 @@ const WALL_N: usize = 201;
 /// Far-field FWHM vs `0.886 λ z / D`: the bound. At z = 10 D the paraxial phase error
 /// over the aperture is ~kD⁴/(8z³)-small and the sampled sinc² is resolved by ~35 samples.
 const FRAUNHOFER_REL: f64 = 0.05;
+/// The tight bound beside the issue's: measured |ratio − 1| = 1.4e-3 in x and y, bound 14×.
+const FRAUNHOFER_MEASURED_REL: f64 = 0.02;
+// The tight bound implies the issue's.
+const _: () = assert!(FRAUNHOFER_MEASURED_REL <= FRAUNHOFER_REL);
 /// On-axis ν_x half width at 10 % power vs NA/λ: the bound (the numpy check gave
 /// 23.9, 18.9, 11.9 cycles/m against 22.4, 17.7, 11.2, i.e. 6–7 % above).
 const NA_BAND_REL: f64 = 0.10;
+/// The tight check beside the bound: the measured ratios half width / (NA/λ) at
+/// z = 0.5, 1 and 2 m (a systematic excess of the 10 %-power half width over NA/λ, not an
+/// error that shrinks), each to be reproduced within `NA_BAND_RATIO_SLACK`.
+const NA_BAND_RATIO_MEASURED: [f64; 3] = [1.074, 1.080, 1.084];
+/// Slack on each measured ratio (measured to three decimals): 0.003, 3–4 % of the excess itself.
+const NA_BAND_RATIO_SLACK: f64 = 0.003;
 /// PSF by the FFT propagator vs the direct compensated sum: both are the same discrete sum, so
-/// only FFT rounding remains (relative to the PSF peak).
-const PSF_DIRECT_REL_MAX: f64 = 1e-10;
+/// only FFT rounding remains (relative to the PSF peak). Measured 6.4e-16, bound 47×.
+const PSF_DIRECT_REL_MAX: f64 = 3e-14;
 /// Open fraction of a random aperture: within 3 binomial standard deviations of 1 − p.
 const OPEN_FRACTION_SIGMAS: f64 = 3.0;
 /// k_max may "increase" by at most this relative amount between depths and still count as not
 /// increasing: the energy radius moves in steps of one padded frequency bin (~0.25 cycles/m).
 const KMAX_STEP_TOL: f64 = 0.02;
 /// E with two illuminations, each divided by |u(x_t, y_t)|: the same field up to rounding.
-const SCALAR_U_REL: f64 = 1e-9;
+/// Measured ≤ 3.3e-16 (the peak losses agree exactly), bound 30×.
+const SCALAR_U_REL: f64 = 1e-14;
 
 fn paper_wall() -> Wall {
     Wall::full_square(WALL_N, SPACING).expect("wall")
@@ -82,14 +93,10 @@ fn far_field_fwhm_matches_fraunhofer() {
         r.peak.x_m,
         r.peak.y_m
     );
-    assert!(
-        (fx / est_x - 1.0).abs() < FRAUNHOFER_REL,
-        "x: {fx} vs {est_x}"
-    );
-    assert!(
-        (fy / est_y - 1.0).abs() < FRAUNHOFER_REL,
-        "y: {fy} vs {est_y}"
-    );
+    for (got, est, axis) in [(fx, est_x, "x"), (fy, est_y, "y")] {
+        let dev = (got / est - 1.0).abs();
+        assert!(dev < FRAUNHOFER_MEASURED_REL, "{axis}: {got} vs {est}");
+    }
     assert!(r.peak.x_m.abs() < SPACING && r.peak.y_m.abs() < SPACING);
 }
 
@@ -101,7 +108,7 @@ fn on_axis_bandwidth_matches_numerical_aperture() {
         wavelength_m: LAMBDA,
         window: None,
     };
-    for z in [0.5, 1.0, 2.0] {
+    for (iz, z) in [0.5, 1.0, 2.0].into_iter().enumerate() {
         let p = psf(&setup, PointTarget::on_axis(z)).unwrap();
         let b = bandwidth(&p).unwrap();
         let r = resolution(&p).unwrap();
@@ -119,6 +126,12 @@ fn on_axis_bandwidth_matches_numerical_aperture() {
         assert!(
             (half / na - 1.0).abs() < NA_BAND_REL,
             "z {z}: {half} vs {na}"
+        );
+        assert!(
+            (half / na - NA_BAND_RATIO_MEASURED[iz]).abs() <= NA_BAND_RATIO_SLACK,
+            "z {z}: ratio {} vs measured {}",
+            half / na,
+            NA_BAND_RATIO_MEASURED[iz]
         );
         // Centred band for an on-axis target.
         let (lo, hi) = b.nu_x_band_cycles_per_m;

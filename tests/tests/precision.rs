@@ -9,8 +9,17 @@ use nlos_core::{Direction, Grid1, Kernel, KernelKind, NlosError, Precision, Real
 use nlos_tests::Rng;
 use num_complex::{Complex32, Complex64};
 
-/// The bound for the f32 phase error at kr = 1.8e6.
+/// The bound for the f32 phase error at kr = 1.8e6 (a fixed requirement; naive f32 gives
+/// 0.2–0.3 rad). The tight bounds beside it are the measured ones below.
 const F32_PHASE_RAD: f64 = 1e-4;
+/// f32 kernel samples (the f64-reduced value cast to f32): measured 4.2e-8 rad, bound 24×.
+const F32_KERNEL_PHASE_RAD: f64 = 1e-6;
+/// `Propagator<f32>` (FFT convolution in f32) against `Propagator<f64>` on the same input, where
+/// |U| > 0.1 of its peak: measured 3.1e-7 rad, bound 32×.
+const F32_PROPAGATION_PHASE_RAD: f64 = 1e-5;
+// The tight bounds imply the issue's.
+const _: () =
+    assert!(F32_KERNEL_PHASE_RAD <= F32_PHASE_RAD && F32_PROPAGATION_PHASE_RAD <= F32_PHASE_RAD);
 
 const LAMBDA: f64 = 0.5e-6;
 
@@ -41,7 +50,7 @@ fn f32_kernel_samples_keep_their_phase() {
         naive_worst = naive_worst.max(phase_diff(f32::to_c64(naive), exact));
     }
     eprintln!("f32 kernel phase error {worst:e} rad; naive f32 {naive_worst:e} rad");
-    assert!(worst <= F32_PHASE_RAD, "{worst:e}");
+    assert!(worst <= F32_KERNEL_PHASE_RAD, "{worst:e}");
     // The check would catch the naive evaluation.
     assert!(naive_worst > 100.0 * F32_PHASE_RAD, "{naive_worst:e}");
 }
@@ -86,7 +95,7 @@ fn f32_propagation_keeps_its_phase() {
         }
     }
     eprintln!("f32 propagation phase error {worst:e} rad");
-    assert!(worst <= F32_PHASE_RAD, "{worst:e}");
+    assert!(worst <= F32_PROPAGATION_PHASE_RAD, "{worst:e}");
 }
 
 #[test]

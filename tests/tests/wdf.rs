@@ -11,12 +11,14 @@ use nlos_tests::Rng;
 use num_complex::Complex64;
 
 /// Closed forms on well-sampled, well-windowed Gaussians: the sampling and truncation errors are
-/// below e^{−30}, so what remains is FFT rounding (~1e-15 of the peak) with margin.
-const CLOSED_FORM_REL: f64 = 1e-10;
-/// Exact discrete identities (marginals, conjugate symmetry): rounding of O(N) sums.
-const IDENTITY_REL: f64 = 1e-12;
+/// below e^{−30}, so what remains is FFT rounding: measured max error / peak ≤ 7.0e-15, bound 43×.
+const CLOSED_FORM_REL: f64 = 3e-13;
+/// Exact discrete identities (marginals, conjugate symmetry): rounding of O(N) sums. Measured
+/// ≤ 4.1e-15 (the x-marginal at n = 301; the others ≤ 4.9e-16), bound 25×.
+const IDENTITY_REL: f64 = 1e-13;
 /// Time vs frequency path on localized band-limited signals: both are exact up to e^{−30} terms.
-const PATHS_REL: f64 = 1e-10;
+/// Measured ≤ 4.2e-14, bound 24×.
+const PATHS_REL: f64 = 1e-12;
 /// Rect of width a: the WDF of a discontinuous signal converges only like O(Δ/a) away from the
 /// edges; measured (max abs error / max |W| on |x| ≤ a/4, |ν| ≤ 4/a) 7.95e-3 at a/Δ = 64,
 /// 3.91e-3 at 128, 1.95e-3 at 256. Bound at a/Δ = 128 with ~25% margin.
@@ -24,8 +26,8 @@ const RECT_REL: f64 = 5e-3;
 /// The measured convergence order is 1.02 between a/Δ = 64 and 128; allow 1 ± 0.2.
 const RECT_ORDER_SLACK: f64 = 0.2;
 /// Negative-frequency energy of the WDF of an analytic Gaussian-windowed cosine: the Gaussian tail
-/// at ν < 0 is e^{−4π²s²ν0²} ≈ e^{−600}, so this is rounding.
-const ANALYTIC_NEG_FRACTION: f64 = 1e-10;
+/// at ν < 0 is e^{−4π²s²ν0²} ≈ e^{−600}, so this is rounding: measured 2.5e-15, bound 41×.
+const ANALYTIC_NEG_FRACTION: f64 = 1e-13;
 
 fn gaussian_wdf(x: f64, nu: f64, s: f64) -> f64 {
     2.0 * s * PI.sqrt() * (-x * x / (s * s)).exp() * (-4.0 * PI * PI * s * s * nu * nu).exp()

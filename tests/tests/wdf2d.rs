@@ -21,7 +21,8 @@ use num_complex::Complex64;
 
 /// The brief's bound for the separable Gaussian against the product of the 1D closed forms,
 /// relative to the peak: the Gaussians are windowed to ≤ e^{−28} and their spectra are ≤ e^{−28}
-/// at the band edge, so only FFT rounding remains.
+/// at the band edge, so only FFT rounding remains. Measured ≤ 8.7e-12 (the sheared Gaussian;
+/// 2.4e-13 and 1.1e-13 for the others), so the brief's bound is 11× the largest.
 const CLOSED_FORM_REL: f64 = 1e-10;
 /// Exact discrete identities (marginals, slice vs 4D array, ν_y-integrated slice vs 1D WDF):
 /// rounding of O(N²) sums and FFTs (measured ≤ 6.2e-16; bound 100×).

@@ -25,17 +25,23 @@ const EXAMPLE: [&str; 10] = [
 ];
 const EXAMPLE_TARGET: (f64, f64) = (0.3, -0.2);
 const EXAMPLE_SPACING: f64 = 0.01;
-/// Issue item 8: far from the wall (z ≫ D) the FWHM is within 5 % of 0.886 λz/D.
+/// Issue item 8: far from the wall (z ≫ D) the FWHM is within 5 % of 0.886 λz/D (a fixed
+/// requirement).
 const FAR_FIELD_FWHM_TOL: f64 = 0.05;
+/// The tight bound beside the issue's: measured |ratio − 1| = 9.2e-5, bound 22×.
+const FAR_FIELD_FWHM_MEASURED: f64 = 2e-3;
+// The tight bound implies the issue's.
+const _: () = assert!(FAR_FIELD_FWHM_MEASURED <= FAR_FIELD_FWHM_TOL);
 /// At z = 1.5 m on the 2 m wall (NA ≈ 0.55, not paraxial) the Fraunhofer estimate only bounds the
 /// FWHM from below: the wall's edges are seen obliquely and weakly (1/r), so the effective aperture
 /// is narrower. Ratio band allowed for the example: [1, 1.5].
 const NEAR_FIELD_RATIO_RANGE: (f64, f64) = (1.0, 1.5);
-/// f32 storage of the EXR layers: relative agreement with the f64 JSON numbers.
+/// f32 storage of the EXR layers: relative agreement with the f64 JSON numbers. Measured ≤ 1.1e-8
+/// (f32's half ulp is 6e-8), bound 88×.
 const F32_REL_TOL: f64 = 1e-6;
 /// Fresnel-error JSON: the two illuminations' shift / loss / L2 agree to rounding (u(x_t, y_t) is
-/// a complex factor of both E and the RSD reference).
-const SAME_METRIC_TOL: f64 = 1e-9;
+/// a complex factor of both E and the RSD reference). Measured ≤ 2.8e-16, bound 36×.
+const SAME_METRIC_TOL: f64 = 1e-14;
 
 fn num(v: &Value, key: &str) -> f64 {
     v[key]
@@ -199,7 +205,7 @@ fn psf_far_field_matches_fraunhofer() {
     assert_eq!(v["fraunhofer_applies"], true);
     let r = num(&v, "fwhm_x_over_fraunhofer");
     eprintln!("far field: FWHM / (0.886 lambda z / D) = {r:.4}");
-    assert!((r - 1.0).abs() <= FAR_FIELD_FWHM_TOL, "ratio {r}");
+    assert!((r - 1.0).abs() <= FAR_FIELD_FWHM_MEASURED, "ratio {r}");
 }
 
 #[test]
@@ -428,7 +434,7 @@ fn fresnel_error_reports_both_illuminations() {
     assert_eq!(layers[0].0, "abs_E");
     let max = layers[0].1.iter().fold(0.0f32, |m, &x| m.max(x));
     assert!(
-        (f64::from(max) - en).abs() <= F32_REL_TOL * en * 10.0,
+        (f64::from(max) - en).abs() <= F32_REL_TOL * en,
         "{max} vs {en}"
     );
 }

@@ -17,11 +17,14 @@ use common::npy;
 use common::*;
 
 /// FFT convolution against an independent f64 direct sum: round-off of a few hundred terms.
-const DIRECT_SUM_REL: f64 = 1e-10;
+/// Measured rel L2 ≤ 5.3e-15, bound 19×.
+const DIRECT_SUM_REL: f64 = 1e-13;
 /// f32 against f64 runs: the bound (f32 epsilon is 6e-8; FFTs of a few hundred points).
+/// Measured 1.3e-7 (propagate) and 3.9e-7 (the demo's f32 beam), so 26× the largest.
 const F32_REL: f64 = 1e-5;
-/// The demo's closed-form comparison (as in tests/tests/closed_forms.rs).
-const DEMO_REL: f64 = 1e-8;
+/// The demo's closed-form comparison (as `CSP_REL_L2` in tests/tests/closed_forms.rs): measured
+/// 4.5e-12, bound 22×.
+const DEMO_REL: f64 = 1e-10;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers

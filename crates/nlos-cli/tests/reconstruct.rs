@@ -37,7 +37,8 @@ const S_STROKE_RATIO: f64 = 1.5;
 const DEMO_MIN_CORRELATION: f64 = 0.8;
 
 /// `|U|²` from the written complex field vs the written intensity: both from the same f32
-/// values, squared in f32 by the core and in f64 here (a few f32 ulps).
+/// values, squared in f32 by the core and in f64 here (a few f32 ulps): measured 5.3e-8, bound
+/// 19×.
 const FIELD_REL: f64 = 1e-6;
 /// Geometry of the synthetic captures: 32 × 32 wall points at 2 cm (0.62 m first to last),
 /// 512 bins of 5 mm.
