@@ -7,12 +7,6 @@ use ndarray::Array2;
 use nlos_cli::render::*;
 use nlos_core::math::rng::SplitMix64;
 
-fn samples_dir() -> PathBuf {
-    let d = std::env::temp_dir().join("render-samples");
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 /// Two Gaussians of width `sigma` at ±`a`: two auto terms and an oscillating cross term, the
 /// classic signed Wigner map. Shape (n_nu, n_x), nu ascending with the row index.
 fn wdf_like(nx: usize, nnu: usize) -> (Array2<f64>, Axis, Axis) {
@@ -28,9 +22,13 @@ fn wdf_like(nx: usize, nnu: usize) -> (Array2<f64>, Axis, Axis) {
     (w, xs, nus)
 }
 
+/// Every kind of figure written to a file (under a scratch directory) decodes as an 8-bit RGB
+/// PNG with the drawn content: more than a handful of colours, and the log-scale profile plot
+/// differs from the linear one.
 #[test]
-fn render_samples_for_inspection() {
-    let dir = samples_dir();
+fn rendered_files_are_rgb8_pngs_with_content() {
+    let tmp = TempDir::new("samples");
+    let dir = tmp.0.as_path();
     let (w, xs, nus) = wdf_like(256, 201);
     let fig: Figure = Heatmap::new(w.view())
         .title("WDF of two Gaussians, z=0.500m")
@@ -107,6 +105,35 @@ fn render_samples_for_inspection() {
         ));
     render_png(&Figure::from(plot.clone()), dir.join("profiles.png")).unwrap();
     render_png(&Figure::from(plot.log_y(4.0)), dir.join("profiles_log.png")).unwrap();
+
+    let mut decoded = Vec::new();
+    for name in [
+        "wdf.png",
+        "psf_log.png",
+        "units_nan.png",
+        "small_index.png",
+        "profiles.png",
+        "profiles_log.png",
+    ] {
+        let png = Png::decode(&std::fs::read(dir.join(name)).unwrap());
+        assert_eq!(png.color, png::ColorType::Rgb, "{name}");
+        assert_eq!(png.depth, png::BitDepth::Eight, "{name}");
+        assert_eq!(png.rgb.len(), 3 * png.width * png.height, "{name}");
+        assert!(
+            png.width >= 200 && png.height >= 150,
+            "{name}: {}x{}",
+            png.width,
+            png.height
+        );
+        let colours: std::collections::HashSet<&[u8]> = png.rgb.chunks_exact(3).collect();
+        // Background, text, axes and at least a few data colours.
+        assert!(colours.len() >= 8, "{name}: {} colours", colours.len());
+        decoded.push(png.rgb);
+    }
+    assert_ne!(
+        decoded[4], decoded[5],
+        "the log-scale plot equals the linear one"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
