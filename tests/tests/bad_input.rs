@@ -1,5 +1,6 @@
 //! Bad input gets a typed error naming the parameter and its valid range, never a panic.
 
+use approx::assert_abs_diff_eq;
 use ndarray::{Array1, Array2};
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind, NlosError};
@@ -159,7 +160,7 @@ fn strict_mode_refuses_under_sampled_kernels() {
     let d = plan.diagnostics();
     assert!(d.aliased_fraction > 0.5, "{plan}");
     let alias = d.axes[0].alias_offset_m.unwrap();
-    assert!((alias - 10.0 * (0.25f64).asin().tan()).abs() < 1e-12);
+    assert_abs_diff_eq!(alias, 10.0 * (0.25f64).asin().tan(), epsilon = 1e-12);
     assert!(d.warnings.iter().any(|w| w.is_under_sampling()));
     let strict = PropagationOptions {
         strict: true,

@@ -5,6 +5,7 @@
 //! Grids: the paper's 2 m wall at 1 cm (201 × 201) with λ = 4 cm where the figure being checked
 //! needs it; coarser or smaller walls where a test allows (said per test), to keep the run short.
 
+use approx::{assert_abs_diff_eq, assert_relative_eq};
 use ndarray::Array2;
 use nlos_core::analysis::aperture::{
     Aperture, CodingStudy, Wall, aperture_coding, open_extent, open_fraction,
@@ -300,8 +301,8 @@ fn fresnel_focusing_error_of_a_point() {
         let (c, n) = (&pair[0].1, &pair[1].1);
         let sc = c.error_peak.value.sqrt() / c.illumination_at_target.norm();
         let sn = n.error_peak.value.sqrt() / n.illumination_at_target.norm();
-        assert!((sc / sn - 1.0).abs() < SCALAR_U_REL, "{sc} vs {sn}");
-        assert!((c.peak_loss - n.peak_loss).abs() < SCALAR_U_REL);
+        assert_relative_eq!(sc, sn, max_relative = SCALAR_U_REL);
+        assert_abs_diff_eq!(c.peak_loss, n.peak_loss, epsilon = SCALAR_U_REL);
     }
     // The paraxial error shrinks with depth.
     let (near, far) = (&by_depth[0].1, &by_depth[2].1);

@@ -1,6 +1,7 @@
 //! Transients, phasor field and reconstruction (docs/equations.md §5, paper Eqs. 11–14):
 //! synthetic point and letter targets through the analytic simulator and back.
 
+use approx::{assert_abs_diff_eq, assert_relative_eq};
 use ndarray::{Array2, Array3};
 use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::math::rng::SplitMix64;
@@ -237,7 +238,7 @@ fn kept_frequency_report_follows_the_threshold_rule() {
     // The pulse definition: FWHM of the envelope = cycles × λ_c.
     let half = 0.5 * CYCLES * LAMBDA_C_M;
     let env = p.eval(half).norm();
-    assert!((env - 0.5).abs() < 1e-12, "envelope at FWHM/2: {env}");
+    assert_abs_diff_eq!(env, 0.5, epsilon = 1e-12);
 }
 
 #[test]
@@ -257,10 +258,10 @@ fn binning_preserves_total_counts() {
     );
     // f32 storage of sums: relative rounding ~1e-7 per element.
     const SUM_RTOL: f64 = 1e-5;
-    assert!((tb.total() - total).abs() <= SUM_RTOL * total);
-    assert!((sb.total() - total).abs() <= SUM_RTOL * total);
+    assert_relative_eq!(tb.total(), total, max_relative = SUM_RTOL);
+    assert_relative_eq!(sb.total(), total, max_relative = SUM_RTOL);
     assert_eq!(tb.nt(), NT / 4);
-    assert!((tb.bin_m() - 4.0 * BIN_M).abs() < 1e-15);
+    assert_abs_diff_eq!(tb.bin_m(), 4.0 * BIN_M, epsilon = 1e-15);
     assert_eq!(sb.grid().shape(), (WALL_N / 2, WALL_N / 2));
     assert!(sb.grid().x.center().abs() < 1e-12);
     // A remainder: the trailing bins / rows that do not fill a group are dropped.
@@ -271,7 +272,7 @@ fn binning_preserves_total_counts() {
         .filter(|((_, _, b), _)| *b < (NT / 3) * 3)
         .map(|(_, &v)| v as f64)
         .sum();
-    assert!((tr.total() - kept).abs() <= SUM_RTOL * kept);
+    assert_relative_eq!(tr.total(), kept, max_relative = SUM_RTOL);
     let sr = t.bin_space(3).unwrap();
     assert_eq!(sr.grid().shape(), (WALL_N / 3, WALL_N / 3));
     let kept: f64 = t
@@ -280,7 +281,7 @@ fn binning_preserves_total_counts() {
         .filter(|((i, j, _), _)| *i < 30 && *j < 30)
         .map(|(_, &v)| v as f64)
         .sum();
-    assert!((sr.total() - kept).abs() <= SUM_RTOL * kept);
+    assert_relative_eq!(sr.total(), kept, max_relative = SUM_RTOL);
     assert!(t.bin_time(0).is_err() && t.bin_space(0).is_err() && t.bin_space(33).is_err());
 }
 

@@ -35,7 +35,7 @@ fn fixture_value(idx: &[usize]) -> f64 {
 }
 
 fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= EXACT_REL * a.abs().max(b.abs()).max(1e-300)
+    approx::relative_eq!(a, b, epsilon = 1e-300, max_relative = EXACT_REL)
 }
 
 /// A scratch directory removed on drop.

@@ -56,8 +56,9 @@ fn err(p: &Path) -> String {
     }
 }
 
+/// `|a − b| ≤ tol · max(|a|, |b|, 1)`: relative, absolute below 1.
 fn close(a: f64, b: f64, tol: f64) -> bool {
-    (a - b).abs() <= tol * a.abs().max(b.abs()).max(1.0)
+    approx::relative_eq!(a, b, epsilon = tol, max_relative = tol)
 }
 
 /// Checks the fixture wall: 4 x 3 points, spacing 0.2 m, centred on 0, ascending.
