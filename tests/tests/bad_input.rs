@@ -1,5 +1,6 @@
 //! Bad input gets a typed error naming the parameter and its valid range, never a panic.
 
+use approx::assert_abs_diff_eq;
 use ndarray::{Array1, Array2};
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind, NlosError};
@@ -100,6 +101,37 @@ fn shapes_and_spacings_must_match() {
     )
     .unwrap();
     assert!(prop2.propagate_2d(Array2::zeros((3, 4)).view()).is_err());
+    let e = prop2.propagate_1d(Array1::zeros(3).view()).unwrap_err();
+    assert_eq!(
+        e,
+        NlosError::DimensionMismatch {
+            call: "propagate_1d",
+            plan_dims: 2
+        }
+    );
+    assert!(e.to_string().contains("2D plan"), "{e}");
+}
+
+/// A strided (non-contiguous) 1D view propagates like the same samples copied.
+#[test]
+fn strided_1d_input_propagates_like_a_copy() {
+    let g = Grid1::centered(5, 0.5).unwrap();
+    let prop = Propagator::<f64>::new(
+        &Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap(),
+    )
+    .unwrap();
+    let long = Array1::from_shape_fn(10, |i| Complex64::new(i as f64, 1.0 - i as f64));
+    let strided = long.slice(ndarray::s![..;2]);
+    let copied = strided.to_owned();
+    assert_eq!(
+        prop.propagate_1d(strided).unwrap(),
+        prop.propagate_1d(copied.view()).unwrap()
+    );
+    let reversed = long.slice(ndarray::s![..;-2]);
+    assert_eq!(
+        prop.propagate_1d(reversed).unwrap(),
+        prop.propagate_1d(reversed.to_owned().view()).unwrap()
+    );
 }
 
 #[test]
@@ -128,7 +160,7 @@ fn strict_mode_refuses_under_sampled_kernels() {
     let d = plan.diagnostics();
     assert!(d.aliased_fraction > 0.5, "{plan}");
     let alias = d.axes[0].alias_offset_m.unwrap();
-    assert!((alias - 10.0 * (0.25f64).asin().tan()).abs() < 1e-12);
+    assert_abs_diff_eq!(alias, 10.0 * (0.25f64).asin().tan(), epsilon = 1e-12);
     assert!(d.warnings.iter().any(|w| w.is_under_sampling()));
     let strict = PropagationOptions {
         strict: true,

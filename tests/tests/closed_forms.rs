@@ -3,9 +3,10 @@
 use std::f64::consts::TAU;
 
 use ndarray::{Array1, Array2};
+use nlos_core::metrics::rel_l2;
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator, Sampling};
 use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind};
-use nlos_tests::{csp_beam, fresnel_slit, rel_l2};
+use nlos_tests::{csp_beam, fresnel_slit};
 use num_complex::Complex64;
 
 /// A well-sampled complex-source-point beam through RS-I (measured 3.1e-14 on the offset windows
@@ -165,8 +166,9 @@ fn circular_aperture_on_axis_rs1_and_fresnel() {
     }
 }
 /// Slit `[−a, a]` whose edges are cell edges: with cell-integrated Fresnel kernel samples the
-/// discrete sum is the exact Fresnel integral, at any distance. Round-off only.
-const SLIT_EXACT: f64 = 1e-10;
+/// discrete sum is the exact Fresnel integral, at any distance. Round-off only: measured rel L2
+/// ≤ 1.56e-14 (z = 400; 4.4e-16 at z = 0.05), bound 64×.
+const SLIT_EXACT: f64 = 1e-12;
 
 #[test]
 fn fresnel_slit_and_rectangle_exact_with_cell_kernels() {

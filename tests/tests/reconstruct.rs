@@ -1,11 +1,14 @@
 //! Transients, phasor field and reconstruction (docs/equations.md §5, paper Eqs. 11–14):
 //! synthetic point and letter targets through the analytic simulator and back.
 
+use approx::{assert_abs_diff_eq, assert_relative_eq};
 use ndarray::{Array2, Array3};
 use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::math::rng::SplitMix64;
+use nlos_core::metrics::pearson;
 use nlos_core::transient::capture::{
-    Acquisition, AlbedoPlane, Jitter, PhotonNoise, Scatterer, SimOptions, SimRng, SimScene,
-    Transient, simulate,
+    Acquisition, AlbedoPlane, Jitter, PhotonNoise, Scatterer, SimOptions, SimScene, Transient,
+    simulate,
 };
 use nlos_core::transient::phasor::{FrequencyBand, Pulse};
 use nlos_core::transient::reconstruct::{
@@ -160,18 +163,6 @@ fn fast_confocal_matches_exact_path() {
     assert!(err < FAST_VS_EXACT_REL_L2, "{err}");
 }
 
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
-}
-
 #[test]
 fn letters_mip_correlates_with_albedo() {
     let g = Grid2::square(48, 0.015).unwrap();
@@ -247,7 +238,7 @@ fn kept_frequency_report_follows_the_threshold_rule() {
     // The pulse definition: FWHM of the envelope = cycles × λ_c.
     let half = 0.5 * CYCLES * LAMBDA_C_M;
     let env = p.eval(half).norm();
-    assert!((env - 0.5).abs() < 1e-12, "envelope at FWHM/2: {env}");
+    assert_abs_diff_eq!(env, 0.5, epsilon = 1e-12);
 }
 
 #[test]
@@ -267,10 +258,10 @@ fn binning_preserves_total_counts() {
     );
     // f32 storage of sums: relative rounding ~1e-7 per element.
     const SUM_RTOL: f64 = 1e-5;
-    assert!((tb.total() - total).abs() <= SUM_RTOL * total);
-    assert!((sb.total() - total).abs() <= SUM_RTOL * total);
+    assert_relative_eq!(tb.total(), total, max_relative = SUM_RTOL);
+    assert_relative_eq!(sb.total(), total, max_relative = SUM_RTOL);
     assert_eq!(tb.nt(), NT / 4);
-    assert!((tb.bin_m() - 4.0 * BIN_M).abs() < 1e-15);
+    assert_abs_diff_eq!(tb.bin_m(), 4.0 * BIN_M, epsilon = 1e-15);
     assert_eq!(sb.grid().shape(), (WALL_N / 2, WALL_N / 2));
     assert!(sb.grid().x.center().abs() < 1e-12);
     // A remainder: the trailing bins / rows that do not fill a group are dropped.
@@ -281,7 +272,7 @@ fn binning_preserves_total_counts() {
         .filter(|((_, _, b), _)| *b < (NT / 3) * 3)
         .map(|(_, &v)| v as f64)
         .sum();
-    assert!((tr.total() - kept).abs() <= SUM_RTOL * kept);
+    assert_relative_eq!(tr.total(), kept, max_relative = SUM_RTOL);
     let sr = t.bin_space(3).unwrap();
     assert_eq!(sr.grid().shape(), (WALL_N / 3, WALL_N / 3));
     let kept: f64 = t
@@ -290,14 +281,14 @@ fn binning_preserves_total_counts() {
         .filter(|((i, j, _), _)| *i < 30 && *j < 30)
         .map(|(_, &v)| v as f64)
         .sum();
-    assert!((sr.total() - kept).abs() <= SUM_RTOL * kept);
+    assert_relative_eq!(sr.total(), kept, max_relative = SUM_RTOL);
     assert!(t.bin_time(0).is_err() && t.bin_space(0).is_err() && t.bin_space(33).is_err());
 }
 
 #[test]
 fn poisson_mean_and_variance_within_three_sigma() {
     for (seed, lambda) in [(1u64, 0.7), (2, 4.5), (3, 25.0), (4, 900.0)] {
-        let mut rng = SimRng::new(seed);
+        let mut rng = SplitMix64::new(seed);
         let draws: Vec<f64> = (0..POISSON_SAMPLES)
             .map(|_| rng.poisson(lambda) as f64)
             .collect();
@@ -472,10 +463,41 @@ fn bad_inputs_are_clear_errors() {
         method: ReconMethod::ConfocalExact,
         ..o
     };
-    assert!(matches!(
-        ReconstructionPlan::new(&nc, &p, depths(), &exact),
-        Err(NlosError::Unsupported(_))
-    ));
+    let e = ReconstructionPlan::new(&nc, &p, depths(), &exact).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            NlosError::AcquisitionMismatch {
+                what: "method confocal-exact",
+                expected: "confocal",
+                got: "non-confocal",
+            }
+        ),
+        "{e}"
+    );
+    // A non-confocal plan run on a confocal capture of the same grid, and on a capture lit from
+    // another laser spot.
+    let nc_plan = ReconstructionPlan::new(&nc, &p, depths(), &o).unwrap();
+    let e = reconstruct(&t, &nc_plan, None).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            NlosError::AcquisitionMismatch {
+                expected: "non-confocal",
+                got: "confocal",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let moved = point_capture(
+        &[(16, 16, 0.4)],
+        Acquisition::NonConfocal {
+            laser: [0.01, 0.0, 0.0],
+        },
+    );
+    let e = reconstruct(&moved, &nc_plan, None).unwrap_err();
+    assert!(e.to_string().contains("laser spot"), "{e}");
     // A plan run on another capture.
     let other = t.bin_space(2).unwrap();
     let e = reconstruct(&other, &fine, None).unwrap_err();

@@ -4,18 +4,21 @@
 use std::f64::consts::{PI, TAU};
 
 use ndarray::{Array1, Array2};
+use nlos_core::metrics::{max_rel_diff, rel_l2};
 use nlos_core::wigner::wdf1d::{WdfOptions, analytic_signal, cross_wdf, wdf, wdf_from_spectrum};
 use nlos_core::{Grid1, NlosError};
-use nlos_tests::{Rng, max_rel, rel_l2};
+use nlos_tests::Rng;
 use num_complex::Complex64;
 
 /// Closed forms on well-sampled, well-windowed Gaussians: the sampling and truncation errors are
-/// below e^{−30}, so what remains is FFT rounding (~1e-15 of the peak) with margin.
-const CLOSED_FORM_REL: f64 = 1e-10;
-/// Exact discrete identities (marginals, conjugate symmetry): rounding of O(N) sums.
-const IDENTITY_REL: f64 = 1e-12;
+/// below e^{−30}, so what remains is FFT rounding: measured max error / peak ≤ 7.0e-15, bound 43×.
+const CLOSED_FORM_REL: f64 = 3e-13;
+/// Exact discrete identities (marginals, conjugate symmetry): rounding of O(N) sums. Measured
+/// ≤ 4.1e-15 (the x-marginal at n = 301; the others ≤ 4.9e-16), bound 25×.
+const IDENTITY_REL: f64 = 1e-13;
 /// Time vs frequency path on localized band-limited signals: both are exact up to e^{−30} terms.
-const PATHS_REL: f64 = 1e-10;
+/// Measured ≤ 4.2e-14, bound 24×.
+const PATHS_REL: f64 = 1e-12;
 /// Rect of width a: the WDF of a discontinuous signal converges only like O(Δ/a) away from the
 /// edges; measured (max abs error / max |W| on |x| ≤ a/4, |ν| ≤ 4/a) 7.95e-3 at a/Δ = 64,
 /// 3.91e-3 at 128, 1.95e-3 at 256. Bound at a/Δ = 128 with ~25% margin.
@@ -23,8 +26,8 @@ const RECT_REL: f64 = 5e-3;
 /// The measured convergence order is 1.02 between a/Δ = 64 and 128; allow 1 ± 0.2.
 const RECT_ORDER_SLACK: f64 = 0.2;
 /// Negative-frequency energy of the WDF of an analytic Gaussian-windowed cosine: the Gaussian tail
-/// at ν < 0 is e^{−4π²s²ν0²} ≈ e^{−600}, so this is rounding.
-const ANALYTIC_NEG_FRACTION: f64 = 1e-10;
+/// at ν < 0 is e^{−4π²s²ν0²} ≈ e^{−600}, so this is rounding: measured 2.5e-15, bound 41×.
+const ANALYTIC_NEG_FRACTION: f64 = 1e-13;
 
 fn gaussian_wdf(x: f64, nu: f64, s: f64) -> f64 {
     2.0 * s * PI.sqrt() * (-x * x / (s * s)).exp() * (-4.0 * PI * PI * s * s * nu * nu).exp()
@@ -73,7 +76,7 @@ fn gaussian_closed_form() {
         let w = wdf(f.view(), &grid, &WdfOptions::default()).unwrap();
         assert_eq!(w.values.nrows(), n);
         assert!((w.nu(0) + 0.5 / grid.spacing()).abs() < w.dnu_cycles_per_m);
-        let err = max_rel(&w.values, &exact_on(&w, |x, nu| gaussian_wdf(x, nu, s)));
+        let err = max_rel_diff(&w.values, &exact_on(&w, |x, nu| gaussian_wdf(x, nu, s)));
         eprintln!("gaussian n {n}: max rel error {err:.2e}");
         assert!(err <= CLOSED_FORM_REL, "n {n}: {err:e}");
     }
@@ -87,7 +90,7 @@ fn shifted_modulated_gaussian() {
         Complex64::cis(TAU * nu0 * x) * (-(x - x0).powi(2) / (2.0 * s * s)).exp()
     });
     let w = wdf(f.view(), &grid, &WdfOptions::default()).unwrap();
-    let err = max_rel(
+    let err = max_rel_diff(
         &w.values,
         &exact_on(&w, |x, nu| gaussian_wdf(x - x0, nu - nu0, s)),
     );
@@ -103,7 +106,7 @@ fn chirp_ridge_and_closed_form() {
         Complex64::cis(PI * alpha * x * x) * (-x * x / (2.0 * s * s)).exp()
     });
     let w = wdf(f.view(), &grid, &WdfOptions::default()).unwrap();
-    let err = max_rel(
+    let err = max_rel_diff(
         &w.values,
         &exact_on(&w, |x, nu| gaussian_wdf(x, nu - alpha * x, s)),
     );
@@ -186,7 +189,7 @@ fn marginals_on_random_band_limited_signals() {
         let f = localized(&mut rng, &grid, 0.35);
         let w = wdf(f.view(), &grid, &WdfOptions::default()).unwrap();
         let intensity = f.mapv(|v| v.norm_sqr());
-        let e_nu = max_rel(&w.nu_marginal(), &intensity);
+        let e_nu = max_rel_diff(&w.nu_marginal(), &intensity);
         let coords = grid.coords();
         let spectrum = Array1::from_shape_fn(w.values.ncols(), |q| {
             let nu = w.nu(q);
@@ -197,7 +200,7 @@ fn marginals_on_random_band_limited_signals() {
                 .sum();
             (s * grid.spacing()).norm_sqr()
         });
-        let e_x = max_rel(&w.x_marginal(), &spectrum);
+        let e_x = max_rel_diff(&w.x_marginal(), &spectrum);
         eprintln!("marginals n {n}: nu-marginal {e_nu:.2e}, x-marginal {e_x:.2e}");
         assert!(
             e_nu <= IDENTITY_REL && e_x <= IDENTITY_REL,
@@ -225,7 +228,7 @@ fn nu_marginal_exact_for_any_signal_and_window() {
             },
         ] {
             let w = wdf(f.view(), &grid, &opts).unwrap();
-            let e = max_rel(&w.nu_marginal(), &intensity);
+            let e = max_rel_diff(&w.nu_marginal(), &intensity);
             eprintln!("nu-marginal white n {n} {opts:?}: {e:.2e}");
             assert!(e <= IDENTITY_REL, "{opts:?}: {e:e}");
         }
@@ -254,7 +257,7 @@ fn cross_wdf_symmetry_and_auto_term() {
             assert_eq!(axes, w.axes());
             let max = w.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let e_im = wff.iter().fold(0.0f64, |m, v| m.max(v.im.abs())) / max;
-            let e_re = max_rel(&wff.mapv(|v| v.re), &w.values);
+            let e_re = max_rel_diff(&wff.mapv(|v| v.re), &w.values);
             eprintln!("cross n {n} {opts:?}: sym {e_sym:.2e}, W_ff imag {e_im:.2e}, re {e_re:.2e}");
             assert!(e_sym <= IDENTITY_REL && e_im <= IDENTITY_REL && e_re <= IDENTITY_REL);
         }
@@ -280,7 +283,7 @@ fn spectrum_path_equals_time_path() {
             let a = wdf(f.view(), &grid, &opts).unwrap();
             let b = wdf_from_spectrum(f.view(), &grid, &opts).unwrap();
             assert_eq!(a.axes(), b.axes());
-            let e = max_rel(&b.values, &a.values);
+            let e = max_rel_diff(&b.values, &a.values);
             eprintln!(
                 "spectrum vs time n {n} alias_free {}: {e:.2e}",
                 opts.alias_free
@@ -393,6 +396,17 @@ fn bad_inputs() {
     ));
     let g = Array1::from_elem(7, Complex64::new(1.0, 0.0));
     let ok = Array1::from_elem(8, Complex64::new(1.0, 0.0));
+    let pseudo = WdfOptions {
+        lag_window: Some(4),
+        ..opts
+    };
+    assert!(matches!(
+        wdf_from_spectrum(ok.view(), &grid, &pseudo),
+        Err(NlosError::OptionNotSupported {
+            function: "wdf_from_spectrum",
+            ..
+        })
+    ));
     assert!(matches!(
         cross_wdf(ok.view(), g.view(), &grid, &opts),
         Err(NlosError::ShapeMismatch { .. })

@@ -5,12 +5,7 @@ use std::path::PathBuf;
 
 use ndarray::Array2;
 use nlos_cli::plot::*;
-
-fn samples_dir() -> PathBuf {
-    let d = std::env::temp_dir().join("render-samples");
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use nlos_core::math::rng::SplitMix64;
 
 /// Two Gaussians of width `sigma` at ±`a`: two auto terms and an oscillating cross term, the
 /// classic signed Wigner map. Shape (n_nu, n_x), nu ascending with the row index.
@@ -27,9 +22,13 @@ fn wdf_like(nx: usize, nnu: usize) -> (Array2<f64>, Axis, Axis) {
     (w, xs, nus)
 }
 
+/// Every kind of figure written to a file (under a scratch directory) decodes as an 8-bit RGB
+/// PNG with the drawn content: more than a handful of colours, and the log-scale profile plot
+/// differs from the linear one.
 #[test]
-fn render_samples_for_inspection() {
-    let dir = samples_dir();
+fn rendered_files_are_rgb8_pngs_with_content() {
+    let tmp = TempDir::new("samples");
+    let dir = tmp.0.as_path();
     let (w, xs, nus) = wdf_like(256, 201);
     let fig: Figure = Heatmap::new(w.view())
         .title("WDF of two Gaussians, z=0.500m")
@@ -106,6 +105,35 @@ fn render_samples_for_inspection() {
         ));
     render_png(&Figure::from(plot.clone()), dir.join("profiles.png")).unwrap();
     render_png(&Figure::from(plot.log_y(4.0)), dir.join("profiles_log.png")).unwrap();
+
+    let mut decoded = Vec::new();
+    for name in [
+        "wdf.png",
+        "psf_log.png",
+        "units_nan.png",
+        "small_index.png",
+        "profiles.png",
+        "profiles_log.png",
+    ] {
+        let png = Png::decode(&std::fs::read(dir.join(name)).unwrap());
+        assert_eq!(png.color, png::ColorType::Rgb, "{name}");
+        assert_eq!(png.depth, png::BitDepth::Eight, "{name}");
+        assert_eq!(png.rgb.len(), 3 * png.width * png.height, "{name}");
+        assert!(
+            png.width >= 200 && png.height >= 150,
+            "{name}: {}x{}",
+            png.width,
+            png.height
+        );
+        let colours: std::collections::HashSet<&[u8]> = png.rgb.chunks_exact(3).collect();
+        // Background, text, axes and at least a few data colours.
+        assert!(colours.len() >= 8, "{name}: {} colours", colours.len());
+        decoded.push(png.rgb);
+    }
+    assert_ne!(
+        decoded[4], decoded[5],
+        "the log-scale plot equals the linear one"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -224,30 +252,14 @@ impl Drop for TempDir {
     }
 }
 
-/// xorshift64* with a fixed seed: reproducible test data without extra dependencies.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 // ---------------------------------------------------------------------------------------------
 // Heatmaps.
 
 #[test]
 fn png_is_rgb8_and_sizes_follow_the_rules() {
-    let mut rng = Rng(0x5eed_0001);
+    let mut rng = SplitMix64::new(0x5eed_0001);
     for (ny, nx) in [(3, 5), (37, 53), (700, 900), (1500, 1200), (2, 1000)] {
-        let a = Array2::from_shape_fn((ny, nx), |_| rng.uniform());
+        let a = Array2::from_shape_fn((ny, nx), |_| rng.unit());
         let (png, l) = render_view(&Heatmap::new(a.view()).title("random").into());
         println!(
             "data {ny}x{nx} -> plot {}x{} px, canvas {}x{} px",
@@ -890,12 +902,12 @@ mod exr {
     #[test]
     fn layers_round_trip_bit_for_bit_with_names() {
         let dir = TempDir::new("exr");
-        let mut rng = Rng(0x5eed_0e72);
+        let mut rng = SplitMix64::new(0x5eed_0e72);
         let (w, h) = (37, 23);
         let mut layers: Vec<(String, Array2<f32>)> = (0..4)
             .map(|k| {
                 let name = format!("z={:.3}m", 0.5 + 0.25 * k as f64);
-                let a = Array2::from_shape_fn((h, w), |_| ((rng.uniform() - 0.5) * 1e3) as f32);
+                let a = Array2::from_shape_fn((h, w), |_| ((rng.unit() - 0.5) * 1e3) as f32);
                 (name, a)
             })
             .collect();

@@ -47,7 +47,7 @@ use num_complex::Complex32;
 pub use plan::{Depths, ReconMethod, ReconOptions, ReconstructionPlan};
 
 use crate::error::{NlosError, Result};
-use crate::transient::capture::Transient;
+use crate::transient::capture::{Acquisition, Transient};
 use crate::transient::phasor::Pulse;
 use crate::transient::reconstruct::confocal::confocal_fast;
 use crate::transient::reconstruct::exact::confocal_exact;
@@ -105,7 +105,7 @@ pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
 
 /// Sets the number of worker threads (≥ 1) of rayon's global pool, which every parallel step
 /// of this crate uses. Must run before the first parallel call of the process: once the pool
-/// has started it cannot be resized, and this returns [`NlosError::Unsupported`].
+/// has started it cannot be resized, and this returns [`NlosError::ThreadPoolStarted`].
 pub fn set_global_threads(threads: usize) -> Result<()> {
     if threads == 0 || threads > MAX_THREADS {
         return Err(NlosError::InvalidParameter {
@@ -118,9 +118,13 @@ pub fn set_global_threads(threads: usize) -> Result<()> {
         .num_threads(threads)
         .build_global()
         .map_err(|e| {
-            NlosError::Unsupported(format!(
-                "cannot set the global pool to {threads} threads: {e}"
-            ))
+            // Rayon's two "a pool is already there" kinds have no source; a failure to spawn
+            // the threads carries the OS error.
+            if std::error::Error::source(&e).is_none() {
+                NlosError::ThreadPoolStarted { threads }
+            } else {
+                NlosError::Internal(format!("cannot start {threads} worker threads: {e}"))
+            }
         })
 }
 
@@ -195,12 +199,22 @@ fn check_capture(transient: &Transient, plan: &ReconstructionPlan) -> Result<()>
             got: transient.data().shape().to_vec(),
         });
     }
+    if let (Acquisition::NonConfocal { laser: got }, Acquisition::NonConfocal { laser: planned }) =
+        (transient.acquisition(), plan.acquisition)
+        && got != planned
+    {
+        return Err(NlosError::InvalidParameter {
+            name: "capture's laser spot [x, y, z] (m)",
+            value: format!("{got:?}"),
+            range: "the laser spot of the capture the plan was made for",
+        });
+    }
     if transient.acquisition() != plan.acquisition {
-        return Err(NlosError::Unsupported(format!(
-            "plan made for a {} capture, given a {} capture",
-            plan.acquisition.name(),
-            transient.acquisition().name()
-        )));
+        return Err(NlosError::AcquisitionMismatch {
+            what: "the reconstruction plan",
+            expected: plan.acquisition.name(),
+            got: transient.acquisition().name(),
+        });
     }
     Ok(())
 }

@@ -22,9 +22,11 @@ pub(super) fn non_confocal(
     pf: &PhasorField,
     volume: &mut Volume<'_>,
 ) -> Result<StageTimes> {
+    // Planning pairs this method with non-confocal captures only, and `check_capture` holds
+    // the capture to the plan's acquisition.
     let Acquisition::NonConfocal { laser } = plan.acquisition else {
-        return Err(NlosError::Unsupported(
-            "non-confocal method on a confocal capture".into(),
+        return Err(NlosError::Internal(
+            "non-confocal path reached with a confocal plan".into(),
         ));
     };
     let t = Instant::now();

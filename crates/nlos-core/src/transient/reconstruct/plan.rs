@@ -396,11 +396,22 @@ fn choose_method(requested: ReconMethod, acq: Acquisition) -> Result<(ReconMetho
              sensor kernel, one inverse FFT per frequency and depth",
         ),
         (m, a) => {
-            return Err(NlosError::Unsupported(format!(
-                "method {} on a {} capture",
-                m.name(),
-                a.name()
-            )));
+            let (what, expected) = match m {
+                ReconMethod::ConfocalFast => ("method confocal-fast", "confocal"),
+                ReconMethod::ConfocalExact => ("method confocal-exact", "confocal"),
+                ReconMethod::NonConfocal => ("method non-confocal", "non-confocal"),
+                ReconMethod::Auto => {
+                    return Err(NlosError::Internal(format!(
+                        "method auto found no path for a {} capture",
+                        a.name()
+                    )));
+                }
+            };
+            return Err(NlosError::AcquisitionMismatch {
+                what,
+                expected,
+                got: a.name(),
+            });
         }
     })
 }
