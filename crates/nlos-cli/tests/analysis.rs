@@ -533,6 +533,21 @@ fn paper_fig6_writes_its_files() {
     assert_eq!(layers[0].1.dim(), (201, 201));
     let corr: Vec<f64> = a.iter().map(|e| num(e, "correlation")).collect();
     eprintln!("paper fig6 correlations: {corr:?}");
+    // Each correlation recomputed from its EXR layer (|p_r|, f32, rows +y up) against the
+    // letters' albedo built here; the layers are in the order of the JSON's apertures.
+    let w = nlos_core::analysis::paper::PaperSetup::paper().unwrap();
+    let albedo = w.letters().albedo(&w.grid).unwrap();
+    let mut worst = 0.0f64;
+    for ((name, l), e) in layers.iter().zip(a) {
+        assert_eq!(name, &format!("|p_r| {}", e["aperture"].as_str().unwrap()));
+        let mut img = l.mapv(f64::from);
+        img.invert_axis(ndarray::Axis(0));
+        let (c, _) =
+            nlos_core::analysis::aperture::image_quality(img.view(), albedo.view()).unwrap();
+        worst = worst.max((c - num(e, "correlation")).abs() / num(e, "correlation"));
+    }
+    eprintln!("paper fig6 correlation from the EXR vs JSON: max rel {worst:.1e}");
+    assert!(worst < F32_REL_TOL, "{worst:e}");
     // The full square sees the letters best; discarding 90 % of the wall costs quality.
     assert!(corr[0] > corr[5], "{corr:?}");
 }

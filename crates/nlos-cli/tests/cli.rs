@@ -21,6 +21,12 @@ const DIRECT_SUM_REL: f64 = 1e-10;
 const F32_REL: f64 = 1e-5;
 /// The demo's closed-form comparison (as in tests/tests/closed_forms.rs).
 const DEMO_REL: f64 = 1e-8;
+/// The demo's error region: `|U_ref| >= DEMO_REGION · max |U_ref|` (as in `nlos demo`).
+const DEMO_REGION: f64 = 1e-3;
+/// The demo's JSON errors against the same errors recomputed from its NPY files (complex128,
+/// the same sums in the same order: expected identical; the region error was 4.546e-12 both
+/// ways, against `DEMO_REL` 1e-8).
+const DEMO_SAME_REL: f64 = 1e-12;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
@@ -1035,8 +1041,40 @@ fn demo_writes_its_files_and_meets_the_closed_form() {
     // The beam check of the demo lives in its own folder, next to the letters reconstruction.
     let top = json(&dir.join("report.json"));
     assert_eq!(top["command"], "demo");
-    assert!(top["beam"]["rel_l2_error"].as_f64().unwrap() < DEMO_REL);
     let dir = dir.join("beam");
+    // The grade, recomputed from the written arrays: output.npy against reference.npy (the
+    // closed form) where |U_ref| >= 1e-3 max |U_ref| (the demo's error region), and on the
+    // whole grid.
+    let (out, refr) = (
+        read(&dir.join("output.npy")).0,
+        read(&dir.join("reference.npy")).0,
+    );
+    let peak = refr.iter().map(|c| c.norm()).fold(0.0, f64::max);
+    let region = |keep: &dyn Fn(f64) -> bool| {
+        let (mut num, mut den) = (0.0, 0.0);
+        for (x, y) in out.iter().zip(refr.iter()) {
+            if keep(y.norm()) {
+                num += (x - y).norm_sqr();
+                den += y.norm_sqr();
+            }
+        }
+        (num / den).sqrt()
+    };
+    let e_npy = region(&|m| m >= DEMO_REGION * peak);
+    let e_full = region(&|_| true);
+    println!("demo beam: rel L2 from the NPY files {e_npy:.3e} (region), {e_full:.3e} (full)");
+    assert!(e_npy < DEMO_REL, "{e_npy:e}");
+    // And the JSON's numbers are those of the written arrays.
+    let e_json = top["beam"]["rel_l2_error"].as_f64().unwrap();
+    assert!(
+        (e_json - e_npy).abs() <= DEMO_SAME_REL * e_npy,
+        "{e_json:e} vs {e_npy:e}"
+    );
+    let f_json = top["beam"]["rel_l2_error_full_grid"].as_f64().unwrap();
+    assert!(
+        (f_json - e_full).abs() <= DEMO_SAME_REL * e_full,
+        "{f_json:e} vs {e_full:e}"
+    );
     assert!(
         text.contains("method fft") && text.contains("relative L2"),
         "{text}"
@@ -1062,10 +1100,6 @@ fn demo_writes_its_files_and_meets_the_closed_form() {
     );
     assert!(v.get("diagnostics").is_some() && v.get("wall_time_s").is_some());
     // The written output really is the reference, to the reported error.
-    let (out, refr) = (
-        read(&dir.join("output.npy")).0,
-        read(&dir.join("reference.npy")).0,
-    );
     assert!(rel_l2(out.iter(), refr.iter()) < 1e-6);
     // Consistency: propagating input.npy with `nlos propagate` gives output.npy.
     let again = t.path("again.npy");

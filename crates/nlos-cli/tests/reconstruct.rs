@@ -34,6 +34,10 @@ const S_STROKE_RATIO: f64 = 1.5;
 /// The demo's letters MIP against the true albedo (the core's letters test bound; the demo
 /// measured 0.959).
 const DEMO_MIN_CORRELATION: f64 = 0.8;
+/// The demo's MIP correlation recomputed from `volume.npy` against the JSON's: the same f32
+/// values, this file's Pearson sum against the core's (0.958848 both ways to the printed
+/// digits).
+const DEMO_SAME_CORRELATION: f64 = 1e-12;
 
 /// `|U|²` from the written complex field vs the written intensity: both from the same f32
 /// values, squared in f32 by the core and in f64 here (a few f32 ulps).
@@ -588,4 +592,23 @@ fn demo_writes_the_letters_files() {
         l["depths"].as_u64().unwrap() as usize,
         "volume depth axis"
     );
+    // The correlation recomputed from the written volume: its MIP against the letters' albedo
+    // on the wall grid (the box and spacing from the JSON), graded by the same bound; and
+    // against the JSON's own figure (f32 volume written as f64: the same numbers, measured
+    // difference 0).
+    let (_, ny, nx) = a.dim();
+    let spacing = l["wall_spacing_m"].as_f64().unwrap();
+    let grid = nlos_core::Grid2::square(nx, spacing).unwrap();
+    assert_eq!(ny, nx);
+    let truth = nlos_core::analysis::targets::LetterTarget::nlos(
+        l["letters_width_m"].as_f64().unwrap(),
+        l["letters_height_m"].as_f64().unwrap(),
+    )
+    .albedo(&grid)
+    .unwrap();
+    let m = mip(&a);
+    let r_npy = pearson(m.as_slice().unwrap(), truth.as_slice().unwrap());
+    println!("demo: MIP correlation from volume.npy {r_npy:.6} (JSON {r:.6})");
+    assert!(r_npy > DEMO_MIN_CORRELATION, "{r_npy}");
+    assert!((r_npy - r).abs() < DEMO_SAME_CORRELATION, "{r_npy} vs {r}");
 }

@@ -593,6 +593,10 @@ fn usage_errors_exit_2() {
 /// core tests measure 5.3e-7 (RSD, Eq. 8) and 3e-16 (Fresnel shear) on this problem, and the
 /// issue asks for 1e-6 when well sampled.
 const PROPAGATED_INTENSITY_TOL: f64 = 1e-6;
+/// `nlos paper fig2`'s JSON figures against the same figures recomputed from its NPY files
+/// (f64 arrays, the sums in another order: expected ~1e-15; 0.034264 both ways to the printed
+/// digits).
+const FIG2_SAME_REL: f64 = 1e-12;
 
 /// `f_o[n] = Δ Σ_m f[m] h(x_n − x_m)`, summed directly (the slow reference).
 fn direct_1d(f: &Array1<f64>, d: f64, h: impl Fn(f64) -> Complex64) -> Vec<f64> {
@@ -817,6 +821,43 @@ fn paper_fig2_writes_its_figures_and_checks_both_propagators() {
         assert_eq!(w.dim(), (usize_of(&r[key], "nx"), usize_of(&r[key], "nnu")));
     }
     assert!(dir.join(r["intensity_plot"].as_str().unwrap()).exists());
+    // Recomputed from the written arrays: the ν-marginal (Eq. 10) of the RSD output WDF
+    // against an independent direct sum of the Gaussian (s = 2 cm, 512 samples every 1 cm)
+    // with h = e^{jkr}/r (λ = 4 cm, z = 0.5 m); measured 5.9e-10, as the JSON's figure against
+    // the FFT convolution.
+    let p = &r["parameters"];
+    let (n, d) = (usize_of(p, "samples"), f64_of(p, "spacing_m"));
+    let (lambda, z) = (f64_of(p, "wavelength_m"), f64_of(p, "z_m"));
+    let k = TAU / lambda;
+    let f = gaussian(n, d, f64_of(p, "gaussian_sigma_m"));
+    let reference = direct_1d(&f, d, |x| {
+        let r = (x * x + z * z).sqrt();
+        Complex64::from_polar(1.0 / r, k * r)
+    });
+    let w_rsd = read_wdf(&dir.join(r["rsd_output_wdf"]["data_file"].as_str().unwrap()));
+    let dnu = f64_of(&r["rsd_output_wdf"], "dnu_cycles_per_m");
+    let e_npy = marginal_rel_error(&w_rsd, dnu, &reference);
+    println!("fig2: RSD marginal from the NPY vs direct sum {e_npy:.2e}");
+    assert!(e_npy < PROPAGATED_INTENSITY_TOL, "{e_npy:e}");
+    // The RSD vs Fresnel intensity difference from the two written output WDFs (each marginal
+    // normalised to max 1), against the JSON's (the same f64 arrays; measured 1e-16 relative).
+    let w_fre = read_wdf(&dir.join(r["fresnel_output_wdf"]["data_file"].as_str().unwrap()));
+    let marginal = |w: &Array2<f64>| -> Vec<f64> {
+        let m: Vec<f64> = w.rows().into_iter().map(|row| row.sum()).collect();
+        let top = m.iter().copied().fold(0.0, f64::max);
+        m.iter().map(|v| v / top).collect()
+    };
+    let (m_rsd, m_fre) = (marginal(&w_rsd), marginal(&w_fre));
+    let (mut num, mut den) = (0.0, 0.0);
+    for (a, b) in m_fre.iter().zip(&m_rsd) {
+        num += (a - b) * (a - b);
+        den += b * b;
+    }
+    let diff_npy = (num / den).sqrt();
+    let diff_json = f64_of(&r, "rsd_vs_fresnel_intensity_rel_difference");
+    println!("fig2: RSD vs Fresnel difference from the NPY {diff_npy:.6} (JSON {diff_json:.6})");
+    assert!(diff_npy > 1e-3 && diff_npy < 0.5, "{diff_npy}");
+    assert!((diff_npy - diff_json).abs() < FIG2_SAME_REL * diff_json);
     // Both WDF-domain intensities agree with their space-domain propagators (measured 5.9e-10
     // and 4.5e-11); the paraxial error itself is a few percent here.
     let e_rsd = f64_of(&r, "rsd_intensity_rel_error_vs_spatial");

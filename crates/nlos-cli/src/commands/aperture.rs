@@ -135,7 +135,7 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
             None => Vec::new(),
         };
         entries.push(CodingEntry {
-            aperture: r.name.clone(),
+            aperture: r.aperture.clone(),
             open_fraction: r.open_fraction,
             correlation: r.correlation,
             nrmse: r.nrmse,
@@ -147,7 +147,7 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
             .iter()
             .map(|r| {
                 (
-                    format!("|p_r| {}", r.name),
+                    format!("|p_r| {}", r.aperture),
                     r.reconstruction.mapv(|c| c.norm()),
                 )
             })

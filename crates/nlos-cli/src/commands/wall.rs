@@ -4,40 +4,46 @@
 //!
 //! The wall is the square `[−N, N]²` sampled every `Δ` (`⌊2N/Δ⌋ + 1` samples per side, centred on
 //! the origin); the aperture T(x, y) (paper Eq. 15 and section 4.1) is placed on it.
+//!
+//! The numbers are `nlos-core`'s (`analysis::psf::{fraunhofer, BandFigures}`,
+//! `FocusError::summary`, `SamplingStudy::for_target`, `aperture_coding_albedo`); this module
+//! validates the flags and maps those results into the JSON reports and figures.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use ndarray::{Array2, ArrayView2, Axis};
-use nlos_core::analysis::aperture::{Aperture, Wall, image_quality, open_extent, open_fraction};
-use nlos_core::analysis::illumination::{ForwardModel, Illumination, TargetScene};
-use nlos_core::analysis::psf::{
-    BAND_ENERGY_FRACTION, BAND_POWER_FRACTION, Bandwidth, FRAUNHOFER_FWHM_FACTOR, PointTarget,
-    numerical_aperture_frequency,
+use nlos_core::analysis::aperture::{
+    Aperture, CodingResult, aperture_coding_albedo, open_extent, open_fraction,
 };
-use nlos_core::analysis::sampling::{SamplingStudy, sampling_criterion};
+use nlos_core::analysis::focus_error::{FocusError, FocusSummary};
+use nlos_core::analysis::illumination::Illumination;
+use nlos_core::analysis::paper;
+use nlos_core::analysis::psf::{
+    BAND_ENERGY_FRACTION, BAND_POWER_FRACTION, BandFigures, Bandwidth, PointTarget,
+};
+use nlos_core::analysis::sampling::{SamplingPoint, SamplingStudy, sampling_criterion};
 use nlos_core::analysis::targets::LetterTarget;
-use nlos_core::{Complex64, Grid1, Grid2, NlosError};
+use nlos_core::{Grid1, Grid2, NlosError};
 use serde::Serialize;
 
 use crate::args::{ApertureArg, ApertureSelect, IlluminationArg, WallArgs};
 use crate::figures::{self, MapStyle};
-use crate::report::finite;
 
 /// The paper's wall half side N (m): a 2 m × 2 m wall (also the `--half-side` default).
-pub const PAPER_HALF_SIDE_M: f64 = 1.0;
+pub const PAPER_HALF_SIDE_M: f64 = paper::HALF_SIDE_M;
 
 /// The paper's wall spacing Δ (m) (also the `--spacing` default).
-pub const PAPER_SPACING_M: f64 = 0.01;
+pub const PAPER_SPACING_M: f64 = paper::SPACING_M;
 
 /// The paper's central wavelength λ_c (m) (also the `--wavelength` default).
-pub const PAPER_WAVELENGTH_M: f64 = 0.04;
+pub const PAPER_WAVELENGTH_M: f64 = paper::WAVELENGTH_M;
 
 /// Largest number of wall samples per side (a 4001² wall already takes ~1 GiB of FFT buffers).
 pub const MAX_WALL_SAMPLES: usize = 4001;
 
 /// Rounding slack when counting the wall samples `2N/Δ + 1` (so that `N = 1, Δ = 0.01` gives 201).
-pub(crate) const COUNT_SLACK: f64 = 1e-9;
+pub(crate) const COUNT_SLACK: f64 = paper::COUNT_SLACK;
 
 /// Decades below the maximum that the log-scaled PSF and spectrum PNGs show.
 pub const PSF_PNG_DECADES: f64 = 4.0;
@@ -48,15 +54,11 @@ pub const SPECTRUM_PNG_DECADES: f64 = 6.0;
 /// The spectrum PNGs show `|ν| ≤ SPECTRUM_PNG_NU_FACTOR / λ` (the propagating band and a margin).
 pub const SPECTRUM_PNG_NU_FACTOR: f64 = 1.25;
 
-/// The Fraunhofer estimate `0.886 λz/D` assumes paraxial focusing: it is reported as applicable
-/// when `z ≥ FRAUNHOFER_MIN_Z_OVER_D · D` (then NA ≤ 0.1).
-pub const FRAUNHOFER_MIN_Z_OVER_D: f64 = 5.0;
-
 /// Default letter-box width of the built-in "NLOS" target, as a fraction of the wall side.
-pub const LETTERS_WIDTH_FRACTION: f64 = 0.6;
+pub const LETTERS_WIDTH_FRACTION: f64 = paper::LETTERS_WIDTH_FRACTION;
 
 /// Height / width of the "NLOS" box that keeps the 5×7 glyph cells square (23 columns, 7 rows).
-pub const LETTERS_ASPECT: f64 = 7.0 / 23.0;
+pub const LETTERS_ASPECT: f64 = paper::LETTERS_ASPECT;
 
 // ---------------------------------------------------------------------------------------------
 // Shared flags.
@@ -332,46 +334,11 @@ pub(crate) fn write_exr(path: &Path, layers: &[(String, Array2<f64>)]) -> Result
         .with_context(|| format!("cannot write the EXR file {}", path.display()))
 }
 
-/// The part of a spectrum with `|ν_x|, |ν_y| ≤ nu_max`, with its first ν and spacing per axis.
-pub(crate) struct SpectrumView {
-    pub power: Array2<f64>,
-    pub nu_x: (f64, f64),
-    pub nu_y: (f64, f64),
-}
-
-pub(crate) fn crop_spectrum(b: &Bandwidth, nu_max: f64) -> SpectrumView {
-    let (py, px) = b.power.dim();
-    let keep = |n: usize, nu0: f64, d: f64| -> (usize, usize) {
-        let idx: Vec<usize> = (0..n)
-            .filter(|&k| (nu0 + k as f64 * d).abs() <= nu_max)
-            .collect();
-        match (idx.first(), idx.last()) {
-            (Some(&a), Some(&z)) => (a, z + 1),
-            _ => (0, n),
-        }
-    };
-    let (j0, j1) = keep(px, b.nu_x0_cycles_per_m, b.dnu_x_cycles_per_m);
-    let (i0, i1) = keep(py, b.nu_y0_cycles_per_m, b.dnu_y_cycles_per_m);
-    let power = b.power.slice(ndarray::s![i0..i1, j0..j1]).to_owned();
-    let m = power.iter().fold(0.0f64, |m, &v| m.max(v));
-    SpectrumView {
-        power: if m > 0.0 { power / m } else { power },
-        nu_x: (
-            b.nu_x0_cycles_per_m + j0 as f64 * b.dnu_x_cycles_per_m,
-            b.dnu_x_cycles_per_m,
-        ),
-        nu_y: (
-            b.nu_y0_cycles_per_m + i0 as f64 * b.dnu_y_cycles_per_m,
-            b.dnu_y_cycles_per_m,
-        ),
-    }
-}
-
 /// Writes a focused field's power spectrum (normalised, log) cropped to the propagating band.
 pub(crate) fn spectrum_png(path: &Path, b: &Bandwidth, wavelength: f64, title: &str) -> Result<()> {
     // The spectrum's axes start at −Nyquist.
     let nyq = b.nu_x0_cycles_per_m.abs().min(b.nu_y0_cycles_per_m.abs());
-    let v = crop_spectrum(b, (SPECTRUM_PNG_NU_FACTOR / wavelength).min(nyq));
+    let v = b.crop((SPECTRUM_PNG_NU_FACTOR / wavelength).min(nyq));
     figures::spectrum_map(
         path,
         v.power.view(),
@@ -384,10 +351,7 @@ pub(crate) fn spectrum_png(path: &Path, b: &Bandwidth, wavelength: f64, title: &
 }
 
 /// `a / max(a)` (unchanged if the maximum is not positive).
-pub(crate) fn normalised(a: &Array2<f64>) -> Array2<f64> {
-    let m = a.iter().fold(0.0f64, |m, &v| m.max(v));
-    if m > 0.0 { a / m } else { a.clone() }
-}
+pub(crate) use nlos_core::analysis::psf::normalised_to_max as normalised;
 
 /// The Fraunhofer estimate and whether it applies.
 #[derive(Debug, Serialize)]
@@ -402,22 +366,26 @@ pub(crate) struct Fraunhofer {
     pub fraunhofer_applies: bool,
 }
 
+impl From<nlos_core::analysis::psf::Fraunhofer> for Fraunhofer {
+    fn from(f: nlos_core::analysis::psf::Fraunhofer) -> Self {
+        Self {
+            fraunhofer_fwhm_x_m: f.fwhm_x_m,
+            fraunhofer_fwhm_y_m: f.fwhm_y_m,
+            fwhm_x_over_fraunhofer: f.ratio_x,
+            fwhm_y_over_fraunhofer: f.ratio_y,
+            fraunhofer_applies: f.applies,
+        }
+    }
+}
+
+/// [`nlos_core::analysis::psf::fraunhofer`] in a report.
 pub(crate) fn fraunhofer(
     lambda: f64,
     z: f64,
     d: (f64, f64),
     fwhm: (Option<f64>, Option<f64>),
 ) -> Fraunhofer {
-    // docs/closed_forms.md §2: FWHM of sinc²(D x/(λz)).
-    let fx = FRAUNHOFER_FWHM_FACTOR * lambda * z / d.0;
-    let fy = FRAUNHOFER_FWHM_FACTOR * lambda * z / d.1;
-    Fraunhofer {
-        fraunhofer_fwhm_x_m: fx,
-        fraunhofer_fwhm_y_m: fy,
-        fwhm_x_over_fraunhofer: fwhm.0.and_then(|f| finite(f / fx)),
-        fwhm_y_over_fraunhofer: fwhm.1.and_then(|f| finite(f / fy)),
-        fraunhofer_applies: z >= FRAUNHOFER_MIN_Z_OVER_D * d.0.max(d.1),
-    }
+    nlos_core::analysis::psf::fraunhofer(lambda, z, d, fwhm).into()
 }
 
 /// The wall in a JSON report.
@@ -526,26 +494,31 @@ pub(crate) struct BandReport {
     pub na_over_lambda_cycles_per_m: Option<f64>,
 }
 
-pub(crate) fn band_report(b: &Bandwidth, half_side: f64, z: f64, lambda: f64) -> BandReport {
-    BandReport {
-        bandwidth_radius_cycles_per_m: finite(b.radial_radius_cycles_per_m),
-        bandwidth_radius_definition: format!(
-            "radial: radius of the disc about nu = 0 holding {:.0} % of the spectral energy of \
-             the focused complex field",
-            BAND_ENERGY_FRACTION * 100.0
-        ),
-        nu_x_band_low_cycles_per_m: finite(b.nu_x_band_cycles_per_m.0),
-        nu_x_band_high_cycles_per_m: finite(b.nu_x_band_cycles_per_m.1),
-        nu_x_half_width_cycles_per_m: finite(b.nu_x_half_width_cycles_per_m),
-        nu_x_band_definition: format!(
-            "on the nu_y = 0 line, the outermost nu_x where the power is >= {:.0} % of that \
-             line's maximum",
-            BAND_POWER_FRACTION * 100.0
-        ),
-        na_over_lambda_cycles_per_m: numerical_aperture_frequency(half_side, z, lambda)
-            .ok()
-            .and_then(finite),
+impl From<BandFigures> for BandReport {
+    fn from(b: BandFigures) -> Self {
+        Self {
+            bandwidth_radius_cycles_per_m: b.radial_radius_cycles_per_m,
+            bandwidth_radius_definition: format!(
+                "radial: radius of the disc about nu = 0 holding {:.0} % of the spectral energy \
+                 of the focused complex field",
+                BAND_ENERGY_FRACTION * 100.0
+            ),
+            nu_x_band_low_cycles_per_m: b.nu_x_band_low_cycles_per_m,
+            nu_x_band_high_cycles_per_m: b.nu_x_band_high_cycles_per_m,
+            nu_x_half_width_cycles_per_m: b.nu_x_half_width_cycles_per_m,
+            nu_x_band_definition: format!(
+                "on the nu_y = 0 line, the outermost nu_x where the power is >= {:.0} % of that \
+                 line's maximum",
+                BAND_POWER_FRACTION * 100.0
+            ),
+            na_over_lambda_cycles_per_m: b.na_over_lambda_cycles_per_m,
+        }
     }
+}
+
+/// [`BandFigures`] of `b` in a report.
+pub(crate) fn band_report(b: &Bandwidth, half_side: f64, z: f64, lambda: f64) -> BandReport {
+    BandFigures::new(b, half_side, z, lambda).into()
 }
 
 /// One illumination's Fresnel focusing error in a JSON report.
@@ -573,32 +546,32 @@ pub(crate) struct FocusReport {
     pub rel_l2_vs_rsd: f64,
 }
 
-pub(crate) fn focus_report(
-    fe: &nlos_core::analysis::focus_error::FocusError,
-    ill: &Illumination,
-) -> FocusReport {
-    let (sx, sy) = match ill {
-        Illumination::NonConfocal { x_m, y_m } => (Some(*x_m), Some(*y_m)),
-        _ => (None, None),
-    };
-    FocusReport {
-        illumination: ill.name(),
-        source_x_m: sx,
-        source_y_m: sy,
-        illumination_abs_at_target: fe.illumination_at_target.norm(),
-        illumination_phase_at_target_rad: fe.illumination_at_target.arg(),
-        error_peak_abs: fe.error_peak.value.sqrt(),
-        rsd_peak_abs: fe.rsd_peak.value.sqrt(),
-        error_peak_x_m: fe.error_peak.x_m,
-        error_peak_y_m: fe.error_peak.y_m,
-        rsd_peak_x_m: fe.rsd_peak.x_m,
-        rsd_peak_y_m: fe.rsd_peak.y_m,
-        peak_shift_x_m: fe.peak_shift_m.0,
-        peak_shift_y_m: fe.peak_shift_m.1,
-        peak_shift_m: fe.peak_shift_m.0.hypot(fe.peak_shift_m.1),
-        peak_loss: fe.peak_loss,
-        rel_l2_vs_rsd: fe.rel_l2_vs_rsd,
+impl From<FocusSummary> for FocusReport {
+    fn from(f: FocusSummary) -> Self {
+        Self {
+            illumination: f.illumination,
+            source_x_m: f.source_m.map(|s| s.0),
+            source_y_m: f.source_m.map(|s| s.1),
+            illumination_abs_at_target: f.illumination_abs_at_target,
+            illumination_phase_at_target_rad: f.illumination_phase_at_target_rad,
+            error_peak_abs: f.error_peak_abs,
+            rsd_peak_abs: f.rsd_peak_abs,
+            error_peak_x_m: f.error_peak_m.0,
+            error_peak_y_m: f.error_peak_m.1,
+            rsd_peak_x_m: f.rsd_peak_m.0,
+            rsd_peak_y_m: f.rsd_peak_m.1,
+            peak_shift_x_m: f.peak_shift_m.0,
+            peak_shift_y_m: f.peak_shift_m.1,
+            peak_shift_m: f.peak_shift_abs_m,
+            peak_loss: f.peak_loss,
+            rel_l2_vs_rsd: f.rel_l2_vs_rsd,
+        }
     }
+}
+
+/// [`FocusError::summary`] in a report.
+pub(crate) fn focus_report(fe: &FocusError, ill: &Illumination) -> FocusReport {
+    fe.summary(ill).into()
 }
 
 /// The note on what differs between the illuminations, for the JSON reports.
@@ -619,6 +592,19 @@ pub(crate) struct SamplingEntry {
     pub samples_saved_fraction: f64,
 }
 
+impl From<SamplingPoint> for SamplingEntry {
+    fn from(p: SamplingPoint) -> Self {
+        Self {
+            depth_m: p.depth_m,
+            nu_max_cycles_per_m: p.nu_max_cycles_per_m,
+            recommended_spacing_m: p.recommended_spacing_m,
+            samples_recommended: p.samples_recommended,
+            samples_half_wavelength: p.samples_half_wavelength,
+            samples_saved_fraction: p.saved_fraction,
+        }
+    }
+}
+
 /// Runs the sampling study on `wall` (validated: spacing ≤ λ/4) and returns the entries.
 pub(crate) fn sampling_entries(
     wall: &WallSpec,
@@ -627,25 +613,11 @@ pub(crate) fn sampling_entries(
     ill: &Illumination,
     target: &LetterTarget,
 ) -> Result<Vec<SamplingEntry>> {
-    let albedo = target.albedo(&wall.grid)?;
-    let study = SamplingStudy {
-        wall: Wall::full_square(wall.samples(), wall.spacing_m)?,
-        wavelength_m: wall.wavelength_m,
-        depths_m: depths.to_vec(),
-        albedo,
-        illumination: ill.clone(),
-        energy_epsilon: epsilon,
-    };
+    let study =
+        SamplingStudy::for_target(&wall.grid, wall.wavelength_m, depths, epsilon, ill, target)?;
     Ok(sampling_criterion(&study)?
         .into_iter()
-        .map(|p| SamplingEntry {
-            depth_m: p.depth_m,
-            nu_max_cycles_per_m: p.nu_max_cycles_per_m,
-            recommended_spacing_m: p.recommended_spacing_m,
-            samples_recommended: p.samples_recommended,
-            samples_half_wavelength: p.samples_half_wavelength,
-            samples_saved_fraction: p.saved_fraction,
-        })
+        .map(SamplingEntry::from)
         .collect())
 }
 
@@ -694,20 +666,8 @@ pub(crate) fn sampling_plot(
 // ---------------------------------------------------------------------------------------------
 // nlos aperture
 
-/// One aperture's reconstruction.
-#[derive(Debug)]
-pub(crate) struct CodingRun {
-    pub name: String,
-    pub transmission: Array2<f64>,
-    pub captured: Array2<Complex64>,
-    pub reconstruction: Array2<Complex64>,
-    pub open_fraction: f64,
-    pub correlation: f64,
-    pub nrmse: f64,
-}
-
 /// Reconstructs the letters target through each aperture (paper section 4.1, Fig. 6):
-/// `p_o = T ((u f) ⊛ h_z)`, `p_r = p_o ⊛ h*_z`, quality of `|p_r|` against the albedo.
+/// [`aperture_coding_albedo`].
 pub(crate) fn coding_runs(
     grid: &Grid2,
     apertures: &[Aperture],
@@ -715,26 +675,10 @@ pub(crate) fn coding_runs(
     z: f64,
     ill: &Illumination,
     albedo: ArrayView2<f64>,
-) -> Result<Vec<CodingRun>> {
-    apertures
-        .iter()
-        .map(|a| {
-            let model =
-                ForwardModel::new(&TargetScene::rsd(Wall::new(*grid, a.clone()), lambda, z))?;
-            let cap = model.simulate(ill, albedo)?;
-            let p_r = model.reconstruct(cap.captured.view())?;
-            let (correlation, nrmse) = image_quality(p_r.mapv(|v| v.norm()).view(), albedo)?;
-            Ok(CodingRun {
-                name: a.name(),
-                open_fraction: open_fraction(model.transmission().view()),
-                transmission: model.transmission().clone(),
-                captured: cap.captured,
-                reconstruction: p_r,
-                correlation,
-                nrmse,
-            })
-        })
-        .collect()
+) -> Result<Vec<CodingResult>> {
+    Ok(aperture_coding_albedo(
+        grid, apertures, lambda, z, ill, albedo,
+    )?)
 }
 
 /// One aperture in a JSON report.
@@ -753,11 +697,11 @@ pub(crate) struct CodingEntry {
 pub(crate) fn coding_pngs(
     dir: &Path,
     prefix: &str,
-    r: &CodingRun,
+    r: &CodingResult,
     grid: &Grid2,
     sub: &str,
 ) -> Result<Vec<String>> {
-    let stem = format!("{prefix}_{}", r.name);
+    let stem = format!("{prefix}_{}", r.aperture);
     let names = [
         format!("{stem}_T.png"),
         format!("{stem}_input.png"),
@@ -769,7 +713,7 @@ pub(crate) fn coding_pngs(
         grid,
         &format!(
             "Aperture T(x, y): {} (open {:.1} %)",
-            r.name,
+            r.aperture,
             r.open_fraction * 100.0
         ),
         "T",
@@ -783,7 +727,7 @@ pub(crate) fn coding_pngs(
         grid,
         &format!(
             "Captured phasor field Re p_o on the wall: {} ({sub})",
-            r.name
+            r.aperture
         ),
         "Re p_o (normalised)",
         MapStyle::Signed,
@@ -794,7 +738,7 @@ pub(crate) fn coding_pngs(
         grid,
         &format!(
             "Reconstruction |p_r|: {} (corr {:.3}, nrmse {:.3})",
-            r.name, r.correlation, r.nrmse
+            r.aperture, r.correlation, r.nrmse
         ),
         "|p_r| (normalised)",
         MapStyle::Intensity,

@@ -282,6 +282,10 @@ pub struct CodingResult {
     pub aperture: String,
     /// Its open fraction ([`open_fraction`]).
     pub open_fraction: f64,
+    /// The sampled transmission `T(x, y)` on the grid.
+    pub transmission: Array2<f64>,
+    /// The captured field `p_o` on the wall.
+    pub captured: Array2<num_complex::Complex64>,
     /// The reconstruction `p_r` on the target grid.
     pub reconstruction: Array2<num_complex::Complex64>,
     /// Quality (a): Pearson correlation of `|p_r|` with the albedo (1 = perfect, up to scale).
@@ -336,26 +340,51 @@ pub fn image_quality(image: ArrayView2<f64>, truth: ArrayView2<f64>) -> Result<(
 /// Errors: [`NlosError::Empty`] for no aperture, and those of the target, the apertures and
 /// [`crate::analysis::illumination::ForwardModel::new`].
 pub fn aperture_coding(study: &CodingStudy) -> Result<Vec<CodingResult>> {
+    let albedo = study.target.albedo(&study.grid)?;
+    aperture_coding_albedo(
+        &study.grid,
+        &study.apertures,
+        study.wavelength_m,
+        study.depth_m,
+        &study.illumination,
+        albedo.view(),
+    )
+}
+
+/// [`aperture_coding`] of any albedo `f` on `grid` (shape `(ny, nx)`): per aperture,
+/// `p_o = T ((u f) ⊛ h_z)`, `p_r = p_o ⊛ h*_z` and the quality of `|p_r|` against `f`
+/// ([`image_quality`]).
+///
+/// Errors: as [`aperture_coding`].
+pub fn aperture_coding_albedo(
+    grid: &Grid2,
+    apertures: &[Aperture],
+    wavelength_m: f64,
+    depth_m: f64,
+    illumination: &crate::analysis::illumination::Illumination,
+    albedo: ArrayView2<f64>,
+) -> Result<Vec<CodingResult>> {
     use crate::analysis::illumination::{ForwardModel, TargetScene};
-    if study.apertures.is_empty() {
+    if apertures.is_empty() {
         return Err(NlosError::Empty {
             what: "aperture coding apertures",
         });
     }
-    let albedo = study.target.albedo(&study.grid)?;
-    let mut out = Vec::with_capacity(study.apertures.len());
-    for a in &study.apertures {
+    let mut out = Vec::with_capacity(apertures.len());
+    for a in apertures {
         let model = ForwardModel::new(&TargetScene::rsd(
-            Wall::new(study.grid, a.clone()),
-            study.wavelength_m,
-            study.depth_m,
+            Wall::new(*grid, a.clone()),
+            wavelength_m,
+            depth_m,
         ))?;
-        let cap = model.simulate(&study.illumination, albedo.view())?;
+        let cap = model.simulate(illumination, albedo)?;
         let p_r = model.reconstruct(cap.captured.view())?;
-        let (correlation, nrmse) = image_quality(p_r.mapv(|v| v.norm()).view(), albedo.view())?;
+        let (correlation, nrmse) = image_quality(p_r.mapv(|v| v.norm()).view(), albedo)?;
         out.push(CodingResult {
             aperture: a.name(),
             open_fraction: open_fraction(model.transmission().view()),
+            transmission: model.transmission().clone(),
+            captured: cap.captured,
             reconstruction: p_r,
             correlation,
             nrmse,

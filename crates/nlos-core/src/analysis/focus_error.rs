@@ -56,6 +56,59 @@ pub struct FocusError {
     pub rel_l2_vs_rsd: f64,
 }
 
+/// The numbers of one [`FocusError`] as the reports give them (paper Eq. 20).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FocusSummary {
+    /// [`Illumination::name`].
+    pub illumination: &'static str,
+    /// The non-confocal source point `(x_i, y_i)` (m); `None` otherwise.
+    pub source_m: Option<(f64, f64)>,
+    /// `|u(x_t, y_t)|` (paper Eq. 18, RSD).
+    pub illumination_abs_at_target: f64,
+    /// `arg u(x_t, y_t)` (rad).
+    pub illumination_phase_at_target_rad: f64,
+    /// `max |E|` (the square root of the `|E|²` peak).
+    pub error_peak_abs: f64,
+    /// `max |E_RSD|`.
+    pub rsd_peak_abs: f64,
+    /// Peak position of `|E|²` (m).
+    pub error_peak_m: (f64, f64),
+    /// Peak position of the RSD reference (m).
+    pub rsd_peak_m: (f64, f64),
+    /// [`FocusError::peak_shift_m`].
+    pub peak_shift_m: (f64, f64),
+    /// `|peak_shift_m|` (m).
+    pub peak_shift_abs_m: f64,
+    /// [`FocusError::peak_loss`].
+    pub peak_loss: f64,
+    /// [`FocusError::rel_l2_vs_rsd`].
+    pub rel_l2_vs_rsd: f64,
+}
+
+impl FocusError {
+    /// The summary numbers of this error under `illumination` (the case's).
+    pub fn summary(&self, illumination: &Illumination) -> FocusSummary {
+        let source_m = match illumination {
+            Illumination::NonConfocal { x_m, y_m } => Some((*x_m, *y_m)),
+            _ => None,
+        };
+        FocusSummary {
+            illumination: illumination.name(),
+            source_m,
+            illumination_abs_at_target: self.illumination_at_target.norm(),
+            illumination_phase_at_target_rad: self.illumination_at_target.arg(),
+            error_peak_abs: self.error_peak.value.sqrt(),
+            rsd_peak_abs: self.rsd_peak.value.sqrt(),
+            error_peak_m: (self.error_peak.x_m, self.error_peak.y_m),
+            rsd_peak_m: (self.rsd_peak.x_m, self.rsd_peak.y_m),
+            peak_shift_m: self.peak_shift_m,
+            peak_shift_abs_m: self.peak_shift_m.0.hypot(self.peak_shift_m.1),
+            peak_loss: self.peak_loss,
+            rel_l2_vs_rsd: self.rel_l2_vs_rsd,
+        }
+    }
+}
+
 /// `u(x, y)` of the illumination at one point of the plane at depth `z` (paper Eq. 18, RSD):
 /// the confocal value is the direct sum `Δ² Σ T e^{jφ} h_z(x − x', y − y')` over the wall.
 pub fn illumination_at(

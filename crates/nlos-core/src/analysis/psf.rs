@@ -533,6 +533,150 @@ pub fn resolution_map(setup: &PsfSetup, spec: &ResolutionMapSpec) -> Result<Reso
     })
 }
 
+/// The Fraunhofer estimate `0.886 λz/D` applies when `z ≥ FRAUNHOFER_MIN_Z_OVER_D · D` (then the
+/// numerical aperture is ≤ 0.1: paraxial focusing, where the far-field `sinc²` holds).
+pub const FRAUNHOFER_MIN_Z_OVER_D: f64 = 5.0;
+
+/// `Some(v)` for a finite `v`, else `None` (the analyses report undefined figures as `None`).
+pub(crate) fn finite_or_none(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// A measured FWHM against the Fraunhofer estimate (docs/closed_forms.md §2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fraunhofer {
+    /// `0.886 λ z / D_x` (m), `D` the open aperture's bounding box along x.
+    pub fwhm_x_m: f64,
+    /// `0.886 λ z / D_y` (m).
+    pub fwhm_y_m: f64,
+    /// Measured FWHM_x over the estimate; `None` without a measured FWHM.
+    pub ratio_x: Option<f64>,
+    /// Measured FWHM_y over the estimate.
+    pub ratio_y: Option<f64>,
+    /// `z ≥` [`FRAUNHOFER_MIN_Z_OVER_D`] `· max(D_x, D_y)`: paraxial focusing.
+    pub applies: bool,
+}
+
+/// The Fraunhofer estimate `FRAUNHOFER_FWHM_FACTOR · λz/D` per axis of an aperture of width
+/// `d = (D_x, D_y)` (m) at depth `z` (m), and the ratios of the measured `fwhm` to it.
+pub fn fraunhofer(
+    wavelength_m: f64,
+    z_m: f64,
+    d: (f64, f64),
+    fwhm: (Option<f64>, Option<f64>),
+) -> Fraunhofer {
+    // docs/closed_forms.md §2: FWHM of sinc²(D x/(λz)).
+    let fx = FRAUNHOFER_FWHM_FACTOR * wavelength_m * z_m / d.0;
+    let fy = FRAUNHOFER_FWHM_FACTOR * wavelength_m * z_m / d.1;
+    Fraunhofer {
+        fwhm_x_m: fx,
+        fwhm_y_m: fy,
+        ratio_x: fwhm.0.and_then(|f| finite_or_none(f / fx)),
+        ratio_y: fwhm.1.and_then(|f| finite_or_none(f / fy)),
+        applies: z_m >= FRAUNHOFER_MIN_Z_OVER_D * d.0.max(d.1),
+    }
+}
+
+/// The bandwidth figures of a focused field as reported (each `None` where not finite), with
+/// the on-axis `NA/λ` they compare with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BandFigures {
+    /// [`Bandwidth::radial_radius_cycles_per_m`].
+    pub radial_radius_cycles_per_m: Option<f64>,
+    /// Low end of [`Bandwidth::nu_x_band_cycles_per_m`].
+    pub nu_x_band_low_cycles_per_m: Option<f64>,
+    /// High end of [`Bandwidth::nu_x_band_cycles_per_m`].
+    pub nu_x_band_high_cycles_per_m: Option<f64>,
+    /// [`Bandwidth::nu_x_half_width_cycles_per_m`].
+    pub nu_x_half_width_cycles_per_m: Option<f64>,
+    /// [`numerical_aperture_frequency`] of a wall of half side N at depth z.
+    pub na_over_lambda_cycles_per_m: Option<f64>,
+}
+
+impl BandFigures {
+    /// The figures of `b`, focused at depth `z_m` through a wall of half side `half_side_m`.
+    pub fn new(b: &Bandwidth, half_side_m: f64, z_m: f64, wavelength_m: f64) -> Self {
+        Self {
+            radial_radius_cycles_per_m: finite_or_none(b.radial_radius_cycles_per_m),
+            nu_x_band_low_cycles_per_m: finite_or_none(b.nu_x_band_cycles_per_m.0),
+            nu_x_band_high_cycles_per_m: finite_or_none(b.nu_x_band_cycles_per_m.1),
+            nu_x_half_width_cycles_per_m: finite_or_none(b.nu_x_half_width_cycles_per_m),
+            na_over_lambda_cycles_per_m: numerical_aperture_frequency(
+                half_side_m,
+                z_m,
+                wavelength_m,
+            )
+            .ok()
+            .and_then(finite_or_none),
+        }
+    }
+
+    /// `ν_x half width / (NA/λ)`.
+    pub fn nu_x_half_width_over_na_lambda(&self) -> Option<f64> {
+        let (h, na) = (
+            self.nu_x_half_width_cycles_per_m?,
+            self.na_over_lambda_cycles_per_m?,
+        );
+        finite_or_none(h / na)
+    }
+
+    /// `radial radius / (NA/λ)`.
+    pub fn radial_radius_over_na_lambda(&self) -> Option<f64> {
+        let (r, na) = (
+            self.radial_radius_cycles_per_m?,
+            self.na_over_lambda_cycles_per_m?,
+        );
+        finite_or_none(r / na)
+    }
+}
+
+/// The part of a [`Bandwidth`] spectrum with `|ν_x|, |ν_y| ≤ nu_max`, normalised to max 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpectrumCrop {
+    /// Power, ν ascending, max 1 (unless all zero).
+    pub power: Array2<f64>,
+    /// `(ν_x of column 0, column spacing)` (cycles/m).
+    pub nu_x: (f64, f64),
+    /// `(ν_y of row 0, row spacing)` (cycles/m).
+    pub nu_y: (f64, f64),
+}
+
+impl Bandwidth {
+    /// The spectrum cropped to `|ν_x|, |ν_y| ≤ nu_max` (the whole axis where none is inside).
+    pub fn crop(&self, nu_max: f64) -> SpectrumCrop {
+        let (py, px) = self.power.dim();
+        let keep = |n: usize, nu0: f64, d: f64| -> (usize, usize) {
+            let idx: Vec<usize> = (0..n)
+                .filter(|&k| (nu0 + k as f64 * d).abs() <= nu_max)
+                .collect();
+            match (idx.first(), idx.last()) {
+                (Some(&a), Some(&z)) => (a, z + 1),
+                _ => (0, n),
+            }
+        };
+        let (j0, j1) = keep(px, self.nu_x0_cycles_per_m, self.dnu_x_cycles_per_m);
+        let (i0, i1) = keep(py, self.nu_y0_cycles_per_m, self.dnu_y_cycles_per_m);
+        let power = self.power.slice(ndarray::s![i0..i1, j0..j1]).to_owned();
+        SpectrumCrop {
+            power: normalised_to_max(&power),
+            nu_x: (
+                self.nu_x0_cycles_per_m + j0 as f64 * self.dnu_x_cycles_per_m,
+                self.dnu_x_cycles_per_m,
+            ),
+            nu_y: (
+                self.nu_y0_cycles_per_m + i0 as f64 * self.dnu_y_cycles_per_m,
+                self.dnu_y_cycles_per_m,
+            ),
+        }
+    }
+}
+
+/// `a / max(a)` (unchanged if the maximum is not positive).
+pub fn normalised_to_max(a: &Array2<f64>) -> Array2<f64> {
+    let m = a.iter().fold(0.0f64, |m, &v| m.max(v));
+    if m > 0.0 { a / m } else { a.clone() }
+}
+
 /// `NA/λ` (cycles/m) of an on-axis point at depth `z` seen by a wall of half side `half_side_m`:
 /// `sin(atan(half_side / z)) / λ`, the largest spatial frequency its wavefront carries on the
 /// wall.

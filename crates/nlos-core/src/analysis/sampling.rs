@@ -50,6 +50,30 @@ pub struct SamplingPoint {
     pub saved_fraction: f64,
 }
 
+impl SamplingStudy {
+    /// The study of `target` on the full square wall of `grid` (square, one spacing on both
+    /// axes), at `wavelength_m`, over `depths_m`, with ε = `energy_epsilon`.
+    ///
+    /// Errors: those of the target's albedo and of [`Wall::full_square`].
+    pub fn for_target(
+        grid: &crate::propagation::grid::Grid2,
+        wavelength_m: f64,
+        depths_m: &[f64],
+        energy_epsilon: f64,
+        illumination: &Illumination,
+        target: &crate::analysis::targets::LetterTarget,
+    ) -> Result<Self> {
+        Ok(Self {
+            wall: Wall::full_square(grid.x.len(), grid.x.spacing())?,
+            wavelength_m,
+            depths_m: depths_m.to_vec(),
+            albedo: target.albedo(grid)?,
+            illumination: illumination.clone(),
+            energy_epsilon,
+        })
+    }
+}
+
 fn cells(extent: f64, spacing: f64) -> u64 {
     // Samples are cells of one spacing; a rounding hair above an integer must not add a cell.
     ((extent / spacing) * (1.0 - 1e-12)).ceil().max(1.0) as u64

@@ -1,25 +1,22 @@
 //! Fig. 2: the WDF of a field and its propagation by the RSD (Eq. 8) and Fresnel (shear)
-//! operators, checked against the space-domain propagators (paper section 2).
+//! operators, checked against the space-domain propagators (paper section 2). The numbers are
+//! [`nlos_core::analysis::paper::fig2`]'s.
 
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
-use ndarray::{Array1, ArrayView2};
+use ndarray::ArrayView2;
 use nlos_cli::io::npy;
-use nlos_core::wigner::ops::{fresnel_shear_report, rsd_propagate_wdf};
-use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, wdf};
-use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind};
+use nlos_core::analysis::paper::{self, Fig2Spec};
+use nlos_core::wigner::wdf1d::Wdf;
 use serde::Serialize;
 
-use crate::commands::wall::{PAPER_SPACING_M, PAPER_WAVELENGTH_M};
 use crate::figures::{self, MapStyle};
-use crate::report::{finite, rel_l2, write_json};
+use crate::report::{finite, write_json};
 use crate::term;
 
-/// The parameters of Fig. 2 (the paper gives none for this illustration; these are the NLOS
-/// scale of its other figures): a Gaussian spot of `s = λ/2` (wide angular spectrum, so the
-/// shear and the RSD/Fresnel difference are visible) propagated over `z`.
+/// The parameters of Fig. 2 in the JSON ([`Fig2Spec::paper`]).
 #[derive(Debug, Clone, Copy, Serialize)]
 struct Fig2Params {
     wavelength_m: f64,
@@ -29,13 +26,17 @@ struct Fig2Params {
     z_m: f64,
 }
 
-const FIG2: Fig2Params = Fig2Params {
-    wavelength_m: PAPER_WAVELENGTH_M,
-    spacing_m: PAPER_SPACING_M,
-    samples: 512,
-    gaussian_sigma_m: 0.02,
-    z_m: 0.5,
-};
+impl From<Fig2Spec> for Fig2Params {
+    fn from(p: Fig2Spec) -> Self {
+        Self {
+            wavelength_m: p.wavelength_m,
+            spacing_m: p.spacing_m,
+            samples: p.samples,
+            gaussian_sigma_m: p.gaussian_sigma_m,
+            z_m: p.z_m,
+        }
+    }
+}
 
 /// The kernel's WDF has isolated extreme samples near x = 0; its map's colour limits sit at this
 /// quantile of |W| so that the structure elsewhere shows.
@@ -112,11 +113,18 @@ fn crop(w: &Wdf, x_max: f64, nu_max: f64) -> Wdf {
 
 /// Writes one WDF panel: the PNG shows `|x| ≤ DISPLAY_X_MAX_M`, `|ν| ≤ 1/λ` (the propagating
 /// band); the NPY holds the whole array.
-fn panel(dir: &Path, stem: &str, w: &Wdf, title: &str, style: MapStyle) -> Result<Panel> {
+fn panel(
+    dir: &Path,
+    stem: &str,
+    w: &Wdf,
+    wavelength_m: f64,
+    title: &str,
+    style: MapStyle,
+) -> Result<Panel> {
     let (nx, nnu) = w.values.dim();
     let png = format!("{stem}.png");
     let data = format!("{stem}.npy");
-    let shown = crop(w, DISPLAY_X_MAX_M, 1.0 / FIG2.wavelength_m);
+    let shown = crop(w, DISPLAY_X_MAX_M, 1.0 / wavelength_m);
     figures::wdf_map(&dir.join(&png), &shown, title, style)?;
     npy::write_f64(&dir.join(&data), &w.values.view().into_dyn())
         .map_err(crate::engine::npy_error)?;
@@ -147,53 +155,16 @@ fn normalised(a: &[f64]) -> Vec<f64> {
     a.iter().map(|v| v / m).collect()
 }
 
-fn argmax_x(a: &[f64], grid: &Grid1) -> f64 {
-    let (i, _) = a
-        .iter()
-        .enumerate()
-        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, &v)| {
-            if v > bv { (i, v) } else { (bi, bv) }
-        });
-    grid.coord(i)
-}
-
-/// `|f ⊛ h|²` on `grid` from the space-domain propagator (FFT convolution for RSD, transfer function for Fresnel).
-fn spatial_intensity(kind: KernelKind, f: &Array1<Complex64>, grid: &Grid1) -> Result<Vec<f64>> {
-    let kernel = Kernel::new(kind, FIG2.wavelength_m, FIG2.z_m, Direction::Forward)?;
-    let (out, _) = crate::engine::reference_1d(&kernel, grid, f.view())?;
-    Ok(out.iter().map(|c| c.norm_sqr()).collect())
-}
-
-/// Paper Fig. 2: the input WDF; the RSD kernel's WDF and the RSD-propagated WDF (Eq. 8); the
-/// Fresnel-propagated (sheared, Eq. 9) WDF; the intensity projections of both (Eq. 10).
+/// Paper Fig. 2 ([`paper::fig2`]): the input WDF; the RSD kernel's WDF and the RSD-propagated
+/// WDF (Eq. 8); the Fresnel-propagated (sheared, Eq. 9) WDF; the intensity projections of both
+/// (Eq. 10).
 pub(super) fn fig2(dir: &Path, quiet: bool) -> Result<()> {
-    let p = FIG2;
     let start = Instant::now();
-    let grid = Grid1::centered(p.samples, p.spacing_m)?;
-    let s = p.gaussian_sigma_m;
-    let f = Array1::from_iter(
-        grid.coords()
-            .into_iter()
-            .map(|x| Complex64::new((-x * x / (2.0 * s * s)).exp(), 0.0)),
-    );
-    let opts = WdfOptions::default();
-    let w_in = wdf(f.view(), &grid, &opts)?;
-    let w_rsd = rsd_propagate_wdf(f.view(), &grid, p.wavelength_m, p.z_m, &opts)?;
-    let (w_fre, shear) = fresnel_shear_report(&w_in, p.wavelength_m, p.z_m)?;
-    // The kernel's WDF on the offsets the x-convolution uses (−(N−1)Δ … (N−1)Δ).
-    let kernel = Kernel::new(KernelKind::Rsd, p.wavelength_m, p.z_m, Direction::Forward)?;
-    let hgrid = Grid1::centered(2 * p.samples - 1, p.spacing_m)?;
-    let h = Array1::from_iter(hgrid.coords().into_iter().map(|x| kernel.eval1(x)));
-    let w_h = wdf(h.view(), &hgrid, &opts)?;
-
-    let i_rsd = w_rsd.nu_marginal().to_vec();
-    let i_fre = w_fre.nu_marginal().to_vec();
-    let ref_rsd = spatial_intensity(KernelKind::Rsd, &f, &grid)?;
-    let ref_fre = spatial_intensity(KernelKind::Fresnel, &f, &grid)?;
-    let (n_rsd, n_fre) = (normalised(&i_rsd), normalised(&i_fre));
+    let f = paper::fig2(&Fig2Spec::paper())?;
+    let p = f.spec;
     let wall_time_s = start.elapsed().as_secs_f64();
-
     let lam = p.wavelength_m;
+    let s = p.gaussian_sigma_m;
     let sub = format!("lambda = {lam} m, z = {} m", p.z_m);
     let report = Fig2Report {
         figure: "fig2",
@@ -201,82 +172,85 @@ pub(super) fn fig2(dir: &Path, quiet: bool) -> Result<()> {
         description: "RSD (x-convolution with the kernel's WDF, paper Eq. 8) and Fresnel \
                       (shear x - lambda z nu, Eq. 9) propagation of one input WDF, and the \
                       intensity projections (Eq. 10); nu in cycles/m",
-        parameters: p,
+        parameters: p.into(),
         display_x_max_m: DISPLAY_X_MAX_M,
         input_wdf: panel(
             dir,
             "fig2_input_wdf",
-            &w_in,
+            &f.input_wdf,
+            lam,
             &format!("Input WDF W_fi (Gaussian, s = {s} m)"),
             MapStyle::Signed,
         )?,
         rsd_kernel_wdf: panel(
             dir,
             "fig2_rsd_kernel_wdf",
-            &w_h,
+            &f.rsd_kernel_wdf,
+            lam,
             &format!("RSD kernel WDF W_h ({sub})"),
             MapStyle::SignedClipped(KERNEL_CLIP_QUANTILE),
         )?,
         rsd_output_wdf: panel(
             dir,
             "fig2_rsd_output_wdf",
-            &w_rsd,
+            &f.rsd_output_wdf,
+            lam,
             &format!("RSD output WDF, Eq. 8 ({sub})"),
             MapStyle::Signed,
         )?,
         fresnel_output_wdf: panel(
             dir,
             "fig2_fresnel_output_wdf",
-            &w_fre,
+            &f.fresnel_output_wdf,
+            lam,
             &format!("Fresnel output WDF, shear Eq. 9 ({sub})"),
             MapStyle::Signed,
         )?,
         intensity_plot: "fig2_intensity.png".into(),
-        rsd_intensity_rel_error_vs_spatial: finite(rel_l2(
-            i_rsd.iter().copied(),
-            ref_rsd.iter().copied(),
-        )),
-        fresnel_intensity_rel_error_vs_spatial: finite(rel_l2(
-            i_fre.iter().copied(),
-            ref_fre.iter().copied(),
-        )),
-        rsd_vs_fresnel_intensity_rel_difference: finite(rel_l2(
-            n_fre.iter().copied(),
-            n_rsd.iter().copied(),
-        )),
-        rsd_intensity_peak_x_m: argmax_x(&i_rsd, &grid),
-        fresnel_intensity_peak_x_m: argmax_x(&i_fre, &grid),
-        fresnel_escaped_abs_fraction: shear.escaped_abs_fraction,
+        rsd_intensity_rel_error_vs_spatial: f.rsd_intensity_rel_error_vs_spatial,
+        fresnel_intensity_rel_error_vs_spatial: f.fresnel_intensity_rel_error_vs_spatial,
+        rsd_vs_fresnel_intensity_rel_difference: f.rsd_vs_fresnel_intensity_rel_difference,
+        rsd_intensity_peak_x_m: f.rsd_intensity_peak_x_m,
+        fresnel_intensity_peak_x_m: f.fresnel_intensity_peak_x_m,
+        fresnel_escaped_abs_fraction: f.fresnel_escaped_abs_fraction,
         wall_time_s,
     };
-    let xs = grid.coords();
+    let xs = f.grid.coords();
     figures::line_plot(
         &dir.join(&report.intensity_plot),
         &format!("Intensity projections, Eq. 10 ({sub})"),
         "x (m)",
         "intensity (normalised to max 1)",
         &[
-            ("RSD (Eq. 8 marginal)", &xs, &n_rsd),
-            ("Fresnel (Eq. 9 marginal)", &xs, &n_fre),
+            ("RSD (Eq. 8 marginal)", &xs, &normalised(&f.rsd_intensity)),
+            (
+                "Fresnel (Eq. 9 marginal)",
+                &xs,
+                &normalised(&f.fresnel_intensity),
+            ),
         ],
     )?;
     write_json(&dir.join("fig2.json"), &report)?;
     if !quiet {
-        term::out(&format!(
-            "fig2 -> {}: 4 WDF maps + intensity plot; intensity vs spatial propagator: RSD {:.1e}, \
-             Fresnel {:.1e}; RSD vs Fresnel intensity difference {:.3}; {:.2} s",
-            dir.display(),
-            report
-                .rsd_intensity_rel_error_vs_spatial
-                .unwrap_or(f64::NAN),
-            report
-                .fresnel_intensity_rel_error_vs_spatial
-                .unwrap_or(f64::NAN),
-            report
-                .rsd_vs_fresnel_intensity_rel_difference
-                .unwrap_or(f64::NAN),
-            wall_time_s
-        ));
+        summary(dir, &report, wall_time_s);
     }
     Ok(())
+}
+
+fn summary(dir: &Path, report: &Fig2Report, wall_time_s: f64) {
+    term::out(&format!(
+        "fig2 -> {}: 4 WDF maps + intensity plot; intensity vs spatial propagator: RSD {:.1e}, \
+         Fresnel {:.1e}; RSD vs Fresnel intensity difference {:.3}; {:.2} s",
+        dir.display(),
+        report
+            .rsd_intensity_rel_error_vs_spatial
+            .unwrap_or(f64::NAN),
+        report
+            .fresnel_intensity_rel_error_vs_spatial
+            .unwrap_or(f64::NAN),
+        report
+            .rsd_vs_fresnel_intensity_rel_difference
+            .unwrap_or(f64::NAN),
+        wall_time_s
+    ));
 }

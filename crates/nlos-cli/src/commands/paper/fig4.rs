@@ -1,16 +1,19 @@
-//! Fig. 4: confocal vs non-confocal illumination (paper section 3.2).
+//! Fig. 4: confocal vs non-confocal illumination (paper section 3.2). The numbers are
+//! [`nlos_core::analysis::paper::fig4`]'s.
 
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
-use nlos_core::analysis::focus_error::{WdfErrorStudy, wdf_error_maps};
+use ndarray::Array2;
+use nlos_core::analysis::focus_error::WdfErrorMap;
+use nlos_core::analysis::paper::{self, Fig4Spec};
 use nlos_core::wigner::wdf1d::Wdf;
 use serde::Serialize;
 
-use crate::commands::wall::{SPECTRUM_PNG_NU_FACTOR, letters, write_exr};
+use crate::commands::wall::{SPECTRUM_PNG_NU_FACTOR, write_exr};
 use crate::figures::{self, MapStyle};
-use crate::paper::{DEPTHS_M, FigureHead, crop_nu, paper_wall, square};
+use crate::paper::{FigureHead, crop_nu, paper_wall};
 use crate::report::write_json;
 
 #[derive(Debug, Serialize)]
@@ -64,114 +67,18 @@ struct Fig4Report {
 pub(super) fn fig4(dir: &Path) -> Result<String> {
     let start = Instant::now();
     let w = paper_wall()?;
-    let lambda = w.wavelength_m;
-    let target = letters(None, &w)?;
-    let albedo = target.albedo(&w.grid)?;
-    let study = WdfErrorStudy {
-        wall: square(&w),
-        wavelength_m: lambda,
-        depths_m: DEPTHS_M.to_vec(),
-        albedo,
-        line_y_m: 0.0,
-        illumination_point_m: (0.0, 0.0),
-    };
-    let maps = wdf_error_maps(&study)?;
-    let nu_show = SPECTRUM_PNG_NU_FACTOR / lambda;
-    let mut out = Vec::new();
+    let f = paper::fig4(&w, &Fig4Spec::paper())?;
     let mut layers = Vec::new();
-    for m in &maps {
-        let tag = format!("z{}_{}", m.depth_m, m.illumination);
-        let sub = format!("{}, z = {} m", m.illumination, m.depth_m);
-        let names = [
-            format!("fig4_wdf_rsd_{tag}.png"),
-            format!("fig4_wdf_fresnel_{tag}.png"),
-            format!("fig4_abs_diff_{tag}.png"),
-        ];
-        figures::wdf_map_labelled(
-            &dir.join(&names[0]),
-            &crop_nu(&m.wdf_rsd, nu_show),
-            &format!("W_po RSD, normalised ({sub})"),
-            "W / max|W|",
-            MapStyle::Signed,
-        )?;
-        figures::wdf_map_labelled(
-            &dir.join(&names[1]),
-            &crop_nu(&m.wdf_fresnel, nu_show),
-            &format!("W_po Fresnel, normalised ({sub})"),
-            "W / max|W|",
-            MapStyle::Signed,
-        )?;
-        let diff = Wdf {
-            values: m.abs_diff.clone(),
-            ..m.wdf_rsd.clone()
-        };
-        figures::wdf_map_labelled(
-            &dir.join(&names[2]),
-            &crop_nu(&diff, nu_show),
-            &format!("|W_RSD - W_Fre| ({sub}; mean {:.4})", m.mean_abs_diff),
-            "|W_RSD - W_Fre| (normalised WDFs)",
-            MapStyle::Intensity,
-        )?;
-        // EXR: x across (columns), ν up.
-        let mut t = m.abs_diff.t().as_standard_layout().to_owned();
-        t.invert_axis(ndarray::Axis(0));
-        layers.push((format!("abs_diff {tag}"), t));
-        out.push(Fig4Map {
-            depth_m: m.depth_m,
-            illumination: m.illumination,
-            mean_abs_diff: m.mean_abs_diff,
-            max_abs_diff: m.max_abs_diff,
-            captured_rel_l2: m.captured_rel_l2,
-            fresnel_kernel_alias_offset_m: lambda * m.depth_m / (2.0 * w.spacing_m),
-            wdf_rsd_png: names[0].clone(),
-            wdf_fresnel_png: names[1].clone(),
-            abs_diff_png: names[2].clone(),
-        });
-    }
-    let per_depth: Vec<Fig4Depth> = out
-        .chunks(2)
-        .map(|c| Fig4Depth {
-            depth_m: c[0].depth_m,
-            confocal_captured_rel_l2: c[0].captured_rel_l2,
-            non_confocal_captured_rel_l2: c[1].captured_rel_l2,
-            confocal_mean_abs_diff: c[0].mean_abs_diff,
-            non_confocal_mean_abs_diff: c[1].mean_abs_diff,
-            confocal_error_smaller: c[0].captured_rel_l2 < c[1].captured_rel_l2,
-        })
-        .collect();
-    let z: Vec<f64> = per_depth.iter().map(|d| d.depth_m).collect();
-    let get = |f: fn(&Fig4Depth) -> f64| per_depth.iter().map(f).collect::<Vec<f64>>();
-    let (c2, n2, cm, nm) = (
-        get(|d| d.confocal_captured_rel_l2),
-        get(|d| d.non_confocal_captured_rel_l2),
-        get(|d| d.confocal_mean_abs_diff),
-        get(|d| d.non_confocal_mean_abs_diff),
-    );
-    let summary_png = "fig4_summary.png".to_string();
-    figures::line_plot(
-        &dir.join(&summary_png),
-        "Fig. 4: RSD vs Fresnel error of the captured field p_o",
-        "target depth z (m)",
-        "error",
-        &[
-            ("confocal ||dp_o|| / ||p_o||", &z, &c2),
-            ("non-confocal ||dp_o|| / ||p_o||", &z, &n2),
-            ("confocal mean |dW|", &z, &cm),
-            ("non-confocal mean |dW|", &z, &nm),
-        ],
-    )?;
+    let maps = f
+        .maps
+        .iter()
+        .zip(&f.fresnel_alias_offset_m)
+        .map(|(m, &alias)| write_map(dir, w.wavelength_m, m, alias, &mut layers))
+        .collect::<Result<Vec<_>>>()?;
+    let per_depth: Vec<Fig4Depth> = f.per_depth.iter().map(Fig4Depth::from).collect();
+    let summary_png = write_summary_plot(dir, &per_depth)?;
     let exr = "fig4_abs_diff.exr".to_string();
     write_exr(&dir.join(&exr), &layers)?;
-    let holds: Vec<f64> = per_depth
-        .iter()
-        .filter(|d| d.confocal_error_smaller)
-        .map(|d| d.depth_m)
-        .collect();
-    let fails: Vec<f64> = per_depth
-        .iter()
-        .filter(|d| !d.confocal_error_smaller)
-        .map(|d| d.depth_m)
-        .collect();
     let summary = format!(
         "fig4: captured-field RSD vs Fresnel L2, confocal / non-confocal: {}",
         per_depth
@@ -193,15 +100,15 @@ pub(super) fn fig4(dir: &Path) -> Result<String> {
              wall centre)",
             &w,
         ),
-        target: target.text.clone(),
-        target_width_m: target.width_m,
-        target_height_m: target.height_m,
-        line_slice_y_m: 0.0,
-        illumination_point_m: (0.0, 0.0),
-        maps: out,
+        target: f.target.text.clone(),
+        target_width_m: f.target.width_m,
+        target_height_m: f.target.height_m,
+        line_slice_y_m: f.spec.line_y_m,
+        illumination_point_m: f.spec.illumination_point_m,
+        maps,
         per_depth,
-        claim_holds_at_depths_m: holds,
-        claim_fails_at_depths_m: fails,
+        claim_holds_at_depths_m: f.claim_holds_at_depths_m.clone(),
+        claim_fails_at_depths_m: f.claim_fails_at_depths_m.clone(),
         summary_png,
         exr,
         notes: vec![
@@ -220,5 +127,100 @@ pub(super) fn fig4(dir: &Path) -> Result<String> {
     Ok(summary)
 }
 
-// ---------------------------------------------------------------------------------------------
-// Fig. 5
+impl From<&paper::Fig4Depth> for Fig4Depth {
+    fn from(d: &paper::Fig4Depth) -> Self {
+        Self {
+            depth_m: d.depth_m,
+            confocal_captured_rel_l2: d.confocal_captured_rel_l2,
+            non_confocal_captured_rel_l2: d.non_confocal_captured_rel_l2,
+            confocal_mean_abs_diff: d.confocal_mean_abs_diff,
+            non_confocal_mean_abs_diff: d.non_confocal_mean_abs_diff,
+            confocal_error_smaller: d.confocal_error_smaller,
+        }
+    }
+}
+
+/// One map's three PNGs (RSD WDF, Fresnel WDF, |difference|) and its EXR layer.
+fn write_map(
+    dir: &Path,
+    lambda: f64,
+    m: &WdfErrorMap,
+    alias: f64,
+    layers: &mut Vec<(String, Array2<f64>)>,
+) -> Result<Fig4Map> {
+    let nu_show = SPECTRUM_PNG_NU_FACTOR / lambda;
+    let tag = format!("z{}_{}", m.depth_m, m.illumination);
+    let sub = format!("{}, z = {} m", m.illumination, m.depth_m);
+    let names = [
+        format!("fig4_wdf_rsd_{tag}.png"),
+        format!("fig4_wdf_fresnel_{tag}.png"),
+        format!("fig4_abs_diff_{tag}.png"),
+    ];
+    figures::wdf_map_labelled(
+        &dir.join(&names[0]),
+        &crop_nu(&m.wdf_rsd, nu_show),
+        &format!("W_po RSD, normalised ({sub})"),
+        "W / max|W|",
+        MapStyle::Signed,
+    )?;
+    figures::wdf_map_labelled(
+        &dir.join(&names[1]),
+        &crop_nu(&m.wdf_fresnel, nu_show),
+        &format!("W_po Fresnel, normalised ({sub})"),
+        "W / max|W|",
+        MapStyle::Signed,
+    )?;
+    let diff = Wdf {
+        values: m.abs_diff.clone(),
+        ..m.wdf_rsd.clone()
+    };
+    figures::wdf_map_labelled(
+        &dir.join(&names[2]),
+        &crop_nu(&diff, nu_show),
+        &format!("|W_RSD - W_Fre| ({sub}; mean {:.4})", m.mean_abs_diff),
+        "|W_RSD - W_Fre| (normalised WDFs)",
+        MapStyle::Intensity,
+    )?;
+    // EXR: x across (columns), ν up.
+    let mut t = m.abs_diff.t().as_standard_layout().to_owned();
+    t.invert_axis(ndarray::Axis(0));
+    layers.push((format!("abs_diff {tag}"), t));
+    let [wdf_rsd_png, wdf_fresnel_png, abs_diff_png] = names;
+    Ok(Fig4Map {
+        depth_m: m.depth_m,
+        illumination: m.illumination,
+        mean_abs_diff: m.mean_abs_diff,
+        max_abs_diff: m.max_abs_diff,
+        captured_rel_l2: m.captured_rel_l2,
+        fresnel_kernel_alias_offset_m: alias,
+        wdf_rsd_png,
+        wdf_fresnel_png,
+        abs_diff_png,
+    })
+}
+
+/// The errors over depth, both illuminations.
+fn write_summary_plot(dir: &Path, per_depth: &[Fig4Depth]) -> Result<String> {
+    let z: Vec<f64> = per_depth.iter().map(|d| d.depth_m).collect();
+    let get = |f: fn(&Fig4Depth) -> f64| per_depth.iter().map(f).collect::<Vec<f64>>();
+    let (c2, n2, cm, nm) = (
+        get(|d| d.confocal_captured_rel_l2),
+        get(|d| d.non_confocal_captured_rel_l2),
+        get(|d| d.confocal_mean_abs_diff),
+        get(|d| d.non_confocal_mean_abs_diff),
+    );
+    let png = "fig4_summary.png".to_string();
+    figures::line_plot(
+        &dir.join(&png),
+        "Fig. 4: RSD vs Fresnel error of the captured field p_o",
+        "target depth z (m)",
+        "error",
+        &[
+            ("confocal ||dp_o|| / ||p_o||", &z, &c2),
+            ("non-confocal ||dp_o|| / ||p_o||", &z, &n2),
+            ("confocal mean |dW|", &z, &cm),
+            ("non-confocal mean |dW|", &z, &nm),
+        ],
+    )?;
+    Ok(png)
+}

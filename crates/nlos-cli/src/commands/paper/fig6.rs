@@ -1,24 +1,18 @@
-//! Fig. 6: aperture coding of the relay wall (paper section 4.1).
+//! Fig. 6: aperture coding of the relay wall (paper section 4.1). The numbers are
+//! [`nlos_core::analysis::paper::fig6`]'s.
 
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
 use ndarray::Array2;
-use nlos_core::analysis::aperture::Aperture;
-use nlos_core::analysis::illumination::Illumination;
+use nlos_core::analysis::paper::{self, Fig6Spec};
 use serde::Serialize;
 
-use crate::commands::wall::{CodingEntry, coding_pngs, coding_runs, letters, write_exr};
+use crate::commands::wall::{CodingEntry, coding_pngs, write_exr};
 use crate::figures::{self, MapStyle};
 use crate::paper::{FigureHead, paper_wall};
 use crate::report::write_json;
-
-/// Depth of the letters target of Fig. 6 (m; the paper does not give one).
-const FIG6_Z_M: f64 = 1.0;
-
-/// Seed of the random apertures of Fig. 6.
-const FIG6_SEED: u64 = 1;
 
 #[derive(Debug, Serialize)]
 struct Fig6Report {
@@ -39,44 +33,38 @@ struct Fig6Report {
 pub(super) fn fig6(dir: &Path) -> Result<String> {
     let start = Instant::now();
     let w = paper_wall()?;
-    let lambda = w.wavelength_m;
-    let n = w.half_side_m;
-    let mut apertures = vec![
-        Aperture::Square { half_side_m: n },
-        Aperture::HalfBlockedSquare { half_side_m: n },
-        Aperture::Circle { radius_m: n },
-    ];
-    apertures.extend(Aperture::paper_random_types(FIG6_SEED));
-    let target = letters(None, &w)?;
-    let albedo = target.albedo(&w.grid)?;
-    let ill = Illumination::confocal();
-    let runs = coding_runs(&w.grid, &apertures, lambda, FIG6_Z_M, &ill, albedo.view())?;
+    let f = paper::fig6(&w, &Fig6Spec::paper())?;
+    let z = f.spec.z_m;
     let target_png = "fig6_target.png".to_string();
     figures::plane_map(
         &dir.join(&target_png),
-        albedo.view(),
+        f.albedo.view(),
         &w.grid,
-        &format!("Fig. 6: letters target albedo f at z = {FIG6_Z_M} m"),
+        &format!("Fig. 6: letters target albedo f at z = {z} m"),
         "albedo",
         MapStyle::Intensity,
     )?;
-    let sub = format!("lambda_c = {lambda} m, z = {FIG6_Z_M} m");
-    let mut entries = Vec::new();
-    for r in &runs {
-        entries.push(CodingEntry {
-            aperture: r.name.clone(),
-            open_fraction: r.open_fraction,
-            correlation: r.correlation,
-            nrmse: r.nrmse,
-            files: coding_pngs(dir, "fig6", r, &w.grid, &sub)?,
-        });
-    }
+    let sub = format!("lambda_c = {} m, z = {z} m", w.wavelength_m);
+    let entries = f
+        .runs
+        .iter()
+        .map(|r| {
+            Ok(CodingEntry {
+                aperture: r.aperture.clone(),
+                open_fraction: r.open_fraction,
+                correlation: r.correlation,
+                nrmse: r.nrmse,
+                files: coding_pngs(dir, "fig6", r, &w.grid, &sub)?,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
     let exr = "fig6_reconstructions.exr".to_string();
-    let layers: Vec<(String, Array2<f64>)> = runs
+    let layers: Vec<(String, Array2<f64>)> = f
+        .runs
         .iter()
         .map(|r| {
             (
-                format!("|p_r| {}", r.name),
+                format!("|p_r| {}", r.aperture),
                 r.reconstruction.mapv(|c| c.norm()),
             )
         })
@@ -100,13 +88,13 @@ pub(super) fn fig6(dir: &Path) -> Result<String> {
              albedo",
             &w,
         ),
-        depth_m: FIG6_Z_M,
-        illumination: ill.name(),
-        target: target.text.clone(),
-        target_width_m: target.width_m,
-        target_height_m: target.height_m,
+        depth_m: z,
+        illumination: f.illumination.name(),
+        target: f.target.text.clone(),
+        target_width_m: f.target.width_m,
+        target_height_m: f.target.height_m,
         target_png,
-        random_seed: FIG6_SEED,
+        random_seed: f.spec.seed,
         apertures: entries,
         exr,
         wall_time_s: start.elapsed().as_secs_f64(),
@@ -114,6 +102,3 @@ pub(super) fn fig6(dir: &Path) -> Result<String> {
     write_json(&dir.join("fig6.json"), &report)?;
     Ok(summary)
 }
-
-// ---------------------------------------------------------------------------------------------
-// Section 4.2

@@ -3,8 +3,9 @@
 //!
 //! All NLOS figures (3–6, sampling) use the paper's setup: the 2 m × 2 m relay wall (N = 1 m,
 //! Eq. 15) sampled every 1 cm (201 × 201 samples, the paper's Δ), λ = 4 cm, depths 0.5–2 m. The
-//! numerics are `nlos-core`'s; these modules pick the parameters the paper gives (and state the
-//! ones it does not: target positions, the letters' size, ε, seeds) and lay out the results.
+//! numerics, the parameters the paper gives and those it does not (target positions, the
+//! letters' size, ε, seeds) are in `nlos_core::analysis::paper`, whose functions return every
+//! number and array a figure shows; these modules render and write them.
 
 mod fig2;
 mod fig3;
@@ -18,21 +19,16 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use ndarray::s;
-use nlos_core::analysis::aperture::{Aperture, Wall};
-use nlos_core::analysis::psf::PsfSetup;
+use nlos_core::analysis::paper::PaperSetup;
 use nlos_core::wigner::wdf1d::Wdf;
 use serde::Serialize;
 
 use crate::args::{PaperArgs, PaperFigure};
-use crate::commands::wall::{PAPER_HALF_SIDE_M, PAPER_SPACING_M, PAPER_WAVELENGTH_M, WallSpec};
 use crate::term;
 
-/// The depths of Figs. 3-5 (m): the paper's range 0.5–2 m.
-pub(crate) const DEPTHS_M: [f64; 4] = [0.5, 1.0, 1.5, 2.0];
-
-/// The wall of every figure.
-pub(crate) fn paper_wall() -> Result<WallSpec> {
-    WallSpec::new(PAPER_HALF_SIDE_M, PAPER_SPACING_M, PAPER_WAVELENGTH_M)
+/// The wall of every figure: [`PaperSetup::paper`].
+pub(crate) fn paper_wall() -> Result<PaperSetup> {
+    PaperSetup::paper().context("the paper's setup")
 }
 
 /// Regenerates `figure` into `dir`.
@@ -72,7 +68,7 @@ pub(crate) struct FigureHead {
 }
 
 impl FigureHead {
-    fn new(figure: &'static str, description: &'static str, w: &WallSpec) -> Self {
+    fn new(figure: &'static str, description: &'static str, w: &PaperSetup) -> Self {
         Self {
             figure,
             version: env!("CARGO_PKG_VERSION"),
@@ -91,7 +87,7 @@ pub(crate) struct Setup {
     wavelength_m: f64,
 }
 
-pub(crate) fn setup(w: &WallSpec) -> Setup {
+pub(crate) fn setup(w: &PaperSetup) -> Setup {
     Setup {
         wall_half_side_m: w.half_side_m,
         wall_spacing_m: w.spacing_m,
@@ -99,27 +95,6 @@ pub(crate) fn setup(w: &WallSpec) -> Setup {
         wavelength_m: w.wavelength_m,
     }
 }
-
-/// The PSF setup of Figs. 3 and 5: the whole square wall at the paper's wavelength, no window.
-pub(crate) fn psf_setup(w: &WallSpec) -> PsfSetup {
-    PsfSetup {
-        wall: square(w),
-        wavelength_m: w.wavelength_m,
-        window: None,
-    }
-}
-
-pub(crate) fn square(w: &WallSpec) -> Wall {
-    Wall::new(
-        w.grid,
-        Aperture::Square {
-            half_side_m: w.half_side_m,
-        },
-    )
-}
-
-// ---------------------------------------------------------------------------------------------
-// Fig. 3
 
 /// Crops a WDF to `|ν| ≤ nu_max` for display.
 pub(crate) fn crop_nu(w: &Wdf, nu_max: f64) -> Wdf {

@@ -1,26 +1,17 @@
-//! The spatial-sampling figure (paper section 4.3).
+//! The spatial-sampling figure (paper section 4.2). The numbers are
+//! [`nlos_core::analysis::paper::sampling`]'s.
 
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
-use nlos_core::analysis::illumination::Illumination;
+use nlos_core::analysis::paper::{self, SamplingSpec};
 use serde::Serialize;
 
-use crate::commands::wall::{
-    SAMPLING_DEFINITION, SamplingEntry, letters, sampling_entries, sampling_plot,
-};
-use crate::figures::{self};
+use crate::commands::wall::{SAMPLING_DEFINITION, SamplingEntry, sampling_plot};
+use crate::figures;
 use crate::paper::{Setup, paper_wall, setup};
 use crate::report::write_json;
-
-/// Depths of the sampling study (m): 0.25 to 3 m every 0.25 m.
-const SAMPLING_DEPTHS_N: usize = 12;
-
-const SAMPLING_DEPTH_STEP_M: f64 = 0.25;
-
-/// ε of the sampling study: 99 % of the spectral energy below ν_max.
-const SAMPLING_EPSILON: f64 = 0.01;
 
 #[derive(Debug, Serialize)]
 struct SamplingIllum {
@@ -51,55 +42,86 @@ struct SamplingFigReport {
 pub(super) fn sampling(dir: &Path) -> Result<String> {
     let start = Instant::now();
     let w = paper_wall()?;
+    let f = paper::sampling(&w, &SamplingSpec::paper())?;
     let lambda = w.wavelength_m;
-    let depths: Vec<f64> = (1..=SAMPLING_DEPTHS_N)
-        .map(|k| k as f64 * SAMPLING_DEPTH_STEP_M)
+    let eps = f.spec.energy_epsilon;
+    let results: Vec<SamplingIllum> = f
+        .curves
+        .iter()
+        .map(|c| SamplingIllum {
+            illumination: c.illumination,
+            depths: c.points.iter().copied().map(SamplingEntry::from).collect(),
+            nu_max_non_increasing: c.nu_max_non_increasing,
+        })
         .collect();
-    let target = letters(None, &w)?;
-    let mut results = Vec::new();
-    for ill in [Illumination::confocal(), Illumination::center_point()] {
-        let e = sampling_entries(&w, &depths, SAMPLING_EPSILON, &ill, &target)?;
-        let non_inc = e
-            .windows(2)
-            .all(|p| p[1].nu_max_cycles_per_m <= p[0].nu_max_cycles_per_m);
-        results.push(SamplingIllum {
-            illumination: ill.name(),
-            depths: e,
-            nu_max_non_increasing: non_inc,
-        });
-    }
+    let nu_max_png = write_nu_max(dir, lambda, &f.spec.depths_m, &results)?;
+    let spacing_png = "sampling_spacing.png".to_string();
+    sampling_plot(
+        &dir.join(&spacing_png),
+        &results[0].depths,
+        lambda,
+        eps,
+        "confocal",
+    )?;
+    let summary = summary(&f.spec.depths_m, &results);
+    let report = SamplingFigReport {
+        figure: "sampling",
+        version: env!("CARGO_PKG_VERSION"),
+        description: "Spatial-sampling criterion (paper section 4.2): nu_max(Z) of the captured \
+                      field of the letters target over depth, the recommended spacing \
+                      1/(2 nu_max) and the samples saved against the lambda/2 rule",
+        definition: SAMPLING_DEFINITION,
+        setup: setup(&w),
+        energy_epsilon: eps,
+        half_wavelength_spacing_m: 0.5 * lambda,
+        target: f.target.text.clone(),
+        target_width_m: f.target.width_m,
+        target_height_m: f.target.height_m,
+        results,
+        nu_max_png,
+        spacing_png,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    };
+    write_json(&dir.join("sampling.json"), &report)?;
+    Ok(summary)
+}
+
+/// ν_max against depth for both illuminations, with 1/λ.
+fn write_nu_max(
+    dir: &Path,
+    lambda: f64,
+    depths: &[f64],
+    results: &[SamplingIllum],
+) -> Result<String> {
     let nu: Vec<Vec<f64>> = results
         .iter()
         .map(|r| r.depths.iter().map(|e| e.nu_max_cycles_per_m).collect())
         .collect();
     let inv = vec![1.0 / lambda; depths.len()];
-    let nu_max_png = "sampling_nu_max.png".to_string();
+    let png = "sampling_nu_max.png".to_string();
     figures::line_plot(
-        &dir.join(&nu_max_png),
+        &dir.join(&png),
         &format!(
             "k_max(Z): radius holding 99 % of the spectral energy of p_o, Eq. 21 (lambda = {lambda} m)"
         ),
         "target depth Z (m)",
         "nu_max (cycles/m)",
         &[
-            ("confocal", &depths, &nu[0]),
-            ("non-confocal (centre)", &depths, &nu[1]),
-            ("1/lambda", &depths, &inv),
+            ("confocal", depths, &nu[0]),
+            ("non-confocal (centre)", depths, &nu[1]),
+            ("1/lambda", depths, &inv),
         ],
     )?;
-    let spacing_png = "sampling_spacing.png".to_string();
-    sampling_plot(
-        &dir.join(&spacing_png),
-        &results[0].depths,
-        lambda,
-        SAMPLING_EPSILON,
-        "confocal",
-    )?;
-    let summary = format!(
+    Ok(png)
+}
+
+fn summary(depths: &[f64], results: &[SamplingIllum]) -> String {
+    format!(
         "sampling: confocal nu_max {} cycles/m at Z = {} m, saved vs lambda/2 {}",
-        nu[0]
+        results[0]
+            .depths
             .iter()
-            .map(|v| format!("{v:.1}"))
+            .map(|e| format!("{:.1}", e.nu_max_cycles_per_m))
             .collect::<Vec<_>>()
             .join("/"),
         depths
@@ -113,25 +135,5 @@ pub(super) fn sampling(dir: &Path) -> Result<String> {
             .map(|e| format!("{:.0}%", e.samples_saved_fraction * 100.0))
             .collect::<Vec<_>>()
             .join("/"),
-    );
-    let report = SamplingFigReport {
-        figure: "sampling",
-        version: env!("CARGO_PKG_VERSION"),
-        description: "Spatial-sampling criterion (paper section 4.2): nu_max(Z) of the captured \
-                      field of the letters target over depth, the recommended spacing \
-                      1/(2 nu_max) and the samples saved against the lambda/2 rule",
-        definition: SAMPLING_DEFINITION,
-        setup: setup(&w),
-        energy_epsilon: SAMPLING_EPSILON,
-        half_wavelength_spacing_m: 0.5 * lambda,
-        target: target.text.clone(),
-        target_width_m: target.width_m,
-        target_height_m: target.height_m,
-        results,
-        nu_max_png,
-        spacing_png,
-        wall_time_s: start.elapsed().as_secs_f64(),
-    };
-    write_json(&dir.join("sampling.json"), &report)?;
-    Ok(summary)
+    )
 }

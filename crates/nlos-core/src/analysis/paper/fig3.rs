@@ -1,0 +1,416 @@
+//! Fig. 3: the PSF of the wall at on- and off-axis targets (paper Eq. 16), the spectra of the
+//! focused field against `NA/λ`, on-axis profiles, a checkerboard and the resolution map
+//! against the Fraunhofer estimate `0.886 λz/D` (docs/closed_forms.md §2; paper section 3).
+
+use ndarray::Array2;
+
+use super::PaperSetup;
+use crate::analysis::aperture::{Aperture, aperture_coding_albedo};
+use crate::analysis::illumination::Illumination;
+use crate::analysis::psf::{
+    BandFigures, Bandwidth, Fraunhofer, PointTarget, PsfPlane, Resolution, ResolutionMap,
+    ResolutionMapSpec, bandwidth, fraunhofer, normalised_to_max, resolution, resolution_map,
+};
+use crate::error::Result;
+use crate::propagation::grid::Grid1;
+
+/// The positions and depths of Fig. 3.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fig3Spec {
+    /// The depth of Figs. 3a–b (m).
+    pub z_m: f64,
+    /// Fig. 3a: targets on the grid `positions × positions` (m).
+    pub grid_positions_m: Vec<f64>,
+    /// Fig. 3b: the targets whose spectra are shown, from the centre outward (m).
+    pub box_positions_m: Vec<(f64, f64)>,
+    /// Depths of the on-axis profiles and bandwidths and of the resolution map (m).
+    pub depths_m: Vec<f64>,
+    /// The profiles show `|x| ≤` this (m).
+    pub profile_half_m: f64,
+    /// Side of the checkerboard squares (m).
+    pub checker_square_m: f64,
+    /// The checkerboard covers `|x|, |y| < checker_half_m` (m).
+    pub checker_half_m: f64,
+    /// Depths the checkerboard is imaged at (m).
+    pub checker_depths_m: Vec<f64>,
+    /// Resolution map positions per axis (centred, `map_step_m` apart).
+    pub map_n: usize,
+    /// Resolution map step (m).
+    pub map_step_m: f64,
+}
+
+impl Fig3Spec {
+    /// The figure's values: a 5 × 5 grid over ±0.75 m and five boxes at z = 0.5 m, the depths
+    /// 0.5–2 m, 0.1 m checkerboard squares over ±0.5 m imaged at 0.5 and 2 m, a 9 × 9 map
+    /// over ±0.8 m.
+    pub fn paper() -> Self {
+        Self {
+            z_m: 0.5,
+            grid_positions_m: vec![-0.75, -0.375, 0.0, 0.375, 0.75],
+            box_positions_m: vec![(0.0, 0.0), (0.3, 0.0), (0.6, 0.0), (0.9, 0.0), (0.6, 0.6)],
+            depths_m: super::DEPTHS_M.to_vec(),
+            profile_half_m: 0.2,
+            checker_square_m: 0.1,
+            checker_half_m: 0.5,
+            checker_depths_m: vec![0.5, 2.0],
+            map_n: 9,
+            map_step_m: 0.2,
+        }
+    }
+
+    /// The resolution map's positions per axis (m).
+    pub fn map_positions_m(&self) -> Result<Vec<f64>> {
+        Ok(Grid1::centered(self.map_n, self.map_step_m)?.coords())
+    }
+}
+
+/// One Fig. 3b box: a target's resolution and the spectrum of its focused field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fig3Box {
+    /// The target.
+    pub target: PointTarget,
+    /// Peak and FWHM of its PSF.
+    pub resolution: Resolution,
+    /// The spectrum of the focused field and its bandwidths.
+    pub bandwidth: Bandwidth,
+    /// The bandwidths as reported, with `NA/λ`.
+    pub band: BandFigures,
+    /// The FWHM against `0.886 λz/D`.
+    pub fraunhofer: Fraunhofer,
+}
+
+/// One depth of the on-axis profiles and bandwidths (Fig. 3c).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fig3OnAxis {
+    /// Depth (m).
+    pub z_m: f64,
+    /// Peak and FWHM of the on-axis PSF.
+    pub resolution: Resolution,
+    /// The bandwidths as reported, with `NA/λ`.
+    pub band: BandFigures,
+    /// The FWHM against `0.886 λz/D`.
+    pub fraunhofer: Fraunhofer,
+    /// x of the profile samples (m), `|x| ≤ profile_half_m`.
+    pub profile_x_m: Vec<f64>,
+    /// The PSF on the row through its peak at those x, over that row's maximum.
+    pub profile: Vec<f64>,
+}
+
+/// The checkerboard imaged at one depth (one-way model, `u = 1`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fig3Checker {
+    /// Depth (m).
+    pub z_m: f64,
+    /// `|p_r|` normalised to max 1, on the wall grid.
+    pub image: Array2<f64>,
+    /// Pearson correlation of `|p_r|` with the albedo.
+    pub correlation: f64,
+    /// Least-squares-scaled normalised L2 error of `|p_r|`.
+    pub nrmse: f64,
+}
+
+/// Everything Fig. 3 shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fig3 {
+    /// The spec it was computed for.
+    pub spec: Fig3Spec,
+    /// Fig. 3a: the sum of the grid targets' PSFs, each normalised to its own peak.
+    pub psf_sum: Array2<f64>,
+    /// Fig. 3b.
+    pub boxes: Vec<Fig3Box>,
+    /// Fig. 3c, per depth of the spec.
+    pub on_axis: Vec<Fig3OnAxis>,
+    /// The checkerboard albedo on the wall grid.
+    pub checkerboard: Array2<f64>,
+    /// Its reconstructions, per checker depth.
+    pub checkers: Vec<Fig3Checker>,
+    /// The resolution map (depth, then y, then x).
+    pub map: ResolutionMap,
+    /// Per depth, `FWHM_x / Fraunhofer` along the middle row of the map (`NaN` where undefined).
+    pub map_ratio_x_middle_row: Vec<Vec<f64>>,
+    /// `FWHM_x` (m) over the map's positions at its first depth, shape `(map_n, map_n)`
+    /// (`NaN` where undefined).
+    pub map_fwhm_x_first_depth_m: Array2<f64>,
+}
+
+/// Computes Fig. 3 on `setup`.
+///
+/// Errors: those of the PSF, bandwidth, resolution-map and aperture-coding computations.
+pub fn fig3(setup: &PaperSetup, spec: &Fig3Spec) -> Result<Fig3> {
+    let plane = PsfPlane::new(&setup.psf_setup(), spec.z_m)?;
+    let psf_sum = psf_sum(setup, &plane, &spec.grid_positions_m)?;
+    let boxes = spec
+        .box_positions_m
+        .iter()
+        .map(|&(x, y)| spectrum_box(setup, &plane, spec.z_m, x, y))
+        .collect::<Result<Vec<_>>>()?;
+    let on_axis = spec
+        .depths_m
+        .iter()
+        .map(|&z| on_axis(setup, z, spec.profile_half_m))
+        .collect::<Result<Vec<_>>>()?;
+    let checkerboard = checkerboard(setup, spec.checker_square_m, spec.checker_half_m);
+    let checkers = spec
+        .checker_depths_m
+        .iter()
+        .map(|&z| checker(setup, &checkerboard, z))
+        .collect::<Result<Vec<_>>>()?;
+    let pos = spec.map_positions_m()?;
+    let map = resolution_map(
+        &setup.psf_setup(),
+        &ResolutionMapSpec {
+            xs_m: pos.clone(),
+            ys_m: pos,
+            depths_m: spec.depths_m.clone(),
+        },
+    )?;
+    let (map_ratio_x_middle_row, map_fwhm_x_first_depth_m) = map_views(&map, spec.map_n);
+    Ok(Fig3 {
+        spec: spec.clone(),
+        psf_sum,
+        boxes,
+        on_axis,
+        checkerboard,
+        checkers,
+        map,
+        map_ratio_x_middle_row,
+        map_fwhm_x_first_depth_m,
+    })
+}
+
+/// Fig. 3a: `Σ PSF / max PSF` over the targets `positions × positions` on `plane`.
+fn psf_sum(setup: &PaperSetup, plane: &PsfPlane, positions: &[f64]) -> Result<Array2<f64>> {
+    let mut sum = Array2::<f64>::zeros(setup.grid.shape());
+    for &y in positions {
+        for &x in positions {
+            sum += &normalised_to_max(&plane.psf(x, y)?.intensity);
+        }
+    }
+    Ok(sum)
+}
+
+/// Fig. 3b: one target's resolution and spectrum.
+fn spectrum_box(setup: &PaperSetup, plane: &PsfPlane, z: f64, x: f64, y: f64) -> Result<Fig3Box> {
+    let p = plane.psf(x, y)?;
+    let r = resolution(&p)?;
+    let b = bandwidth(&p)?;
+    let d = setup.aperture_width_m();
+    Ok(Fig3Box {
+        target: p.target,
+        resolution: r,
+        band: BandFigures::new(&b, setup.half_side_m, z, setup.wavelength_m),
+        fraunhofer: fraunhofer(setup.wavelength_m, z, (d, d), (r.fwhm_x_m, r.fwhm_y_m)),
+        bandwidth: b,
+    })
+}
+
+/// Fig. 3c: the on-axis PSF at depth `z`, its bandwidths and its profile along x.
+fn on_axis(setup: &PaperSetup, z: f64, profile_half_m: f64) -> Result<Fig3OnAxis> {
+    let p = PsfPlane::new(&setup.psf_setup(), z)?.psf(0.0, 0.0)?;
+    let r = resolution(&p)?;
+    let b = bandwidth(&p)?;
+    let d = setup.aperture_width_m();
+    let gx = setup.grid.x;
+    let keep: Vec<usize> = (0..gx.len())
+        .filter(|&j| gx.coord(j).abs() <= profile_half_m + 1e-12)
+        .collect();
+    let row = p.intensity.row(r.peak.index.0);
+    let m = row.iter().fold(0.0f64, |m, &v| m.max(v));
+    Ok(Fig3OnAxis {
+        z_m: z,
+        resolution: r,
+        band: BandFigures::new(&b, setup.half_side_m, z, setup.wavelength_m),
+        fraunhofer: fraunhofer(setup.wavelength_m, z, (d, d), (r.fwhm_x_m, r.fwhm_y_m)),
+        profile_x_m: keep.iter().map(|&j| gx.coord(j)).collect(),
+        profile: keep.iter().map(|&j| row[j] / m).collect(),
+    })
+}
+
+/// The checkerboard albedo of Fig. 3c: squares of side `square_m`, 1 where the square indices
+/// sum to an even number, over `|x|, |y| < half_m`, 0 outside.
+pub fn checkerboard(setup: &PaperSetup, square_m: f64, half_m: f64) -> Array2<f64> {
+    let g = setup.grid;
+    Array2::from_shape_fn(g.shape(), |(i, j)| {
+        let (x, y) = (g.x.coord(j), g.y.coord(i));
+        if x.abs() >= half_m || y.abs() >= half_m {
+            return 0.0;
+        }
+        let (a, b) = (
+            ((x + half_m) / square_m).floor() as i64,
+            ((y + half_m) / square_m).floor() as i64,
+        );
+        f64::from(u8::from((a + b) % 2 == 0))
+    })
+}
+
+/// The checkerboard imaged at depth `z` through the whole square (one-way model, `u = 1`, so
+/// that the image is the PSF-limited reconstruction of the albedo).
+fn checker(setup: &PaperSetup, albedo: &Array2<f64>, z: f64) -> Result<Fig3Checker> {
+    let runs = aperture_coding_albedo(
+        &setup.grid,
+        &[Aperture::Square {
+            half_side_m: setup.half_side_m,
+        }],
+        setup.wavelength_m,
+        z,
+        &Illumination::Uniform,
+        albedo.view(),
+    )?;
+    let r = &runs[0];
+    Ok(Fig3Checker {
+        z_m: z,
+        image: normalised_to_max(&r.reconstruction.mapv(|c| c.norm())),
+        correlation: r.correlation,
+        nrmse: r.nrmse,
+    })
+}
+
+/// The two views of the map the figure plots: per depth the ratio along the middle row, and
+/// the FWHM_x map at the first depth.
+fn map_views(map: &ResolutionMap, n: usize) -> (Vec<Vec<f64>>, Array2<f64>) {
+    let mid = n / 2;
+    let rows = (0..map.spec.depths_m.len())
+        .map(|k| {
+            (0..n)
+                .map(|ix| {
+                    map.get(k, mid, ix)
+                        .and_then(|s| s.ratio_x())
+                        .unwrap_or(f64::NAN)
+                })
+                .collect()
+        })
+        .collect();
+    let fwhm0 = Array2::from_shape_fn((n, n), |(iy, ix)| {
+        map.get(0, iy, ix)
+            .and_then(|s| s.resolution.fwhm_x_m)
+            .unwrap_or(f64::NAN)
+    });
+    (rows, fwhm0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::small_setup;
+    use super::*;
+    use crate::analysis::psf::FRAUNHOFER_FWHM_FACTOR;
+    use num_complex::Complex64;
+
+    /// A reduced Fig. 3 on the 0.5 m wall: one target for 3a (so that `psf_sum` is one
+    /// normalised PSF), two boxes, depths 0.5 and 3 m (z/D ≈ 5.9: the Fraunhofer regime),
+    /// a 3 × 3 map.
+    fn small_spec() -> Fig3Spec {
+        Fig3Spec {
+            z_m: 0.5,
+            grid_positions_m: vec![0.0],
+            box_positions_m: vec![(0.0, 0.0), (0.1, 0.0)],
+            depths_m: vec![0.5, 3.0],
+            profile_half_m: 0.1,
+            checker_square_m: 0.05,
+            checker_half_m: 0.15,
+            checker_depths_m: vec![0.5],
+            map_n: 3,
+            map_step_m: 0.1,
+        }
+    }
+
+    /// Direct sum of paper Eq. 16 at `(x, y)`: `Σ_s Δ² h_z(s − t) conj(h_z(x − s))`,
+    /// `h = e^{jkr}/r` written out here (not the library's kernel or FFT).
+    fn direct_psf(s: &PaperSetup, t: (f64, f64), z: f64, x: f64, y: f64) -> f64 {
+        let k = std::f64::consts::TAU / s.wavelength_m;
+        let h = |dx: f64, dy: f64| {
+            let r = (dx * dx + dy * dy + z * z).sqrt();
+            Complex64::from_polar(1.0 / r, k * r)
+        };
+        let mut acc = Complex64::new(0.0, 0.0);
+        for i in 0..s.grid.y.len() {
+            for j in 0..s.grid.x.len() {
+                let (sx, sy) = (s.grid.x.coord(j), s.grid.y.coord(i));
+                acc += h(sx - t.0, sy - t.1) * h(x - sx, y - sy).conj();
+            }
+        }
+        (acc * s.spacing_m * s.spacing_m).norm_sqr()
+    }
+
+    /// The normalised on-axis PSF against the direct sum at a few offsets: measured max
+    /// relative difference 2.3e-14 (the FFT path against f64 summation order).
+    const PSF_DIRECT_REL: f64 = 1e-12;
+
+    /// On-axis ν_x half width over NA/λ on the 0.5 m wall at z = 0.5 m (NA = 0.45): measured
+    /// 1.251 (the numpy check gave 6–7 % above NA/λ on the paper wall; the 10 % power
+    /// threshold reaches further past the band edge of this small wall). The range is ±20 %
+    /// of the measured value: a lost `sin` (NA/λ = 0.5/(0.5 λ)) or a factor 2 leaves it.
+    const NA_BAND_RATIO_RANGE: (f64, f64) = (1.0, 1.5);
+
+    /// FWHM_x / (0.886 λz/D) on axis at z = 3 m (z/D ≈ 5.9): measured 1.0043 (|ratio − 1| =
+    /// 4.3e-3, the bound 12× that).
+    const FAR_FIELD_RATIO_TOL: f64 = 0.05;
+
+    #[test]
+    fn fig3_small_against_closed_forms_and_a_direct_sum() {
+        let s = small_setup();
+        let f = fig3(&s, &small_spec()).unwrap();
+        let n = s.samples();
+        // 3a: one target, so psf_sum is its PSF over its peak, which is the centre sample.
+        let c = n / 2;
+        assert_eq!(f.psf_sum[[c, c]], 1.0);
+        let p0 = direct_psf(&s, (0.0, 0.0), 0.5, 0.0, 0.0);
+        let mut worst = 0.0f64;
+        for (i, j) in [(c, c + 1), (c, c + 3), (c + 2, c - 5), (c + 10, c + 7)] {
+            let d = direct_psf(&s, (0.0, 0.0), 0.5, s.grid.x.coord(j), s.grid.y.coord(i)) / p0;
+            worst = worst.max((f.psf_sum[[i, j]] - d).abs() / d);
+        }
+        eprintln!("fig3 psf_sum vs direct sum: max rel {worst:.2e}");
+        assert!(worst < PSF_DIRECT_REL, "{worst:e}");
+
+        // The Fraunhofer estimate is 0.886 λz/D with D = 2N + Δ.
+        let d = 2.0 * s.half_side_m + s.spacing_m;
+        for o in &f.on_axis {
+            let want = FRAUNHOFER_FWHM_FACTOR * s.wavelength_m * o.z_m / d;
+            assert!((o.fraunhofer.fwhm_x_m - want).abs() <= 1e-15 * want);
+            assert_eq!(o.fraunhofer.applies, o.z_m >= 5.0 * d);
+        }
+        let far = &f.on_axis[1];
+        let ratio = far.fraunhofer.ratio_x.unwrap();
+        eprintln!("fig3 on-axis FWHM/Fraunhofer at z = 3 m: {ratio:.4}");
+        assert!(far.fraunhofer.applies && (ratio - 1.0).abs() < FAR_FIELD_RATIO_TOL);
+
+        // NA band: sin(atan(N/z))/λ, and the measured half width against it.
+        let near = &f.on_axis[0];
+        let na = (s.half_side_m / 0.5f64).atan().sin() / s.wavelength_m;
+        assert!((near.band.na_over_lambda_cycles_per_m.unwrap() - na).abs() < 1e-12 * na);
+        let r = near.band.nu_x_half_width_over_na_lambda().unwrap();
+        eprintln!("fig3 on-axis nu_x half width / (NA/lambda) at z = 0.5 m: {r:.4}");
+        assert!(
+            r > NA_BAND_RATIO_RANGE.0 && r < NA_BAND_RATIO_RANGE.1,
+            "{r}"
+        );
+        // The box on the axis is the on-axis PSF at the same depth.
+        assert_eq!(f.boxes[0].resolution, near.resolution);
+        // Profiles: |x| <= 0.1 m, 21 samples, max 1 at x = 0.
+        assert_eq!(near.profile_x_m.len(), 21);
+        assert_eq!(near.profile[10], 1.0);
+
+        // The map: the entry at the centre, first depth, is the on-axis FWHM.
+        assert_eq!(
+            f.map_fwhm_x_first_depth_m[[1, 1]],
+            near.resolution.fwhm_x_m.unwrap()
+        );
+        // The map's Fraunhofer width uses the open extent of the samples, 2N + Δ as well.
+        let r_map = f.map_ratio_x_middle_row[1][1];
+        assert!((r_map - ratio).abs() < 1e-12 * ratio, "{r_map} vs {ratio}");
+        // The checkerboard is seen (correlation well above that of noise, 0).
+        let c = f.checkers[0].correlation;
+        eprintln!("fig3 small checkerboard correlation {c:.4}");
+        assert!(c > 0.2, "{c}");
+    }
+
+    #[test]
+    fn checkerboard_squares() {
+        let s = small_setup();
+        let a = checkerboard(&s, 0.05, 0.15);
+        // 0.3 m box: 30 × 30 samples strictly inside (|x| < 0.15), half of them white.
+        let inside = a.iter().filter(|&&v| v == 1.0).count();
+        assert!((inside as f64 - 29.0 * 29.0 / 2.0).abs() < 40.0, "{inside}");
+        assert_eq!(a[[0, 0]], 0.0);
+    }
+}
