@@ -412,5 +412,10 @@ mod tests {
         let inside = a.iter().filter(|&&v| v == 1.0).count();
         assert!((inside as f64 - 29.0 * 29.0 / 2.0).abs() < 40.0, "{inside}");
         assert_eq!(a[[0, 0]], 0.0);
+        // The first square, x and y in [−0.15, −0.10) (samples 11–15: −0.14 … −0.10 + Δ), is
+        // white, its neighbour along x black.
+        assert_eq!((s.grid.x.coord(11) * 100.0).round(), -14.0);
+        assert_eq!(a[[11, 11]], 1.0);
+        assert_eq!(a[[11, 16]], 0.0);
     }
 }

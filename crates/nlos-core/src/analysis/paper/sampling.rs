@@ -116,6 +116,14 @@ mod tests {
                 // Samples at λ/2 over the 0.51 m wall: ⌈0.51/0.02⌉² = 26².
                 assert_eq!(p.samples_half_wavelength, 26 * 26);
             }
+            // The flag is that of the curve: confocal measured 16.4, 14.9, 15.3 cycles/m (not
+            // monotone), non-confocal 20.7, 20.6, 18.6 (non-increasing).
+            let nu: Vec<f64> = c.points.iter().map(|p| p.nu_max_cycles_per_m).collect();
+            assert_eq!(
+                c.nu_max_non_increasing,
+                nu.windows(2).all(|w| w[1] <= w[0]),
+                "{nu:?}"
+            );
             eprintln!(
                 "sampling small {}: nu_max {:?}",
                 c.illumination,
