@@ -8,6 +8,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
+use image::{DynamicImage, ImageDecoder, ImageError, ImageFormat, ImageReader, Limits};
 use ndarray::{Array2, ArrayView2, Axis};
 use nlos_core::analysis::aperture::{Aperture, Wall, image_quality, open_extent, open_fraction};
 use nlos_core::analysis::illumination::{ForwardModel, Illumination, TargetScene};
@@ -239,48 +240,49 @@ pub(crate) fn load_mask(path: &Path, grid: &Grid2) -> Result<Array2<f64>> {
     let file = std::fs::File::open(path)
         .context("cannot open the file")
         .with_context(ctx)?;
-    let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
-    decoder.set_transformations(png::Transformations::normalize_to_color8());
-    let mut reader = decoder
-        .read_info()
+    let (ny, nx) = grid.shape();
+    let mut reader = ImageReader::with_format(std::io::BufReader::new(file), ImageFormat::Png);
+    // The decoder allocates at most one wall-sized 16-bit RGBA image and its own row and chunk
+    // buffers; anything a header claims beyond that is refused.
+    let mut limits = Limits::default();
+    limits.max_alloc = Some((nx as u64 * ny as u64).saturating_mul(8) + (1 << 20));
+    reader.limits(limits);
+    let decoder = reader
+        .into_decoder()
         .context("not a readable PNG")
         .with_context(ctx)?;
     // The size check comes before the pixel buffer is allocated (a header may claim any size).
-    let (w, h) = (reader.info().width as usize, reader.info().height as usize);
-    let (ny, nx) = grid.shape();
-    if (w, h) != (nx, ny) {
+    let (w, h) = decoder.dimensions();
+    if (w as usize, h as usize) != (nx, ny) {
         bail!(
             "invalid --mask {}: the image is {w}x{h} pixels, and the wall has {nx}x{ny} samples \
              (width x height; 2·--half-side/--spacing + 1 per side)",
             path.display()
         );
     }
-    let size = reader
-        .output_buffer_size()
-        .context("PNG too large")
+    let image = DynamicImage::from_decoder(decoder)
+        .map_err(|e| {
+            let what = match e {
+                ImageError::Limits(_) => "PNG too large",
+                _ => "cannot decode the PNG",
+            };
+            anyhow::Error::new(e).context(what)
+        })
         .with_context(ctx)?;
-    let mut buf = vec![0u8; size];
-    let info = reader
-        .next_frame(&mut buf)
-        .context("cannot decode the PNG")
-        .with_context(ctx)?;
-    let (w, h) = (info.width as usize, info.height as usize);
-    let (ny, nx) = grid.shape();
-    if (w, h) != (nx, ny) {
-        bail!(
-            "invalid --mask {}: the image is {w}x{h} pixels, and the wall has {nx}x{ny} samples \
-             (width x height; 2·--half-side/--spacing + 1 per side)",
-            path.display()
-        );
-    }
-    let channels = info.color_type.samples();
-    let stride = info.line_size;
+    let colour = image.color().has_color();
+    // 8-bit samples become v·257, so the high byte is the 8-bit value again; of 16-bit samples
+    // the high byte is kept (as PNG's 16-to-8-bit strip does).
+    let rgb = image.into_rgb16();
     Ok(Array2::from_shape_fn((ny, nx), |(i, j)| {
         // Wall row i is at y_i ascending; image row 0 is the top (largest y).
-        let p = &buf[(ny - 1 - i) * stride + j * channels..];
-        let v = match channels {
-            1 | 2 => f64::from(p[0]),
-            _ => 0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2]),
+        let [r, g, b] = rgb
+            .get_pixel(j as u32, (ny - 1 - i) as u32)
+            .0
+            .map(|c| f64::from(c >> 8));
+        let v = if colour {
+            0.2126 * r + 0.7152 * g + 0.0722 * b
+        } else {
+            r
         };
         v / 255.0
     }))

@@ -54,6 +54,8 @@ pub use colormap::Colormap;
 pub use heatmap::Heatmap;
 pub use lines::{LinePlot, Series};
 
+use image::codecs::png::PngEncoder;
+use image::{ExtendedColorType, ImageEncoder};
 use nlos_core::Grid1;
 use std::path::Path;
 use std::path::PathBuf;
@@ -152,7 +154,7 @@ pub enum RenderError {
     },
     /// The PNG encoder failed.
     #[error("cannot encode PNG: {0}")]
-    Png(#[from] png::EncodingError),
+    Png(#[from] image::ImageError),
     /// Writing the file failed (the target, if it existed, is unchanged).
     #[error("{}: cannot write PNG: {source}", path.display())]
     Io {
@@ -371,15 +373,13 @@ impl Figure<'_> {
 pub fn to_png_bytes(figure: &Figure<'_>) -> Result<Vec<u8>, RenderError> {
     let img = figure.to_rgb()?;
     let mut out = Vec::new();
-    {
-        // The canvas is at most MAX_CANVAS_WIDTH wide and a few thousand pixels high.
-        let mut encoder = png::Encoder::new(&mut out, img.width as u32, img.height as u32);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header()?;
-        writer.write_image_data(&img.pixels)?;
-        writer.finish()?;
-    }
+    // The canvas is at most MAX_CANVAS_WIDTH wide and a few thousand pixels high.
+    PngEncoder::new(&mut out).write_image(
+        &img.pixels,
+        img.width as u32,
+        img.height as u32,
+        ExtendedColorType::Rgb8,
+    )?;
     Ok(out)
 }
 
