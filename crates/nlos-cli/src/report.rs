@@ -271,16 +271,6 @@ pub fn write_json<R: Serialize>(path: &Path, report: &R) -> Result<()> {
     }
 }
 
-/// `‖a − b‖₂ / ‖b‖₂` (NaN when `b` is 0).
-pub fn rel_l2(a: impl Iterator<Item = f64>, b: impl Iterator<Item = f64>) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for (x, y) in a.zip(b) {
-        num += (x - y) * (x - y);
-        den += y * y;
-    }
-    (num / den).sqrt()
-}
-
 /// Refuses to write a result holding NaN or infinity: an error naming the stage and the first
 /// bad element (the inputs were checked finite, so this is an overflow or a bug).
 pub fn ensure_finite_c64(

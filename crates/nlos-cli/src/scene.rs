@@ -1,29 +1,13 @@
 //! Built-in scenes with closed-form fields, for the demo (docs/closed_forms.md §2): the beam
-//! itself is [`nlos_core::closed_forms::CspBeam`].
+//! itself is [`nlos_core::closed_forms::CspBeam`]; its error metric is
+//! [`nlos_core::metrics::rel_l2_where`].
 
 pub use nlos_core::closed_forms::CspBeam;
 
-use nlos_core::Complex64;
-
-/// Relative L2 error `‖a − b‖/‖b‖` over the samples where `keep(|b|)` holds; NaN when the
-/// reference there is zero or empty.
-pub fn rel_l2_where<'a>(
-    a: impl IntoIterator<Item = &'a Complex64>,
-    b: impl IntoIterator<Item = &'a Complex64>,
-    keep: impl Fn(f64) -> bool,
-) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for (x, y) in a.into_iter().zip(b) {
-        if keep(y.norm()) {
-            num += (x - y).norm_sqr();
-            den += y.norm_sqr();
-        }
-    }
-    (num / den).sqrt()
-}
-
 #[cfg(test)]
 mod tests {
+    use nlos_core::Complex64;
+
     use super::*;
 
     const BEAM: CspBeam = CspBeam {
@@ -67,12 +51,5 @@ mod tests {
                 "{rho2} {z}: {direct} vs {stable}"
             );
         }
-    }
-
-    #[test]
-    fn rel_l2_region() {
-        let a = [Complex64::new(1.0, 0.0), Complex64::new(5.0, 0.0)];
-        let b = [Complex64::new(2.0, 0.0), Complex64::new(1e-9, 0.0)];
-        assert!((rel_l2_where(&a, &b, |m| m >= 1e-3 * 2.0) - 0.5).abs() < 1e-15);
     }
 }

@@ -45,11 +45,6 @@ pub enum NlosError {
         /// The shape given.
         got: Vec<usize>,
     },
-    /// An input format or feature that this build does not read, in words. The core itself no
-    /// longer returns it (its refusals are the structured variants below); the `nlos` tool's
-    /// readers use it for file formats.
-    #[error("unsupported: {0}")]
-    Unsupported(String),
     /// A [`Propagator`](crate::Propagator) whose working precision differs from its plan's.
     #[error(
         "a Propagator<{}> cannot run a plan of precision {}: plan with that precision or use \

@@ -20,6 +20,7 @@ use ndarray::Array2;
 use nlos_cli::io::npy;
 use nlos_core::analysis::aperture::image_quality;
 use nlos_core::analysis::targets::LetterTarget;
+use nlos_core::metrics::rel_l2_where;
 use nlos_core::transient::capture::{Acquisition, SimOptions, simulate};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
@@ -33,7 +34,7 @@ use crate::commands::transient::{letters_scene, memory_limit, mip, peak, progres
 use crate::engine::{self, Field, Planned, Spec, npy_error};
 use crate::figures::{MapStyle, plane_map};
 use crate::report::{PlanSummary, RunReport, finite, human_bytes, write_json};
-use crate::scene::{CspBeam, rel_l2_where};
+use crate::scene::CspBeam;
 use crate::term;
 
 /// Which parts of the demo run (`all` by default; see the module docs).

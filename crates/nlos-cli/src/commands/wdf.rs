@@ -9,6 +9,7 @@ use anyhow::{Context, Result, bail};
 use ndarray::{Array1, ArrayView1, Ix1, Ix2};
 use nlos_cli::io::npy::{self, NpyDtype};
 use nlos_core::math::finite::{check_finite1, check_finite2};
+use nlos_core::metrics::rel_l2;
 use nlos_core::wigner::ops::{ShearReport, fresnel_shear_report, rsd_propagate_wdf};
 use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, analytic_signal, wdf};
 use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind, NlosError};
@@ -17,7 +18,7 @@ use serde::Serialize;
 use crate::args::{WdfArgs, WdfPropagateArg};
 use crate::engine::{npy_error, reference_1d, shape_repr};
 use crate::figures::{self, MapStyle};
-use crate::report::{check_output, ensure_finite_f64, finite, rel_l2, write_json};
+use crate::report::{check_output, ensure_finite_f64, finite, write_json};
 use crate::term;
 
 /// Above this many `n·n_nu` terms the direct x-marginal reference `F(ν_q)` is skipped.

@@ -98,14 +98,25 @@ pub enum CaptureError {
         /// What is wrong and what is expected.
         detail: String,
     },
-    /// A valid parameter or layout this reader does not handle.
+    /// A parameter of the file that the numerics refuse (out of range, empty, mismatched).
     #[error("{}: {source}", path.display())]
     Core {
         /// The file.
         path: PathBuf,
-        /// The error (often `NlosError::Unsupported` naming the format).
+        /// The core's error.
         #[source]
         source: NlosError,
+    },
+    /// A valid layout or operation this reader or writer does not handle (an irregular wall,
+    /// writing a read-only format), with what is handled.
+    #[error("{}: unsupported: {format}: {detail}", path.display())]
+    Unsupported {
+        /// The file.
+        path: PathBuf,
+        /// The format name (e.g. `tal HDF5`), or the operation.
+        format: &'static str,
+        /// What is not handled and what is.
+        detail: String,
     },
     /// An HDF5 file in a build without the `hdf5` feature.
     #[error(
@@ -1390,7 +1401,7 @@ pub fn npy_capture_bytes(capture: &CaptureFile) -> (Vec<u8>, String) {
 /// Writes `capture` in `format`: [`CaptureFormat::NpyJson`] (see [`write_npy_capture`]) or
 /// [`CaptureFormat::TalHdf5`] (`io::hdf5::write_tal`, feature `hdf5`; without it a
 /// [`CaptureError::NoHdf5`] saying how to enable it). Both write atomically. LCT MAT and
-/// Zaragoza HDF5 are read-only formats here: an `NlosError::Unsupported` error.
+/// Zaragoza HDF5 are read-only formats here: a [`CaptureError::Unsupported`].
 pub fn write_capture(
     path: &Path,
     capture: &CaptureFile,
@@ -1404,12 +1415,13 @@ pub fn write_capture(
         CaptureFormat::TalHdf5 => Err(CaptureError::NoHdf5 {
             path: path.to_path_buf(),
         }),
-        CaptureFormat::LctMat | CaptureFormat::ZaragozaHdf5 => Err(CaptureError::Core {
+        CaptureFormat::LctMat | CaptureFormat::ZaragozaHdf5 => Err(CaptureError::Unsupported {
             path: path.to_path_buf(),
-            source: NlosError::Unsupported(format!(
+            format: "capture writer",
+            detail: format!(
                 "writing {} captures; writable formats: tal HDF5 (feature hdf5), NPY + JSON",
                 format.name()
-            )),
+            ),
         }),
     }
 }

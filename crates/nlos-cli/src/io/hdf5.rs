@@ -39,7 +39,7 @@
 //! The sensor positions must form a regular grid: every point within [`GRID_REL_TOL`] × `L` of
 //! `x0 + i·Δx`, `y0 + j·Δy`, `z = 0`, where `L` is the grid's coordinate scale (largest |x|, |y|
 //! and the extents; the tolerance is ~8 float32 ulps of a coordinate). Otherwise an
-//! `NlosError::Unsupported` names the format and what is irregular (spacing, axis alignment or
+//! `CaptureError::Unsupported` names the format and what is irregular (spacing, axis alignment or
 //! the plane). Which array axis carries x is found from the positions, not from the dataset's
 //! name, and each axis is sorted ascending: `CaptureFile::data[iy, ix, b]` is the sample at
 //! `(x_ix, y_iy)` with `x_0 < x_1 < …` and `y_0 < y_1 < …` (notes say how the file's axes were
@@ -165,7 +165,11 @@ impl Ctx<'_> {
     }
 
     fn unsupported(&self, detail: impl std::fmt::Display) -> CaptureError {
-        self.core(NlosError::Unsupported(format!("{}: {detail}", self.fmt)))
+        CaptureError::Unsupported {
+            path: self.path.to_path_buf(),
+            format: self.fmt,
+            detail: detail.to_string(),
+        }
     }
 
     fn h5(&self, what: &str, e: h5::Error) -> CaptureError {

@@ -10,6 +10,21 @@
 //! non-integers, keys other than the three), and so is what it would let through by accident of
 //! using `ast.literal_eval`: duplicate keys and anything but whitespace after the closing `}`.
 //!
+//! ## Why not `ndarray-npy`
+//! The design prefers the `ndarray-npy` crate for the file format. Its release for ndarray 0.17
+//! (0.11.0, source read when this was decided) would lose guarantees this reader gives, so the
+//! format layer stays here:
+//! - it allocates from what the file declares before checking it: the header buffer
+//!   (`src/npy/header.rs:458`, `vec![0; header_len]`, up to 4 GiB declared by a v2/v3 file of a
+//!   few bytes) and the data (`src/npy/elements/num.rs:84`, `vec![zero; len]` from the shape),
+//!   and `read_npy` takes only an `io::Read`, so the shape cannot be checked against the file's
+//!   length or `--max-memory` first (our robustness and fuzz tests require both);
+//! - it refuses headers `numpy.load` reads: type strings other than exactly `'<f8'` / `'>f8'`
+//!   (`'=f8'`, `'|f8'`, no marker, `'d'`, `'float64'`), an element type other than the output's,
+//!   headers not ending in `'\n'` and non-ASCII v1/v2 headers (NumPy reads them as latin-1);
+//! - it accepts duplicate keys (last wins), which this reader refuses;
+//! - its zero-copy `view_npy` refuses big-endian and misaligned data.
+//!
 //! ## Element types
 //! `descr` may be a NumPy type string (`'<f4'`, `'>c16'`, `'|u1'`), with byte order `<`
 //! (little), `>` (big), `=` (native), `|` (not applicable; NumPy treats it as native) or none
@@ -1799,13 +1814,8 @@ mod tests {
             assert!(parse_complex(&good[..n], "t").is_err());
         }
         // Deterministic random byte flips in the preamble and header.
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = nlos_core::math::rng::SplitMix64::new(0x9e37_79b9_7f4a_7c15);
+        let mut next = || rng.next_u64();
         for _ in 0..20_000 {
             let mut bytes = good.clone();
             for _ in 0..(next() % 4 + 1) {
