@@ -4,18 +4,17 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use nlos_core::Complex64;
 use nlos_core::analysis::aperture::Wall;
 use nlos_core::analysis::focus_error::{FocusErrorCase, focus_error};
 use nlos_core::analysis::illumination::Illumination;
 use nlos_core::analysis::psf::PsfSetup;
-use nlos_core::{Complex64, Grid1, Grid2};
 use serde::Serialize;
 
 use crate::args::{FresnelErrorArgs, IlluminationArg};
 use crate::commands::wall::{
-    ApertureSpec, FOCUS_NOTE, FocusReport, GridReport, MAX_WALL_SAMPLES, WallReport, WallSpec,
-    check_in_window, focus_report, invalid, parse_target, parse_tuple, positive, wall_report,
-    write_exr,
+    ApertureSpec, FOCUS_NOTE, FocusReport, GridReport, WallReport, WallSpec, focus_report,
+    parse_target, parse_tuple, positive, target_window, wall_report, write_exr,
 };
 use crate::figures::{self, MapStyle};
 use crate::report::{check_output, write_json};
@@ -59,19 +58,7 @@ pub fn run_fresnel_error(args: &FresnelErrorArgs) -> Result<()> {
         &args.source,
         "the illumination point x,y in metres",
     )?;
-    let window = match args.window_n {
-        None => wall.grid,
-        Some(n) => {
-            if !(1..=MAX_WALL_SAMPLES).contains(&n) {
-                return Err(invalid("output window samples", n, "1..=4001"))
-                    .context("invalid --window-n");
-            }
-            let d = wall.spacing_m;
-            Grid2::new(Grid1::new(n, d, target.x_m)?, Grid1::new(n, d, target.y_m)?)
-        }
-    };
-    check_in_window("--target", "x_t", target.x_m, &window.x)?;
-    check_in_window("--target", "y_t", target.y_m, &window.y)?;
+    let window = target_window(&wall, args.window_n, &target)?;
     let mut files = Vec::new();
     for (flag, p) in [
         ("--json", &args.json),

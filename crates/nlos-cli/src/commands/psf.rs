@@ -15,14 +15,13 @@ use nlos_core::analysis::aperture::Wall;
 use nlos_core::analysis::psf::{
     PsfSetup, ResolutionMapSpec, bandwidth, psf, resolution, resolution_map,
 };
-use nlos_core::{Grid1, Grid2};
 use serde::Serialize;
 
 use crate::args::PsfArgs;
 use crate::commands::wall::{
-    ApertureSpec, BandReport, Fraunhofer, GridReport, MAX_WALL_SAMPLES, PSF_PNG_DECADES,
-    WallReport, WallSpec, band_report, check_in_window, fraunhofer, invalid, normalised,
-    parse_list, parse_target, positive, spectrum_png, wall_report, write_exr,
+    ApertureSpec, BandReport, Fraunhofer, GridReport, PSF_PNG_DECADES, WallReport, WallSpec,
+    band_report, check_in_window, fraunhofer, normalised, parse_list, parse_target, positive,
+    spectrum_png, target_window, wall_report, write_exr,
 };
 use crate::figures::{self, MapStyle};
 use crate::report::{check_output, finite, write_json};
@@ -111,19 +110,7 @@ pub fn run_psf(args: &PsfArgs) -> Result<()> {
     }
     let text = args.target.as_deref().context("--target is required")?;
     let target = parse_target(text)?;
-    let window = match args.window_n {
-        None => wall.grid,
-        Some(n) => {
-            if !(1..=MAX_WALL_SAMPLES).contains(&n) {
-                return Err(invalid("output window samples", n, "1..=4001"))
-                    .context("invalid --window-n");
-            }
-            let d = wall.spacing_m;
-            Grid2::new(Grid1::new(n, d, target.x_m)?, Grid1::new(n, d, target.y_m)?)
-        }
-    };
-    check_in_window("--target", "x_t", target.x_m, &window.x)?;
-    check_in_window("--target", "y_t", target.y_m, &window.y)?;
+    let window = target_window(&wall, args.window_n, &target)?;
 
     let start = Instant::now();
     let setup = PsfSetup {

@@ -301,6 +301,29 @@ pub(crate) fn parse_target(text: &str) -> Result<PointTarget> {
     })
 }
 
+/// The output window of `--window-n` (the wall's grid without it), centred on the target,
+/// which must lie inside it.
+pub(crate) fn target_window(
+    wall: &WallSpec,
+    window_n: Option<usize>,
+    target: &PointTarget,
+) -> Result<Grid2> {
+    let window = match window_n {
+        None => wall.grid,
+        Some(n) => {
+            if !(1..=MAX_WALL_SAMPLES).contains(&n) {
+                return Err(invalid("output window samples", n, "1..=4001"))
+                    .context("invalid --window-n");
+            }
+            let d = wall.spacing_m;
+            Grid2::new(Grid1::new(n, d, target.x_m)?, Grid1::new(n, d, target.y_m)?)
+        }
+    };
+    check_in_window("--target", "x_t", target.x_m, &window.x)?;
+    check_in_window("--target", "y_t", target.y_m, &window.y)?;
+    Ok(window)
+}
+
 pub(crate) fn check_in_window(flag: &str, what: &str, v: f64, axis: &Grid1) -> Result<()> {
     let (lo, hi) = (axis.coord(0), axis.coord(axis.len() - 1));
     let slack = 1e-9 * axis.spacing();
