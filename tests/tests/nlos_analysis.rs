@@ -58,6 +58,11 @@ const OPEN_FRACTION_SIGMAS: f64 = 3.0;
 /// k_max may "increase" by at most this relative amount between depths and still count as not
 /// increasing: the energy radius moves in steps of one padded frequency bin (~0.25 cycles/m).
 const KMAX_STEP_TOL: f64 = 0.02;
+/// ν_max of the library (rustfft, padding to `fast_len(2n)`, FFT convolutions) against a direct
+/// f64 sum of paper Eqs. 18–19 and a naive DFT at 3n bins per axis (relative): two samplings of
+/// one continuous spectrum, so the disc edges differ by a fraction of a bin (0.23 cycles/m).
+/// Measured ≤ 2.4e-3 (0.030 cycles/m, uniform at Z = 1 m), bound 4×.
+const KMAX_DIRECT_REL: f64 = 1e-2;
 /// E with two illuminations, each divided by |u(x_t, y_t)|: the same field up to rounding.
 /// Measured ≤ 3.3e-16 (the peak losses agree exactly), bound 30×.
 const SCALAR_U_REL: f64 = 1e-14;
@@ -347,45 +352,6 @@ fn random_aperture_open_fraction() {
 }
 
 #[test]
-fn kmax_does_not_increase_with_depth() {
-    // The paper's wall, the letters target, ε = 5 %.
-    let wall = paper_wall();
-    for ill in [Illumination::confocal(), Illumination::Uniform] {
-        let study = SamplingStudy {
-            albedo: letters(&wall.grid),
-            wall: wall.clone(),
-            wavelength_m: LAMBDA,
-            depths_m: vec![0.5, 1.0, 2.0, 4.0],
-            illumination: ill.clone(),
-            energy_epsilon: 0.05,
-        };
-        let pts = sampling_criterion(&study).unwrap();
-        for p in &pts {
-            println!(
-                "{:>8} Z = {} m: nu_max {:.2} cycles/m, spacing {:.4} m, samples {} vs {} at \
-                 λ/2 (saved {:.1} %)",
-                ill.name(),
-                p.depth_m,
-                p.nu_max_cycles_per_m,
-                p.recommended_spacing_m,
-                p.samples_recommended,
-                p.samples_half_wavelength,
-                100.0 * p.saved_fraction
-            );
-        }
-        for w in pts.windows(2) {
-            assert!(
-                w[1].nu_max_cycles_per_m <= w[0].nu_max_cycles_per_m * (1.0 + KMAX_STEP_TOL),
-                "{}: k_max grew from {} to {}",
-                ill.name(),
-                w[0].nu_max_cycles_per_m,
-                w[1].nu_max_cycles_per_m
-            );
-        }
-    }
-}
-
-#[test]
 fn aperture_coding_quality() {
     // The paper's wall and λ_c, letters at z = 1 m, the one-way (uniform) illumination.
     let grid = Grid2::square(WALL_N, SPACING).unwrap();
@@ -562,4 +528,149 @@ fn bad_inputs_are_clear_errors() {
         wdf_error_maps(&study),
         Err(NlosError::Empty { .. })
     ));
+}
+
+/// `Σ_t h_z(x_w − x_t, y_w − y_t) a_t` on a square grid of `n` samples at spacing `d`, for the RSD
+/// kernel `e^{jkr}/r` evaluated here (not by the library), as a plain f64 sum over the nonzero
+/// samples of `a`; rows of the output split over the available threads.
+fn rsd_direct_sum(a: &Array2<Complex64>, d: f64, z: f64) -> Array2<Complex64> {
+    let n = a.nrows();
+    let k = 2.0 * std::f64::consts::PI / LAMBDA;
+    let m = 2 * n - 1;
+    let table: Vec<Complex64> = (0..m * m)
+        .map(|t| {
+            let (dy, dx) = (
+                (t / m) as f64 - (n - 1) as f64,
+                (t % m) as f64 - (n - 1) as f64,
+            );
+            let r = ((dx * d).powi(2) + (dy * d).powi(2) + z * z).sqrt();
+            Complex64::from_polar(1.0 / r, k * r)
+        })
+        .collect();
+    let sources: Vec<(usize, usize, Complex64)> = a
+        .indexed_iter()
+        .filter(|(_, v)| **v != Complex64::new(0.0, 0.0))
+        .map(|((i, j), v)| (i, j, *v))
+        .collect();
+    let mut out = Array2::<Complex64>::zeros((n, n));
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let rows_per = n.div_ceil(threads);
+    std::thread::scope(|s| {
+        for (c, chunk) in out
+            .as_slice_mut()
+            .expect("standard layout")
+            .chunks_mut(rows_per * n)
+            .enumerate()
+        {
+            let (table, sources) = (&table, &sources);
+            s.spawn(move || {
+                for (r, row) in chunk.chunks_mut(n).enumerate() {
+                    let wy = c * rows_per + r;
+                    for (wx, o) in row.iter_mut().enumerate() {
+                        *o = sources
+                            .iter()
+                            .map(|&(ty, tx, v)| {
+                                table[(wy + n - 1 - ty) * m + (wx + n - 1 - tx)] * v
+                            })
+                            .sum();
+                    }
+                }
+            });
+        }
+    });
+    out
+}
+
+/// `ν_max`: the radius (cycles/m) of the disc about ν = 0 holding `fraction` of the power of the
+/// field's DTFT sampled by a naive separable DFT at `3n` frequencies per axis (spacing
+/// `1/(3nd)`, one full period), independent of the library's FFT and its padding to `fast_len(2n)`.
+fn energy_radius_naive_dft(f: &Array2<Complex64>, d: f64, fraction: f64) -> f64 {
+    let n = f.nrows();
+    let m = 3 * n;
+    let nu = |q: usize| (q as f64 - (m / 2) as f64) / (m as f64 * d);
+    let twiddle = |q: usize, j: usize| -> Complex64 {
+        Complex64::from_polar(1.0, -2.0 * std::f64::consts::PI * nu(q) * j as f64 * d)
+    };
+    // Along x: (n rows) × (m frequencies), then along y: (m) × (m).
+    let fx: Array2<Complex64> = Array2::from_shape_fn((n, m), |(i, q)| {
+        (0..n).map(|j| f[[i, j]] * twiddle(q, j)).sum::<Complex64>()
+    });
+    let power = Array2::from_shape_fn((m, m), |(p, q)| {
+        (0..n)
+            .map(|i| fx[[i, q]] * twiddle(p, i))
+            .sum::<Complex64>()
+            .norm_sqr()
+    });
+    let mut bins: Vec<(f64, f64)> = power
+        .indexed_iter()
+        .map(|((p, q), &w)| (nu(q).hypot(nu(p)), w))
+        .collect();
+    bins.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = bins.iter().map(|b| b.1).sum();
+    let mut acc = 0.0;
+    for (r, w) in bins {
+        acc += w;
+        if acc >= fraction * total {
+            return r;
+        }
+    }
+    unreachable!("the cumulative power reaches the total")
+}
+
+#[test]
+fn kmax_matches_a_direct_sum_and_does_not_increase_with_depth() {
+    // The paper's 2 m wall, letters target, λ_c and ε = 5 %, at 2 cm (λ/2, 101 × 101) so that the
+    // O(n⁴) direct sums stay short.
+    let (n, d, eps) = (101, 0.02, 0.05);
+    let wall = Wall::full_square(n, d).unwrap();
+    let albedo = letters(&wall.grid);
+    let t = wall.transmission().unwrap();
+    let depths = [0.5, 1.0, 2.0, 4.0];
+    for ill in [Illumination::confocal(), Illumination::Uniform] {
+        let study = SamplingStudy {
+            albedo: albedo.clone(),
+            wall: wall.clone(),
+            wavelength_m: LAMBDA,
+            depths_m: depths.to_vec(),
+            illumination: ill.clone(),
+            energy_epsilon: eps,
+        };
+        let pts = sampling_criterion(&study).unwrap();
+        for (p, &z) in pts.iter().zip(&depths) {
+            // Paper Eqs. 18–19 by direct sums: u (confocal: T ⊛ h_z; uniform: 1), p_o = T·(u f ⊛ h_z).
+            let u = match ill {
+                Illumination::Uniform => Array2::from_elem((n, n), Complex64::new(1.0, 0.0)),
+                _ => rsd_direct_sum(&t.mapv(|v| Complex64::new(v, 0.0)), d, z),
+            };
+            let p_i = &u * &albedo.mapv(|v| Complex64::new(v, 0.0));
+            let p_o = rsd_direct_sum(&p_i, d, z) * &t.mapv(|v| Complex64::new(v, 0.0));
+            let reference = energy_radius_naive_dft(&p_o, d, 1.0 - eps);
+            let rel = (p.nu_max_cycles_per_m - reference).abs() / reference;
+            println!(
+                "{:>8} Z = {z} m: nu_max {:.4} cycles/m, direct sum + naive DFT {:.4} (rel {:.2e}); \
+                 spacing {:.4} m, samples {} vs {} at λ/2",
+                ill.name(),
+                p.nu_max_cycles_per_m,
+                reference,
+                rel,
+                p.recommended_spacing_m,
+                p.samples_recommended,
+                p.samples_half_wavelength,
+            );
+            assert!(
+                rel <= KMAX_DIRECT_REL,
+                "{}: Z = {z} m, rel {rel:e}",
+                ill.name()
+            );
+        }
+        for w in pts.windows(2) {
+            assert!(
+                w[1].nu_max_cycles_per_m <= w[0].nu_max_cycles_per_m * (1.0 + KMAX_STEP_TOL),
+                "{}: k_max grew from {} to {}",
+                ill.name(),
+                w[0].nu_max_cycles_per_m,
+                w[1].nu_max_cycles_per_m
+            );
+        }
+    }
 }

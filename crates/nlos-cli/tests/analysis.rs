@@ -8,6 +8,10 @@ use std::path::Path;
 
 use common::{TempDir, assert_ok, json, nlos, s, stderr};
 use nlos_cli::io::exr::read_exr_layers;
+use nlos_core::Grid2;
+use nlos_core::analysis::illumination::Illumination;
+use nlos_core::analysis::sampling::{SamplingStudy, sampling_criterion};
+use nlos_core::analysis::targets::LetterTarget;
 use serde_json::Value;
 
 /// The issue's example: a 2 m wall every 1 cm at λ = 4 cm, a target at (0.3, −0.2, 1.5) m.
@@ -36,6 +40,9 @@ const _: () = assert!(FAR_FIELD_FWHM_MEASURED <= FAR_FIELD_FWHM_TOL);
 /// FWHM from below: the wall's edges are seen obliquely and weakly (1/r), so the effective aperture
 /// is narrower. Ratio band allowed for the example: [1, 1.5].
 const NEAR_FIELD_RATIO_RANGE: (f64, f64) = (1.0, 1.5);
+/// The same computation in the test process and in the binary (same library, same inputs):
+/// expected identical.
+const SAME_CODE_REL: f64 = 1e-12;
 /// f32 storage of the EXR layers: relative agreement with the f64 JSON numbers. Measured ≤ 1.1e-8
 /// (f32's half ulp is 6e-8), bound 88×.
 const F32_REL_TOL: f64 = 1e-6;
@@ -463,7 +470,35 @@ fn sampling_criterion_over_depth() {
     assert_eq!(d.len(), 3);
     let nu: Vec<f64> = d.iter().map(|e| num(e, "nu_max_cycles_per_m")).collect();
     eprintln!("sampling nu_max at 0.5/1/2 m: {nu:?}");
-    // Issue item 8: k_max(Z) does not increase with Z for the letters target.
+    // The binary's ν_max equal to nlos-core's for the study its JSON describes (nlos-core's
+    // numbers are checked against a direct sum and a naive DFT in tests/tests/nlos_analysis.rs);
+    // and k_max(Z) does not increase with Z for the letters target (paper section 4.3).
+    let n = v["wall_samples_per_side"].as_u64().unwrap() as usize;
+    let grid = Grid2::square(n, num(&v, "simulation_spacing_m")).unwrap();
+    assert_eq!(v["illumination"].as_str(), Some("confocal"));
+    assert_eq!(v["target"].as_str(), Some("NLOS"));
+    let target = LetterTarget::nlos(num(&v, "target_width_m"), num(&v, "target_height_m"));
+    let depths: Vec<f64> = d.iter().map(|e| num(e, "depth_m")).collect();
+    let study = SamplingStudy::for_target(
+        &grid,
+        num(&v, "wavelength_m"),
+        &depths,
+        num(&v, "energy_epsilon"),
+        &Illumination::confocal(),
+        &target,
+    )
+    .unwrap();
+    let expected: Vec<f64> = sampling_criterion(&study)
+        .unwrap()
+        .iter()
+        .map(|p| p.nu_max_cycles_per_m)
+        .collect();
+    for (got, want) in nu.iter().zip(&expected) {
+        assert!(
+            (got - want).abs() <= SAME_CODE_REL * want,
+            "{nu:?} vs {expected:?}"
+        );
+    }
     assert!(nu.windows(2).all(|w| w[1] <= w[0]), "{nu:?}");
     for e in d {
         let rec = num(e, "recommended_spacing_m");
