@@ -83,7 +83,7 @@ def self_check():
     print("self-check (max rel diff stable vs direct form):", json.dumps(out), file=sys.stderr)
 
 
-def measure(n, dx, d, setting, x0=0.0, y0=0.0, reps=None):
+def measure(n, dx, d, setting, x0=0.0, y0=0.0, reps=None, fixture=None):
     x = np.linspace(-(n - 1) / 2 * dx, (n - 1) / 2 * dx, n)
     field = Scalar_field_XY(x, x, LAMBDA)
     field.u = csp_beam(field.X, field.Y, 0.0, x0, y0)   # u[iy, ix] (meshgrid(x, y))
@@ -128,6 +128,10 @@ def measure(n, dx, d, setting, x0=0.0, y0=0.0, reps=None):
     }
     if x0 or y0:
         rec["beam_centre_m"] = [x0, y0]
+    if fixture is not None:
+        # The peer's output as a test fixture: complex128 u[iy, ix] on the input grid.
+        np.save(fixture, np.ascontiguousarray(u, dtype=np.complex128))
+        rec["fixture"] = fixture
     print(json.dumps(rec), flush=True)
 
 
@@ -137,7 +141,13 @@ def main():
     ap.add_argument("--undersampled-dx", nargs="*", type=float, default=[0.6e-6, 1.0e-6],
                     help="extra spacings (m) that diffractio flags as under-sampled; none to skip")
     ap.add_argument("--no-grid-check", action="store_true")
+    ap.add_argument("--fixture", metavar="FILE.npy",
+                    help="only the main setting at the first n; save diffractio's output field "
+                         "there (the committed fixture: tests/fixtures/peers/)")
     args = ap.parse_args()
+    if args.fixture:
+        measure(args.n[0], DX, D, "main", fixture=args.fixture)
+        return
 
     t_start = time.perf_counter()
     self_check()

@@ -2,8 +2,9 @@
 """Times y-tal's phasor-field solver (tal.reconstruct.pf.solve, single process, its default) on a
 tal HDF5 capture written by `nlos simulate`, and compares its volume with nlos's.
 
-usage: peer_ytal.py CAPTURE.hdf5 NLOS_VOLUME.npy START STOP STEP WAVELENGTH CYCLES [REPEATS]
-Prints one JSON line: median time, the peak voxel of both volumes, and the Pearson correlation
+usage: peer_ytal.py CAPTURE.hdf5 NLOS_VOLUME.npy START STOP STEP WAVELENGTH CYCLES [REPEATS [FIXTURE.npy]]
+With FIXTURE.npy, also saves tal's intensity volume there as float32 (nz, ny, nx), nlos's order
+(the committed fixture: tests/fixtures/peers/). Prints one JSON line: median time, the peak voxel of both volumes, and the Pearson correlation
 of the two intensity volumes and of their maximum-intensity projections.
 
 tal is run with CameraSystem.DIRECT_LIGHT, its "confocal camera at t = 0" (the round trip
@@ -20,6 +21,7 @@ import tal
 path, ours_path = sys.argv[1], sys.argv[2]
 start, stop, step, lam, cycles = map(float, sys.argv[3:8])
 repeats = int(sys.argv[8]) if len(sys.argv) > 8 else 3
+fixture = sys.argv[9] if len(sys.argv) > 9 else None
 
 data = tal.io.read_capture(path)
 depths = np.arange(start, stop + step / 2, step)
@@ -36,6 +38,8 @@ ours = np.load(ours_path)  # (nz, ny, nx)
 theirs_zyx = np.transpose(theirs, (2, 1, 0))
 if theirs_zyx.shape != ours.shape:
     raise SystemExit(f"shape mismatch: tal {theirs_zyx.shape} vs nlos {ours.shape}")
+if fixture is not None:
+    np.save(fixture, np.ascontiguousarray(theirs_zyx, dtype=np.float32))
 
 
 def pearson(a, b):
