@@ -439,6 +439,55 @@ pub fn simulate(
     options: &SimOptions,
 ) -> Result<Transient> {
     use rayon::prelude::*;
+    let checked = check_sim_options(grid, acquisition, options)?;
+    let (t0, bin, nt) = (checked.t0_m, checked.bin_m, options.nt);
+    let scat = scene.scatterers()?;
+    let jitter = jitter_kernel(checked.jitter_sigma_m, bin);
+    let (ny, nx) = grid.shape();
+    // Histograms accumulate in f64 per thread and are stored once as f32 (no f64 copy of the
+    // whole capture); the per-point sums give the photon-budget scale.
+    let mut data = vec![0.0f32; ny * nx * nt];
+    let sums: Vec<f64> = data
+        .par_chunks_mut(nt)
+        .enumerate()
+        .map_init(
+            || (vec![0.0f64; nt], vec![0.0f64; nt]),
+            |(tmp, hist), (p, out)| {
+                let s = [grid.x.coord(p % nx), grid.y.coord(p / nx), 0.0];
+                let target: &mut [f64] = if jitter.is_empty() { hist } else { tmp };
+                bin_arrivals(target, &scat, s, acquisition, options.falloff, t0, bin);
+                if !jitter.is_empty() {
+                    convolve_jitter(tmp, &jitter, hist);
+                }
+                for (o, &h) in out.iter_mut().zip(hist.iter()) {
+                    *o = h as f32;
+                }
+                hist.iter().sum::<f64>()
+            },
+        )
+        .collect();
+    if let Some(noise) = options.noise {
+        add_photon_noise(&mut data, &sums, nt, noise);
+    }
+    let data = Array3::from_shape_vec((ny, nx, nt), data)
+        .map_err(|e| NlosError::Internal(format!("simulated array shape ({e})")))?;
+    Transient::new(data, *grid, t0, bin, acquisition)
+}
+
+/// The validated time axis and jitter of [`simulate`]'s options.
+struct CheckedSim {
+    t0_m: f64,
+    bin_m: f64,
+    jitter_sigma_m: f64,
+}
+
+/// Checks `options` (time axis, size, jitter, noise) and the laser position before anything is
+/// allocated.
+fn check_sim_options(
+    grid: &Grid2,
+    acquisition: Acquisition,
+    options: &SimOptions,
+) -> Result<CheckedSim> {
     let t0 = finite("time origin t0 (m of optical path)", options.t0_m)?;
     let bin = positive_finite("time bin width (m of optical path)", options.bin_m)?;
     let nt = options.nt;
@@ -481,99 +530,106 @@ pub fn simulate(
             finite("laser position (m)", v)?;
         }
     }
-    let scat = scene.scatterers()?;
-    // Unit-sum jitter kernel on the bin grid.
-    let jk: Vec<f64> = if sigma_j > 0.0 {
-        let half = ((JITTER_SIGMAS * sigma_j / bin).ceil() as usize).max(1);
-        let w: Vec<f64> = (0..=2 * half)
-            .map(|m| {
-                let d = (m as f64 - half as f64) * bin;
-                (-0.5 * (d / sigma_j).powi(2)).exp()
-            })
-            .collect();
-        let s: f64 = w.iter().sum();
-        w.into_iter().map(|v| v / s).collect()
-    } else {
-        Vec::new()
-    };
-    let dist = |a: [f64; 3], b: [f64; 3]| {
-        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-    };
-    // Histograms accumulate in f64 per thread and are stored once as f32 (no f64 copy of the
-    // whole capture); the per-point sums give the photon-budget scale.
-    let mut data = vec![0.0f32; ny * nx * nt];
-    let sums: Vec<f64> = data
-        .par_chunks_mut(nt)
-        .enumerate()
-        .map_init(
-            || (vec![0.0f64; nt], vec![0.0f64; nt]),
-            |(tmp, hist), (p, out)| {
-                let s = [grid.x.coord(p % nx), grid.y.coord(p / nx), 0.0];
-                let target: &mut [f64] = if jk.is_empty() { hist } else { tmp };
-                target.iter_mut().for_each(|v| *v = 0.0);
-                for sc in &scat {
-                    let rs = dist(sc.position, s);
-                    let (path, fall) = match acquisition {
-                        Acquisition::Confocal => (2.0 * rs, 1.0 / rs.powi(4)),
-                        Acquisition::NonConfocal { laser } => {
-                            let rl = dist(sc.position, laser);
-                            (rl + rs, 1.0 / (rl * rl * rs * rs))
-                        }
-                    };
-                    let w = sc.albedo * if options.falloff { fall } else { 1.0 };
-                    if !w.is_finite() {
-                        continue;
-                    }
-                    let u = (path - t0) / bin;
-                    if u < 0.0 || u >= nt as f64 {
-                        continue;
-                    }
-                    let b = u.floor();
-                    let fr = u - b;
-                    let b = b as usize;
-                    target[b] += w * (1.0 - fr);
-                    if b + 1 < nt {
-                        target[b + 1] += w * fr;
-                    }
-                }
-                if !jk.is_empty() {
-                    let half = jk.len() / 2;
-                    hist.iter_mut().for_each(|v| *v = 0.0);
-                    for (b, &v) in tmp.iter().enumerate() {
-                        if v == 0.0 {
-                            continue;
-                        }
-                        for (m, &w) in jk.iter().enumerate() {
-                            let t = b + m;
-                            if t >= half && t - half < nt {
-                                hist[t - half] += v * w;
-                            }
-                        }
-                    }
-                }
-                for (o, &h) in out.iter_mut().zip(hist.iter()) {
-                    *o = h as f32;
-                }
-                hist.iter().sum::<f64>()
-            },
-        )
-        .collect();
-    if let Some(noise) = options.noise {
-        let total: f64 = sums.iter().sum();
-        let scale = if total > 0.0 {
-            noise.photons / total
-        } else {
-            0.0
-        };
-        data.par_chunks_mut(nt).enumerate().for_each(|(p, d)| {
-            let mut rng =
-                SplitMix64::new(noise.seed ^ (p as u64).wrapping_mul(0xA24B_AED4_963E_E407));
-            for v in d.iter_mut() {
-                *v = rng.poisson(f64::from(*v) * scale + noise.background_per_bin) as f32;
-            }
-        });
+    Ok(CheckedSim {
+        t0_m: t0,
+        bin_m: bin,
+        jitter_sigma_m: sigma_j,
+    })
+}
+
+/// The unit-sum Gaussian jitter kernel of standard deviation `sigma` on the bin grid, truncated
+/// at [`JITTER_SIGMAS`]; empty for no jitter.
+fn jitter_kernel(sigma: f64, bin: f64) -> Vec<f64> {
+    if sigma <= 0.0 {
+        return Vec::new();
     }
-    let data = Array3::from_shape_vec((ny, nx, nt), data)
-        .map_err(|e| NlosError::Internal(format!("simulated array shape ({e})")))?;
-    Transient::new(data, *grid, t0, bin, acquisition)
+    let half = ((JITTER_SIGMAS * sigma / bin).ceil() as usize).max(1);
+    let w: Vec<f64> = (0..=2 * half)
+        .map(|m| {
+            let d = (m as f64 - half as f64) * bin;
+            (-0.5 * (d / sigma).powi(2)).exp()
+        })
+        .collect();
+    let s: f64 = w.iter().sum();
+    w.into_iter().map(|v| v / s).collect()
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Overwrites `hist` with the arrivals of every scatterer at the wall point `s`: each adds its
+/// albedo (times the falloff) at its path length, split linearly between the two nearest bins;
+/// paths outside the window and non-finite weights are skipped.
+fn bin_arrivals(
+    hist: &mut [f64],
+    scatterers: &[Scatterer],
+    s: [f64; 3],
+    acquisition: Acquisition,
+    falloff: bool,
+    t0: f64,
+    bin: f64,
+) {
+    let nt = hist.len();
+    hist.iter_mut().for_each(|v| *v = 0.0);
+    for sc in scatterers {
+        let rs = distance(sc.position, s);
+        let (path, fall) = match acquisition {
+            Acquisition::Confocal => (2.0 * rs, 1.0 / rs.powi(4)),
+            Acquisition::NonConfocal { laser } => {
+                let rl = distance(sc.position, laser);
+                (rl + rs, 1.0 / (rl * rl * rs * rs))
+            }
+        };
+        let w = sc.albedo * if falloff { fall } else { 1.0 };
+        if !w.is_finite() {
+            continue;
+        }
+        let u = (path - t0) / bin;
+        if u < 0.0 || u >= nt as f64 {
+            continue;
+        }
+        let b = u.floor();
+        let fr = u - b;
+        let b = b as usize;
+        hist[b] += w * (1.0 - fr);
+        if b + 1 < nt {
+            hist[b + 1] += w * fr;
+        }
+    }
+}
+
+/// `out = input ⊛ kernel` (centred kernel of odd length), cropped to the window.
+fn convolve_jitter(input: &[f64], kernel: &[f64], out: &mut [f64]) {
+    let (nt, half) = (out.len(), kernel.len() / 2);
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for (b, &v) in input.iter().enumerate() {
+        if v == 0.0 {
+            continue;
+        }
+        for (m, &w) in kernel.iter().enumerate() {
+            let t = b + m;
+            if t >= half && t - half < nt {
+                out[t - half] += v * w;
+            }
+        }
+    }
+}
+
+/// Scales the expected counts to the photon budget, adds the ambient background and draws
+/// Poisson counts, one seeded generator per wall point (the same on any thread count).
+fn add_photon_noise(data: &mut [f32], sums: &[f64], nt: usize, noise: PhotonNoise) {
+    use rayon::prelude::*;
+    let total: f64 = sums.iter().sum();
+    let scale = if total > 0.0 {
+        noise.photons / total
+    } else {
+        0.0
+    };
+    data.par_chunks_mut(nt).enumerate().for_each(|(p, d)| {
+        let mut rng = SplitMix64::new(noise.seed ^ (p as u64).wrapping_mul(0xA24B_AED4_963E_E407));
+        for v in d.iter_mut() {
+            *v = rng.poisson(f64::from(*v) * scale + noise.background_per_bin) as f32;
+        }
+    });
 }
