@@ -574,6 +574,27 @@ pub struct FresnelErrorArgs {
     pub quiet: bool,
 }
 
+/// The letters target and its illumination, shared by `nlos sampling` and `nlos aperture`.
+#[derive(Debug, Args)]
+pub struct LettersSceneArgs {
+    /// Illumination u of the target (paper Eqs. 18 and 21).
+    #[arg(long, value_enum, default_value_t = IlluminationArg::Confocal)]
+    pub illumination: IlluminationArg,
+
+    /// Non-confocal illumination point x,y on the wall (m).
+    #[arg(
+        long,
+        value_name = "X,Y",
+        default_value = "0,0",
+        allow_hyphen_values = true
+    )]
+    pub source: String,
+
+    /// Width of the built-in "NLOS" letters target (m); default 0.6 x the wall side.
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub letters_width: Option<f64>,
+}
+
 /// `nlos sampling`.
 #[derive(Debug, Args)]
 pub struct SamplingArgs {
@@ -595,22 +616,9 @@ pub struct SamplingArgs {
     #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub epsilon: f64,
 
-    /// Illumination u of paper Eq. 21.
-    #[arg(long, value_enum, default_value_t = IlluminationArg::Confocal)]
-    pub illumination: IlluminationArg,
-
-    /// Non-confocal illumination point x,y on the wall (m).
-    #[arg(
-        long,
-        value_name = "X,Y",
-        default_value = "0,0",
-        allow_hyphen_values = true
-    )]
-    pub source: String,
-
-    /// Width of the built-in "NLOS" letters target (m); default 0.6 x the wall side.
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
-    pub letters_width: Option<f64>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub scene: LettersSceneArgs,
 
     /// JSON report; `-` for stdout.
     #[arg(long, value_name = "PATH")]
@@ -662,22 +670,9 @@ pub struct ApertureArgs {
     )]
     pub depth: f64,
 
-    /// Illumination u of the target.
-    #[arg(long, value_enum, default_value_t = IlluminationArg::Confocal)]
-    pub illumination: IlluminationArg,
-
-    /// Non-confocal illumination point x,y on the wall (m).
-    #[arg(
-        long,
-        value_name = "X,Y",
-        default_value = "0,0",
-        allow_hyphen_values = true
-    )]
-    pub source: String,
-
-    /// Width of the built-in "NLOS" letters target (m); default 0.6 x the wall side.
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
-    pub letters_width: Option<f64>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub scene: LettersSceneArgs,
 
     /// Directory for the PNGs: `target.png`, and per aperture `aperture_<name>_T.png`,
     /// `aperture_<name>_input.png` (Re p_o) and `aperture_<name>_result.png` (|p_r|).

@@ -10,8 +10,8 @@ use serde::Serialize;
 
 use crate::args::ApertureArgs;
 use crate::commands::wall::{
-    CodingEntry, WallSpec, coding_pngs, coding_runs, illumination, letters, load_mask, positive,
-    threshold, write_exr,
+    CodingEntry, coding_pngs, coding_runs, illumination, letters, load_mask, positive, threshold,
+    wall_from_args, write_exr,
 };
 use crate::figures::{self, MapStyle};
 use crate::report::{check_output, write_json};
@@ -71,7 +71,7 @@ struct ApertureReport {
 
 /// Runs `nlos aperture`.
 pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
-    let wall = WallSpec::from_args(&args.wall)?;
+    let wall = wall_from_args(&args.wall)?;
     let z = positive("target depth z (m)", args.depth).context("invalid --depth")?;
     let mask = match &args.mask {
         Some(p) => Some(Aperture::Mask {
@@ -85,8 +85,8 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
         a.sample(&wall.grid)
             .with_context(|| format!("invalid --types ({})", a.name()))?;
     }
-    let ill = illumination(args.illumination, &args.source)?;
-    let target = letters(args.letters_width, &wall)?;
+    let ill = illumination(args.scene.illumination, &args.scene.source)?;
+    let target = letters(args.scene.letters_width, &wall)?;
     if let Some(d) = &args.png_dir
         && !d.is_dir()
     {

@@ -13,8 +13,8 @@ use serde::Serialize;
 
 use crate::args::{FresnelErrorArgs, IlluminationArg};
 use crate::commands::wall::{
-    ApertureSpec, FOCUS_NOTE, FocusReport, GridReport, WallReport, WallSpec, focus_report,
-    parse_target, parse_tuple, positive, target_window, wall_report, write_exr,
+    ApertureSpec, FOCUS_NOTE, FocusReport, GridReport, WallReport, focus_report, parse_target,
+    parse_tuple, positive, target_window, wall_from_args, wall_report, write_exr,
 };
 use crate::figures::{self, MapStyle};
 use crate::report::{check_output, write_json};
@@ -43,7 +43,7 @@ struct FresnelReport {
 
 /// Runs `nlos fresnel-error`.
 pub fn run_fresnel_error(args: &FresnelErrorArgs) -> Result<()> {
-    let wall = WallSpec::from_args(&args.wall)?;
+    let wall = wall_from_args(&args.wall)?;
     let ap = ApertureSpec::from_args(&args.aperture, &wall)?;
     let target = parse_target(&args.target)?;
     if args.illumination == IlluminationArg::Uniform {

@@ -21,7 +21,7 @@ use crate::args::PsfArgs;
 use crate::commands::wall::{
     ApertureSpec, BandReport, Fraunhofer, GridReport, PSF_PNG_DECADES, WallReport, WallSpec,
     band_report, check_in_window, fraunhofer, normalised, parse_list, parse_target, positive,
-    spectrum_png, target_window, wall_report, write_exr,
+    spectrum_png, target_window, wall_from_args, wall_report, write_exr,
 };
 use crate::figures::{self, MapStyle};
 use crate::report::{check_output, finite, write_json};
@@ -102,7 +102,7 @@ fn psf_outputs(args: &PsfArgs) -> Result<Vec<String>> {
 
 /// Runs `nlos psf`.
 pub fn run_psf(args: &PsfArgs) -> Result<()> {
-    let wall = WallSpec::from_args(&args.wall)?;
+    let wall = wall_from_args(&args.wall)?;
     let ap = ApertureSpec::from_args(&args.aperture, &wall)?;
     let files = psf_outputs(args)?;
     if args.map {

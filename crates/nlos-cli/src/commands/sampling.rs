@@ -8,8 +8,8 @@ use serde::Serialize;
 
 use crate::args::SamplingArgs;
 use crate::commands::wall::{
-    SAMPLING_DEFINITION, SamplingEntry, WallSpec, check_sampling_grid, illumination, invalid,
-    letters, parse_list, positive, sampling_entries, sampling_plot,
+    SAMPLING_DEFINITION, SamplingEntry, check_sampling_grid, illumination, invalid, letters,
+    parse_list, positive, sampling_entries, sampling_plot, wall_from_args,
 };
 use crate::report::{check_output, write_json};
 use crate::term;
@@ -35,7 +35,7 @@ struct SamplingReport {
 
 /// Runs `nlos sampling`.
 pub fn run_sampling(args: &SamplingArgs) -> Result<()> {
-    let wall = WallSpec::from_args(&args.wall)?;
+    let wall = wall_from_args(&args.wall)?;
     check_sampling_grid(&wall)?;
     let depths = parse_list("--depths", &args.depths)?;
     for &z in &depths {
@@ -46,8 +46,8 @@ pub fn run_sampling(args: &SamplingArgs) -> Result<()> {
         return Err(invalid("spectral energy fraction ε", eps, "in (0, 1)"))
             .context("invalid --epsilon");
     }
-    let ill = illumination(args.illumination, &args.source)?;
-    let target = letters(args.letters_width, &wall)?;
+    let ill = illumination(args.scene.illumination, &args.scene.source)?;
+    let target = letters(args.scene.letters_width, &wall)?;
     for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
         if let Some(p) = p {
             check_output(flag, p)?;

@@ -43,9 +43,6 @@ pub const PAPER_WAVELENGTH_M: f64 = paper::WAVELENGTH_M;
 /// Largest number of wall samples per side (a 4001² wall already takes ~1 GiB of FFT buffers).
 pub const MAX_WALL_SAMPLES: usize = 4001;
 
-/// Rounding slack when counting the wall samples `2N/Δ + 1` (so that `N = 1, Δ = 0.01` gives 201).
-pub(crate) const COUNT_SLACK: f64 = paper::COUNT_SLACK;
-
 /// Decades below the maximum that the log-scaled PSF and spectrum PNGs show.
 pub const PSF_PNG_DECADES: f64 = 4.0;
 
@@ -126,56 +123,36 @@ pub(crate) fn parse_tuple<const N: usize>(flag: &str, text: &str, what: &str) ->
     })
 }
 
-/// The validated wall grid and wavelength of [`WallArgs`].
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct WallSpec {
-    pub half_side_m: f64,
-    pub spacing_m: f64,
-    pub wavelength_m: f64,
-    pub grid: Grid2,
-}
+/// The validated wall grid and wavelength of [`WallArgs`]: nlos-core's [`paper::PaperSetup`],
+/// the wall the paper figures use.
+pub(crate) type WallSpec = paper::PaperSetup;
 
-impl WallSpec {
-    /// Validates `N`, `Δ`, `λ` (λ ≥ 2Δ, paper Eq. 14) and builds the centred wall grid.
-    pub(crate) fn new(half_side_m: f64, spacing_m: f64, wavelength_m: f64) -> Result<Self> {
-        let n_half =
-            positive("wall half side N (m)", half_side_m).context("invalid --half-side")?;
-        let d = positive("wall spacing Δ (m)", spacing_m).context("invalid --spacing")?;
-        let lambda = positive("wavelength λ (m)", wavelength_m).context("invalid --wavelength")?;
-        if lambda < 2.0 * d {
-            return Err(invalid(
-                "wavelength λ (m)",
-                lambda,
-                ">= 2·spacing: the wall samples must carry the phasor field (paper Eq. 14)",
-            ))
-            .with_context(|| format!("invalid --wavelength (spacing {d} m)"));
-        }
-        let cells = 2.0 * n_half / d;
-        if cells + 1.0 > MAX_WALL_SAMPLES as f64 {
-            return Err(invalid(
-                "wall samples per side 2N/Δ + 1",
-                format!("{:.0}", cells + 1.0),
-                "<= 4001 (raise --spacing or lower --half-side)",
-            ))
-            .context("invalid --half-side / --spacing");
-        }
-        let n = (cells + COUNT_SLACK).floor() as usize + 1;
-        let g = Grid1::centered(n, d)?;
-        Ok(Self {
-            half_side_m: n_half,
-            spacing_m: d,
-            wavelength_m: lambda,
-            grid: Grid2::new(g, g),
-        })
+/// Validates `--half-side` N, `--spacing` Δ and `--wavelength` λ (λ ≥ 2Δ, paper Eq. 14; at most
+/// [`MAX_WALL_SAMPLES`] per side) with messages that name the flags, then builds the centred
+/// wall grid ([`paper::PaperSetup::new`]).
+pub(crate) fn wall_from_args(a: &WallArgs) -> Result<WallSpec> {
+    let (half_side_m, spacing_m, wavelength_m) = (a.half_side, a.spacing, a.wavelength);
+    let n_half = positive("wall half side N (m)", half_side_m).context("invalid --half-side")?;
+    let d = positive("wall spacing Δ (m)", spacing_m).context("invalid --spacing")?;
+    let lambda = positive("wavelength λ (m)", wavelength_m).context("invalid --wavelength")?;
+    if lambda < 2.0 * d {
+        return Err(invalid(
+            "wavelength λ (m)",
+            lambda,
+            ">= 2·spacing: the wall samples must carry the phasor field (paper Eq. 14)",
+        ))
+        .with_context(|| format!("invalid --wavelength (spacing {d} m)"));
     }
-
-    pub(crate) fn from_args(a: &WallArgs) -> Result<Self> {
-        Self::new(a.half_side, a.spacing, a.wavelength)
+    let cells = 2.0 * n_half / d;
+    if cells + 1.0 > MAX_WALL_SAMPLES as f64 {
+        return Err(invalid(
+            "wall samples per side 2N/Δ + 1",
+            format!("{:.0}", cells + 1.0),
+            "<= 4001 (raise --spacing or lower --half-side)",
+        ))
+        .context("invalid --half-side / --spacing");
     }
-
-    pub(crate) fn samples(&self) -> usize {
-        self.grid.x.len()
-    }
+    Ok(paper::PaperSetup::new(n_half, d, lambda)?)
 }
 
 /// The validated aperture of [`ApertureSelect`], sampled once on the wall.
