@@ -311,6 +311,21 @@ pub fn check_output(flag: &str, path: &Path) -> Result<()> {
     Ok(nlos_cli::io::atomic::check_output(flag, path)?)
 }
 
+/// [`check_output`] for each `(flag, path)` given; returns the given paths of the flags other
+/// than `--json` (the report's list of files written).
+pub fn check_outputs(outputs: &[(&str, Option<&Path>)]) -> Result<Vec<String>> {
+    let mut files = Vec::new();
+    for &(flag, p) in outputs {
+        if let Some(p) = p {
+            check_output(flag, p)?;
+            if flag != "--json" {
+                files.push(p.display().to_string());
+            }
+        }
+    }
+    Ok(files)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

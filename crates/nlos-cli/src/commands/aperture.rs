@@ -14,7 +14,7 @@ use crate::commands::wall::{
     wall_from_args, write_exr,
 };
 use crate::figures::{self, MapStyle};
-use crate::report::{check_output, write_json};
+use crate::report::{check_outputs, write_json};
 use crate::term;
 
 /// Parses `--types`.
@@ -95,11 +95,10 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
             d.display()
         );
     }
-    for (flag, p) in [("--json", &args.json), ("--exr", &args.exr)] {
-        if let Some(p) = p {
-            check_output(flag, p)?;
-        }
-    }
+    check_outputs(&[
+        ("--json", args.json.as_deref()),
+        ("--exr", args.exr.as_deref()),
+    ])?;
     let start = Instant::now();
     let albedo = target.albedo(&wall.grid)?;
     let runs = coding_runs(

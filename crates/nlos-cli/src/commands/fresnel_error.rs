@@ -17,7 +17,7 @@ use crate::commands::wall::{
     parse_tuple, positive, target_window, wall_from_args, wall_report, write_exr,
 };
 use crate::figures::{self, MapStyle};
-use crate::report::{check_output, write_json};
+use crate::report::{check_outputs, write_json};
 use crate::term;
 
 #[derive(Debug, Serialize)]
@@ -59,19 +59,11 @@ pub fn run_fresnel_error(args: &FresnelErrorArgs) -> Result<()> {
         "the illumination point x,y in metres",
     )?;
     let window = target_window(&wall, args.window_n, &target)?;
-    let mut files = Vec::new();
-    for (flag, p) in [
-        ("--json", &args.json),
-        ("--png", &args.png),
-        ("--exr", &args.exr),
-    ] {
-        if let Some(p) = p {
-            check_output(flag, p)?;
-            if flag != "--json" {
-                files.push(p.display().to_string());
-            }
-        }
-    }
+    let files = check_outputs(&[
+        ("--json", args.json.as_deref()),
+        ("--png", args.png.as_deref()),
+        ("--exr", args.exr.as_deref()),
+    ])?;
 
     let start = Instant::now();
     let setup = PsfSetup {

@@ -24,7 +24,7 @@ use crate::commands::wall::{
     spectrum_png, target_window, wall_from_args, wall_report, write_exr,
 };
 use crate::figures::{self, MapStyle};
-use crate::report::{check_output, finite, write_json};
+use crate::report::{check_outputs, finite, write_json};
 use crate::term;
 
 #[derive(Debug, Serialize)]
@@ -83,21 +83,12 @@ struct MapReport {
 }
 
 fn psf_outputs(args: &PsfArgs) -> Result<Vec<String>> {
-    let mut files = Vec::new();
-    for (flag, p) in [
-        ("--json", &args.json),
-        ("--png", &args.png),
-        ("--spectrum-png", &args.spectrum_png),
-        ("--exr", &args.exr),
-    ] {
-        if let Some(p) = p {
-            check_output(flag, p)?;
-            if flag != "--json" {
-                files.push(p.display().to_string());
-            }
-        }
-    }
-    Ok(files)
+    check_outputs(&[
+        ("--json", args.json.as_deref()),
+        ("--png", args.png.as_deref()),
+        ("--spectrum-png", args.spectrum_png.as_deref()),
+        ("--exr", args.exr.as_deref()),
+    ])
 }
 
 /// Runs `nlos psf`.

@@ -33,7 +33,7 @@ use crate::commands::transient::{
 };
 use crate::engine::npy_error;
 use crate::figures::{MapStyle, plane_map};
-use crate::report::{check_output, finite, human_bytes, write_json};
+use crate::report::{self, finite, human_bytes, write_json};
 use crate::term;
 
 /// Zeroes the first `n` bins (checked against the time axis).
@@ -322,17 +322,13 @@ fn check_flags(args: &ReconstructArgs) -> Result<(Pulse, Depths)> {
 
 /// Every output path checked before any work.
 fn check_outputs(args: &ReconstructArgs) -> Result<()> {
-    for (flag, p) in [
-        ("--output", Some(&args.output)),
-        ("--exr", args.exr.as_ref()),
-        ("--mip", args.mip.as_ref()),
-        ("--complex", args.complex.as_ref()),
-        ("--json", args.json.as_ref()),
-    ] {
-        if let Some(p) = p {
-            check_output(flag, p)?;
-        }
-    }
+    report::check_outputs(&[
+        ("--output", Some(args.output.as_path())),
+        ("--exr", args.exr.as_deref()),
+        ("--mip", args.mip.as_deref()),
+        ("--complex", args.complex.as_deref()),
+        ("--json", args.json.as_deref()),
+    ])?;
     if args.output == Path::new("-") {
         bail!("--output -: the volume needs a file path");
     }

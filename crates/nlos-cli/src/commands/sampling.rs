@@ -11,7 +11,7 @@ use crate::commands::wall::{
     SAMPLING_DEFINITION, SamplingEntry, check_sampling_grid, illumination, invalid, letters,
     parse_list, positive, sampling_entries, sampling_plot, wall_from_args,
 };
-use crate::report::{check_output, write_json};
+use crate::report::{check_outputs, write_json};
 use crate::term;
 
 #[derive(Debug, Serialize)]
@@ -48,11 +48,10 @@ pub fn run_sampling(args: &SamplingArgs) -> Result<()> {
     }
     let ill = illumination(args.scene.illumination, &args.scene.source)?;
     let target = letters(args.scene.letters_width, &wall)?;
-    for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
-        if let Some(p) = p {
-            check_output(flag, p)?;
-        }
-    }
+    check_outputs(&[
+        ("--json", args.json.as_deref()),
+        ("--png", args.png.as_deref()),
+    ])?;
     let start = Instant::now();
     let entries = sampling_entries(&wall, &depths, eps, &ill, &target)?;
     let report = SamplingReport {

@@ -18,7 +18,7 @@ use serde::Serialize;
 use crate::args::{WdfArgs, WdfPropagateArg};
 use crate::engine::{npy_error, reference_1d, shape_repr};
 use crate::figures::{self, MapStyle};
-use crate::report::{check_output, ensure_finite_f64, finite, write_json};
+use crate::report::{check_output, check_outputs, ensure_finite_f64, finite, write_json};
 use crate::term;
 
 /// Above this many `n·n_nu` terms the direct x-marginal reference `F(ν_q)` is skipped.
@@ -255,11 +255,10 @@ fn check_flags(args: &WdfArgs) -> Result<Option<Kernel>> {
     }
     let kernel = propagation_kernel(args)?;
     check_output("--output", &args.output)?;
-    for (flag, p) in [("--json", &args.json), ("--png", &args.png)] {
-        if let Some(p) = p {
-            check_output(flag, p)?;
-        }
-    }
+    check_outputs(&[
+        ("--json", args.json.as_deref()),
+        ("--png", args.png.as_deref()),
+    ])?;
     Ok(kernel)
 }
 
