@@ -11,7 +11,7 @@ use ndarray::{Array2, Array3, Axis, s};
 use nlos_cli::io::capture::{self as capture_io, CaptureMeta, ReadOptions, TimeUnit, TimeValue};
 use nlos_cli::io::exr;
 use nlos_core::analysis::targets::LetterTarget;
-use nlos_core::transient::capture::{AlbedoPlane, Scatterer, SimScene};
+use nlos_core::transient::capture::{AlbedoPlane, CaptureShape, Scatterer, SimScene};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
     DEFAULT_MEMORY_LIMIT, Depths, ReconMethod, ReconOptions, ReconstructionPlan, set_global_threads,
@@ -454,16 +454,14 @@ pub(crate) fn plan_for(
     depths: Depths,
     options: &ReconOptions,
 ) -> nlos_core::Result<ReconstructionPlan> {
-    ReconstructionPlan::for_capture_shape(
-        &meta.wall,
-        meta.shape[2],
-        meta.t0_m,
-        meta.bin_m,
-        meta.acquisition,
-        pulse,
-        depths,
-        options,
-    )
+    let shape = CaptureShape {
+        grid: meta.wall,
+        nt: meta.shape[2],
+        t0_m: meta.t0_m,
+        bin_m: meta.bin_m,
+        acquisition: meta.acquisition,
+    };
+    ReconstructionPlan::for_capture_shape(&shape, pulse, depths, options)
 }
 
 #[cfg(test)]

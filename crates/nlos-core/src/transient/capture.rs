@@ -158,6 +158,17 @@ impl Transient {
         self.acquisition
     }
 
+    /// The wall grid, time axis and acquisition (what a plan needs).
+    pub fn shape(&self) -> CaptureShape {
+        CaptureShape {
+            grid: self.grid,
+            nt: self.nt(),
+            t0_m: self.t0_m,
+            bin_m: self.bin_m,
+            acquisition: self.acquisition,
+        }
+    }
+
     /// Bytes held by the counts.
     pub fn memory_bytes(&self) -> u64 {
         (self.data.len() * std::mem::size_of::<f32>()) as u64
@@ -387,6 +398,22 @@ pub struct PhotonNoise {
     pub background_per_bin: f64,
     /// Seed of the generator: the same seed gives the same capture on any thread count.
     pub seed: u64,
+}
+
+/// What a reconstruction plan needs to know of a capture before its counts are read (e.g. from a
+/// file's metadata): the wall grid, the time axis and the acquisition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CaptureShape {
+    /// Wall grid (m).
+    pub grid: Grid2,
+    /// Number of time bins.
+    pub nt: usize,
+    /// Optical path of the first bin's centre (m).
+    pub t0_m: f64,
+    /// Bin width (m of optical path).
+    pub bin_m: f64,
+    /// Acquisition geometry.
+    pub acquisition: Acquisition,
 }
 
 /// Options of [`simulate`].

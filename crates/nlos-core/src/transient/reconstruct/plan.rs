@@ -6,7 +6,7 @@ use std::fmt;
 use crate::error::{NlosError, Result};
 use crate::propagation::fast_len;
 use crate::propagation::grid::Grid2;
-use crate::transient::capture::{Acquisition, Transient};
+use crate::transient::capture::{Acquisition, CaptureShape, Transient};
 use crate::transient::phasor::{
     DEFAULT_SPECTRUM_THRESHOLD, FrequencyBand, Pulse, phasor_field_bytes,
 };
@@ -154,46 +154,38 @@ pub(super) fn lane_scale(method: ReconMethod) -> f64 {
 
 impl ReconstructionPlan {
     /// Plans the reconstruction of `transient` with virtual pulse `pulse` into `depths`
-    /// ([`ReconstructionPlan::for_capture_shape`] of its grid, time axis and acquisition).
+    /// ([`ReconstructionPlan::for_capture_shape`] of its [`Transient::shape`]).
     pub fn new(
         transient: &Transient,
         pulse: &Pulse,
         depths: Depths,
         options: &ReconOptions,
     ) -> Result<Self> {
-        Self::for_capture_shape(
-            transient.grid(),
-            transient.nt(),
-            transient.t0_m(),
-            transient.bin_m(),
-            transient.acquisition(),
-            pulse,
-            depths,
-            options,
-        )
+        Self::for_capture_shape(&transient.shape(), pulse, depths, options)
     }
 
-    /// Plans the reconstruction of a capture known only by its shape: wall `grid`, `nt` bins
-    /// of `bin_m` (m of optical path) from `t0_m`, and its `acquisition` (e.g. from a file's
-    /// metadata, before its counts are read). [`reconstruct`](super::reconstruct) later checks that the capture
-    /// matches.
-    #[allow(clippy::too_many_arguments)]
+    /// Plans the reconstruction of a capture known only by its `shape` (wall grid, time axis,
+    /// acquisition; e.g. from a file's metadata, before its counts are read).
+    /// [`reconstruct`](super::reconstruct) later checks that the capture matches.
     pub fn for_capture_shape(
-        grid: &Grid2,
-        nt: usize,
-        t0_m: f64,
-        bin_m: f64,
-        acquisition: Acquisition,
+        shape: &CaptureShape,
         pulse: &Pulse,
         depths: Depths,
         options: &ReconOptions,
     ) -> Result<Self> {
+        let CaptureShape {
+            grid,
+            nt,
+            t0_m,
+            bin_m,
+            acquisition,
+        } = *shape;
         let t0_m = crate::error::finite("time origin t0 (m of optical path)", t0_m)?;
         let zs = depths.values()?;
         let acq = acquisition;
         let (method, reason) = choose_method(options.method, acq)?;
         let band = FrequencyBand::new(pulse, nt, bin_m, options.threshold)?;
-        let wall = *grid;
+        let wall = grid;
         let output = options.output.unwrap_or(wall);
         check_output_spacing(&wall, &output)?;
         let (ny, nx) = wall.shape();
