@@ -1,33 +1,58 @@
 //! # nlos-gpu
 //!
-//! Placeholder for the GPU backend of nlos. **Nothing is implemented yet**: this crate has no
-//! wgpu dependency and no shaders (`shaders/` at the workspace root holds only its README),
-//! `nlos-core` has no backend trait for it to implement yet, and the `nlos` tool does not depend
-//! on it: every computation runs on the CPU.
+//! The GPU backend of nlos: the padded FFT convolution of `nlos-core`'s spectral propagation
+//! plans (the RSD, RS-I and Fresnel kernels; methods fft, asm and fresnel-tf) as WGSL compute
+//! shaders on [wgpu](https://wgpu.rs) — Vulkan, Metal or DX12, and Mesa's lavapipe (a software
+//! Vulkan driver) on machines without a GPU, as in CI.
 //!
-//! Today [`availability`] always returns `Err` with the reason [`UNAVAILABLE`], so that a caller
-//! asking for the GPU gets an error, never a silent CPU fallback.
+//! - [`Gpu`]: the adapter, its device and queue ([`adapters`] lists what wgpu finds).
+//! - [`GpuPropagator`]: built once from a [`nlos_core::Plan`] of precision f32, then applied to
+//!   any number of fields, like the CPU [`nlos_core::Propagator`].
 //!
-//! Planned (the GPU issue): `nlos-core`'s RSD convolution (the FFT path) and the reconstruction
-//! built on it as WGSL compute shaders on wgpu, each tested against the CPU path with a stated
-//! metric, in CI under Mesa's lavapipe. The precision rule of `docs/accuracy.md` §4 applies:
-//! WGSL f32 `sin`/`cos` are accurate only on [−π, π], so phases are evaluated in f64 and
-//! reduced first.
+//! **Same computation, f32 round-off.** The GPU uploads exactly the kernel spectrum the CPU plan
+//! builds ([`nlos_core::propagation::kernel_spectrum`], evaluated in f64 and rounded once to
+//! f32), so both backends compute the same discrete convolution and differ only by round-off.
+//! The FFT is a mixed-radix (4, 2, 3, 5) Stockham transform written here
+//! (`shaders/fft_stage.wgsl`): no published GPU FFT crate takes a wgpu 30 device. Twiddles are
+//! tabulated in f64 on the host: WGSL f32 `sin`/`cos` are accurate only on [−π, π], so no phase
+//! is evaluated on the GPU (docs/accuracy.md §4).
+//!
+//! ```no_run
+//! use ndarray::Array2;
+//! use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Plan, Precision};
+//! use nlos_core::{PropagationMethod, PropagationOptions};
+//! use nlos_gpu::{Gpu, GpuPropagator};
+//!
+//! let g = Grid2::square(256, 0.01)?;
+//! let kernel = Kernel::new(KernelKind::Rsd, 0.04, 1.0, Direction::Forward)?;
+//! let opts = PropagationOptions::default()
+//!     .with_method(PropagationMethod::Fft)
+//!     .with_precision(Precision::F32);
+//! let plan = Plan::new_2d(g, g, kernel, opts)?;
+//! let gpu = Gpu::new()?;
+//! let prop = GpuPropagator::new(&gpu, &plan)?;
+//! let field = Array2::from_elem((256, 256), Complex32::new(1.0, 0.0));
+//! let out = prop.propagate_2d(field.view())?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 #![deny(missing_docs)]
 
-/// Why the GPU backend cannot be used in this build.
-pub const UNAVAILABLE: &str = "the GPU backend is not implemented yet in this version of nlos";
+mod context;
+mod error;
+mod fft;
+mod propagator;
 
-/// Reports whether a GPU backend is available: always `Err` with the reason in this version.
-pub fn availability() -> Result<(), &'static str> {
-    Err(UNAVAILABLE)
-}
+pub use context::{AdapterSummary, Gpu, adapters};
+pub use error::{GpuError, Result};
+pub use propagator::GpuPropagator;
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn reports_unavailable() {
-        assert_eq!(super::availability(), Err(super::UNAVAILABLE));
-    }
+/// The WGSL sources (`shaders/` at the workspace root), compiled into the crate.
+pub mod shaders {
+    /// One stage of the mixed-radix Stockham FFT.
+    pub const FFT_STAGE: &str = include_str!("../../../shaders/fft_stage.wgsl");
+    /// Zero padding, the spectrum multiply and the output crop.
+    pub const CONVOLVE: &str = include_str!("../../../shaders/convolve.wgsl");
+    /// Every shader, with its file name.
+    pub const ALL: [(&str, &str); 2] = [("fft_stage.wgsl", FFT_STAGE), ("convolve.wgsl", CONVOLVE)];
 }

@@ -203,36 +203,93 @@ fn transpose_pad<T: Real>(
         });
 }
 
+/// The plan's axes in array order `[y, x]`; a 1D plan is a 2D one with a single row.
+fn array_axes(plan: &Plan) -> (Axis, Axis) {
+    if plan.axes.len() == 1 {
+        let one =
+            Grid1::centered(1, plan.axes[0].input.spacing()).unwrap_or_else(|_| unreachable!());
+        (
+            Axis {
+                input: one,
+                output: one,
+                padded: 1,
+            },
+            plan.axes[0],
+        )
+    } else {
+        (plan.axes[0], plan.axes[1])
+    }
+}
+
+/// Kernel spectrum, transposed layout `[jx * py + iy]`, scaled by `1/(px·py)`, and the output
+/// window's start. Kernel samples and transfer functions are evaluated in f64 (distances,
+/// reduced phases); the FFT of the sampled kernel runs in `T`.
+fn spectrum_of<T: Real>(plan: &Plan, ay: Axis, ax: Axis) -> (Vec<Complex<T>>, usize, usize) {
+    let norm = 1.0 / (ax.padded as f64 * ay.padded as f64);
+    if plan.method == PropagationMethod::Fft {
+        sampled_kernel_spectrum(plan, ay, ax, norm)
+    } else {
+        transfer_spectrum(plan, ay, ax, norm)
+    }
+}
+
+/// The kernel spectrum of a spectral plan (FFT, ASM or Fresnel-TF method), as the CPU engine
+/// convolves with it: what another backend (the GPU) uploads so that both compute the same
+/// thing and differ only by round-off.
+///
+/// The propagation of a field `f` of the plan's input shape `(niy, nix)` (`niy = 1` in 1D) is:
+/// zero-pad `f` into the top-left corner of a `padded` array, take its unnormalised 2D DFT,
+/// multiply by `values`, take the unnormalised inverse 2D DFT `g`, and read the output window
+/// `out[r, c] = g[(start.0 + r) mod py, (start.1 + c) mod px]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KernelSpectrum {
+    /// The padded FFT shape `(py, px)` (`py = 1` for a 1D plan).
+    pub padded: (usize, usize),
+    /// Row and column of the output window's first sample in the periodic result.
+    pub start: (usize, usize),
+    /// The spectrum, row-major `[iy * px + jx]`, already scaled by `1/(py·px)`; computed in f64
+    /// whatever the plan's precision.
+    pub values: Vec<Complex64>,
+}
+
+/// The [`KernelSpectrum`] of `plan`, in f64.
+///
+/// Errors: [`crate::NlosError::OptionNotSupported`] for a plan of the direct method.
+pub fn kernel_spectrum(plan: &Plan) -> crate::error::Result<KernelSpectrum> {
+    if !matches!(
+        plan.method,
+        PropagationMethod::Fft | PropagationMethod::Asm | PropagationMethod::FresnelTf
+    ) {
+        return Err(crate::error::NlosError::OptionNotSupported {
+            function: "kernel_spectrum",
+            option: "a plan of the direct method (it sums the kernel table; it has no spectrum)",
+            instead: "plan with the fft, asm or fresnel-tf method",
+        });
+    }
+    let (ay, ax) = array_axes(plan);
+    let (py, px) = (ay.padded, ax.padded);
+    let (transposed, start_y, start_x) = spectrum_of::<f64>(plan, ay, ax);
+    let mut values = vec![Complex64::new(0.0, 0.0); py * px];
+    for (jx, col) in transposed.chunks(py).enumerate() {
+        for (iy, v) in col.iter().enumerate() {
+            values[iy * px + jx] = *v;
+        }
+    }
+    crate::math::buffers::caches_f64().give(transposed);
+    Ok(KernelSpectrum {
+        padded: (py, px),
+        start: (start_y, start_x),
+        values,
+    })
+}
+
 impl<T: Real> Spectral<T> {
     /// The engine of an FFT, ASM or Fresnel-TF plan: kernel spectrum and FFT plans.
     pub(super) fn new(plan: &Plan) -> Self {
-        // Array order [y, x]; a 1D plan is a 2D one with a single row.
-        let (ay, ax) = if plan.axes.len() == 1 {
-            let one =
-                Grid1::centered(1, plan.axes[0].input.spacing()).unwrap_or_else(|_| unreachable!());
-            (
-                Axis {
-                    input: one,
-                    output: one,
-                    padded: 1,
-                },
-                plan.axes[0],
-            )
-        } else {
-            (plan.axes[0], plan.axes[1])
-        };
+        let (ay, ax) = array_axes(plan);
         let (py, px) = (ay.padded, ax.padded);
         let caches = T::caches();
-        let norm = 1.0 / (px as f64 * py as f64);
-
-        // Kernel spectrum, transposed layout [jx * py + iy]. Kernel samples and transfer
-        // functions are evaluated in f64 (distances, reduced phases); the FFT of the sampled
-        // kernel runs in the working precision.
-        let (spectrum, start_y, start_x) = if plan.method == PropagationMethod::Fft {
-            sampled_kernel_spectrum(plan, ay, ax, norm)
-        } else {
-            transfer_spectrum(plan, ay, ax, norm)
-        };
+        let (spectrum, start_y, start_x) = spectrum_of(plan, ay, ax);
         Spectral {
             py,
             px,

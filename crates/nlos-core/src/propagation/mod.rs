@@ -37,6 +37,7 @@ mod convolution;
 mod direct;
 mod spectral;
 
+pub use convolution::{KernelSpectrum, kernel_spectrum};
 pub use diagnostics::{AxisDiagnostics, Diagnostics, Warning};
 pub use grid::{Grid1, Grid2};
 pub use kernel::{Direction, Kernel, KernelKind};
