@@ -57,13 +57,13 @@ fn bench(c: &mut Criterion) {
             full.bench_function(id, |b| match precision {
                 Precision::F64 => b.iter(|| {
                     let p = plan(n, method, precision);
-                    Propagator::<f64>::new(&p)
+                    Propagator::new(&p)
                         .expect("propagator")
                         .propagate_2d(f64_in.view())
                 }),
                 Precision::F32 => b.iter(|| {
                     let p = plan(n, method, precision);
-                    Propagator::<f32>::new(&p)
+                    Propagator::new(&p)
                         .expect("propagator")
                         .propagate_2d(f32_in.view())
                 }),
@@ -75,7 +75,7 @@ fn bench(c: &mut Criterion) {
     full.throughput(Throughput::Elements((n * n) as u64));
     full.bench_function(BenchmarkId::new("cpu-direct-f64", n), |b| {
         let p = plan(n, PropagationMethod::Direct, Precision::F64);
-        let prop = Propagator::<f64>::new(&p).expect("propagator");
+        let prop = Propagator::new(&p).expect("propagator");
         b.iter(|| prop.propagate_2d(f.view()))
     });
     full.finish();
@@ -89,14 +89,13 @@ fn bench(c: &mut Criterion) {
         exec.measurement_time(Duration::from_secs(if n >= 1024 { 5 } else { 2 }));
         for (method, precision) in cases {
             let id = BenchmarkId::new(format!("cpu-{}-{}", method.name(), precision.name()), n);
-            let p = plan(n, method, precision);
+            let prop = Propagator::new(&plan(n, method, precision)).expect("propagator");
+            // Data of the plan's precision: the no-copy path.
             match precision {
                 Precision::F64 => {
-                    let prop = Propagator::<f64>::new(&p).expect("propagator");
                     exec.bench_function(id, |b| b.iter(|| prop.propagate_2d(f64_in.view())));
                 }
                 Precision::F32 => {
-                    let prop = Propagator::<f32>::new(&p).expect("propagator");
                     exec.bench_function(id, |b| b.iter(|| prop.propagate_2d(f32_in.view())));
                 }
             }

@@ -27,7 +27,7 @@ fn main() {
             precision: Precision::F32,
             ..PropagationOptions::default()
         };
-        let p = Propagator::<f32>::new(&Plan::new_2d(g, g, k, opts).unwrap()).unwrap();
+        let p = Propagator::new(&Plan::new_2d(g, g, k, opts).unwrap()).unwrap();
         let f32_in = f.mapv(f32::from_c64);
         let _: ndarray::Array2<Complex32> = p.propagate_2d(f32_in.view()).unwrap();
         for _ in 0..reps {
@@ -40,7 +40,7 @@ fn main() {
             method: PropagationMethod::Fft,
             ..PropagationOptions::default()
         };
-        let p = Propagator::<f64>::new(&Plan::new_2d(g, g, k, opts).unwrap()).unwrap();
+        let p = Propagator::new(&Plan::new_2d(g, g, k, opts).unwrap()).unwrap();
         let _ = p.propagate_2d(f.view()).unwrap();
         for _ in 0..reps {
             let t = Instant::now();

@@ -44,10 +44,9 @@ fn physical_parameters_are_validated_with_their_range() {
 #[test]
 fn non_finite_fields_are_rejected_with_their_index() {
     let g = Grid1::centered(8, 0.5).unwrap();
-    let prop = Propagator::<f64>::new(
-        &Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap(),
-    )
-    .unwrap();
+    let prop =
+        Propagator::new(&Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap())
+            .unwrap();
     let mut f = Array1::from_elem(8, Complex64::new(1.0, 0.0));
     f[5] = Complex64::new(f64::NAN, 0.0);
     let s = prop.propagate_1d(f.view()).unwrap_err().to_string();
@@ -65,7 +64,7 @@ fn non_finite_fields_are_rejected_with_their_index() {
             method,
             ..PropagationOptions::default()
         };
-        let prop = Propagator::<f64>::new(&Plan::new_2d(g2, g2, kernel(), opts).unwrap()).unwrap();
+        let prop = Propagator::new(&Plan::new_2d(g2, g2, kernel(), opts).unwrap()).unwrap();
         let mut f = Array2::from_elem((4, 4), Complex64::new(1.0, 0.0));
         f[[2, 3]] = Complex64::new(f64::NEG_INFINITY, 0.0);
         let s = prop.propagate_2d(f.view()).unwrap_err().to_string();
@@ -76,12 +75,11 @@ fn non_finite_fields_are_rejected_with_their_index() {
 #[test]
 fn shapes_and_spacings_must_match() {
     let g = Grid1::centered(8, 0.5).unwrap();
-    let prop = Propagator::<f64>::new(
-        &Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap(),
-    )
-    .unwrap();
+    let prop =
+        Propagator::new(&Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap())
+            .unwrap();
     let s = prop
-        .propagate_1d(Array1::zeros(7).view())
+        .propagate_1d(Array1::<Complex64>::zeros(7).view())
         .unwrap_err()
         .to_string();
     assert!(s.contains("expected [8]") && s.contains("[7]"), "{s}");
@@ -92,16 +90,21 @@ fn shapes_and_spacings_must_match() {
     assert!(s.contains("output spacing"), "{s}");
     let g2 = Grid2::square(3, 0.5).unwrap();
     let s = prop
-        .propagate_2d(Array2::zeros((3, 3)).view())
+        .propagate_2d(Array2::<Complex64>::zeros((3, 3)).view())
         .unwrap_err()
         .to_string();
     assert!(s.contains("1D plan"), "{s}");
-    let prop2 = Propagator::<f64>::new(
-        &Plan::new_2d(g2, g2, kernel(), PropagationOptions::default()).unwrap(),
-    )
-    .unwrap();
-    assert!(prop2.propagate_2d(Array2::zeros((3, 4)).view()).is_err());
-    let e = prop2.propagate_1d(Array1::zeros(3).view()).unwrap_err();
+    let prop2 =
+        Propagator::new(&Plan::new_2d(g2, g2, kernel(), PropagationOptions::default()).unwrap())
+            .unwrap();
+    assert!(
+        prop2
+            .propagate_2d(Array2::<Complex64>::zeros((3, 4)).view())
+            .is_err()
+    );
+    let e = prop2
+        .propagate_1d(Array1::<Complex64>::zeros(3).view())
+        .unwrap_err();
     assert_eq!(
         e,
         NlosError::DimensionMismatch {
@@ -116,10 +119,9 @@ fn shapes_and_spacings_must_match() {
 #[test]
 fn strided_1d_input_propagates_like_a_copy() {
     let g = Grid1::centered(5, 0.5).unwrap();
-    let prop = Propagator::<f64>::new(
-        &Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap(),
-    )
-    .unwrap();
+    let prop =
+        Propagator::new(&Plan::new_1d(g, g, kernel(), PropagationOptions::default()).unwrap())
+            .unwrap();
     let long = Array1::from_shape_fn(10, |i| Complex64::new(i as f64, 1.0 - i as f64));
     let strided = long.slice(ndarray::s![..;2]);
     let copied = strided.to_owned();

@@ -15,14 +15,14 @@ use num_complex::Complex64;
 const CSP_REL_L2: f64 = 5e-10;
 
 fn run2(plan: &Plan, f: &Array2<Complex64>) -> Array2<Complex64> {
-    Propagator::<f64>::new(plan)
+    Propagator::new(plan)
         .unwrap()
         .propagate_2d(f.view())
         .unwrap()
 }
 
 fn run1(plan: &Plan, f: &Array1<Complex64>) -> Array1<Complex64> {
-    Propagator::<f64>::new(plan)
+    Propagator::new(plan)
         .unwrap()
         .propagate_1d(f.view())
         .unwrap()

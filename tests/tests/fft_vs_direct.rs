@@ -51,7 +51,7 @@ fn one_d_all_kernels_sizes_windows_directions() {
                     let f = rng.field1(ni);
                     let run = |m| {
                         let plan = Plan::new_1d(gin, gout, kern, options(m, sampling)).unwrap();
-                        Propagator::<f64>::new(&plan)
+                        Propagator::new(&plan)
                             .unwrap()
                             .propagate_1d(f.view())
                             .unwrap()
@@ -97,7 +97,7 @@ fn two_d_sizes_windows_directions() {
                     let f = rng.field2(niy, nix);
                     let run = |m| {
                         let plan = Plan::new_2d(gin, gout, kern, options(m, sampling)).unwrap();
-                        Propagator::<f64>::new(&plan)
+                        Propagator::new(&plan)
                             .unwrap()
                             .propagate_2d(f.view())
                             .unwrap()
@@ -123,7 +123,7 @@ fn backward_is_the_conjugate_kernel() {
     let kf = Kernel::new(KernelKind::Rsd, LAMBDA, 3e-6, Direction::Forward).unwrap();
     let run = |k: Kernel, x: &ndarray::Array2<num_complex::Complex64>| {
         let plan = Plan::new_2d(g, g, k, options(PropagationMethod::Fft, Sampling::Auto)).unwrap();
-        Propagator::<f64>::new(&plan)
+        Propagator::new(&plan)
             .unwrap()
             .propagate_2d(x.view())
             .unwrap()

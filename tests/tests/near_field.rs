@@ -61,7 +61,7 @@ fn errors_1d(kind: KernelKind, reference: impl Fn(f64) -> Complex64) -> (f64, f6
     let kern = Kernel::new(kind, lam, z, Direction::Forward).unwrap();
     let run = |s| {
         let plan = Plan::new_1d(g, g, kern, options(s)).unwrap();
-        Propagator::<f64>::new(&plan)
+        Propagator::new(&plan)
             .unwrap()
             .propagate_1d(f.view())
             .unwrap()
@@ -140,7 +140,7 @@ fn rs1_square_aperture_on_axis_at_a_tenth_of_a_spacing() {
     let kern = Kernel::new(KernelKind::Rs1, lam, z, Direction::Forward).unwrap();
     let run = |s| {
         let plan = Plan::new_2d(g, out_grid, kern, options(s)).unwrap();
-        Propagator::<f64>::new(&plan)
+        Propagator::new(&plan)
             .unwrap()
             .propagate_2d(f.view())
             .unwrap()[[0, 0]]

@@ -207,7 +207,7 @@ fn psf_equals_direct_reference() {
         },
     )
     .unwrap();
-    let reference = Propagator::<f64>::new(&plan)
+    let reference = Propagator::new(&plan)
         .unwrap()
         .propagate_2d(captured.view())
         .unwrap()

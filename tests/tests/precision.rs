@@ -3,9 +3,11 @@
 
 use std::f64::consts::TAU;
 
-use ndarray::Array1;
-use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
-use nlos_core::{Direction, Grid1, Kernel, KernelKind, NlosError, Precision, Real};
+use ndarray::{Array1, Array2};
+use nlos_core::propagation::{
+    Plan, PropagationMethod, PropagationOptions, Propagator, propagate_1d, propagate_2d,
+};
+use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Precision, Real};
 use nlos_tests::Rng;
 use num_complex::{Complex32, Complex64};
 
@@ -14,8 +16,8 @@ use num_complex::{Complex32, Complex64};
 const F32_PHASE_RAD: f64 = 1e-4;
 /// f32 kernel samples (the f64-reduced value cast to f32): measured 4.2e-8 rad, bound 24×.
 const F32_KERNEL_PHASE_RAD: f64 = 1e-6;
-/// `Propagator<f32>` (FFT convolution in f32) against `Propagator<f64>` on the same input, where
-/// |U| > 0.1 of its peak: measured 3.1e-7 rad, bound 32×.
+/// A `Precision::F32` plan (FFT convolution in f32) against a `Precision::F64` plan on the same
+/// input, where |U| > 0.1 of its peak: measured 3.1e-7 rad, bound 32×.
 const F32_PROPAGATION_PHASE_RAD: f64 = 1e-5;
 // The tight bounds imply the issue's.
 const _: () =
@@ -79,11 +81,11 @@ fn f32_propagation_keeps_its_phase() {
         .unwrap()
     };
     // Reference: the f64 path on the same (f32-rounded) input.
-    let reference = Propagator::<f64>::new(&plan(Precision::F64))
+    let reference = Propagator::new(&plan(Precision::F64))
         .unwrap()
         .propagate_1d(f32_in.mapv(f32::to_c64).view())
         .unwrap();
-    let got = Propagator::<f32>::new(&plan(Precision::F32))
+    let got = Propagator::new(&plan(Precision::F32))
         .unwrap()
         .propagate_1d(f32_in.view())
         .unwrap();
@@ -98,22 +100,143 @@ fn f32_propagation_keeps_its_phase() {
     assert!(worst <= F32_PROPAGATION_PHASE_RAD, "{worst:e}");
 }
 
+/// A 2D problem (ASM, 48 × 40) and its plan in `precision`.
+fn plan_2d(method: PropagationMethod, precision: Precision) -> (Plan, Array2<Complex64>) {
+    let g = Grid2::new(
+        Grid1::centered(40, 0.3e-6).unwrap(),
+        Grid1::centered(48, 0.3e-6).unwrap(),
+    );
+    let kern = Kernel::new(KernelKind::Rsd, LAMBDA, 20e-6, Direction::Forward).unwrap();
+    let options = PropagationOptions {
+        method,
+        precision,
+        ..PropagationOptions::default()
+    };
+    let plan = Plan::new_2d(g, g, kern, options).unwrap();
+    (plan, Rng::new(11).field2(48, 40))
+}
+
+/// The methods checked: the spectral ones compute in the working precision; direct sums in f64
+/// whatever the plan says and rounds its result to the working precision.
+const METHODS: [PropagationMethod; 3] = [
+    PropagationMethod::Direct,
+    PropagationMethod::Fft,
+    PropagationMethod::Asm,
+];
+
 #[test]
-fn precision_must_match_the_plan() {
-    let g = Grid1::centered(8, 1.0).unwrap();
-    let kern = Kernel::new(KernelKind::Rsd, 1.0, 10.0, Direction::Forward).unwrap();
-    let plan = Plan::new_1d(g, g, kern, PropagationOptions::default()).unwrap();
-    let err = Propagator::<f32>::new(&plan).unwrap_err();
-    assert_eq!(
-        err,
-        NlosError::PrecisionMismatch {
-            plan: Precision::F64,
-            propagator: Precision::F32,
+fn f64_data_on_an_f32_plan_computes_in_f32() {
+    for method in METHODS {
+        let (plan, f64_in) = plan_2d(method, Precision::F32);
+        let prop = Propagator::new(&plan).unwrap();
+        let got: Array2<Complex64> = prop.propagate_2d(f64_in.view()).unwrap();
+        // The same data rounded to f32, on the f32 plan (the no-copy path), widened.
+        let want = prop
+            .propagate_2d(f64_in.mapv(f32::from_c64).view())
+            .unwrap()
+            .mapv(f32::to_c64);
+        assert_eq!(got, want, "{method:?}");
+        // And not the f64 computation: the f32 rounding shows.
+        let (plan64, _) = plan_2d(method, Precision::F64);
+        let f64_out = Propagator::new(&plan64)
+            .unwrap()
+            .propagate_2d(f64_in.view())
+            .unwrap();
+        assert_ne!(got, f64_out, "{method:?}");
+        // 1D: the same dispatch.
+        let row = f64_in.row(3);
+        let g = plan.output_grid_2d().unwrap().x;
+        let plan1 = Plan::new_1d(
+            g,
+            g,
+            *plan.kernel(),
+            PropagationOptions {
+                method,
+                precision: Precision::F32,
+                ..PropagationOptions::default()
+            },
+        )
+        .unwrap();
+        let prop1 = Propagator::new(&plan1).unwrap();
+        let got1: Array1<Complex64> = prop1.propagate_1d(row).unwrap();
+        let want1 = prop1
+            .propagate_1d(row.mapv(f32::from_c64).view())
+            .unwrap()
+            .mapv(f32::to_c64);
+        assert_eq!(got1, want1, "{method:?} 1D");
+    }
+}
+
+#[test]
+fn f32_data_on_an_f64_plan_computes_in_f64() {
+    for method in METHODS {
+        let (plan, f64_in) = plan_2d(method, Precision::F64);
+        let f32_in: Array2<Complex32> = f64_in.mapv(f32::from_c64);
+        let prop = Propagator::new(&plan).unwrap();
+        let got: Array2<Complex32> = prop.propagate_2d(f32_in.view()).unwrap();
+        // The f64 path on the widened data, rounded to f32.
+        let want = prop
+            .propagate_2d(f32_in.mapv(f32::to_c64).view())
+            .unwrap()
+            .mapv(f32::from_c64);
+        assert_eq!(got, want, "{method:?}");
+        // And not the f32 computation (direct sums in f64 on either plan).
+        if method != PropagationMethod::Direct {
+            let (plan32, _) = plan_2d(method, Precision::F32);
+            let f32_out = Propagator::new(&plan32)
+                .unwrap()
+                .propagate_2d(f32_in.view())
+                .unwrap();
+            assert_ne!(got, f32_out, "{method:?}");
         }
+    }
+}
+
+#[test]
+fn the_one_call_functions_take_the_precision_from_the_options() {
+    let (plan, f64_in) = plan_2d(PropagationMethod::Fft, Precision::F32);
+    let g = Grid2::new(
+        Grid1::centered(40, 0.3e-6).unwrap(),
+        Grid1::centered(48, 0.3e-6).unwrap(),
     );
-    let msg = err.to_string();
-    assert!(
-        msg.contains("Propagator<f32>") && msg.contains("f64"),
-        "{msg}"
-    );
+    let options = PropagationOptions {
+        method: PropagationMethod::Fft,
+        precision: Precision::F32,
+        ..PropagationOptions::default()
+    };
+    let (got, planned) = propagate_2d(f64_in.view(), g, g, *plan.kernel(), options).unwrap();
+    assert_eq!(planned.precision(), Precision::F32);
+    let want = Propagator::new(&plan)
+        .unwrap()
+        .propagate_2d(f64_in.view())
+        .unwrap();
+    assert_eq!(got, want);
+    // f32 data with the default options: an f64 plan.
+    let f32_in = f64_in.row(0).mapv(f32::from_c64);
+    let (_, planned) = propagate_1d(
+        f32_in.view(),
+        g.x,
+        g.x,
+        *plan.kernel(),
+        PropagationOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(planned.precision(), Precision::F64);
+}
+
+#[test]
+fn f64_data_beyond_the_f32_range_is_refused_on_an_f32_plan() {
+    let (plan, mut f64_in) = plan_2d(PropagationMethod::Fft, Precision::F32);
+    f64_in[[2, 5]] = Complex64::new(1e39, 0.0);
+    let err = Propagator::new(&plan)
+        .unwrap()
+        .propagate_2d(f64_in.view())
+        .unwrap_err();
+    match err {
+        NlosError::NonFinite { what, index, .. } => {
+            assert_eq!(what, "input field cast to f32");
+            assert_eq!(index, vec![2, 5]);
+        }
+        e => panic!("{e:?}"),
+    }
 }

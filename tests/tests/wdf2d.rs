@@ -332,7 +332,7 @@ fn kernel_of_rsd_reproduces_the_propagated_intensity() {
             ..Default::default()
         };
         let plan = Plan::new_1d(grid, grid, kernel, options).unwrap();
-        let fo = Propagator::<f64>::new(&plan)
+        let fo = Propagator::new(&plan)
             .unwrap()
             .propagate_1d(f.view())
             .unwrap();
@@ -538,7 +538,7 @@ fn direct_x_sum_rsd_wdf_beats_the_fft_route() {
             ..Default::default()
         };
         let plan = Plan::new_1d(grid, grid, kernel, options).unwrap();
-        let fo = Propagator::<f64>::new(&plan)
+        let fo = Propagator::new(&plan)
             .unwrap()
             .propagate_1d(f.view())
             .unwrap();

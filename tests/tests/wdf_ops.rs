@@ -68,7 +68,7 @@ fn spatial(
         },
     )
     .unwrap();
-    Propagator::<f64>::new(&plan)
+    Propagator::new(&plan)
         .unwrap()
         .propagate_1d(f.view())
         .unwrap()

@@ -408,13 +408,15 @@ pub fn execute(planned: Planned, field: &Field) -> Result<Outcome> {
     })
 }
 
-/// Casts the field to `T`, propagates, widens the result back to f64.
+/// Casts the field to `T` (the plan's precision), propagates, widens the result back to f64. The
+/// propagator would convert f64 data itself; casting here keeps the cast out of the timed call
+/// (data of the plan's precision runs without a copy).
 fn run_typed<T: Real>(
     plan: &Plan,
     field: &Field,
 ) -> Result<(ArrayD<Complex64>, Duration, Duration)> {
     let t0 = Instant::now();
-    let propagator = Propagator::<T>::new(plan).context("cannot set up the propagator")?;
+    let propagator = Propagator::new(plan).context("cannot set up the propagator")?;
     let build_time = t0.elapsed();
     let narrowed = T::PRECISION != Precision::F64;
     let (output, propagate_time) = match field {
@@ -471,7 +473,7 @@ pub fn reference_1d(
         .iter()
         .map(ToString::to_string)
         .collect();
-    let out = Propagator::<f64>::new(&plan)?.propagate_1d(signal)?;
+    let out = Propagator::new(&plan)?.propagate_1d(signal)?;
     Ok((out, warnings))
 }
 

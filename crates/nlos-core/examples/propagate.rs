@@ -24,7 +24,7 @@ fn main() -> Result<(), nlos_core::NlosError> {
     )?;
     let plan = Plan::new_2d(grid, grid, kernel, PropagationOptions::default())?;
     println!("{plan}");
-    let propagator = Propagator::<f64>::new(&plan)?;
+    let propagator = Propagator::new(&plan)?;
     let output = propagator.propagate_2d(beam.sample(&grid, z_in).view())?;
     let exact = beam.sample(&grid, z_out);
     let (mut num, mut den) = (0.0, 0.0);

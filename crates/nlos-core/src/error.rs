@@ -3,8 +3,6 @@
 
 use thiserror::Error;
 
-use crate::math::precision::Precision;
-
 /// Everything that can go wrong in `nlos-core` for reasons a user controls.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[non_exhaustive]
@@ -44,18 +42,6 @@ pub enum NlosError {
         expected: Vec<usize>,
         /// The shape given.
         got: Vec<usize>,
-    },
-    /// A [`Propagator`](crate::Propagator) whose working precision differs from its plan's.
-    #[error(
-        "a Propagator<{}> cannot run a plan of precision {}: plan with that precision or use \
-         Propagator<{}>",
-        .propagator.name(), .plan.name(), .plan.name()
-    )]
-    PrecisionMismatch {
-        /// The plan's precision.
-        plan: Precision,
-        /// The propagator's precision (its type parameter).
-        propagator: Precision,
     },
     /// A 1D call on a 2D plan or the reverse.
     #[error("{call} called on a {plan_dims}D plan")]

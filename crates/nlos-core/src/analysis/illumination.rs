@@ -102,7 +102,7 @@ impl TargetScene {
 /// Fresnel kernel's forward direction, see the module docs).
 #[derive(Debug)]
 pub(crate) struct Scaled {
-    prop: Propagator<f64>,
+    prop: Propagator,
     scale: Complex64,
 }
 

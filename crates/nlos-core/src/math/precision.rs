@@ -1,6 +1,7 @@
 //! Floating-point precision of a computation.
 
-use num_complex::{Complex, Complex64};
+use ndarray::{Array2, ArrayView2};
+use num_complex::{Complex, Complex32, Complex64};
 
 /// Working precision of a propagation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -35,6 +36,16 @@ pub trait Real: rustfft::FftNum + num_traits::Float + Send + Sync + std::fmt::Di
     fn vec_from_c64(v: Vec<Complex64>) -> Vec<Complex<Self>>;
     /// The process-wide FFT-plan cache and buffer pool of this type.
     fn caches() -> &'static crate::math::buffers::Caches<Self>;
+    /// The same view as complex f64 when `Self` is `f64` (no copy), `None` for `f32`. With
+    /// [`Real::view2_as_f32`] and the `array2_from_*` pair, this lets code generic over the data
+    /// type reach a precision-specific computation without copying (and without `unsafe`).
+    fn view2_as_f64<'a>(v: ArrayView2<'a, Complex<Self>>) -> Option<ArrayView2<'a, Complex64>>;
+    /// The same view as complex f32 when `Self` is `f32` (no copy), `None` for `f64`.
+    fn view2_as_f32<'a>(v: ArrayView2<'a, Complex<Self>>) -> Option<ArrayView2<'a, Complex32>>;
+    /// The same array (moved, no copy) when `Self` is `f64`, `None` for `f32`.
+    fn array2_from_f64(a: Array2<Complex64>) -> Option<Array2<Complex<Self>>>;
+    /// The same array (moved, no copy) when `Self` is `f32`, `None` for `f64`.
+    fn array2_from_f32(a: Array2<Complex32>) -> Option<Array2<Complex<Self>>>;
 }
 
 impl Real for f64 {
@@ -52,6 +63,18 @@ impl Real for f64 {
     }
     fn caches() -> &'static crate::math::buffers::Caches<Self> {
         crate::math::buffers::caches_f64()
+    }
+    fn view2_as_f64<'a>(v: ArrayView2<'a, Complex<Self>>) -> Option<ArrayView2<'a, Complex64>> {
+        Some(v)
+    }
+    fn view2_as_f32<'a>(_: ArrayView2<'a, Complex<Self>>) -> Option<ArrayView2<'a, Complex32>> {
+        None
+    }
+    fn array2_from_f64(a: Array2<Complex64>) -> Option<Array2<Complex<Self>>> {
+        Some(a)
+    }
+    fn array2_from_f32(_: Array2<Complex32>) -> Option<Array2<Complex<Self>>> {
+        None
     }
 }
 
@@ -76,5 +99,17 @@ impl Real for f32 {
     }
     fn caches() -> &'static crate::math::buffers::Caches<Self> {
         crate::math::buffers::caches_f32()
+    }
+    fn view2_as_f64<'a>(_: ArrayView2<'a, Complex<Self>>) -> Option<ArrayView2<'a, Complex64>> {
+        None
+    }
+    fn view2_as_f32<'a>(v: ArrayView2<'a, Complex<Self>>) -> Option<ArrayView2<'a, Complex32>> {
+        Some(v)
+    }
+    fn array2_from_f64(_: Array2<Complex64>) -> Option<Array2<Complex<Self>>> {
+        None
+    }
+    fn array2_from_f32(a: Array2<Complex32>) -> Option<Array2<Complex<Self>>> {
+        Some(a)
     }
 }

@@ -1,6 +1,6 @@
 //! Propagation between parallel planes (paper section 2; docs/equations.md §3): sampling grids,
 //! the RSD / Rayleigh–Sommerfeld I / Fresnel kernels and their transfer functions, plans with
-//! their sampling diagnostics, and propagators in f64 and f32.
+//! their sampling diagnostics, and propagators computing in f64 or f32 (the plan decides).
 //!
 //! Plan, then execute: [`Plan::new_1d`] / [`Plan::new_2d`] resolve the method, kernel sampling,
 //! padding and precision and compute the sampling diagnostics; the plan is a plain value that can

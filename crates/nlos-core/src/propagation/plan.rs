@@ -78,7 +78,8 @@ pub struct PropagationOptions {
     pub method: PropagationMethod,
     /// Kernel sampling (default [`Sampling::Auto`]).
     pub sampling: Sampling,
-    /// Working precision (default f64).
+    /// Working precision (default f64): the one setting of it; a [`Propagator`](super::Propagator)
+    /// runs fields of either element type in this precision.
     pub precision: Precision,
     /// Turn under-sampling warnings into an error.
     pub strict: bool,

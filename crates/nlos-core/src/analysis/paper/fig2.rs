@@ -163,7 +163,7 @@ fn spatial_intensity(
         ..PropagationOptions::default()
     };
     let plan = Plan::new_1d(*grid, *grid, kernel, options)?;
-    let out = Propagator::<f64>::new(&plan)?.propagate_1d(f.view())?;
+    let out = Propagator::new(&plan)?.propagate_1d(f.view())?;
     Ok(out.iter().map(|c| c.norm_sqr()).collect())
 }
 
