@@ -28,11 +28,9 @@ fn plan(n: usize, method: PropagationMethod, precision: Precision) -> Plan {
         KernelKind::Rs1
     };
     let k = Kernel::new(kind, csp::WAVELENGTH, csp::DISTANCE, Direction::Forward).expect("kernel");
-    let opts = PropagationOptions {
-        method,
-        precision,
-        ..PropagationOptions::default()
-    };
+    let opts = PropagationOptions::default()
+        .with_method(method)
+        .with_precision(precision);
     Plan::new_2d(g, g, k, opts).expect("plan")
 }
 

@@ -26,10 +26,7 @@ fn bench(c: &mut Criterion) {
         g.throughput(Throughput::Elements((n * n) as u64));
         g.measurement_time(Duration::from_secs(if n >= 4096 { 8 } else { 3 }));
         for (name, alias_free) in [("cpu-alias-free", true), ("cpu-plain", false)] {
-            let opts = WdfOptions {
-                alias_free,
-                ..WdfOptions::default()
-            };
+            let opts = WdfOptions::default().with_alias_free(alias_free);
             g.bench_function(BenchmarkId::new(name, n), |b| {
                 b.iter(|| wdf(s.view(), &grid, &opts).expect("wdf"))
             });

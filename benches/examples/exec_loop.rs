@@ -22,11 +22,9 @@ fn main() {
     let f = csp::field(n, 0.0);
     let mut times = Vec::new();
     if prec == "f32" {
-        let opts = PropagationOptions {
-            method: PropagationMethod::Fft,
-            precision: Precision::F32,
-            ..PropagationOptions::default()
-        };
+        let opts = PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_precision(Precision::F32);
         let p = Propagator::new(&Plan::new_2d(g, g, k, opts).unwrap()).unwrap();
         let f32_in = f.mapv(f32::from_c64);
         let _: ndarray::Array2<Complex32> = p.propagate_2d(f32_in.view()).unwrap();
@@ -36,10 +34,7 @@ fn main() {
             times.push(t.elapsed().as_secs_f64());
         }
     } else {
-        let opts = PropagationOptions {
-            method: PropagationMethod::Fft,
-            ..PropagationOptions::default()
-        };
+        let opts = PropagationOptions::default().with_method(PropagationMethod::Fft);
         let p = Propagator::new(&Plan::new_2d(g, g, k, opts).unwrap()).unwrap();
         let _ = p.propagate_2d(f.view()).unwrap();
         for _ in 0..reps {

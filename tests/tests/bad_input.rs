@@ -60,10 +60,7 @@ fn non_finite_fields_are_rejected_with_their_index() {
         PropagationMethod::Fft,
         PropagationMethod::Asm,
     ] {
-        let opts = PropagationOptions {
-            method,
-            ..PropagationOptions::default()
-        };
+        let opts = PropagationOptions::default().with_method(method);
         let prop = Propagator::new(&Plan::new_2d(g2, g2, kernel(), opts).unwrap()).unwrap();
         let mut f = Array2::from_elem((4, 4), Complex64::new(1.0, 0.0));
         f[[2, 3]] = Complex64::new(f64::NEG_INFINITY, 0.0);
@@ -139,10 +136,7 @@ fn strided_1d_input_propagates_like_a_copy() {
 #[test]
 fn fresnel_tf_requires_the_fresnel_kernel() {
     let g = Grid1::centered(8, 0.5).unwrap();
-    let opts = PropagationOptions {
-        method: PropagationMethod::FresnelTf,
-        ..PropagationOptions::default()
-    };
+    let opts = PropagationOptions::default().with_method(PropagationMethod::FresnelTf);
     let s = Plan::new_1d(g, g, kernel(), opts).unwrap_err().to_string();
     assert!(
         s.contains("fresnel-tf") && s.contains("Fresnel kernel"),
@@ -154,20 +148,14 @@ fn fresnel_tf_requires_the_fresnel_kernel() {
 fn strict_mode_refuses_under_sampled_kernels() {
     // Δ = 2λ: the RSD kernel aliases beyond |x| = z tan(asin(1/4)).
     let g = Grid1::centered(256, 2.0).unwrap();
-    let opts = PropagationOptions {
-        method: PropagationMethod::Fft,
-        ..PropagationOptions::default()
-    };
+    let opts = PropagationOptions::default().with_method(PropagationMethod::Fft);
     let plan = Plan::new_1d(g, g, kernel(), opts).unwrap();
     let d = plan.diagnostics();
     assert!(d.aliased_fraction > 0.5, "{plan}");
     let alias = d.axes[0].alias_offset_m.unwrap();
     assert_abs_diff_eq!(alias, 10.0 * (0.25f64).asin().tan(), epsilon = 1e-12);
     assert!(d.warnings.iter().any(|w| w.is_under_sampling()));
-    let strict = PropagationOptions {
-        strict: true,
-        ..opts
-    };
+    let strict = opts.with_strict(true);
     let s = Plan::new_1d(g, g, kernel(), strict)
         .unwrap_err()
         .to_string();
@@ -183,19 +171,13 @@ fn absurd_windows_and_scales_are_refused_not_computed() {
     let g = Grid1::centered(64, 0.5).unwrap();
     // An output window 1e12 samples away with the angular spectrum: refused before padding.
     let far = g.window(8, 0.5e12).unwrap();
-    let opts = PropagationOptions {
-        method: PropagationMethod::Asm,
-        ..PropagationOptions::default()
-    };
+    let opts = PropagationOptions::default().with_method(PropagationMethod::Asm);
     let s = Plan::new_1d(g, far, kernel(), opts)
         .unwrap_err()
         .to_string();
     assert!(s.contains("output window offset"), "{s}");
     // The FFT path handles any offset with its N_in + N_out − 1 kernel samples.
-    let fft = PropagationOptions {
-        method: PropagationMethod::Fft,
-        ..PropagationOptions::default()
-    };
+    let fft = PropagationOptions::default().with_method(PropagationMethod::Fft);
     assert!(Plan::new_1d(g, far, kernel(), fft).is_ok());
     // Lengths whose squares leave f64's range.
     let tiny = Grid1::centered(8, 1e-200).unwrap();
@@ -204,10 +186,7 @@ fn absurd_windows_and_scales_are_refused_not_computed() {
     assert!(s.contains("1e-60 to 1e60"), "{s}");
     // A memory limit is honoured with the estimate in the message.
     let g2 = Grid2::square(512, 0.5).unwrap();
-    let limited = PropagationOptions {
-        max_memory_bytes: Some(1 << 20),
-        ..fft
-    };
+    let limited = fft.with_max_memory_bytes(Some(1 << 20));
     let e = Plan::new_2d(g2, g2, kernel(), limited).unwrap_err();
     assert!(matches!(e, NlosError::TooLarge { .. }), "{e}");
     assert!(e.to_string().contains("1048576"), "{e}");

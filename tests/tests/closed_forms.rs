@@ -46,10 +46,7 @@ fn csp_error_window(n: usize, method: PropagationMethod, n_out: usize, cx: f64, 
     };
     let (input, reference) = (field(&g, 0.0), field(&go, d));
     let kern = Kernel::new(KernelKind::Rs1, lam, d, Direction::Forward).unwrap();
-    let opts = PropagationOptions {
-        method,
-        ..PropagationOptions::default()
-    };
+    let opts = PropagationOptions::default().with_method(method);
     let plan = Plan::new_2d(g, go, kern, opts).unwrap();
     assert!(plan.diagnostics().warnings.is_empty(), "{plan}");
     let out = run2(&plan, &input);
@@ -119,10 +116,7 @@ fn circle_on_axis(kind: KernelKind, method: PropagationMethod, dx: f64) -> (Comp
     });
     let out_grid = Grid2::new(g.x.window(1, 0.0).unwrap(), g.y.window(1, 0.0).unwrap());
     let kern = Kernel::new(kind, lam, z, Direction::Forward).unwrap();
-    let opts = PropagationOptions {
-        method,
-        ..PropagationOptions::default()
-    };
+    let opts = PropagationOptions::default().with_method(method);
     let plan = Plan::new_2d(g, out_grid, kern, opts).unwrap();
     let got = run2(&plan, &t)[[0, 0]];
     let k = TAU / lam;
@@ -182,11 +176,9 @@ fn fresnel_slit_and_rectangle_exact_with_cell_kernels() {
     });
     for z in [0.05, 3.0, 40.0, 400.0] {
         let kern = Kernel::new(KernelKind::Fresnel, lam, z, Direction::Forward).unwrap();
-        let opts = PropagationOptions {
-            method: PropagationMethod::Fft,
-            sampling: Sampling::Cell,
-            ..PropagationOptions::default()
-        };
+        let opts = PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_sampling(Sampling::Cell);
         let plan = Plan::new_1d(g, g, kern, opts).unwrap();
         let out = run1(&plan, &slit);
         let ekz = Complex64::new(0.0, TAU * z / lam).exp();
@@ -245,11 +237,9 @@ fn fresnel_slit_point_samples_and_transfer_function() {
         .map(|&x| ekz * fresnel_slit(x, half, z, lam))
         .collect();
     for method in [PropagationMethod::Fft, PropagationMethod::FresnelTf] {
-        let opts = PropagationOptions {
-            method,
-            sampling: Sampling::Point,
-            ..PropagationOptions::default()
-        };
+        let opts = PropagationOptions::default()
+            .with_method(method)
+            .with_sampling(Sampling::Point);
         let plan = Plan::new_1d(g, g, kern, opts).unwrap();
         let out = run1(&plan, &slit);
         let e = rel_l2(&out, &want);
@@ -274,11 +264,9 @@ fn asm_matches_fft_for_smooth_fields() {
         let f = Array1::from_shape_fn(n, |j| Complex64::new((-(xs[j] / 6.0).powi(2)).exp(), 0.0));
         let kern = Kernel::new(kind, lam, 20.0, Direction::Forward).unwrap();
         let run = |method| {
-            let opts = PropagationOptions {
-                method,
-                sampling: Sampling::Point,
-                ..PropagationOptions::default()
-            };
+            let opts = PropagationOptions::default()
+                .with_method(method)
+                .with_sampling(Sampling::Point);
             run1(&Plan::new_1d(g, g, kern, opts).unwrap(), &f)
         };
         let (a, b) = (run(PropagationMethod::Fft), run(PropagationMethod::Asm));
@@ -300,11 +288,9 @@ fn asm_matches_fft_for_smooth_fields() {
     for kind in [KernelKind::Rsd, KernelKind::Rs1] {
         let kern = Kernel::new(kind, lam, 8.0, Direction::Forward).unwrap();
         let run = |method| {
-            let opts = PropagationOptions {
-                method,
-                sampling: Sampling::Point,
-                ..PropagationOptions::default()
-            };
+            let opts = PropagationOptions::default()
+                .with_method(method)
+                .with_sampling(Sampling::Point);
             run2(&Plan::new_2d(g, g, kern, opts).unwrap(), &f)
         };
         let (a, b) = (run(PropagationMethod::Fft), run(PropagationMethod::Asm));

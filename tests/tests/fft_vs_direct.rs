@@ -19,11 +19,9 @@ const _: () = assert!(FFT_VS_DIRECT_MEASURED <= FFT_VS_DIRECT);
 const LAMBDA: f64 = 0.5e-6;
 
 fn options(method: PropagationMethod, sampling: Sampling) -> PropagationOptions {
-    PropagationOptions {
-        method,
-        sampling,
-        ..PropagationOptions::default()
-    }
+    PropagationOptions::default()
+        .with_method(method)
+        .with_sampling(sampling)
 }
 
 #[test]

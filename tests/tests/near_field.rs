@@ -26,11 +26,9 @@ const CELL_RSD_1D: f64 = 1e-12;
 const CELL_RS1_2D: f64 = 1e-13;
 
 fn options(sampling: Sampling) -> PropagationOptions {
-    PropagationOptions {
-        method: PropagationMethod::Fft,
-        sampling,
-        ..PropagationOptions::default()
-    }
+    PropagationOptions::default()
+        .with_method(PropagationMethod::Fft)
+        .with_sampling(sampling)
 }
 
 /// Composite Simpson of a smooth complex function: an independent quadrature for references.

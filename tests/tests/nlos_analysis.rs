@@ -201,10 +201,7 @@ fn psf_equals_direct_reference() {
         grid,
         window,
         h.reversed(),
-        PropagationOptions {
-            method: PropagationMethod::Direct,
-            ..PropagationOptions::default()
-        },
+        PropagationOptions::default().with_method(PropagationMethod::Direct),
     )
     .unwrap();
     let reference = Propagator::new(&plan)

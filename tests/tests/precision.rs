@@ -72,11 +72,9 @@ fn f32_propagation_keeps_its_phase() {
             g,
             g,
             kern,
-            PropagationOptions {
-                method: PropagationMethod::Fft,
-                precision,
-                ..PropagationOptions::default()
-            },
+            PropagationOptions::default()
+                .with_method(PropagationMethod::Fft)
+                .with_precision(precision),
         )
         .unwrap()
     };
@@ -107,11 +105,9 @@ fn plan_2d(method: PropagationMethod, precision: Precision) -> (Plan, Array2<Com
         Grid1::centered(48, 0.3e-6).unwrap(),
     );
     let kern = Kernel::new(KernelKind::Rsd, LAMBDA, 20e-6, Direction::Forward).unwrap();
-    let options = PropagationOptions {
-        method,
-        precision,
-        ..PropagationOptions::default()
-    };
+    let options = PropagationOptions::default()
+        .with_method(method)
+        .with_precision(precision);
     let plan = Plan::new_2d(g, g, kern, options).unwrap();
     (plan, Rng::new(11).field2(48, 40))
 }
@@ -150,11 +146,9 @@ fn f64_data_on_an_f32_plan_computes_in_f32() {
             g,
             g,
             *plan.kernel(),
-            PropagationOptions {
-                method,
-                precision: Precision::F32,
-                ..PropagationOptions::default()
-            },
+            PropagationOptions::default()
+                .with_method(method)
+                .with_precision(Precision::F32),
         )
         .unwrap();
         let prop1 = Propagator::new(&plan1).unwrap();
@@ -199,11 +193,9 @@ fn the_one_call_functions_take_the_precision_from_the_options() {
         Grid1::centered(40, 0.3e-6).unwrap(),
         Grid1::centered(48, 0.3e-6).unwrap(),
     );
-    let options = PropagationOptions {
-        method: PropagationMethod::Fft,
-        precision: Precision::F32,
-        ..PropagationOptions::default()
-    };
+    let options = PropagationOptions::default()
+        .with_method(PropagationMethod::Fft)
+        .with_precision(Precision::F32);
     let (got, planned) = propagate_2d(f64_in.view(), g, g, *plan.kernel(), options).unwrap();
     assert_eq!(planned.precision(), Precision::F32);
     let want = Propagator::new(&plan)

@@ -84,10 +84,7 @@ fn argmax3(v: &Array3<f32>) -> (usize, usize, usize) {
 }
 
 fn run(t: &Transient, method: ReconMethod) -> Reconstruction {
-    let opts = ReconOptions {
-        method,
-        ..ReconOptions::default()
-    };
+    let opts = ReconOptions::default().with_method(method);
     let plan = ReconstructionPlan::new(t, &pulse(), depths(), &opts).unwrap();
     reconstruct(t, &plan, None).unwrap()
 }
@@ -447,10 +444,7 @@ fn bad_inputs_are_clear_errors() {
     let e = FrequencyBand::new(&Pulse::new(0.002, 4.0).unwrap(), NT, BIN_M, 1e-2).unwrap_err();
     assert!(e.to_string().contains("Nyquist"), "{e}");
     // Output spacing must equal the wall spacing.
-    let bad_out = ReconOptions {
-        output: Some(Grid2::square(16, 0.03).unwrap()),
-        ..o
-    };
+    let bad_out = o.with_output(Some(Grid2::square(16, 0.03).unwrap()));
     assert!(ReconstructionPlan::new(&t, &p, depths(), &bad_out).is_err());
     // The exact confocal method on a non-confocal capture.
     let nc = point_capture(
@@ -459,10 +453,7 @@ fn bad_inputs_are_clear_errors() {
             laser: [0.0, 0.0, 0.0],
         },
     );
-    let exact = ReconOptions {
-        method: ReconMethod::ConfocalExact,
-        ..o
-    };
+    let exact = o.with_method(ReconMethod::ConfocalExact);
     let e = ReconstructionPlan::new(&nc, &p, depths(), &exact).unwrap_err();
     assert!(
         matches!(
@@ -508,10 +499,7 @@ fn bad_inputs_are_clear_errors() {
 fn memory_estimate_is_checked_before_allocation() {
     let t = point_capture(&[(16, 16, 0.4)], Acquisition::Confocal);
     let limit = 1u64 << 20;
-    let o = ReconOptions {
-        memory_limit_bytes: limit,
-        ..ReconOptions::default()
-    };
+    let o = ReconOptions::default().with_memory_limit_bytes(limit);
     let e = ReconstructionPlan::new(&t, &pulse(), depths(), &o).unwrap_err();
     println!("{e}");
     match &e {
@@ -545,11 +533,9 @@ fn window_field_and_progress() {
         .unwrap(),
         Grid1::new(12, WALL_SPACING_M, g.y.coord(iy) - 0.5 * WALL_SPACING_M).unwrap(),
     );
-    let o = ReconOptions {
-        output: Some(out),
-        keep_field: true,
-        ..ReconOptions::default()
-    };
+    let o = ReconOptions::default()
+        .with_output(Some(out))
+        .with_keep_field(true);
     let plan = ReconstructionPlan::new(&t, &pulse(), depths(), &o).unwrap();
     let calls = std::sync::atomic::AtomicUsize::new(0);
     let cb = |done: usize, total: usize| {

@@ -30,10 +30,7 @@ fn run(
     depths: Depths,
     method: ReconMethod,
 ) -> nlos_core::Result<Array3<f32>> {
-    let opts = ReconOptions {
-        method,
-        ..ReconOptions::default()
-    };
+    let opts = ReconOptions::default().with_method(method);
     let plan = ReconstructionPlan::new(t, &Pulse::new(lambda, 4.0)?, depths, &opts)?;
     Ok(reconstruct(t, &plan, None)?.intensity)
 }

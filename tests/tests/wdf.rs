@@ -218,14 +218,12 @@ fn nu_marginal_exact_for_any_signal_and_window() {
         let intensity = f.mapv(|v| v.norm_sqr());
         for opts in [
             WdfOptions::default(),
-            WdfOptions {
-                alias_free: false,
-                lag_window: None,
-            },
-            WdfOptions {
-                alias_free: true,
-                lag_window: Some(8),
-            },
+            WdfOptions::default()
+                .with_alias_free(false)
+                .with_lag_window(None),
+            WdfOptions::default()
+                .with_alias_free(true)
+                .with_lag_window(Some(8)),
         ] {
             let w = wdf(f.view(), &grid, &opts).unwrap();
             let e = max_rel_diff(&w.nu_marginal(), &intensity);
@@ -243,10 +241,9 @@ fn cross_wdf_symmetry_and_auto_term() {
         let (f, g) = (rng.field1(n), rng.field1(n));
         for opts in [
             WdfOptions::default(),
-            WdfOptions {
-                alias_free: false,
-                lag_window: None,
-            },
+            WdfOptions::default()
+                .with_alias_free(false)
+                .with_lag_window(None),
         ] {
             let (wfg, axes) = cross_wdf(f.view(), g.view(), &grid, &opts).unwrap();
             let (wgf, _) = cross_wdf(g.view(), f.view(), &grid, &opts).unwrap();
@@ -272,10 +269,9 @@ fn spectrum_path_equals_time_path() {
         for (opts, band) in [
             (WdfOptions::default(), 0.35),
             (
-                WdfOptions {
-                    alias_free: false,
-                    lag_window: None,
-                },
+                WdfOptions::default()
+                    .with_alias_free(false)
+                    .with_lag_window(None),
                 0.17,
             ),
         ] {
@@ -307,10 +303,9 @@ fn tones_and_aliasing() {
     let n = 200;
     let grid = Grid1::centered(n, d).unwrap();
     let tone = |c: f64| sample(&grid, |x| Complex64::cis(TAU * c / d * x));
-    let plain = WdfOptions {
-        alias_free: false,
-        lag_window: None,
-    };
+    let plain = WdfOptions::default()
+        .with_alias_free(false)
+        .with_lag_window(None);
     let free = WdfOptions::default();
 
     let w = wdf(tone(0.1).view(), &grid, &free).unwrap();
@@ -396,10 +391,7 @@ fn bad_inputs() {
     ));
     let g = Array1::from_elem(7, Complex64::new(1.0, 0.0));
     let ok = Array1::from_elem(8, Complex64::new(1.0, 0.0));
-    let pseudo = WdfOptions {
-        lag_window: Some(4),
-        ..opts
-    };
+    let pseudo = opts.with_lag_window(Some(4));
     assert!(matches!(
         wdf_from_spectrum(ok.view(), &grid, &pseudo),
         Err(NlosError::OptionNotSupported {
@@ -415,10 +407,9 @@ fn bad_inputs() {
         wdf(g.view(), &grid, &opts),
         Err(NlosError::ShapeMismatch { .. })
     ));
-    let zero_window = WdfOptions {
-        alias_free: true,
-        lag_window: Some(0),
-    };
+    let zero_window = WdfOptions::default()
+        .with_alias_free(true)
+        .with_lag_window(Some(0));
     assert!(matches!(
         wdf(ok.view(), &grid, &zero_window),
         Err(NlosError::InvalidParameter { .. })

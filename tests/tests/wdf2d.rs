@@ -134,14 +134,8 @@ fn marginals_are_exact_for_any_field() {
     let intensity = f.mapv(|v| v.norm_sqr());
     for opts in [
         Wdf2Options::default(),
-        Wdf2Options {
-            alias_free: false,
-            ..Default::default()
-        },
-        Wdf2Options {
-            lag_window: Some(2),
-            ..Default::default()
-        },
+        Wdf2Options::default().with_alias_free(false),
+        Wdf2Options::default().with_lag_window(Some(2)),
     ] {
         let w = wdf4(f.view(), &grid, &opts).unwrap();
         let err = max_rel_diff(&w.nu_marginal(), &intensity);
@@ -184,11 +178,9 @@ fn slice_equals_the_4d_array_slice() {
     let f = rng.field2(6, 9);
     for opts in [
         Wdf2Options::default(),
-        Wdf2Options {
-            alias_free: false,
-            lag_window: Some(2),
-            ..Default::default()
-        },
+        Wdf2Options::default()
+            .with_alias_free(false)
+            .with_lag_window(Some(2)),
     ] {
         let w = wdf4(f.view(), &grid, &opts).unwrap();
         let (ax, ay) = wdf2_axes(&grid, &opts).unwrap();
@@ -219,10 +211,7 @@ fn nu_y_integrated_slice_is_the_1d_wdf_of_the_row() {
     let f = rng.field2(8, 11);
     for opts in [
         Wdf2Options::default(),
-        Wdf2Options {
-            lag_window: Some(3),
-            ..Default::default()
-        },
+        Wdf2Options::default().with_lag_window(Some(3)),
     ] {
         let w = wdf4(f.view(), &grid, &opts).unwrap();
         let mut worst = 0.0f64;
@@ -326,11 +315,9 @@ fn kernel_of_rsd_reproduces_the_propagated_intensity() {
         let h = sample_operator(&kernel, &grid, &grid);
         let kk = general_kernel(h.view(), &grid, &grid, &WdfKernelOptions::default()).unwrap();
         let marginal = kk.apply(&w).unwrap().nu_marginal();
-        let options = PropagationOptions {
-            method: PropagationMethod::Fft,
-            sampling: Sampling::Point,
-            ..Default::default()
-        };
+        let options = PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_sampling(Sampling::Point);
         let plan = Plan::new_1d(grid, grid, kernel, options).unwrap();
         let fo = Propagator::new(&plan)
             .unwrap()
@@ -370,10 +357,7 @@ fn memory_refusals_name_the_estimate() {
     // accepted at a limit equal to the estimate.
     let grid = Grid2::square(16, 1.0).unwrap();
     let f = Rng::new(15).field2(16, 16);
-    let small = Wdf2Options {
-        max_bytes: 1 << 20,
-        ..Default::default()
-    };
+    let small = Wdf2Options::default().with_max_bytes(1 << 20);
     let est = wdf4_estimate_bytes(&grid, &small).unwrap();
     assert!(est > small.max_bytes, "{est}");
     let e = wdf4(f.view(), &grid, &small).unwrap_err();
@@ -384,15 +368,9 @@ fn memory_refusals_name_the_estimate() {
         msg.contains(&est.to_string()) && msg.contains("1048576"),
         "{msg}"
     );
-    let exact = Wdf2Options {
-        max_bytes: est,
-        ..Default::default()
-    };
+    let exact = Wdf2Options::default().with_max_bytes(est);
     assert!(wdf4(f.view(), &grid, &exact).is_ok());
-    let tiny = Wdf2Options {
-        max_bytes: 100,
-        ..Default::default()
-    };
+    let tiny = Wdf2Options::default().with_max_bytes(100);
     assert!(matches!(
         wdf2_slice(f.view(), &grid, 0, 0, &tiny),
         Err(NlosError::TooLarge { .. })
@@ -408,7 +386,13 @@ fn memory_refusals_name_the_estimate() {
     assert!(matches!(e, NlosError::TooLarge { .. }), "{e}");
     let g = Grid1::centered(8, 1.0).unwrap();
     let h = Array2::<Complex64>::zeros((8, 8));
-    let e = general_kernel(h.view(), &g, &g, &WdfKernelOptions { max_bytes: 1000 }).unwrap_err();
+    let e = general_kernel(
+        h.view(),
+        &g,
+        &g,
+        &WdfKernelOptions::default().with_max_bytes(1000),
+    )
+    .unwrap_err();
     assert!(matches!(e, NlosError::TooLarge { .. }), "{e}");
 }
 
@@ -449,10 +433,7 @@ fn bad_inputs_are_errors() {
     let w = wdf4(f.view(), &grid, &opts).unwrap();
     assert!(w.slice(4, 0).is_err() && w.slice(0, n_nu_y).is_err() && w.nu_y_integrated(4).is_err());
     // Lag window of 0 samples.
-    let zero_window = Wdf2Options {
-        lag_window: Some(0),
-        ..Default::default()
-    };
+    let zero_window = Wdf2Options::default().with_lag_window(Some(0));
     assert!(matches!(
         wdf4(f.view(), &grid, &zero_window),
         Err(NlosError::InvalidParameter { .. })
@@ -532,11 +513,9 @@ fn direct_x_sum_rsd_wdf_beats_the_fft_route() {
     let f = gaussian(&grid, 0.0, 3.0 * wavelength, 0.0);
     for z in [10.0 * wavelength, 20.0 * wavelength] {
         let kernel = Kernel::new(KernelKind::Rsd, wavelength, z, Direction::Forward).unwrap();
-        let options = PropagationOptions {
-            method: PropagationMethod::Fft,
-            sampling: Sampling::Point,
-            ..Default::default()
-        };
+        let options = PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_sampling(Sampling::Point);
         let plan = Plan::new_1d(grid, grid, kernel, options).unwrap();
         let fo = Propagator::new(&plan)
             .unwrap()

@@ -61,11 +61,9 @@ fn spatial(
         grid,
         grid,
         kernel,
-        PropagationOptions {
-            method: PropagationMethod::Fft,
-            sampling: Sampling::Point,
-            ..Default::default()
-        },
+        PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_sampling(Sampling::Point),
     )
     .unwrap();
     Propagator::new(&plan)

@@ -457,15 +457,14 @@ pub fn reference_1d(
     grid: &Grid1,
     signal: ndarray::ArrayView1<Complex64>,
 ) -> Result<(Array1<Complex64>, Vec<String>)> {
-    let options = PropagationOptions {
-        method: if kernel.kind() == KernelKind::Fresnel {
-            PropagationMethod::FresnelTf
-        } else {
-            PropagationMethod::Fft
-        },
-        sampling: nlos_core::Sampling::Point,
-        ..PropagationOptions::default()
+    let method = if kernel.kind() == KernelKind::Fresnel {
+        PropagationMethod::FresnelTf
+    } else {
+        PropagationMethod::Fft
     };
+    let options = PropagationOptions::default()
+        .with_method(method)
+        .with_sampling(nlos_core::Sampling::Point);
     let plan = Plan::new_1d(*grid, *grid, *kernel, options)?;
     let warnings = plan
         .diagnostics()

@@ -284,10 +284,9 @@ fn plain_halves_the_nu_range_as_the_library_reports() {
     let lib = nlos_core::wigner::wdf1d::wdf(
         sig.view(),
         &grid,
-        &nlos_core::wigner::wdf1d::WdfOptions {
-            alias_free: false,
-            lag_window: None,
-        },
+        &nlos_core::wigner::wdf1d::WdfOptions::default()
+            .with_alias_free(false)
+            .with_lag_window(None),
     )
     .unwrap();
     assert_eq!(usize_of(&p, "nnu"), lib.values.ncols());
@@ -325,10 +324,9 @@ fn lag_window_is_the_pseudo_wdf() {
     let lib = nlos_core::wigner::wdf1d::wdf(
         sig.view(),
         &grid,
-        &nlos_core::wigner::wdf1d::WdfOptions {
-            alias_free: true,
-            lag_window: Some(16),
-        },
+        &nlos_core::wigner::wdf1d::WdfOptions::default()
+            .with_alias_free(true)
+            .with_lag_window(Some(16)),
     )
     .unwrap();
     assert_eq!(read_wdf(&out), lib.values);

@@ -197,10 +197,7 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
         &capture,
         &pulse,
         Depths::new(Z_START_M, Z_STOP_M, Z_STEP_M),
-        &ReconOptions {
-            memory_limit_bytes: limit,
-            ..ReconOptions::default()
-        },
+        &ReconOptions::default().with_memory_limit_bytes(limit),
     )
     .context("cannot plan the letters reconstruction")?;
     let (nz, _, _) = plan.output_shape();
@@ -364,13 +361,11 @@ fn run_beam(args: &DemoArgs, dir: &Path) -> Result<(f64, f64)> {
         z: DISTANCE,
         dx: SPACING,
         dy: None,
-        options: PropagationOptions {
-            method: PropagationMethod::Fft,
-            sampling: Sampling::Auto,
-            precision: args.precision.into(),
-            strict: false,
-            ..PropagationOptions::default()
-        },
+        options: PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_sampling(Sampling::Auto)
+            .with_precision(args.precision.into())
+            .with_strict(false),
         out_n: None,
         out_nx: None,
         out_ny: None,
@@ -382,10 +377,7 @@ fn run_beam(args: &DemoArgs, dir: &Path) -> Result<(f64, f64)> {
         grid,
         grid,
         spec.kernel()?,
-        PropagationOptions {
-            method: PropagationMethod::Auto,
-            ..spec.options
-        },
+        spec.options.with_method(PropagationMethod::Auto),
     )
     .context("cannot plan the propagation")?;
 

@@ -144,10 +144,7 @@ fn info_plan(
         meta,
         pulse,
         depths,
-        &ReconOptions {
-            memory_limit_bytes: u64::MAX,
-            ..ReconOptions::default()
-        },
+        &ReconOptions::default().with_memory_limit_bytes(u64::MAX),
     )
     .map_err(|e| anyhow!("{}: cannot plan a reconstruction: {e}", input.display()))?;
     Ok(InfoPlan {

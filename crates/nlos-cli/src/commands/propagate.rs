@@ -44,13 +44,11 @@ pub fn spec(args: &PropagateArgs) -> Spec {
         z: args.z,
         dx: args.dx,
         dy: args.dy,
-        options: PropagationOptions {
-            method,
-            sampling: args.sampling.into(),
-            precision: args.precision.into(),
-            strict: args.strict,
-            ..PropagationOptions::default()
-        },
+        options: PropagationOptions::default()
+            .with_method(method)
+            .with_sampling(args.sampling.into())
+            .with_precision(args.precision.into())
+            .with_strict(args.strict),
         out_n: args.out_n,
         out_nx: args.out_nx,
         out_ny: args.out_ny,

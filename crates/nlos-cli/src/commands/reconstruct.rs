@@ -173,13 +173,11 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     check_wavelength_bins(pulse.wavelength_m(), &meta)?;
     check_trim(args.trim_bins, meta.shape[2])?;
     meta.check_read_memory(&args.input, limit)?;
-    let options = ReconOptions {
-        method: args.method.into(),
-        threshold: args.threshold,
-        output: None,
-        memory_limit_bytes: u64::MAX,
-        keep_field: args.complex.is_some(),
-    };
+    let options = ReconOptions::default()
+        .with_method(args.method.into())
+        .with_threshold(args.threshold)
+        .with_memory_limit_bytes(u64::MAX)
+        .with_keep_field(args.complex.is_some());
     let t_plan = Instant::now();
     let plan = plan_for(&meta, &pulse, depths, &options)
         .map_err(|e| anyhow!("{name}: cannot plan the reconstruction: {e}"))?;

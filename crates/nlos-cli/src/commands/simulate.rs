@@ -350,18 +350,15 @@ fn sim_options(args: &SimulateArgs) -> SimOptions {
             UnitArg::S => Jitter::Seconds(args.jitter),
         }
     };
-    SimOptions {
-        t0_m: args.unit.metres(args.t0),
-        bin_m: args.unit.metres(args.bin_width),
-        nt: args.bins,
-        falloff: !args.no_falloff,
-        jitter,
-        noise: args.photons.map(|photons| PhotonNoise {
+    SimOptions::new(args.bins, args.unit.metres(args.bin_width))
+        .with_t0_m(args.unit.metres(args.t0))
+        .with_falloff(!args.no_falloff)
+        .with_jitter(jitter)
+        .with_noise(args.photons.map(|photons| PhotonNoise {
             photons,
             background_per_bin: args.background,
             seed: args.seed,
-        }),
-    }
+        }))
 }
 
 /// Why a simulated capture is all zeros, and what to change.

@@ -118,10 +118,9 @@ pub fn run(args: &WdfArgs) -> Result<()> {
     } else {
         "invalid --dx"
     })?;
-    let opts = WdfOptions {
-        alias_free: !args.plain,
-        lag_window: args.lag_window,
-    };
+    let opts = WdfOptions::default()
+        .with_alias_free(!args.plain)
+        .with_lag_window(args.lag_window);
     let start = Instant::now();
     let (w_in, propagated, shear) =
         compute(signal.view(), &grid, &opts, kernel.as_ref(), &input_name)?;

@@ -143,10 +143,7 @@ pub(crate) fn scaled_propagator(
 ) -> Result<Scaled> {
     let scale = model_scale(kind, wavelength, dir)?;
     let kernel = Kernel::new(kind, wavelength, z, dir)?;
-    let opts = PropagationOptions {
-        max_memory_bytes: Some(MAX_ANALYSIS_BYTES),
-        ..PropagationOptions::default()
-    };
+    let opts = PropagationOptions::default().with_max_memory_bytes(Some(MAX_ANALYSIS_BYTES));
     let plan = Plan::new_2d(input, output, kernel, opts)?;
     Ok(Scaled {
         prop: Propagator::new(&plan)?,

@@ -463,10 +463,7 @@ mod tests {
                 );
                 let gout = Grid2::new(gin.x.window(nx / 2, c).unwrap(), gin.y);
                 let k = Kernel::new(kind, 1.0, z, Direction::Forward).unwrap();
-                let opts = PropagationOptions {
-                    method: PropagationMethod::Fft,
-                    ..PropagationOptions::default()
-                };
+                let opts = PropagationOptions::default().with_method(PropagationMethod::Fft);
                 let plan = Plan::new_2d(gin, gout, k, opts).unwrap();
                 let (got, want) = (
                     plan.diagnostics().aliased_fraction,
@@ -489,14 +486,12 @@ mod tests {
                     Grid1::centered(n + 7, d * 1.3).unwrap(),
                 );
                 let k = Kernel::new(kind, 1.0, z, Direction::Forward).unwrap();
-                let opts = PropagationOptions {
-                    method: if kind == KernelKind::Fresnel {
-                        PropagationMethod::FresnelTf
-                    } else {
-                        PropagationMethod::Asm
-                    },
-                    ..PropagationOptions::default()
+                let method = if kind == KernelKind::Fresnel {
+                    PropagationMethod::FresnelTf
+                } else {
+                    PropagationMethod::Asm
                 };
+                let opts = PropagationOptions::default().with_method(method);
                 let plan = Plan::new_2d(g, g, k, opts).unwrap();
                 let limits: Vec<f64> = plan.axes.iter().map(|a| band_limit(&k, a)).collect();
                 let (ay, ax) = (plan.axes[0], plan.axes[1]);

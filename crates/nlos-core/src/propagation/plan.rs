@@ -71,8 +71,24 @@ impl Sampling {
 /// Below this many spacings, [`Sampling::Auto`] integrates the kernel over cells.
 pub const NEAR_FIELD_SPACINGS: f64 = 3.0;
 
-/// Options of a plan.
+/// Options of a plan: start from [`Default`] and set what differs with the `with_*` builders. The
+/// struct is `#[non_exhaustive]` (it will grow), so other crates build it this way rather than as
+/// a literal; the fields stay public for reading and assignment.
+///
+/// ```
+/// use nlos_core::propagation::{PropagationMethod, PropagationOptions, Sampling};
+/// use nlos_core::Precision;
+///
+/// let options = PropagationOptions::default()
+///     .with_method(PropagationMethod::Fft)
+///     .with_sampling(Sampling::Point)
+///     .with_precision(Precision::F32);
+/// assert_eq!(options.method, PropagationMethod::Fft);
+/// assert_eq!(options.precision, Precision::F32);
+/// assert!(!options.strict && options.max_memory_bytes.is_none()); // the rest: defaults
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
 pub struct PropagationOptions {
     /// The method (default [`PropagationMethod::Auto`]).
     pub method: PropagationMethod,
@@ -86,6 +102,43 @@ pub struct PropagationOptions {
     /// Refuse plans whose [`Plan::memory_bytes`] estimate exceeds this many bytes (`None`: only
     /// the hard limit of [`MAX_PADDED_ELEMENTS`] applies).
     pub max_memory_bytes: Option<u64>,
+}
+
+impl PropagationOptions {
+    /// Sets [`PropagationOptions::method`].
+    #[must_use]
+    pub fn with_method(mut self, method: PropagationMethod) -> Self {
+        self.method = method;
+        self
+    }
+
+    /// Sets [`PropagationOptions::sampling`].
+    #[must_use]
+    pub fn with_sampling(mut self, sampling: Sampling) -> Self {
+        self.sampling = sampling;
+        self
+    }
+
+    /// Sets [`PropagationOptions::precision`].
+    #[must_use]
+    pub fn with_precision(mut self, precision: Precision) -> Self {
+        self.precision = precision;
+        self
+    }
+
+    /// Sets [`PropagationOptions::strict`].
+    #[must_use]
+    pub fn with_strict(mut self, strict: bool) -> Self {
+        self.strict = strict;
+        self
+    }
+
+    /// Sets [`PropagationOptions::max_memory_bytes`].
+    #[must_use]
+    pub fn with_max_memory_bytes(mut self, max_memory_bytes: Option<u64>) -> Self {
+        self.max_memory_bytes = max_memory_bytes;
+        self
+    }
 }
 
 /// Largest padded grid (elements) any plan may ask for: 2^34, i.e. 256 GiB in complex f64.
@@ -576,10 +629,7 @@ mod tests {
             g,
             g,
             k,
-            PropagationOptions {
-                method: PropagationMethod::Fft,
-                ..PropagationOptions::default()
-            },
+            PropagationOptions::default().with_method(PropagationMethod::Fft),
         )
         .unwrap();
         assert!(

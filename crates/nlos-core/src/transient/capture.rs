@@ -391,6 +391,7 @@ pub struct PhotonNoise {
 
 /// Options of [`simulate`].
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct SimOptions {
     /// Optical path of the first bin's centre (m).
     pub t0_m: f64,
@@ -417,6 +418,48 @@ impl SimOptions {
             jitter: Jitter::None,
             noise: None,
         }
+    }
+
+    /// Sets [`SimOptions::t0_m`].
+    #[must_use]
+    pub fn with_t0_m(mut self, t0_m: f64) -> Self {
+        self.t0_m = t0_m;
+        self
+    }
+
+    /// Sets [`SimOptions::bin_m`].
+    #[must_use]
+    pub fn with_bin_m(mut self, bin_m: f64) -> Self {
+        self.bin_m = bin_m;
+        self
+    }
+
+    /// Sets [`SimOptions::nt`].
+    #[must_use]
+    pub fn with_nt(mut self, nt: usize) -> Self {
+        self.nt = nt;
+        self
+    }
+
+    /// Sets [`SimOptions::falloff`].
+    #[must_use]
+    pub fn with_falloff(mut self, falloff: bool) -> Self {
+        self.falloff = falloff;
+        self
+    }
+
+    /// Sets [`SimOptions::jitter`].
+    #[must_use]
+    pub fn with_jitter(mut self, jitter: Jitter) -> Self {
+        self.jitter = jitter;
+        self
+    }
+
+    /// Sets [`SimOptions::noise`].
+    #[must_use]
+    pub fn with_noise(mut self, noise: Option<PhotonNoise>) -> Self {
+        self.noise = noise;
+        self
     }
 }
 

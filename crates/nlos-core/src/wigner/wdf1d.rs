@@ -136,6 +136,7 @@ impl Wdf {
 
 /// Options of the WDF computations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct WdfOptions {
     /// Compute on the band-limited 2× upsampled signal so that the ν axis covers the input's
     /// full band `[−1/(2Δ), 1/(2Δ))` (default true). When false the axis spans only
@@ -154,6 +155,22 @@ impl Default for WdfOptions {
             alias_free: true,
             lag_window: None,
         }
+    }
+}
+
+impl WdfOptions {
+    /// Sets [`WdfOptions::alias_free`].
+    #[must_use]
+    pub fn with_alias_free(mut self, alias_free: bool) -> Self {
+        self.alias_free = alias_free;
+        self
+    }
+
+    /// Sets [`WdfOptions::lag_window`].
+    #[must_use]
+    pub fn with_lag_window(mut self, lag_window: Option<usize>) -> Self {
+        self.lag_window = lag_window;
+        self
     }
 }
 
@@ -610,10 +627,9 @@ mod tests {
         let lay = layout(
             10,
             &g,
-            &WdfOptions {
-                alias_free: false,
-                lag_window: None,
-            },
+            &WdfOptions::default()
+                .with_alias_free(false)
+                .with_lag_window(None),
         )
         .unwrap();
         assert_eq!((lay.m_max, lay.m_len), (4, 9));

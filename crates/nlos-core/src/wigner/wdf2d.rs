@@ -58,6 +58,7 @@ const C0: Complex64 = Complex64::new(0.0, 0.0);
 
 /// Options of the 2D-field WDFs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct Wdf2Options {
     /// Band-limited 2× upsampling along both axes so that each ν axis covers the input's full
     /// band `[−1/(2Δ), 1/(2Δ))` (default true); as [`WdfOptions::alias_free`].
@@ -81,6 +82,27 @@ impl Default for Wdf2Options {
 }
 
 impl Wdf2Options {
+    /// Sets [`Wdf2Options::alias_free`].
+    #[must_use]
+    pub fn with_alias_free(mut self, alias_free: bool) -> Self {
+        self.alias_free = alias_free;
+        self
+    }
+
+    /// Sets [`Wdf2Options::lag_window`].
+    #[must_use]
+    pub fn with_lag_window(mut self, lag_window: Option<usize>) -> Self {
+        self.lag_window = lag_window;
+        self
+    }
+
+    /// Sets [`Wdf2Options::max_bytes`].
+    #[must_use]
+    pub fn with_max_bytes(mut self, max_bytes: u64) -> Self {
+        self.max_bytes = max_bytes;
+        self
+    }
+
     /// The equivalent options of the 1D WDF ([`crate::wigner::wdf1d::wdf`]) along one axis.
     pub fn wdf1(&self) -> WdfOptions {
         WdfOptions {
@@ -511,6 +533,7 @@ pub fn wdf2_nu_y_integrated(
 
 /// Options of [`general_kernel`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct WdfKernelOptions {
     /// Largest memory estimate (bytes) of the kernel build (default [`MAX_WDF_BYTES`]); K has
     /// `n_o M_o n_i M_i ≈ 4 n_o² n_i²` f64 values.
@@ -522,6 +545,15 @@ impl Default for WdfKernelOptions {
         Self {
             max_bytes: MAX_WDF_BYTES,
         }
+    }
+}
+
+impl WdfKernelOptions {
+    /// Sets [`WdfKernelOptions::max_bytes`].
+    #[must_use]
+    pub fn with_max_bytes(mut self, max_bytes: u64) -> Self {
+        self.max_bytes = max_bytes;
+        self
     }
 }
 

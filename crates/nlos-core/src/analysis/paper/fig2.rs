@@ -153,15 +153,14 @@ fn spatial_intensity(
     grid: &Grid1,
 ) -> Result<Vec<f64>> {
     let kernel = Kernel::new(kind, spec.wavelength_m, spec.z_m, Direction::Forward)?;
-    let options = PropagationOptions {
-        method: if kind == KernelKind::Fresnel {
-            PropagationMethod::FresnelTf
-        } else {
-            PropagationMethod::Fft
-        },
-        sampling: Sampling::Point,
-        ..PropagationOptions::default()
+    let method = if kind == KernelKind::Fresnel {
+        PropagationMethod::FresnelTf
+    } else {
+        PropagationMethod::Fft
     };
+    let options = PropagationOptions::default()
+        .with_method(method)
+        .with_sampling(Sampling::Point);
     let plan = Plan::new_1d(*grid, *grid, kernel, options)?;
     let out = Propagator::new(&plan)?.propagate_1d(f.view())?;
     Ok(out.iter().map(|c| c.norm_sqr()).collect())

@@ -97,6 +97,7 @@ impl ReconMethod {
 
 /// Options of [`ReconstructionPlan::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct ReconOptions {
     /// Method (default [`ReconMethod::Auto`]).
     pub method: ReconMethod,
@@ -120,6 +121,43 @@ impl Default for ReconOptions {
             memory_limit_bytes: DEFAULT_MEMORY_LIMIT,
             keep_field: false,
         }
+    }
+}
+
+impl ReconOptions {
+    /// Sets [`ReconOptions::method`].
+    #[must_use]
+    pub fn with_method(mut self, method: ReconMethod) -> Self {
+        self.method = method;
+        self
+    }
+
+    /// Sets [`ReconOptions::threshold`].
+    #[must_use]
+    pub fn with_threshold(mut self, threshold: f64) -> Self {
+        self.threshold = threshold;
+        self
+    }
+
+    /// Sets [`ReconOptions::output`].
+    #[must_use]
+    pub fn with_output(mut self, output: Option<Grid2>) -> Self {
+        self.output = output;
+        self
+    }
+
+    /// Sets [`ReconOptions::memory_limit_bytes`].
+    #[must_use]
+    pub fn with_memory_limit_bytes(mut self, memory_limit_bytes: u64) -> Self {
+        self.memory_limit_bytes = memory_limit_bytes;
+        self
+    }
+
+    /// Sets [`ReconOptions::keep_field`].
+    #[must_use]
+    pub fn with_keep_field(mut self, keep_field: bool) -> Self {
+        self.keep_field = keep_field;
+        self
     }
 }
 
