@@ -19,11 +19,9 @@ const _: () = assert!(FFT_VS_DIRECT_MEASURED <= FFT_VS_DIRECT);
 const LAMBDA: f64 = 0.5e-6;
 
 fn options(method: PropagationMethod, sampling: Sampling) -> PropagationOptions {
-    PropagationOptions {
-        method,
-        sampling,
-        ..PropagationOptions::default()
-    }
+    PropagationOptions::default()
+        .with_method(method)
+        .with_sampling(sampling)
 }
 
 #[test]
@@ -51,7 +49,7 @@ fn one_d_all_kernels_sizes_windows_directions() {
                     let f = rng.field1(ni);
                     let run = |m| {
                         let plan = Plan::new_1d(gin, gout, kern, options(m, sampling)).unwrap();
-                        Propagator::<f64>::new(&plan)
+                        Propagator::new(&plan)
                             .unwrap()
                             .propagate_1d(f.view())
                             .unwrap()
@@ -97,7 +95,7 @@ fn two_d_sizes_windows_directions() {
                     let f = rng.field2(niy, nix);
                     let run = |m| {
                         let plan = Plan::new_2d(gin, gout, kern, options(m, sampling)).unwrap();
-                        Propagator::<f64>::new(&plan)
+                        Propagator::new(&plan)
                             .unwrap()
                             .propagate_2d(f.view())
                             .unwrap()
@@ -123,7 +121,7 @@ fn backward_is_the_conjugate_kernel() {
     let kf = Kernel::new(KernelKind::Rsd, LAMBDA, 3e-6, Direction::Forward).unwrap();
     let run = |k: Kernel, x: &ndarray::Array2<num_complex::Complex64>| {
         let plan = Plan::new_2d(g, g, k, options(PropagationMethod::Fft, Sampling::Auto)).unwrap();
-        Propagator::<f64>::new(&plan)
+        Propagator::new(&plan)
             .unwrap()
             .propagate_2d(x.view())
             .unwrap()

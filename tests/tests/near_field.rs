@@ -26,11 +26,9 @@ const CELL_RSD_1D: f64 = 1e-12;
 const CELL_RS1_2D: f64 = 1e-13;
 
 fn options(sampling: Sampling) -> PropagationOptions {
-    PropagationOptions {
-        method: PropagationMethod::Fft,
-        sampling,
-        ..PropagationOptions::default()
-    }
+    PropagationOptions::default()
+        .with_method(PropagationMethod::Fft)
+        .with_sampling(sampling)
 }
 
 /// Composite Simpson of a smooth complex function: an independent quadrature for references.
@@ -61,7 +59,7 @@ fn errors_1d(kind: KernelKind, reference: impl Fn(f64) -> Complex64) -> (f64, f6
     let kern = Kernel::new(kind, lam, z, Direction::Forward).unwrap();
     let run = |s| {
         let plan = Plan::new_1d(g, g, kern, options(s)).unwrap();
-        Propagator::<f64>::new(&plan)
+        Propagator::new(&plan)
             .unwrap()
             .propagate_1d(f.view())
             .unwrap()
@@ -140,7 +138,7 @@ fn rs1_square_aperture_on_axis_at_a_tenth_of_a_spacing() {
     let kern = Kernel::new(KernelKind::Rs1, lam, z, Direction::Forward).unwrap();
     let run = |s| {
         let plan = Plan::new_2d(g, out_grid, kern, options(s)).unwrap();
-        Propagator::<f64>::new(&plan)
+        Propagator::new(&plan)
             .unwrap()
             .propagate_2d(f.view())
             .unwrap()[[0, 0]]

@@ -206,13 +206,10 @@ fn psf_equals_direct_reference() {
         grid,
         window,
         h.reversed(),
-        PropagationOptions {
-            method: PropagationMethod::Direct,
-            ..PropagationOptions::default()
-        },
+        PropagationOptions::default().with_method(PropagationMethod::Direct),
     )
     .unwrap();
-    let reference = Propagator::<f64>::new(&plan)
+    let reference = Propagator::new(&plan)
         .unwrap()
         .propagate_2d(captured.view())
         .unwrap()
