@@ -93,10 +93,7 @@ fn diffractio_rs_fixture_reproduces_the_readme_errors() {
         Direction::Forward,
     )
     .unwrap();
-    let opts = PropagationOptions {
-        method: PropagationMethod::Fft,
-        ..PropagationOptions::default()
-    };
+    let opts = PropagationOptions::default().with_method(PropagationMethod::Fft);
     let (ours, _) = propagate_2d(BEAM.sample(&g, 0.0).view(), g, g, kernel, opts).unwrap();
     let ours_err = rel_l2_where(ours.iter(), reference.iter(), |a| a >= floor);
     // The two outputs on the same grid, same orientation: they differ by the two errors only.
