@@ -61,14 +61,12 @@ fn spatial(
         grid,
         grid,
         kernel,
-        PropagationOptions {
-            method: PropagationMethod::Fft,
-            sampling: Sampling::Point,
-            ..Default::default()
-        },
+        PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_sampling(Sampling::Point),
     )
     .unwrap();
-    Propagator::<f64>::new(&plan)
+    Propagator::new(&plan)
         .unwrap()
         .propagate_1d(f.view())
         .unwrap()
