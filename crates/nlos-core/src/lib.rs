@@ -36,7 +36,7 @@ pub use error::{NlosError, Result};
 pub use math::precision::{Precision, Real};
 pub use num_complex::{Complex32, Complex64};
 pub use propagation::{
-    AxisDiagnostics, Diagnostics, Direction, Grid1, Grid2, Kernel, KernelKind, Plan,
+    AxisDiagnostics, Diagnostics, Direction, Grid1, Grid2, Kernel, KernelKind, Plan, Propagate,
     PropagationMethod, PropagationOptions, Propagator, Sampling, Warning,
 };
 

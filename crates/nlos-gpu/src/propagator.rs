@@ -402,10 +402,7 @@ impl GpuPropagator {
             Pass {
                 kind: Kind::Fft,
                 bind_group: bind_groups.len() - 1,
-                groups: workgroups(
-                    s.lines as usize * (s.n / s.radix) as usize,
-                    max_dim,
-                ),
+                groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
             }
         };
         for (i, s) in forward.iter().enumerate() {
@@ -450,7 +447,10 @@ impl GpuPropagator {
     }
 
     /// Propagates a 1D field (length = the plan's input length); returns the output window.
-    pub fn propagate_1d<T: Real>(&self, input: ArrayView1<Complex<T>>) -> Result<Array1<Complex<T>>> {
+    pub fn propagate_1d<T: Real>(
+        &self,
+        input: ArrayView1<Complex<T>>,
+    ) -> Result<Array1<Complex<T>>> {
         if self.plan.dims() != 1 {
             return Err(NlosError::DimensionMismatch {
                 call: "propagate_1d",
@@ -465,7 +465,10 @@ impl GpuPropagator {
     }
 
     /// Propagates a 2D field of shape `(ny, nx)` = the plan's input; returns the output window.
-    pub fn propagate_2d<T: Real>(&self, input: ArrayView2<Complex<T>>) -> Result<Array2<Complex<T>>> {
+    pub fn propagate_2d<T: Real>(
+        &self,
+        input: ArrayView2<Complex<T>>,
+    ) -> Result<Array2<Complex<T>>> {
         if self.plan.dims() != 2 {
             return Err(NlosError::DimensionMismatch {
                 call: "propagate_2d",
@@ -567,5 +570,21 @@ impl GpuPropagator {
         };
         self.readback.unmap();
         Ok(out)
+    }
+}
+
+impl nlos_core::Propagate for GpuPropagator {
+    type Error = GpuError;
+
+    fn plan(&self) -> &Plan {
+        GpuPropagator::plan(self)
+    }
+
+    fn propagate_1d<T: Real>(&self, input: ArrayView1<Complex<T>>) -> Result<Array1<Complex<T>>> {
+        GpuPropagator::propagate_1d(self, input)
+    }
+
+    fn propagate_2d<T: Real>(&self, input: ArrayView2<Complex<T>>) -> Result<Array2<Complex<T>>> {
+        GpuPropagator::propagate_2d(self, input)
     }
 }

@@ -33,10 +33,12 @@ pub mod kernel;
 pub mod plan;
 pub mod propagator;
 
+mod backend;
 mod convolution;
 mod direct;
 mod spectral;
 
+pub use backend::Propagate;
 pub use convolution::{KernelSpectrum, kernel_spectrum};
 pub use diagnostics::{AxisDiagnostics, Diagnostics, Warning};
 pub use grid::{Grid1, Grid2};

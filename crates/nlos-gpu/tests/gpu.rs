@@ -1,0 +1,354 @@
+//! GPU against CPU: the same plans on the GPU (complex f32) and on the CPU in f64, on seeded
+//! random fields. Runs on any adapter wgpu finds (Mesa's lavapipe in CI).
+//!
+//! Its own harness (`harness = false`): where no adapter is found every test is reported as
+//! ignored ("skipped: no adapter"), never as passed; with `NLOS_GPU_REQUIRED=1` they fail
+//! instead. Arguments: a substring filter (as libtest), `--list`.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::process::ExitCode;
+
+use ndarray::{Array1, Array2};
+use nlos_core::math::rng::SplitMix64;
+use nlos_core::metrics::rel_l2;
+use nlos_core::{
+    Complex32, Complex64, Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Plan, Precision,
+    PropagationMethod, PropagationOptions, Propagator,
+};
+use nlos_gpu::{Gpu, GpuError, GpuPropagator};
+
+/// The issue's bound: relative L2 of the GPU's f32 result against the CPU's f64 result.
+const GPU_VS_CPU_F64_REL_L2: f64 = 1e-5;
+
+/// Sizes the issue names (n, and n × n in 2D); lavapipe is a CPU emulation, so ≤ 512.
+const SIZES: [usize; 6] = [1, 3, 64, 100, 257, 512];
+
+type Test = fn(&Gpu);
+
+const TESTS: [(&str, Test); 6] = [
+    (
+        "propagation_2d_matches_the_cpu_f64",
+        propagation_2d_matches_the_cpu_f64,
+    ),
+    (
+        "propagation_1d_matches_the_cpu_f64",
+        propagation_1d_matches_the_cpu_f64,
+    ),
+    (
+        "spectral_methods_and_offset_windows",
+        spectral_methods_and_offset_windows,
+    ),
+    (
+        "a_propagator_is_reused_across_fields",
+        a_propagator_is_reused_across_fields,
+    ),
+    (
+        "unsupported_plans_are_clear_errors",
+        unsupported_plans_are_clear_errors,
+    ),
+    ("bad_fields_are_clear_errors", bad_fields_are_clear_errors),
+];
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let filter = args.iter().find(|a| !a.starts_with('-')).cloned();
+    let selected: Vec<&(&str, Test)> = TESTS
+        .iter()
+        .filter(|(name, _)| filter.as_ref().is_none_or(|f| name.contains(f.as_str())))
+        .collect();
+    if args.iter().any(|a| a == "--list") {
+        for (name, _) in &selected {
+            println!("{name}: test");
+        }
+        return ExitCode::SUCCESS;
+    }
+    let required = std::env::var("NLOS_GPU_REQUIRED").is_ok_and(|v| v == "1");
+    println!("\nrunning {} tests", selected.len());
+    let gpu = match Gpu::new() {
+        Ok(g) => g,
+        Err(e) => {
+            for (name, _) in &selected {
+                if required {
+                    println!("test {name} ... FAILED");
+                } else {
+                    println!("test {name} ... ignored, skipped: no adapter");
+                }
+            }
+            println!("\nno GPU adapter: {e}");
+            return if required {
+                println!(
+                    "NLOS_GPU_REQUIRED=1: the GPU tests must run\n\ntest result: FAILED. 0 \
+                     passed; {} failed; 0 ignored; 0 measured; 0 filtered out\n",
+                    selected.len()
+                );
+                ExitCode::FAILURE
+            } else {
+                println!(
+                    "\ntest result: ok. 0 passed; 0 failed; {} ignored; 0 measured; 0 filtered \
+                     out\n",
+                    selected.len()
+                );
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    println!("adapter: {}", gpu.adapter());
+    let mut failed = Vec::new();
+    for (name, test) in &selected {
+        let ok = catch_unwind(AssertUnwindSafe(|| test(&gpu))).is_ok();
+        println!("test {name} ... {}", if ok { "ok" } else { "FAILED" });
+        if !ok {
+            failed.push(*name);
+        }
+    }
+    let passed = selected.len() - failed.len();
+    println!(
+        "\ntest result: {}. {passed} passed; {} failed; 0 ignored; 0 measured; {} filtered out\n",
+        if failed.is_empty() { "ok" } else { "FAILED" },
+        failed.len(),
+        TESTS.len() - selected.len()
+    );
+    if failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        println!("failures: {failed:?}");
+        ExitCode::FAILURE
+    }
+}
+
+// ---- The problems.
+
+/// λ = 4 cm, Δ = 1 cm (the paper's wall sampling), z = 0.5 m.
+const LAMBDA: f64 = 0.04;
+const SPACING: f64 = 0.01;
+const Z: f64 = 0.5;
+
+fn options(method: PropagationMethod, precision: Precision) -> PropagationOptions {
+    PropagationOptions::default()
+        .with_method(method)
+        .with_precision(precision)
+}
+
+fn field2(rng: &mut SplitMix64, ny: usize, nx: usize) -> Array2<Complex64> {
+    Array2::from_shape_fn((ny, nx), |_| {
+        Complex64::new(rng.signed_unit(), rng.signed_unit())
+    })
+}
+
+fn to_c32(a: &Array2<Complex64>) -> Array2<Complex32> {
+    a.mapv(|c| Complex32::new(c.re as f32, c.im as f32))
+}
+
+/// The GPU (plan of precision f32) and the CPU in f64 (the same plan in f64) on `input`; the
+/// relative L2 error of the GPU's result. The CPU runs the f32-rounded input, so that the
+/// comparison measures the propagation, not the input's rounding.
+fn compare_2d(
+    gpu: &Gpu,
+    input: Grid2,
+    output: Grid2,
+    kernel: Kernel,
+    method: PropagationMethod,
+    field: &Array2<Complex64>,
+) -> f64 {
+    let f32_field = to_c32(field);
+    let plan32 = Plan::new_2d(input, output, kernel, options(method, Precision::F32)).unwrap();
+    let plan64 = Plan::new_2d(input, output, kernel, options(method, Precision::F64)).unwrap();
+    let got = GpuPropagator::new(gpu, &plan32)
+        .unwrap()
+        .propagate_2d(f32_field.view())
+        .unwrap();
+    let want = Propagator::new(&plan64)
+        .unwrap()
+        .propagate_2d(
+            f32_field
+                .mapv(|c| Complex64::new(c.re.into(), c.im.into()))
+                .view(),
+        )
+        .unwrap();
+    assert_eq!(got.dim(), want.dim());
+    rel_l2(got.iter(), want.iter())
+}
+
+fn kernels() -> Vec<(KernelKind, Direction)> {
+    let mut k = Vec::new();
+    for kind in [KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
+        for dir in [Direction::Forward, Direction::Backward] {
+            k.push((kind, dir));
+        }
+    }
+    k
+}
+
+fn propagation_2d_matches_the_cpu_f64(gpu: &Gpu) {
+    let mut rng = SplitMix64::new(11);
+    let mut worst = 0.0f64;
+    for n in SIZES {
+        let g = Grid2::square(n, SPACING).unwrap();
+        let field = field2(&mut rng, n, n);
+        for (kind, dir) in kernels() {
+            let kernel = Kernel::new(kind, LAMBDA, Z, dir).unwrap();
+            let err = compare_2d(gpu, g, g, kernel, PropagationMethod::Fft, &field);
+            eprintln!("2D n = {n:>3} {kind:?} {dir:?}: rel L2 {err:.2e}");
+            assert!(
+                err <= GPU_VS_CPU_F64_REL_L2,
+                "n {n} {kind:?} {dir:?}: {err:e}"
+            );
+            worst = worst.max(err);
+        }
+    }
+    eprintln!("2D worst rel L2 {worst:.2e}");
+}
+
+fn propagation_1d_matches_the_cpu_f64(gpu: &Gpu) {
+    let mut rng = SplitMix64::new(12);
+    for n in SIZES {
+        let g = Grid1::centered(n, SPACING).unwrap();
+        let field: Array1<Complex64> =
+            Array1::from_shape_fn(n, |_| Complex64::new(rng.signed_unit(), rng.signed_unit()));
+        let f32_field = field.mapv(|c| Complex32::new(c.re as f32, c.im as f32));
+        for (kind, dir) in kernels() {
+            let kernel = Kernel::new(kind, LAMBDA, Z, dir).unwrap();
+            let p32 = Plan::new_1d(
+                g,
+                g,
+                kernel,
+                options(PropagationMethod::Fft, Precision::F32),
+            )
+            .unwrap();
+            let p64 = Plan::new_1d(
+                g,
+                g,
+                kernel,
+                options(PropagationMethod::Fft, Precision::F64),
+            )
+            .unwrap();
+            let got = GpuPropagator::new(gpu, &p32)
+                .unwrap()
+                .propagate_1d(f32_field.view())
+                .unwrap();
+            let want = Propagator::new(&p64)
+                .unwrap()
+                .propagate_1d(
+                    f32_field
+                        .mapv(|c| Complex64::new(c.re.into(), c.im.into()))
+                        .view(),
+                )
+                .unwrap();
+            let err = rel_l2(got.iter(), want.iter());
+            eprintln!("1D n = {n:>3} {kind:?} {dir:?}: rel L2 {err:.2e}");
+            assert!(
+                err <= GPU_VS_CPU_F64_REL_L2,
+                "n {n} {kind:?} {dir:?}: {err:e}"
+            );
+        }
+    }
+}
+
+fn spectral_methods_and_offset_windows(gpu: &Gpu) {
+    let mut rng = SplitMix64::new(13);
+    let input = Grid2::square(100, SPACING).unwrap();
+    // A non-square output window off the axis: checks the crop offsets and orientation.
+    let output = Grid2::new(
+        Grid1::new(37, SPACING, 0.23).unwrap(),
+        Grid1::new(64, SPACING, -0.4).unwrap(),
+    );
+    let field = field2(&mut rng, 100, 100);
+    let rsd = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
+    let fresnel = Kernel::new(KernelKind::Fresnel, LAMBDA, Z, Direction::Forward).unwrap();
+    for (kernel, method) in [
+        (rsd, PropagationMethod::Fft),
+        (rsd, PropagationMethod::Asm),
+        (fresnel, PropagationMethod::FresnelTf),
+    ] {
+        for out in [input, output] {
+            let err = compare_2d(gpu, input, out, kernel, method, &field);
+            eprintln!("{method:?} output {:?}: rel L2 {err:.2e}", out.shape());
+            assert!(err <= GPU_VS_CPU_F64_REL_L2, "{method:?}: {err:e}");
+        }
+    }
+}
+
+fn a_propagator_is_reused_across_fields(gpu: &Gpu) {
+    let mut rng = SplitMix64::new(14);
+    let g = Grid2::square(64, SPACING).unwrap();
+    let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
+    let plan = Plan::new_2d(
+        g,
+        g,
+        kernel,
+        options(PropagationMethod::Fft, Precision::F32),
+    )
+    .unwrap();
+    let prop = GpuPropagator::new(gpu, &plan).unwrap();
+    let (a, b) = (
+        to_c32(&field2(&mut rng, 64, 64)),
+        to_c32(&field2(&mut rng, 64, 64)),
+    );
+    let first = prop.propagate_2d(a.view()).unwrap();
+    let other = prop.propagate_2d(b.view()).unwrap();
+    let again = prop.propagate_2d(a.view()).unwrap();
+    // Deterministic: the same field gives the same bits; another field another result.
+    assert_eq!(first, again);
+    assert!(rel_l2(first.iter(), other.iter()) > 0.1);
+    // Linear: a + b propagates to the sum of the results (f32 round-off only).
+    let sum = prop.propagate_2d((&a + &b).view()).unwrap();
+    let err = rel_l2(sum.iter(), (&first + &other).iter());
+    assert!(err <= GPU_VS_CPU_F64_REL_L2, "{err:e}");
+}
+
+fn unsupported_plans_are_clear_errors(gpu: &Gpu) {
+    let g = Grid2::square(8, SPACING).unwrap();
+    let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
+    let f64_plan = Plan::new_2d(
+        g,
+        g,
+        kernel,
+        options(PropagationMethod::Fft, Precision::F64),
+    )
+    .unwrap();
+    let err = GpuPropagator::new(gpu, &f64_plan).unwrap_err();
+    assert!(matches!(err, GpuError::Unsupported { .. }), "{err:?}");
+    assert!(err.to_string().contains("f32"), "{err}");
+    let direct = Plan::new_2d(
+        g,
+        g,
+        kernel,
+        options(PropagationMethod::Direct, Precision::F32),
+    )
+    .unwrap();
+    let err = GpuPropagator::new(gpu, &direct).unwrap_err();
+    assert!(err.to_string().contains("direct"), "{err}");
+}
+
+fn bad_fields_are_clear_errors(gpu: &Gpu) {
+    let g = Grid2::square(8, SPACING).unwrap();
+    let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
+    let plan = Plan::new_2d(
+        g,
+        g,
+        kernel,
+        options(PropagationMethod::Fft, Precision::F32),
+    )
+    .unwrap();
+    let prop = GpuPropagator::new(gpu, &plan).unwrap();
+    let wrong = Array2::<Complex32>::zeros((8, 7));
+    let err = prop.propagate_2d(wrong.view()).unwrap_err();
+    assert!(
+        matches!(err, GpuError::Core(NlosError::ShapeMismatch { .. })),
+        "{err:?}"
+    );
+    let mut nan = Array2::<Complex32>::zeros((8, 8));
+    nan[[3, 4]] = Complex32::new(f32::NAN, 0.0);
+    assert!(prop.propagate_2d(nan.view()).is_err());
+    // f64 data beyond the f32 range.
+    let mut big = Array2::<Complex64>::zeros((8, 8));
+    big[[0, 0]] = Complex64::new(1e300, 0.0);
+    let err = prop.propagate_2d(big.view()).unwrap_err();
+    assert!(err.to_string().contains("f32"), "{err}");
+    // A 1D call on a 2D plan.
+    let line = Array1::<Complex32>::zeros(8);
+    assert!(matches!(
+        prop.propagate_1d(line.view()).unwrap_err(),
+        GpuError::Core(NlosError::DimensionMismatch { .. })
+    ));
+}
