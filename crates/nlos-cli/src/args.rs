@@ -102,6 +102,12 @@ pub struct PropagateArgs {
     #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
     pub precision: PrecisionArg,
 
+    /// Where to run: cpu, gpu (an error, exit 2, when no adapter is found or the plan is not
+    /// one the GPU runs: f32 precision and the fft, asm or fresnel-tf method), or auto (the GPU
+    /// when both hold, else the CPU; the report says which and why).
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+
     /// Output window size along every axis [default: the input's].
     #[arg(long, value_name = "N", value_parser = count())]
     pub out_n: Option<usize>,
@@ -349,6 +355,28 @@ impl From<SamplingArg> for Sampling {
             SamplingArg::Auto => Sampling::Auto,
             SamplingArg::Point => Sampling::Point,
             SamplingArg::Cell => Sampling::Cell,
+        }
+    }
+}
+
+/// `--backend`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    /// The CPU (rustfft, rayon), f64 or f32.
+    Cpu,
+    /// The GPU (wgpu), f32.
+    Gpu,
+    /// The GPU when an adapter is found and the plan is one it runs, else the CPU.
+    Auto,
+}
+
+impl BackendArg {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cpu => "cpu",
+            Self::Gpu => "gpu",
+            Self::Auto => "auto",
         }
     }
 }

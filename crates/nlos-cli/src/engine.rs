@@ -5,10 +5,14 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use nlos_gpu::{Gpu, GpuPropagator};
+use serde::Serialize;
+
+use crate::args::BackendArg;
 use ndarray::{Array1, Array2, ArrayD, ArrayViewD, Ix1, Ix2};
 use nlos_core::math::finite::{check_finite1, check_finite2};
 use nlos_core::{
-    Complex64, Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Plan, Precision,
+    Complex64, Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Plan, Precision, Propagate,
     PropagationMethod, PropagationOptions, Propagator, Real,
 };
 
@@ -359,6 +363,8 @@ pub struct Outcome {
     pub build_time: Duration,
     /// `Propagator::propagate_*`.
     pub propagate_time: Duration,
+    /// The backend that ran it.
+    pub backend: BackendReport,
 }
 
 impl Outcome {
@@ -373,11 +379,122 @@ impl Outcome {
     }
 }
 
-/// Runs a planned propagation in the plan's precision.
-pub fn execute(planned: Planned, field: &Field) -> Result<Outcome> {
-    let (output, build_time, propagate_time) = match planned.plan.precision() {
-        Precision::F64 => run_typed::<f64>(&planned.plan, field),
-        Precision::F32 => run_typed::<f32>(&planned.plan, field),
+/// The adapter of a GPU run, as the JSON reports name it.
+#[derive(Debug, Clone, Serialize)]
+pub struct AdapterReport {
+    /// The adapter's name.
+    pub name: String,
+    /// `discrete`, `integrated`, `virtual`, `cpu` (a software driver such as lavapipe), `other`.
+    pub device_type: &'static str,
+    /// The graphics API (`vulkan`, `metal`, `dx12`).
+    pub api: &'static str,
+    /// The driver and its version, as the driver reports them.
+    pub driver: String,
+}
+
+impl From<&nlos_gpu::AdapterSummary> for AdapterReport {
+    fn from(a: &nlos_gpu::AdapterSummary) -> Self {
+        Self {
+            name: a.name.clone(),
+            device_type: a.device_type,
+            api: a.backend,
+            driver: a.driver.clone(),
+        }
+    }
+}
+
+/// Which backend ran a propagation and why (the JSON report's `backend`).
+#[derive(Debug, Clone, Serialize)]
+pub struct BackendReport {
+    /// `--backend`: `cpu`, `gpu` or `auto`.
+    pub requested: &'static str,
+    /// `cpu` or `gpu`.
+    pub used: &'static str,
+    /// Why.
+    pub reason: String,
+    /// The GPU adapter, when the GPU ran.
+    pub adapter: Option<AdapterReport>,
+}
+
+impl BackendReport {
+    fn cpu(requested: BackendArg, reason: String) -> Self {
+        Self {
+            requested: requested.name(),
+            used: "cpu",
+            reason,
+            adapter: None,
+        }
+    }
+}
+
+/// Why the GPU does not run `plan`, if it does not.
+fn gpu_refusal(plan: &Plan) -> Option<&'static str> {
+    if plan.precision() != Precision::F32 {
+        Some(
+            "the plan's precision is f64 and the GPU computes in f32 (--precision f32 runs it there)",
+        )
+    } else if plan.method() == PropagationMethod::Direct {
+        Some("the direct method runs on the CPU only (the GPU runs fft, asm and fresnel-tf)")
+    } else {
+        None
+    }
+}
+
+/// A propagator of the chosen backend, built, with its report.
+enum Built {
+    Cpu(Propagator),
+    Gpu(GpuPropagator),
+}
+
+/// Builds the propagator of the backend `requested` selects for `plan`: `gpu` fails (exit 2)
+/// where the GPU cannot run it; `auto` falls back to the CPU and says why.
+fn build(requested: BackendArg, plan: &Plan) -> Result<(Built, BackendReport)> {
+    let cpu = |reason: String| -> Result<(Built, BackendReport)> {
+        let p = Propagator::new(plan).context("cannot set up the propagator")?;
+        Ok((Built::Cpu(p), BackendReport::cpu(requested, reason)))
+    };
+    if requested == BackendArg::Cpu {
+        return cpu("--backend cpu".to_string());
+    }
+    if let Some(why) = gpu_refusal(plan) {
+        if requested == BackendArg::Gpu {
+            bail!("--backend gpu: {why}");
+        }
+        return cpu(why.to_string());
+    }
+    let gpu = match Gpu::new() {
+        Ok(g) => g,
+        Err(e) if requested == BackendArg::Auto => return cpu(e.to_string()),
+        Err(e) => return Err(e).context("--backend gpu"),
+    };
+    match GpuPropagator::new(&gpu, plan) {
+        Ok(p) => Ok((
+            Built::Gpu(p),
+            BackendReport {
+                requested: requested.name(),
+                used: "gpu",
+                reason: if requested == BackendArg::Gpu {
+                    "--backend gpu".to_string()
+                } else {
+                    "a GPU adapter was found and it runs this plan".to_string()
+                },
+                adapter: Some(AdapterReport::from(gpu.adapter())),
+            },
+        )),
+        Err(e) if requested == BackendArg::Auto => cpu(format!("the GPU refused the plan: {e}")),
+        Err(e) => Err(e).context("--backend gpu"),
+    }
+}
+
+/// Runs a planned propagation in the plan's precision on the backend `backend` selects.
+pub fn execute(planned: Planned, field: &Field, backend: BackendArg) -> Result<Outcome> {
+    let t0 = Instant::now();
+    let (built, backend) = build(backend, &planned.plan)?;
+    let build_time = t0.elapsed();
+    let (output, propagate_time) = match (&built, planned.plan.precision()) {
+        (Built::Cpu(p), Precision::F64) => run_on::<f64, _>(p, field),
+        (Built::Cpu(p), Precision::F32) => run_on::<f32, _>(p, field),
+        (Built::Gpu(p), _) => run_on::<f32, _>(p, field),
     }?;
     // Kernels and sums are in f64, whose range extreme scales of --dx, --wavelength and --z (or
     // f32 with large inputs) can overflow: a NaN output is an error, never a silent result.
@@ -405,30 +522,26 @@ pub fn execute(planned: Planned, field: &Field) -> Result<Outcome> {
         plan_time: planned.plan_time,
         build_time,
         propagate_time,
+        backend,
     })
 }
 
-/// Casts the field to `T` (the plan's precision), propagates, widens the result back to f64. The
-/// propagator would convert f64 data itself; casting here keeps the cast out of the timed call
-/// (data of the plan's precision runs without a copy).
-fn run_typed<T: Real>(
-    plan: &Plan,
-    field: &Field,
-) -> Result<(ArrayD<Complex64>, Duration, Duration)> {
-    let t0 = Instant::now();
-    let propagator = Propagator::new(plan).context("cannot set up the propagator")?;
-    let build_time = t0.elapsed();
+/// Casts the field to `T` (the plan's precision), propagates on `p`, widens the result back to
+/// f64. The propagator would convert f64 data itself; casting here keeps the cast out of the
+/// timed call (data of the plan's precision runs without a copy).
+fn run_on<T: Real, P: Propagate>(p: &P, field: &Field) -> Result<(ArrayD<Complex64>, Duration)>
+where
+    P::Error: Send + Sync + 'static,
+{
     let narrowed = T::PRECISION != Precision::F64;
-    let (output, propagate_time) = match field {
+    Ok(match field {
         Field::D1(a) => {
             let x = a.mapv(T::from_c64);
             if narrowed {
                 check_finite1("input field cast to f32", x.view())?;
             }
             let t = Instant::now();
-            let y = propagator
-                .propagate_1d(x.view())
-                .context("propagation failed")?;
+            let y = p.propagate_1d(x.view()).context("propagation failed")?;
             let dt = t.elapsed();
             (y.mapv(T::to_c64).into_dyn(), dt)
         }
@@ -438,14 +551,11 @@ fn run_typed<T: Real>(
                 check_finite2("input field cast to f32", x.view())?;
             }
             let t = Instant::now();
-            let y = propagator
-                .propagate_2d(x.view())
-                .context("propagation failed")?;
+            let y = p.propagate_2d(x.view()).context("propagation failed")?;
             let dt = t.elapsed();
             (y.mapv(T::to_c64).into_dyn(), dt)
         }
-    };
-    Ok((output, build_time, propagate_time))
+    })
 }
 
 /// The space-domain reference for a 1D WDF-domain propagation on `grid` → `grid`: the FFT

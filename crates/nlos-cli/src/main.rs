@@ -90,6 +90,14 @@ fn message(e: &anyhow::Error) -> String {
 fn exit_code(e: &anyhow::Error) -> u8 {
     use std::io::ErrorKind as K;
     for cause in e.chain() {
+        if let Some(g) = cause.downcast_ref::<nlos_gpu::GpuError>() {
+            return match g {
+                nlos_gpu::GpuError::Device { .. }
+                | nlos_gpu::GpuError::Execution { .. }
+                | nlos_gpu::GpuError::Core(nlos_core::NlosError::Internal(_)) => 1,
+                _ => 2,
+            };
+        }
         if let Some(n) = cause.downcast_ref::<nlos_core::NlosError>() {
             return if matches!(n, nlos_core::NlosError::Internal(_)) {
                 1

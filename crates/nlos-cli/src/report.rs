@@ -110,6 +110,8 @@ pub struct RunReport {
     pub warnings: Vec<String>,
     /// Sampling diagnostics.
     pub diagnostics: DiagnosticsReport,
+    /// Which backend ran it, why, and on which adapter.
+    pub backend: crate::engine::BackendReport,
 }
 
 /// The plan's sampling diagnostics.
@@ -204,6 +206,7 @@ impl RunReport {
                 band_kept_fraction: d.band_kept_fraction.and_then(finite),
                 axes: d.axes.iter().map(AxisReport::from).collect(),
             },
+            backend: outcome.backend.clone(),
         }
     }
 
@@ -216,7 +219,7 @@ impl RunReport {
         }
         format!(
             "{}D field {} -> {}: kernel {} {}, wavelength = {:e} m, z = {:e} m, {spacing}; \
-             method {} ({}), sampling {}, precision {}, padding {:?}; {:.3} ms \
+             method {} ({}), sampling {}, precision {}, padding {:?}; on the {}{}; {:.3} ms \
              (plan {:.3} ms, propagate {:.3} ms), about {} of working memory; {} warning{}.",
             self.shape_in.len(),
             shape_repr(&self.shape_in),
@@ -230,6 +233,11 @@ impl RunReport {
             self.sampling,
             self.precision,
             self.padding,
+            self.backend.used.to_uppercase(),
+            self.backend
+                .adapter
+                .as_ref()
+                .map_or(String::new(), |a| format!(" ({})", a.name)),
             ms(self.wall_time_s),
             ms(self.plan_time_s),
             ms(self.propagate_time_s),

@@ -43,6 +43,9 @@ mod error;
 mod fft;
 mod propagator;
 
+#[doc(hidden)]
+pub mod harness;
+
 pub use context::{AdapterSummary, Gpu, adapters};
 pub use error::{GpuError, Result};
 pub use propagator::GpuPropagator;

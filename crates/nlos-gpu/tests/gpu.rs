@@ -1,11 +1,10 @@
 //! GPU against CPU: the same plans on the GPU (complex f32) and on the CPU in f64, on seeded
 //! random fields. Runs on any adapter wgpu finds (Mesa's lavapipe in CI).
 //!
-//! Its own harness (`harness = false`): where no adapter is found every test is reported as
-//! ignored ("skipped: no adapter"), never as passed; with `NLOS_GPU_REQUIRED=1` they fail
-//! instead. Arguments: a substring filter (as libtest), `--list`.
+//! Its own harness (`harness = false`, [`nlos_gpu::harness`]): where no adapter is found every
+//! test is reported as ignored ("skipped: no adapter"), never as passed; with
+//! `NLOS_GPU_REQUIRED=1` they fail instead.
 
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::process::ExitCode;
 
 use ndarray::{Array1, Array2};
@@ -23,9 +22,7 @@ const GPU_VS_CPU_F64_REL_L2: f64 = 1e-5;
 /// Sizes the issue names (n, and n × n in 2D); lavapipe is a CPU emulation, so ≤ 512.
 const SIZES: [usize; 6] = [1, 3, 64, 100, 257, 512];
 
-type Test = fn(&Gpu);
-
-const TESTS: [(&str, Test); 6] = [
+const TESTS: [(&str, nlos_gpu::harness::Test); 6] = [
     (
         "propagation_2d_matches_the_cpu_f64",
         propagation_2d_matches_the_cpu_f64,
@@ -50,70 +47,7 @@ const TESTS: [(&str, Test); 6] = [
 ];
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let filter = args.iter().find(|a| !a.starts_with('-')).cloned();
-    let selected: Vec<&(&str, Test)> = TESTS
-        .iter()
-        .filter(|(name, _)| filter.as_ref().is_none_or(|f| name.contains(f.as_str())))
-        .collect();
-    if args.iter().any(|a| a == "--list") {
-        for (name, _) in &selected {
-            println!("{name}: test");
-        }
-        return ExitCode::SUCCESS;
-    }
-    let required = std::env::var("NLOS_GPU_REQUIRED").is_ok_and(|v| v == "1");
-    println!("\nrunning {} tests", selected.len());
-    let gpu = match Gpu::new() {
-        Ok(g) => g,
-        Err(e) => {
-            for (name, _) in &selected {
-                if required {
-                    println!("test {name} ... FAILED");
-                } else {
-                    println!("test {name} ... ignored, skipped: no adapter");
-                }
-            }
-            println!("\nno GPU adapter: {e}");
-            return if required {
-                println!(
-                    "NLOS_GPU_REQUIRED=1: the GPU tests must run\n\ntest result: FAILED. 0 \
-                     passed; {} failed; 0 ignored; 0 measured; 0 filtered out\n",
-                    selected.len()
-                );
-                ExitCode::FAILURE
-            } else {
-                println!(
-                    "\ntest result: ok. 0 passed; 0 failed; {} ignored; 0 measured; 0 filtered \
-                     out\n",
-                    selected.len()
-                );
-                ExitCode::SUCCESS
-            };
-        }
-    };
-    println!("adapter: {}", gpu.adapter());
-    let mut failed = Vec::new();
-    for (name, test) in &selected {
-        let ok = catch_unwind(AssertUnwindSafe(|| test(&gpu))).is_ok();
-        println!("test {name} ... {}", if ok { "ok" } else { "FAILED" });
-        if !ok {
-            failed.push(*name);
-        }
-    }
-    let passed = selected.len() - failed.len();
-    println!(
-        "\ntest result: {}. {passed} passed; {} failed; 0 ignored; 0 measured; {} filtered out\n",
-        if failed.is_empty() { "ok" } else { "FAILED" },
-        failed.len(),
-        TESTS.len() - selected.len()
-    );
-    if failed.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        println!("failures: {failed:?}");
-        ExitCode::FAILURE
-    }
+    nlos_gpu::harness::run(&TESTS)
 }
 
 // ---- The problems.

@@ -29,7 +29,7 @@ use nlos_core::{
 };
 use serde::Serialize;
 
-use crate::args::DemoArgs;
+use crate::args::{BackendArg, DemoArgs};
 use crate::commands::transient::{letters_scene, memory_limit, mip, peak, progress_bar};
 use crate::engine::{self, Field, Planned, Spec, npy_error};
 use crate::figures::{MapStyle, plane_map};
@@ -387,7 +387,7 @@ fn run_beam(args: &DemoArgs, dir: &Path) -> Result<(f64, f64)> {
     for w in &planned.warnings {
         term::warn(w);
     }
-    let outcome = engine::execute(planned, &field)?;
+    let outcome = engine::execute(planned, &field, BackendArg::Cpu)?;
 
     let peak = reference.iter().map(|c| c.norm()).fold(0.0, f64::max);
     let rel = rel_l2_where(outcome.output.iter(), reference.iter(), |m| {

@@ -83,7 +83,7 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
             term::warn(w);
         }
     }
-    let outcome = engine::execute(planned, &field)?;
+    let outcome = engine::execute(planned, &field, args.backend)?;
     ensure_finite_c64(
         "propagated field (propagation stage)",
         &outcome.output.view(),
