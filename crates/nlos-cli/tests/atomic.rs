@@ -1,21 +1,18 @@
 //! The process-wide output transaction of `nlos_cli::io::atomic`, in a test binary of its own (a
 //! transaction stages every write of the process, so it must not share one with other tests).
 
+mod common;
+
 use std::fs;
-use std::path::PathBuf;
 
 use nlos_cli::io::atomic::{Transaction, write_atomic};
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nlos-atomic-{}-{name}", std::process::id()));
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::TempDir;
 
 #[test]
 fn transaction_is_all_or_nothing() {
-    let d = tmpdir("tx");
+    let dir = TempDir::new("atomic-tx");
+    let d = &dir.0;
     let (a, b) = (d.join("a.txt"), d.join("b.txt"));
     fs::write(&a, b"old a").unwrap();
     fs::write(&b, b"old b").unwrap();
@@ -35,7 +32,6 @@ fn transaction_is_all_or_nothing() {
     tx.commit().unwrap();
     assert_eq!(fs::read(&a).unwrap(), b"new a");
     assert_eq!(fs::read(&b).unwrap(), b"new b");
-    let left: Vec<_> = fs::read_dir(&d).unwrap().collect();
+    let left: Vec<_> = fs::read_dir(d).unwrap().collect();
     assert_eq!(left.len(), 2, "temporaries left behind: {left:?}");
-    fs::remove_dir_all(&d).unwrap();
 }

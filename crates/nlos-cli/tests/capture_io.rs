@@ -1,9 +1,10 @@
 //! Capture readers: MAT v5 (fixtures from `tests/data/gen_fixtures.py` and a tiny in-test
 //! writer), the real LCT capture, NPY + JSON sidecars and (feature `hdf5`) tal HDF5.
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use ndarray::Dimension;
 use nlos_cli::io::capture::{
@@ -11,6 +12,8 @@ use nlos_cli::io::capture::{
 };
 use nlos_cli::io::mat::{self, MatClass};
 use nlos_core::transient::capture::{Acquisition, C_M_PER_S};
+
+use common::TempDir;
 
 /// Relative tolerance for values computed from the same f64 expression in two places.
 const EXACT_REL: f64 = 1e-12;
@@ -36,26 +39,6 @@ fn fixture_value(idx: &[usize]) -> f64 {
 
 fn close(a: f64, b: f64) -> bool {
     approx::relative_eq!(a, b, epsilon = 1e-300, max_relative = EXACT_REL)
-}
-
-/// A scratch directory removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> TempDir {
-        static N: AtomicU64 = AtomicU64::new(0);
-        let n = N.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("nlos-cap-{tag}-{}-{n}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
 }
 
 #[test]

@@ -19,6 +19,9 @@
 //! must be read, `bad_*` refused by the full reader.
 
 #![cfg(feature = "hdf5")]
+
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::time::{Duration, Instant};
@@ -35,6 +38,7 @@ use proptest::test_runner::{Config, RngSeed};
 mod alloc;
 
 use alloc::largest_alloc;
+use common::TempDir;
 
 // ---------------------------------------------------------------------------------------------
 // Configuration
@@ -284,12 +288,6 @@ fn declared_counts(sets: &[Ds]) -> Option<u64> {
         .map(|c| c.saturating_mul(4))
 }
 
-fn temp_dir() -> PathBuf {
-    let p = std::env::temp_dir().join(format!("nlos-h5meta-{}", std::process::id()));
-    std::fs::create_dir_all(&p).unwrap();
-    p
-}
-
 // ---------------------------------------------------------------------------------------------
 // Strategies
 
@@ -344,12 +342,12 @@ fn apply(mut sets: Vec<Ds>, edits: &[(usize, Edit)]) -> Vec<Ds> {
 
 fn run_case(layout: Fmt, edits: &[(usize, Edit)], file: &str) -> Result<(), TestCaseError> {
     let sets = apply(base(layout), edits);
-    let path = temp_dir().join(file);
+    let dir = TempDir::new("h5meta");
+    let path = dir.path(file);
     let written = write(&path, &sets);
     prop_assume!(written.is_some());
     let (m, f) = check(&path, declared_counts(&sets));
     println!("{layout:?} {edits:?}: metadata {m}, full read {f}");
-    let _ = std::fs::remove_file(&path);
     Ok(())
 }
 
@@ -374,10 +372,10 @@ proptest! {
 #[test]
 fn the_base_files_are_valid() {
     for (layout, file) in [(Fmt::Tal, "base_tal.hdf5"), (Fmt::Zaragoza, "base_z.hdf5")] {
-        let path = temp_dir().join(file);
+        let dir = TempDir::new("h5meta-base");
+        let path = dir.path(file);
         write(&path, &base(layout)).unwrap();
         assert_eq!(check(&path, declared_counts(&base(layout))), (true, true));
-        let _ = std::fs::remove_file(&path);
     }
 }
 

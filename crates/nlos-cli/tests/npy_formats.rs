@@ -6,9 +6,10 @@
 //! share one header parser. Also: headers NumPy refuses (or that only `ast.literal_eval`'s
 //! leniency lets through) are refused by both readers with a message naming the file and field.
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use ndarray::ArrayD;
 use nlos_cli::io::capture::{self, ReadOptions};
@@ -16,29 +17,10 @@ use nlos_cli::io::npy::{self, NpyDtype};
 use num_complex::Complex64;
 use serde_json::Value;
 
+use common::TempDir;
+
 fn data_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data")
-}
-
-/// A scratch directory removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> TempDir {
-        static N: AtomicU64 = AtomicU64::new(0);
-        let n = N.fetch_add(1, Ordering::Relaxed);
-        let dir =
-            std::env::temp_dir().join(format!("nlos-npyfmt-{tag}-{}-{n}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
 }
 
 /// A confocal sidecar for a `(ny, nx, nt)` capture.

@@ -1,11 +1,14 @@
 //! Tests of the PNG figures (`nlos_cli::plot`) and EXR outputs (`nlos_cli::io::exr`).
 
+mod common;
+
 use std::f64::consts::PI;
-use std::path::PathBuf;
 
 use ndarray::Array2;
 use nlos_cli::plot::*;
 use nlos_core::math::rng::SplitMix64;
+
+use common::TempDir;
 
 /// Two Gaussians of width `sigma` at ±`a`: two auto terms and an oscillating cross term, the
 /// classic signed Wigner map. Shape (n_nu, n_x), nu ascending with the row index.
@@ -231,25 +234,6 @@ fn cell_pixel(
     let rr = if lower { ny - 1 - r } else { r };
     let y = p.y + ((rr as f64 + 0.5) * p.height as f64 / ny as f64) as usize;
     (x, y)
-}
-
-/// A directory under the system temp dir, removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> TempDir {
-        let d =
-            std::env::temp_dir().join(format!("nlos-render-test-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        TempDir(d)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 // ---------------------------------------------------------------------------------------------

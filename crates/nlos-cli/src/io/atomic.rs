@@ -525,16 +525,18 @@ fn written_input(path: &Path) -> Option<String> {
 mod tests {
     use super::*;
 
-    fn tmpdir(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("nlos-atomic-{}-{name}", std::process::id()));
-        let _ = fs::remove_dir_all(&d);
-        fs::create_dir_all(&d).unwrap();
-        d
+    /// A scratch directory, uniquely named and removed on drop, also when the test panics.
+    fn tmpdir(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("nlos-atomic-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     #[test]
     fn refuses_inputs_links_and_duplicates() {
-        let d = tmpdir("paths");
+        let dir = tmpdir("paths");
+        let d = dir.path();
         let input = d.join("in.npy");
         fs::write(&input, b"data").unwrap();
         let link = d.join("link.npy");
@@ -562,9 +564,8 @@ mod tests {
         // Character devices may repeat and are never "the same output".
         o.output("--exr", Path::new("/dev/null")).unwrap();
         o.output("--mip", Path::new("/dev/null")).unwrap();
-        assert!(o.output("--x", &d).is_err());
+        assert!(o.output("--x", d).is_err());
         assert!(o.output("--x", &d.join("missing").join("f")).is_err());
-        fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]

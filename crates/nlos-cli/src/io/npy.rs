@@ -1215,7 +1215,6 @@ impl Parser<'_> {
 mod tests {
     use super::*;
     use ndarray::{Array, ArrayD, IxDyn};
-    use std::sync::atomic::{AtomicU64, Ordering};
 
     // Fixtures written by numpy 2.4.6 with `np.save` (generated once, pasted here).
 
@@ -1832,22 +1831,24 @@ mod tests {
         }
     }
 
-    /// A scratch directory removed on drop.
-    struct TempDir(PathBuf);
+    /// A scratch directory, uniquely named and removed on drop, also when a test panics.
+    struct TempDir(tempfile::TempDir);
 
     impl TempDir {
         fn new(tag: &str) -> TempDir {
-            static N: AtomicU64 = AtomicU64::new(0);
-            let n = N.fetch_add(1, Ordering::Relaxed);
-            let dir =
-                std::env::temp_dir().join(format!("nlos-npy-{tag}-{}-{n}", std::process::id()));
-            let _ = fs::remove_dir_all(&dir);
-            fs::create_dir_all(&dir).unwrap();
+            let dir = tempfile::Builder::new()
+                .prefix(&format!("nlos-npy-{tag}-"))
+                .tempdir()
+                .unwrap();
             TempDir(dir)
         }
 
+        fn path(&self) -> &Path {
+            self.0.path()
+        }
+
         fn entries(&self) -> Vec<String> {
-            let mut v: Vec<String> = fs::read_dir(&self.0)
+            let mut v: Vec<String> = fs::read_dir(self.path())
                 .unwrap()
                 .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
                 .collect();
@@ -1856,18 +1857,12 @@ mod tests {
         }
     }
 
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = fs::remove_dir_all(&self.0);
-        }
-    }
-
     #[test]
     fn npy_write_and_read_files() {
         let dir = TempDir::new("rw");
         let a =
             Array::from_shape_fn((2, 2, 3), |(i, j, k)| c(i as f64, (j * 3 + k) as f64)).into_dyn();
-        let p = dir.0.join("a.npy");
+        let p = dir.path().join("a.npy");
         write_complex128(&p, &a.view()).unwrap();
         assert_eq!(read_complex(&p).unwrap(), (a.clone(), NpyDtype::Complex128));
         // Overwrites atomically and leaves no temporary files behind.
@@ -1882,7 +1877,7 @@ mod tests {
         let dir = TempDir::new("err");
         let a = ArrayD::<f64>::zeros(IxDyn(&[2]));
         // Missing directory: an I/O error naming the path.
-        let p = dir.0.join("missing").join("a.npy");
+        let p = dir.path().join("missing").join("a.npy");
         let msg = write_f64(&p, &a.view()).unwrap_err().to_string();
         assert!(
             msg.contains(&p.display().to_string()) && msg.contains("cannot write"),
@@ -1890,7 +1885,7 @@ mod tests {
         );
         // Target is a non-empty directory: the rename fails, the directory survives, and the
         // temporary file is cleaned up.
-        let target = dir.0.join("out.npy");
+        let target = dir.path().join("out.npy");
         fs::create_dir(&target).unwrap();
         fs::write(target.join("keep"), b"x").unwrap();
         assert!(write_f64(&target, &a.view()).is_err());
@@ -1903,7 +1898,7 @@ mod tests {
     #[test]
     fn npy_write_atomic_replaces_content() {
         let dir = TempDir::new("atomic");
-        let p = dir.0.join("r.json");
+        let p = dir.path().join("r.json");
         write_atomic(&p, b"first, longer content").unwrap();
         write_atomic(&p, b"second").unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"second");
@@ -1913,13 +1908,13 @@ mod tests {
     #[test]
     fn npy_read_errors_name_the_path() {
         let dir = TempDir::new("read");
-        let p = dir.0.join("nope.npy");
+        let p = dir.path().join("nope.npy");
         let msg = read_complex(&p).unwrap_err().to_string();
         assert!(
             msg.starts_with(&format!("{}: cannot read: ", p.display())),
             "{msg}"
         );
-        let q = dir.0.join("bad.npy");
+        let q = dir.path().join("bad.npy");
         fs::write(&q, b"hello").unwrap();
         let msg = read_complex(&q).unwrap_err().to_string();
         assert_eq!(msg, format!("{}: not an NPY file (bad magic)", q.display()));

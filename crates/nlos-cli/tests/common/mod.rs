@@ -5,7 +5,6 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use ndarray::ArrayD;
 use num_complex::Complex64;
@@ -13,27 +12,27 @@ use serde_json::Value;
 
 pub use nlos_cli::io::npy;
 
-/// A fresh, empty directory under the system temp dir (`nlos-cli-test-{pid}-{n}-{name}`),
-/// removed with its contents on drop.
-pub struct TempDir(pub PathBuf);
+/// Set (to anything) to keep the tests' scratch directories for inspection: each is then left
+/// in place and its path printed to stderr (`--nocapture` shows it).
+pub const KEEP_ENV: &str = "NLOS_TEST_KEEP";
 
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
-}
+/// A fresh, empty directory under the system temp dir (`nlos-cli-test-{name}-XXXXXX`, a unique
+/// name), removed with its contents when dropped, also when the test panics and unwinds (unless
+/// [`KEEP_ENV`] is set). `.0` is its path; `.1` owns the directory (dropping it removes it).
+pub struct TempDir(pub PathBuf, tempfile::TempDir);
 
 impl TempDir {
     pub fn new(name: &str) -> Self {
-        static N: AtomicUsize = AtomicUsize::new(0);
-        let p = std::env::temp_dir().join(format!(
-            "nlos-cli-test-{}-{}-{name}",
-            std::process::id(),
-            N.fetch_add(1, Ordering::Relaxed)
-        ));
-        let _ = fs::remove_dir_all(&p);
-        fs::create_dir_all(&p).unwrap();
-        Self(p)
+        let keep = std::env::var_os(KEEP_ENV).is_some();
+        let dir = tempfile::Builder::new()
+            .prefix(&format!("nlos-cli-test-{name}-"))
+            .disable_cleanup(keep)
+            .tempdir()
+            .unwrap();
+        if keep {
+            eprintln!("{KEEP_ENV}: keeping {}", dir.path().display());
+        }
+        Self(dir.path().to_path_buf(), dir)
     }
 
     pub fn path(&self, name: &str) -> PathBuf {
