@@ -18,13 +18,14 @@ const TIMEOUT: Duration = Duration::from_secs(20);
 /// and the wall time.
 fn run(args: &[&str]) -> (Output, Duration) {
     let t = Instant::now();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_nlos"))
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("cannot start the nlos binary");
+    let mut child = common::spawn(
+        Command::new(env!("CARGO_BIN_EXE_nlos"))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    )
+    .expect("cannot start the nlos binary");
     loop {
         if child.try_wait().unwrap().is_some() {
             return (child.wait_with_output().unwrap(), t.elapsed());
@@ -75,12 +76,13 @@ fn peak_rss_bytes(args: &[&str]) -> Option<(Output, u64)> {
     if !Path::new("/usr/bin/time").exists() {
         return None;
     }
-    let o = Command::new("/usr/bin/time")
-        .arg("-v")
-        .arg(env!("CARGO_BIN_EXE_nlos"))
-        .args(args)
-        .output()
-        .ok()?;
+    let o = common::output(
+        Command::new("/usr/bin/time")
+            .arg("-v")
+            .arg(env!("CARGO_BIN_EXE_nlos"))
+            .args(args),
+    )
+    .ok()?;
     let e = stderr(&o);
     let kib: u64 = e
         .lines()
@@ -359,6 +361,7 @@ fn reconstruct_checks_the_metadata_before_reading_a_large_capture() {
 // FIFOs and other non-regular inputs
 
 fn mkfifo(path: &Path) -> bool {
+    let _spawning = common::spawning();
     Command::new("mkfifo")
         .arg(path)
         .status()
@@ -593,6 +596,7 @@ mod hdf5_huge {
     /// A tal file whose `H` declares `(t, sx, sy)` float32, chunked and never written (so the
     /// file stays a few KiB), with a valid H_format.
     fn tal_declared(path: &Path, shape: [usize; 3]) {
+        let _no_spawns = common::no_spawns();
         let f = h5::File::create(path).unwrap();
         f.new_dataset::<f32>()
             .chunk([1, shape[1].min(256), shape[2].min(256)])
@@ -610,6 +614,7 @@ mod hdf5_huge {
     /// A tal file with `nt` bins on a 2 x 2 confocal grid (0.1 m spacing, 0.01 m bins), `H`
     /// chunked and never written: a few KiB declaring `16·nt` bytes of counts.
     fn tal_declared_bins(path: &Path, nt: usize) {
+        let _no_spawns = common::no_spawns();
         let f = h5::File::create(path).unwrap();
         f.new_dataset::<f32>()
             .chunk([nt.min(1 << 16), 2, 2])
@@ -712,6 +717,7 @@ mod hdf5_huge {
         let p = t.path("aux.hdf5");
         // A valid small tal H and grids, but delta_t declared with 10^10 values (40 GB).
         {
+            let _no_spawns = common::no_spawns();
             let f = h5::File::create(&p).unwrap();
             let (nt, sx, sy) = (16usize, 2usize, 2usize);
             f.new_dataset::<f32>()
@@ -757,6 +763,7 @@ mod hdf5_huge {
     /// A Zaragoza confocal capture on a 1 x 2 grid with `colors` colour channels and `nt` bins,
     /// `data` chunked and never written (zeros, the fill value).
     fn zaragoza_declared(path: &Path, colors: usize, nt: usize) {
+        let _no_spawns = common::no_spawns();
         let f = h5::File::create(path).unwrap();
         f.new_dataset::<f32>()
             .chunk([colors.min(1 << 16), nt.min(64), 1, 1, 2])

@@ -4,7 +4,8 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::{RwLock, RwLockReadGuard, RwLockWriteGuard};
 
 use ndarray::ArrayD;
 use num_complex::Complex64;
@@ -40,10 +41,43 @@ impl TempDir {
     }
 }
 
+/// Orders the test process's child processes against the HDF5 files it writes itself. HDF5
+/// opens a file without close-on-exec and holds a `flock(2)` on it (exclusive while writing);
+/// a child spawned (from any test thread) while such a file is open inherits the descriptor,
+/// and with it the lock, which then outlives the writer's close for as long as that child runs:
+/// an `nlos` run opening the finished file meanwhile fails with "unable to lock file, errno =
+/// 11". Spawns share this lock for the instant of the spawn; an HDF5 writer holds it alone
+/// ([`no_spawns`]) from before its create to after its close.
+static SPAWNS: RwLock<()> = RwLock::new(());
+
+/// Held while an HDF5 file of the test process is open for writing: no child process is
+/// spawned meanwhile (see [`SPAWNS`]). Take it before creating the file, so that the file (a
+/// later local) is closed before the guard is dropped.
+pub fn no_spawns() -> RwLockWriteGuard<'static, ()> {
+    SPAWNS.write().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Held while a child process is spawned (see [`SPAWNS`]); shared with other spawns.
+pub fn spawning() -> RwLockReadGuard<'static, ()> {
+    SPAWNS.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// `cmd.spawn()`, never while a [`no_spawns`] guard is held.
+pub fn spawn(cmd: &mut Command) -> std::io::Result<Child> {
+    let _spawning = spawning();
+    cmd.spawn()
+}
+
+/// `cmd.output()` (stdin closed, stdout and stderr captured), spawned through [`spawn`].
+pub fn output(cmd: &mut Command) -> std::io::Result<Output> {
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    spawn(cmd)?.wait_with_output()
+}
+
 pub fn nlos(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nlos"))
-        .args(args)
-        .output()
+    output(Command::new(env!("CARGO_BIN_EXE_nlos")).args(args))
         .expect("cannot start the nlos binary")
 }
 
