@@ -197,25 +197,37 @@ impl MatFile {
         if let Some(v) = self.variables.iter().find(|v| v.name == var) {
             return Ok(v);
         }
-        let detail = if let Some((_, why)) = self.skipped.iter().find(|(n, _)| n == var) {
-            format!("is a {why}, only numeric arrays are read")
-        } else {
-            let names: Vec<&str> = self.variables.iter().map(|v| v.name.as_str()).collect();
-            format!(
-                "is missing; numeric variables present: [{}]",
-                names.join(", ")
-            )
-        };
-        Err(MatError::Variable {
-            name: name.to_string(),
-            var: var.to_string(),
-            detail,
-        })
+        let present = self.variables.iter().map(|v| v.name.as_str());
+        Err(not_read(var, name, present, &self.skipped))
     }
 
     /// The numeric variable `var` if present.
     pub fn find(&self, var: &str) -> Option<&MatVariable> {
         self.variables.iter().find(|v| v.name == var)
+    }
+}
+
+/// The error for a variable `var` of file `name` that was not read: skipped (with why), or
+/// missing among the numeric variables `present`.
+fn not_read<'a>(
+    var: &str,
+    name: &str,
+    present: impl Iterator<Item = &'a str>,
+    skipped: &[(String, String)],
+) -> MatError {
+    let detail = if let Some((_, why)) = skipped.iter().find(|(n, _)| n == var) {
+        format!("is a {why}, only numeric arrays are read")
+    } else {
+        let names: Vec<&str> = present.collect();
+        format!(
+            "is missing; numeric variables present: [{}]",
+            names.join(", ")
+        )
+    };
+    MatError::Variable {
+        name: name.to_string(),
+        var: var.to_string(),
+        detail,
     }
 }
 
@@ -358,6 +370,42 @@ struct Element<'a> {
     mi_type: u32,
     data: &'a [u8],
     next: usize,
+}
+
+/// A `miMATRIX` payload's array header, of a variable of a class that is read.
+struct ArrayHead {
+    var: String,
+    class: MatClass,
+    /// As MATLAB reports them (`size(a)`).
+    dims: Vec<usize>,
+    /// Number of values (product of `dims`, checked).
+    count: usize,
+    /// Offset in the payload of the data element (the real part).
+    data_at: usize,
+}
+
+/// The class of array-flags class code `code`, or what a variable of a class not read is.
+fn class_of(code: u32, logical: bool) -> Result<MatClass, &'static str> {
+    Ok(match code {
+        6 => MatClass::Double,
+        7 => MatClass::Single,
+        8 => MatClass::Int8,
+        9 if logical => MatClass::Logical,
+        9 => MatClass::Uint8,
+        10 => MatClass::Int16,
+        11 => MatClass::Uint16,
+        12 => MatClass::Int32,
+        13 => MatClass::Uint32,
+        14 => MatClass::Int64,
+        15 => MatClass::Uint64,
+        1 => return Err("cell array"),
+        2 => return Err("struct"),
+        3 => return Err("object"),
+        4 => return Err("char array"),
+        5 => return Err("sparse array"),
+        16 => return Err("function handle"),
+        _ => return Err("variable of unknown class"),
+    })
 }
 
 /// The parsing context: file name for messages and byte order.
@@ -566,46 +614,50 @@ impl Ctx<'_> {
         if buf.is_empty() {
             return Ok(()); // empty matrix placeholder
         }
-        // Array flags.
-        let flags = self.element(buf, 0, base)?;
-        if flags.mi_type != MI_UINT32 || flags.data.len() < 8 {
-            return Err(self.malformed(format!(
-                "array flags at byte {base}: expected 8 bytes of miUINT32, got type {} with {} \
-                 bytes",
-                flags.mi_type,
-                flags.data.len()
-            )));
-        }
-        let f = self.rd.u32(&flags.data[..4]);
-        let class_code = f & 0xff;
-        let complex = f & 0x800 != 0;
-        let logical = f & 0x200 != 0;
-        // Dimensions.
-        let dims_el = self.element(buf, flags.next, base)?;
-        if dims_el.mi_type != MI_INT32 || dims_el.data.len() % 4 != 0 {
-            return Err(self.malformed(format!(
-                "dimensions of a matrix at byte {}: expected miINT32, got type {} with {} bytes",
-                base + flags.next,
-                dims_el.mi_type,
-                dims_el.data.len()
-            )));
-        }
-        let ndims = dims_el.data.len() / 4;
-        if !(2..=MAX_DIMS).contains(&ndims) {
-            return Err(self.malformed(format!(
-                "matrix at byte {base} has {ndims} dimensions (expected 2 to {MAX_DIMS})"
-            )));
-        }
-        let mut dims = Vec::with_capacity(ndims);
-        for c in dims_el.data.chunks_exact(4) {
-            let d = self.rd.u32(c) as i32;
-            if d < 0 {
-                return Err(self.malformed(format!("negative dimension {d} at byte {base}")));
-            }
-            dims.push(d as usize);
-        }
-        // Name.
-        let name_el = self.element(buf, dims_el.next, base)?;
+        let Some(head) = self.array_head(buf, base, &|e| e, &mut out.skipped)? else {
+            return Ok(());
+        };
+        let ArrayHead {
+            var,
+            class,
+            dims,
+            count,
+            data_at,
+        } = head;
+        self.check_alloc(
+            format!("variable '{var}' ({dims:?} values as f64)"),
+            (count as u64).saturating_mul(8),
+        )?;
+        let real = self.element(buf, data_at, base)?;
+        let values = self.decode(real.mi_type, real.data, count, &var)?;
+        let data = ArrayD::from_shape_vec(IxDyn(&dims).f(), values)
+            .map_err(|e| self.malformed(format!("variable '{var}': {e}")))?;
+        out.variables.push(MatVariable {
+            name: var,
+            class,
+            data,
+        });
+        Ok(())
+    }
+
+    /// The array header at the start of a `miMATRIX` payload `buf` (at byte `base` of the
+    /// file): array flags, dimensions and name, checked. `None` for a variable of a class that
+    /// is not read, recorded in `skipped` with what it is. `element_error` rewrites the errors
+    /// of the element reads (the header scan's, for a payload it holds only the start of).
+    fn array_head(
+        &self,
+        buf: &[u8],
+        base: usize,
+        element_error: &dyn Fn(MatError) -> MatError,
+        skipped: &mut Vec<(String, String)>,
+    ) -> Result<Option<ArrayHead>, MatError> {
+        let flags = self.element(buf, 0, base).map_err(element_error)?;
+        let (class_code, complex, logical) = self.array_flags(&flags, base)?;
+        let dims_el = self.element(buf, flags.next, base).map_err(element_error)?;
+        let dims = self.dimensions(&dims_el, base, base + flags.next)?;
+        let name_el = self
+            .element(buf, dims_el.next, base)
+            .map_err(element_error)?;
         if name_el.mi_type != MI_INT8 && name_el.mi_type != MI_UINT8 {
             return Err(self.malformed(format!(
                 "array name at byte {}: expected miINT8, got type {}",
@@ -614,30 +666,11 @@ impl Ctx<'_> {
             )));
         }
         let var = String::from_utf8_lossy(name_el.data).into_owned();
-        let class = match class_code {
-            6 => MatClass::Double,
-            7 => MatClass::Single,
-            8 => MatClass::Int8,
-            9 if logical => MatClass::Logical,
-            9 => MatClass::Uint8,
-            10 => MatClass::Int16,
-            11 => MatClass::Uint16,
-            12 => MatClass::Int32,
-            13 => MatClass::Uint32,
-            14 => MatClass::Int64,
-            15 => MatClass::Uint64,
-            other => {
-                let what = match other {
-                    1 => "cell array",
-                    2 => "struct",
-                    3 => "object",
-                    4 => "char array",
-                    5 => "sparse array",
-                    16 => "function handle",
-                    _ => "variable of unknown class",
-                };
-                out.skipped.push((var, what.to_string()));
-                return Ok(());
+        let class = match class_of(class_code, logical) {
+            Ok(class) => class,
+            Err(what) => {
+                skipped.push((var, what.to_string()));
+                return Ok(None);
             }
         };
         if complex {
@@ -655,25 +688,58 @@ impl Ctx<'_> {
             .ok_or_else(|| {
                 self.malformed(format!("variable '{var}': dimensions {dims:?} overflow"))
             })?;
-        self.check_alloc(
-            format!("variable '{var}' ({dims:?} values as f64)"),
-            (count as u64).saturating_mul(8),
-        )?;
-        let real = self.element(buf, name_el.next, base)?;
-        let values = self.decode(real.mi_type, real.data, count, &var)?;
-        let data = ArrayD::from_shape_vec(IxDyn(&dims).f(), values)
-            .map_err(|e| self.malformed(format!("variable '{var}': {e}")))?;
-        out.variables.push(MatVariable {
-            name: var,
+        Ok(Some(ArrayHead {
+            var,
             class,
-            data,
-        });
-        Ok(())
+            dims,
+            count,
+            data_at: name_el.next,
+        }))
     }
 
-    /// Converts `count` stored values of miType `ty` to f64, checking the byte count first so
-    /// the allocation is bounded by the bytes present.
-    fn decode(&self, ty: u32, data: &[u8], count: usize, var: &str) -> Result<Vec<f64>, MatError> {
+    /// The array flags element of the matrix at byte `base`: class code, complex, logical.
+    fn array_flags(&self, flags: &Element, base: usize) -> Result<(u32, bool, bool), MatError> {
+        if flags.mi_type != MI_UINT32 || flags.data.len() < 8 {
+            return Err(self.malformed(format!(
+                "array flags at byte {base}: expected 8 bytes of miUINT32, got type {} with {} \
+                 bytes",
+                flags.mi_type,
+                flags.data.len()
+            )));
+        }
+        let f = self.rd.u32(&flags.data[..4]);
+        Ok((f & 0xff, f & 0x800 != 0, f & 0x200 != 0))
+    }
+
+    /// The dimensions element (at byte `at`) of the matrix at byte `base`.
+    fn dimensions(&self, el: &Element, base: usize, at: usize) -> Result<Vec<usize>, MatError> {
+        if el.mi_type != MI_INT32 || !el.data.len().is_multiple_of(4) {
+            return Err(self.malformed(format!(
+                "dimensions of a matrix at byte {at}: expected miINT32, got type {} with {} bytes",
+                el.mi_type,
+                el.data.len()
+            )));
+        }
+        let ndims = el.data.len() / 4;
+        if !(2..=MAX_DIMS).contains(&ndims) {
+            return Err(self.malformed(format!(
+                "matrix at byte {base} has {ndims} dimensions (expected 2 to {MAX_DIMS})"
+            )));
+        }
+        let mut dims = Vec::with_capacity(ndims);
+        for c in el.data.chunks_exact(4) {
+            let d = self.rd.u32(c) as i32;
+            if d < 0 {
+                return Err(self.malformed(format!("negative dimension {d} at byte {base}")));
+            }
+            dims.push(d as usize);
+        }
+        Ok(dims)
+    }
+
+    /// The size of one value of miType `ty`, checked against the `held` bytes of the data
+    /// element that must store `count` of them.
+    fn value_size(&self, ty: u32, held: usize, count: usize, var: &str) -> Result<usize, MatError> {
         let size = match ty {
             MI_INT8 | MI_UINT8 => 1,
             MI_INT16 | MI_UINT16 => 2,
@@ -686,14 +752,20 @@ impl Ctx<'_> {
             }
         };
         let need = count.checked_mul(size);
-        if need != Some(data.len()) {
+        if need != Some(held) {
             return Err(self.malformed(format!(
                 "variable '{var}': {count} elements of {size} bytes need {} bytes, the data \
-                 element holds {}",
+                 element holds {held}",
                 need.map_or("too many".to_string(), |n| n.to_string()),
-                data.len()
             )));
         }
+        Ok(size)
+    }
+
+    /// Converts `count` stored values of miType `ty` to f64, checking the byte count first so
+    /// the allocation is bounded by the bytes present.
+    fn decode(&self, ty: u32, data: &[u8], count: usize, var: &str) -> Result<Vec<f64>, MatError> {
+        self.value_size(ty, data.len(), count, var)?;
         let rd = self.rd;
         let v: Vec<f64> = match ty {
             MI_INT8 => data.iter().map(|&b| b as i8 as f64).collect(),
@@ -784,20 +856,8 @@ impl MatHeaders {
         if let Some(v) = self.find(var) {
             return Ok(v);
         }
-        let detail = if let Some((_, why)) = self.skipped.iter().find(|(n, _)| n == var) {
-            format!("is a {why}, only numeric arrays are read")
-        } else {
-            let names: Vec<&str> = self.arrays.iter().map(|v| v.name.as_str()).collect();
-            format!(
-                "is missing; numeric variables present: [{}]",
-                names.join(", ")
-            )
-        };
-        Err(MatError::Variable {
-            name: name.to_string(),
-            var: var.to_string(),
-            detail,
-        })
+        let present = self.arrays.iter().map(|v| v.name.as_str());
+        Err(not_read(var, name, present, &self.skipped))
     }
 
     /// The numeric variable `var` if present.
@@ -1048,94 +1108,17 @@ impl Ctx<'_> {
                 e
             }
         };
-        let flags = self.element(buf, 0, base).map_err(long)?;
-        if flags.mi_type != MI_UINT32 || flags.data.len() < 8 {
-            return Err(self.malformed(format!(
-                "array flags at byte {base}: expected 8 bytes of miUINT32, got type {} with {} \
-                 bytes",
-                flags.mi_type,
-                flags.data.len()
-            )));
-        }
-        let f = self.rd.u32(&flags.data[..4]);
-        let class_code = f & 0xff;
-        let complex = f & 0x800 != 0;
-        let logical = f & 0x200 != 0;
-        let dims_el = self.element(buf, flags.next, base).map_err(long)?;
-        if dims_el.mi_type != MI_INT32 || dims_el.data.len() % 4 != 0 {
-            return Err(self.malformed(format!(
-                "dimensions of a matrix at byte {}: expected miINT32, got type {} with {} bytes",
-                base + flags.next,
-                dims_el.mi_type,
-                dims_el.data.len()
-            )));
-        }
-        let ndims = dims_el.data.len() / 4;
-        if !(2..=MAX_DIMS).contains(&ndims) {
-            return Err(self.malformed(format!(
-                "matrix at byte {base} has {ndims} dimensions (expected 2 to {MAX_DIMS})"
-            )));
-        }
-        let mut dims = Vec::with_capacity(ndims);
-        for c in dims_el.data.chunks_exact(4) {
-            let d = self.rd.u32(c) as i32;
-            if d < 0 {
-                return Err(self.malformed(format!("negative dimension {d} at byte {base}")));
-            }
-            dims.push(d as usize);
-        }
-        let name_el = self.element(buf, dims_el.next, base).map_err(long)?;
-        if name_el.mi_type != MI_INT8 && name_el.mi_type != MI_UINT8 {
-            return Err(self.malformed(format!(
-                "array name at byte {}: expected miINT8, got type {}",
-                base + dims_el.next,
-                name_el.mi_type
-            )));
-        }
-        let var = String::from_utf8_lossy(name_el.data).into_owned();
-        let class = match class_code {
-            6 => MatClass::Double,
-            7 => MatClass::Single,
-            8 => MatClass::Int8,
-            9 if logical => MatClass::Logical,
-            9 => MatClass::Uint8,
-            10 => MatClass::Int16,
-            11 => MatClass::Uint16,
-            12 => MatClass::Int32,
-            13 => MatClass::Uint32,
-            14 => MatClass::Int64,
-            15 => MatClass::Uint64,
-            other => {
-                let what = match other {
-                    1 => "cell array",
-                    2 => "struct",
-                    3 => "object",
-                    4 => "char array",
-                    5 => "sparse array",
-                    16 => "function handle",
-                    _ => "variable of unknown class",
-                };
-                out.skipped.push((var, what.to_string()));
-                return Ok(());
-            }
+        let Some(ArrayHead {
+            var,
+            class,
+            dims,
+            count,
+            data_at: at,
+        }) = self.array_head(buf, base, &long, &mut out.skipped)?
+        else {
+            return Ok(());
         };
-        if complex {
-            return Err(MatError::Unsupported {
-                name: self.name.to_string(),
-                detail: format!(
-                    "variable '{var}' is complex; only real arrays are read (NLOS captures are \
-                     real photon counts)"
-                ),
-            });
-        }
-        let count = dims
-            .iter()
-            .try_fold(1usize, |acc, &d| acc.checked_mul(d))
-            .ok_or_else(|| {
-                self.malformed(format!("variable '{var}': dimensions {dims:?} overflow"))
-            })?;
         // The data element's tag: its type and byte count must match the dimensions.
-        let at = name_el.next;
         let tag = buf.get(at..at + 8).ok_or_else(|| {
             long(self.malformed(format!(
                 "truncated element tag at byte {} ({} bytes left)",
@@ -1164,25 +1147,7 @@ impl Ctx<'_> {
                 total.saturating_sub(data_at)
             )));
         }
-        let size = match ty {
-            MI_INT8 | MI_UINT8 => 1,
-            MI_INT16 | MI_UINT16 => 2,
-            MI_INT32 | MI_UINT32 | MI_SINGLE => 4,
-            MI_DOUBLE | MI_INT64 | MI_UINT64 => 8,
-            other => {
-                return Err(self.malformed(format!(
-                    "variable '{var}': data stored with miType {other}, not a numeric type"
-                )));
-            }
-        };
-        let need = count.checked_mul(size);
-        if need != Some(n) {
-            return Err(self.malformed(format!(
-                "variable '{var}': {count} elements of {size} bytes need {} bytes, the data \
-                 element holds {n}",
-                need.map_or("too many".to_string(), |n| n.to_string()),
-            )));
-        }
+        self.value_size(ty, n, count, &var)?;
         let values = if count <= SMALL_VALUES {
             let data = buf.get(data_at..data_at + n).ok_or_else(|| {
                 long(self.malformed(format!("variable '{var}': values past the header")))
