@@ -820,6 +820,15 @@ fn apply_shifts(data: &mut Array3<f32>, shifts: &[usize]) {
     }
 }
 
+/// A block read from the file that does not hold whole bins of every point ([`add_block`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("a block of {values} values does not hold {bins} bins of {points} points")]
+struct BlockShapeError {
+    values: usize,
+    bins: usize,
+    points: usize,
+}
+
 /// Adds a block read from the file to `out` (`(ny, nx, nt)`, standard layout) at bins
 /// `b0..b0 + tb`. `time_first`: the block is `(reps, tb, n0·n1)` row-major (tal, Zaragoza
 /// normal), else `(n0·n1, tb, reps)` (Zaragoza reversed); `reps` (colours) are summed.
@@ -830,15 +839,16 @@ fn add_block(
     tb: usize,
     block: &ndarray::ArrayViewD<'_, f32>,
     time_first: bool,
-) -> Result<(), String> {
+) -> Result<(), BlockShapeError> {
     let np = targets.len();
     let block = block.as_standard_layout();
     let vals = block.as_slice().expect("standard layout");
     if tb == 0 || np == 0 || !vals.len().is_multiple_of(tb * np) {
-        return Err(format!(
-            "a block of {} values does not hold {tb} bins of {np} points",
-            vals.len()
-        ));
+        return Err(BlockShapeError {
+            values: vals.len(),
+            bins: tb,
+            points: np,
+        });
     }
     let reps = vals.len() / (tb * np);
     let o = out.as_slice_mut().expect("standard layout");
@@ -1657,4 +1667,20 @@ fn write_tal_file(tmp: &Path, c: &CaptureFile, ctx: Ctx<'_>) -> Result<(), Captu
         .map_err(e("writing scene_info"))?;
     file.close().map_err(e("closing the file"))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_block_of_partial_bins_is_refused() {
+        let mut out = Array3::<f32>::zeros((1, 2, 4));
+        let block = ArrayD::<f32>::zeros(vec![5]);
+        let e = add_block(&mut out, &[0, 4], 0, 2, &block.view(), true).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "a block of 5 values does not hold 2 bins of 2 points"
+        );
+    }
 }

@@ -733,7 +733,7 @@ pub fn parse_header(
         name: name_s(),
         detail,
     };
-    let value = parse_literal(&text).map_err(malformed)?;
+    let value = parse_literal(&text).map_err(|e| malformed(e.to_string()))?;
     let Value::Dict(entries) = value else {
         return Err(malformed(format!(
             "header is not a dictionary: {}",
@@ -996,18 +996,45 @@ fn short_repr(v: &Value) -> String {
     }
 }
 
+/// Why a header's text is not one Python literal of the accepted kinds: the `detail` of an
+/// [`NpyError::MalformedHeader`]. Positions count characters from the start of the header text.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+enum LiteralError {
+    /// Something follows the (complete) literal.
+    #[error("unexpected {} after the dictionary at character {at}", describe(*.found))]
+    Trailing { found: char, at: usize },
+    /// The text ends inside the literal.
+    #[error("header ends where {wanted} was expected")]
+    Ended { wanted: &'static str },
+    /// A character that cannot stand where it does.
+    #[error("expected {wanted} but found {} at character {at}", describe(*.found))]
+    Unexpected {
+        wanted: &'static str,
+        found: char,
+        at: usize,
+    },
+    /// Deeper than [`MAX_NESTING`].
+    #[error("values nested more than {MAX_NESTING} deep")]
+    TooDeep,
+    /// A bare name other than `True`, `False` and `None`.
+    #[error("unexpected name '{word}' at character {at}")]
+    Name { word: String, at: usize },
+    /// A string literal without its closing quote on the same line.
+    #[error("unterminated string starting at character {at}")]
+    UnterminatedString { at: usize },
+    /// A number literal other than a decimal integer (float, hex, underscores...).
+    #[error("unsupported number literal at character {at}; only decimal integers are accepted")]
+    Number { at: usize },
+}
+
 /// Parses `text` as a single Python literal surrounded by optional whitespace.
-fn parse_literal(text: &str) -> Result<Value, String> {
+fn parse_literal(text: &str) -> Result<Value, LiteralError> {
     let chars: Vec<char> = text.chars().collect();
     let mut p = Parser { s: &chars, pos: 0 };
     let v = p.value(0)?;
     p.skip_ws();
-    if let Some(c) = p.peek() {
-        return Err(format!(
-            "unexpected {} after the dictionary at character {}",
-            describe(c),
-            p.pos
-        ));
+    if let Some(found) = p.peek() {
+        return Err(LiteralError::Trailing { found, at: p.pos });
     }
     Ok(v)
 }
@@ -1044,26 +1071,26 @@ impl Parser<'_> {
         }
     }
 
-    fn unexpected(&self, wanted: &str) -> String {
+    fn unexpected(&self, wanted: &'static str) -> LiteralError {
         match self.peek() {
-            None => format!("header ends where {wanted} was expected"),
-            Some(c) => format!(
-                "expected {wanted} but found {} at character {}",
-                describe(c),
-                self.pos
-            ),
+            None => LiteralError::Ended { wanted },
+            Some(found) => LiteralError::Unexpected {
+                wanted,
+                found,
+                at: self.pos,
+            },
         }
     }
 
-    fn value(&mut self, depth: usize) -> Result<Value, String> {
+    fn value(&mut self, depth: usize) -> Result<Value, LiteralError> {
         if depth > MAX_NESTING {
-            return Err(format!("values nested more than {MAX_NESTING} deep"));
+            return Err(LiteralError::TooDeep);
         }
         self.skip_ws();
         match self.peek() {
             Some(q @ ('\'' | '"')) => self.string(q),
             Some('(') => {
-                let (items, trailing_comma) = self.sequence(')', depth)?;
+                let (items, trailing_comma) = self.sequence(')', "',' or ')'", depth)?;
                 // `(x)` is just a parenthesised `x`; `(x,)` and `()` are tuples.
                 if items.len() == 1 && !trailing_comma {
                     Ok(items.into_iter().next().unwrap_or(Value::None))
@@ -1071,7 +1098,7 @@ impl Parser<'_> {
                     Ok(Value::Tuple(items))
                 }
             }
-            Some('[') => Ok(Value::List(self.sequence(']', depth)?.0)),
+            Some('[') => Ok(Value::List(self.sequence(']', "',' or ']'", depth)?.0)),
             Some('{') => self.dict(depth),
             Some(c) if c == '-' || c == '+' || c.is_ascii_digit() => self.int(),
             Some(c) if c.is_alphabetic() || c == '_' => {
@@ -1084,7 +1111,7 @@ impl Parser<'_> {
                     "True" => Ok(Value::Bool(true)),
                     "False" => Ok(Value::Bool(false)),
                     "None" => Ok(Value::None),
-                    _ => Err(format!("unexpected name '{word}' at character {start}")),
+                    _ => Err(LiteralError::Name { word, at: start }),
                 }
             }
             _ => Err(self.unexpected("a value")),
@@ -1092,8 +1119,14 @@ impl Parser<'_> {
     }
 
     /// Parses `open item, item, ... close` (the opening bracket is at `pos`); returns the items
-    /// and whether a comma followed the last one.
-    fn sequence(&mut self, close: char, depth: usize) -> Result<(Vec<Value>, bool), String> {
+    /// and whether a comma followed the last one. `after_item` names what may follow an item
+    /// (`',' or 'close'`), for the error.
+    fn sequence(
+        &mut self,
+        close: char,
+        after_item: &'static str,
+        depth: usize,
+    ) -> Result<(Vec<Value>, bool), LiteralError> {
         self.pos += 1;
         let mut items = Vec::new();
         let mut trailing_comma = false;
@@ -1114,12 +1147,12 @@ impl Parser<'_> {
                     self.pos += 1;
                     return Ok((items, false));
                 }
-                _ => return Err(self.unexpected(&format!("',' or '{close}'"))),
+                _ => return Err(self.unexpected(after_item)),
             }
         }
     }
 
-    fn dict(&mut self, depth: usize) -> Result<Value, String> {
+    fn dict(&mut self, depth: usize) -> Result<Value, LiteralError> {
         self.pos += 1;
         let mut entries = Vec::new();
         loop {
@@ -1148,18 +1181,18 @@ impl Parser<'_> {
         }
     }
 
-    fn string(&mut self, quote: char) -> Result<Value, String> {
+    fn string(&mut self, quote: char) -> Result<Value, LiteralError> {
         let start = self.pos;
         self.pos += 1;
         let mut s = String::new();
         loop {
             match self.bump() {
                 None | Some('\n') => {
-                    return Err(format!("unterminated string starting at character {start}"));
+                    return Err(LiteralError::UnterminatedString { at: start });
                 }
                 Some('\\') => match self.bump() {
                     None => {
-                        return Err(format!("unterminated string starting at character {start}"));
+                        return Err(LiteralError::UnterminatedString { at: start });
                     }
                     Some('n') => s.push('\n'),
                     Some('t') => s.push('\t'),
@@ -1178,7 +1211,7 @@ impl Parser<'_> {
         }
     }
 
-    fn int(&mut self) -> Result<Value, String> {
+    fn int(&mut self) -> Result<Value, LiteralError> {
         let start = self.pos;
         let mut negative = false;
         while let Some(c @ ('-' | '+')) = self.peek() {
@@ -1199,9 +1232,7 @@ impl Parser<'_> {
             self.pos += 1;
         }
         if matches!(self.peek(), Some(c) if c.is_alphanumeric() || c == '.' || c == '_') {
-            return Err(format!(
-                "unsupported number literal at character {start}; only decimal integers are accepted"
-            ));
+            return Err(LiteralError::Number { at: start });
         }
         Ok(Value::Int(if negative {
             format!("-{digits}")
@@ -1682,6 +1713,58 @@ mod tests {
             &npy(2, &deep, &[]),
             &["malformed header", "nested more than"],
         );
+    }
+
+    /// Every [`LiteralError`] in full, as the parser's messages read when they were strings.
+    #[test]
+    fn literal_error_messages() {
+        let deep = "[".repeat(40);
+        let cases = [
+            (
+                "{} x",
+                "unexpected character 'x' after the dictionary at character 3",
+            ),
+            (
+                "{}\u{1}",
+                "unexpected character '\\u{1}' after the dictionary at character 2",
+            ),
+            ("", "header ends where a value was expected"),
+            (
+                "{'a' 1}",
+                "expected ':' but found character '1' at character 5",
+            ),
+            (
+                "(1 2)",
+                "expected ',' or ')' but found character '2' at character 3",
+            ),
+            (
+                "[1 2]",
+                "expected ',' or ']' but found character '2' at character 3",
+            ),
+            (
+                "{'a': 1 2}",
+                "expected ',' or '}' but found character '2' at character 8",
+            ),
+            (
+                "{'a': -}",
+                "expected digits but found character '}' at character 7",
+            ),
+            (&deep, "values nested more than 32 deep"),
+            ("{'a': nope}", "unexpected name 'nope' at character 6"),
+            ("{'a': 'b", "unterminated string starting at character 6"),
+            ("{'a': 'b\\", "unterminated string starting at character 6"),
+            (
+                "{'a': 1.5}",
+                "unsupported number literal at character 6; only decimal integers are accepted",
+            ),
+        ];
+        for (text, message) in cases {
+            assert_eq!(
+                parse_literal(text).unwrap_err().to_string(),
+                message,
+                "{text:?}"
+            );
+        }
     }
 
     #[test]
