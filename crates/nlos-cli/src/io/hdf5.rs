@@ -610,116 +610,28 @@ fn regular_wall(
     notes: &mut Vec<String>,
 ) -> Result<WallMap, CaptureError> {
     debug_assert_eq!(g.len(), n0 * n1 * 3);
-    let p = |i0: usize, i1: usize| {
-        let k = (i0 * n1 + i1) * 3;
-        [g[k], g[k + 1], g[k + 2]]
-    };
-    if let Some(k) = g.iter().position(|v| !v.is_finite()) {
-        return Err(ctx.core(NlosError::NonFinite {
-            what: "sensor grid positions (i0, i1, xyz)",
-            value: g[k].to_string(),
-            index: vec![k / 3 / n1, k / 3 % n1, k % 3],
-        }));
-    }
-    if n0 * n1 < 2 {
-        return Err(ctx.unsupported(
-            "the sensor grid has a single point: a wall grid needs at least 2 points",
-        ));
-    }
-    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1]];
-    let v0 = (n0 > 1).then(|| sub(p(n0 - 1, 0), p(0, 0)));
-    let v1 = (n1 > 1).then(|| sub(p(0, n1 - 1), p(0, 0)));
-    let x_dominant = |v: [f64; 2]| v[0].abs() >= v[1].abs();
-    let x_axis = match (v0, v1) {
-        (Some(a), Some(b)) => {
-            if x_dominant(a) == x_dominant(b) {
-                let c = if x_dominant(a) { "x" } else { "y" };
-                return Err(ctx.unsupported(format!(
-                    "the sensor grid is not axis-aligned: both array axes run mainly along {c} \
-                     (axis 0 spans ({:.6}, {:.6}) m, axis 1 spans ({:.6}, {:.6}) m)",
-                    a[0], a[1], b[0], b[1]
-                )));
-            }
-            if x_dominant(a) { 0 } else { 1 }
-        }
-        (Some(a), None) => usize::from(!x_dominant(a)),
-        (None, Some(b)) => usize::from(x_dominant(b)),
-        (None, None) => unreachable!("n0 * n1 >= 2"),
-    };
+    check_grid_points(g, n0, n1, ctx)?;
+    let x_axis = grid_x_axis(g, n0, n1, ctx)?;
     let (nx, ny) = if x_axis == 0 { (n0, n1) } else { (n1, n0) };
-    // Position at raw (x index, y index).
-    let q = |rx: usize, ry: usize| {
-        if x_axis == 0 { p(rx, ry) } else { p(ry, rx) }
+    let grid = RawGrid {
+        g,
+        n1,
+        x_axis,
+        nx,
+        ny,
     };
-    let o = q(0, 0);
+    let o = grid.at(0, 0);
     let dx = if nx > 1 {
-        (q(nx - 1, 0)[0] - o[0]) / (nx - 1) as f64
+        (grid.at(nx - 1, 0)[0] - o[0]) / (nx - 1) as f64
     } else {
         0.0
     };
     let dy = if ny > 1 {
-        (q(0, ny - 1)[1] - o[1]) / (ny - 1) as f64
+        (grid.at(0, ny - 1)[1] - o[1]) / (ny - 1) as f64
     } else {
         0.0
     };
-    let mut scale = (dx.abs() * (nx - 1) as f64).max(dy.abs() * (ny - 1) as f64);
-    for v in g.chunks_exact(3) {
-        scale = scale.max(v[0].abs()).max(v[1].abs());
-    }
-    let tol = GRID_REL_TOL * scale;
-    // Largest deviations: (value, raw x index, raw y index).
-    let mut worst = [(0.0f64, 0usize, 0usize); 3];
-    for ry in 0..ny {
-        for rx in 0..nx {
-            let v = q(rx, ry);
-            let dev = [
-                v[0] - (o[0] + rx as f64 * dx),
-                v[1] - (o[1] + ry as f64 * dy),
-                v[2],
-            ];
-            for (w, d) in worst.iter_mut().zip(dev) {
-                if d.abs() > w.0.abs() {
-                    *w = (d, rx, ry);
-                }
-            }
-        }
-    }
-    if worst[2].0.abs() > tol {
-        let (zmin, zmax) = g
-            .chunks_exact(3)
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v[2]), b.max(v[2]))
-            });
-        return Err(ctx.unsupported(format!(
-            "the sensor grid is not in the wall plane z = 0: z spans {zmin} .. {zmax} m \
-             (tolerance {tol:.3e} m); only relay walls in the plane z = 0 are supported"
-        )));
-    }
-    for (c, name, n_along, d) in [(0usize, "x", nx, dx), (1, "y", ny, dy)] {
-        let (dev, rx, ry) = worst[c];
-        if dev.abs() <= tol {
-            continue;
-        }
-        // Deviation that grows along the other axis means a rotated grid, otherwise the
-        // spacing is not uniform.
-        let (other_len, along_idx) = if c == 0 { (ny, rx) } else { (nx, ry) };
-        let drift = if c == 0 {
-            q(0, ny - 1)[0] - o[0]
-        } else {
-            q(nx - 1, 0)[1] - o[1]
-        };
-        if other_len > 1 && drift.abs() > tol {
-            return Err(ctx.unsupported(format!(
-                "the sensor grid is not axis-aligned: {name} changes by {drift:.3e} m along the \
-                 other axis (tolerance {tol:.3e} m)"
-            )));
-        }
-        return Err(ctx.unsupported(format!(
-            "the sensor grid spacing along {name} is not uniform: point {along_idx} of {n_along} \
-             is {dev:.3e} m off the uniform spacing {d:.6e} m (tolerance {tol:.3e} m, relative \
-             {GRID_REL_TOL:e})"
-        )));
-    }
+    grid.check_uniform(o, dx, dy, ctx)?;
     let (sx, sy) = match (nx > 1, ny > 1) {
         (true, true) => (dx.abs(), dy.abs()),
         (true, false) => {
@@ -741,6 +653,154 @@ fn regular_wall(
         flip_x: dx < 0.0,
         flip_y: dy < 0.0,
     })
+}
+
+/// Position `(i0, i1)` of a row-major `(n0, n1, 3)` grid `g`.
+fn grid_point(g: &[f64], n1: usize, i0: usize, i1: usize) -> [f64; 3] {
+    let k = (i0 * n1 + i1) * 3;
+    [g[k], g[k + 1], g[k + 2]]
+}
+
+/// Refuses a grid with a non-finite coordinate or fewer than 2 points.
+fn check_grid_points(g: &[f64], n0: usize, n1: usize, ctx: Ctx<'_>) -> Result<(), CaptureError> {
+    if let Some(k) = g.iter().position(|v| !v.is_finite()) {
+        return Err(ctx.core(NlosError::NonFinite {
+            what: "sensor grid positions (i0, i1, xyz)",
+            value: g[k].to_string(),
+            index: vec![k / 3 / n1, k / 3 % n1, k % 3],
+        }));
+    }
+    if n0 * n1 < 2 {
+        return Err(ctx.unsupported(
+            "the sensor grid has a single point: a wall grid needs at least 2 points",
+        ));
+    }
+    Ok(())
+}
+
+/// The file axis (0 or 1) along which x mainly runs, from the grid's two edges; refuses a
+/// grid whose two axes both run mainly along x, or along y.
+fn grid_x_axis(g: &[f64], n0: usize, n1: usize, ctx: Ctx<'_>) -> Result<usize, CaptureError> {
+    let p = |i0, i1| grid_point(g, n1, i0, i1);
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1]];
+    let v0 = (n0 > 1).then(|| sub(p(n0 - 1, 0), p(0, 0)));
+    let v1 = (n1 > 1).then(|| sub(p(0, n1 - 1), p(0, 0)));
+    let x_dominant = |v: [f64; 2]| v[0].abs() >= v[1].abs();
+    Ok(match (v0, v1) {
+        (Some(a), Some(b)) => {
+            if x_dominant(a) == x_dominant(b) {
+                let c = if x_dominant(a) { "x" } else { "y" };
+                return Err(ctx.unsupported(format!(
+                    "the sensor grid is not axis-aligned: both array axes run mainly along {c} \
+                     (axis 0 spans ({:.6}, {:.6}) m, axis 1 spans ({:.6}, {:.6}) m)",
+                    a[0], a[1], b[0], b[1]
+                )));
+            }
+            if x_dominant(a) { 0 } else { 1 }
+        }
+        (Some(a), None) => usize::from(!x_dominant(a)),
+        (None, Some(b)) => usize::from(x_dominant(b)),
+        (None, None) => unreachable!("n0 * n1 >= 2"),
+    })
+}
+
+/// A sensor grid as read (row-major `(n0, n1, 3)`, m) once the file axis carrying x is
+/// known: `nx` by `ny` points, indexed by raw (x index, y index).
+struct RawGrid<'a> {
+    g: &'a [f64],
+    n1: usize,
+    x_axis: usize,
+    nx: usize,
+    ny: usize,
+}
+
+impl RawGrid<'_> {
+    /// Position at raw (x index, y index).
+    fn at(&self, rx: usize, ry: usize) -> [f64; 3] {
+        if self.x_axis == 0 {
+            grid_point(self.g, self.n1, rx, ry)
+        } else {
+            grid_point(self.g, self.n1, ry, rx)
+        }
+    }
+
+    /// Refuses a grid off the plane z = 0, rotated, or unevenly spaced: a point further than
+    /// the tolerance from `o + (rx·dx, ry·dy, 0)`.
+    fn check_uniform(
+        &self,
+        o: [f64; 3],
+        dx: f64,
+        dy: f64,
+        ctx: Ctx<'_>,
+    ) -> Result<(), CaptureError> {
+        let (nx, ny) = (self.nx, self.ny);
+        let mut scale = (dx.abs() * (nx - 1) as f64).max(dy.abs() * (ny - 1) as f64);
+        for v in self.g.chunks_exact(3) {
+            scale = scale.max(v[0].abs()).max(v[1].abs());
+        }
+        let tol = GRID_REL_TOL * scale;
+        let worst = self.worst_deviations(o, dx, dy);
+        if worst[2].0.abs() > tol {
+            let (zmin, zmax) = self
+                .g
+                .chunks_exact(3)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                    (a.min(v[2]), b.max(v[2]))
+                });
+            return Err(ctx.unsupported(format!(
+                "the sensor grid is not in the wall plane z = 0: z spans {zmin} .. {zmax} m \
+                 (tolerance {tol:.3e} m); only relay walls in the plane z = 0 are supported"
+            )));
+        }
+        for (c, name, n_along, d) in [(0usize, "x", nx, dx), (1, "y", ny, dy)] {
+            let (dev, rx, ry) = worst[c];
+            if dev.abs() <= tol {
+                continue;
+            }
+            // Deviation that grows along the other axis means a rotated grid, otherwise the
+            // spacing is not uniform.
+            let (other_len, along_idx) = if c == 0 { (ny, rx) } else { (nx, ry) };
+            let drift = if c == 0 {
+                self.at(0, ny - 1)[0] - o[0]
+            } else {
+                self.at(nx - 1, 0)[1] - o[1]
+            };
+            if other_len > 1 && drift.abs() > tol {
+                return Err(ctx.unsupported(format!(
+                    "the sensor grid is not axis-aligned: {name} changes by {drift:.3e} m along \
+                     the other axis (tolerance {tol:.3e} m)"
+                )));
+            }
+            return Err(ctx.unsupported(format!(
+                "the sensor grid spacing along {name} is not uniform: point {along_idx} of \
+                 {n_along} is {dev:.3e} m off the uniform spacing {d:.6e} m (tolerance \
+                 {tol:.3e} m, relative {GRID_REL_TOL:e})"
+            )));
+        }
+        Ok(())
+    }
+
+    /// The largest deviations in x, y and z from `o + (rx·dx, ry·dy, 0)`, each as (value, raw
+    /// x index, raw y index).
+    fn worst_deviations(&self, o: [f64; 3], dx: f64, dy: f64) -> [(f64, usize, usize); 3] {
+        let mut worst = [(0.0f64, 0usize, 0usize); 3];
+        for ry in 0..self.ny {
+            for rx in 0..self.nx {
+                let v = self.at(rx, ry);
+                let dev = [
+                    v[0] - (o[0] + rx as f64 * dx),
+                    v[1] - (o[1] + ry as f64 * dy),
+                    v[2],
+                ];
+                for (w, d) in worst.iter_mut().zip(dev) {
+                    if d.abs() > w.0.abs() {
+                        *w = (d, rx, ry);
+                    }
+                }
+            }
+        }
+        worst
+    }
 }
 
 /// Grid positions of a `(n0, n1, 3)` or `(3, n0, n1)` dataset as row-major `(n0, n1, 3)`.
@@ -870,9 +930,19 @@ fn add_block(
     Ok(())
 }
 
+/// A capture file's time axis.
+#[derive(Debug, Clone, Copy)]
+struct TimeAxis {
+    /// Bin width (m of optical path), after `resolve_file_bin`.
+    bin_m: f64,
+    /// Optical path of bin 0 (m).
+    t0_m: f64,
+    /// Where the bin width came from.
+    source: TimeSource,
+}
+
 /// The bin width and time origin (m of optical path) from the datasets `[bin, t0]`; an absent
-/// or empty `t0` is 0 with `t0_absent_note`. Returns `(bin_m, t0_m, time_source)` after
-/// `resolve_file_bin`.
+/// or empty `t0` is 0 with `t0_absent_note`.
 fn read_time_axis(
     file: &h5::File,
     [bin_name, t0_name]: [&str; 2],
@@ -880,7 +950,7 @@ fn read_time_axis(
     opts: &ReadOptions,
     ctx: Ctx<'_>,
     notes: &mut Vec<String>,
-) -> Result<(f64, f64, TimeSource), CaptureError> {
+) -> Result<TimeAxis, CaptureError> {
     let bin_m = read_scalar(&dataset(file, bin_name, ctx)?, bin_name, "m", ctx)?;
     if bin_m <= 0.0 {
         return Err(ctx.invalid(format!(
@@ -894,8 +964,12 @@ fn read_time_axis(
             0.0
         }
     };
-    let (bin_m, time_source) = resolve_file_bin(bin_m, opts, notes);
-    Ok((bin_m, t0_m, time_source))
+    let (bin_m, source) = resolve_file_bin(bin_m, opts, notes);
+    Ok(TimeAxis {
+        bin_m,
+        t0_m,
+        source,
+    })
 }
 
 fn resolve_file_bin(bin_m: f64, opts: &ReadOptions, notes: &mut Vec<String>) -> (f64, TimeSource) {
@@ -909,6 +983,78 @@ fn resolve_file_bin(bin_m: f64, opts: &ReadOptions, notes: &mut Vec<String>) -> 
         notes,
     )
     .expect("a file value is given")
+}
+
+/// f64 values of the grid positions read besides the counts for an `(n0, n1)` grid: its
+/// positions, and (tal's laser grid, Zaragoza's transposed copy) as many again.
+fn grid_values(n0: usize, n1: usize) -> u64 {
+    (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6)
+}
+
+/// Reads the `(n0, n1)` grid positions of `ds` (see [`grid_positions`]) and maps them onto the
+/// wall ([`regular_wall`]). Returns the positions and the map.
+fn wall_map(
+    ds: &h5::Dataset,
+    name: &str,
+    channels_first: bool,
+    [n0, n1]: [usize; 2],
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<f64>, WallMap), CaptureError> {
+    let g = grid_positions(ds, name, channels_first, opts.max_bytes, ctx)?;
+    let map = regular_wall(&g, n0, n1, ctx, notes)?;
+    Ok((g, map))
+}
+
+/// The sensor and laser device origins (m), from the datasets `names`, for removing the first
+/// and last bounces. A missing one is refused: "{before}'{name}' (device origin, m) is missing:
+/// {after}".
+fn device_origins(
+    file: &h5::File,
+    names: [&str; 2],
+    [before, after]: [&str; 2],
+    ctx: Ctx<'_>,
+) -> Result<[[f64; 3]; 2], CaptureError> {
+    let origin = |name: &str| -> Result<[f64; 3], CaptureError> {
+        let ds = opt_dataset(file, name, ctx)?.ok_or_else(|| {
+            ctx.invalid(format!(
+                "{before}'{name}' (device origin, m) is missing: {after}"
+            ))
+        })?;
+        read_point(&ds, name, ctx)
+    };
+    Ok([origin(names[0])?, origin(names[1])?])
+}
+
+/// The metadata of a capture of `(n0, n1, nt)` file samples mapped onto `wall`, once its
+/// checks pass (the acquisition noted last); `data_source` names the counts' dataset.
+fn capture_meta(
+    format: CaptureFormat,
+    wall: Grid2,
+    [n0, n1, nt]: [usize; 3],
+    time: TimeAxis,
+    acquisition: Acquisition,
+    mut notes: Vec<String>,
+    data_source: String,
+) -> CaptureMeta {
+    notes.push(format!(
+        "{}; time axis in metres of optical path",
+        acquisition.name()
+    ));
+    let (ny, nx) = wall.shape();
+    CaptureMeta {
+        format,
+        shape: [ny, nx, nt],
+        wall,
+        t0_m: time.t0_m,
+        bin_m: time.bin_m,
+        time_source: time.source,
+        acquisition,
+        notes,
+        read_bytes: capture_read_bytes([n0, n1, nt], grid_values(n0, n1)),
+        data_source,
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -987,6 +1133,97 @@ fn tal_parts(
     let h = dataset(file, "H", ctx)?;
     let hs = h.shape();
     let hf_ds = dataset(file, "H_format", ctx)?;
+    let hformat = tal_h_format(&hf_ds, hs.len(), ctx, &mut notes)?;
+    let (nt, n0, n1) = tal_h_axes(hformat, &hs, ctx, &mut notes)?;
+    if read_counts {
+        check_capture_memory(&h, "H", [n0, n1, nt], grid_values(n0, n1), opts, ctx)?;
+    }
+    check_tal_grid_formats(file, ctx, &mut notes)?;
+    let (sg, sgv, map) = tal_sensor_grid(file, [n0, n1], opts, ctx, &mut notes)?;
+    let acquisition = tal_acquisition(file, &sg, &sgv, opts, ctx)?;
+    let time = read_time_axis(
+        file,
+        ["delta_t", "t_start"],
+        "t_start absent or empty: time origin 0 m",
+        opts,
+        ctx,
+        &mut notes,
+    )?;
+    let bounces = tal_times_include_bounces(file, ctx, &mut notes)?;
+
+    // The declared size against the limit (when reading) and a contiguous H against the file.
+    if read_counts {
+        check_read(&h, "H", 4, opts.max_bytes, ctx)?;
+    } else {
+        check_read(&h, "H", 0, u64::MAX, ctx)?;
+    }
+    let shifts = if bounces {
+        let [so, lo] = device_origins(
+            file,
+            ["sensor_xyz", "laser_xyz"],
+            [
+                "t_accounts_first_and_last_bounces is true but ",
+                "the first and last bounces cannot be removed",
+            ],
+            ctx,
+        )?;
+        let (sh, note) = bounce_shifts(&map.wall, acquisition, so, lo, time.bin_m);
+        notes.push(note);
+        Some(sh)
+    } else {
+        None
+    };
+    let data_source = format!("dataset 'H' of shape {hs:?}");
+    let meta = capture_meta(
+        CaptureFormat::TalHdf5,
+        map.wall,
+        [n0, n1, nt],
+        time,
+        acquisition,
+        notes,
+        data_source,
+    );
+    let parts = TalParts {
+        h,
+        five: hs.len() == 5,
+        map,
+        n1,
+        shifts,
+    };
+    Ok((meta, parts))
+}
+
+/// `sensor_grid_xyz`, of shape `(n0, n1, 3)` as `H`'s grid axes, mapped onto the wall: the
+/// dataset, its positions and the map.
+fn tal_sensor_grid(
+    file: &h5::File,
+    [n0, n1]: [usize; 2],
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<(h5::Dataset, Vec<f64>, WallMap), CaptureError> {
+    let sg = dataset(file, "sensor_grid_xyz", ctx)?;
+    let sgs = sg.shape();
+    if sgs != [n0, n1, 3] {
+        return Err(ctx.core(NlosError::ShapeMismatch {
+            what: "tal sensor_grid_xyz (Sx, Sy, 3) vs H (T, Sx, Sy)",
+            expected: vec![n0, n1, 3],
+            got: sgs,
+        }));
+    }
+    let (sgv, map) = wall_map(&sg, "sensor_grid_xyz", false, [n0, n1], opts, ctx, notes)?;
+    notes.push(map.describe("tal H (T, Sx, Sy) and sensor_grid_xyz"));
+    Ok((sg, sgv, map))
+}
+
+/// The `H_format` of a tal file whose `H` has `h_rank` axes: the enum of any tal version, or
+/// a plain integer in the oldest numbering.
+fn tal_h_format(
+    hf_ds: &h5::Dataset,
+    h_rank: usize,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<HFormat, CaptureError> {
     const HF_NAMES: [&str; 6] = [
         "UNKNOWN",
         "T_Sx_Sy",
@@ -995,30 +1232,41 @@ fn tal_parts(
         "T_Li_Si",
         "T_Si_Li",
     ];
-    let hformat = match read_tal_enum::<HFormatAnyVersion>(&hf_ds, "H_format", &HF_NAMES, ctx)? {
-        Ok(HFormatAnyVersion::TSxSy) => HFormat::TSxSy,
-        Ok(HFormatAnyVersion::TLxLySxSy) => HFormat::TLxLySxSy,
-        Ok(HFormatAnyVersion::Unknown) => HFormat::Other("UNKNOWN"),
-        Ok(HFormatAnyVersion::TSi) => HFormat::Other("T_Si"),
-        Ok(HFormatAnyVersion::TLiSi) => HFormat::Other("T_Li_Si"),
-        Ok(HFormatAnyVersion::TSiLi) => HFormat::Other("T_Si_Li"),
-        Err(1) => HFormat::TSxSy,
-        Err(0) if hs.len() == 3 => {
-            notes.push(
-                "H_format is the plain integer 0 with a 3-D H: read as T_Sx_Sy of the oldest tal \
-                 numbering (0 is UNKNOWN in the current one)"
-                    .into(),
-            );
-            HFormat::TSxSy
-        }
-        Err(0) => HFormat::Other("UNKNOWN"),
-        Err(2) => HFormat::TLxLySxSy,
-        Err(3) => HFormat::Other("T_Si"),
-        Err(4) => HFormat::Other("T_Li_Si"),
-        Err(n) => HFormat::Number(n),
-    };
-    // (T, n0, n1) of H, accepting a single laser point in T_Lx_Ly_Sx_Sy.
-    let (nt, n0, n1) = match (hformat, hs.as_slice()) {
+    Ok(
+        match read_tal_enum::<HFormatAnyVersion>(hf_ds, "H_format", &HF_NAMES, ctx)? {
+            Ok(HFormatAnyVersion::TSxSy) => HFormat::TSxSy,
+            Ok(HFormatAnyVersion::TLxLySxSy) => HFormat::TLxLySxSy,
+            Ok(HFormatAnyVersion::Unknown) => HFormat::Other("UNKNOWN"),
+            Ok(HFormatAnyVersion::TSi) => HFormat::Other("T_Si"),
+            Ok(HFormatAnyVersion::TLiSi) => HFormat::Other("T_Li_Si"),
+            Ok(HFormatAnyVersion::TSiLi) => HFormat::Other("T_Si_Li"),
+            Err(1) => HFormat::TSxSy,
+            Err(0) if h_rank == 3 => {
+                notes.push(
+                    "H_format is the plain integer 0 with a 3-D H: read as T_Sx_Sy of the oldest \
+                     tal numbering (0 is UNKNOWN in the current one)"
+                        .into(),
+                );
+                HFormat::TSxSy
+            }
+            Err(0) => HFormat::Other("UNKNOWN"),
+            Err(2) => HFormat::TLxLySxSy,
+            Err(3) => HFormat::Other("T_Si"),
+            Err(4) => HFormat::Other("T_Li_Si"),
+            Err(n) => HFormat::Number(n),
+        },
+    )
+}
+
+/// `(T, n0, n1)` of `H` of shape `hs` in `hformat`, accepting a single laser point in
+/// `T_Lx_Ly_Sx_Sy`; every axis must be non-empty.
+fn tal_h_axes(
+    hformat: HFormat,
+    hs: &[usize],
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<(usize, usize, usize), CaptureError> {
+    let (nt, n0, n1) = match (hformat, hs) {
         (HFormat::TSxSy, &[t, a, b]) => (t, a, b),
         (HFormat::TSxSy, _) => {
             return Err(ctx.invalid(format!(
@@ -1053,45 +1301,49 @@ fn tal_parts(
             "dataset 'H' (T, Sx, Sy) has shape {hs:?}: every axis needs at least one sample"
         )));
     }
-    // Sensor and laser grids as f64 besides the counts.
-    let grid_values = (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6);
-    if read_counts {
-        check_capture_memory(&h, "H", [n0, n1, nt], grid_values, opts, ctx)?;
-    }
+    Ok((nt, n0, n1))
+}
+
+/// Refuses a sensor or laser grid format other than `X_Y_3` (`UNKNOWN` is read as it).
+fn check_tal_grid_formats(
+    file: &h5::File,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<(), CaptureError> {
     for name in ["sensor_grid_format", "laser_grid_format"] {
-        if let Some(ds) = opt_dataset(file, name, ctx)? {
-            match read_tal_enum::<GridFormatTal>(&ds, name, &["UNKNOWN", "N_3", "X_Y_3"], ctx)? {
-                Ok(GridFormatTal::XY3) | Err(2) => {}
-                Ok(GridFormatTal::N3) | Err(1) => {
-                    return Err(ctx.unsupported(format!(
-                        "{name} N_3 (a list of points) is not supported; supported: X_Y_3"
-                    )));
-                }
-                Ok(GridFormatTal::Unknown) | Err(0) => {
-                    notes.push(format!("{name} is UNKNOWN (or 0): treated as X_Y_3"));
-                }
-                Err(n) => {
-                    return Err(ctx.unsupported(format!(
-                        "{name} = {n} is not a known tal grid format (1 N_3, 2 X_Y_3)"
-                    )));
-                }
+        let Some(ds) = opt_dataset(file, name, ctx)? else {
+            continue;
+        };
+        match read_tal_enum::<GridFormatTal>(&ds, name, &["UNKNOWN", "N_3", "X_Y_3"], ctx)? {
+            Ok(GridFormatTal::XY3) | Err(2) => {}
+            Ok(GridFormatTal::N3) | Err(1) => {
+                return Err(ctx.unsupported(format!(
+                    "{name} N_3 (a list of points) is not supported; supported: X_Y_3"
+                )));
+            }
+            Ok(GridFormatTal::Unknown) | Err(0) => {
+                notes.push(format!("{name} is UNKNOWN (or 0): treated as X_Y_3"));
+            }
+            Err(n) => {
+                return Err(ctx.unsupported(format!(
+                    "{name} = {n} is not a known tal grid format (1 N_3, 2 X_Y_3)"
+                )));
             }
         }
     }
+    Ok(())
+}
 
-    let sg = dataset(file, "sensor_grid_xyz", ctx)?;
+/// Confocal (`laser_grid_xyz` equal to the sensor grid `sg`, positions `sgv`) or one laser
+/// point; anything else is refused.
+fn tal_acquisition(
+    file: &h5::File,
+    sg: &h5::Dataset,
+    sgv: &[f64],
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+) -> Result<Acquisition, CaptureError> {
     let sgs = sg.shape();
-    if sgs != [n0, n1, 3] {
-        return Err(ctx.core(NlosError::ShapeMismatch {
-            what: "tal sensor_grid_xyz (Sx, Sy, 3) vs H (T, Sx, Sy)",
-            expected: vec![n0, n1, 3],
-            got: sgs,
-        }));
-    }
-    let sgv = grid_positions(&sg, "sensor_grid_xyz", false, opts.max_bytes, ctx)?;
-    let map = regular_wall(&sgv, n0, n1, ctx, &mut notes)?;
-    notes.push(map.describe("tal H (T, Sx, Sy) and sensor_grid_xyz"));
-
     let lg = dataset(file, "laser_grid_xyz", ctx).map_err(|_| {
         ctx.invalid(
             "dataset 'laser_grid_xyz' is missing: it tells confocal (equal to \
@@ -1106,11 +1358,11 @@ fn tal_parts(
         )));
     }
     let lgv = read_f64(&lg, "laser_grid_xyz", opts.max_bytes, ctx)?;
-    let acquisition = if lgv.len() == sgv.len() && lg.shape() == sg.shape() {
+    if lgv.len() == sgv.len() && lg.shape() == sgs {
         // np.allclose defaults, as tal's is_confocal.
         let close = lgv
             .iter()
-            .zip(&sgv)
+            .zip(sgv)
             .all(|(a, b)| (a - b).abs() <= 1e-8 + 1e-5 * b.abs());
         if !close {
             return Err(ctx.unsupported(
@@ -1119,87 +1371,40 @@ fn tal_parts(
                  point",
             ));
         }
-        Acquisition::Confocal
+        Ok(Acquisition::Confocal)
     } else if lgv.len() == 3 {
         let laser = read_point(&lg, "laser_grid_xyz", ctx)?;
-        Acquisition::NonConfocal { laser }
+        Ok(Acquisition::NonConfocal { laser })
     } else {
-        return Err(ctx.unsupported(format!(
+        Err(ctx.unsupported(format!(
             "laser_grid_xyz of shape {:?}: {} laser points that are not the sensor grid are \
              not supported; supported: confocal (laser grid = sensor grid) or one laser point",
             lg.shape(),
             lgv.len() / 3
-        )));
-    };
-
-    let (bin_m, t0_m, time_source) = read_time_axis(
-        file,
-        ["delta_t", "t_start"],
-        "t_start absent or empty: time origin 0 m",
-        opts,
-        ctx,
-        &mut notes,
-    )?;
-    let bounces = match opt_dataset(file, "t_accounts_first_and_last_bounces", ctx)? {
-        Some(ds) => read_flag(&ds, "t_accounts_first_and_last_bounces", ctx)?,
-        None => {
-            notes.push(
-                "t_accounts_first_and_last_bounces absent: assumed false (times start at the \
-                 wall)"
-                    .into(),
-            );
-            false
-        }
-    };
-
-    // The declared size against the limit (when reading) and a contiguous H against the file.
-    if read_counts {
-        check_read(&h, "H", 4, opts.max_bytes, ctx)?;
-    } else {
-        check_read(&h, "H", 0, u64::MAX, ctx)?;
+        )))
     }
-    let shifts = if bounces {
-        let origin = |name: &str| -> Result<[f64; 3], CaptureError> {
-            let ds = opt_dataset(file, name, ctx)?.ok_or_else(|| {
-                ctx.invalid(format!(
-                    "t_accounts_first_and_last_bounces is true but '{name}' (device origin, m) \
-                     is missing: the first and last bounces cannot be removed"
-                ))
-            })?;
-            read_point(&ds, name, ctx)
-        };
-        let (so, lo) = (origin("sensor_xyz")?, origin("laser_xyz")?);
-        let (sh, note) = bounce_shifts(&map.wall, acquisition, so, lo, bin_m);
-        notes.push(note);
-        Some(sh)
-    } else {
-        None
-    };
-    notes.push(format!(
-        "{}; time axis in metres of optical path",
-        acquisition.name()
-    ));
-    let (ny, nx) = map.wall.shape();
-    let meta = CaptureMeta {
-        format: CaptureFormat::TalHdf5,
-        shape: [ny, nx, nt],
-        wall: map.wall,
-        t0_m,
-        bin_m,
-        time_source,
-        acquisition,
-        notes,
-        read_bytes: capture_read_bytes([n0, n1, nt], grid_values),
-        data_source: format!("dataset 'H' of shape {hs:?}"),
-    };
-    let parts = TalParts {
-        h,
-        five: hs.len() == 5,
-        map,
-        n1,
-        shifts,
-    };
-    Ok((meta, parts))
+}
+
+/// `t_accounts_first_and_last_bounces`: whether the times include the first and last bounces
+/// (false when absent, noted).
+fn tal_times_include_bounces(
+    file: &h5::File,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<bool, CaptureError> {
+    Ok(
+        match opt_dataset(file, "t_accounts_first_and_last_bounces", ctx)? {
+            Some(ds) => read_flag(&ds, "t_accounts_first_and_last_bounces", ctx)?,
+            None => {
+                notes.push(
+                    "t_accounts_first_and_last_bounces absent: assumed false (times start at \
+                     the wall)"
+                        .into(),
+                );
+                false
+            }
+        },
+    )
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1308,63 +1513,126 @@ fn zaragoza_parts(
     let data_ds = dataset(file, "data", ctx)?;
     let ds_shape = data_ds.shape();
     let pos = dataset(file, "cameraGridPositions", ctx)?;
-    let ps = pos.shape();
-    let expect = "data (colors, t, bounces, s1, s0) with cameraGridPositions (3, s1, s0), or both \
-                  reversed: data (s0, s1, bounces, t, colors) with cameraGridPositions (s0, s1, 3) \
-                  (7-D: two more laser axes of size 1)";
-    let layout = {
-        let d = &ds_shape;
-        // The two laser axes of 7-D data must be of size 1 (one laser point).
-        let check_laser_axes = |l0: usize, l1: usize| {
-            if l0 != 1 || l1 != 1 {
-                return Err(ctx.unsupported(format!(
-                    "data of shape {d:?} has {l0} x {l1} laser points (exhaustive capture); \
-                     supported: confocal or one laser point"
-                )));
-            }
-            Ok(())
-        };
-        let normal = ps.len() == 3
-            && ps[0] == 3
-            && (d.len() == 5 || d.len() == 7)
-            && d[3] == ps[1]
-            && d[4] == ps[2];
-        let reversed = ps.len() == 3 && ps[2] == 3 && (d.len() == 5 || d.len() == 7) && {
-            let o = d.len() - 5;
-            d[o] == ps[0] && d[o + 1] == ps[1]
-        };
-        if normal {
-            if d.len() == 7 {
-                check_laser_axes(d[5], d[6])?;
-            }
-            ZLayout {
-                reversed: false,
-                seven: d.len() == 7,
-                nt: d[1],
-                n0: d[3],
-                n1: d[4],
-                colors: d[0],
-                bounces: d[2],
-            }
-        } else if reversed {
-            if d.len() == 7 {
-                check_laser_axes(d[0], d[1])?;
-            }
-            let o = d.len() - 5;
-            ZLayout {
-                reversed: true,
-                seven: d.len() == 7,
-                nt: d[o + 3],
-                n0: d[o],
-                n1: d[o + 1],
-                colors: d[o + 4],
-                bounces: d[o + 2],
-            }
-        } else {
-            return Err(ctx.invalid(format!(
-                "data has shape {d:?} and cameraGridPositions {ps:?}; expected {expect}"
+    let layout = zaragoza_layout(&ds_shape, &pos.shape(), ctx)?;
+    let (nt, n0, n1) = (layout.nt, layout.n0, layout.n1);
+    if read_counts {
+        check_capture_memory(
+            &data_ds,
+            "data",
+            [n0, n1, nt],
+            grid_values(n0, n1),
+            opts,
+            ctx,
+        )?;
+        check_summed_source(&data_ds, opts, ctx)?;
+    }
+    check_zaragoza_grid_size(file, layout, &ds_shape, ctx)?;
+    let map = zaragoza_wall(&pos, layout, opts, ctx, &mut notes)?;
+    let acquisition = zaragoza_acquisition(file, layout.seven, &ds_shape, ctx, &mut notes)?;
+    let time = read_time_axis(
+        file,
+        ["deltaT", "t0"],
+        "t0 absent: time origin 0 m",
+        opts,
+        ctx,
+        &mut notes,
+    )?;
+    let [so, lo] = device_origins(
+        file,
+        ["cameraPosition", "laserPosition"],
+        [
+            "",
+            "Zaragoza times include the first and last bounces, which cannot be removed \
+             without it",
+        ],
+        ctx,
+    )?;
+
+    // A contiguous data set must lie within the file.
+    check_read(&data_ds, "data", 0, u64::MAX, ctx)?;
+    let (colors, bounces) = (layout.colors, layout.bounces);
+    if colors * bounces > 1 {
+        notes.push(format!(
+            "summed {colors} colour channel(s) and {bounces} bounce bin(s) of data"
+        ));
+    }
+    let (shifts, note) = bounce_shifts(&map.wall, acquisition, so, lo, time.bin_m);
+    notes.push(note);
+    let data_source = format!("dataset 'data' of shape {ds_shape:?}");
+    let meta = capture_meta(
+        CaptureFormat::ZaragozaHdf5,
+        map.wall,
+        [n0, n1, nt],
+        time,
+        acquisition,
+        notes,
+        data_source,
+    );
+    let parts = ZarParts {
+        data: data_ds,
+        layout,
+        map,
+        shifts,
+    };
+    Ok((meta, parts))
+}
+
+/// The layout of Zaragoza `data` of shape `d` with `cameraGridPositions` of shape `ps`:
+/// normal or reversed, 5-D or 7-D (two laser axes of size 1); every axis must be non-empty.
+fn zaragoza_layout(d: &[usize], ps: &[usize], ctx: Ctx<'_>) -> Result<ZLayout, CaptureError> {
+    // The two laser axes of 7-D data must be of size 1 (one laser point).
+    let check_laser_axes = |l0: usize, l1: usize| {
+        if l0 != 1 || l1 != 1 {
+            return Err(ctx.unsupported(format!(
+                "data of shape {d:?} has {l0} x {l1} laser points (exhaustive capture); \
+                 supported: confocal or one laser point"
             )));
         }
+        Ok(())
+    };
+    let normal = ps.len() == 3
+        && ps[0] == 3
+        && (d.len() == 5 || d.len() == 7)
+        && d[3] == ps[1]
+        && d[4] == ps[2];
+    let reversed = ps.len() == 3 && ps[2] == 3 && (d.len() == 5 || d.len() == 7) && {
+        let o = d.len() - 5;
+        d[o] == ps[0] && d[o + 1] == ps[1]
+    };
+    let layout = if normal {
+        if d.len() == 7 {
+            check_laser_axes(d[5], d[6])?;
+        }
+        ZLayout {
+            reversed: false,
+            seven: d.len() == 7,
+            nt: d[1],
+            n0: d[3],
+            n1: d[4],
+            colors: d[0],
+            bounces: d[2],
+        }
+    } else if reversed {
+        if d.len() == 7 {
+            check_laser_axes(d[0], d[1])?;
+        }
+        let o = d.len() - 5;
+        ZLayout {
+            reversed: true,
+            seven: d.len() == 7,
+            nt: d[o + 3],
+            n0: d[o],
+            n1: d[o + 1],
+            colors: d[o + 4],
+            bounces: d[o + 2],
+        }
+    } else {
+        let expect = "data (colors, t, bounces, s1, s0) with cameraGridPositions (3, s1, s0), or \
+                      both reversed: data (s0, s1, bounces, t, colors) with cameraGridPositions \
+                      (s0, s1, 3) (7-D: two more laser axes of size 1)";
+        return Err(ctx.invalid(format!(
+            "data has shape {d:?} and cameraGridPositions {ps:?}; expected {expect}"
+        )));
     };
     let ZLayout {
         nt,
@@ -1376,16 +1644,41 @@ fn zaragoza_parts(
     } = layout;
     if nt == 0 || n0 == 0 || n1 == 0 || colors == 0 || bounces == 0 {
         return Err(ctx.invalid(format!(
-            "dataset 'data' has shape {ds_shape:?}: every axis (colours, bins, bounces, grid) \
-             needs at least one sample"
+            "dataset 'data' has shape {d:?}: every axis (colours, bins, bounces, grid) needs at \
+             least one sample"
         )));
     }
-    // cameraGridPositions as f64 (twice: it is transposed) besides the counts.
-    let grid_values = (n0 as u64).saturating_mul(n1 as u64).saturating_mul(6);
-    if read_counts {
-        check_capture_memory(&data_ds, "data", [n0, n1, nt], grid_values, opts, ctx)?;
-        check_summed_source(&data_ds, opts, ctx)?;
-    }
+    Ok(layout)
+}
+
+/// `cameraGridPositions` (`pos`, as `layout` orders it) mapped onto the wall.
+fn zaragoza_wall(
+    pos: &h5::Dataset,
+    layout: ZLayout,
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<WallMap, CaptureError> {
+    let name = "cameraGridPositions";
+    let n = [layout.n0, layout.n1];
+    let (_, map) = wall_map(pos, name, !layout.reversed, n, opts, ctx, notes)?;
+    notes.push(map.describe(if layout.reversed {
+        "Zaragoza data (s0, s1, bounces, t, colors), file axes 0, 1 = data axes 0, 1"
+    } else {
+        "Zaragoza data (colors, t, bounces, s1, s0), file axes 0, 1 = data axes 3, 4"
+    }));
+    Ok(map)
+}
+
+/// The optional `t` (bins) and `cameraGridPoints` (grid size) must agree with `data` (of
+/// shape `ds_shape`, read as `layout`).
+fn check_zaragoza_grid_size(
+    file: &h5::File,
+    layout: ZLayout,
+    ds_shape: &[usize],
+    ctx: Ctx<'_>,
+) -> Result<(), CaptureError> {
+    let ZLayout { nt, n0, n1, .. } = layout;
     if let Some(ds) = opt_dataset(file, "t", ctx)? {
         let t = read_scalar(&ds, "t", "bins", ctx)?;
         if t != nt as f64 {
@@ -1407,35 +1700,30 @@ fn zaragoza_parts(
             )));
         }
     }
+    Ok(())
+}
 
-    let gv = grid_positions(
-        &pos,
-        "cameraGridPositions",
-        !layout.reversed,
-        opts.max_bytes,
-        ctx,
-    )?;
-    let map = regular_wall(&gv, n0, n1, ctx, &mut notes)?;
-    notes.push(map.describe(if layout.reversed {
-        "Zaragoza data (s0, s1, bounces, t, colors), file axes 0, 1 = data axes 0, 1"
-    } else {
-        "Zaragoza data (colors, t, bounces, s1, s0), file axes 0, 1 = data axes 3, 4"
-    }));
-
+/// Confocal (`isConfocal` 1, or absent with 5-D data) or one laser point
+/// (`laserGridPositions`); `seven`: the data has laser axes.
+fn zaragoza_acquisition(
+    file: &h5::File,
+    seven: bool,
+    ds_shape: &[usize],
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<Acquisition, CaptureError> {
     let confocal_flag = match opt_dataset(file, "isConfocal", ctx)? {
         Some(ds) => Some(read_flag(&ds, "isConfocal", ctx)?),
         None => None,
     };
-    let acquisition = match (confocal_flag, layout.seven) {
-        (Some(true), true) => {
-            return Err(ctx.invalid(format!(
-                "isConfocal is 1 but data is 7-D {ds_shape:?} (laser axes): inconsistent"
-            )));
-        }
-        (Some(true), false) => Acquisition::Confocal,
+    match (confocal_flag, seven) {
+        (Some(true), true) => Err(ctx.invalid(format!(
+            "isConfocal is 1 but data is 7-D {ds_shape:?} (laser axes): inconsistent"
+        ))),
+        (Some(true), false) => Ok(Acquisition::Confocal),
         (None, false) => {
             notes.push("isConfocal absent: 5-D data read as confocal".into());
-            Acquisition::Confocal
+            Ok(Acquisition::Confocal)
         }
         (_, _) => {
             let lg = dataset(file, "laserGridPositions", ctx)?;
@@ -1447,64 +1735,11 @@ fn zaragoza_parts(
                     declared_count(&lg).map_or(u64::MAX, |c| c / 3)
                 )));
             }
-            Acquisition::NonConfocal {
+            Ok(Acquisition::NonConfocal {
                 laser: read_point(&lg, "laserGridPositions", ctx)?,
-            }
+            })
         }
-    };
-
-    let (bin_m, t0_m, time_source) = read_time_axis(
-        file,
-        ["deltaT", "t0"],
-        "t0 absent: time origin 0 m",
-        opts,
-        ctx,
-        &mut notes,
-    )?;
-    let origin = |name: &str| -> Result<[f64; 3], CaptureError> {
-        let ds = opt_dataset(file, name, ctx)?.ok_or_else(|| {
-            ctx.invalid(format!(
-                "'{name}' (device origin, m) is missing: Zaragoza times include the first and \
-                 last bounces, which cannot be removed without it"
-            ))
-        })?;
-        read_point(&ds, name, ctx)
-    };
-    let (so, lo) = (origin("cameraPosition")?, origin("laserPosition")?);
-
-    // A contiguous data set must lie within the file.
-    check_read(&data_ds, "data", 0, u64::MAX, ctx)?;
-    if colors * bounces > 1 {
-        notes.push(format!(
-            "summed {colors} colour channel(s) and {bounces} bounce bin(s) of data"
-        ));
     }
-    let (shifts, note) = bounce_shifts(&map.wall, acquisition, so, lo, bin_m);
-    notes.push(note);
-    notes.push(format!(
-        "{}; time axis in metres of optical path",
-        acquisition.name()
-    ));
-    let (ny, nx) = map.wall.shape();
-    let meta = CaptureMeta {
-        format: CaptureFormat::ZaragozaHdf5,
-        shape: [ny, nx, nt],
-        wall: map.wall,
-        t0_m,
-        bin_m,
-        time_source,
-        acquisition,
-        notes,
-        read_bytes: capture_read_bytes([n0, n1, nt], grid_values),
-        data_source: format!("dataset 'data' of shape {ds_shape:?}"),
-    };
-    let parts = ZarParts {
-        data: data_ds,
-        layout,
-        map,
-        shifts,
-    };
-    Ok((meta, parts))
 }
 
 // ---------------------------------------------------------------------------------------------
