@@ -713,81 +713,11 @@ pub fn lct_meta(
     path: &Path,
     opts: &ReadOptions,
 ) -> Result<CaptureMeta, CaptureError> {
-    const FMT: &str = "LCT MAT";
-    let invalid = |detail: String| CaptureError::Invalid {
-        path: path.to_path_buf(),
-        format: FMT,
-        detail,
-    };
-    let name = path.display().to_string();
-    let var = LCT_DATA_VARS
-        .iter()
-        .find_map(|n| h.find(n))
-        .ok_or_else(|| {
-            let names: Vec<&str> = h.arrays.iter().map(|v| v.name.as_str()).collect();
-            invalid(format!(
-                "no capture variable: expected 'rect_data' or 'meas' (or 'data') of shape \
-                 (x, y, t); numeric variables present: [{}]",
-                names.join(", ")
-            ))
-        })?;
-    if var.dims.len() != 3 || var.dims.contains(&0) {
-        return Err(invalid(format!(
-            "'{}' has shape {:?}; expected 3 non-empty axes (x, y, t)",
-            var.name, var.dims
-        )));
-    }
+    let var = lct_data_var(h, path)?;
     let (n1, n2, nt) = (var.dims[0], var.dims[1], var.dims[2]);
-    let width = h.get("width", &name).map_err(|e| {
-        invalid(format!(
-            "{e}; 'width' (half the side of the scanned square, m) is required"
-        ))
-    })?;
-    let one = |v: &mat::MatArrayHeader| match v.values.as_deref() {
-        Some(&[x]) => Some(x),
-        _ => None,
-    };
-    let w = match one(width) {
-        Some(w) if w.is_finite() && w > 0.0 => w,
-        _ => {
-            return Err(invalid(format!(
-                "'width' must be one finite value > 0 (m), got {:?}",
-                width
-                    .values
-                    .as_deref()
-                    .map_or(&[][..], |v| &v[..v.len().min(4)])
-            )));
-        }
-    };
-    let scalar = |n: &str| -> Result<Option<f64>, CaptureError> {
-        match h.find(n) {
-            None => Ok(None),
-            Some(v) => match one(v) {
-                Some(x) if x.is_finite() && x > 0.0 => Ok(Some(x)),
-                _ => Err(invalid(format!(
-                    "'{n}' must be one finite value > 0, got {} values",
-                    v.count()
-                ))),
-            },
-        }
-    };
+    let w = lct_width(h, path)?;
     let mut notes = Vec::new();
-    let file_bin = if let Some(s) = scalar("bin_resolution")? {
-        Some(TimeValue {
-            value: s,
-            unit: TimeUnit::Seconds,
-        })
-    } else if let Some(s) = scalar("deltat")?.or(scalar("deltaT")?) {
-        Some(TimeValue {
-            value: s,
-            unit: TimeUnit::Seconds,
-        })
-    } else {
-        scalar("bin_m")?.map(|v| TimeValue {
-            value: v,
-            unit: TimeUnit::Metres,
-        })
-    };
+    let file_bin = lct_file_bin(h, path)?;
     let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
         .expect("a default is given");
     if let Some(s) = file_bin
@@ -799,19 +729,7 @@ pub fn lct_meta(
             s.value
         ));
     }
-    let grid_axis = |n: usize| {
-        let spacing = if n > 1 {
-            2.0 * w / (n - 1) as f64
-        } else {
-            2.0 * w
-        };
-        Grid1::centered(n, spacing)
-    };
-    let core = |source: NlosError| CaptureError::Core {
-        path: path.to_path_buf(),
-        source,
-    };
-    let wall = Grid2::new(grid_axis(n1).map_err(core)?, grid_axis(n2).map_err(core)?);
+    let wall = lct_wall(n1, n2, w, path)?;
     notes.push(format!(
         "'{}' ({}) mapped as data[iy, ix, t] = {}(N1-ix, N2-iy, t+1): MATLAB axis 1 = x, axis 2 \
          = y, both reversed; view with y up",
@@ -849,6 +767,131 @@ pub fn lct_meta(
             var.dims
         ),
     })
+}
+
+/// An LCT MAT file that is not a capture as read.
+fn lct_invalid(path: &Path, detail: String) -> CaptureError {
+    CaptureError::Invalid {
+        path: path.to_path_buf(),
+        format: "LCT MAT",
+        detail,
+    }
+}
+
+/// The value of a variable of exactly one value.
+fn single_value(v: &mat::MatArrayHeader) -> Option<f64> {
+    match v.values.as_deref() {
+        Some(&[x]) => Some(x),
+        _ => None,
+    }
+}
+
+/// The capture variable (the first of [`LCT_DATA_VARS`] present), of 3 non-empty axes.
+fn lct_data_var<'h>(
+    h: &'h mat::MatHeaders,
+    path: &Path,
+) -> Result<&'h mat::MatArrayHeader, CaptureError> {
+    let var = LCT_DATA_VARS
+        .iter()
+        .find_map(|n| h.find(n))
+        .ok_or_else(|| {
+            let names: Vec<&str> = h.arrays.iter().map(|v| v.name.as_str()).collect();
+            lct_invalid(
+                path,
+                format!(
+                    "no capture variable: expected 'rect_data' or 'meas' (or 'data') of shape \
+                     (x, y, t); numeric variables present: [{}]",
+                    names.join(", ")
+                ),
+            )
+        })?;
+    if var.dims.len() != 3 || var.dims.contains(&0) {
+        return Err(lct_invalid(
+            path,
+            format!(
+                "'{}' has shape {:?}; expected 3 non-empty axes (x, y, t)",
+                var.name, var.dims
+            ),
+        ));
+    }
+    Ok(var)
+}
+
+/// `width`: half the side of the scanned square (m), one finite value > 0, required.
+fn lct_width(h: &mat::MatHeaders, path: &Path) -> Result<f64, CaptureError> {
+    let width = h.get("width", &path.display().to_string()).map_err(|e| {
+        lct_invalid(
+            path,
+            format!("{e}; 'width' (half the side of the scanned square, m) is required"),
+        )
+    })?;
+    match single_value(width) {
+        Some(w) if w.is_finite() && w > 0.0 => Ok(w),
+        _ => Err(lct_invalid(
+            path,
+            format!(
+                "'width' must be one finite value > 0 (m), got {:?}",
+                width
+                    .values
+                    .as_deref()
+                    .map_or(&[][..], |v| &v[..v.len().min(4)])
+            ),
+        )),
+    }
+}
+
+/// The file's bin width, if it gives one: `bin_resolution`, else `deltat` or `deltaT` (s),
+/// else `bin_m` (m); each, when present, one finite value > 0.
+fn lct_file_bin(h: &mat::MatHeaders, path: &Path) -> Result<Option<TimeValue>, CaptureError> {
+    let scalar = |n: &str| -> Result<Option<f64>, CaptureError> {
+        match h.find(n) {
+            None => Ok(None),
+            Some(v) => match single_value(v) {
+                Some(x) if x.is_finite() && x > 0.0 => Ok(Some(x)),
+                _ => Err(lct_invalid(
+                    path,
+                    format!(
+                        "'{n}' must be one finite value > 0, got {} values",
+                        v.count()
+                    ),
+                )),
+            },
+        }
+    };
+    let seconds = |value| TimeValue {
+        value,
+        unit: TimeUnit::Seconds,
+    };
+    Ok(if let Some(s) = scalar("bin_resolution")? {
+        Some(seconds(s))
+    } else if let Some(s) = scalar("deltat")?.or(scalar("deltaT")?) {
+        Some(seconds(s))
+    } else {
+        scalar("bin_m")?.map(|v| TimeValue {
+            value: v,
+            unit: TimeUnit::Metres,
+        })
+    })
+}
+
+/// The `n1` x `n2` wall grid spanning `-w..w` m along both axes.
+fn lct_wall(n1: usize, n2: usize, w: f64, path: &Path) -> Result<Grid2, CaptureError> {
+    let grid_axis = |n: usize| {
+        let spacing = if n > 1 {
+            2.0 * w / (n - 1) as f64
+        } else {
+            2.0 * w
+        };
+        Grid1::centered(n, spacing)
+    };
+    let core = |source: NlosError| CaptureError::Core {
+        path: path.to_path_buf(),
+        source,
+    };
+    Ok(Grid2::new(
+        grid_axis(n1).map_err(core)?,
+        grid_axis(n2).map_err(core)?,
+    ))
 }
 
 /// Builds an LCT / f-k confocal capture from the variables of a MAT file (see the module docs

@@ -1119,6 +1119,36 @@ impl Ctx<'_> {
             return Ok(());
         };
         // The data element's tag: its type and byte count must match the dimensions.
+        let (ty, n, data_at) = self.data_tag(buf, at, base, total, &long)?;
+        self.value_size(ty, n, count, &var)?;
+        let values = if count <= SMALL_VALUES {
+            let data = buf.get(data_at..data_at + n).ok_or_else(|| {
+                long(self.malformed(format!("variable '{var}': values past the header")))
+            })?;
+            Some(self.decode(ty, data, count, &var)?)
+        } else {
+            None
+        };
+        out.arrays.push(MatArrayHeader {
+            name: var,
+            class,
+            dims,
+            values,
+        });
+        Ok(())
+    }
+
+    /// The tag of the data element at offset `at` of a `miMATRIX` payload of `total` bytes
+    /// (`buf` its first ones, `long` as in [`Ctx::matrix_header`]): its miType, byte count and
+    /// the offset of its data, which must lie within the payload.
+    fn data_tag(
+        &self,
+        buf: &[u8],
+        at: usize,
+        base: usize,
+        total: usize,
+        long: &dyn Fn(MatError) -> MatError,
+    ) -> Result<(u32, usize, usize), MatError> {
         let tag = buf.get(at..at + 8).ok_or_else(|| {
             long(self.malformed(format!(
                 "truncated element tag at byte {} ({} bytes left)",
@@ -1147,21 +1177,6 @@ impl Ctx<'_> {
                 total.saturating_sub(data_at)
             )));
         }
-        self.value_size(ty, n, count, &var)?;
-        let values = if count <= SMALL_VALUES {
-            let data = buf.get(data_at..data_at + n).ok_or_else(|| {
-                long(self.malformed(format!("variable '{var}': values past the header")))
-            })?;
-            Some(self.decode(ty, data, count, &var)?)
-        } else {
-            None
-        };
-        out.arrays.push(MatArrayHeader {
-            name: var,
-            class,
-            dims,
-            values,
-        });
-        Ok(())
+        Ok((ty, n, data_at))
     }
 }

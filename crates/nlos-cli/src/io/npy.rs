@@ -664,38 +664,80 @@ pub fn parse_header(
     name: &str,
     accepted: &[NpyDtype],
 ) -> Result<NpyHeader, NpyError> {
-    let name_s = || name.to_string();
-    if !bytes.starts_with(MAGIC) {
-        return Err(NpyError::BadMagic { name: name_s() });
-    }
-    let (Some(&major), Some(&minor)) = (bytes.get(6), bytes.get(7)) else {
-        return Err(NpyError::TruncatedHeader {
-            name: name_s(),
+    let Preamble {
+        version,
+        header,
+        data_offset,
+    } = preamble(bytes, name)?;
+    let text = header_text(header, version, name)?;
+    let [descr, fortran, shape] = header_fields(&text, name)?;
+    let (dtype, little_endian) = header_dtype(&descr, accepted, name)?;
+    let Value::Bool(fortran_order) = fortran else {
+        return Err(NpyError::MalformedHeader {
+            name: name.to_string(),
             detail: format!(
-                "file ends after {} bytes, inside the version field",
-                bytes.len()
+                "'fortran_order' must be True or False, got {}",
+                short_repr(&fortran)
             ),
         });
+    };
+    let shape_repr = short_repr(&shape);
+    let (shape, elements) = header_shape(&shape, &shape_repr, name)?;
+    Ok(NpyHeader {
+        version,
+        data_offset,
+        dtype,
+        little_endian,
+        fortran_order,
+        shape,
+        shape_repr,
+        elements,
+    })
+}
+
+/// What the preamble of an NPY file (magic, version, header length) says.
+struct Preamble<'b> {
+    /// `(major, minor)`.
+    version: (u8, u8),
+    /// The header's bytes.
+    header: &'b [u8],
+    /// Offset of the data, just past the header.
+    data_offset: usize,
+}
+
+/// Checks the magic, version and header length of an NPY file.
+fn preamble<'b>(bytes: &'b [u8], name: &str) -> Result<Preamble<'b>, NpyError> {
+    let truncated = |detail: String| NpyError::TruncatedHeader {
+        name: name.to_string(),
+        detail,
+    };
+    if !bytes.starts_with(MAGIC) {
+        return Err(NpyError::BadMagic {
+            name: name.to_string(),
+        });
+    }
+    let (Some(&major), Some(&minor)) = (bytes.get(6), bytes.get(7)) else {
+        return Err(truncated(format!(
+            "file ends after {} bytes, inside the version field",
+            bytes.len()
+        )));
     };
     let len_size = match (major, minor) {
         (1, 0) => 2,
         (2, 0) | (3, 0) => 4,
         _ => {
             return Err(NpyError::UnsupportedVersion {
-                name: name_s(),
+                name: name.to_string(),
                 major,
                 minor,
             });
         }
     };
     let Some(len_field) = bytes.get(8..8 + len_size) else {
-        return Err(NpyError::TruncatedHeader {
-            name: name_s(),
-            detail: format!(
-                "file ends after {} bytes, inside the {len_size}-byte header length field",
-                bytes.len()
-            ),
-        });
+        return Err(truncated(format!(
+            "file ends after {} bytes, inside the {len_size}-byte header length field",
+            bytes.len()
+        )));
     };
     let header_len = match *len_field {
         [a, b] => usize::from(u16::from_le_bytes([a, b])),
@@ -705,42 +747,45 @@ pub fn parse_header(
     let header_start = 8 + len_size;
     let available = bytes.len() - header_start;
     let Some(raw) = bytes.get(header_start..header_start.saturating_add(header_len)) else {
-        return Err(NpyError::TruncatedHeader {
-            name: name_s(),
-            detail: format!(
-                "header length field says {header_len} bytes but only {available} bytes follow it"
-            ),
-        });
+        return Err(truncated(format!(
+            "header length field says {header_len} bytes but only {available} bytes follow it"
+        )));
     };
-    let data_start = header_start + header_len;
+    Ok(Preamble {
+        version: (major, minor),
+        header: raw,
+        data_offset: header_start + header_len,
+    })
+}
 
-    // Versions 1.0 and 2.0 are latin-1, 3.0 is UTF-8.
-    let text: String = if major == 3 {
-        match std::str::from_utf8(raw) {
-            Ok(s) => s.to_string(),
-            Err(e) => {
-                return Err(NpyError::MalformedHeader {
-                    name: name_s(),
-                    detail: format!("version 3.0 header is not valid UTF-8 ({e})"),
-                });
-            }
-        }
-    } else {
-        raw.iter().map(|&b| char::from(b)).collect()
-    };
+/// The header's text: versions 1.0 and 2.0 are latin-1, 3.0 is UTF-8.
+fn header_text(raw: &[u8], (major, _): (u8, u8), name: &str) -> Result<String, NpyError> {
+    if major != 3 {
+        return Ok(raw.iter().map(|&b| char::from(b)).collect());
+    }
+    match std::str::from_utf8(raw) {
+        Ok(s) => Ok(s.to_string()),
+        Err(e) => Err(NpyError::MalformedHeader {
+            name: name.to_string(),
+            detail: format!("version 3.0 header is not valid UTF-8 ({e})"),
+        }),
+    }
+}
 
+/// The values of `descr`, `fortran_order` and `shape` of the header dict `text`: each key
+/// once, no other key.
+fn header_fields(text: &str, name: &str) -> Result<[Value; 3], NpyError> {
     let malformed = |detail: String| NpyError::MalformedHeader {
-        name: name_s(),
+        name: name.to_string(),
         detail,
     };
-    let value = parse_literal(&text).map_err(|e| malformed(e.to_string()))?;
+    let value = parse_literal(text).map_err(|e| malformed(e.to_string()))?;
     let Value::Dict(entries) = value else {
         return Err(malformed(format!(
             "header is not a dictionary: {}",
             short_repr(&value)
         )));
     };
-
     let (mut descr, mut fortran, mut shape) = (None, None, None);
     for (key, val) in entries {
         let slot = match &key {
@@ -749,7 +794,7 @@ pub fn parse_header(
             Value::Str(k) if k == "shape" => &mut shape,
             _ => {
                 return Err(NpyError::UnexpectedKey {
-                    name: name_s(),
+                    name: name.to_string(),
                     key: short_repr(&key),
                 });
             }
@@ -760,41 +805,51 @@ pub fn parse_header(
         *slot = Some(val);
     }
     let missing = |key| NpyError::MissingKey {
-        name: name_s(),
+        name: name.to_string(),
         key,
     };
-    let descr = descr.ok_or_else(|| missing("descr"))?;
-    let fortran = fortran.ok_or_else(|| missing("fortran_order"))?;
-    let shape = shape.ok_or_else(|| missing("shape"))?;
+    Ok([
+        descr.ok_or_else(|| missing("descr"))?,
+        fortran.ok_or_else(|| missing("fortran_order"))?,
+        shape.ok_or_else(|| missing("shape"))?,
+    ])
+}
 
-    let (dtype, little_endian) = parse_descr(&descr)
+/// The dtype and "is little endian" of `descr`, which must be a simple type in `accepted`.
+fn header_dtype(
+    descr: &Value,
+    accepted: &[NpyDtype],
+    name: &str,
+) -> Result<(NpyDtype, bool), NpyError> {
+    parse_descr(descr)
         .filter(|(d, _)| accepted.contains(d))
         .ok_or_else(|| {
-            let mut d = short_repr(&descr);
+            let mut d = short_repr(descr);
             if matches!(descr, Value::List(_)) {
                 d.push_str(" (structured)");
             }
             NpyError::UnsupportedDtype {
-                name: name_s(),
+                name: name.to_string(),
                 descr: d,
                 accepted: accepted_list(accepted),
             }
-        })?;
+        })
+}
 
-    let Value::Bool(fortran_order) = fortran else {
-        return Err(malformed(format!(
-            "'fortran_order' must be True or False, got {}",
-            short_repr(&fortran)
-        )));
-    };
-
-    let shape_repr = short_repr(&shape);
+/// The dimensions of the header's `shape` (written `shape_repr`) and their product (0 with an
+/// empty axis): a tuple of non-negative integers whose non-zero product fits in `isize`, as
+/// ndarray requires.
+fn header_shape(
+    shape: &Value,
+    shape_repr: &str,
+    name: &str,
+) -> Result<(Vec<usize>, usize), NpyError> {
     let bad_shape = |detail: String| NpyError::InvalidShape {
-        name: name_s(),
-        shape: shape_repr.clone(),
+        name: name.to_string(),
+        shape: shape_repr.to_string(),
         detail,
     };
-    let Value::Tuple(dims) = &shape else {
+    let Value::Tuple(dims) = shape else {
         return Err(bad_shape("not a tuple".to_string()));
     };
     let mut shape_vec = Vec::with_capacity(dims.len());
@@ -816,7 +871,6 @@ pub fn parse_header(
             .ok_or_else(|| bad_shape(format!("dimension {text} is too large")))?;
         shape_vec.push(n);
     }
-    // ndarray requires the product of the non-zero axis lengths to fit in isize.
     let mut nonzero_product: usize = 1;
     for &n in shape_vec.iter().filter(|&&n| n != 0) {
         nonzero_product = nonzero_product
@@ -829,17 +883,7 @@ pub fn parse_header(
     } else {
         nonzero_product
     };
-
-    Ok(NpyHeader {
-        version: (major, minor),
-        data_offset: data_start,
-        dtype,
-        little_endian,
-        fortran_order,
-        shape: shape_vec,
-        shape_repr,
-        elements,
-    })
+    Ok((shape_vec, elements))
 }
 
 /// Maps a `descr` value to a dtype and "is little endian"; `None` if unknown.
