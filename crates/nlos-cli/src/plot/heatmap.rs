@@ -4,8 +4,8 @@
 use super::canvas::{Canvas, FRAME, INK, TEXT_H, ascii_text, fit, text_width};
 use super::colormap::Colormap;
 use super::layout::{
-    LABEL_GAP, PAD, TICK_GAP, TICK_LEN, TITLE_GAP, axis_label, canvas_width, check_decades,
-    check_range, data_name, draw_titles, draw_x_ticks, draw_y_ticks_left, widen,
+    LABEL_GAP, PAD, TICK_GAP, TICK_LEN, axis_label, check_decades, check_range, data_name,
+    draw_titles, draw_x_ticks, draw_y_ticks_left, frame, widen,
 };
 use super::ticks::{TickMark, TickSet, choose_linear, choose_log, marks, max_width};
 use super::{
@@ -182,89 +182,9 @@ fn plot_size(nx: usize, ny: usize) -> (usize, usize) {
 
 fn plan_heatmap(h: &Heatmap<'_>) -> Result<HeatmapPlan, RenderError> {
     let (ny, nx) = h.data.dim();
-    let what = data_name("heatmap", &h.title);
-    if nx == 0 || ny == 0 {
-        return Err(RenderError::Empty {
-            what,
-            shape: format!("{ny}x{nx} (ny x nx)"),
-        });
-    }
-    check_axis(&h.x)?;
-    check_axis(&h.y)?;
-    let decades = check_decades(h.scale)?;
-    if decades.is_some() && h.colormap.is_diverging() {
-        return Err(RenderError::InvalidOption {
-            name: "scale",
-            value: "log with a diverging colour map".into(),
-            valid: "a linear scale for diverging maps (they show signed data), or a \
-                    sequential map with a log scale",
-        });
-    }
-
-    let (mut min, mut max, mut max_abs, mut max_pos) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0.0);
-    let mut finite = 0usize;
-    for &v in h.data.iter() {
-        if v.is_finite() {
-            finite += 1;
-            min = min.min(v);
-            max = max.max(v);
-            max_abs = f64::max(max_abs, v.abs());
-            if v > max_pos {
-                max_pos = v;
-            }
-        }
-    }
-    if finite == 0 {
-        return Err(RenderError::NoFiniteData {
-            what,
-            count: nx * ny,
-        });
-    }
-
-    let (lo, hi) = match (decades, h.range) {
-        (None, ColorRange::Auto) if h.colormap.is_diverging() => {
-            if max_abs == 0.0 {
-                (-1.0, 1.0)
-            } else {
-                (-max_abs, max_abs)
-            }
-        }
-        (None, ColorRange::Auto) => {
-            if min < max {
-                (min, max)
-            } else {
-                widen(min)
-            }
-        }
-        (None, ColorRange::Fixed { min, max }) => {
-            check_range("colour range", min, max, false)?;
-            if h.colormap.is_diverging() {
-                let m = min.abs().max(max.abs());
-                (-m, m)
-            } else {
-                (min, max)
-            }
-        }
-        (Some(decades), ColorRange::Auto) => {
-            if max_pos <= 0.0 {
-                return Err(RenderError::NoPositiveData { what });
-            }
-            let top = max_pos.log10();
-            (top - decades, top)
-        }
-        (Some(_), ColorRange::Fixed { min, max }) => {
-            check_range("colour range", min, max, true)?;
-            (min.log10(), max.log10())
-        }
-    };
-    if !(hi - lo).is_finite() {
-        return Err(RenderError::InvalidRange {
-            what: "colour range",
-            min: lo,
-            max: hi,
-            reason: "its width overflows f64",
-        });
-    }
+    let decades = check_heatmap(h)?;
+    let stats = DataStats::of(h)?;
+    let (lo, hi) = colour_limits(h, decades, &stats)?;
 
     let (w, hh) = plot_size(nx, ny);
     let axis_set = |a: &Axis, len: usize, horizontal: bool| {
@@ -294,43 +214,27 @@ fn plan_heatmap(h: &Heatmap<'_>) -> Result<HeatmapPlan, RenderError> {
     let y_ticks = along(&y_set, &h.y, hh, h.origin == Origin::Lower);
     let cb_ticks = marks(&cb_set, |v| (1.0 - (v - lo) / (hi - lo)) * hh as f64);
 
-    let ytick_w = max_width(&y_ticks);
     let cbtick_w = max_width(&cb_ticks);
-    let left = PAD + TEXT_H + LABEL_GAP + ytick_w + TICK_GAP + TICK_LEN + 1;
-    let top = PAD + TEXT_H + TITLE_GAP;
-    let bottom = 1 + TICK_LEN + TICK_GAP + TEXT_H + LABEL_GAP + TEXT_H + PAD;
     let right =
         1 + CBAR_GAP + 1 + CBAR_W + 1 + TICK_LEN + TICK_GAP + cbtick_w + LABEL_GAP + TEXT_H + PAD;
-    let content_w = left + w + right;
     let title = ascii_text(&h.title);
-    let (width, ox) = canvas_width(content_w, &title);
-    let plot = Rect {
-        x: ox + left,
-        y: top,
-        width: w,
-        height: hh,
-    };
+    let fr = frame(w, hh, max_width(&y_ticks), right, &title);
     let colorbar = Rect {
-        x: plot.x + w + 1 + CBAR_GAP + 1,
-        y: top,
+        x: fr.plot.x + w + 1 + CBAR_GAP + 1,
+        y: fr.plot.y,
         width: CBAR_W,
         height: hh,
     };
     let layout = FigureLayout {
-        width,
-        height: top + hh + bottom,
-        plot,
+        width: fr.width,
+        height: fr.plot.y + hh + fr.bottom,
+        plot: fr.plot,
         colorbar: Some(colorbar),
         legend: None,
-        title: Rect {
-            x: 0,
-            y: PAD,
-            width,
-            height: TEXT_H,
-        },
+        title: fr.title,
     };
     Ok(HeatmapPlan {
-        title: fit(&title, width - 2 * PAD),
+        title: fit(&title, fr.width - 2 * PAD),
         x_label: fit(&axis_label(&h.x.label, x_set.exponent), w + 2 * CBAR_GAP),
         y_label: fit(&axis_label(&h.y.label, y_set.exponent), hh),
         cb_label: fit(&axis_label(&h.colorbar_label, cb_set.exponent), hh),
@@ -340,11 +244,134 @@ fn plan_heatmap(h: &Heatmap<'_>) -> Result<HeatmapPlan, RenderError> {
         lo,
         hi,
         log: decades.is_some(),
-        any_nonfinite: finite < nx * ny,
-        y_label_x: ox + PAD,
+        any_nonfinite: stats.finite < nx * ny,
+        y_label_x: fr.ox + PAD,
         cb_label_x: colorbar.x + CBAR_W + 1 + TICK_LEN + TICK_GAP + cbtick_w + LABEL_GAP,
         layout,
     })
+}
+
+/// Refuses an empty array, a bad axis or log scale, and a log scale with a diverging map;
+/// returns the log scale's decades (`None`: linear).
+fn check_heatmap(h: &Heatmap<'_>) -> Result<Option<f64>, RenderError> {
+    let (ny, nx) = h.data.dim();
+    if nx == 0 || ny == 0 {
+        return Err(RenderError::Empty {
+            what: data_name("heatmap", &h.title),
+            shape: format!("{ny}x{nx} (ny x nx)"),
+        });
+    }
+    check_axis(&h.x)?;
+    check_axis(&h.y)?;
+    let decades = check_decades(h.scale)?;
+    if decades.is_some() && h.colormap.is_diverging() {
+        return Err(RenderError::InvalidOption {
+            name: "scale",
+            value: "log with a diverging colour map".into(),
+            valid: "a linear scale for diverging maps (they show signed data), or a \
+                    sequential map with a log scale",
+        });
+    }
+    Ok(decades)
+}
+
+/// What the colour limits are chosen from: the finite values of a heatmap's array.
+#[derive(Debug, Clone, Copy)]
+struct DataStats {
+    min: f64,
+    max: f64,
+    max_abs: f64,
+    /// Largest positive value (0 without any).
+    max_pos: f64,
+    /// How many values are finite.
+    finite: usize,
+}
+
+impl DataStats {
+    /// The statistics of `h`'s array; refused without a finite value.
+    fn of(h: &Heatmap<'_>) -> Result<DataStats, RenderError> {
+        let mut st = DataStats {
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+            max_abs: 0.0,
+            max_pos: 0.0,
+            finite: 0,
+        };
+        for &v in h.data.iter() {
+            if v.is_finite() {
+                st.finite += 1;
+                st.min = st.min.min(v);
+                st.max = st.max.max(v);
+                st.max_abs = f64::max(st.max_abs, v.abs());
+                if v > st.max_pos {
+                    st.max_pos = v;
+                }
+            }
+        }
+        if st.finite == 0 {
+            return Err(RenderError::NoFiniteData {
+                what: data_name("heatmap", &h.title),
+                count: h.data.len(),
+            });
+        }
+        Ok(st)
+    }
+}
+
+/// The colour limits in mapped space (log10 of the value for a log scale of `decades`): the
+/// fixed range, or from the data (symmetric about 0 for a diverging map).
+fn colour_limits(
+    h: &Heatmap<'_>,
+    decades: Option<f64>,
+    st: &DataStats,
+) -> Result<(f64, f64), RenderError> {
+    let (lo, hi) = match (decades, h.range) {
+        (None, ColorRange::Auto) if h.colormap.is_diverging() => {
+            if st.max_abs == 0.0 {
+                (-1.0, 1.0)
+            } else {
+                (-st.max_abs, st.max_abs)
+            }
+        }
+        (None, ColorRange::Auto) => {
+            if st.min < st.max {
+                (st.min, st.max)
+            } else {
+                widen(st.min)
+            }
+        }
+        (None, ColorRange::Fixed { min, max }) => {
+            check_range("colour range", min, max, false)?;
+            if h.colormap.is_diverging() {
+                let m = min.abs().max(max.abs());
+                (-m, m)
+            } else {
+                (min, max)
+            }
+        }
+        (Some(decades), ColorRange::Auto) => {
+            if st.max_pos <= 0.0 {
+                return Err(RenderError::NoPositiveData {
+                    what: data_name("heatmap", &h.title),
+                });
+            }
+            let top = st.max_pos.log10();
+            (top - decades, top)
+        }
+        (Some(_), ColorRange::Fixed { min, max }) => {
+            check_range("colour range", min, max, true)?;
+            (min.log10(), max.log10())
+        }
+    };
+    if !(hi - lo).is_finite() {
+        return Err(RenderError::InvalidRange {
+            what: "colour range",
+            min: lo,
+            max: hi,
+            reason: "its width overflows f64",
+        });
+    }
+    Ok((lo, hi))
 }
 
 fn draw_heatmap(h: &Heatmap<'_>, plan: &HeatmapPlan) -> Canvas {

@@ -83,6 +83,47 @@ pub(super) fn canvas_width(content_w: usize, title: &str) -> (usize, usize) {
     (width, (width - content_w) / 2)
 }
 
+/// The frame both figure kinds share: a `w` x `h` plot with its title above, its x ticks and
+/// label below, its y ticks (`ytick_w` wide) and rotated label on the left, and `right` pixels
+/// beside it (colour bar or legend).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Frame {
+    /// Canvas width.
+    pub(super) width: usize,
+    /// Left offset of the content on the canvas (a wide title centres it).
+    pub(super) ox: usize,
+    /// The plot rectangle.
+    pub(super) plot: Rect,
+    /// The title band.
+    pub(super) title: Rect,
+    /// Pixels below the plot: x ticks, their labels and the x label.
+    pub(super) bottom: usize,
+}
+
+pub(super) fn frame(w: usize, h: usize, ytick_w: usize, right: usize, title: &str) -> Frame {
+    let left = PAD + TEXT_H + LABEL_GAP + ytick_w + TICK_GAP + TICK_LEN + 1;
+    let top = PAD + TEXT_H + TITLE_GAP;
+    let bottom = 1 + TICK_LEN + TICK_GAP + TEXT_H + LABEL_GAP + TEXT_H + PAD;
+    let (width, ox) = canvas_width(left + w + right, title);
+    Frame {
+        width,
+        ox,
+        plot: Rect {
+            x: ox + left,
+            y: top,
+            width: w,
+            height: h,
+        },
+        title: Rect {
+            x: 0,
+            y: PAD,
+            width,
+            height: TEXT_H,
+        },
+        bottom,
+    }
+}
+
 pub(super) fn axis_label(label: &str, exponent: i32) -> String {
     let label = ascii_text(label);
     if exponent == 0 {

@@ -3,8 +3,8 @@
 
 use super::canvas::{Canvas, FRAME, GRID, INK, TEXT_H, WHITE, ascii_text, fit, text_width};
 use super::layout::{
-    LABEL_GAP, PAD, TICK_GAP, TICK_LEN, TITLE_GAP, axis_label, canvas_width, check_decades,
-    check_range, data_name, draw_titles, draw_x_ticks, draw_y_ticks_left, widen,
+    PAD, axis_label, check_decades, check_range, data_name, draw_titles, draw_x_ticks,
+    draw_y_ticks_left, frame, widen,
 };
 use super::ticks::{TickMark, choose_linear, choose_log, marks, max_width};
 use super::{FigureLayout, LINE_PLOT_HEIGHT, LINE_PLOT_WIDTH, Rect, RenderError, Scale};
@@ -145,90 +145,11 @@ struct LinePlan {
 }
 
 fn plan_line(p: &LinePlot) -> Result<LinePlan, RenderError> {
-    if p.series.is_empty() {
-        return Err(RenderError::NoSeries {
-            title: p.title.clone(),
-        });
-    }
-    for s in &p.series {
-        if s.x.len() != s.y.len() {
-            return Err(RenderError::SeriesLength {
-                name: s.name.clone(),
-                x_len: s.x.len(),
-                y_len: s.y.len(),
-            });
-        }
-        if s.x.is_empty() {
-            return Err(RenderError::EmptySeries {
-                name: s.name.clone(),
-            });
-        }
-    }
+    check_series(p)?;
     let decades = check_decades(p.y_scale)?;
-    let what = data_name("line plot", &p.title);
-
-    let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
-    let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
-    let mut finite = 0usize;
-    let mut total = 0usize;
-    for s in &p.series {
-        for (&x, &y) in s.x.iter().zip(&s.y) {
-            total += 1;
-            if x.is_finite() && y.is_finite() {
-                finite += 1;
-                xmin = xmin.min(x);
-                xmax = xmax.max(x);
-                ymin = ymin.min(y);
-                ymax = ymax.max(y);
-                if y > 0.0 {
-                    pmin = pmin.min(y);
-                    pmax = pmax.max(y);
-                }
-            }
-        }
-    }
-    if finite == 0 {
-        return Err(RenderError::NoFiniteData { what, count: total });
-    }
-
-    let (xlo, xhi) = match p.x_range {
-        Some((a, b)) => {
-            check_range("x range", a, b, false)?;
-            (a, b)
-        }
-        None if xmin < xmax => (xmin, xmax),
-        None => widen(xmin),
-    };
-    let (ylo, yhi) = match (decades, p.y_range) {
-        (None, Some((a, b))) => {
-            check_range("y range", a, b, false)?;
-            (a, b)
-        }
-        (None, None) if ymin < ymax => {
-            let m = 0.05 * (ymax - ymin);
-            (ymin - m, ymax + m)
-        }
-        (None, None) => widen(ymin),
-        (Some(_), Some((a, b))) => {
-            check_range("y range", a, b, true)?;
-            (a.log10(), b.log10())
-        }
-        (Some(decades), None) => {
-            if pmax <= 0.0 {
-                return Err(RenderError::NoPositiveData { what });
-            }
-            let hi = pmax.log10();
-            let lo = pmin.log10().max(hi - decades);
-            // Whole decades read best; stay within the floor.
-            let (lo_r, hi_r) = (lo.floor().max(hi - decades), hi.ceil());
-            if hi_r > lo_r {
-                (lo_r, hi_r)
-            } else {
-                (lo_r - 0.5, hi_r + 0.5)
-            }
-        }
-    };
+    let stats = SeriesStats::of(p)?;
+    let (xlo, xhi) = x_limits(p, &stats)?;
+    let (ylo, yhi) = y_limits(p, decades, &stats)?;
     for (what, lo, hi) in [("x range", xlo, xhi), ("y range", ylo, yhi)] {
         if !(hi - lo).is_finite() {
             return Err(RenderError::InvalidRange {
@@ -250,55 +171,29 @@ fn plan_line(p: &LinePlot) -> Result<LinePlan, RenderError> {
     let x_ticks = marks(&x_set, |v| (v - xlo) / (xhi - xlo) * w as f64);
     let y_ticks = marks(&y_set, |v| (1.0 - (v - ylo) / (yhi - ylo)) * hh as f64);
 
-    let mut names: Vec<String> = p
-        .series
-        .iter()
-        .take(MAX_LEGEND_ROWS)
-        .map(|s| fit(&ascii_text(&s.name), 400))
-        .collect();
-    if p.series.len() > MAX_LEGEND_ROWS {
-        // The last row says how many are not listed (drawn without a line sample).
-        names[MAX_LEGEND_ROWS - 1] = format!("+{} more", p.series.len() - MAX_LEGEND_ROWS + 1);
-    }
+    let names = legend_names(p);
     let name_w = names.iter().map(|n| text_width(n)).max().unwrap_or(0);
     let legend_w = 8 + LEGEND_SAMPLE + 8 + name_w + 8;
     let legend_h = names.len() * LEGEND_ROW + 8;
-
-    let ytick_w = max_width(&y_ticks);
-    let left = PAD + TEXT_H + LABEL_GAP + ytick_w + TICK_GAP + TICK_LEN + 1;
-    let top = PAD + TEXT_H + TITLE_GAP;
-    let bottom = 1 + TICK_LEN + TICK_GAP + TEXT_H + LABEL_GAP + TEXT_H + PAD;
-    let right = 1 + 20 + legend_w + PAD;
-    let content_w = left + w + right;
     let title = ascii_text(&p.title);
-    let (width, ox) = canvas_width(content_w, &title);
-    let plot = Rect {
-        x: ox + left,
-        y: top,
-        width: w,
-        height: hh,
-    };
+    let fr = frame(w, hh, max_width(&y_ticks), 1 + 20 + legend_w + PAD, &title);
+    let top = fr.plot.y;
     let legend = Rect {
-        x: plot.x + w + 1 + 20,
+        x: fr.plot.x + w + 1 + 20,
         y: top,
         width: legend_w,
         height: legend_h,
     };
     let layout = FigureLayout {
-        width,
-        height: (top + hh + bottom).max(top + legend_h + PAD),
-        plot,
+        width: fr.width,
+        height: (top + hh + fr.bottom).max(top + legend_h + PAD),
+        plot: fr.plot,
         colorbar: None,
         legend: Some(legend),
-        title: Rect {
-            x: 0,
-            y: PAD,
-            width,
-            height: TEXT_H,
-        },
+        title: fr.title,
     };
     Ok(LinePlan {
-        title: fit(&title, width - 2 * PAD),
+        title: fit(&title, fr.width - 2 * PAD),
         x_label: fit(&axis_label(&p.x_label, x_set.exponent), w),
         y_label: fit(&axis_label(&p.y_label, y_set.exponent), hh),
         names,
@@ -309,9 +204,153 @@ fn plan_line(p: &LinePlot) -> Result<LinePlan, RenderError> {
         ylo,
         yhi,
         log: decades.is_some(),
-        y_label_x: ox + PAD,
+        y_label_x: fr.ox + PAD,
         layout,
     })
+}
+
+/// Refuses a plot without series, and a series that is empty or whose x and y differ in
+/// length.
+fn check_series(p: &LinePlot) -> Result<(), RenderError> {
+    if p.series.is_empty() {
+        return Err(RenderError::NoSeries {
+            title: p.title.clone(),
+        });
+    }
+    for s in &p.series {
+        if s.x.len() != s.y.len() {
+            return Err(RenderError::SeriesLength {
+                name: s.name.clone(),
+                x_len: s.x.len(),
+                y_len: s.y.len(),
+            });
+        }
+        if s.x.is_empty() {
+            return Err(RenderError::EmptySeries {
+                name: s.name.clone(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// What the axis limits are chosen from: the points of all series with a finite x and y.
+#[derive(Debug, Clone, Copy)]
+struct SeriesStats {
+    xmin: f64,
+    xmax: f64,
+    ymin: f64,
+    ymax: f64,
+    /// Smallest and largest positive y (`(inf, 0)` without any).
+    pmin: f64,
+    pmax: f64,
+}
+
+impl SeriesStats {
+    /// The statistics of `p`'s series; refused without a finite point.
+    fn of(p: &LinePlot) -> Result<SeriesStats, RenderError> {
+        let mut st = SeriesStats {
+            xmin: f64::INFINITY,
+            xmax: f64::NEG_INFINITY,
+            ymin: f64::INFINITY,
+            ymax: f64::NEG_INFINITY,
+            pmin: f64::INFINITY,
+            pmax: 0.0,
+        };
+        let mut finite = 0usize;
+        let mut total = 0usize;
+        for s in &p.series {
+            for (&x, &y) in s.x.iter().zip(&s.y) {
+                total += 1;
+                if x.is_finite() && y.is_finite() {
+                    finite += 1;
+                    st.xmin = st.xmin.min(x);
+                    st.xmax = st.xmax.max(x);
+                    st.ymin = st.ymin.min(y);
+                    st.ymax = st.ymax.max(y);
+                    if y > 0.0 {
+                        st.pmin = st.pmin.min(y);
+                        st.pmax = st.pmax.max(y);
+                    }
+                }
+            }
+        }
+        if finite == 0 {
+            return Err(RenderError::NoFiniteData {
+                what: data_name("line plot", &p.title),
+                count: total,
+            });
+        }
+        Ok(st)
+    }
+}
+
+/// The x limits: the fixed range, or the data's.
+fn x_limits(p: &LinePlot, st: &SeriesStats) -> Result<(f64, f64), RenderError> {
+    Ok(match p.x_range {
+        Some((a, b)) => {
+            check_range("x range", a, b, false)?;
+            (a, b)
+        }
+        None if st.xmin < st.xmax => (st.xmin, st.xmax),
+        None => widen(st.xmin),
+    })
+}
+
+/// The y limits (log10 of y for a log scale of `decades`): the fixed range, or the data's with
+/// a 5% margin (whole decades, at most `decades` of them, for a log scale).
+fn y_limits(
+    p: &LinePlot,
+    decades: Option<f64>,
+    st: &SeriesStats,
+) -> Result<(f64, f64), RenderError> {
+    Ok(match (decades, p.y_range) {
+        (None, Some((a, b))) => {
+            check_range("y range", a, b, false)?;
+            (a, b)
+        }
+        (None, None) if st.ymin < st.ymax => {
+            let m = 0.05 * (st.ymax - st.ymin);
+            (st.ymin - m, st.ymax + m)
+        }
+        (None, None) => widen(st.ymin),
+        (Some(_), Some((a, b))) => {
+            check_range("y range", a, b, true)?;
+            (a.log10(), b.log10())
+        }
+        (Some(decades), None) => {
+            if st.pmax <= 0.0 {
+                return Err(RenderError::NoPositiveData {
+                    what: data_name("line plot", &p.title),
+                });
+            }
+            let hi = st.pmax.log10();
+            let lo = st.pmin.log10().max(hi - decades);
+            // Whole decades read best; stay within the floor.
+            let (lo_r, hi_r) = (lo.floor().max(hi - decades), hi.ceil());
+            if hi_r > lo_r {
+                (lo_r, hi_r)
+            } else {
+                (lo_r - 0.5, hi_r + 0.5)
+            }
+        }
+    })
+}
+
+/// The legend's rows: the series names, at most [`MAX_LEGEND_ROWS`], the last row saying how
+/// many are not listed when there are more.
+fn legend_names(p: &LinePlot) -> Vec<String> {
+    let mut names: Vec<String> = p
+        .series
+        .iter()
+        .take(MAX_LEGEND_ROWS)
+        .map(|s| fit(&ascii_text(&s.name), 400))
+        .collect();
+    if p.series.len() > MAX_LEGEND_ROWS {
+        // The last row says how many are not listed (drawn without a line sample).
+        names[MAX_LEGEND_ROWS - 1] = format!("+{} more", p.series.len() - MAX_LEGEND_ROWS + 1);
+    }
+    names
 }
 
 fn draw_line(p: &LinePlot, plan: &LinePlan) -> Canvas {
