@@ -664,38 +664,80 @@ pub fn parse_header(
     name: &str,
     accepted: &[NpyDtype],
 ) -> Result<NpyHeader, NpyError> {
-    let name_s = || name.to_string();
-    if !bytes.starts_with(MAGIC) {
-        return Err(NpyError::BadMagic { name: name_s() });
-    }
-    let (Some(&major), Some(&minor)) = (bytes.get(6), bytes.get(7)) else {
-        return Err(NpyError::TruncatedHeader {
-            name: name_s(),
+    let Preamble {
+        version,
+        header,
+        data_offset,
+    } = preamble(bytes, name)?;
+    let text = header_text(header, version, name)?;
+    let [descr, fortran, shape] = header_fields(&text, name)?;
+    let (dtype, little_endian) = header_dtype(&descr, accepted, name)?;
+    let Value::Bool(fortran_order) = fortran else {
+        return Err(NpyError::MalformedHeader {
+            name: name.to_string(),
             detail: format!(
-                "file ends after {} bytes, inside the version field",
-                bytes.len()
+                "'fortran_order' must be True or False, got {}",
+                short_repr(&fortran)
             ),
         });
+    };
+    let shape_repr = short_repr(&shape);
+    let (shape, elements) = header_shape(&shape, &shape_repr, name)?;
+    Ok(NpyHeader {
+        version,
+        data_offset,
+        dtype,
+        little_endian,
+        fortran_order,
+        shape,
+        shape_repr,
+        elements,
+    })
+}
+
+/// What the preamble of an NPY file (magic, version, header length) says.
+struct Preamble<'b> {
+    /// `(major, minor)`.
+    version: (u8, u8),
+    /// The header's bytes.
+    header: &'b [u8],
+    /// Offset of the data, just past the header.
+    data_offset: usize,
+}
+
+/// Checks the magic, version and header length of an NPY file.
+fn preamble<'b>(bytes: &'b [u8], name: &str) -> Result<Preamble<'b>, NpyError> {
+    let truncated = |detail: String| NpyError::TruncatedHeader {
+        name: name.to_string(),
+        detail,
+    };
+    if !bytes.starts_with(MAGIC) {
+        return Err(NpyError::BadMagic {
+            name: name.to_string(),
+        });
+    }
+    let (Some(&major), Some(&minor)) = (bytes.get(6), bytes.get(7)) else {
+        return Err(truncated(format!(
+            "file ends after {} bytes, inside the version field",
+            bytes.len()
+        )));
     };
     let len_size = match (major, minor) {
         (1, 0) => 2,
         (2, 0) | (3, 0) => 4,
         _ => {
             return Err(NpyError::UnsupportedVersion {
-                name: name_s(),
+                name: name.to_string(),
                 major,
                 minor,
             });
         }
     };
     let Some(len_field) = bytes.get(8..8 + len_size) else {
-        return Err(NpyError::TruncatedHeader {
-            name: name_s(),
-            detail: format!(
-                "file ends after {} bytes, inside the {len_size}-byte header length field",
-                bytes.len()
-            ),
-        });
+        return Err(truncated(format!(
+            "file ends after {} bytes, inside the {len_size}-byte header length field",
+            bytes.len()
+        )));
     };
     let header_len = match *len_field {
         [a, b] => usize::from(u16::from_le_bytes([a, b])),
@@ -705,42 +747,45 @@ pub fn parse_header(
     let header_start = 8 + len_size;
     let available = bytes.len() - header_start;
     let Some(raw) = bytes.get(header_start..header_start.saturating_add(header_len)) else {
-        return Err(NpyError::TruncatedHeader {
-            name: name_s(),
-            detail: format!(
-                "header length field says {header_len} bytes but only {available} bytes follow it"
-            ),
-        });
+        return Err(truncated(format!(
+            "header length field says {header_len} bytes but only {available} bytes follow it"
+        )));
     };
-    let data_start = header_start + header_len;
+    Ok(Preamble {
+        version: (major, minor),
+        header: raw,
+        data_offset: header_start + header_len,
+    })
+}
 
-    // Versions 1.0 and 2.0 are latin-1, 3.0 is UTF-8.
-    let text: String = if major == 3 {
-        match std::str::from_utf8(raw) {
-            Ok(s) => s.to_string(),
-            Err(e) => {
-                return Err(NpyError::MalformedHeader {
-                    name: name_s(),
-                    detail: format!("version 3.0 header is not valid UTF-8 ({e})"),
-                });
-            }
-        }
-    } else {
-        raw.iter().map(|&b| char::from(b)).collect()
-    };
+/// The header's text: versions 1.0 and 2.0 are latin-1, 3.0 is UTF-8.
+fn header_text(raw: &[u8], (major, _): (u8, u8), name: &str) -> Result<String, NpyError> {
+    if major != 3 {
+        return Ok(raw.iter().map(|&b| char::from(b)).collect());
+    }
+    match std::str::from_utf8(raw) {
+        Ok(s) => Ok(s.to_string()),
+        Err(e) => Err(NpyError::MalformedHeader {
+            name: name.to_string(),
+            detail: format!("version 3.0 header is not valid UTF-8 ({e})"),
+        }),
+    }
+}
 
+/// The values of `descr`, `fortran_order` and `shape` of the header dict `text`: each key
+/// once, no other key.
+fn header_fields(text: &str, name: &str) -> Result<[Value; 3], NpyError> {
     let malformed = |detail: String| NpyError::MalformedHeader {
-        name: name_s(),
+        name: name.to_string(),
         detail,
     };
-    let value = parse_literal(&text).map_err(malformed)?;
+    let value = parse_literal(text).map_err(|e| malformed(e.to_string()))?;
     let Value::Dict(entries) = value else {
         return Err(malformed(format!(
             "header is not a dictionary: {}",
             short_repr(&value)
         )));
     };
-
     let (mut descr, mut fortran, mut shape) = (None, None, None);
     for (key, val) in entries {
         let slot = match &key {
@@ -749,7 +794,7 @@ pub fn parse_header(
             Value::Str(k) if k == "shape" => &mut shape,
             _ => {
                 return Err(NpyError::UnexpectedKey {
-                    name: name_s(),
+                    name: name.to_string(),
                     key: short_repr(&key),
                 });
             }
@@ -760,41 +805,51 @@ pub fn parse_header(
         *slot = Some(val);
     }
     let missing = |key| NpyError::MissingKey {
-        name: name_s(),
+        name: name.to_string(),
         key,
     };
-    let descr = descr.ok_or_else(|| missing("descr"))?;
-    let fortran = fortran.ok_or_else(|| missing("fortran_order"))?;
-    let shape = shape.ok_or_else(|| missing("shape"))?;
+    Ok([
+        descr.ok_or_else(|| missing("descr"))?,
+        fortran.ok_or_else(|| missing("fortran_order"))?,
+        shape.ok_or_else(|| missing("shape"))?,
+    ])
+}
 
-    let (dtype, little_endian) = parse_descr(&descr)
+/// The dtype and "is little endian" of `descr`, which must be a simple type in `accepted`.
+fn header_dtype(
+    descr: &Value,
+    accepted: &[NpyDtype],
+    name: &str,
+) -> Result<(NpyDtype, bool), NpyError> {
+    parse_descr(descr)
         .filter(|(d, _)| accepted.contains(d))
         .ok_or_else(|| {
-            let mut d = short_repr(&descr);
+            let mut d = short_repr(descr);
             if matches!(descr, Value::List(_)) {
                 d.push_str(" (structured)");
             }
             NpyError::UnsupportedDtype {
-                name: name_s(),
+                name: name.to_string(),
                 descr: d,
                 accepted: accepted_list(accepted),
             }
-        })?;
+        })
+}
 
-    let Value::Bool(fortran_order) = fortran else {
-        return Err(malformed(format!(
-            "'fortran_order' must be True or False, got {}",
-            short_repr(&fortran)
-        )));
-    };
-
-    let shape_repr = short_repr(&shape);
+/// The dimensions of the header's `shape` (written `shape_repr`) and their product (0 with an
+/// empty axis): a tuple of non-negative integers whose non-zero product fits in `isize`, as
+/// ndarray requires.
+fn header_shape(
+    shape: &Value,
+    shape_repr: &str,
+    name: &str,
+) -> Result<(Vec<usize>, usize), NpyError> {
     let bad_shape = |detail: String| NpyError::InvalidShape {
-        name: name_s(),
-        shape: shape_repr.clone(),
+        name: name.to_string(),
+        shape: shape_repr.to_string(),
         detail,
     };
-    let Value::Tuple(dims) = &shape else {
+    let Value::Tuple(dims) = shape else {
         return Err(bad_shape("not a tuple".to_string()));
     };
     let mut shape_vec = Vec::with_capacity(dims.len());
@@ -816,7 +871,6 @@ pub fn parse_header(
             .ok_or_else(|| bad_shape(format!("dimension {text} is too large")))?;
         shape_vec.push(n);
     }
-    // ndarray requires the product of the non-zero axis lengths to fit in isize.
     let mut nonzero_product: usize = 1;
     for &n in shape_vec.iter().filter(|&&n| n != 0) {
         nonzero_product = nonzero_product
@@ -829,17 +883,7 @@ pub fn parse_header(
     } else {
         nonzero_product
     };
-
-    Ok(NpyHeader {
-        version: (major, minor),
-        data_offset: data_start,
-        dtype,
-        little_endian,
-        fortran_order,
-        shape: shape_vec,
-        shape_repr,
-        elements,
-    })
+    Ok((shape_vec, elements))
 }
 
 /// Maps a `descr` value to a dtype and "is little endian"; `None` if unknown.
@@ -996,18 +1040,45 @@ fn short_repr(v: &Value) -> String {
     }
 }
 
+/// Why a header's text is not one Python literal of the accepted kinds: the `detail` of an
+/// [`NpyError::MalformedHeader`]. Positions count characters from the start of the header text.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+enum LiteralError {
+    /// Something follows the (complete) literal.
+    #[error("unexpected {} after the dictionary at character {at}", describe(*.found))]
+    Trailing { found: char, at: usize },
+    /// The text ends inside the literal.
+    #[error("header ends where {wanted} was expected")]
+    Ended { wanted: &'static str },
+    /// A character that cannot stand where it does.
+    #[error("expected {wanted} but found {} at character {at}", describe(*.found))]
+    Unexpected {
+        wanted: &'static str,
+        found: char,
+        at: usize,
+    },
+    /// Deeper than [`MAX_NESTING`].
+    #[error("values nested more than {MAX_NESTING} deep")]
+    TooDeep,
+    /// A bare name other than `True`, `False` and `None`.
+    #[error("unexpected name '{word}' at character {at}")]
+    Name { word: String, at: usize },
+    /// A string literal without its closing quote on the same line.
+    #[error("unterminated string starting at character {at}")]
+    UnterminatedString { at: usize },
+    /// A number literal other than a decimal integer (float, hex, underscores...).
+    #[error("unsupported number literal at character {at}; only decimal integers are accepted")]
+    Number { at: usize },
+}
+
 /// Parses `text` as a single Python literal surrounded by optional whitespace.
-fn parse_literal(text: &str) -> Result<Value, String> {
+fn parse_literal(text: &str) -> Result<Value, LiteralError> {
     let chars: Vec<char> = text.chars().collect();
     let mut p = Parser { s: &chars, pos: 0 };
     let v = p.value(0)?;
     p.skip_ws();
-    if let Some(c) = p.peek() {
-        return Err(format!(
-            "unexpected {} after the dictionary at character {}",
-            describe(c),
-            p.pos
-        ));
+    if let Some(found) = p.peek() {
+        return Err(LiteralError::Trailing { found, at: p.pos });
     }
     Ok(v)
 }
@@ -1044,26 +1115,26 @@ impl Parser<'_> {
         }
     }
 
-    fn unexpected(&self, wanted: &str) -> String {
+    fn unexpected(&self, wanted: &'static str) -> LiteralError {
         match self.peek() {
-            None => format!("header ends where {wanted} was expected"),
-            Some(c) => format!(
-                "expected {wanted} but found {} at character {}",
-                describe(c),
-                self.pos
-            ),
+            None => LiteralError::Ended { wanted },
+            Some(found) => LiteralError::Unexpected {
+                wanted,
+                found,
+                at: self.pos,
+            },
         }
     }
 
-    fn value(&mut self, depth: usize) -> Result<Value, String> {
+    fn value(&mut self, depth: usize) -> Result<Value, LiteralError> {
         if depth > MAX_NESTING {
-            return Err(format!("values nested more than {MAX_NESTING} deep"));
+            return Err(LiteralError::TooDeep);
         }
         self.skip_ws();
         match self.peek() {
             Some(q @ ('\'' | '"')) => self.string(q),
             Some('(') => {
-                let (items, trailing_comma) = self.sequence(')', depth)?;
+                let (items, trailing_comma) = self.sequence(')', "',' or ')'", depth)?;
                 // `(x)` is just a parenthesised `x`; `(x,)` and `()` are tuples.
                 if items.len() == 1 && !trailing_comma {
                     Ok(items.into_iter().next().unwrap_or(Value::None))
@@ -1071,7 +1142,7 @@ impl Parser<'_> {
                     Ok(Value::Tuple(items))
                 }
             }
-            Some('[') => Ok(Value::List(self.sequence(']', depth)?.0)),
+            Some('[') => Ok(Value::List(self.sequence(']', "',' or ']'", depth)?.0)),
             Some('{') => self.dict(depth),
             Some(c) if c == '-' || c == '+' || c.is_ascii_digit() => self.int(),
             Some(c) if c.is_alphabetic() || c == '_' => {
@@ -1084,7 +1155,7 @@ impl Parser<'_> {
                     "True" => Ok(Value::Bool(true)),
                     "False" => Ok(Value::Bool(false)),
                     "None" => Ok(Value::None),
-                    _ => Err(format!("unexpected name '{word}' at character {start}")),
+                    _ => Err(LiteralError::Name { word, at: start }),
                 }
             }
             _ => Err(self.unexpected("a value")),
@@ -1092,8 +1163,14 @@ impl Parser<'_> {
     }
 
     /// Parses `open item, item, ... close` (the opening bracket is at `pos`); returns the items
-    /// and whether a comma followed the last one.
-    fn sequence(&mut self, close: char, depth: usize) -> Result<(Vec<Value>, bool), String> {
+    /// and whether a comma followed the last one. `after_item` names what may follow an item
+    /// (`',' or 'close'`), for the error.
+    fn sequence(
+        &mut self,
+        close: char,
+        after_item: &'static str,
+        depth: usize,
+    ) -> Result<(Vec<Value>, bool), LiteralError> {
         self.pos += 1;
         let mut items = Vec::new();
         let mut trailing_comma = false;
@@ -1114,12 +1191,12 @@ impl Parser<'_> {
                     self.pos += 1;
                     return Ok((items, false));
                 }
-                _ => return Err(self.unexpected(&format!("',' or '{close}'"))),
+                _ => return Err(self.unexpected(after_item)),
             }
         }
     }
 
-    fn dict(&mut self, depth: usize) -> Result<Value, String> {
+    fn dict(&mut self, depth: usize) -> Result<Value, LiteralError> {
         self.pos += 1;
         let mut entries = Vec::new();
         loop {
@@ -1148,18 +1225,18 @@ impl Parser<'_> {
         }
     }
 
-    fn string(&mut self, quote: char) -> Result<Value, String> {
+    fn string(&mut self, quote: char) -> Result<Value, LiteralError> {
         let start = self.pos;
         self.pos += 1;
         let mut s = String::new();
         loop {
             match self.bump() {
                 None | Some('\n') => {
-                    return Err(format!("unterminated string starting at character {start}"));
+                    return Err(LiteralError::UnterminatedString { at: start });
                 }
                 Some('\\') => match self.bump() {
                     None => {
-                        return Err(format!("unterminated string starting at character {start}"));
+                        return Err(LiteralError::UnterminatedString { at: start });
                     }
                     Some('n') => s.push('\n'),
                     Some('t') => s.push('\t'),
@@ -1178,7 +1255,7 @@ impl Parser<'_> {
         }
     }
 
-    fn int(&mut self) -> Result<Value, String> {
+    fn int(&mut self) -> Result<Value, LiteralError> {
         let start = self.pos;
         let mut negative = false;
         while let Some(c @ ('-' | '+')) = self.peek() {
@@ -1199,9 +1276,7 @@ impl Parser<'_> {
             self.pos += 1;
         }
         if matches!(self.peek(), Some(c) if c.is_alphanumeric() || c == '.' || c == '_') {
-            return Err(format!(
-                "unsupported number literal at character {start}; only decimal integers are accepted"
-            ));
+            return Err(LiteralError::Number { at: start });
         }
         Ok(Value::Int(if negative {
             format!("-{digits}")
@@ -1215,7 +1290,6 @@ impl Parser<'_> {
 mod tests {
     use super::*;
     use ndarray::{Array, ArrayD, IxDyn};
-    use std::sync::atomic::{AtomicU64, Ordering};
 
     // Fixtures written by numpy 2.4.6 with `np.save` (generated once, pasted here).
 
@@ -1685,6 +1759,58 @@ mod tests {
         );
     }
 
+    /// Every [`LiteralError`] in full, as the parser's messages read when they were strings.
+    #[test]
+    fn literal_error_messages() {
+        let deep = "[".repeat(40);
+        let cases = [
+            (
+                "{} x",
+                "unexpected character 'x' after the dictionary at character 3",
+            ),
+            (
+                "{}\u{1}",
+                "unexpected character '\\u{1}' after the dictionary at character 2",
+            ),
+            ("", "header ends where a value was expected"),
+            (
+                "{'a' 1}",
+                "expected ':' but found character '1' at character 5",
+            ),
+            (
+                "(1 2)",
+                "expected ',' or ')' but found character '2' at character 3",
+            ),
+            (
+                "[1 2]",
+                "expected ',' or ']' but found character '2' at character 3",
+            ),
+            (
+                "{'a': 1 2}",
+                "expected ',' or '}' but found character '2' at character 8",
+            ),
+            (
+                "{'a': -}",
+                "expected digits but found character '}' at character 7",
+            ),
+            (&deep, "values nested more than 32 deep"),
+            ("{'a': nope}", "unexpected name 'nope' at character 6"),
+            ("{'a': 'b", "unterminated string starting at character 6"),
+            ("{'a': 'b\\", "unterminated string starting at character 6"),
+            (
+                "{'a': 1.5}",
+                "unsupported number literal at character 6; only decimal integers are accepted",
+            ),
+        ];
+        for (text, message) in cases {
+            assert_eq!(
+                parse_literal(text).unwrap_err().to_string(),
+                message,
+                "{text:?}"
+            );
+        }
+    }
+
     #[test]
     fn npy_rejects_missing_and_unexpected_keys() {
         let data = [0u8; 8];
@@ -1832,22 +1958,24 @@ mod tests {
         }
     }
 
-    /// A scratch directory removed on drop.
-    struct TempDir(PathBuf);
+    /// A scratch directory, uniquely named and removed on drop, also when a test panics.
+    struct TempDir(tempfile::TempDir);
 
     impl TempDir {
         fn new(tag: &str) -> TempDir {
-            static N: AtomicU64 = AtomicU64::new(0);
-            let n = N.fetch_add(1, Ordering::Relaxed);
-            let dir =
-                std::env::temp_dir().join(format!("nlos-npy-{tag}-{}-{n}", std::process::id()));
-            let _ = fs::remove_dir_all(&dir);
-            fs::create_dir_all(&dir).unwrap();
+            let dir = tempfile::Builder::new()
+                .prefix(&format!("nlos-npy-{tag}-"))
+                .tempdir()
+                .unwrap();
             TempDir(dir)
         }
 
+        fn path(&self) -> &Path {
+            self.0.path()
+        }
+
         fn entries(&self) -> Vec<String> {
-            let mut v: Vec<String> = fs::read_dir(&self.0)
+            let mut v: Vec<String> = fs::read_dir(self.path())
                 .unwrap()
                 .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
                 .collect();
@@ -1856,18 +1984,12 @@ mod tests {
         }
     }
 
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = fs::remove_dir_all(&self.0);
-        }
-    }
-
     #[test]
     fn npy_write_and_read_files() {
         let dir = TempDir::new("rw");
         let a =
             Array::from_shape_fn((2, 2, 3), |(i, j, k)| c(i as f64, (j * 3 + k) as f64)).into_dyn();
-        let p = dir.0.join("a.npy");
+        let p = dir.path().join("a.npy");
         write_complex128(&p, &a.view()).unwrap();
         assert_eq!(read_complex(&p).unwrap(), (a.clone(), NpyDtype::Complex128));
         // Overwrites atomically and leaves no temporary files behind.
@@ -1882,7 +2004,7 @@ mod tests {
         let dir = TempDir::new("err");
         let a = ArrayD::<f64>::zeros(IxDyn(&[2]));
         // Missing directory: an I/O error naming the path.
-        let p = dir.0.join("missing").join("a.npy");
+        let p = dir.path().join("missing").join("a.npy");
         let msg = write_f64(&p, &a.view()).unwrap_err().to_string();
         assert!(
             msg.contains(&p.display().to_string()) && msg.contains("cannot write"),
@@ -1890,7 +2012,7 @@ mod tests {
         );
         // Target is a non-empty directory: the rename fails, the directory survives, and the
         // temporary file is cleaned up.
-        let target = dir.0.join("out.npy");
+        let target = dir.path().join("out.npy");
         fs::create_dir(&target).unwrap();
         fs::write(target.join("keep"), b"x").unwrap();
         assert!(write_f64(&target, &a.view()).is_err());
@@ -1903,7 +2025,7 @@ mod tests {
     #[test]
     fn npy_write_atomic_replaces_content() {
         let dir = TempDir::new("atomic");
-        let p = dir.0.join("r.json");
+        let p = dir.path().join("r.json");
         write_atomic(&p, b"first, longer content").unwrap();
         write_atomic(&p, b"second").unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"second");
@@ -1913,13 +2035,13 @@ mod tests {
     #[test]
     fn npy_read_errors_name_the_path() {
         let dir = TempDir::new("read");
-        let p = dir.0.join("nope.npy");
+        let p = dir.path().join("nope.npy");
         let msg = read_complex(&p).unwrap_err().to_string();
         assert!(
             msg.starts_with(&format!("{}: cannot read: ", p.display())),
             "{msg}"
         );
-        let q = dir.0.join("bad.npy");
+        let q = dir.path().join("bad.npy");
         fs::write(&q, b"hello").unwrap();
         let msg = read_complex(&q).unwrap_err().to_string();
         assert_eq!(msg, format!("{}: not an NPY file (bad magic)", q.display()));
