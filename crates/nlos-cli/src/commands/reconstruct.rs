@@ -19,7 +19,7 @@ use ndarray::s;
 use nlos_cli::io::capture::{self as capture_io, CaptureFile, CaptureMeta, TimeSource};
 use nlos_cli::io::npy;
 use nlos_core::Complex64;
-use nlos_core::transient::capture::{Acquisition, C_M_PER_S};
+use nlos_core::transient::capture::{Acquisition, C_M_PER_S, Transient};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
     Depths, ReconOptions, Reconstruction, ReconstructionPlan, global_threads, reconstruct,
@@ -188,7 +188,6 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let mut capture = capture_io::read_capture(&args.input, &opts)?;
     trim(&mut capture, args.trim_bins)?;
     let capture_zero = capture.data.iter().all(|&v| v == 0.0);
-    let (ny, nx, nt) = capture.data.dim();
     let capture_report = CaptureReport::new(&capture, args.trim_bins);
     let transient = capture
         .into_transient()
@@ -196,25 +195,8 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let read_s = t.elapsed().as_secs_f64() - plan_s;
 
     let t = Instant::now();
-    if !args.quiet {
-        for w in plan.warnings() {
-            term::warn(w);
-        }
-    }
-    let pb = progress_bar(Some(nz as u64), args.quiet, "reconstructing");
-    let progress = |done: usize, _total: usize| pb.set_position(done as u64);
-    let rec = reconstruct(&transient, &plan, Some(&progress));
-    pb.finish_and_clear();
-    let rec = rec.map_err(|e| anyhow!("{name}: reconstruction failed: {e}"))?;
+    let (rec, warnings) = reconstruct_volume(args, &name, &transient, &plan, capture_zero)?;
     let wall_time_s = t.elapsed().as_secs_f64() + plan_s;
-    let mut warnings = plan.warnings().to_vec();
-    if rec.intensity.iter().all(|&v| v == 0.0) {
-        let w = zero_volume_warning(capture_zero, args.trim_bins, plan.warnings());
-        if !args.quiet {
-            term::warn(&w);
-        }
-        warnings.push(w);
-    }
     drop(transient);
 
     let t = Instant::now();
@@ -275,27 +257,69 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         write_json(j, &report)?;
     }
     if !args.quiet {
-        term::err(&format!(
-            "{name} -> {}: {} on {nx} x {ny} x {nt}, {nz} depths {}..{} m, {}/{} frequencies; \
-             peak at (x, y, z) = ({:.4}, {:.4}, {:.4}) m, brightest plane z = {:.4} m; {:.3} s \
-             (read {:.3} s, write {:.3} s), memory estimate {}",
-            args.output.display(),
-            plan.method().name(),
-            plan.depths()[0],
-            plan.depths()[nz - 1],
-            band.kept,
-            band.total,
-            pk.x_m,
-            pk.y_m,
-            pk.z_m,
-            pk.brightest_plane_z_m,
-            wall_time_s,
-            read_s,
-            write_s,
-            human_bytes(report.memory.total_estimate_bytes)
-        ));
+        term::err(&report.summary());
     }
     Ok(())
+}
+
+/// The reconstruction with its progress bar; the plan's warnings, and one more when the volume
+/// is all zeros (printed unless `--quiet`).
+fn reconstruct_volume(
+    args: &ReconstructArgs,
+    name: &str,
+    transient: &Transient,
+    plan: &ReconstructionPlan,
+    capture_zero: bool,
+) -> Result<(Reconstruction, Vec<String>)> {
+    if !args.quiet {
+        for w in plan.warnings() {
+            term::warn(w);
+        }
+    }
+    let nz = plan.depths().len();
+    let pb = progress_bar(Some(nz as u64), args.quiet, "reconstructing");
+    let progress = |done: usize, _total: usize| pb.set_position(done as u64);
+    let rec = reconstruct(transient, plan, Some(&progress));
+    pb.finish_and_clear();
+    let rec = rec.map_err(|e| anyhow!("{name}: reconstruction failed: {e}"))?;
+    let mut warnings = plan.warnings().to_vec();
+    if rec.intensity.iter().all(|&v| v == 0.0) {
+        let w = zero_volume_warning(capture_zero, args.trim_bins, plan.warnings());
+        if !args.quiet {
+            term::warn(&w);
+        }
+        warnings.push(w);
+    }
+    Ok((rec, warnings))
+}
+
+impl ReconstructReport {
+    /// The one-line summary printed unless `--quiet`.
+    fn summary(&self) -> String {
+        let [ny, nx, nt] = self.capture.shape;
+        let zs = &self.depths.values_m;
+        format!(
+            "{} -> {}: {} on {nx} x {ny} x {nt}, {} depths {}..{} m, {}/{} frequencies; peak at \
+             (x, y, z) = ({:.4}, {:.4}, {:.4}) m, brightest plane z = {:.4} m; {:.3} s (read \
+             {:.3} s, write {:.3} s), memory estimate {}",
+            self.input,
+            self.output,
+            self.method,
+            zs.len(),
+            zs[0],
+            zs[zs.len() - 1],
+            self.frequencies_kept,
+            self.frequencies_total,
+            self.peak_x_m,
+            self.peak_y_m,
+            self.peak_z_m,
+            self.brightest_plane_z_m,
+            self.wall_time_s,
+            self.read_time_s,
+            self.write_time_s,
+            human_bytes(self.memory.total_estimate_bytes)
+        )
+    }
 }
 
 /// The flags that need no file, checked first (a bad flag should not wait for a large file to

@@ -149,28 +149,13 @@ pub fn run(args: &WdfArgs) -> Result<()> {
 
     let mut notes = Vec::new();
     let propagation = match &kernel {
-        Some(k) => Some(propagation_report(k, w, signal.view(), &grid, shear)?),
+        Some(k) => {
+            let p = propagation_report(k, w, signal.view(), &grid, shear)?;
+            warn_propagation(args, &p, &mut notes);
+            Some(p)
+        }
         None => None,
     };
-    if let Some(p) = &propagation {
-        if !args.quiet {
-            for msg in &p.warnings {
-                term::warn(msg);
-            }
-            if let Some(f) = p.escaped_abs_fraction.filter(|f| *f > SHEAR_ESCAPE_WARN) {
-                term::warn(&format!(
-                    "the Fresnel shear moved {:.2}% of Σ|W| out of the x window: widen the \
-                     window (zero-pad the input) so that the propagated field fits",
-                    f * 100.0
-                ));
-            }
-        }
-        notes.push(
-            "the marginal checks below refer to the input signal's WDF; see propagation for \
-             the propagated one"
-                .into(),
-        );
-    }
     let (nu_err, x_err) = marginal_errors(&w_in, signal.view(), &grid, n_nu, &mut notes);
     if args.lag_window.is_some() {
         notes.push(
@@ -178,37 +163,19 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         );
     }
     if !args.quiet {
-        let fmt_err =
-            |e: Option<f64>| e.map_or_else(|| "skipped".to_string(), |v| format!("{v:.2e}"));
-        let what = match (args.row, args.col) {
-            (Some(i), _) => format!("row {i} of "),
-            (_, Some(j)) => format!("column {j} of "),
-            _ => String::new(),
-        };
-        term::err(&format!(
-            "{input_name} -> {}: WDF of {what}{} {} ({} samples along {}, spacing {:e} m), \
-             {}{}{}; shape {}, ν in [{:e}, {:e}] cycles/m; marginal errors ν {}, x {}; {:.3} ms.",
-            args.output.display(),
+        let summary = Summary {
+            input: &input_name,
             dtype,
-            shape_repr(&input_shape),
-            signal.len(),
-            line.axis,
-            line.spacing,
-            if args.plain { "plain" } else { "alias-free" },
-            args.lag_window
-                .map_or_else(String::new, |l| format!(", lag window {l}")),
-            if args.analytic {
-                ", analytic signal"
-            } else {
-                ""
-            },
-            shape_repr(&[n_x, n_nu]),
-            w.nu0_cycles_per_m,
-            w.nu(n_nu.saturating_sub(1)),
-            fmt_err(finite(nu_err)),
-            fmt_err(x_err.and_then(finite)),
-            wall_time_s * 1e3,
-        ));
+            input_shape: &input_shape,
+            samples: signal.len(),
+            axis: line.axis,
+            spacing: line.spacing,
+            w,
+            nu_err,
+            x_err,
+            wall_time_s,
+        };
+        term::err(&summary.line(args));
     }
     if let Some(path) = &args.json {
         let report = WdfReport {
@@ -240,6 +207,80 @@ pub fn run(args: &WdfArgs) -> Result<()> {
         write_json(path, &report)?;
     }
     Ok(())
+}
+
+/// Prints the propagation's warnings (unless `--quiet`) and notes that the marginal checks are
+/// the input's.
+fn warn_propagation(args: &WdfArgs, p: &PropagationReport, notes: &mut Vec<String>) {
+    if !args.quiet {
+        for msg in &p.warnings {
+            term::warn(msg);
+        }
+        if let Some(f) = p.escaped_abs_fraction.filter(|f| *f > SHEAR_ESCAPE_WARN) {
+            term::warn(&format!(
+                "the Fresnel shear moved {:.2}% of Σ|W| out of the x window: widen the window \
+                 (zero-pad the input) so that the propagated field fits",
+                f * 100.0
+            ));
+        }
+    }
+    notes.push(
+        "the marginal checks below refer to the input signal's WDF; see propagation for the \
+         propagated one"
+            .into(),
+    );
+}
+
+/// What the one-line summary of `nlos wdf` reports.
+struct Summary<'a> {
+    input: &'a str,
+    dtype: NpyDtype,
+    input_shape: &'a [usize],
+    samples: usize,
+    axis: &'static str,
+    spacing: f64,
+    w: &'a Wdf,
+    nu_err: f64,
+    x_err: Option<f64>,
+    wall_time_s: f64,
+}
+
+impl Summary<'_> {
+    fn line(&self, args: &WdfArgs) -> String {
+        let fmt_err =
+            |e: Option<f64>| e.map_or_else(|| "skipped".to_string(), |v| format!("{v:.2e}"));
+        let what = match (args.row, args.col) {
+            (Some(i), _) => format!("row {i} of "),
+            (_, Some(j)) => format!("column {j} of "),
+            _ => String::new(),
+        };
+        let (n_x, n_nu) = self.w.values.dim();
+        format!(
+            "{} -> {}: WDF of {what}{} {} ({} samples along {}, spacing {:e} m), {}{}{}; shape \
+             {}, ν in [{:e}, {:e}] cycles/m; marginal errors ν {}, x {}; {:.3} ms.",
+            self.input,
+            args.output.display(),
+            self.dtype,
+            shape_repr(self.input_shape),
+            self.samples,
+            self.axis,
+            self.spacing,
+            if args.plain { "plain" } else { "alias-free" },
+            args.lag_window
+                .map_or_else(String::new, |l| format!(", lag window {l}")),
+            if args.analytic {
+                ", analytic signal"
+            } else {
+                ""
+            },
+            shape_repr(&[n_x, n_nu]),
+            self.w.nu0_cycles_per_m,
+            self.w.nu(n_nu.saturating_sub(1)),
+            fmt_err(finite(self.nu_err)),
+            fmt_err(self.x_err.and_then(finite)),
+            self.wall_time_s * 1e3,
+        )
+    }
 }
 
 /// The flags that need no file, checked first (a bad flag should not wait for a large file to
