@@ -724,9 +724,9 @@ mod tests {
             Complex64::new((i as f64 * 0.3).sin(), (i as f64 * 0.7).cos())
         }));
         let mut s = spec();
-        let a = execute(Planned::new(&s, &f).unwrap(), &f).unwrap();
+        let a = execute(Planned::new(&s, &f).unwrap(), &f, BackendArg::Cpu).unwrap();
         s.options.precision = Precision::F32;
-        let b = execute(Planned::new(&s, &f).unwrap(), &f).unwrap();
+        let b = execute(Planned::new(&s, &f).unwrap(), &f, BackendArg::Cpu).unwrap();
         let num: f64 = a
             .output
             .iter()

@@ -516,16 +516,15 @@ impl GpuPropagator {
             .map_err(|e| NlosError::Internal(format!("GPU output shape: {e}")).into())
     }
 
-    /// Uploads `data`, runs every pass and reads the output back.
-    fn execute(&self, data: &[[f32; 2]]) -> Result<Vec<[f32; 2]>> {
-        let inner = &self.gpu.inner;
-        let (dev, queue) = (&inner.device, &inner.queue);
-        if !data.is_empty() {
-            queue.write_buffer(&self.input, 0, bytemuck::cast_slice(data));
-        }
-        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("propagate"),
-        });
+    /// A command encoder with every pass of the propagation recorded.
+    fn encode_passes(&self) -> wgpu::CommandEncoder {
+        let mut enc =
+            self.gpu
+                .inner
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("propagate"),
+                });
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("propagate"),
@@ -537,6 +536,33 @@ impl GpuPropagator {
                 pass.dispatch_workgroups(p.groups.0, p.groups.1, 1);
             }
         }
+        enc
+    }
+
+    /// Runs the propagation again on the field last uploaded (zeros before the first call),
+    /// leaving the result on the GPU, and waits for it: no transfer either way. What a pipeline
+    /// that keeps its fields on the GPU pays per field (the benchmarks' "execute-only" case).
+    pub fn execute_resident(&self) -> Result<()> {
+        let _guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = &self.gpu.inner;
+        inner.queue.submit([self.encode_passes().finish()]);
+        inner
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| GpuError::Execution {
+                detail: e.to_string(),
+            })
+    }
+
+    /// Uploads `data`, runs every pass and reads the output back.
+    fn execute(&self, data: &[[f32; 2]]) -> Result<Vec<[f32; 2]>> {
+        let inner = &self.gpu.inner;
+        let (dev, queue) = (&inner.device, &inner.queue);
+        if !data.is_empty() {
+            queue.write_buffer(&self.input, 0, bytemuck::cast_slice(data));
+        }
+        let mut enc = self.encode_passes();
         let (noy, nox) = self.output_shape;
         let bytes = (noy * nox * 8) as u64;
         if bytes > 0 {

@@ -1,0 +1,93 @@
+//! Criterion groups that put the CPU and the GPU side by side on one RSD plane: the 2D FFT
+//! convolution (method fft, RSD kernel, λ = 4 cm, Δ = 1 cm, z = 1 m), complex f32 on both, n × n
+//! for n = 256, 512, 1024, 2048.
+//!
+//! - `rsd_plane/{cpu,gpu}/n`: one propagation with a prebuilt propagator, end to end (the GPU's
+//!   upload of the field and download of the result included);
+//! - `rsd_plane_execute/{cpu,gpu}/n`: the GPU with the field resident (no transfers), against
+//!   the CPU's same prebuilt call.
+//!
+//! The GPU is timed with `iter_custom` around a submission and a blocking device poll. Without
+//! an adapter the GPU entries are left out (said on stderr). On lavapipe (a CPU emulation) only
+//! the CPU entries mean anything for speed; 2048² needs 32 MiB per buffer, within its 128 MiB
+//! binding limit.
+
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use ndarray::Array2;
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
+use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision};
+use nlos_gpu::{Gpu, GpuPropagator};
+
+const SIZES: [usize; 4] = [256, 512, 1024, 2048];
+
+fn plan(n: usize) -> Plan {
+    let g = Grid2::square(n, 0.01).expect("grid");
+    let k = Kernel::new(KernelKind::Rsd, 0.04, 1.0, Direction::Forward).expect("kernel");
+    let opts = PropagationOptions::default()
+        .with_method(PropagationMethod::Fft)
+        .with_precision(Precision::F32);
+    Plan::new_2d(g, g, k, opts).expect("plan")
+}
+
+fn field(n: usize) -> Array2<Complex32> {
+    Array2::from_shape_fn((n, n), |(i, j)| {
+        let (x, y) = (i as f32 / n as f32 - 0.5, j as f32 / n as f32 - 0.5);
+        Complex32::new((-(x * x + y * y) * 40.0).exp(), 0.0)
+    })
+}
+
+fn bench(c: &mut Criterion) {
+    let gpu = match Gpu::new() {
+        Ok(g) => {
+            eprintln!("GPU: {}", g.adapter());
+            Some(g)
+        }
+        Err(e) => {
+            eprintln!("no GPU adapter, CPU entries only: {e}");
+            None
+        }
+    };
+    for (group, resident) in [("rsd_plane", false), ("rsd_plane_execute", true)] {
+        let mut g = c.benchmark_group(group);
+        g.sample_size(10).warm_up_time(Duration::from_secs(1));
+        for n in SIZES {
+            let p = plan(n);
+            let f = field(n);
+            g.throughput(Throughput::Elements((n * n) as u64));
+            g.measurement_time(Duration::from_secs(if n >= 1024 { 6 } else { 3 }));
+            let cpu = Propagator::new(&p).expect("cpu propagator");
+            g.bench_function(BenchmarkId::new("cpu", n), |b| {
+                b.iter(|| cpu.propagate_2d(f.view()).expect("cpu"))
+            });
+            let Some(gpu) = &gpu else { continue };
+            let gp = match GpuPropagator::new(gpu, &p) {
+                Ok(gp) => gp,
+                Err(e) => {
+                    eprintln!("{group}/gpu/{n} left out: {e}");
+                    continue;
+                }
+            };
+            // Upload once, so that the resident case runs on the field.
+            gp.propagate_2d(f.view()).expect("gpu");
+            g.bench_function(BenchmarkId::new("gpu", n), |b| {
+                b.iter_custom(|iters| {
+                    let t = Instant::now();
+                    for _ in 0..iters {
+                        if resident {
+                            gp.execute_resident().expect("gpu");
+                        } else {
+                            gp.propagate_2d(f.view()).expect("gpu");
+                        }
+                    }
+                    t.elapsed()
+                })
+            });
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
