@@ -7,13 +7,14 @@
 //! 0 = largest y, so that image viewers also show +y up) and a JSON report whose keys carry their
 //! units.
 
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use ndarray::Array2;
 use nlos_core::analysis::aperture::Wall;
 use nlos_core::analysis::psf::{
-    PsfSetup, ResolutionMapSpec, bandwidth, psf, resolution, resolution_map,
+    PsfSetup, ResolutionMap, ResolutionMapSpec, bandwidth, psf, resolution, resolution_map,
 };
 use serde::Serialize;
 
@@ -264,58 +265,10 @@ fn run_psf_map(
     };
     let (nx, ny) = (xs.len(), ys.len());
     if let Some(path) = &args.png {
-        // The row of targets nearest y = 0, one curve per depth.
-        let iy = (0..ny)
-            .min_by(|&a, &b| ys[a].abs().total_cmp(&ys[b].abs()))
-            .unwrap_or(0);
-        let curves: Vec<(String, Vec<f64>)> = depths
-            .iter()
-            .enumerate()
-            .map(|(k, z)| {
-                let v = (0..nx)
-                    .map(|ix| {
-                        map.get(k, iy, ix)
-                            .and_then(|s| s.ratio_x())
-                            .unwrap_or(f64::NAN)
-                    })
-                    .collect();
-                (format!("z = {z} m"), v)
-            })
-            .collect();
-        let series: Vec<(&str, &[f64], &[f64])> = curves
-            .iter()
-            .map(|(n, v)| (n.as_str(), xs.as_slice(), v.as_slice()))
-            .collect();
-        figures::line_plot(
-            path,
-            &format!(
-                "Lateral resolution FWHM_x / (0.886 lambda z / D) at y_t = {} m",
-                ys[iy]
-            ),
-            "target x_t (m)",
-            "FWHM_x / Fraunhofer estimate",
-            &series,
-        )?;
+        map_plot(path, &map, &xs, &ys, &depths)?;
     }
     if let Some(path) = &args.exr {
-        let mut layers = Vec::new();
-        for (k, z) in depths.iter().enumerate() {
-            for (axis, pick) in [("x", 0), ("y", 1)] {
-                let a = Array2::from_shape_fn((ny, nx), |(iy, ix)| {
-                    map.get(k, iy, ix)
-                        .and_then(|s| {
-                            if pick == 0 {
-                                s.resolution.fwhm_x_m
-                            } else {
-                                s.resolution.fwhm_y_m
-                            }
-                        })
-                        .unwrap_or(f64::NAN)
-                });
-                layers.push((format!("fwhm_{axis} z={z:.3}m"), a));
-            }
-        }
-        write_exr(path, &layers)?;
+        map_exr(path, &map, nx, ny, &depths)?;
     }
     if let Some(path) = &args.json {
         write_json(path, &report)?;
@@ -335,6 +288,74 @@ fn run_psf_map(
             report.wall_time_s
         ));
     }
+    Ok(())
+}
+
+/// The `--png` of `--map`: FWHM_x over the Fraunhofer estimate along x for the row of targets
+/// nearest y = 0, one curve per depth.
+fn map_plot(
+    path: &Path,
+    map: &ResolutionMap,
+    xs: &[f64],
+    ys: &[f64],
+    depths: &[f64],
+) -> Result<()> {
+    let (nx, ny) = (xs.len(), ys.len());
+    // The row of targets nearest y = 0, one curve per depth.
+    let iy = (0..ny)
+        .min_by(|&a, &b| ys[a].abs().total_cmp(&ys[b].abs()))
+        .unwrap_or(0);
+    let curves: Vec<(String, Vec<f64>)> = depths
+        .iter()
+        .enumerate()
+        .map(|(k, z)| {
+            let v = (0..nx)
+                .map(|ix| {
+                    map.get(k, iy, ix)
+                        .and_then(|s| s.ratio_x())
+                        .unwrap_or(f64::NAN)
+                })
+                .collect();
+            (format!("z = {z} m"), v)
+        })
+        .collect();
+    let series: Vec<(&str, &[f64], &[f64])> = curves
+        .iter()
+        .map(|(n, v)| (n.as_str(), xs, v.as_slice()))
+        .collect();
+    figures::line_plot(
+        path,
+        &format!(
+            "Lateral resolution FWHM_x / (0.886 lambda z / D) at y_t = {} m",
+            ys[iy]
+        ),
+        "target x_t (m)",
+        "FWHM_x / Fraunhofer estimate",
+        &series,
+    )?;
+    Ok(())
+}
+
+/// The `--exr` of `--map`: one layer per depth and axis of the FWHM (m), NaN where undefined.
+fn map_exr(path: &Path, map: &ResolutionMap, nx: usize, ny: usize, depths: &[f64]) -> Result<()> {
+    let mut layers = Vec::new();
+    for (k, z) in depths.iter().enumerate() {
+        for (axis, pick) in [("x", 0), ("y", 1)] {
+            let a = Array2::from_shape_fn((ny, nx), |(iy, ix)| {
+                map.get(k, iy, ix)
+                    .and_then(|s| {
+                        if pick == 0 {
+                            s.resolution.fwhm_x_m
+                        } else {
+                            s.resolution.fwhm_y_m
+                        }
+                    })
+                    .unwrap_or(f64::NAN)
+            });
+            layers.push((format!("fwhm_{axis} z={z:.3}m"), a));
+        }
+    }
+    write_exr(path, &layers)?;
     Ok(())
 }
 
