@@ -172,6 +172,44 @@ pub fn run_with(args: &DemoArgs, scene: DemoScene) -> Result<()> {
 }
 
 /// Simulates, reconstructs and scores the letters scene; writes its files into `dir`.
+/// Writes the demo's letters files into `dir`: the volume (NPY), its MIP and the true albedo
+/// (PNGs); returns their paths.
+fn write_letters_files(
+    dir: &Path,
+    intensity: &ndarray::Array3<f32>,
+    m: &Array2<f64>,
+    truth: &Array2<f64>,
+    grid: &Grid2,
+) -> Result<(std::path::PathBuf, std::path::PathBuf, std::path::PathBuf)> {
+    let (volume, mip_png, albedo_png) = (
+        dir.join("volume.npy"),
+        dir.join("mip.png"),
+        dir.join("albedo.png"),
+    );
+    let vol64 = intensity.mapv(f64::from);
+    npy::write_f64(&volume, &vol64.view().into_dyn()).map_err(npy_error)?;
+    plane_map(
+        &mip_png,
+        m.view(),
+        grid,
+        &format!(
+            "NLOS letters at z = {LETTERS_Z_M} m: max over z of |U|^2 (lambda_c = \
+             {LAMBDA_C_M} m)"
+        ),
+        "|U|^2 (arb.)",
+        MapStyle::Intensity,
+    )?;
+    plane_map(
+        &albedo_png,
+        truth.view(),
+        grid,
+        "true albedo on the wall grid",
+        "albedo",
+        MapStyle::Intensity,
+    )?;
+    Ok((volume, mip_png, albedo_png))
+}
+
 fn run_letters(dir: &Path) -> Result<LettersReport> {
     let spacing = WALL_SIZE_M / (WALL_N - 1) as f64;
     let wall = Grid2::square(WALL_N, spacing)?;
@@ -215,32 +253,7 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
     // Pearson correlation of the MIP with the true albedo.
     let (r, _) = image_quality(m.view(), truth.view())?;
 
-    let (volume, mip_png, albedo_png) = (
-        dir.join("volume.npy"),
-        dir.join("mip.png"),
-        dir.join("albedo.png"),
-    );
-    let vol64 = rec.intensity.mapv(f64::from);
-    npy::write_f64(&volume, &vol64.view().into_dyn()).map_err(npy_error)?;
-    plane_map(
-        &mip_png,
-        m.view(),
-        grid,
-        &format!(
-            "NLOS letters at z = {LETTERS_Z_M} m: max over z of |U|^2 (lambda_c = \
-             {LAMBDA_C_M} m)"
-        ),
-        "|U|^2 (arb.)",
-        MapStyle::Intensity,
-    )?;
-    plane_map(
-        &albedo_png,
-        truth.view(),
-        grid,
-        "true albedo on the wall grid",
-        "albedo",
-        MapStyle::Intensity,
-    )?;
+    let (volume, mip_png, albedo_png) = write_letters_files(dir, &rec.intensity, &m, &truth, grid)?;
     let rep = LettersReport {
         scene: format!(
             "built-in letters \"NLOS\", {LETTERS_WIDTH_M} x {LETTERS_HEIGHT_M} m box at z = \
