@@ -1003,8 +1003,13 @@ pub struct ReconstructArgs {
 #[derive(Debug, Args)]
 pub struct InfoArgs {
     /// The capture (MAT, NPY + JSON sidecar, HDF5 with the hdf5 feature).
-    #[arg(value_name = "FILE")]
-    pub input: PathBuf,
+    #[arg(value_name = "FILE", required_unless_present = "adapters")]
+    pub input: Option<PathBuf>,
+
+    /// List the GPU adapters wgpu finds (name, type, graphics API, driver): what
+    /// `--backend gpu|auto` can use.
+    #[arg(long)]
+    pub adapters: bool,
 
     /// Time-bin width for files that lack one, in --unit.
     #[arg(long, value_name = "V", allow_hyphen_values = true, requires = "unit")]

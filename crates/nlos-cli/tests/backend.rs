@@ -62,3 +62,16 @@ fn without_an_adapter_gpu_fails_and_auto_falls_back() {
     let why = v["backend"]["reason"].as_str().unwrap();
     assert!(why.contains("no GPU adapter"), "{why}");
 }
+
+#[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "hides the adapters through the Vulkan loader's environment (Linux)"
+)]
+fn info_lists_no_adapter_without_a_driver() {
+    let o = nlos_without_adapter(&["info", "--adapters"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("no GPU adapter found"), "{out}");
+    assert!(!out.contains("adapter: "), "{out}");
+}

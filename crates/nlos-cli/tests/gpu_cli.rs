@@ -17,7 +17,8 @@ use nlos_gpu::Gpu;
 /// The GPU's f32 result against the CPU's f64 result (relative L2), as the library's GPU tests.
 const GPU_VS_CPU_F64_REL_L2: f64 = 1e-5;
 
-const TESTS: [(&str, nlos_gpu::harness::Test); 3] = [
+const TESTS: [(&str, nlos_gpu::harness::Test); 4] = [
+    ("info_lists_the_adapter", info_lists_the_adapter),
     (
         "propagate_on_the_gpu_gives_the_cpu_answer",
         propagate_on_the_gpu_gives_the_cpu_answer,
@@ -117,4 +118,14 @@ fn gpu_refuses_an_f64_plan(_gpu: &Gpu) {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--precision f32"), "{}", stderr(&o));
     assert!(!out.exists());
+}
+
+fn info_lists_the_adapter(gpu: &Gpu) {
+    let o = nlos(&["info", "--adapters"]);
+    assert_ok(&o);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains(&format!("adapter: {}", gpu.adapter().name)),
+        "{out}"
+    );
 }

@@ -67,10 +67,30 @@ struct CountStats {
     fraction_trimmed: Option<f64>,
 }
 
+/// Prints the adapters wgpu finds, one per line (stdout), or why there are none.
+fn print_adapters() {
+    let found = nlos_gpu::adapters();
+    if found.is_empty() {
+        println!(
+            "no GPU adapter found (without a GPU on Linux, Mesa's lavapipe provides one: \
+             apt-get install mesa-vulkan-drivers libvulkan1)"
+        );
+    }
+    for a in &found {
+        println!("adapter: {a}");
+    }
+}
+
 /// Runs `nlos info`: describes the capture from its metadata; reads the counts only with
 /// `--counts`.
 pub fn run_info(args: &InfoArgs) -> Result<()> {
-    note_capture_input(&args.input);
+    if args.adapters {
+        print_adapters();
+    }
+    let Some(input) = &args.input else {
+        return Ok(());
+    };
+    note_capture_input(input);
     let depths = args.depths.as_deref().map(parse_depths).transpose()?;
     let pulse = args
         .wavelength
@@ -87,21 +107,21 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
         check_output("--json", j)?;
     }
     let (limit, _) = memory_limit(args.max_memory.as_deref())?;
-    let opts = read_options(&args.input, args.bin_width, args.unit, limit)?;
-    let meta = capture_io::read_capture_meta(&args.input, &opts)?;
+    let opts = read_options(input, args.bin_width, args.unit, limit)?;
+    let meta = capture_io::read_capture_meta(input, &opts)?;
     let nt = meta.shape[2];
     check_trim(args.trim_bins, nt)?;
     let n_depths = match &depths {
         Some(d) => d.values()?.len(),
         None => INFO_DEFAULT_DEPTHS,
     };
-    let name = args.input.display().to_string();
+    let name = input.display().to_string();
     let plan = match (pulse, depths) {
-        (Some(p), Some(d)) => Some(info_plan(&args.input, &meta, &p, d, limit)?),
+        (Some(p), Some(d)) => Some(info_plan(input, &meta, &p, d, limit)?),
         _ => None,
     };
     let stats = if args.counts {
-        Some(count_stats(&args.input, &opts, &meta, args.trim_bins)?)
+        Some(count_stats(input, &opts, &meta, args.trim_bins)?)
     } else {
         None
     };
