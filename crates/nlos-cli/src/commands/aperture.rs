@@ -10,8 +10,8 @@ use serde::Serialize;
 
 use crate::args::ApertureArgs;
 use crate::commands::wall::{
-    CodingEntry, coding_pngs, coding_runs, illumination, letters, load_mask, positive, threshold,
-    wall_from_args, write_exr,
+    CodingEntry, WallSpec, coding_pngs, coding_runs, illumination, letters, load_mask, positive,
+    threshold, wall_from_args, write_exr,
 };
 use crate::figures::{self, MapStyle};
 use crate::report::{check_outputs, write_json};
@@ -69,10 +69,8 @@ struct ApertureReport {
     wall_time_s: f64,
 }
 
-/// Runs `nlos aperture`.
-pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
-    let wall = wall_from_args(&args.wall)?;
-    let z = positive("target depth z (m)", args.depth).context("invalid --depth")?;
+/// The apertures of `--types` (with `--mask`), each sampled once on the wall to check it.
+fn apertures(args: &ApertureArgs, wall: &WallSpec) -> Result<Vec<Aperture>> {
     let mask = match &args.mask {
         Some(p) => Some(Aperture::Mask {
             values: load_mask(p, &wall.grid)?,
@@ -85,6 +83,14 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
         a.sample(&wall.grid)
             .with_context(|| format!("invalid --types ({})", a.name()))?;
     }
+    Ok(apertures)
+}
+
+/// Runs `nlos aperture`.
+pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
+    let wall = wall_from_args(&args.wall)?;
+    let z = positive("target depth z (m)", args.depth).context("invalid --depth")?;
+    let apertures = apertures(args, &wall)?;
     let ill = illumination(args.scene.illumination, &args.scene.source)?;
     let target = letters(args.scene.letters_width, &wall)?;
     if let Some(d) = &args.png_dir
