@@ -163,6 +163,307 @@ fn to_f32_pairs(v: &[Complex64]) -> Vec<[f32; 2]> {
     v.iter().map(|c| [c.re as f32, c.im as f32]).collect()
 }
 
+/// What the GPU passes need to know of a plan: shapes, padding, the window's start, radices.
+struct Geometry {
+    input: (usize, usize),
+    output: (usize, usize),
+    padded: (usize, usize),
+    start: (usize, usize),
+    radices_x: Vec<u32>,
+    radices_y: Vec<u32>,
+}
+
+impl Geometry {
+    /// Checks that the GPU runs `plan` (f32, a spectral method, within the binding limit, radices
+    /// 2, 3, 5) and lays it out.
+    fn new(gpu: &Gpu, plan: &Plan, padded: (usize, usize), start: (usize, usize)) -> Result<Self> {
+        let (py, px) = padded;
+        let work_bytes = (py * px * 8) as u64;
+        if work_bytes > gpu.max_binding_bytes() {
+            return Err(GpuError::TooLarge {
+                what: "the padded FFT grid",
+                needed_bytes: work_bytes,
+                limit_bytes: gpu.max_binding_bytes(),
+            });
+        }
+        let (Some(radices_x), Some(radices_y)) = (factorize(px), factorize(py)) else {
+            return Err(GpuError::Unsupported {
+                what: "padded lengths with prime factors other than 2, 3 and 5",
+                hint: "use the CPU backend",
+            });
+        };
+        Ok(Self {
+            input: shape2(&plan.input_shape()),
+            output: shape2(&plan.output_shape()),
+            padded,
+            start,
+            radices_x,
+            radices_y,
+        })
+    }
+
+    /// The FFT stages: rows then columns forward; columns then rows inverse.
+    fn stages(&self) -> (Vec<StageParams>, Vec<StageParams>) {
+        let (py, px) = self.padded;
+        let rows = Lines {
+            n: px,
+            count: py,
+            line_stride: px,
+            elem_stride: 1,
+            twiddle_offset: 0,
+        };
+        let cols = Lines {
+            n: py,
+            count: px,
+            line_stride: 1,
+            elem_stride: px,
+            twiddle_offset: px,
+        };
+        let (rx, ry) = (&self.radices_x, &self.radices_y);
+        let forward = stages(rows, rx, false)
+            .into_iter()
+            .chain(stages(cols, ry, false))
+            .collect();
+        let inverse = stages(cols, ry, true)
+            .into_iter()
+            .chain(stages(rows, rx, true))
+            .collect();
+        (forward, inverse)
+    }
+
+    fn conv_params(&self) -> ConvParams {
+        let ((niy, nix), (noy, nox)) = (self.input, self.output);
+        let ((py, px), (sy, sx)) = (self.padded, self.start);
+        ConvParams {
+            niy: niy as u32,
+            nix: nix as u32,
+            py: py as u32,
+            px: px as u32,
+            noy: noy as u32,
+            nox: nox as u32,
+            sy: sy as u32,
+            sx: sx as u32,
+        }
+    }
+}
+
+/// The buffers of one propagator.
+struct Buffers {
+    input: wgpu::Buffer,
+    output: wgpu::Buffer,
+    /// The ping-pong work buffers of the FFT stages.
+    work: [wgpu::Buffer; 2],
+    readback: wgpu::Buffer,
+    spectrum: wgpu::Buffer,
+    twiddles: wgpu::Buffer,
+}
+
+impl Buffers {
+    fn new(dev: &wgpu::Device, g: &Geometry, spectrum: &[Complex64]) -> Self {
+        let storage = |label: &str, bytes: usize, extra: wgpu::BufferUsages| {
+            dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.max(8) as u64,
+                usage: wgpu::BufferUsages::STORAGE | extra,
+                mapped_at_creation: false,
+            })
+        };
+        let ((niy, nix), (noy, nox), (py, px)) = (g.input, g.output, g.padded);
+        let mut twiddles = twiddle_table(px);
+        twiddles.extend(twiddle_table(py));
+        Self {
+            input: storage("input", niy * nix * 8, wgpu::BufferUsages::COPY_DST),
+            output: storage("output", noy * nox * 8, wgpu::BufferUsages::COPY_SRC),
+            work: [
+                storage("work a", py * px * 8, wgpu::BufferUsages::empty()),
+                storage("work b", py * px * 8, wgpu::BufferUsages::empty()),
+            ],
+            readback: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: (noy * nox * 8).max(8) as u64,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            spectrum: dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("kernel spectrum"),
+                contents: bytemuck::cast_slice(&to_f32_pairs(spectrum)),
+                usage: wgpu::BufferUsages::STORAGE,
+            }),
+            twiddles: dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("twiddles"),
+                contents: bytemuck::cast_slice(&twiddles),
+                usage: wgpu::BufferUsages::STORAGE,
+            }),
+        }
+    }
+}
+
+/// The uniform blocks, at the device's offset alignment: the convolution's, then one per stage.
+struct Uniforms {
+    buffer: wgpu::Buffer,
+    block: usize,
+}
+
+impl Uniforms {
+    fn new(gpu: &Gpu, conv: &ConvParams, stages: &[StageParams]) -> Self {
+        let align = gpu.inner.limits.min_uniform_buffer_offset_alignment as usize;
+        let block = 32usize.div_ceil(align) * align;
+        let mut bytes = vec![0u8; block * (1 + stages.len())];
+        bytes[..32].copy_from_slice(bytemuck::bytes_of(conv));
+        for (i, s) in stages.iter().enumerate() {
+            let o = block * (1 + i);
+            bytes[o..o + 32].copy_from_slice(bytemuck::bytes_of(s));
+        }
+        let buffer = gpu
+            .inner
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("uniforms"),
+                contents: &bytes,
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        Self { buffer, block }
+    }
+
+    /// Block `i` (0: the convolution's; `1 + k`: stage k's).
+    fn at(&self, i: usize) -> wgpu::BindingResource<'_> {
+        wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer: &self.buffer,
+            offset: (self.block * i) as u64,
+            size: std::num::NonZeroU64::new(32),
+        })
+    }
+}
+
+/// The bind group layouts of the two shaders.
+struct Layouts {
+    fft: wgpu::BindGroupLayout,
+    conv: wgpu::BindGroupLayout,
+}
+
+impl Layouts {
+    fn new(dev: &wgpu::Device) -> Self {
+        Self {
+            fft: dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("fft stage"),
+                entries: &[
+                    storage_entry(0, true),
+                    storage_entry(1, false),
+                    storage_entry(2, true),
+                    uniform_entry(3),
+                ],
+            }),
+            conv: dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("convolve"),
+                entries: &[
+                    storage_entry(0, true),
+                    storage_entry(1, false),
+                    storage_entry(2, true),
+                    storage_entry(3, false),
+                    uniform_entry(4),
+                ],
+            }),
+        }
+    }
+
+    fn pipelines(&self, dev: &wgpu::Device) -> Pipelines {
+        let module = |label: &str, src: &str| {
+            dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(src.into()),
+            })
+        };
+        let fft = module("fft_stage.wgsl", crate::shaders::FFT_STAGE);
+        let conv = module("convolve.wgsl", crate::shaders::CONVOLVE);
+        Pipelines {
+            fft: pipeline(dev, &self.fft, &fft, "main"),
+            pad: pipeline(dev, &self.conv, &conv, "pad"),
+            multiply: pipeline(dev, &self.conv, &conv, "multiply"),
+            crop: pipeline(dev, &self.conv, &conv, "crop"),
+        }
+    }
+}
+
+fn entry(binding: u32, resource: wgpu::BindingResource<'_>) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry { binding, resource }
+}
+
+/// The bind groups and the dispatch sequence: pad into work buffer a; each FFT stage from the
+/// buffer it reads to the other; the multiply and the crop on the buffer the stages left.
+fn schedule(
+    gpu: &Gpu,
+    g: &Geometry,
+    b: &Buffers,
+    u: &Uniforms,
+    layouts: &Layouts,
+) -> (Vec<wgpu::BindGroup>, Vec<Pass>) {
+    let dev = &gpu.inner.device;
+    let max_dim = gpu.inner.limits.max_compute_workgroups_per_dimension;
+    let (forward, inverse) = g.stages();
+    let ((py, px), (noy, nox)) = (g.padded, g.output);
+    let mut groups: Vec<wgpu::BindGroup> = b
+        .work
+        .iter()
+        .map(|w| {
+            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("convolve"),
+                layout: &layouts.conv,
+                entries: &[
+                    entry(0, b.input.as_entire_binding()),
+                    entry(1, w.as_entire_binding()),
+                    entry(2, b.spectrum.as_entire_binding()),
+                    entry(3, b.output.as_entire_binding()),
+                    entry(4, u.at(0)),
+                ],
+            })
+        })
+        .collect();
+    let mut passes = vec![Pass {
+        kind: Kind::Pad,
+        bind_group: 0,
+        groups: workgroups(py * px, max_dim),
+    }];
+    let mut current = 0usize;
+    let mut stage_pass = |i: usize, s: &StageParams, groups: &mut Vec<wgpu::BindGroup>| {
+        let (from, to) = (current, 1 - current);
+        groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("fft stage"),
+            layout: &layouts.fft,
+            entries: &[
+                entry(0, b.work[from].as_entire_binding()),
+                entry(1, b.work[to].as_entire_binding()),
+                entry(2, b.twiddles.as_entire_binding()),
+                entry(3, u.at(1 + i)),
+            ],
+        }));
+        current = to;
+        Pass {
+            kind: Kind::Fft,
+            bind_group: groups.len() - 1,
+            groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
+        }
+    };
+    for (i, s) in forward.iter().enumerate() {
+        passes.push(stage_pass(i, s, &mut groups));
+    }
+    let after_forward = if forward.len() % 2 == 0 { 0 } else { 1 };
+    passes.push(Pass {
+        kind: Kind::Multiply,
+        bind_group: after_forward,
+        groups: workgroups(py * px, max_dim),
+    });
+    for (i, s) in inverse.iter().enumerate() {
+        passes.push(stage_pass(forward.len() + i, s, &mut groups));
+    }
+    let after_inverse = (forward.len() + inverse.len()) % 2;
+    passes.push(Pass {
+        kind: Kind::Crop,
+        bind_group: after_inverse,
+        groups: workgroups(noy * nox, max_dim),
+    });
+    (groups, passes)
+}
+
 impl GpuPropagator {
     /// Uploads the plan's kernel spectrum and twiddles and prepares every pass.
     ///
@@ -186,246 +487,26 @@ impl GpuPropagator {
             });
         }
         let spectrum = kernel_spectrum(plan)?;
-        let (py, px) = spectrum.padded;
-        let (sy, sx) = spectrum.start;
-        let input_shape = shape2(&plan.input_shape());
-        let output_shape = shape2(&plan.output_shape());
-        let work_bytes = (py * px * 8) as u64;
-        if work_bytes > gpu.max_binding_bytes() {
-            return Err(GpuError::TooLarge {
-                what: "the padded FFT grid",
-                needed_bytes: work_bytes,
-                limit_bytes: gpu.max_binding_bytes(),
-            });
-        }
-        let (Some(rx), Some(ry)) = (factorize(px), factorize(py)) else {
-            return Err(GpuError::Unsupported {
-                what: "padded lengths with prime factors other than 2, 3 and 5",
-                hint: "use the CPU backend",
-            });
-        };
+        let geometry = Geometry::new(gpu, plan, spectrum.padded, spectrum.start)?;
         let dev = &gpu.inner.device;
-        let max_dim = gpu.inner.limits.max_compute_workgroups_per_dimension;
-
-        // Buffers.
-        let storage = |label: &str, bytes: usize, extra: wgpu::BufferUsages| {
-            dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: bytes.max(8) as u64,
-                usage: wgpu::BufferUsages::STORAGE | extra,
-                mapped_at_creation: false,
-            })
-        };
-        let (niy, nix) = input_shape;
-        let (noy, nox) = output_shape;
-        let input = storage("input", niy * nix * 8, wgpu::BufferUsages::COPY_DST);
-        let output = storage("output", noy * nox * 8, wgpu::BufferUsages::COPY_SRC);
-        let work = [
-            storage("work a", py * px * 8, wgpu::BufferUsages::empty()),
-            storage("work b", py * px * 8, wgpu::BufferUsages::empty()),
-        ];
-        let readback = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: (noy * nox * 8).max(8) as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let spectrum_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("kernel spectrum"),
-            contents: bytemuck::cast_slice(&to_f32_pairs(&spectrum.values)),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let mut twiddles = twiddle_table(px);
-        twiddles.extend(twiddle_table(py));
-        let twiddle_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("twiddles"),
-            contents: bytemuck::cast_slice(&twiddles),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-
-        // The stage sequence: rows forward, columns forward, (multiply), columns inverse, rows
-        // inverse; each stage reads one work buffer and writes the other.
-        let rows = Lines {
-            n: px,
-            count: py,
-            line_stride: px,
-            elem_stride: 1,
-            twiddle_offset: 0,
-        };
-        let cols = Lines {
-            n: py,
-            count: px,
-            line_stride: 1,
-            elem_stride: px,
-            twiddle_offset: px,
-        };
-        let forward: Vec<StageParams> = stages(rows, &rx, false)
-            .into_iter()
-            .chain(stages(cols, &ry, false))
-            .collect();
-        let inverse: Vec<StageParams> = stages(cols, &ry, true)
-            .into_iter()
-            .chain(stages(rows, &rx, true))
-            .collect();
-
-        // Uniform blocks at the device's offset alignment: the convolution block, then one
-        // block per stage.
-        let align = gpu.inner.limits.min_uniform_buffer_offset_alignment as usize;
-        let block = 32usize.div_ceil(align) * align;
-        let n_stages = forward.len() + inverse.len();
-        let mut uniforms = vec![0u8; block * (1 + n_stages)];
-        let conv = ConvParams {
-            niy: niy as u32,
-            nix: nix as u32,
-            py: py as u32,
-            px: px as u32,
-            noy: noy as u32,
-            nox: nox as u32,
-            sy: sy as u32,
-            sx: sx as u32,
-        };
-        uniforms[..32].copy_from_slice(bytemuck::bytes_of(&conv));
-        for (i, s) in forward.iter().chain(&inverse).enumerate() {
-            let o = block * (1 + i);
-            uniforms[o..o + 32].copy_from_slice(bytemuck::bytes_of(s));
-        }
-        let uniform_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("uniforms"),
-            contents: &uniforms,
-            usage: wgpu::BufferUsages::UNIFORM,
-        });
-        let uniform_at = |i: usize| {
-            wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                buffer: &uniform_buf,
-                offset: (block * i) as u64,
-                size: std::num::NonZeroU64::new(32),
-            })
-        };
-
-        // Layouts and pipelines.
-        let fft_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("fft stage"),
-            entries: &[
-                storage_entry(0, true),
-                storage_entry(1, false),
-                storage_entry(2, true),
-                uniform_entry(3),
-            ],
-        });
-        let conv_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("convolve"),
-            entries: &[
-                storage_entry(0, true),
-                storage_entry(1, false),
-                storage_entry(2, true),
-                storage_entry(3, false),
-                uniform_entry(4),
-            ],
-        });
-        let fft_module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("fft_stage.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(crate::shaders::FFT_STAGE.into()),
-        });
-        let conv_module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("convolve.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(crate::shaders::CONVOLVE.into()),
-        });
-        let pipelines = Pipelines {
-            fft: pipeline(dev, &fft_layout, &fft_module, "main"),
-            pad: pipeline(dev, &conv_layout, &conv_module, "pad"),
-            multiply: pipeline(dev, &conv_layout, &conv_module, "multiply"),
-            crop: pipeline(dev, &conv_layout, &conv_module, "crop"),
-        };
-
-        // Bind groups: the convolution pieces on work buffer a or b, and each stage from the
-        // buffer it reads to the other.
-        let mut bind_groups = Vec::new();
-        for w in &work {
-            bind_groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("convolve"),
-                layout: &conv_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: input.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: w.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: spectrum_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: output.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: uniform_at(0),
-                    },
-                ],
-            }));
-        }
-        let mut passes = vec![Pass {
-            kind: Kind::Pad,
-            bind_group: 0,
-            groups: workgroups(py * px, max_dim),
-        }];
-        let mut current = 0usize;
-        let mut stage_pass = |i: usize, s: &StageParams, current: &mut usize| {
-            let (from, to) = (*current, 1 - *current);
-            bind_groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("fft stage"),
-                layout: &fft_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: work[from].as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: work[to].as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: twiddle_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: uniform_at(1 + i),
-                    },
-                ],
-            }));
-            *current = to;
-            Pass {
-                kind: Kind::Fft,
-                bind_group: bind_groups.len() - 1,
-                groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
-            }
-        };
-        for (i, s) in forward.iter().enumerate() {
-            passes.push(stage_pass(i, s, &mut current));
-        }
-        passes.push(Pass {
-            kind: Kind::Multiply,
-            bind_group: current,
-            groups: workgroups(py * px, max_dim),
-        });
-        for (i, s) in inverse.iter().enumerate() {
-            passes.push(stage_pass(forward.len() + i, s, &mut current));
-        }
-        passes.push(Pass {
-            kind: Kind::Crop,
-            bind_group: current,
-            groups: workgroups(noy * nox, max_dim),
-        });
+        let buffers = Buffers::new(dev, &geometry, &spectrum.values);
+        let (forward, inverse) = geometry.stages();
+        let all: Vec<StageParams> = forward.into_iter().chain(inverse).collect();
+        let uniforms = Uniforms::new(gpu, &geometry.conv_params(), &all);
+        let layouts = Layouts::new(dev);
+        let pipelines = layouts.pipelines(dev);
+        let (bind_groups, passes) = schedule(gpu, &geometry, &buffers, &uniforms, &layouts);
+        let Buffers {
+            input,
+            output,
+            readback,
+            ..
+        } = buffers;
         Ok(Self {
             gpu: gpu.clone(),
             plan: plan.clone(),
-            input_shape,
-            output_shape,
+            input_shape: geometry.input,
+            output_shape: geometry.output,
             input,
             output,
             readback,
