@@ -4,6 +4,7 @@
 
 use std::sync::Mutex;
 
+use bytemuck::Zeroable;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 use nlos_core::propagation::{Plan, PropagationMethod, kernel_spectrum};
 use nlos_core::{Complex64, NlosError, Precision, Real};
@@ -34,6 +35,7 @@ struct ConvParams {
 #[derive(Debug, Clone, Copy)]
 enum Kind {
     Fft,
+    Transpose,
     Pad,
     Multiply,
     Crop,
@@ -49,6 +51,7 @@ struct Pass {
 
 struct Pipelines {
     fft: wgpu::ComputePipeline,
+    transpose: wgpu::ComputePipeline,
     pad: wgpu::ComputePipeline,
     multiply: wgpu::ComputePipeline,
     crop: wgpu::ComputePipeline,
@@ -58,6 +61,7 @@ impl Pipelines {
     fn get(&self, kind: Kind) -> &wgpu::ComputePipeline {
         match kind {
             Kind::Fft => &self.fft,
+            Kind::Transpose => &self.transpose,
             Kind::Pad => &self.pad,
             Kind::Multiply => &self.multiply,
             Kind::Crop => &self.crop,
@@ -202,8 +206,16 @@ impl Geometry {
         })
     }
 
-    /// The FFT stages: rows then columns forward; columns then rows inverse.
-    fn stages(&self) -> (Vec<StageParams>, Vec<StageParams>) {
+    /// Whether the columns are transposed into rows between the axes (both axes longer than
+    /// 1; otherwise the two layouts coincide). The kernel spectrum is then stored transposed,
+    /// `[jx * py + iy]`, and multiplied in that layout.
+    fn transposed(&self) -> bool {
+        self.padded.0 > 1 && self.padded.1 > 1
+    }
+
+    /// The steps before the spectrum multiply (row FFTs, transpose, column FFTs on rows) and
+    /// after it (inverse column FFTs, transpose back, inverse row FFTs).
+    fn steps(&self) -> (Vec<Step>, Vec<Step>) {
         let (py, px) = self.padded;
         let rows = Lines {
             n: px,
@@ -212,22 +224,31 @@ impl Geometry {
             elem_stride: 1,
             twiddle_offset: 0,
         };
+        // The columns: rows of the transposed array (px rows of py), or of a 1-wide array.
         let cols = Lines {
             n: py,
             count: px,
-            line_stride: 1,
-            elem_stride: px,
+            line_stride: py,
+            elem_stride: 1,
             twiddle_offset: px,
         };
         let (rx, ry) = (&self.radices_x, &self.radices_y);
-        let forward = stages(rows, rx, false)
-            .into_iter()
-            .chain(stages(cols, ry, false))
-            .collect();
-        let inverse = stages(cols, ry, true)
-            .into_iter()
-            .chain(stages(rows, rx, true))
-            .collect();
+        let transpose = |cols_of_src: usize, rows_of_src: usize| {
+            Step::Transpose(StageParams {
+                n: cols_of_src as u32,
+                lines: rows_of_src as u32,
+                ..StageParams::zeroed()
+            })
+        };
+        let fft = |v: Vec<StageParams>| v.into_iter().map(Step::Fft);
+        let mut forward: Vec<Step> = fft(stages(rows, rx, false)).collect();
+        let mut inverse: Vec<Step> = fft(stages(cols, ry, true)).collect();
+        if self.transposed() {
+            forward.push(transpose(px, py));
+            inverse.push(transpose(py, px));
+        }
+        forward.extend(fft(stages(cols, ry, false)));
+        inverse.extend(fft(stages(rows, rx, true)));
         (forward, inverse)
     }
 
@@ -247,6 +268,21 @@ impl Geometry {
     }
 }
 
+/// One pass of the FFT part: a radix stage, or a transpose (`n` columns, `lines` rows).
+#[derive(Debug, Clone, Copy)]
+enum Step {
+    Fft(StageParams),
+    Transpose(StageParams),
+}
+
+impl Step {
+    fn params(&self) -> &StageParams {
+        match self {
+            Self::Fft(p) | Self::Transpose(p) => p,
+        }
+    }
+}
+
 /// The buffers of one propagator.
 struct Buffers {
     input: wgpu::Buffer,
@@ -260,6 +296,16 @@ struct Buffers {
 
 impl Buffers {
     fn new(dev: &wgpu::Device, g: &Geometry, spectrum: &[Complex64]) -> Self {
+        let (py, px) = g.padded;
+        let spectrum: Vec<[f32; 2]> = if g.transposed() {
+            let mut t = vec![[0.0f32; 2]; py * px];
+            for (i, c) in spectrum.iter().enumerate() {
+                t[(i % px) * py + i / px] = [c.re as f32, c.im as f32];
+            }
+            t
+        } else {
+            to_f32_pairs(spectrum)
+        };
         let storage = |label: &str, bytes: usize, extra: wgpu::BufferUsages| {
             dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -268,7 +314,7 @@ impl Buffers {
                 mapped_at_creation: false,
             })
         };
-        let ((niy, nix), (noy, nox), (py, px)) = (g.input, g.output, g.padded);
+        let ((niy, nix), (noy, nox)) = (g.input, g.output);
         let mut twiddles = twiddle_table(px);
         twiddles.extend(twiddle_table(py));
         Self {
@@ -286,7 +332,7 @@ impl Buffers {
             }),
             spectrum: dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("kernel spectrum"),
-                contents: bytemuck::cast_slice(&to_f32_pairs(spectrum)),
+                contents: bytemuck::cast_slice(&spectrum),
                 usage: wgpu::BufferUsages::STORAGE,
             }),
             twiddles: dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -377,6 +423,7 @@ impl Layouts {
         let conv = module("convolve.wgsl", crate::shaders::CONVOLVE);
         Pipelines {
             fft: pipeline(dev, &self.fft, &fft, "main"),
+            transpose: pipeline(dev, &self.fft, &fft, "transpose"),
             pad: pipeline(dev, &self.conv, &conv, "pad"),
             multiply: pipeline(dev, &self.conv, &conv, "multiply"),
             crop: pipeline(dev, &self.conv, &conv, "crop"),
@@ -399,7 +446,7 @@ fn schedule(
 ) -> (Vec<wgpu::BindGroup>, Vec<Pass>) {
     let dev = &gpu.inner.device;
     let max_dim = gpu.inner.limits.max_compute_workgroups_per_dimension;
-    let (forward, inverse) = g.stages();
+    let (forward, inverse) = g.steps();
     let ((py, px), (noy, nox)) = (g.padded, g.output);
     let mut groups: Vec<wgpu::BindGroup> = b
         .work
@@ -424,7 +471,7 @@ fn schedule(
         groups: workgroups(py * px, max_dim),
     }];
     let mut current = 0usize;
-    let mut stage_pass = |i: usize, s: &StageParams, groups: &mut Vec<wgpu::BindGroup>| {
+    let mut stage_pass = |i: usize, step: &Step, groups: &mut Vec<wgpu::BindGroup>| {
         let (from, to) = (current, 1 - current);
         groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("fft stage"),
@@ -437,10 +484,21 @@ fn schedule(
             ],
         }));
         current = to;
-        Pass {
-            kind: Kind::Fft,
-            bind_group: groups.len() - 1,
-            groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
+        let bind_group = groups.len() - 1;
+        match step {
+            Step::Fft(s) => Pass {
+                kind: Kind::Fft,
+                bind_group,
+                groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
+            },
+            Step::Transpose(s) => Pass {
+                kind: Kind::Transpose,
+                bind_group,
+                groups: (
+                    s.n.div_ceil(16).clamp(1, max_dim),
+                    s.lines.div_ceil(16).clamp(1, max_dim),
+                ),
+            },
         }
     };
     for (i, s) in forward.iter().enumerate() {
@@ -490,8 +548,12 @@ impl GpuPropagator {
         let geometry = Geometry::new(gpu, plan, spectrum.padded, spectrum.start)?;
         let dev = &gpu.inner.device;
         let buffers = Buffers::new(dev, &geometry, &spectrum.values);
-        let (forward, inverse) = geometry.stages();
-        let all: Vec<StageParams> = forward.into_iter().chain(inverse).collect();
+        let (forward, inverse) = geometry.steps();
+        let all: Vec<StageParams> = forward
+            .iter()
+            .chain(&inverse)
+            .map(|s| *s.params())
+            .collect();
         let uniforms = Uniforms::new(gpu, &geometry.conv_params(), &all);
         let layouts = Layouts::new(dev);
         let pipelines = layouts.pipelines(dev);
