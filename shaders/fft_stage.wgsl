@@ -11,8 +11,6 @@
 // Twiddles are never evaluated here: `twiddles` holds exp(-2 pi i t / n), t < n, computed in f64
 // on the host and rounded to f32 (WGSL f32 sin/cos are accurate only on [-pi, pi]); the inverse
 // transform conjugates them. The inverse is not normalised.
-//
-// `transpose` (at the end) turns the columns of a 2D array into rows between the two axes.
 
 struct Stage {
     n: u32,
@@ -103,38 +101,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let out0 = (j / ns) * ns * r + k;
     for (var q = 0u; q < r; q++) {
         dst[base + (out0 + q * ns) * es] = o[q];
-    }
-}
-
-// Transpose of a rows x cols array (rows = stage.lines, cols = stage.n) from src into dst
-// (cols x rows), in 16 x 16 tiles through workgroup memory, so that the column transforms run on
-// contiguous rows. Tiles beyond the dispatch are covered by striding over the workgroups.
-var<workgroup> tile: array<vec2<f32>, 272>;
-
-@compute @workgroup_size(16, 16)
-fn transpose(
-    @builtin(local_invocation_id) lid: vec3<u32>,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) groups: vec3<u32>,
-) {
-    let cols = stage.n;
-    let rows = stage.lines;
-    let tiles_x = (cols + 15u) / 16u;
-    let tiles_y = (rows + 15u) / 16u;
-    for (var ty = wid.y; ty < tiles_y; ty += groups.y) {
-        for (var tx = wid.x; tx < tiles_x; tx += groups.x) {
-            let c = tx * 16u + lid.x;
-            let r = ty * 16u + lid.y;
-            if (r < rows && c < cols) {
-                tile[lid.y * 17u + lid.x] = src[r * cols + c];
-            }
-            workgroupBarrier();
-            let c2 = tx * 16u + lid.y;
-            let r2 = ty * 16u + lid.x;
-            if (r2 < rows && c2 < cols) {
-                dst[c2 * rows + r2] = tile[lid.x * 17u + lid.y];
-            }
-            workgroupBarrier();
-        }
     }
 }

@@ -4,7 +4,6 @@
 
 use std::sync::Mutex;
 
-use bytemuck::Zeroable;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 use nlos_core::propagation::{Plan, PropagationMethod, kernel_spectrum};
 use nlos_core::{Complex64, NlosError, Precision, Real};
@@ -35,7 +34,6 @@ struct ConvParams {
 #[derive(Debug, Clone, Copy)]
 enum Kind {
     Fft,
-    Transpose,
     Pad,
     Multiply,
     Crop,
@@ -51,7 +49,6 @@ struct Pass {
 
 struct Pipelines {
     fft: wgpu::ComputePipeline,
-    transpose: wgpu::ComputePipeline,
     pad: wgpu::ComputePipeline,
     multiply: wgpu::ComputePipeline,
     crop: wgpu::ComputePipeline,
@@ -61,7 +58,6 @@ impl Pipelines {
     fn get(&self, kind: Kind) -> &wgpu::ComputePipeline {
         match kind {
             Kind::Fft => &self.fft,
-            Kind::Transpose => &self.transpose,
             Kind::Pad => &self.pad,
             Kind::Multiply => &self.multiply,
             Kind::Crop => &self.crop,
@@ -206,16 +202,8 @@ impl Geometry {
         })
     }
 
-    /// Whether the columns are transposed into rows between the axes (both axes longer than
-    /// 1; otherwise the two layouts coincide). The kernel spectrum is then stored transposed,
-    /// `[jx * py + iy]`, and multiplied in that layout.
-    fn transposed(&self) -> bool {
-        self.padded.0 > 1 && self.padded.1 > 1
-    }
-
-    /// The steps before the spectrum multiply (row FFTs, transpose, column FFTs on rows) and
-    /// after it (inverse column FFTs, transpose back, inverse row FFTs).
-    fn steps(&self) -> (Vec<Step>, Vec<Step>) {
+    /// The FFT stages: rows then columns forward; columns then rows inverse.
+    fn stages(&self) -> (Vec<StageParams>, Vec<StageParams>) {
         let (py, px) = self.padded;
         let rows = Lines {
             n: px,
@@ -224,31 +212,22 @@ impl Geometry {
             elem_stride: 1,
             twiddle_offset: 0,
         };
-        // The columns: rows of the transposed array (px rows of py), or of a 1-wide array.
         let cols = Lines {
             n: py,
             count: px,
-            line_stride: py,
-            elem_stride: 1,
+            line_stride: 1,
+            elem_stride: px,
             twiddle_offset: px,
         };
         let (rx, ry) = (&self.radices_x, &self.radices_y);
-        let transpose = |cols_of_src: usize, rows_of_src: usize| {
-            Step::Transpose(StageParams {
-                n: cols_of_src as u32,
-                lines: rows_of_src as u32,
-                ..StageParams::zeroed()
-            })
-        };
-        let fft = |v: Vec<StageParams>| v.into_iter().map(Step::Fft);
-        let mut forward: Vec<Step> = fft(stages(rows, rx, false)).collect();
-        let mut inverse: Vec<Step> = fft(stages(cols, ry, true)).collect();
-        if self.transposed() {
-            forward.push(transpose(px, py));
-            inverse.push(transpose(py, px));
-        }
-        forward.extend(fft(stages(cols, ry, false)));
-        inverse.extend(fft(stages(rows, rx, true)));
+        let forward = stages(rows, rx, false)
+            .into_iter()
+            .chain(stages(cols, ry, false))
+            .collect();
+        let inverse = stages(cols, ry, true)
+            .into_iter()
+            .chain(stages(rows, rx, true))
+            .collect();
         (forward, inverse)
     }
 
@@ -268,21 +247,6 @@ impl Geometry {
     }
 }
 
-/// One pass of the FFT part: a radix stage, or a transpose (`n` columns, `lines` rows).
-#[derive(Debug, Clone, Copy)]
-enum Step {
-    Fft(StageParams),
-    Transpose(StageParams),
-}
-
-impl Step {
-    fn params(&self) -> &StageParams {
-        match self {
-            Self::Fft(p) | Self::Transpose(p) => p,
-        }
-    }
-}
-
 /// The buffers of one propagator.
 struct Buffers {
     input: wgpu::Buffer,
@@ -296,16 +260,6 @@ struct Buffers {
 
 impl Buffers {
     fn new(dev: &wgpu::Device, g: &Geometry, spectrum: &[Complex64]) -> Self {
-        let (py, px) = g.padded;
-        let spectrum: Vec<[f32; 2]> = if g.transposed() {
-            let mut t = vec![[0.0f32; 2]; py * px];
-            for (i, c) in spectrum.iter().enumerate() {
-                t[(i % px) * py + i / px] = [c.re as f32, c.im as f32];
-            }
-            t
-        } else {
-            to_f32_pairs(spectrum)
-        };
         let storage = |label: &str, bytes: usize, extra: wgpu::BufferUsages| {
             dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -314,7 +268,7 @@ impl Buffers {
                 mapped_at_creation: false,
             })
         };
-        let ((niy, nix), (noy, nox)) = (g.input, g.output);
+        let ((niy, nix), (noy, nox), (py, px)) = (g.input, g.output, g.padded);
         let mut twiddles = twiddle_table(px);
         twiddles.extend(twiddle_table(py));
         Self {
@@ -332,7 +286,7 @@ impl Buffers {
             }),
             spectrum: dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("kernel spectrum"),
-                contents: bytemuck::cast_slice(&spectrum),
+                contents: bytemuck::cast_slice(&to_f32_pairs(spectrum)),
                 usage: wgpu::BufferUsages::STORAGE,
             }),
             twiddles: dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -423,7 +377,6 @@ impl Layouts {
         let conv = module("convolve.wgsl", crate::shaders::CONVOLVE);
         Pipelines {
             fft: pipeline(dev, &self.fft, &fft, "main"),
-            transpose: pipeline(dev, &self.fft, &fft, "transpose"),
             pad: pipeline(dev, &self.conv, &conv, "pad"),
             multiply: pipeline(dev, &self.conv, &conv, "multiply"),
             crop: pipeline(dev, &self.conv, &conv, "crop"),
@@ -446,7 +399,7 @@ fn schedule(
 ) -> (Vec<wgpu::BindGroup>, Vec<Pass>) {
     let dev = &gpu.inner.device;
     let max_dim = gpu.inner.limits.max_compute_workgroups_per_dimension;
-    let (forward, inverse) = g.steps();
+    let (forward, inverse) = g.stages();
     let ((py, px), (noy, nox)) = (g.padded, g.output);
     let mut groups: Vec<wgpu::BindGroup> = b
         .work
@@ -471,7 +424,7 @@ fn schedule(
         groups: workgroups(py * px, max_dim),
     }];
     let mut current = 0usize;
-    let mut stage_pass = |i: usize, step: &Step, groups: &mut Vec<wgpu::BindGroup>| {
+    let mut stage_pass = |i: usize, s: &StageParams, groups: &mut Vec<wgpu::BindGroup>| {
         let (from, to) = (current, 1 - current);
         groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("fft stage"),
@@ -484,21 +437,10 @@ fn schedule(
             ],
         }));
         current = to;
-        let bind_group = groups.len() - 1;
-        match step {
-            Step::Fft(s) => Pass {
-                kind: Kind::Fft,
-                bind_group,
-                groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
-            },
-            Step::Transpose(s) => Pass {
-                kind: Kind::Transpose,
-                bind_group,
-                groups: (
-                    s.n.div_ceil(16).clamp(1, max_dim),
-                    s.lines.div_ceil(16).clamp(1, max_dim),
-                ),
-            },
+        Pass {
+            kind: Kind::Fft,
+            bind_group: groups.len() - 1,
+            groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
         }
     };
     for (i, s) in forward.iter().enumerate() {
@@ -548,12 +490,8 @@ impl GpuPropagator {
         let geometry = Geometry::new(gpu, plan, spectrum.padded, spectrum.start)?;
         let dev = &gpu.inner.device;
         let buffers = Buffers::new(dev, &geometry, &spectrum.values);
-        let (forward, inverse) = geometry.steps();
-        let all: Vec<StageParams> = forward
-            .iter()
-            .chain(&inverse)
-            .map(|s| *s.params())
-            .collect();
+        let (forward, inverse) = geometry.stages();
+        let all: Vec<StageParams> = forward.into_iter().chain(inverse).collect();
         let uniforms = Uniforms::new(gpu, &geometry.conv_params(), &all);
         let layouts = Layouts::new(dev);
         let pipelines = layouts.pipelines(dev);
