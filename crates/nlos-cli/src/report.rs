@@ -100,7 +100,8 @@ pub struct RunReport {
     pub wall_time_s: f64,
     /// Planning and set-up: `Plan::new_*` and `Propagator::new` (s).
     pub plan_time_s: f64,
-    /// Of `plan_time_s`, the part spent in `Propagator::new` (kernel spectrum, FFT plans) (s).
+    /// Of `plan_time_s`, the part spent setting up the backend: `Propagator::new` (kernel
+    /// spectrum, FFT plans), or on the GPU opening the device and `GpuPropagator::new` (s).
     pub propagator_build_time_s: f64,
     /// `Propagator::propagate_*` (s).
     pub propagate_time_s: f64,

@@ -5,6 +5,7 @@
 use std::sync::Mutex;
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
+use nlos_core::math::finite::check_finite2;
 use nlos_core::propagation::{Plan, PropagationMethod, kernel_spectrum};
 use nlos_core::{Complex64, NlosError, Precision, Real};
 use num_complex::Complex;
@@ -446,7 +447,8 @@ fn schedule(
     for (i, s) in forward.iter().enumerate() {
         passes.push(stage_pass(i, s, &mut groups));
     }
-    let after_forward = if forward.len() % 2 == 0 { 0 } else { 1 };
+    // Each stage moves the data to the other work buffer.
+    let after_forward = forward.len() % 2;
     passes.push(Pass {
         kind: Kind::Multiply,
         bind_group: after_forward,
@@ -572,20 +574,14 @@ impl GpuPropagator {
             }
             .into());
         }
-        let mut data = Vec::with_capacity(input.len());
-        for c in input.iter() {
-            let c = T::to_c64(*c);
-            let v = [c.re as f32, c.im as f32];
-            if !(v[0].is_finite() && v[1].is_finite()) {
-                return Err(NlosError::InvalidParameter {
-                    name: "input field sample (GPU, f32)",
-                    value: format!("{c}"),
-                    range: "finite and within the f32 range (|re|, |im| < 3.4e38)",
-                }
-                .into());
-            }
-            data.push(v);
+        // The CPU propagator's checks and messages: non-finite input, and (for wider data)
+        // values beyond the f32 range, which round to infinity.
+        check_finite2("input field", input)?;
+        let narrow = input.mapv(|c| f32::from_c64(T::to_c64(c)));
+        if T::PRECISION != Precision::F32 {
+            check_finite2("input field cast to f32", narrow.view())?;
         }
+        let data: Vec<[f32; 2]> = narrow.iter().map(|c| [c.re, c.im]).collect();
         let _guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
         let out = self.execute(&data)?;
         let (noy, nox) = self.output_shape;

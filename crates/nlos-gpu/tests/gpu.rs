@@ -271,13 +271,21 @@ fn bad_fields_are_clear_errors(gpu: &Gpu) {
         matches!(err, GpuError::Core(NlosError::ShapeMismatch { .. })),
         "{err:?}"
     );
+    // NaN input, and f64 data beyond the f32 range: the CPU propagator's errors, word for word.
+    let cpu = Propagator::new(&plan).unwrap();
     let mut nan = Array2::<Complex32>::zeros((8, 8));
     nan[[3, 4]] = Complex32::new(f32::NAN, 0.0);
-    assert!(prop.propagate_2d(nan.view()).is_err());
-    // f64 data beyond the f32 range.
+    assert_eq!(
+        prop.propagate_2d(nan.view()).unwrap_err(),
+        GpuError::Core(cpu.propagate_2d(nan.view()).unwrap_err())
+    );
     let mut big = Array2::<Complex64>::zeros((8, 8));
     big[[0, 0]] = Complex64::new(1e300, 0.0);
     let err = prop.propagate_2d(big.view()).unwrap_err();
+    assert_eq!(
+        err,
+        GpuError::Core(cpu.propagate_2d(big.view()).unwrap_err())
+    );
     assert!(err.to_string().contains("f32"), "{err}");
     // A 1D call on a 2D plan.
     let line = Array1::<Complex32>::zeros(8);
