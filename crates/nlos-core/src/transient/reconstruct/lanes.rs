@@ -85,6 +85,33 @@ impl Geometry {
         self.npx * self.npy
     }
 
+    /// Spectral entry `(kx, ky)` of the one-way transfer function at wave number `kk`
+    /// (cycles/m), or `None` where it is evanescent or never inside the band limit at the
+    /// depths `zs` (ascending).
+    pub(super) fn entry(&self, kk: f64, kx: usize, ky: usize, zs: &[f64]) -> Option<SpectralEntry> {
+        let nux = fft_freq(kx, self.npx, self.dx);
+        let nuy = fft_freq(ky, self.npy, self.dy);
+        if nux.abs() >= kk {
+            return None;
+        }
+        let nu2 = nux * nux + nuy * nuy;
+        if nu2 >= kk * kk {
+            return None;
+        }
+        let nu = nu2.sqrt();
+        let q = ((kk - nu) * (kk + nu)).sqrt();
+        let zmax = band_limit_depth(nux, nuy, q, self.rho)?;
+        let count = zs.partition_point(|&z| z <= zmax);
+        // RSD transfer function j e^{j2πqz}/q (docs/equations.md §5.4), shifted to the
+        // output window's origin; the e^{j2πqz} factor is the caller's.
+        (count > 0).then(|| SpectralEntry {
+            count,
+            q,
+            transfer: Complex64::new(0.0, 1.0 / q)
+                * cis_turns(nux * self.shift.0 + nuy * self.shift.1),
+        })
+    }
+
     /// The spatial spectrum of the phasor field at kept frequency `q` into `out` (transposed
     /// layout, see [`Geometry::forward`]); `work` is `npy × npx` scratch.
     pub(super) fn spectrum(
@@ -145,6 +172,16 @@ impl Geometry {
             }
         }
     }
+}
+
+/// One kept spectral entry of a lane ([`Geometry::entry`]).
+pub(super) struct SpectralEntry {
+    /// Depths `zs[..count]` keep it.
+    pub(super) count: usize,
+    /// `q = √(K² − ν²)` (cycles/m).
+    pub(super) q: f64,
+    /// `j/q · e^{j2πν·shift}`.
+    pub(super) transfer: Complex64,
 }
 
 /// In-place FFTs of consecutive rows of length `len`, split across threads.
@@ -219,35 +256,16 @@ impl Lane {
         // (depth count, index, q, seed)
         let mut ent: Vec<(u32, u32, f64, Complex32)> = Vec::new();
         for kx in 0..npx {
-            let nux = fft_freq(kx, npx, geo.dx);
-            if nux.abs() >= kk {
-                continue;
-            }
             for ky in 0..npy {
-                let nuy = fft_freq(ky, npy, geo.dy);
-                let nu2 = nux * nux + nuy * nuy;
-                if nu2 >= kk * kk {
-                    continue;
-                }
-                let nu = nu2.sqrt();
-                let q = ((kk - nu) * (kk + nu)).sqrt();
-                let Some(zmax) = band_limit_depth(nux, nuy, q, geo.rho) else {
+                let i = kx * npy + ky;
+                let Some(e) = geo.entry(kk, kx, ky, zs) else {
                     continue;
                 };
-                let count = zs.partition_point(|&z| z <= zmax);
-                if count == 0 {
-                    continue;
-                }
-                let i = kx * npy + ky;
-                // RSD transfer function j e^{j2πqz}/q (docs/equations.md §5.4), shifted to the
-                // output window's origin.
-                let s = Complex64::new(0.0, 1.0 / q)
-                    * cis_turns(nux * geo.shift.0 + nuy * geo.shift.1)
-                    * Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
+                let s = e.transfer * Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
                 ent.push((
-                    count as u32,
+                    e.count as u32,
                     i as u32,
-                    q,
+                    e.q,
                     Complex32::new(s.re as f32, s.im as f32),
                 ));
             }

@@ -33,6 +33,7 @@
 //! Work buffers and FFTs are f32 (phases and distances computed in f64, then cast); FFT plans
 //! come from [`crate::math::buffers::caches_f32`].
 
+mod backend;
 mod confocal;
 mod exact;
 mod lanes;
@@ -44,6 +45,9 @@ use std::time::Instant;
 
 use ndarray::Array3;
 use num_complex::Complex32;
+pub use backend::{
+    CpuReconstructor, PhasorWeights, Reconstruct, SpectralTables, finish, phasor_weights,
+};
 pub use plan::{Depths, ReconMethod, ReconOptions, ReconstructionPlan};
 
 use crate::error::{NlosError, Result};
