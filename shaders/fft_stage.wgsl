@@ -1,9 +1,10 @@
 // One stage of a mixed-radix Stockham FFT (Govindaraju et al. 2008, "High performance discrete
 // Fourier transforms on graphics processors"), out of place, over a batch of lines.
 //
-// A line of `n` complex f32 values (vec2: re, im) starts at `line * line_stride` and its element
-// i is at `+ i * elem_stride`, so the same shader transforms rows (elem_stride 1) and columns
-// (elem_stride = row length). The stage with radix R follows stages whose radices multiply to
+// A line of `n` complex f32 values (vec2: re, im) starts at
+// `(line / group_lines) * group_stride + (line % group_lines) * line_stride` and its element i is
+// at `+ i * elem_stride`, so the same shader transforms rows (elem_stride 1) and columns
+// (elem_stride = row length), of one plane or of a stack of planes (group_stride = plane size). The stage with radix R follows stages whose radices multiply to
 // `ns`; thread j < n / R of a line reads the R values j + q n/R, applies the twiddles
 // w^(k q) with k = j mod ns and w = exp(-2 pi i / (ns R)), takes their R-point DFT and writes
 // them to (j / ns) ns R + k + q ns. After the last stage the line is in natural order.
@@ -21,6 +22,10 @@ struct Stage {
     elem_stride: u32,
     twiddle_offset: u32,
     inverse: u32,
+    group_lines: u32,
+    group_stride: u32,
+    pad0: u32,
+    pad1: u32,
 };
 
 @group(0) @binding(0) var<storage, read> src: array<vec2<f32>>;
@@ -64,7 +69,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let line = id / per_line;
     let j = id % per_line;
-    let base = line * stage.line_stride;
+    let base = (line / stage.group_lines) * stage.group_stride
+        + (line % stage.group_lines) * stage.line_stride;
     let es = stage.elem_stride;
     let k = j % ns;
     // w^(k q) = exp(-2 pi i k q / (ns R)) = twiddles[k q n / (ns R)].

@@ -46,9 +46,14 @@ pub(crate) struct StageParams {
     pub elem_stride: u32,
     pub twiddle_offset: u32,
     pub inverse: u32,
+    pub group_lines: u32,
+    pub group_stride: u32,
+    pub pad: [u32; 2],
 }
 
-/// Where the lines of one batched transform lie in a buffer.
+/// Where the lines of one batched transform lie in a buffer: line `l` starts at
+/// `(l / group_lines)·group_stride + (l mod group_lines)·line_stride` (groups: the planes of a
+/// stack; one group for a single plane).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Lines {
     pub n: usize,
@@ -56,6 +61,55 @@ pub(crate) struct Lines {
     pub line_stride: usize,
     pub elem_stride: usize,
     pub twiddle_offset: usize,
+    pub group_lines: usize,
+    pub group_stride: usize,
+}
+
+impl Lines {
+    /// The rows (length `px`) of `planes` stacked `py × px` planes, twiddles at `twiddle_offset`.
+    pub(crate) fn rows(py: usize, px: usize, planes: usize, twiddle_offset: usize) -> Self {
+        // Consecutive rows of consecutive planes: one group.
+        Self {
+            n: px,
+            count: planes * py,
+            line_stride: px,
+            elem_stride: 1,
+            twiddle_offset,
+            group_lines: (planes * py).max(1),
+            group_stride: 0,
+        }
+    }
+
+    /// The columns (length `py`) of `planes` stacked `py × px` planes.
+    pub(crate) fn columns(py: usize, px: usize, planes: usize, twiddle_offset: usize) -> Self {
+        Self {
+            n: py,
+            count: planes * px,
+            line_stride: 1,
+            elem_stride: px,
+            twiddle_offset,
+            group_lines: px.max(1),
+            group_stride: py * px,
+        }
+    }
+}
+
+/// The stages of a 2D transform of `planes` stacked `py × px` planes (radices `rx`, `ry`;
+/// twiddles of `px` then of `py` in one table): rows then columns forward, columns then rows
+/// inverse.
+pub(crate) fn stages_2d(
+    (py, px): (usize, usize),
+    (rx, ry): (&[u32], &[u32]),
+    planes: usize,
+    inverse: bool,
+) -> Vec<StageParams> {
+    let rows = stages(Lines::rows(py, px, planes, 0), rx, inverse);
+    let cols = stages(Lines::columns(py, px, planes, px), ry, inverse);
+    if inverse {
+        cols.into_iter().chain(rows).collect()
+    } else {
+        rows.into_iter().chain(cols).collect()
+    }
 }
 
 /// The stages of the transform of `lines` (each of length `lines.n`, radices `radices`).
@@ -73,6 +127,9 @@ pub(crate) fn stages(lines: Lines, radices: &[u32], inverse: bool) -> Vec<StageP
                 elem_stride: lines.elem_stride as u32,
                 twiddle_offset: lines.twiddle_offset as u32,
                 inverse: u32::from(inverse),
+                group_lines: lines.group_lines as u32,
+                group_stride: lines.group_stride as u32,
+                pad: [0; 2],
             };
             ns *= radix;
             s
@@ -116,13 +173,7 @@ mod tests {
             let x: Vec<Complex64> = (0..n)
                 .map(|i| Complex64::new((i as f64 * 0.37).sin(), (i as f64 * 1.3).cos()))
                 .collect();
-            let lines = Lines {
-                n,
-                count: 1,
-                line_stride: n,
-                elem_stride: 1,
-                twiddle_offset: 0,
-            };
+            let lines = Lines::rows(1, n, 1, 0);
             let mut src = x.clone();
             for s in stages(lines, &radices, false) {
                 let (r, ns) = (s.radix as usize, s.ns as usize);

@@ -13,10 +13,10 @@ use wgpu::util::DeviceExt;
 
 use crate::context::Gpu;
 use crate::error::{GpuError, Result};
-use crate::fft::{Lines, StageParams, factorize, stages, twiddle_table};
-
-/// Threads per workgroup of every shader (their `@workgroup_size`).
-const WORKGROUP: u32 = 64;
+use crate::fft::{StageParams, factorize, stages_2d, twiddle_table};
+use crate::passes::{
+    UniformBlocks, entry, pipeline, read_back, storage_entry, uniform_entry, wait, workgroups,
+};
 
 /// The uniform block of `shaders/convolve.wgsl` (its `Conv`).
 #[repr(C)]
@@ -64,60 +64,6 @@ impl Pipelines {
             Kind::Crop => &self.crop,
         }
     }
-}
-
-/// Workgroups `(x, y)` covering `threads` threads, within the per-dimension limit.
-fn workgroups(threads: usize, max_per_dim: u32) -> (u32, u32) {
-    let groups = threads.div_ceil(WORKGROUP as usize).max(1);
-    let x = groups.min(max_per_dim as usize);
-    (x as u32, groups.div_ceil(x) as u32)
-}
-
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn pipeline(
-    device: &wgpu::Device,
-    layout: &wgpu::BindGroupLayout,
-    module: &wgpu::ShaderModule,
-    entry: &str,
-) -> wgpu::ComputePipeline {
-    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some(entry),
-        bind_group_layouts: &[Some(layout)],
-        immediate_size: 0,
-    });
-    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some(entry),
-        layout: Some(&pl),
-        module,
-        entry_point: Some(entry),
-        compilation_options: wgpu::PipelineCompilationOptions::default(),
-        cache: None,
-    })
 }
 
 /// The RSD (or RS-I, Fresnel) propagation of a spectral [`Plan`] on the GPU: pad, 2D FFT,
@@ -205,31 +151,11 @@ impl Geometry {
 
     /// The FFT stages: rows then columns forward; columns then rows inverse.
     fn stages(&self) -> (Vec<StageParams>, Vec<StageParams>) {
-        let (py, px) = self.padded;
-        let rows = Lines {
-            n: px,
-            count: py,
-            line_stride: px,
-            elem_stride: 1,
-            twiddle_offset: 0,
-        };
-        let cols = Lines {
-            n: py,
-            count: px,
-            line_stride: 1,
-            elem_stride: px,
-            twiddle_offset: px,
-        };
-        let (rx, ry) = (&self.radices_x, &self.radices_y);
-        let forward = stages(rows, rx, false)
-            .into_iter()
-            .chain(stages(cols, ry, false))
-            .collect();
-        let inverse = stages(cols, ry, true)
-            .into_iter()
-            .chain(stages(rows, rx, true))
-            .collect();
-        (forward, inverse)
+        let r = (self.radices_x.as_slice(), self.radices_y.as_slice());
+        (
+            stages_2d(self.padded, r, 1, false),
+            stages_2d(self.padded, r, 1, true),
+        )
     }
 
     fn conv_params(&self) -> ConvParams {
@@ -299,43 +225,6 @@ impl Buffers {
     }
 }
 
-/// The uniform blocks, at the device's offset alignment: the convolution's, then one per stage.
-struct Uniforms {
-    buffer: wgpu::Buffer,
-    block: usize,
-}
-
-impl Uniforms {
-    fn new(gpu: &Gpu, conv: &ConvParams, stages: &[StageParams]) -> Self {
-        let align = gpu.inner.limits.min_uniform_buffer_offset_alignment as usize;
-        let block = 32usize.div_ceil(align) * align;
-        let mut bytes = vec![0u8; block * (1 + stages.len())];
-        bytes[..32].copy_from_slice(bytemuck::bytes_of(conv));
-        for (i, s) in stages.iter().enumerate() {
-            let o = block * (1 + i);
-            bytes[o..o + 32].copy_from_slice(bytemuck::bytes_of(s));
-        }
-        let buffer = gpu
-            .inner
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("uniforms"),
-                contents: &bytes,
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-        Self { buffer, block }
-    }
-
-    /// Block `i` (0: the convolution's; `1 + k`: stage k's).
-    fn at(&self, i: usize) -> wgpu::BindingResource<'_> {
-        wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-            buffer: &self.buffer,
-            offset: (self.block * i) as u64,
-            size: std::num::NonZeroU64::new(32),
-        })
-    }
-}
-
 /// The bind group layouts of the two shaders.
 struct Layouts {
     fft: wgpu::BindGroupLayout,
@@ -385,17 +274,13 @@ impl Layouts {
     }
 }
 
-fn entry(binding: u32, resource: wgpu::BindingResource<'_>) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry { binding, resource }
-}
-
 /// The bind groups and the dispatch sequence: pad into work buffer a; each FFT stage from the
 /// buffer it reads to the other; the multiply and the crop on the buffer the stages left.
 fn schedule(
     gpu: &Gpu,
     g: &Geometry,
     b: &Buffers,
-    u: &Uniforms,
+    u: &UniformBlocks,
     layouts: &Layouts,
 ) -> (Vec<wgpu::BindGroup>, Vec<Pass>) {
     let dev = &gpu.inner.device;
@@ -494,7 +379,11 @@ impl GpuPropagator {
         let buffers = Buffers::new(dev, &geometry, &spectrum.values);
         let (forward, inverse) = geometry.stages();
         let all: Vec<StageParams> = forward.into_iter().chain(inverse).collect();
-        let uniforms = Uniforms::new(gpu, &geometry.conv_params(), &all);
+        let conv = geometry.conv_params();
+        let blocks: Vec<&[u8]> = std::iter::once(bytemuck::bytes_of(&conv))
+            .chain(all.iter().map(bytemuck::bytes_of))
+            .collect();
+        let uniforms = UniformBlocks::new(gpu, &blocks);
         let layouts = Layouts::new(dev);
         let pipelines = layouts.pipelines(dev);
         let (bind_groups, passes) = schedule(gpu, &geometry, &buffers, &uniforms, &layouts);
@@ -621,21 +510,14 @@ impl GpuPropagator {
     /// that keeps its fields on the GPU pays per field (the benchmarks' "execute-only" case).
     pub fn execute_resident(&self) -> Result<()> {
         let _guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = &self.gpu.inner;
-        inner.queue.submit([self.encode_passes().finish()]);
-        inner
-            .device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map(|_| ())
-            .map_err(|e| GpuError::Execution {
-                detail: e.to_string(),
-            })
+        self.gpu.inner.queue.submit([self.encode_passes().finish()]);
+        wait(&self.gpu)
     }
 
     /// Uploads `data`, runs every pass and reads the output back.
     fn execute(&self, data: &[[f32; 2]]) -> Result<Vec<[f32; 2]>> {
         let inner = &self.gpu.inner;
-        let (dev, queue) = (&inner.device, &inner.queue);
+        let queue = &inner.queue;
         if !data.is_empty() {
             queue.write_buffer(&self.input, 0, bytemuck::cast_slice(data));
         }
@@ -646,33 +528,7 @@ impl GpuPropagator {
             enc.copy_buffer_to_buffer(&self.output, 0, &self.readback, 0, bytes);
         }
         queue.submit([enc.finish()]);
-        if bytes == 0 {
-            return Ok(Vec::new());
-        }
-        let slice = self.readback.slice(..bytes);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        dev.poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| GpuError::Execution {
-                detail: e.to_string(),
-            })?;
-        rx.recv()
-            .map_err(|e| GpuError::Execution {
-                detail: e.to_string(),
-            })?
-            .map_err(|e| GpuError::Execution {
-                detail: e.to_string(),
-            })?;
-        let out = {
-            let view = slice.get_mapped_range().map_err(|e| GpuError::Execution {
-                detail: e.to_string(),
-            })?;
-            bytemuck::cast_slice::<u8, [f32; 2]>(&view).to_vec()
-        };
-        self.readback.unmap();
-        Ok(out)
+        read_back(&self.gpu, &self.readback, bytes)
     }
 }
 
