@@ -33,14 +33,24 @@ fn capture(n: usize, points: &[(usize, usize, f64)], scale: f32) -> Transient {
             .collect(),
         planes: vec![],
     };
-    let t = simulate(&scene, &g, Acquisition::Confocal, &SimOptions::new(512, 0.005)).unwrap();
+    let t = simulate(
+        &scene,
+        &g,
+        Acquisition::Confocal,
+        &SimOptions::new(512, 0.005),
+    )
+    .unwrap();
     let data = t.data().mapv(|v| v * scale);
     Transient::new(data, *t.grid(), t.t0_m(), t.bin_m(), t.acquisition()).unwrap()
 }
 
 /// Naive DFT along one axis of a row-major `rows × cols` array, `sign` −1 forward.
 fn dft_axis(a: &mut [Complex64], rows: usize, cols: usize, along_rows: bool, sign: f64) {
-    let (n, lines) = if along_rows { (cols, rows) } else { (rows, cols) };
+    let (n, lines) = if along_rows {
+        (cols, rows)
+    } else {
+        (rows, cols)
+    };
     let at = |line: usize, k: usize| {
         if along_rows {
             line * cols + k
@@ -149,7 +159,11 @@ fn the_uploaded_tables_reproduce_the_cpu_volume() {
             emulated.field.as_ref().unwrap(),
             reference.field.as_ref().unwrap(),
         );
-        let num: f64 = a.iter().zip(b).map(|(x, y)| f64::from((x - y).norm_sqr())).sum();
+        let num: f64 = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| f64::from((x - y).norm_sqr()))
+            .sum();
         let den: f64 = b.iter().map(|y| f64::from(y.norm_sqr())).sum();
         (num / den).sqrt()
     };

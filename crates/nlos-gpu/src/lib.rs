@@ -41,7 +41,9 @@
 mod context;
 mod error;
 mod fft;
+mod passes;
 mod propagator;
+mod reconstruct;
 
 #[doc(hidden)]
 pub mod harness;
@@ -49,6 +51,7 @@ pub mod harness;
 pub use context::{AdapterSummary, Gpu, adapters};
 pub use error::{GpuError, Result};
 pub use propagator::GpuPropagator;
+pub use reconstruct::GpuReconstructor;
 
 /// The WGSL sources (`shaders/` at the workspace root), compiled into the crate.
 pub mod shaders {
@@ -56,6 +59,12 @@ pub mod shaders {
     pub const FFT_STAGE: &str = include_str!("../../../shaders/fft_stage.wgsl");
     /// Zero padding, the spectrum multiply and the output crop.
     pub const CONVOLVE: &str = include_str!("../../../shaders/convolve.wgsl");
+    /// The phasor field, seeds, depth sums and crop of the fast confocal reconstruction.
+    pub const RECONSTRUCT: &str = include_str!("../../../shaders/reconstruct.wgsl");
     /// Every shader, with its file name.
-    pub const ALL: [(&str, &str); 2] = [("fft_stage.wgsl", FFT_STAGE), ("convolve.wgsl", CONVOLVE)];
+    pub const ALL: [(&str, &str); 3] = [
+        ("fft_stage.wgsl", FFT_STAGE),
+        ("convolve.wgsl", CONVOLVE),
+        ("reconstruct.wgsl", RECONSTRUCT),
+    ];
 }

@@ -15,8 +15,7 @@ use crate::transient::reconstruct::lanes::Geometry;
 use crate::transient::reconstruct::plan::lane_scale;
 use crate::transient::reconstruct::scaling::{pow2, scale_exponent, unscale_and_check};
 use crate::transient::reconstruct::{
-    Progress, ReconMethod, Reconstruction, ReconstructionPlan, Timings, check_capture,
-    reconstruct,
+    Progress, ReconMethod, Reconstruction, ReconstructionPlan, Timings, check_capture, reconstruct,
 };
 
 /// A backend that runs one [`ReconstructionPlan`] on the captures it was made for.
@@ -251,14 +250,25 @@ mod tests {
 
     #[test]
     fn fixed_turns_splits_the_fraction_exactly() {
-        for x in [0.0, 0.25, 0.999_999_999_9, 1234.567_890_123, -3.75, 1e-12, 7.5e5] {
+        for x in [
+            0.0,
+            0.25,
+            0.999_999_999_9,
+            1234.567_890_123,
+            -3.75,
+            1e-12,
+            7.5e5,
+        ] {
             let (u, r) = fixed_turns(x);
             let f = x - x.floor();
             let back = f64::from(u) / 4_294_967_296.0 + r;
             // The wrap of 2³² to 0 is a whole turn.
             let d = (back - f).rem_euclid(1.0).min((f - back).rem_euclid(1.0));
             assert!(d < 1e-15, "{x}: {back} vs {f}");
-            assert!(r.abs() <= 0.5 / 4_294_967_296.0 + 1e-20, "{x}: residual {r}");
+            assert!(
+                r.abs() <= 0.5 / 4_294_967_296.0 + 1e-20,
+                "{x}: residual {r}"
+            );
         }
     }
 }

@@ -43,11 +43,11 @@ mod scaling;
 
 use std::time::Instant;
 
-use ndarray::Array3;
-use num_complex::Complex32;
 pub use backend::{
     CpuReconstructor, PhasorWeights, Reconstruct, SpectralTables, finish, phasor_weights,
 };
+use ndarray::Array3;
+use num_complex::Complex32;
 pub use plan::{Depths, ReconMethod, ReconOptions, ReconstructionPlan};
 
 use crate::error::{NlosError, Result};

@@ -315,6 +315,21 @@ impl ReconstructionPlan {
         &self.pulse
     }
 
+    /// The wall grid of the capture it was made for (m).
+    pub fn wall_grid(&self) -> &Grid2 {
+        &self.wall
+    }
+
+    /// Time bins of the capture it was made for.
+    pub fn time_bins(&self) -> usize {
+        self.nt
+    }
+
+    /// Whether the complex field is kept besides the intensity.
+    pub fn keeps_field(&self) -> bool {
+        self.keep_field
+    }
+
     /// The output grid (m).
     pub fn output_grid(&self) -> &Grid2 {
         &self.output
