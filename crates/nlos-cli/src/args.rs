@@ -946,6 +946,12 @@ pub struct ReconstructArgs {
     #[arg(long, value_enum, default_value_t = ReconMethodArg::Auto)]
     pub method: ReconMethodArg,
 
+    /// Where to run: cpu, gpu (an error, exit 2, when no adapter is found or the method is not
+    /// confocal-fast, the one the GPU runs), or auto (a hardware GPU when one is found and the
+    /// method is confocal-fast, else the CPU; the report says which and why).
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+
     /// Output intensity volume |U|²: float64 NPY of shape (nz, ny, nx), row i at y_i.
     #[arg(short, long, value_name = "VOL.npy")]
     pub output: PathBuf,

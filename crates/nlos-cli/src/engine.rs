@@ -417,7 +417,8 @@ pub struct BackendReport {
 }
 
 impl BackendReport {
-    fn cpu(requested: BackendArg, reason: String) -> Self {
+    /// The report of a CPU run, `requested` by `--backend`, for `reason`.
+    pub fn cpu(requested: BackendArg, reason: String) -> Self {
         Self {
             requested: requested.name(),
             used: "cpu",
@@ -446,41 +447,74 @@ enum Built {
     Gpu(GpuPropagator),
 }
 
-/// Builds the propagator of the backend `requested` selects for `plan`: `gpu` fails (exit 2)
-/// where the GPU cannot run it; `auto` falls back to the CPU and says why.
+/// What `--backend` chose: the GPU to build on, or the CPU with the reason.
+pub enum Choice {
+    /// Build on this GPU.
+    Gpu(Gpu),
+    /// Run on the CPU, for this reason.
+    Cpu(String),
+}
+
+/// The backend `requested` selects for a job the GPU would refuse for `refusal` (if any):
+/// `cpu` is the CPU; `gpu` is the adapter wgpu finds or an error (exit 2) when there is none or
+/// the job is refused; `auto` is a hardware adapter when one is found and the job is not
+/// refused, else the CPU with the reason. A software adapter (lavapipe, device type `cpu`) is
+/// never chosen by `auto`: it emulates a GPU on the CPU and is slower than the CPU backend
+/// (README: 123 ms against 2.1 ms for a 256² RSD plane); `--backend gpu` still runs there.
+pub fn choose(requested: BackendArg, refusal: Option<&str>) -> Result<Choice> {
+    if requested == BackendArg::Cpu {
+        return Ok(Choice::Cpu("--backend cpu".to_string()));
+    }
+    if let Some(why) = refusal {
+        if requested == BackendArg::Gpu {
+            bail!("--backend gpu: {why}");
+        }
+        return Ok(Choice::Cpu(why.to_string()));
+    }
+    let gpu = match Gpu::new() {
+        Ok(g) => g,
+        Err(e) if requested == BackendArg::Auto => return Ok(Choice::Cpu(e.to_string())),
+        Err(e) => return Err(e).context("--backend gpu"),
+    };
+    if requested == BackendArg::Auto && gpu.adapter().device_type == "cpu" {
+        return Ok(Choice::Cpu(format!(
+            "the adapter found, {}, is a software one that emulates a GPU on the CPU and \
+             is slower than the CPU backend (--backend gpu runs there)",
+            gpu.adapter().name
+        )));
+    }
+    Ok(Choice::Gpu(gpu))
+}
+
+impl BackendReport {
+    /// The report of a GPU run on `gpu`, `requested` by `--backend`.
+    pub fn gpu(requested: BackendArg, gpu: &Gpu) -> Self {
+        Self {
+            requested: requested.name(),
+            used: "gpu",
+            reason: if requested == BackendArg::Gpu {
+                "--backend gpu".to_string()
+            } else {
+                "a GPU adapter was found and it runs this job".to_string()
+            },
+            adapter: Some(AdapterReport::from(gpu.adapter())),
+        }
+    }
+}
+
+/// Builds the propagator of the backend `requested` selects for `plan` ([`choose`]); a plan the
+/// GPU refuses fails under `gpu` and falls back to the CPU under `auto`, which says why.
 fn build(requested: BackendArg, plan: &Plan) -> Result<(Built, BackendReport)> {
     let cpu = |reason: String| -> Result<(Built, BackendReport)> {
         let p = Propagator::new(plan).context("cannot set up the propagator")?;
         Ok((Built::Cpu(p), BackendReport::cpu(requested, reason)))
     };
-    if requested == BackendArg::Cpu {
-        return cpu("--backend cpu".to_string());
-    }
-    if let Some(why) = gpu_refusal(plan) {
-        if requested == BackendArg::Gpu {
-            bail!("--backend gpu: {why}");
-        }
-        return cpu(why.to_string());
-    }
-    let gpu = match Gpu::new() {
-        Ok(g) => g,
-        Err(e) if requested == BackendArg::Auto => return cpu(e.to_string()),
-        Err(e) => return Err(e).context("--backend gpu"),
+    let gpu = match choose(requested, gpu_refusal(plan))? {
+        Choice::Cpu(reason) => return cpu(reason),
+        Choice::Gpu(g) => g,
     };
     match GpuPropagator::new(&gpu, plan) {
-        Ok(p) => Ok((
-            Built::Gpu(p),
-            BackendReport {
-                requested: requested.name(),
-                used: "gpu",
-                reason: if requested == BackendArg::Gpu {
-                    "--backend gpu".to_string()
-                } else {
-                    "a GPU adapter was found and it runs this plan".to_string()
-                },
-                adapter: Some(AdapterReport::from(gpu.adapter())),
-            },
-        )),
+        Ok(p) => Ok((Built::Gpu(p), BackendReport::gpu(requested, &gpu))),
         Err(e) if requested == BackendArg::Auto => cpu(format!("the GPU refused the plan: {e}")),
         Err(e) => Err(e).context("--backend gpu"),
     }

@@ -75,3 +75,43 @@ fn info_lists_no_adapter_without_a_driver() {
     assert!(out.contains("no GPU adapter found"), "{out}");
     assert!(!out.contains("adapter: "), "{out}");
 }
+
+#[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "hides the adapters through the Vulkan loader's environment (Linux)"
+)]
+fn reconstruct_without_an_adapter_gpu_fails_and_auto_falls_back() {
+    let t = TempDir::new("no-adapter-recon");
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data/lct_data_diffuse_s.mat");
+    let (out, js) = (t.path("o.npy"), t.path("o.json"));
+    let base = [
+        "reconstruct",
+        s(&file),
+        "-o",
+        s(&out),
+        "--json",
+        s(&js),
+        "--wavelength",
+        "0.08",
+        "--depths",
+        "0.45:0.5:0.05",
+        "--trim-bins",
+        "600",
+        "-q",
+    ];
+    let mut gpu = base.to_vec();
+    gpu.extend(["--backend", "gpu"]);
+    let o = nlos_without_adapter(&gpu);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no GPU adapter"), "{}", stderr(&o));
+    assert!(!out.exists() && !js.exists());
+    let o = nlos_without_adapter(&base);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&js);
+    assert_eq!(v["backend"]["used"].as_str(), Some("cpu"));
+    assert_eq!(v["backend"]["requested"].as_str(), Some("auto"));
+    let why = v["backend"]["reason"].as_str().unwrap();
+    assert!(why.contains("no GPU adapter"), "{why}");
+}

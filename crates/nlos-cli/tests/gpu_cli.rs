@@ -1,5 +1,6 @@
-//! `nlos propagate --backend gpu|auto` end to end on the GPU: the binary's output against its
-//! CPU f64 output, and the backend its JSON report names. Its own harness (`harness = false`,
+//! `nlos propagate` and `nlos reconstruct` with `--backend gpu|auto` end to end on the GPU: the
+//! binary's output against its CPU output (propagation: the CPU in f64; reconstruction: the CPU
+//! path, f32, on the real capture and a simulated one), and the backend its JSON report names. Its own harness (`harness = false`,
 //! `nlos_gpu::harness`): without an adapter these are reported as ignored ("skipped: no
 //! adapter"), never as passed; `NLOS_GPU_REQUIRED=1` makes them fail instead.
 
@@ -17,17 +18,32 @@ use nlos_gpu::Gpu;
 /// The GPU's f32 result against the CPU's f64 result (relative L2), as the library's GPU tests.
 const GPU_VS_CPU_F64_REL_L2: f64 = 1e-5;
 
-const TESTS: [(&str, nlos_gpu::harness::Test); 4] = [
+/// The GPU's volume against the CPU's (relative L2 of the intensity), as the library's tests.
+const GPU_VS_CPU_VOLUME_REL_L2: f64 = 1e-4;
+
+const TESTS: [(&str, nlos_gpu::harness::Test); 7] = [
     ("info_lists_the_adapter", info_lists_the_adapter),
     (
         "propagate_on_the_gpu_gives_the_cpu_answer",
         propagate_on_the_gpu_gives_the_cpu_answer,
     ),
     (
-        "auto_picks_the_gpu_for_f32_and_says_why",
-        auto_picks_the_gpu_for_f32_and_says_why,
+        "auto_picks_a_hardware_gpu_for_f32_and_says_why",
+        auto_picks_a_hardware_gpu_for_f32_and_says_why,
     ),
     ("gpu_refuses_an_f64_plan", gpu_refuses_an_f64_plan),
+    (
+        "reconstruct_the_real_capture_on_the_gpu",
+        reconstruct_the_real_capture_on_the_gpu,
+    ),
+    (
+        "reconstruct_a_simulated_capture_on_the_gpu",
+        reconstruct_a_simulated_capture_on_the_gpu,
+    ),
+    (
+        "reconstruct_gpu_refuses_the_cpu_only_methods",
+        reconstruct_gpu_refuses_the_cpu_only_methods,
+    ),
 ];
 
 fn main() -> ExitCode {
@@ -91,14 +107,15 @@ fn propagate_on_the_gpu_gives_the_cpu_answer(gpu: &Gpu) {
     assert_eq!(v["precision"].as_str(), Some("f32"));
 }
 
-fn auto_picks_the_gpu_for_f32_and_says_why(_gpu: &Gpu) {
+/// `auto` takes a hardware adapter, never a software one (lavapipe is slower than the CPU).
+fn auto_picks_a_hardware_gpu_for_f32_and_says_why(gpu: &Gpu) {
     let t = TempDir::new("gpu-auto");
     let inp = input(&t, 64, 64);
     let js = t.path("a.json");
     propagate(&inp, &t.path("a.npy"), &js, &["--precision", "f32"]);
     let v = json(&js);
     assert_eq!(v["backend"]["requested"].as_str(), Some("auto"));
-    assert_eq!(v["backend"]["used"].as_str(), Some("gpu"));
+    check_auto(gpu, &v["backend"]);
     // The default f64 plan stays on the CPU, and the report says why.
     propagate(&inp, &t.path("b.npy"), &js, &[]);
     let v = json(&js);
@@ -106,6 +123,174 @@ fn auto_picks_the_gpu_for_f32_and_says_why(_gpu: &Gpu) {
     assert!(v["backend"]["adapter"].is_null());
     let why = v["backend"]["reason"].as_str().unwrap();
     assert!(why.contains("f32"), "{why}");
+}
+
+/// What `auto` must have chosen on `gpu`: the GPU if it is hardware, else the CPU, saying so.
+fn check_auto(gpu: &Gpu, backend: &serde_json::Value) {
+    if gpu.adapter().device_type == "cpu" {
+        assert_eq!(backend["used"].as_str(), Some("cpu"), "{backend}");
+        let why = backend["reason"].as_str().unwrap();
+        assert!(
+            why.contains("software") && why.contains(&gpu.adapter().name),
+            "{why}"
+        );
+    } else {
+        assert_eq!(backend["used"].as_str(), Some("gpu"), "{backend}");
+    }
+}
+
+/// A float64 NPY volume, flat, with its shape.
+fn volume(path: &std::path::Path) -> (Vec<f64>, Vec<usize>) {
+    let (a, _) = npy::read_complex(path).unwrap();
+    (a.iter().map(|c| c.re).collect(), a.shape().to_vec())
+}
+
+fn argmax(v: &[f64]) -> usize {
+    (0..v.len()).fold(0, |b, i| if v[i] > v[b] { i } else { b })
+}
+
+/// `nlos reconstruct FILE ARGS` on the CPU and on the GPU: the volumes agree (relative L2,
+/// peak voxel); the GPU report names the adapter. Returns the error.
+fn reconstruct_both(gpu: &Gpu, t: &TempDir, file: &std::path::Path, args: &[&str]) -> f64 {
+    let run = |backend: &str| {
+        let (vol, js) = (
+            t.path(&format!("{backend}.npy")),
+            t.path(&format!("{backend}.json")),
+        );
+        let mut a = vec![
+            "reconstruct",
+            s(file),
+            "-o",
+            s(&vol),
+            "--json",
+            s(&js),
+            "-q",
+        ];
+        a.extend(args);
+        a.extend(["--backend", backend]);
+        assert_ok(&nlos(&a));
+        (volume(&vol), json(&js))
+    };
+    let ((c, cshape), cj) = run("cpu");
+    let ((g, gshape), gj) = run("gpu");
+    assert_eq!(cshape, gshape);
+    let err = rel_l2(g.iter(), c.iter());
+    eprintln!(
+        "nlos reconstruct {args:?} --backend gpu vs cpu: rel L2 {err:.2e} (bound \
+         {GPU_VS_CPU_VOLUME_REL_L2:e}), GPU {:.3} s, CPU {:.3} s",
+        gj["wall_time_s"].as_f64().unwrap(),
+        cj["wall_time_s"].as_f64().unwrap()
+    );
+    assert!(err <= GPU_VS_CPU_VOLUME_REL_L2, "{err:e}");
+    assert_eq!(argmax(&g), argmax(&c), "peak voxel");
+    assert_eq!(gj["peak_index"], cj["peak_index"]);
+    let b = &gj["backend"];
+    assert_eq!(b["used"].as_str(), Some("gpu"));
+    assert_eq!(
+        b["adapter"]["name"].as_str(),
+        Some(gpu.adapter().name.as_str())
+    );
+    assert_eq!(cj["backend"]["used"].as_str(), Some("cpu"));
+    err
+}
+
+/// The real LCT capture (data/README.md), the flags of the CPU's real-capture test.
+fn reconstruct_the_real_capture_on_the_gpu(gpu: &Gpu) {
+    let t = TempDir::new("gpu-lct");
+    let file =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/lct_data_diffuse_s.mat");
+    let args = [
+        "--wavelength",
+        "0.08",
+        "--cycles",
+        "4",
+        "--depths",
+        "0.3:0.8:0.01",
+        "--trim-bins",
+        "600",
+    ];
+    reconstruct_both(gpu, &t, &file, &args);
+    // auto: the GPU only if it is hardware.
+    let (js, vol) = (t.path("auto.json"), t.path("auto.npy"));
+    let mut a = vec![
+        "reconstruct",
+        s(&file),
+        "-o",
+        s(&vol),
+        "--json",
+        s(&js),
+        "-q",
+    ];
+    a.extend(args);
+    assert_ok(&nlos(&a));
+    check_auto(gpu, &json(&js)["backend"]);
+}
+
+/// A simulated two-point capture, the complex field kept.
+fn reconstruct_a_simulated_capture_on_the_gpu(gpu: &Gpu) {
+    let t = TempDir::new("gpu-sim");
+    let cap = t.path("cap.npy");
+    assert_ok(&nlos(&[
+        "simulate",
+        "-o",
+        s(&cap),
+        "--points",
+        "0.05,-0.1,0.45;-0.12,0.08,0.6",
+        "--wall-points",
+        "32",
+        "--wall-size",
+        "0.64",
+        "--bins",
+        "512",
+        "--bin-width",
+        "0.005",
+        "--unit",
+        "m",
+        "--quiet",
+    ]));
+    let field = t.path("field.npy");
+    let err = reconstruct_both(
+        gpu,
+        &t,
+        &cap,
+        &[
+            "--wavelength",
+            "0.06",
+            "--depths",
+            "0.3:0.7:0.01",
+            "--complex",
+            s(&field),
+        ],
+    );
+    assert!(err.is_finite());
+    let (f, _) = npy::read_complex(&field).unwrap();
+    assert!(f.iter().any(|c| c.norm() > 0.0));
+}
+
+fn reconstruct_gpu_refuses_the_cpu_only_methods(_gpu: &Gpu) {
+    let t = TempDir::new("gpu-exact");
+    let file =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/lct_data_diffuse_s.mat");
+    let out = t.path("o.npy");
+    let o = nlos(&[
+        "reconstruct",
+        s(&file),
+        "-o",
+        s(&out),
+        "--wavelength",
+        "0.08",
+        "--depths",
+        "0.4:0.5:0.05",
+        "--trim-bins",
+        "600",
+        "--method",
+        "exact",
+        "--backend",
+        "gpu",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("CPU only"), "{}", stderr(&o));
+    assert!(!out.exists());
 }
 
 fn gpu_refuses_an_f64_plan(_gpu: &Gpu) {

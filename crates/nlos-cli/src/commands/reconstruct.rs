@@ -22,16 +22,18 @@ use nlos_core::Complex64;
 use nlos_core::transient::capture::{Acquisition, C_M_PER_S, Transient};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
-    Depths, ReconOptions, Reconstruction, ReconstructionPlan, global_threads, reconstruct,
+    Depths, ReconMethod, ReconOptions, Reconstruction, ReconstructionPlan, global_threads,
+    reconstruct,
 };
+use nlos_gpu::GpuReconstructor;
 use serde::Serialize;
 
-use crate::args::ReconstructArgs;
+use crate::args::{BackendArg, ReconstructArgs};
 use crate::commands::transient::{
     apply_threads, check_trim, check_wavelength_bins, memory_limit, mip, note_capture_input,
     parse_depths, peak, plan_for, progress_bar, read_options, write_volume_exr,
 };
-use crate::engine::npy_error;
+use crate::engine::{BackendReport, Choice, choose, npy_error};
 use crate::figures::{MapStyle, plane_map};
 use crate::report::{self, finite, human_bytes, write_json};
 use crate::term;
@@ -107,6 +109,7 @@ struct ReconstructReport {
     pulse_sigma_m: f64,
     method: &'static str,
     method_reason: &'static str,
+    backend: BackendReport,
     spectrum_threshold: f64,
     frequencies_kept: usize,
     frequencies_total: usize,
@@ -195,7 +198,8 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let read_s = t.elapsed().as_secs_f64() - plan_s;
 
     let t = Instant::now();
-    let (rec, warnings) = reconstruct_volume(args, &name, &transient, &plan, capture_zero)?;
+    let (rec, warnings, backend) =
+        reconstruct_volume(args, &name, &transient, &plan, capture_zero)?;
     let wall_time_s = t.elapsed().as_secs_f64() + plan_s;
     drop(transient);
 
@@ -220,6 +224,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         pulse_sigma_m: pulse.sigma_m(),
         method: plan.method().name(),
         method_reason: plan.reason(),
+        backend,
         spectrum_threshold: args.threshold,
         frequencies_kept: band.kept,
         frequencies_total: band.total,
@@ -262,15 +267,15 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     Ok(())
 }
 
-/// The reconstruction with its progress bar; the plan's warnings, and one more when the volume
-/// is all zeros (printed unless `--quiet`).
+/// The reconstruction on the backend `--backend` selects, with its progress bar; the plan's
+/// warnings, and one more when the volume is all zeros (printed unless `--quiet`).
 fn reconstruct_volume(
     args: &ReconstructArgs,
     name: &str,
     transient: &Transient,
     plan: &ReconstructionPlan,
     capture_zero: bool,
-) -> Result<(Reconstruction, Vec<String>)> {
+) -> Result<(Reconstruction, Vec<String>, BackendReport)> {
     if !args.quiet {
         for w in plan.warnings() {
             term::warn(w);
@@ -279,9 +284,20 @@ fn reconstruct_volume(
     let nz = plan.depths().len();
     let pb = progress_bar(Some(nz as u64), args.quiet, "reconstructing");
     let progress = |done: usize, _total: usize| pb.set_position(done as u64);
-    let rec = reconstruct(transient, plan, Some(&progress));
+    let (rec, backend) = match build_backend(args.backend, plan)? {
+        (Some(dev), report) => (
+            dev.reconstruct(transient, Some(&progress))
+                .map_err(|e| anyhow!("{name}: reconstruction failed on the GPU: {e}")),
+            report,
+        ),
+        (None, report) => (
+            reconstruct(transient, plan, Some(&progress))
+                .map_err(|e| anyhow!("{name}: reconstruction failed: {e}")),
+            report,
+        ),
+    };
     pb.finish_and_clear();
-    let rec = rec.map_err(|e| anyhow!("{name}: reconstruction failed: {e}"))?;
+    let rec = rec?;
     let mut warnings = plan.warnings().to_vec();
     if rec.intensity.iter().all(|&v| v == 0.0) {
         let w = zero_volume_warning(capture_zero, args.trim_bins, plan.warnings());
@@ -290,7 +306,33 @@ fn reconstruct_volume(
         }
         warnings.push(w);
     }
-    Ok((rec, warnings))
+    Ok((rec, warnings, backend))
+}
+
+/// The GPU reconstructor `--backend` selects for `plan` (`None`: the CPU), with the report. A
+/// plan the GPU refuses fails under `gpu` (exit 2) and runs on the CPU under `auto`.
+fn build_backend(
+    requested: BackendArg,
+    plan: &ReconstructionPlan,
+) -> Result<(Option<GpuReconstructor>, BackendReport)> {
+    let refusal = (plan.method() != ReconMethod::ConfocalFast).then(|| {
+        format!(
+            "the {} method runs on the CPU only (the GPU runs confocal-fast)",
+            plan.method().name()
+        )
+    });
+    let gpu = match choose(requested, refusal.as_deref())? {
+        Choice::Cpu(reason) => return Ok((None, BackendReport::cpu(requested, reason))),
+        Choice::Gpu(g) => g,
+    };
+    match GpuReconstructor::new(&gpu, plan) {
+        Ok(r) => Ok((Some(r), BackendReport::gpu(requested, &gpu))),
+        Err(e) if requested == BackendArg::Auto => Ok((
+            None,
+            BackendReport::cpu(requested, format!("the GPU refused the plan: {e}")),
+        )),
+        Err(e) => Err(e).context("--backend gpu"),
+    }
 }
 
 impl ReconstructReport {
@@ -299,12 +341,13 @@ impl ReconstructReport {
         let [ny, nx, nt] = self.capture.shape;
         let zs = &self.depths.values_m;
         format!(
-            "{} -> {}: {} on {nx} x {ny} x {nt}, {} depths {}..{} m, {}/{} frequencies; peak at \
+            "{} -> {}: {} ({}) on {nx} x {ny} x {nt}, {} depths {}..{} m, {}/{} frequencies; peak at \
              (x, y, z) = ({:.4}, {:.4}, {:.4}) m, brightest plane z = {:.4} m; {:.3} s (read \
              {:.3} s, write {:.3} s), memory estimate {}",
             self.input,
             self.output,
             self.method,
+            self.backend.used,
             zs.len(),
             zs[0],
             zs[zs.len() - 1],
