@@ -7,6 +7,12 @@
 //! - `rsd_plane_execute/{cpu,gpu}/n`: the GPU with the field resident (no transfers), against
 //!   the CPU's same prebuilt call.
 //!
+//! - `reconstruct_confocal/{cpu,gpu}/n`: the fast confocal reconstruction of the `reconstruct`
+//!   group's letters scene with a prebuilt plan and backend (`CpuReconstructor`,
+//!   `GpuReconstructor`), end to end from the capture in host memory to the volume in host
+//!   memory: n = 64 (1024 bins, 41 depths); n = 256 (2048 bins, 128 depths, a 512 MiB capture)
+//!   only when a command-line filter names `256`.
+//!
 //! The GPU is timed with `iter_custom` around a submission and a blocking device poll. Without
 //! an adapter the GPU entries are left out (said on stderr). On lavapipe (a CPU emulation) only
 //! the CPU entries mean anything for speed; 2048² needs 32 MiB per buffer, within its 128 MiB
@@ -18,7 +24,12 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use ndarray::Array2;
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision};
-use nlos_gpu::{Gpu, GpuPropagator};
+use nlos_benches::letters::{capture, pulse};
+use nlos_core::transient::capture::Acquisition;
+use nlos_core::transient::reconstruct::{
+    CpuReconstructor, Depths, ReconMethod, ReconOptions, Reconstruct, ReconstructionPlan,
+};
+use nlos_gpu::{Gpu, GpuPropagator, GpuReconstructor};
 
 const SIZES: [usize; 4] = [256, 512, 1024, 2048];
 
@@ -36,6 +47,37 @@ fn field(n: usize) -> Array2<Complex32> {
         let (x, y) = (i as f32 / n as f32 - 0.5, j as f32 / n as f32 - 0.5);
         Complex32::new((-(x * x + y * y) * 40.0).exp(), 0.0)
     })
+}
+
+/// The CPU and the GPU on the fast confocal reconstruction.
+fn bench_reconstruct(c: &mut Criterion, gpu: Option<&Gpu>) {
+    let mut g = c.benchmark_group("reconstruct_confocal");
+    g.sample_size(10).warm_up_time(Duration::from_secs(1));
+    let mut cases = vec![(64, 1024, Depths::new(0.40, 0.80, 0.01))];
+    if std::env::args().any(|a| a.contains("256")) {
+        cases.push((256, 2048, Depths::new(0.40, 0.40 + 127.0 * 0.005, 0.005)));
+    }
+    for (n, nt, depths) in cases {
+        let t = capture(n, nt, Acquisition::Confocal);
+        let opts = ReconOptions::default().with_method(ReconMethod::ConfocalFast);
+        let plan = ReconstructionPlan::new(&t, &pulse(), depths, &opts).expect("plan");
+        println!("{plan}");
+        g.measurement_time(Duration::from_secs(if n >= 256 { 30 } else { 5 }));
+        let cpu = CpuReconstructor::new(plan.clone());
+        g.bench_function(BenchmarkId::new("cpu", n), |b| {
+            b.iter(|| cpu.reconstruct(&t, None).expect("cpu"))
+        });
+        let Some(gpu) = gpu else { continue };
+        match GpuReconstructor::new(gpu, &plan) {
+            Ok(gr) => {
+                g.bench_function(BenchmarkId::new("gpu", n), |b| {
+                    b.iter(|| gr.reconstruct(&t, None).expect("gpu"))
+                });
+            }
+            Err(e) => eprintln!("reconstruct_confocal/gpu/{n} left out: {e}"),
+        }
+    }
+    g.finish();
 }
 
 fn bench(c: &mut Criterion) {
@@ -87,6 +129,7 @@ fn bench(c: &mut Criterion) {
         }
         g.finish();
     }
+    bench_reconstruct(c, gpu.as_ref());
 }
 
 criterion_group!(benches, bench);

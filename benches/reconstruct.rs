@@ -11,51 +11,12 @@
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use nlos_core::analysis::targets::LetterTarget;
-use nlos_core::transient::capture::{
-    Acquisition, AlbedoPlane, Scatterer, SimOptions, SimScene, Transient, simulate,
-};
-use nlos_core::transient::phasor::Pulse;
+use nlos_benches::letters::{capture, pulse};
+use nlos_core::transient::capture::{Acquisition, Transient};
 use nlos_core::transient::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
-use nlos_core::{Grid1, Grid2};
-
-const WALL_M: f64 = 1.0;
-const BIN_M: f64 = 0.005;
-const LAMBDA_C_M: f64 = 0.06;
-const CYCLES: f64 = 4.0;
-
-/// The letters "NLOS" (0.5 × 0.2 m) at z = 0.6 m and two points.
-fn scene() -> SimScene {
-    let tg = Grid2::new(
-        Grid1::centered(50, 0.01).unwrap(),
-        Grid1::centered(20, 0.01).unwrap(),
-    );
-    SimScene {
-        points: vec![
-            Scatterer {
-                position: [0.25, 0.2, 0.45],
-                albedo: 1e-3,
-            },
-            Scatterer {
-                position: [-0.3, -0.25, 0.75],
-                albedo: 1e-3,
-            },
-        ],
-        planes: vec![AlbedoPlane {
-            albedo: LetterTarget::nlos(0.5, 0.2).albedo(&tg).unwrap(),
-            grid: tg,
-            z_m: 0.6,
-        }],
-    }
-}
-
-fn capture(n: usize, nt: usize, acq: Acquisition) -> Transient {
-    let g = Grid2::square(n, WALL_M / n as f64).unwrap();
-    simulate(&scene(), &g, acq, &SimOptions::new(nt, BIN_M)).unwrap()
-}
 
 fn run(t: &Transient, depths: Depths) -> f32 {
-    let p = Pulse::new(LAMBDA_C_M, CYCLES).unwrap();
+    let p = pulse();
     let plan = ReconstructionPlan::new(t, &p, depths, &ReconOptions::default()).unwrap();
     let r = reconstruct(t, &plan, None).unwrap();
     r.intensity[[0, 0, 0]]
@@ -66,7 +27,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10).warm_up_time(Duration::from_secs(1));
     let depths = Depths::new(0.40, 0.80, 0.01);
     let conf = capture(64, 1024, Acquisition::Confocal);
-    let p = Pulse::new(LAMBDA_C_M, CYCLES).unwrap();
+    let p = pulse();
     println!(
         "{}",
         ReconstructionPlan::new(&conf, &p, depths, &ReconOptions::default()).unwrap()

@@ -36,3 +36,60 @@ pub mod csp {
         })
     }
 }
+
+/// The reconstruction scene of the `reconstruct` and `gpu` benchmarks: the letters "NLOS"
+/// (0.5 × 0.2 m) at z = 0.6 m and two faint points, seen from a 1 m wall through 5 mm bins;
+/// virtual pulse λ_c = 6 cm, 4 cycles.
+pub mod letters {
+    use nlos_core::analysis::targets::LetterTarget;
+    use nlos_core::transient::capture::{
+        Acquisition, AlbedoPlane, Scatterer, SimOptions, SimScene, Transient, simulate,
+    };
+    use nlos_core::transient::phasor::Pulse;
+    use nlos_core::{Grid1, Grid2};
+
+    /// Wall side (m).
+    pub const WALL_M: f64 = 1.0;
+    /// Time bin (m of optical path).
+    pub const BIN_M: f64 = 0.005;
+    /// Central wavelength of the virtual pulse (m).
+    pub const LAMBDA_C_M: f64 = 0.06;
+    /// Cycles of the virtual pulse.
+    pub const CYCLES: f64 = 4.0;
+
+    /// The scene.
+    pub fn scene() -> SimScene {
+        let tg = Grid2::new(
+            Grid1::centered(50, 0.01).unwrap(),
+            Grid1::centered(20, 0.01).unwrap(),
+        );
+        SimScene {
+            points: vec![
+                Scatterer {
+                    position: [0.25, 0.2, 0.45],
+                    albedo: 1e-3,
+                },
+                Scatterer {
+                    position: [-0.3, -0.25, 0.75],
+                    albedo: 1e-3,
+                },
+            ],
+            planes: vec![AlbedoPlane {
+                albedo: LetterTarget::nlos(0.5, 0.2).albedo(&tg).unwrap(),
+                grid: tg,
+                z_m: 0.6,
+            }],
+        }
+    }
+
+    /// Its capture on an `n × n` wall with `nt` bins.
+    pub fn capture(n: usize, nt: usize, acq: Acquisition) -> Transient {
+        let g = Grid2::square(n, WALL_M / n as f64).unwrap();
+        simulate(&scene(), &g, acq, &SimOptions::new(nt, BIN_M)).unwrap()
+    }
+
+    /// The virtual pulse.
+    pub fn pulse() -> Pulse {
+        Pulse::new(LAMBDA_C_M, CYCLES).unwrap()
+    }
+}
