@@ -1,13 +1,20 @@
 //! # nlos-gpu
 //!
 //! The GPU backend of nlos: the padded FFT convolution of `nlos-core`'s spectral propagation
-//! plans (the RSD, RS-I and Fresnel kernels; methods fft, asm and fresnel-tf) as WGSL compute
-//! shaders on [wgpu](https://wgpu.rs) — Vulkan, Metal or DX12, and Mesa's lavapipe (a software
-//! Vulkan driver) on machines without a GPU, as in CI.
+//! plans (the RSD, RS-I and Fresnel kernels; methods fft, asm and fresnel-tf) and the fast
+//! confocal phasor-field reconstruction as WGSL compute shaders on [wgpu](https://wgpu.rs) —
+//! Vulkan, Metal or DX12, and Mesa's lavapipe (a software Vulkan driver) on machines without a
+//! GPU, as in CI.
 //!
 //! - [`Gpu`]: the adapter, its device and queue ([`adapters`] lists what wgpu finds).
 //! - [`GpuPropagator`]: built once from a [`nlos_core::Plan`] of precision f32, then applied to
 //!   any number of fields, like the CPU [`nlos_core::Propagator`].
+//! - [`GpuReconstructor`]: the fast confocal phasor-field reconstruction of a
+//!   [`ReconstructionPlan`](nlos_core::transient::reconstruct::ReconstructionPlan), built once,
+//!   then run on any capture of the plan's shape, like the CPU's
+//!   [`CpuReconstructor`](nlos_core::transient::reconstruct::CpuReconstructor) (both implement
+//!   [`Reconstruct`](nlos_core::transient::reconstruct::Reconstruct)); it uploads the tables the
+//!   CPU plan builds (`ReconstructionPlan::spectral_tables`, `phasor_weights`).
 //!
 //! **Same computation, f32 round-off.** The GPU uploads exactly the kernel spectrum the CPU plan
 //! builds ([`nlos_core::propagation::kernel_spectrum`], evaluated in f64 and rounded once to
