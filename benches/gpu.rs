@@ -22,13 +22,13 @@ use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ndarray::Array2;
-use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
-use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision};
 use nlos_benches::letters::{capture, pulse};
+use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::transient::capture::Acquisition;
 use nlos_core::transient::reconstruct::{
     CpuReconstructor, Depths, ReconMethod, ReconOptions, Reconstruct, ReconstructionPlan,
 };
+use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision};
 use nlos_gpu::{Gpu, GpuPropagator, GpuReconstructor};
 
 const SIZES: [usize; 4] = [256, 512, 1024, 2048];

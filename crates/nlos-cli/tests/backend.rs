@@ -83,8 +83,8 @@ fn info_lists_no_adapter_without_a_driver() {
 )]
 fn reconstruct_without_an_adapter_gpu_fails_and_auto_falls_back() {
     let t = TempDir::new("no-adapter-recon");
-    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data/lct_data_diffuse_s.mat");
+    let file =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/lct_data_diffuse_s.mat");
     let (out, js) = (t.path("o.npy"), t.path("o.json"));
     let base = [
         "reconstruct",

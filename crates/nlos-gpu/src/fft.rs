@@ -3,6 +3,10 @@
 
 use bytemuck::{Pod, Zeroable};
 
+use crate::passes::{
+    UniformBlocks, entry, pipeline, storage_entry, uniform_entry, workgroup_grid, workgroups,
+};
+
 /// Radices the shader runs, in the order the stages use them (4 first: fewer passes).
 pub(crate) const RADICES: [u32; 4] = [4, 2, 3, 5];
 
@@ -94,24 +98,6 @@ impl Lines {
     }
 }
 
-/// The stages of a 2D transform of `planes` stacked `py × px` planes (radices `rx`, `ry`;
-/// twiddles of `px` then of `py` in one table): rows then columns forward, columns then rows
-/// inverse.
-pub(crate) fn stages_2d(
-    (py, px): (usize, usize),
-    (rx, ry): (&[u32], &[u32]),
-    planes: usize,
-    inverse: bool,
-) -> Vec<StageParams> {
-    let rows = stages(Lines::rows(py, px, planes, 0), rx, inverse);
-    let cols = stages(Lines::columns(py, px, planes, px), ry, inverse);
-    if inverse {
-        cols.into_iter().chain(rows).collect()
-    } else {
-        rows.into_iter().chain(cols).collect()
-    }
-}
-
 /// The stages of the transform of `lines` (each of length `lines.n`, radices `radices`).
 pub(crate) fn stages(lines: Lines, radices: &[u32], inverse: bool) -> Vec<StageParams> {
     let mut ns = 1u32;
@@ -135,6 +121,207 @@ pub(crate) fn stages(lines: Lines, radices: &[u32], inverse: bool) -> Vec<StageP
             s
         })
         .collect()
+}
+
+/// Longest line `shaders/fft_line.wgsl` transforms in workgroup memory (its `MAX_N`: 2048
+/// complex f32 = 16 KiB, the WebGPU default workgroup storage).
+pub(crate) const MAX_LINE: usize = 2048;
+
+/// Most stages `shaders/fft_line.wgsl` takes (its `radices: array<vec4<u32>, 3>`).
+const MAX_LINE_STAGES: usize = 12;
+
+/// The uniform block of `shaders/fft_line.wgsl` (its `Line`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
+pub(crate) struct LineParams {
+    pub n: u32,
+    pub lines: u32,
+    pub line_stride: u32,
+    pub elem_stride: u32,
+    pub group_lines: u32,
+    pub group_stride: u32,
+    pub twiddle_offset: u32,
+    pub inverse: u32,
+    pub stages: u32,
+    pub pad: [u32; 3],
+    pub radices: [u32; MAX_LINE_STAGES],
+}
+
+/// One dispatch of a transform: a global-memory stage (out of place: the data moves to the other
+/// work buffer) or a whole line per workgroup in workgroup memory (in place).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum FftPass {
+    Stage(StageParams),
+    Line(LineParams),
+}
+
+impl FftPass {
+    /// The uniform block's bytes.
+    pub(crate) fn bytes(&self) -> &[u8] {
+        match self {
+            Self::Stage(s) => bytemuck::bytes_of(s),
+            Self::Line(l) => bytemuck::bytes_of(l),
+        }
+    }
+}
+
+/// The passes of the transform of `lines` (radices `radices`): one workgroup-memory pass when a
+/// line fits ([`MAX_LINE`]), else one global-memory pass per stage; none for length 1.
+pub(crate) fn passes(lines: Lines, radices: &[u32], inverse: bool) -> Vec<FftPass> {
+    if radices.is_empty() {
+        return Vec::new();
+    }
+    if lines.n <= MAX_LINE && radices.len() <= MAX_LINE_STAGES {
+        let mut r = [0u32; MAX_LINE_STAGES];
+        r[..radices.len()].copy_from_slice(radices);
+        return vec![FftPass::Line(LineParams {
+            n: lines.n as u32,
+            lines: lines.count as u32,
+            line_stride: lines.line_stride as u32,
+            elem_stride: lines.elem_stride as u32,
+            group_lines: lines.group_lines as u32,
+            group_stride: lines.group_stride as u32,
+            twiddle_offset: lines.twiddle_offset as u32,
+            inverse: u32::from(inverse),
+            stages: radices.len() as u32,
+            pad: [0; 3],
+            radices: r,
+        })];
+    }
+    stages(lines, radices, inverse)
+        .into_iter()
+        .map(FftPass::Stage)
+        .collect()
+}
+
+/// The passes of a 2D transform of `planes` stacked `py × px` planes (radices `rx`, `ry`;
+/// twiddles of `px` then of `py` in one table): rows then columns forward, columns then rows
+/// inverse.
+pub(crate) fn passes_2d(
+    (py, px): (usize, usize),
+    (rx, ry): (&[u32], &[u32]),
+    planes: usize,
+    inverse: bool,
+) -> Vec<FftPass> {
+    let rows = passes(Lines::rows(py, px, planes, 0), rx, inverse);
+    let cols = passes(Lines::columns(py, px, planes, px), ry, inverse);
+    if inverse {
+        cols.into_iter().chain(rows).collect()
+    } else {
+        rows.into_iter().chain(cols).collect()
+    }
+}
+
+/// The compute pipelines of the two FFT shaders and their bind group layouts.
+pub(crate) struct FftPipelines {
+    stage_layout: wgpu::BindGroupLayout,
+    line_layout: wgpu::BindGroupLayout,
+    pub(crate) stage: wgpu::ComputePipeline,
+    pub(crate) line: wgpu::ComputePipeline,
+}
+
+impl FftPipelines {
+    pub(crate) fn new(dev: &wgpu::Device) -> Self {
+        let layout = |entries: &[wgpu::BindGroupLayoutEntry]| {
+            dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("fft"),
+                entries,
+            })
+        };
+        let stage_layout = layout(&[
+            storage_entry(0, true),
+            storage_entry(1, false),
+            storage_entry(2, true),
+            uniform_entry(3),
+        ]);
+        let line_layout = layout(&[
+            storage_entry(0, false),
+            storage_entry(1, true),
+            uniform_entry(2),
+        ]);
+        let module = |label: &str, src: &str| {
+            dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(src.into()),
+            })
+        };
+        let stage_module = module("fft_stage.wgsl", crate::shaders::FFT_STAGE);
+        let line_module = module("fft_line.wgsl", crate::shaders::FFT_LINE);
+        Self {
+            stage: pipeline(dev, &stage_layout, &stage_module, "main"),
+            line: pipeline(dev, &line_layout, &line_module, "main"),
+            stage_layout,
+            line_layout,
+        }
+    }
+}
+
+/// One recorded FFT dispatch: which pipeline, its bind group (an index into the caller's list)
+/// and its workgroups.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FftDispatch {
+    pub line: bool,
+    pub bind_group: usize,
+    pub groups: (u32, u32),
+}
+
+/// Bind groups and dispatches of `passes` on the ping-pong buffers `work`, starting in
+/// `work[start]`, with the uniform blocks `first_block..` of `u`; the bind groups are appended
+/// to `bind_groups`. Returns the dispatches and the index of the buffer that holds the result.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn record_passes(
+    dev: &wgpu::Device,
+    p: &FftPipelines,
+    work: &[wgpu::Buffer; 2],
+    twiddles: &wgpu::Buffer,
+    u: &UniformBlocks,
+    first_block: usize,
+    passes: &[FftPass],
+    start: usize,
+    max_dim: u32,
+    bind_groups: &mut Vec<wgpu::BindGroup>,
+) -> (Vec<FftDispatch>, usize) {
+    let mut current = start;
+    let mut out = Vec::with_capacity(passes.len());
+    for (k, pass) in passes.iter().enumerate() {
+        let block = u.at(first_block + k);
+        let (line, bg, groups) = match pass {
+            FftPass::Stage(s) => {
+                let bg = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("fft stage"),
+                    layout: &p.stage_layout,
+                    entries: &[
+                        entry(0, work[current].as_entire_binding()),
+                        entry(1, work[1 - current].as_entire_binding()),
+                        entry(2, twiddles.as_entire_binding()),
+                        entry(3, block),
+                    ],
+                });
+                current = 1 - current;
+                let threads = s.lines as usize * (s.n / s.radix) as usize;
+                (false, bg, workgroups(threads, max_dim))
+            }
+            FftPass::Line(l) => {
+                let bg = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("fft line"),
+                    layout: &p.line_layout,
+                    entries: &[
+                        entry(0, work[current].as_entire_binding()),
+                        entry(1, twiddles.as_entire_binding()),
+                        entry(2, block),
+                    ],
+                });
+                (true, bg, workgroup_grid(l.lines as usize, max_dim))
+            }
+        };
+        bind_groups.push(bg);
+        out.push(FftDispatch {
+            line,
+            bind_group: bind_groups.len() - 1,
+            groups,
+        });
+    }
+    (out, current)
 }
 
 #[cfg(test)]

@@ -64,13 +64,16 @@ pub use reconstruct::GpuReconstructor;
 pub mod shaders {
     /// One stage of the mixed-radix Stockham FFT.
     pub const FFT_STAGE: &str = include_str!("../../../shaders/fft_stage.wgsl");
+    /// A whole FFT of one line per workgroup, in workgroup memory (lines up to 2048).
+    pub const FFT_LINE: &str = include_str!("../../../shaders/fft_line.wgsl");
     /// Zero padding, the spectrum multiply and the output crop.
     pub const CONVOLVE: &str = include_str!("../../../shaders/convolve.wgsl");
     /// The phasor field, seeds, depth sums and crop of the fast confocal reconstruction.
     pub const RECONSTRUCT: &str = include_str!("../../../shaders/reconstruct.wgsl");
     /// Every shader, with its file name.
-    pub const ALL: [(&str, &str); 3] = [
+    pub const ALL: [(&str, &str); 4] = [
         ("fft_stage.wgsl", FFT_STAGE),
+        ("fft_line.wgsl", FFT_LINE),
         ("convolve.wgsl", CONVOLVE),
         ("reconstruct.wgsl", RECONSTRUCT),
     ];

@@ -9,9 +9,14 @@ pub(crate) const WORKGROUP: u32 = 64;
 
 /// Workgroups `(x, y)` covering `threads` threads, within the per-dimension limit.
 pub(crate) fn workgroups(threads: usize, max_per_dim: u32) -> (u32, u32) {
-    let groups = threads.div_ceil(WORKGROUP as usize).max(1);
-    let x = groups.min(max_per_dim as usize);
-    (x as u32, groups.div_ceil(x) as u32)
+    workgroup_grid(threads.div_ceil(WORKGROUP as usize), max_per_dim)
+}
+
+/// Workgroups `(x, y)` for `count` workgroups, within the per-dimension limit.
+pub(crate) fn workgroup_grid(count: usize, max_per_dim: u32) -> (u32, u32) {
+    let count = count.max(1);
+    let x = count.min(max_per_dim as usize);
+    (x as u32, count.div_ceil(x) as u32)
 }
 
 pub(crate) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {

@@ -13,7 +13,7 @@ use wgpu::util::DeviceExt;
 
 use crate::context::Gpu;
 use crate::error::{GpuError, Result};
-use crate::fft::{StageParams, factorize, stages_2d, twiddle_table};
+use crate::fft::{FftPass, FftPipelines, factorize, passes_2d, record_passes, twiddle_table};
 use crate::passes::{
     UniformBlocks, entry, pipeline, read_back, storage_entry, uniform_entry, wait, workgroups,
 };
@@ -34,7 +34,8 @@ struct ConvParams {
 
 #[derive(Debug, Clone, Copy)]
 enum Kind {
-    Fft,
+    Stage,
+    Line,
     Pad,
     Multiply,
     Crop,
@@ -49,7 +50,7 @@ struct Pass {
 }
 
 struct Pipelines {
-    fft: wgpu::ComputePipeline,
+    fft: FftPipelines,
     pad: wgpu::ComputePipeline,
     multiply: wgpu::ComputePipeline,
     crop: wgpu::ComputePipeline,
@@ -58,7 +59,8 @@ struct Pipelines {
 impl Pipelines {
     fn get(&self, kind: Kind) -> &wgpu::ComputePipeline {
         match kind {
-            Kind::Fft => &self.fft,
+            Kind::Stage => &self.fft.stage,
+            Kind::Line => &self.fft.line,
             Kind::Pad => &self.pad,
             Kind::Multiply => &self.multiply,
             Kind::Crop => &self.crop,
@@ -149,12 +151,12 @@ impl Geometry {
         })
     }
 
-    /// The FFT stages: rows then columns forward; columns then rows inverse.
-    fn stages(&self) -> (Vec<StageParams>, Vec<StageParams>) {
+    /// The FFT passes: rows then columns forward; columns then rows inverse.
+    fn passes(&self) -> (Vec<FftPass>, Vec<FftPass>) {
         let r = (self.radices_x.as_slice(), self.radices_y.as_slice());
         (
-            stages_2d(self.padded, r, 1, false),
-            stages_2d(self.padded, r, 1, true),
+            passes_2d(self.padded, r, 1, false),
+            passes_2d(self.padded, r, 1, true),
         )
     }
 
@@ -227,22 +229,12 @@ impl Buffers {
 
 /// The bind group layouts of the two shaders.
 struct Layouts {
-    fft: wgpu::BindGroupLayout,
     conv: wgpu::BindGroupLayout,
 }
 
 impl Layouts {
     fn new(dev: &wgpu::Device) -> Self {
         Self {
-            fft: dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("fft stage"),
-                entries: &[
-                    storage_entry(0, true),
-                    storage_entry(1, false),
-                    storage_entry(2, true),
-                    uniform_entry(3),
-                ],
-            }),
             conv: dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("convolve"),
                 entries: &[
@@ -263,10 +255,9 @@ impl Layouts {
                 source: wgpu::ShaderSource::Wgsl(src.into()),
             })
         };
-        let fft = module("fft_stage.wgsl", crate::shaders::FFT_STAGE);
         let conv = module("convolve.wgsl", crate::shaders::CONVOLVE);
         Pipelines {
-            fft: pipeline(dev, &self.fft, &fft, "main"),
+            fft: FftPipelines::new(dev),
             pad: pipeline(dev, &self.conv, &conv, "pad"),
             multiply: pipeline(dev, &self.conv, &conv, "multiply"),
             crop: pipeline(dev, &self.conv, &conv, "crop"),
@@ -274,18 +265,20 @@ impl Layouts {
     }
 }
 
-/// The bind groups and the dispatch sequence: pad into work buffer a; each FFT stage from the
-/// buffer it reads to the other; the multiply and the crop on the buffer the stages left.
+/// The bind groups and the dispatch sequence: pad into work buffer a; the FFT passes (a
+/// global-memory stage moves the data to the other buffer, a workgroup-memory line pass works in
+/// place); the multiply and the crop on the buffer the passes left.
 fn schedule(
     gpu: &Gpu,
     g: &Geometry,
     b: &Buffers,
     u: &UniformBlocks,
     layouts: &Layouts,
+    pipelines: &Pipelines,
 ) -> (Vec<wgpu::BindGroup>, Vec<Pass>) {
     let dev = &gpu.inner.device;
     let max_dim = gpu.inner.limits.max_compute_workgroups_per_dimension;
-    let (forward, inverse) = g.stages();
+    let (forward, inverse) = g.passes();
     let ((py, px), (noy, nox)) = (g.padded, g.output);
     let mut groups: Vec<wgpu::BindGroup> = b
         .work
@@ -309,40 +302,35 @@ fn schedule(
         bind_group: 0,
         groups: workgroups(py * px, max_dim),
     }];
-    let mut current = 0usize;
-    let mut stage_pass = |i: usize, s: &StageParams, groups: &mut Vec<wgpu::BindGroup>| {
-        let (from, to) = (current, 1 - current);
-        groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("fft stage"),
-            layout: &layouts.fft,
-            entries: &[
-                entry(0, b.work[from].as_entire_binding()),
-                entry(1, b.work[to].as_entire_binding()),
-                entry(2, b.twiddles.as_entire_binding()),
-                entry(3, u.at(1 + i)),
-            ],
-        }));
-        current = to;
-        Pass {
-            kind: Kind::Fft,
-            bind_group: groups.len() - 1,
-            groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
-        }
+    let fft = |list: &[FftPass], first: usize, start: usize, groups: &mut Vec<_>| {
+        let (d, end) = record_passes(
+            dev,
+            &pipelines.fft,
+            &b.work,
+            &b.twiddles,
+            u,
+            first,
+            list,
+            start,
+            max_dim,
+            groups,
+        );
+        let passes = d.into_iter().map(|d| Pass {
+            kind: if d.line { Kind::Line } else { Kind::Stage },
+            bind_group: d.bind_group,
+            groups: d.groups,
+        });
+        (passes.collect::<Vec<_>>(), end)
     };
-    for (i, s) in forward.iter().enumerate() {
-        passes.push(stage_pass(i, s, &mut groups));
-    }
-    // Each stage moves the data to the other work buffer.
-    let after_forward = forward.len() % 2;
+    let (f, after_forward) = fft(&forward, 1, 0, &mut groups);
+    passes.extend(f);
     passes.push(Pass {
         kind: Kind::Multiply,
         bind_group: after_forward,
         groups: workgroups(py * px, max_dim),
     });
-    for (i, s) in inverse.iter().enumerate() {
-        passes.push(stage_pass(forward.len() + i, s, &mut groups));
-    }
-    let after_inverse = (forward.len() + inverse.len()) % 2;
+    let (i, after_inverse) = fft(&inverse, 1 + forward.len(), after_forward, &mut groups);
+    passes.extend(i);
     passes.push(Pass {
         kind: Kind::Crop,
         bind_group: after_inverse,
@@ -377,16 +365,16 @@ impl GpuPropagator {
         let geometry = Geometry::new(gpu, plan, spectrum.padded, spectrum.start)?;
         let dev = &gpu.inner.device;
         let buffers = Buffers::new(dev, &geometry, &spectrum.values);
-        let (forward, inverse) = geometry.stages();
-        let all: Vec<StageParams> = forward.into_iter().chain(inverse).collect();
+        let (forward, inverse) = geometry.passes();
         let conv = geometry.conv_params();
         let blocks: Vec<&[u8]> = std::iter::once(bytemuck::bytes_of(&conv))
-            .chain(all.iter().map(bytemuck::bytes_of))
+            .chain(forward.iter().chain(&inverse).map(FftPass::bytes))
             .collect();
         let uniforms = UniformBlocks::new(gpu, &blocks);
         let layouts = Layouts::new(dev);
         let pipelines = layouts.pipelines(dev);
-        let (bind_groups, passes) = schedule(gpu, &geometry, &buffers, &uniforms, &layouts);
+        let (bind_groups, passes) =
+            schedule(gpu, &geometry, &buffers, &uniforms, &layouts, &pipelines);
         let Buffers {
             input,
             output,

@@ -25,7 +25,7 @@ use wgpu::util::DeviceExt;
 
 use crate::context::Gpu;
 use crate::error::{GpuError, Result};
-use crate::fft::{StageParams, factorize, stages_2d, twiddle_table};
+use crate::fft::{FftPass, FftPipelines, factorize, passes_2d, record_passes, twiddle_table};
 use crate::passes::{
     UniformBlocks, entry, pipeline, read_back, storage_entry, uniform_entry, wait, workgroups,
 };
@@ -229,7 +229,8 @@ const PHASOR: usize = 0;
 const SEED: usize = 1;
 const ACCUMULATE: usize = 2;
 const CROP: usize = 3;
-const FFT: usize = 4;
+const STAGE: usize = 4;
+const LINE: usize = 5;
 
 fn whole(buf: &wgpu::Buffer) -> wgpu::BindingResource<'_> {
     buf.as_entire_binding()
@@ -242,10 +243,6 @@ impl Schedule {
         let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("reconstruct.wgsl"),
             source: wgpu::ShaderSource::Wgsl(crate::shaders::RECONSTRUCT.into()),
-        });
-        let fft_module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("fft_stage.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(crate::shaders::FFT_STAGE.into()),
         });
         let layout = |entries: &[wgpu::BindGroupLayoutEntry]| {
             dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -268,14 +265,13 @@ impl Schedule {
                 rw(12),
             ]),
             layout(&[uniform_entry(0), st(13), rw(14)]),
-            layout(&[st(0), rw(1), st(2), uniform_entry(3)]),
         ];
-        let pipelines = vec![
+        let fft = FftPipelines::new(dev);
+        let mut pipelines = vec![
             pipeline(dev, &layouts[0], &module, "phasor"),
             pipeline(dev, &layouts[1], &module, "seed"),
             pipeline(dev, &layouts[2], &module, "accumulate"),
             pipeline(dev, &layouts[3], &module, "crop"),
-            pipeline(dev, &layouts[4], &fft_module, "main"),
         ];
         let group = |l: usize, entries: &[wgpu::BindGroupEntry<'_>]| {
             dev.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -285,9 +281,35 @@ impl Schedule {
             })
         };
         let [transfer, count, phase0, phase_step, residual] = &b.tables;
-        let fwd_parity = stages.forward.len() % 2;
-        let inv_parity = stages.inverse.len() % 2;
-        let mut bind_groups = vec![
+        let mut bind_groups = Vec::new();
+        let fft_passes = |list: &[FftPass], first: usize, bind_groups: &mut Vec<_>| {
+            let (d, end) = record_passes(
+                dev,
+                &fft,
+                &b.work,
+                &b.twiddles,
+                u,
+                first,
+                list,
+                0,
+                max_dim,
+                bind_groups,
+            );
+            let list: Vec<Dispatch> = d
+                .into_iter()
+                .map(|d| Dispatch {
+                    pipeline: if d.line { LINE } else { STAGE },
+                    bind_group: d.bind_group,
+                    groups: d.groups,
+                })
+                .collect();
+            (list, end)
+        };
+        let (forward, fwd_end) = fft_passes(&stages.forward, 1, &mut bind_groups);
+        let (inverse, inv_end) =
+            fft_passes(&stages.inverse, 1 + stages.forward.len(), &mut bind_groups);
+        let first_own = bind_groups.len();
+        bind_groups.extend([
             group(
                 PHASOR,
                 &[
@@ -301,7 +323,7 @@ impl Schedule {
                 SEED,
                 &[
                     entry(0, u.at(0)),
-                    entry(4, whole(&b.work[fwd_parity])),
+                    entry(4, whole(&b.work[fwd_end])),
                     entry(5, whole(transfer)),
                     entry(6, whole(&b.seeds)),
                 ],
@@ -322,39 +344,15 @@ impl Schedule {
                 CROP,
                 &[
                     entry(0, u.at(0)),
-                    entry(13, whole(&b.work[inv_parity])),
+                    entry(13, whole(&b.work[inv_end])),
                     entry(14, whole(&b.out)),
                 ],
             ),
-        ];
+        ]);
         let np = d.np();
-        let mut fft_passes = |list: &[StageParams], first_block: usize| -> Vec<Dispatch> {
-            list.iter()
-                .enumerate()
-                .map(|(k, s)| {
-                    let from = k % 2;
-                    bind_groups.push(group(
-                        FFT,
-                        &[
-                            entry(0, whole(&b.work[from])),
-                            entry(1, whole(&b.work[1 - from])),
-                            entry(2, whole(&b.twiddles)),
-                            entry(3, u.at(first_block + k)),
-                        ],
-                    ));
-                    Dispatch {
-                        pipeline: FFT,
-                        bind_group: bind_groups.len() - 1,
-                        groups: workgroups(s.lines as usize * (s.n / s.radix) as usize, max_dim),
-                    }
-                })
-                .collect()
-        };
-        let forward = fft_passes(&stages.forward, 1);
-        let inverse = fft_passes(&stages.inverse, 1 + stages.forward.len());
         let one = |pipeline: usize, threads: usize| Dispatch {
             pipeline,
-            bind_group: pipeline,
+            bind_group: first_own + pipeline,
             groups: workgroups(threads, max_dim),
         };
         let mut spectra = forward;
@@ -362,6 +360,8 @@ impl Schedule {
         let mut depths = vec![one(ACCUMULATE, d.slots * np)];
         depths.extend(inverse);
         depths.push(one(CROP, d.slots * d.plane_out()));
+        pipelines.push(fft.stage);
+        pipelines.push(fft.line);
         Self {
             pipelines,
             bind_groups,
@@ -385,10 +385,10 @@ impl Schedule {
     }
 }
 
-/// The FFT stages: forward over the stack of kept frequencies, inverse over a depth chunk.
+/// The FFT passes: forward over the stack of kept frequencies, inverse over a depth chunk.
 struct Stages {
-    forward: Vec<StageParams>,
-    inverse: Vec<StageParams>,
+    forward: Vec<FftPass>,
+    inverse: Vec<FftPass>,
 }
 
 impl Stages {
@@ -402,8 +402,8 @@ impl Stages {
         };
         let r = (rx.as_slice(), ry.as_slice());
         Ok(Self {
-            forward: stages_2d(d.padded, r, d.nf, false),
-            inverse: stages_2d(d.padded, r, d.slots, true),
+            forward: passes_2d(d.padded, r, d.nf, false),
+            inverse: passes_2d(d.padded, r, d.slots, true),
         })
     }
 }
@@ -466,8 +466,8 @@ impl GpuReconstructor {
         let buffers = Buffers::new(dev, &dims, &tables);
         let params = dims.params();
         let blocks: Vec<&[u8]> = std::iter::once(bytemuck::bytes_of(&params))
-            .chain(stages.forward.iter().map(bytemuck::bytes_of))
-            .chain(stages.inverse.iter().map(bytemuck::bytes_of))
+            .chain(stages.forward.iter().map(FftPass::bytes))
+            .chain(stages.inverse.iter().map(FftPass::bytes))
             .collect();
         let uniforms = UniformBlocks::new(gpu, &blocks);
         let schedule = Schedule::new(gpu, &dims, &buffers, &uniforms, &stages);
