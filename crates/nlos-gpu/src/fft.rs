@@ -166,12 +166,18 @@ impl FftPass {
 }
 
 /// The passes of the transform of `lines` (radices `radices`): one workgroup-memory pass when a
-/// line fits ([`MAX_LINE`]), else one global-memory pass per stage; none for length 1.
-pub(crate) fn passes(lines: Lines, radices: &[u32], inverse: bool) -> Vec<FftPass> {
+/// line fits (`max_line`, at most [`MAX_LINE`]), else one global-memory pass per stage; none
+/// for length 1.
+pub(crate) fn passes(
+    lines: Lines,
+    radices: &[u32],
+    inverse: bool,
+    max_line: usize,
+) -> Vec<FftPass> {
     if radices.is_empty() {
         return Vec::new();
     }
-    if lines.n <= MAX_LINE && radices.len() <= MAX_LINE_STAGES {
+    if lines.n <= max_line.min(MAX_LINE) && radices.len() <= MAX_LINE_STAGES {
         let mut r = [0u32; MAX_LINE_STAGES];
         r[..radices.len()].copy_from_slice(radices);
         return vec![FftPass::Line(LineParams {
@@ -196,15 +202,16 @@ pub(crate) fn passes(lines: Lines, radices: &[u32], inverse: bool) -> Vec<FftPas
 
 /// The passes of a 2D transform of `planes` stacked `py × px` planes (radices `rx`, `ry`;
 /// twiddles of `px` then of `py` in one table): rows then columns forward, columns then rows
-/// inverse.
+/// inverse; lines up to `max_line` in workgroup memory.
 pub(crate) fn passes_2d(
     (py, px): (usize, usize),
     (rx, ry): (&[u32], &[u32]),
     planes: usize,
     inverse: bool,
+    max_line: usize,
 ) -> Vec<FftPass> {
-    let rows = passes(Lines::rows(py, px, planes, 0), rx, inverse);
-    let cols = passes(Lines::columns(py, px, planes, px), ry, inverse);
+    let rows = passes(Lines::rows(py, px, planes, 0), rx, inverse, max_line);
+    let cols = passes(Lines::columns(py, px, planes, px), ry, inverse, max_line);
     if inverse {
         cols.into_iter().chain(rows).collect()
     } else {

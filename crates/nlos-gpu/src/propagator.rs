@@ -152,11 +152,11 @@ impl Geometry {
     }
 
     /// The FFT passes: rows then columns forward; columns then rows inverse.
-    fn passes(&self) -> (Vec<FftPass>, Vec<FftPass>) {
+    fn passes(&self, max_line: usize) -> (Vec<FftPass>, Vec<FftPass>) {
         let r = (self.radices_x.as_slice(), self.radices_y.as_slice());
         (
-            passes_2d(self.padded, r, 1, false),
-            passes_2d(self.padded, r, 1, true),
+            passes_2d(self.padded, r, 1, false, max_line),
+            passes_2d(self.padded, r, 1, true, max_line),
         )
     }
 
@@ -275,10 +275,11 @@ fn schedule(
     u: &UniformBlocks,
     layouts: &Layouts,
     pipelines: &Pipelines,
+    max_line: usize,
 ) -> (Vec<wgpu::BindGroup>, Vec<Pass>) {
     let dev = &gpu.inner.device;
     let max_dim = gpu.inner.limits.max_compute_workgroups_per_dimension;
-    let (forward, inverse) = g.passes();
+    let (forward, inverse) = g.passes(max_line);
     let ((py, px), (noy, nox)) = (g.padded, g.output);
     let mut groups: Vec<wgpu::BindGroup> = b
         .work
@@ -345,6 +346,14 @@ impl GpuPropagator {
     /// Errors: [`GpuError::Unsupported`] for a plan of precision f64 or of the direct method,
     /// [`GpuError::TooLarge`] when the padded grid exceeds the device's largest storage binding.
     pub fn new(gpu: &Gpu, plan: &Plan) -> Result<Self> {
+        Self::with_max_line(gpu, plan, gpu.fft_line_limit())
+    }
+
+    /// [`GpuPropagator::new`] with FFT lines up to `max_line` (at most 2048) transformed in
+    /// workgroup memory and longer ones by one global-memory pass per stage, instead of the
+    /// adapter's choice ([`Gpu::fft_line_limit`]): for the tests of both paths on any adapter.
+    #[doc(hidden)]
+    pub fn with_max_line(gpu: &Gpu, plan: &Plan, max_line: usize) -> Result<Self> {
         if plan.precision() != Precision::F32 {
             return Err(GpuError::Unsupported {
                 what: "plans of precision f64",
@@ -365,7 +374,7 @@ impl GpuPropagator {
         let geometry = Geometry::new(gpu, plan, spectrum.padded, spectrum.start)?;
         let dev = &gpu.inner.device;
         let buffers = Buffers::new(dev, &geometry, &spectrum.values);
-        let (forward, inverse) = geometry.passes();
+        let (forward, inverse) = geometry.passes(max_line);
         let conv = geometry.conv_params();
         let blocks: Vec<&[u8]> = std::iter::once(bytemuck::bytes_of(&conv))
             .chain(forward.iter().chain(&inverse).map(FftPass::bytes))
@@ -373,8 +382,9 @@ impl GpuPropagator {
         let uniforms = UniformBlocks::new(gpu, &blocks);
         let layouts = Layouts::new(dev);
         let pipelines = layouts.pipelines(dev);
-        let (bind_groups, passes) =
-            schedule(gpu, &geometry, &buffers, &uniforms, &layouts, &pipelines);
+        let (bind_groups, passes) = schedule(
+            gpu, &geometry, &buffers, &uniforms, &layouts, &pipelines, max_line,
+        );
         let Buffers {
             input,
             output,

@@ -392,7 +392,7 @@ struct Stages {
 }
 
 impl Stages {
-    fn new(d: &Dims) -> Result<Self> {
+    fn new(d: &Dims, max_line: usize) -> Result<Self> {
         let (py, px) = d.padded;
         let (Some(rx), Some(ry)) = (factorize(px), factorize(py)) else {
             return Err(GpuError::Unsupported {
@@ -402,8 +402,8 @@ impl Stages {
         };
         let r = (rx.as_slice(), ry.as_slice());
         Ok(Self {
-            forward: passes_2d(d.padded, r, d.nf, false),
-            inverse: passes_2d(d.padded, r, d.slots, true),
+            forward: passes_2d(d.padded, r, d.nf, false, max_line),
+            inverse: passes_2d(d.padded, r, d.slots, true, max_line),
         })
     }
 }
@@ -453,6 +453,23 @@ impl GpuReconstructor {
         plan: &ReconstructionPlan,
         chunk_bytes: u64,
     ) -> Result<Self> {
+        Self::build(gpu, plan, chunk_bytes, gpu.fft_line_limit())
+    }
+
+    /// [`GpuReconstructor::new`] with FFT lines up to `max_line` in workgroup memory and longer
+    /// ones by global-memory stages, instead of the adapter's choice
+    /// ([`Gpu::fft_line_limit`]): for the tests of both paths on any adapter.
+    #[doc(hidden)]
+    pub fn with_max_line(gpu: &Gpu, plan: &ReconstructionPlan, max_line: usize) -> Result<Self> {
+        Self::build(gpu, plan, u64::MAX, max_line)
+    }
+
+    fn build(
+        gpu: &Gpu,
+        plan: &ReconstructionPlan,
+        chunk_bytes: u64,
+        max_line: usize,
+    ) -> Result<Self> {
         if plan.method() != ReconMethod::ConfocalFast {
             return Err(GpuError::Unsupported {
                 what: "reconstruction methods other than confocal-fast",
@@ -461,7 +478,7 @@ impl GpuReconstructor {
         }
         let tables = plan.spectral_tables()?;
         let dims = Dims::new(plan, &tables, gpu.max_binding_bytes(), chunk_bytes)?;
-        let stages = Stages::new(&dims)?;
+        let stages = Stages::new(&dims, max_line)?;
         let dev = &gpu.inner.device;
         let buffers = Buffers::new(dev, &dims, &tables);
         let params = dims.params();

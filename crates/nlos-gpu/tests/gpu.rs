@@ -22,7 +22,11 @@ const GPU_VS_CPU_F64_REL_L2: f64 = 1e-5;
 /// Sizes the issue names (n, and n × n in 2D); lavapipe is a CPU emulation, so ≤ 512.
 const SIZES: [usize; 6] = [1, 3, 64, 100, 257, 512];
 
-const TESTS: [(&str, nlos_gpu::harness::Test); 6] = [
+const TESTS: [(&str, nlos_gpu::harness::Test); 7] = [
+    (
+        "both_fft_paths_match_the_cpu_f64",
+        both_fft_paths_match_the_cpu_f64,
+    ),
     (
         "propagation_2d_matches_the_cpu_f64",
         propagation_2d_matches_the_cpu_f64,
@@ -75,19 +79,20 @@ fn to_c32(a: &Array2<Complex64>) -> Array2<Complex32> {
 
 /// The GPU (plan of precision f32) and the CPU in f64 (the same plan in f64) on `input`; the
 /// relative L2 error of the GPU's result. The CPU runs the f32-rounded input, so that the
-/// comparison measures the propagation, not the input's rounding.
-fn compare_2d(
+/// comparison measures the propagation, not the input's rounding. FFT lines up to `max_line`
+/// run in workgroup memory, longer ones by global-memory stages.
+fn compare_2d_lines(
     gpu: &Gpu,
-    input: Grid2,
-    output: Grid2,
+    (input, output): (Grid2, Grid2),
     kernel: Kernel,
     method: PropagationMethod,
     field: &Array2<Complex64>,
+    max_line: usize,
 ) -> f64 {
     let f32_field = to_c32(field);
     let plan32 = Plan::new_2d(input, output, kernel, options(method, Precision::F32)).unwrap();
     let plan64 = Plan::new_2d(input, output, kernel, options(method, Precision::F64)).unwrap();
-    let got = GpuPropagator::new(gpu, &plan32)
+    let got = GpuPropagator::with_max_line(gpu, &plan32, max_line)
         .unwrap()
         .propagate_2d(f32_field.view())
         .unwrap();
@@ -101,6 +106,62 @@ fn compare_2d(
         .unwrap();
     assert_eq!(got.dim(), want.dim());
     rel_l2(got.iter(), want.iter())
+}
+
+/// [`compare_2d_lines`] with the adapter's choice of FFT passes.
+fn compare_2d(
+    gpu: &Gpu,
+    input: Grid2,
+    output: Grid2,
+    kernel: Kernel,
+    method: PropagationMethod,
+    field: &Array2<Complex64>,
+) -> f64 {
+    compare_2d_lines(
+        gpu,
+        (input, output),
+        kernel,
+        method,
+        field,
+        gpu.fft_line_limit(),
+    )
+}
+
+/// Both FFT paths whatever the adapter's choice: every line in workgroup memory (2048), every
+/// line by global-memory stages (1), and a mix (rows of 540 by stages, columns of 200 in
+/// workgroup memory).
+fn both_fft_paths_match_the_cpu_f64(gpu: &Gpu) {
+    let mut rng = SplitMix64::new(13);
+    for (ny, nx, max_line) in [
+        (3, 3, 2048),
+        (64, 64, 2048),
+        (100, 257, 2048),
+        (3, 3, 1),
+        (64, 64, 1),
+        (100, 257, 1),
+        (257, 100, 1),
+        (100, 257, 300),
+    ] {
+        let (gy, gx) = (
+            Grid1::centered(ny, SPACING).unwrap(),
+            Grid1::centered(nx, SPACING).unwrap(),
+        );
+        let g = Grid2::new(gx, gy);
+        let field = field2(&mut rng, ny, nx);
+        for dir in [Direction::Forward, Direction::Backward] {
+            let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, dir).unwrap();
+            let err = compare_2d_lines(
+                gpu,
+                (g, g),
+                kernel,
+                PropagationMethod::Fft,
+                &field,
+                max_line,
+            );
+            eprintln!("{ny} x {nx}, lines > {max_line} by stages, {dir:?}: rel L2 {err:.2e}");
+            assert!(err <= GPU_VS_CPU_F64_REL_L2, "{ny} x {nx} {dir:?}: {err:e}");
+        }
+    }
 }
 
 fn kernels() -> Vec<(KernelKind, Direction)> {

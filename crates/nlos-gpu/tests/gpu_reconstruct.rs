@@ -196,6 +196,16 @@ fn chunked_runs_give_the_same_volume(gpu: &Gpu) {
     );
     // The same operations per element in either split.
     assert!(err <= 1e-7, "{err}");
+    // The global-memory FFT stages (lines longer than 2048) instead of workgroup memory.
+    let staged = GpuReconstructor::with_max_line(gpu, &p, 1).unwrap();
+    let c = staged.reconstruct(&t, None).unwrap();
+    let cpu = CpuReconstructor::new(p.clone())
+        .reconstruct(&t, None)
+        .unwrap();
+    let err = volume_error(&c, &cpu);
+    println!("FFT by global-memory stages: GPU vs CPU rel L2 {err:.3e}");
+    assert!(err <= GPU_VS_CPU_REL_L2, "{err}");
+    assert_eq!(argmax(&c.intensity), argmax(&cpu.intensity));
     let nz = p.depths().len();
     assert_eq!(
         *done.lock().unwrap(),
