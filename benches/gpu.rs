@@ -7,6 +7,9 @@
 //! - `rsd_plane_execute/{cpu,gpu}/n`: the GPU with the field resident (no transfers), against
 //!   the CPU's same prebuilt call.
 //!
+//! - `rsd_plane_device/gpu/n`: the GPU's own time for the resident propagation, from timestamp
+//!   queries written at the start and end of its compute pass (where the adapter has them;
+//!   left out otherwise): what the device spends, without submission and wait;
 //! - `reconstruct_confocal/{cpu,gpu}/n`: the fast confocal reconstruction of the `reconstruct`
 //!   group's letters scene with a prebuilt plan and backend (`CpuReconstructor`,
 //!   `GpuReconstructor`), end to end from the capture in host memory to the volume in host
@@ -128,6 +131,32 @@ fn bench(c: &mut Criterion) {
             });
         }
         g.finish();
+    }
+    if let Some(gpu) = gpu.as_ref().filter(|g| g.has_timestamps()) {
+        let mut g = c.benchmark_group("rsd_plane_device");
+        g.sample_size(10).warm_up_time(Duration::from_secs(1));
+        for n in SIZES {
+            let p = plan(n);
+            let Ok(gp) = GpuPropagator::new(gpu, &p) else {
+                continue;
+            };
+            gp.propagate_2d(field(n).view()).expect("gpu");
+            g.throughput(Throughput::Elements((n * n) as u64));
+            g.bench_function(BenchmarkId::new("gpu", n), |b| {
+                b.iter_custom(|iters| {
+                    (0..iters)
+                        .map(|_| {
+                            gp.execute_resident_timed()
+                                .expect("gpu")
+                                .unwrap_or_default()
+                        })
+                        .sum()
+                })
+            });
+        }
+        g.finish();
+    } else if gpu.is_some() {
+        eprintln!("rsd_plane_device left out: the adapter has no timestamp queries");
     }
     bench_reconstruct(c, gpu.as_ref());
 }

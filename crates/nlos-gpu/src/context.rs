@@ -107,9 +107,11 @@ impl Gpu {
             detail: e.to_string(),
         })?;
         let limits = adapter.limits();
+        // Timestamp queries where the adapter has them (GPU-side timings of the benchmarks).
+        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("nlos"),
-            required_features: wgpu::Features::empty(),
+            required_features: features,
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -131,6 +133,16 @@ impl Gpu {
     /// The adapter in use.
     pub fn adapter(&self) -> &AdapterSummary {
         &self.inner.summary
+    }
+
+    /// Whether the device records timestamp queries (`wgpu::Features::TIMESTAMP_QUERY`), so that
+    /// [`GpuPropagator::execute_resident_timed`](crate::GpuPropagator::execute_resident_timed)
+    /// can time the passes on the device.
+    pub fn has_timestamps(&self) -> bool {
+        self.inner
+            .device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
     }
 
     /// Longest FFT line transformed in workgroup memory (`shaders/fft_line.wgsl`, one

@@ -480,8 +480,9 @@ impl GpuPropagator {
             .map_err(|e| NlosError::Internal(format!("GPU output shape: {e}")).into())
     }
 
-    /// A command encoder with every pass of the propagation recorded.
-    fn encode_passes(&self) -> wgpu::CommandEncoder {
+    /// A command encoder with every pass of the propagation recorded, with timestamps written
+    /// at its start and end when `timestamps` is given.
+    fn encode_passes(&self, timestamps: Option<&wgpu::QuerySet>) -> wgpu::CommandEncoder {
         let mut enc =
             self.gpu
                 .inner
@@ -492,7 +493,11 @@ impl GpuPropagator {
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("propagate"),
-                timestamp_writes: None,
+                timestamp_writes: timestamps.map(|q| wgpu::ComputePassTimestampWrites {
+                    query_set: q,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
             });
             for p in &self.passes {
                 pass.set_pipeline(self.pipelines.get(p.kind));
@@ -508,8 +513,49 @@ impl GpuPropagator {
     /// that keeps its fields on the GPU pays per field (the benchmarks' "execute-only" case).
     pub fn execute_resident(&self) -> Result<()> {
         let _guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
-        self.gpu.inner.queue.submit([self.encode_passes().finish()]);
+        self.gpu
+            .inner
+            .queue
+            .submit([self.encode_passes(None).finish()]);
         wait(&self.gpu)
+    }
+
+    /// [`GpuPropagator::execute_resident`] timed on the device by timestamp queries written
+    /// at the start and the end of its compute pass: the time the device spent on the
+    /// propagation, without the submission and the wait. `None` when the device has no
+    /// timestamp queries ([`Gpu::has_timestamps`]).
+    pub fn execute_resident_timed(&self) -> Result<Option<std::time::Duration>> {
+        if !self.gpu.has_timestamps() {
+            self.execute_resident()?;
+            return Ok(None);
+        }
+        let dev = &self.gpu.inner.device;
+        let queries = dev.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("propagation timestamps"),
+            ty: wgpu::QueryType::Timestamp,
+            count: 2,
+        });
+        let resolve = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: 16,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps readback"),
+            size: 16,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let _guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
+        let mut enc = self.encode_passes(Some(&queries));
+        enc.resolve_query_set(&queries, 0..2, &resolve, 0);
+        enc.copy_buffer_to_buffer(&resolve, 0, &staging, 0, 16);
+        self.gpu.inner.queue.submit([enc.finish()]);
+        let ticks: Vec<u64> = read_back(&self.gpu, &staging, 16)?;
+        let period_ns = f64::from(self.gpu.inner.queue.get_timestamp_period());
+        let ns = ticks[1].saturating_sub(ticks[0]) as f64 * period_ns;
+        Ok(Some(std::time::Duration::from_secs_f64(ns * 1e-9)))
     }
 
     /// Uploads `data`, runs every pass and reads the output back.
@@ -519,7 +565,7 @@ impl GpuPropagator {
         if !data.is_empty() {
             queue.write_buffer(&self.input, 0, bytemuck::cast_slice(data));
         }
-        let mut enc = self.encode_passes();
+        let mut enc = self.encode_passes(None);
         let (noy, nox) = self.output_shape;
         let bytes = (noy * nox * 8) as u64;
         if bytes > 0 {

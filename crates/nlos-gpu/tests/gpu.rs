@@ -22,7 +22,11 @@ const GPU_VS_CPU_F64_REL_L2: f64 = 1e-5;
 /// Sizes the issue names (n, and n × n in 2D); lavapipe is a CPU emulation, so ≤ 512.
 const SIZES: [usize; 6] = [1, 3, 64, 100, 257, 512];
 
-const TESTS: [(&str, nlos_gpu::harness::Test); 7] = [
+const TESTS: [(&str, nlos_gpu::harness::Test); 8] = [
+    (
+        "timestamps_time_the_passes_on_the_device",
+        timestamps_time_the_passes_on_the_device,
+    ),
     (
         "both_fft_paths_match_the_cpu_f64",
         both_fft_paths_match_the_cpu_f64,
@@ -160,6 +164,41 @@ fn both_fft_paths_match_the_cpu_f64(gpu: &Gpu) {
             );
             eprintln!("{ny} x {nx}, lines > {max_line} by stages, {dir:?}: rel L2 {err:.2e}");
             assert!(err <= GPU_VS_CPU_F64_REL_L2, "{ny} x {nx} {dir:?}: {err:e}");
+        }
+    }
+}
+
+/// Where the device has timestamp queries, the device time of a resident propagation is
+/// positive and within the wall-clock time of the call that measured it (a wrong timestamp
+/// period or a reversed pair of queries would fail one or the other).
+fn timestamps_time_the_passes_on_the_device(gpu: &Gpu) {
+    let g = Grid2::square(256, SPACING).unwrap();
+    let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
+    let plan = Plan::new_2d(
+        g,
+        g,
+        kernel,
+        options(PropagationMethod::Fft, Precision::F32),
+    )
+    .unwrap();
+    let prop = GpuPropagator::new(gpu, &plan).unwrap();
+    let t = std::time::Instant::now();
+    let timed = prop.execute_resident_timed().unwrap();
+    let wall = t.elapsed();
+    match timed {
+        None => {
+            assert!(!gpu.has_timestamps());
+            eprintln!(
+                "no timestamp queries on {}: nothing to check",
+                gpu.adapter()
+            );
+        }
+        Some(d) => {
+            eprintln!("256² propagation: device time {d:?}, wall-clock time of the call {wall:?}");
+            assert!(
+                d > std::time::Duration::ZERO && d <= wall,
+                "{d:?} vs {wall:?}"
+            );
         }
     }
 }
