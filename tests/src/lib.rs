@@ -55,3 +55,63 @@ pub fn csp_beam(rho2: f64, z: f64, z_r: f64, wavelength: f64) -> Complex64 {
 }
 
 pub use nlos_core::closed_forms::fresnel_slit;
+
+/// Synthetic captures and volume comparisons shared by the reconstruction tests of the
+/// workspace and of the GPU backend.
+pub mod captures {
+    use ndarray::Array3;
+    use nlos_core::Grid2;
+    use nlos_core::transient::capture::{
+        Acquisition, Scatterer, SimOptions, SimScene, Transient, simulate,
+    };
+    use num_complex::Complex32;
+
+    /// A capture of unit-albedo point scatterers `(ix, iy, z)` in front of wall samples
+    /// `(ix, iy)`, through the analytic simulator, counts times `scale`.
+    pub fn point_capture(
+        wall: Grid2,
+        points: &[(usize, usize, f64)],
+        acquisition: Acquisition,
+        options: &SimOptions,
+        scale: f32,
+    ) -> Transient {
+        let scene = SimScene {
+            points: points
+                .iter()
+                .map(|&(ix, iy, z)| Scatterer {
+                    position: [wall.x.coord(ix), wall.y.coord(iy), z],
+                    albedo: 1.0,
+                })
+                .collect(),
+            planes: vec![],
+        };
+        let t = simulate(&scene, &wall, acquisition, options).unwrap();
+        if scale == 1.0 {
+            return t;
+        }
+        let data = t.data().mapv(|v| v * scale);
+        Transient::new(data, *t.grid(), t.t0_m(), t.bin_m(), t.acquisition()).unwrap()
+    }
+
+    /// Index `(z, y, x)` of the largest voxel.
+    pub fn argmax3(v: &Array3<f32>) -> (usize, usize, usize) {
+        let mut best = ((0, 0, 0), f32::MIN);
+        for (idx, &x) in v.indexed_iter() {
+            if x > best.1 {
+                best = (idx, x);
+            }
+        }
+        best.0
+    }
+
+    /// Relative L2 of the complex field `a` against `b`, accumulated in f64.
+    pub fn field_rel_l2(a: &Array3<Complex32>, b: &Array3<Complex32>) -> f64 {
+        let num: f64 = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| f64::from((x - y).norm_sqr()))
+            .sum();
+        let den: f64 = b.iter().map(|y| f64::from(y.norm_sqr())).sum();
+        (num / den).sqrt()
+    }
+}

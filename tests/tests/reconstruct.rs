@@ -15,6 +15,7 @@ use nlos_core::transient::reconstruct::{
     Depths, ReconMethod, ReconOptions, Reconstruction, ReconstructionPlan, reconstruct,
 };
 use nlos_core::{Grid1, Grid2, NlosError};
+use nlos_tests::captures::{self, argmax3};
 
 /// Wall of the synthetic captures: 32 × 32 points at 2 cm (a 0.64 m wall).
 const WALL_N: usize = 32;
@@ -57,30 +58,7 @@ fn depths() -> Depths {
 }
 
 fn point_capture(points: &[(usize, usize, f64)], acq: Acquisition) -> Transient {
-    let g = wall();
-    let scene = SimScene {
-        points: points
-            .iter()
-            .map(|&(ix, iy, z)| Scatterer {
-                position: [g.x.coord(ix), g.y.coord(iy), z],
-                albedo: 1.0,
-            })
-            .collect(),
-        planes: vec![],
-    };
-    simulate(&scene, &g, acq, &SimOptions::new(NT, BIN_M)).unwrap()
-}
-
-fn argmax3(v: &Array3<f32>) -> (usize, usize, usize) {
-    let mut best = (0, 0, 0);
-    let mut m = f32::MIN;
-    for (idx, &x) in v.indexed_iter() {
-        if x > m {
-            m = x;
-            best = idx;
-        }
-    }
-    best
+    captures::point_capture(wall(), points, acq, &SimOptions::new(NT, BIN_M), 1.0)
 }
 
 fn run(t: &Transient, method: ReconMethod) -> Reconstruction {

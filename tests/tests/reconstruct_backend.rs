@@ -6,15 +6,14 @@
 
 use ndarray::Array3;
 use nlos_core::metrics::rel_l2;
-use nlos_core::transient::capture::{
-    Acquisition, Scatterer, SimOptions, SimScene, Transient, simulate,
-};
+use nlos_core::transient::capture::{Acquisition, SimOptions, Transient};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
     CpuReconstructor, Depths, ReconMethod, ReconOptions, Reconstruct, Reconstruction,
     ReconstructionPlan, Timings, finish, phasor_weights,
 };
 use nlos_core::{Complex32, Complex64, Grid2, NlosError};
+use nlos_tests::captures::{argmax3, field_rel_l2, point_capture};
 
 /// The f64 emulation against the CPU's f32 volume: the CPU's round-off (f32 FFTs, phases
 /// stepped in f32 between f64 re-seeds), measured 2.5e-7 (intensity) and 1.5e-7 (field) on
@@ -23,25 +22,8 @@ const EMULATION_REL_L2: f64 = 1e-5;
 
 fn capture(n: usize, points: &[(usize, usize, f64)], scale: f32) -> Transient {
     let g = Grid2::square(n, 0.02).unwrap();
-    let scene = SimScene {
-        points: points
-            .iter()
-            .map(|&(ix, iy, z)| Scatterer {
-                position: [g.x.coord(ix), g.y.coord(iy), z],
-                albedo: 1.0,
-            })
-            .collect(),
-        planes: vec![],
-    };
-    let t = simulate(
-        &scene,
-        &g,
-        Acquisition::Confocal,
-        &SimOptions::new(512, 0.005),
-    )
-    .unwrap();
-    let data = t.data().mapv(|v| v * scale);
-    Transient::new(data, *t.grid(), t.t0_m(), t.bin_m(), t.acquisition()).unwrap()
+    let opts = SimOptions::new(512, 0.005);
+    point_capture(g, points, Acquisition::Confocal, &opts, scale)
 }
 
 /// Naive DFT along one axis of a row-major `rows × cols` array, `sign` −1 forward.
@@ -131,16 +113,6 @@ fn plan_for(t: &Transient, keep_field: bool) -> ReconstructionPlan {
     ReconstructionPlan::new(t, &pulse, Depths::new(0.3, 0.7, 0.02), &opts).unwrap()
 }
 
-fn argmax(v: &Array3<f32>) -> (usize, usize, usize) {
-    let mut best = ((0, 0, 0), f32::MIN);
-    for (idx, &x) in v.indexed_iter() {
-        if x > best.1 {
-            best = (idx, x);
-        }
-    }
-    best.0
-}
-
 #[test]
 fn the_uploaded_tables_reproduce_the_cpu_volume() {
     // Counts far above 1 exercise the power-of-two input scale the weights carry.
@@ -154,19 +126,10 @@ fn the_uploaded_tables_reproduce_the_cpu_volume() {
         as_f64(&emulated.intensity).view(),
         as_f64(&reference.intensity).view(),
     );
-    let field_err = {
-        let (a, b) = (
-            emulated.field.as_ref().unwrap(),
-            reference.field.as_ref().unwrap(),
-        );
-        let num: f64 = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| f64::from((x - y).norm_sqr()))
-            .sum();
-        let den: f64 = b.iter().map(|y| f64::from(y.norm_sqr())).sum();
-        (num / den).sqrt()
-    };
+    let field_err = field_rel_l2(
+        emulated.field.as_ref().unwrap(),
+        reference.field.as_ref().unwrap(),
+    );
     println!(
         "tables emulated in f64 vs the CPU path: intensity rel L2 {err:.3e}, field {field_err:.3e} \
          (bound {EMULATION_REL_L2:e}); padded {:?}, {} frequencies, {} depths",
@@ -176,7 +139,7 @@ fn the_uploaded_tables_reproduce_the_cpu_volume() {
     );
     assert!(err < EMULATION_REL_L2, "{err}");
     assert!(field_err < EMULATION_REL_L2, "{field_err}");
-    assert_eq!(argmax(&emulated.intensity), argmax(&reference.intensity));
+    assert_eq!(argmax3(&emulated.intensity), argmax3(&reference.intensity));
 }
 
 #[test]

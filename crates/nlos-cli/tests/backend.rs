@@ -4,6 +4,7 @@
 
 mod common;
 
+use std::path::Path;
 use std::process::Command;
 
 use common::{TempDir, json, s, stderr, write_c128};
@@ -17,6 +18,24 @@ fn nlos_without_adapter(args: &[&str]) -> std::process::Output {
         .env("VK_DRIVER_FILES", "/nonexistent/nlos-no-driver.json")
         .output()
         .expect("cannot start the nlos binary")
+}
+
+/// `base` (a command writing `out` and the JSON report `js`) with `--backend gpu` fails (exit
+/// 2, nothing written), and as given (`auto`) runs on the CPU, saying there is no adapter.
+fn gpu_fails_and_auto_falls_back(base: &[&str], out: &Path, js: &Path) {
+    let mut gpu = base.to_vec();
+    gpu.extend(["--backend", "gpu"]);
+    let o = nlos_without_adapter(&gpu);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no GPU adapter"), "{}", stderr(&o));
+    assert!(!out.exists() && !js.exists());
+    let o = nlos_without_adapter(base);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(js);
+    assert_eq!(v["backend"]["used"].as_str(), Some("cpu"));
+    assert_eq!(v["backend"]["requested"].as_str(), Some("auto"));
+    let why = v["backend"]["reason"].as_str().unwrap();
+    assert!(why.contains("no GPU adapter"), "{why}");
 }
 
 #[test]
@@ -48,19 +67,7 @@ fn without_an_adapter_gpu_fails_and_auto_falls_back() {
         "--precision",
         "f32",
     ];
-    let mut gpu = base.to_vec();
-    gpu.extend(["--backend", "gpu"]);
-    let o = nlos_without_adapter(&gpu);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("no GPU adapter"), "{}", stderr(&o));
-    assert!(!out.exists() && !js.exists());
-    let o = nlos_without_adapter(&base);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v = json(&js);
-    assert_eq!(v["backend"]["used"].as_str(), Some("cpu"));
-    assert_eq!(v["backend"]["requested"].as_str(), Some("auto"));
-    let why = v["backend"]["reason"].as_str().unwrap();
-    assert!(why.contains("no GPU adapter"), "{why}");
+    gpu_fails_and_auto_falls_back(&base, &out, &js);
 }
 
 #[test]
@@ -101,17 +108,5 @@ fn reconstruct_without_an_adapter_gpu_fails_and_auto_falls_back() {
         "600",
         "-q",
     ];
-    let mut gpu = base.to_vec();
-    gpu.extend(["--backend", "gpu"]);
-    let o = nlos_without_adapter(&gpu);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("no GPU adapter"), "{}", stderr(&o));
-    assert!(!out.exists() && !js.exists());
-    let o = nlos_without_adapter(&base);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v = json(&js);
-    assert_eq!(v["backend"]["used"].as_str(), Some("cpu"));
-    assert_eq!(v["backend"]["requested"].as_str(), Some("auto"));
-    let why = v["backend"]["reason"].as_str().unwrap();
-    assert!(why.contains("no GPU adapter"), "{why}");
+    gpu_fails_and_auto_falls_back(&base, &out, &js);
 }

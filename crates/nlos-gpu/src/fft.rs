@@ -24,6 +24,18 @@ pub(crate) fn factorize(n: usize) -> Option<Vec<u32>> {
     (m == 1).then_some(out)
 }
 
+/// The radices `(x, y)` of a padded grid `(py, px)`, or [`GpuError::Unsupported`] when a
+/// length has a prime factor other than 2, 3 and 5.
+pub(crate) fn radices_2d((py, px): (usize, usize)) -> crate::error::Result<(Vec<u32>, Vec<u32>)> {
+    match (factorize(px), factorize(py)) {
+        (Some(x), Some(y)) => Ok((x, y)),
+        _ => Err(crate::error::GpuError::Unsupported {
+            what: "padded lengths with prime factors other than 2, 3 and 5",
+            hint: "use the CPU backend",
+        }),
+    }
+}
+
 /// `exp(−2πi t/n)` for `t < n`, evaluated in f64 and rounded to f32 (re, im).
 pub(crate) fn twiddle_table(n: usize) -> Vec<[f32; 2]> {
     (0..n)

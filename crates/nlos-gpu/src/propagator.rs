@@ -13,7 +13,7 @@ use wgpu::util::DeviceExt;
 
 use crate::context::Gpu;
 use crate::error::{GpuError, Result};
-use crate::fft::{FftPass, FftPipelines, factorize, passes_2d, record_passes, twiddle_table};
+use crate::fft::{FftPass, FftPipelines, passes_2d, radices_2d, record_passes, twiddle_table};
 use crate::passes::{
     UniformBlocks, entry, pipeline, read_back, storage_entry, uniform_entry, wait, workgroups,
 };
@@ -135,12 +135,7 @@ impl Geometry {
                 limit_bytes: gpu.max_binding_bytes(),
             });
         }
-        let (Some(radices_x), Some(radices_y)) = (factorize(px), factorize(py)) else {
-            return Err(GpuError::Unsupported {
-                what: "padded lengths with prime factors other than 2, 3 and 5",
-                hint: "use the CPU backend",
-            });
-        };
+        let (radices_x, radices_y) = radices_2d(padded)?;
         Ok(Self {
             input: shape2(&plan.input_shape()),
             output: shape2(&plan.output_shape()),

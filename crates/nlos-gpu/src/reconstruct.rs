@@ -25,7 +25,7 @@ use wgpu::util::DeviceExt;
 
 use crate::context::Gpu;
 use crate::error::{GpuError, Result};
-use crate::fft::{FftPass, FftPipelines, factorize, passes_2d, record_passes, twiddle_table};
+use crate::fft::{FftPass, FftPipelines, passes_2d, radices_2d, record_passes, twiddle_table};
 use crate::passes::{
     UniformBlocks, entry, pipeline, read_back, storage_entry, uniform_entry, wait, workgroups,
 };
@@ -393,13 +393,7 @@ struct Stages {
 
 impl Stages {
     fn new(d: &Dims, max_line: usize) -> Result<Self> {
-        let (py, px) = d.padded;
-        let (Some(rx), Some(ry)) = (factorize(px), factorize(py)) else {
-            return Err(GpuError::Unsupported {
-                what: "padded lengths with prime factors other than 2, 3 and 5",
-                hint: "use the CPU backend",
-            });
-        };
+        let (rx, ry) = radices_2d(d.padded)?;
         let r = (rx.as_slice(), ry.as_slice());
         Ok(Self {
             forward: passes_2d(d.padded, r, d.nf, false, max_line),

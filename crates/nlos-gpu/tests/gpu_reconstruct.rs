@@ -6,11 +6,8 @@
 use std::process::ExitCode;
 use std::sync::Mutex;
 
-use ndarray::Array3;
 use nlos_core::metrics::rel_l2;
-use nlos_core::transient::capture::{
-    Acquisition, Scatterer, SimOptions, SimScene, Transient, simulate,
-};
+use nlos_core::transient::capture::{Acquisition, SimOptions, Transient};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
     CpuReconstructor, Depths, ReconMethod, ReconOptions, Reconstruct, Reconstruction,
@@ -18,6 +15,7 @@ use nlos_core::transient::reconstruct::{
 };
 use nlos_core::{Grid1, Grid2, NlosError};
 use nlos_gpu::{Gpu, GpuError, GpuReconstructor};
+use nlos_tests::captures::{argmax3, field_rel_l2, point_capture};
 
 /// The bound: relative L2 of the GPU's volume against the CPU's.
 const GPU_VS_CPU_REL_L2: f64 = 1e-4;
@@ -50,25 +48,8 @@ fn main() -> ExitCode {
 /// 512 bins of 5 mm, counts times `scale`.
 fn capture(n: usize, points: &[(usize, usize, f64)], scale: f32) -> Transient {
     let g = Grid2::square(n, 0.02).unwrap();
-    let scene = SimScene {
-        points: points
-            .iter()
-            .map(|&(ix, iy, z)| Scatterer {
-                position: [g.x.coord(ix), g.y.coord(iy), z],
-                albedo: 1.0,
-            })
-            .collect(),
-        planes: vec![],
-    };
-    let t = simulate(
-        &scene,
-        &g,
-        Acquisition::Confocal,
-        &SimOptions::new(512, 0.005),
-    )
-    .unwrap();
-    let data = t.data().mapv(|v| v * scale);
-    Transient::new(data, *t.grid(), t.t0_m(), t.bin_m(), t.acquisition()).unwrap()
+    let opts = SimOptions::new(512, 0.005);
+    point_capture(g, points, Acquisition::Confocal, &opts, scale)
 }
 
 fn plan(t: &Transient, output: Option<Grid2>, keep_field: bool) -> ReconstructionPlan {
@@ -78,16 +59,6 @@ fn plan(t: &Transient, output: Option<Grid2>, keep_field: bool) -> Reconstructio
         .with_keep_field(keep_field);
     let pulse = Pulse::new(0.06, 4.0).unwrap();
     ReconstructionPlan::new(t, &pulse, Depths::new(0.3, 0.7, 0.02), &opts).unwrap()
-}
-
-fn argmax(v: &Array3<f32>) -> (usize, usize, usize) {
-    let mut best = ((0, 0, 0), f32::MIN);
-    for (idx, &x) in v.indexed_iter() {
-        if x > best.1 {
-            best = (idx, x);
-        }
-    }
-    best.0
 }
 
 fn volume_error(a: &Reconstruction, b: &Reconstruction) -> f64 {
@@ -107,15 +78,7 @@ fn compare(gpu: &Gpu, t: &Transient, plan: &ReconstructionPlan, label: &str) -> 
     let got = dev.reconstruct(t, None).unwrap();
     let err = volume_error(&got, &cpu);
     let field_err = match (&got.field, &cpu.field) {
-        (Some(a), Some(b)) => {
-            let num: f64 = a
-                .iter()
-                .zip(b)
-                .map(|(x, y)| f64::from((x - y).norm_sqr()))
-                .sum();
-            let den: f64 = b.iter().map(|y| f64::from(y.norm_sqr())).sum();
-            (num / den).sqrt()
-        }
+        (Some(a), Some(b)) => field_rel_l2(a, b),
         (None, None) => 0.0,
         _ => panic!("{label}: the field is kept by one backend only"),
     };
@@ -128,13 +91,13 @@ fn compare(gpu: &Gpu, t: &Transient, plan: &ReconstructionPlan, label: &str) -> 
         plan.depths().len(),
         dev.depth_chunk(),
         dev.capture_chunk(),
-        argmax(&cpu.intensity)
+        argmax3(&cpu.intensity)
     );
     assert!(err <= GPU_VS_CPU_REL_L2, "{label}: {err}");
     assert!(field_err <= GPU_VS_CPU_REL_L2, "{label}: field {field_err}");
     assert_eq!(
-        argmax(&got.intensity),
-        argmax(&cpu.intensity),
+        argmax3(&got.intensity),
+        argmax3(&cpu.intensity),
         "{label}: peak voxel"
     );
     err
@@ -205,7 +168,7 @@ fn chunked_runs_give_the_same_volume(gpu: &Gpu) {
     let err = volume_error(&c, &cpu);
     println!("FFT by global-memory stages: GPU vs CPU rel L2 {err:.3e}");
     assert!(err <= GPU_VS_CPU_REL_L2, "{err}");
-    assert_eq!(argmax(&c.intensity), argmax(&cpu.intensity));
+    assert_eq!(argmax3(&c.intensity), argmax3(&cpu.intensity));
     let nz = p.depths().len();
     assert_eq!(
         *done.lock().unwrap(),
@@ -226,7 +189,7 @@ fn a_reconstructor_is_reused_across_captures(gpu: &Gpu) {
         let err = volume_error(&got, &cpu);
         println!("reused reconstructor, {label} capture: rel L2 {err:.3e}");
         assert!(err <= GPU_VS_CPU_REL_L2, "{label}: {err}");
-        assert_eq!(argmax(&got.intensity), argmax(&cpu.intensity), "{label}");
+        assert_eq!(argmax3(&got.intensity), argmax3(&cpu.intensity), "{label}");
     }
 }
 
