@@ -1,11 +1,13 @@
 // The fast confocal phasor-field reconstruction around the FFTs (crates/nlos-gpu/src/reconstruct.rs),
 // on complex f32 values (vec2: re, im). The tables are nlos-core's (ReconstructionPlan::spectral_tables,
 // phasor_weights), evaluated in f64 on the host and rounded once; nothing here evaluates a large phase.
-//   phasor:     planes[q, iy, ix] = sum_n capture[p, n] w[q, n] for the wall points p of one chunk
-//               of the capture (a direct temporal sum at the kept bins), into the top-left of
-//               zeroed padded planes (npy x npx);
-//   seed:       seeds = spectra (the planes' 2D FFTs) * transfer;
-//   accumulate: acc[slot, i] = sum_q [d < count] seeds[q, i] exp(j 2 pi phi_q,i(d)), d = d0 + slot, with
+//   phasor:     phasor[q, p] = sum_n capture[p, n] w[q, n] for the wall points p of one chunk of the
+//               capture (a direct temporal sum at the kept bins), every kept frequency q;
+//   place:      planes[ql, iy, ix] = phasor[q0 + ql, iy, ix] for the frequencies q0 .. q0 + nf of one
+//               group, in the top-left of zeroed padded planes (npy x npx);
+//   seed:       seeds = spectra (the planes' 2D FFTs) * transfer, for one group;
+//   accumulate: acc[slot, i] (+)= sum_q [d < count] seeds[q, i] exp(j 2 pi phi_q,i(d)) over one group's
+//               frequencies (the first group writes, the others add), d = d0 + slot, with
 //               phi = (phase0 + d phase_step mod 2^32) 2^-32 + d step_residual turns: the integer part
 //               wraps exactly in u32 and is read as a signed fraction in [-1/2, 1/2), so the f32
 //               sin/cos only ever see angles in [-pi, pi] (plus d * 2^-33 turns at most);
@@ -16,6 +18,7 @@ struct Recon {
     nt: u32,
     nf: u32,
     nx: u32,
+    ny: u32,
     npx: u32,
     np: u32,
     point0: u32,
@@ -25,6 +28,18 @@ struct Recon {
     nyo: u32,
     nxo: u32,
     scale: f32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+};
+
+// One group of kept frequencies: its count, its first frequency, and whether its depth sums add to
+// those of the groups before it.
+struct Group {
+    nf: u32,
+    q0: u32,
+    add: u32,
+    pad: u32,
 };
 
 @group(0) @binding(0) var<uniform> rp: Recon;
@@ -42,6 +57,8 @@ struct Recon {
 @group(0) @binding(12) var<storage, read_write> acc: array<vec2<f32>>;
 @group(0) @binding(13) var<storage, read> transformed: array<vec2<f32>>;
 @group(0) @binding(14) var<storage, read_write> out: array<vec2<f32>>;
+@group(0) @binding(15) var<uniform> grp: Group;
+@group(0) @binding(16) var<storage, read> phasor_in: array<vec2<f32>>;
 
 const WORKGROUP: u32 = 64u;
 const TAU: f32 = 6.283185307179586;
@@ -70,13 +87,30 @@ fn phasor(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     for (var n = 0u; n < rp.nt; n++) {
         s += capture[src + n] * weights[wq + n];
     }
-    planes[q * rp.np + (g / rp.nx) * rp.npx + g % rp.nx] = s;
+    planes[q * rp.nx * rp.ny + g] = s;
+}
+
+@compute @workgroup_size(64)
+fn place(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let id = index(gid, groups);
+    if (id >= grp.nf * rp.np) {
+        return;
+    }
+    let ql = id / rp.np;
+    let i = id % rp.np;
+    let iy = i / rp.npx;
+    let ix = i % rp.npx;
+    var v = vec2<f32>(0.0, 0.0);
+    if (iy < rp.ny && ix < rp.nx) {
+        v = phasor_in[(grp.q0 + ql) * rp.nx * rp.ny + iy * rp.nx + ix];
+    }
+    planes[id] = v;
 }
 
 @compute @workgroup_size(64)
 fn seed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let id = index(gid, groups);
-    if (id >= rp.nf * rp.np) {
+    if (id >= grp.nf * rp.np) {
         return;
     }
     seeds[id] = cmul(spectra[id], transfer[id]);
@@ -92,7 +126,10 @@ fn accumulate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     let i = id % rp.np;
     let d = rp.d0 + slot;
     var s = vec2<f32>(0.0, 0.0);
-    for (var q = 0u; q < rp.nf; q++) {
+    if (grp.add == 1u) {
+        s = acc[id];
+    }
+    for (var q = 0u; q < grp.nf; q++) {
         let e = q * rp.np + i;
         if (d < count[e]) {
             let u = phase0[e] + d * phase_step[e];

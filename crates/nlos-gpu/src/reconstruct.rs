@@ -4,12 +4,13 @@
 //!
 //! Per call: the capture is uploaded once, in chunks of wall points that fit the device's
 //! largest storage binding, and each chunk's temporal sums at the kept bins are formed as it
-//! arrives (`shaders/reconstruct.wgsl` `phasor`); one 2D FFT per kept bin (all bins as one
-//! stack of planes); the spectra times the transfer function (`seed`); then, per chunk of
-//! depths, the spectral sums of every depth of the chunk (`accumulate`), one inverse 2D FFT per
-//! depth (again one stack) and the output window (`crop`), read back while the next chunk is
-//! computed on the host's side of the loop. Intensity, scaling and checks are nlos-core's
-//! [`finish`], the same as the CPU path's.
+//! arrives (`shaders/reconstruct.wgsl` `phasor`). The kept bins are split into groups whose
+//! spectra and tables fit one binding each: per group, the phasor planes are placed into the
+//! zero-padded grid (`place`), transformed as one stack of 2D FFTs and multiplied by the transfer
+//! function (`seed`). Then, per chunk of depths, the spectral sums of every depth of the chunk
+//! (`accumulate`, one pass per group, the later groups adding to the earlier), one inverse 2D
+//! FFT per depth (again one stack) and the output window (`crop`), read back before the next
+//! chunk. Intensity, scaling and checks are nlos-core's [`finish`], the same as the CPU path's.
 
 use std::sync::Mutex;
 use std::time::Instant;
@@ -41,6 +42,7 @@ struct ReconParams {
     nt: u32,
     nf: u32,
     nx: u32,
+    ny: u32,
     npx: u32,
     np: u32,
     point0: u32,
@@ -50,6 +52,17 @@ struct ReconParams {
     nyo: u32,
     nxo: u32,
     scale: f32,
+    pad: [u32; 3],
+}
+
+/// The uniform block of one group of kept frequencies (the shader's `Group`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GroupParams {
+    nf: u32,
+    q0: u32,
+    add: u32,
+    pad: u32,
 }
 
 /// Sizes of a run and how it is split to fit the device.
@@ -64,6 +77,8 @@ struct Dims {
     slots: usize,
     /// Wall points per capture chunk.
     points: usize,
+    /// Kept frequencies per group (the spectra and tables of one group fit one binding).
+    group: usize,
 }
 
 impl Dims {
@@ -93,10 +108,12 @@ impl Dims {
             needed_bytes,
             limit_bytes: limit,
         };
-        if nf as u64 * np * 8 > limit {
+        let (ny, nx) = plan.wall_grid().shape();
+        let phasor_bytes = (nf * ny * nx) as u64 * 8;
+        if phasor_bytes > limit {
             return Err(too_large(
-                "the spectra of the kept frequencies (frequencies x padded grid x 8 bytes)",
-                nf as u64 * np * 8,
+                "the phasor field of the kept frequencies (frequencies x wall points x 8 bytes)",
+                phasor_bytes,
             ));
         }
         if nt as u64 * 4 > limit {
@@ -110,8 +127,8 @@ impl Dims {
         if plane_bytes > limit {
             return Err(too_large("one padded depth plane", plane_bytes));
         }
-        let (ny, nx) = plan.wall_grid().shape();
         let points = ((chunk_limit / (nt as u64 * 4)) as usize).clamp(1, ny * nx);
+        let group = ((chunk_limit / plane_bytes) as usize).clamp(1, nf.max(1));
         Ok(Self {
             nt,
             nf,
@@ -120,7 +137,16 @@ impl Dims {
             out,
             slots,
             points,
+            group,
         })
+    }
+
+    /// The groups of kept frequencies: `(first, count)`.
+    fn groups(&self) -> Vec<(usize, usize)> {
+        (0..self.nf)
+            .step_by(self.group)
+            .map(|q0| (q0, self.group.min(self.nf - q0)))
+            .collect()
     }
 
     fn params(&self) -> ReconParams {
@@ -129,6 +155,7 @@ impl Dims {
             nt: self.nt as u32,
             nf: self.nf as u32,
             nx: self.wall.1 as u32,
+            ny: self.wall.0 as u32,
             npx: px as u32,
             np: (py * px) as u32,
             point0: 0,
@@ -138,6 +165,7 @@ impl Dims {
             nyo: self.out.1 as u32,
             nxo: self.out.2 as u32,
             scale: 1.0 / (py * px) as f32,
+            pad: [0; 3],
         }
     }
 }
@@ -146,14 +174,16 @@ impl Dims {
 struct Buffers {
     capture: wgpu::Buffer,
     weights: wgpu::Buffer,
-    /// Ping-pong buffers of the FFT stages, each a stack of `max(nf, slots)` padded planes.
+    /// The phasor field of every kept frequency on the wall (unpadded).
+    phasor: wgpu::Buffer,
+    /// Ping-pong buffers of the FFT stages, each a stack of `max(group, slots)` padded planes.
     work: [wgpu::Buffer; 2],
-    seeds: wgpu::Buffer,
     out: wgpu::Buffer,
     readback: wgpu::Buffer,
     twiddles: wgpu::Buffer,
-    /// transfer, count, phase0, phase_step, step_residual.
-    tables: [wgpu::Buffer; 5],
+    /// Per group of frequencies: the seeds, then transfer, count, phase0, phase_step,
+    /// step_residual.
+    groups: Vec<[wgpu::Buffer; 6]>,
 }
 
 impl Buffers {
@@ -174,21 +204,41 @@ impl Buffers {
             })
         };
         let np = d.np();
-        let stack = d.nf.max(d.slots) * np * 8;
+        let stack = d.group.max(d.slots) * np * 8;
         let out_bytes = d.slots * d.plane_out() * 8;
-        let transfer: Vec<[f32; 2]> = t.transfer.iter().map(|c| [c.re, c.im]).collect();
         let (py, px) = d.padded;
         let mut twiddles = twiddle_table(px);
         twiddles.extend(twiddle_table(py));
         let copy_dst = wgpu::BufferUsages::COPY_DST;
+        let groups = d
+            .groups()
+            .into_iter()
+            .map(|(q0, n)| {
+                let r = q0 * np..(q0 + n) * np;
+                let transfer: Vec<[f32; 2]> =
+                    t.transfer[r.clone()].iter().map(|c| [c.re, c.im]).collect();
+                [
+                    storage("seeds", n * np * 8, wgpu::BufferUsages::empty()),
+                    init("transfer", bytemuck::cast_slice(&transfer)),
+                    init("count", bytemuck::cast_slice(&t.count[r.clone()])),
+                    init("phase0", bytemuck::cast_slice(&t.phase0[r.clone()])),
+                    init("phase step", bytemuck::cast_slice(&t.phase_step[r.clone()])),
+                    init("step residual", bytemuck::cast_slice(&t.step_residual[r])),
+                ]
+            })
+            .collect();
         Self {
             capture: storage("capture chunk", d.points * d.nt * 4, copy_dst),
             weights: storage("phasor weights", d.nf * d.nt * 8, copy_dst),
+            phasor: storage(
+                "phasor field",
+                d.nf * d.wall.0 * d.wall.1 * 8,
+                wgpu::BufferUsages::empty(),
+            ),
             work: [
-                storage("work a", stack, copy_dst),
+                storage("work a", stack, wgpu::BufferUsages::empty()),
                 storage("work b", stack, wgpu::BufferUsages::empty()),
             ],
-            seeds: storage("seeds", d.nf * np * 8, wgpu::BufferUsages::empty()),
             out: storage("depth planes", out_bytes, wgpu::BufferUsages::COPY_SRC),
             readback: dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("readback"),
@@ -197,18 +247,13 @@ impl Buffers {
                 mapped_at_creation: false,
             }),
             twiddles: init("twiddles", bytemuck::cast_slice(&twiddles)),
-            tables: [
-                init("transfer", bytemuck::cast_slice(&transfer)),
-                init("count", bytemuck::cast_slice(&t.count)),
-                init("phase0", bytemuck::cast_slice(&t.phase0)),
-                init("phase step", bytemuck::cast_slice(&t.phase_step)),
-                init("step residual", bytemuck::cast_slice(&t.step_residual)),
-            ],
+            groups,
         }
     }
 }
 
 /// One compute dispatch.
+#[derive(Debug, Clone, Copy)]
 struct Dispatch {
     pipeline: usize,
     bind_group: usize,
@@ -226,14 +271,38 @@ struct Schedule {
 }
 
 const PHASOR: usize = 0;
-const SEED: usize = 1;
-const ACCUMULATE: usize = 2;
-const CROP: usize = 3;
-const STAGE: usize = 4;
-const LINE: usize = 5;
+const PLACE: usize = 1;
+const SEED: usize = 2;
+const ACCUMULATE: usize = 3;
+const CROP: usize = 4;
+const STAGE: usize = 5;
+const LINE: usize = 6;
 
 fn whole(buf: &wgpu::Buffer) -> wgpu::BindingResource<'_> {
     buf.as_entire_binding()
+}
+
+/// The uniform blocks: the run's (0), one per group of frequencies (`1 ..= groups`), then the
+/// FFT passes' (forward, inverse).
+fn uniform_blocks(gpu: &Gpu, d: &Dims, stages: &Stages) -> UniformBlocks {
+    let params = d.params();
+    let groups: Vec<GroupParams> = d
+        .groups()
+        .into_iter()
+        .enumerate()
+        .map(|(g, (q0, n))| GroupParams {
+            nf: n as u32,
+            q0: q0 as u32,
+            add: u32::from(g > 0),
+            pad: 0,
+        })
+        .collect();
+    let blocks: Vec<&[u8]> = std::iter::once(bytemuck::bytes_of(&params))
+        .chain(groups.iter().map(bytemuck::bytes_of))
+        .chain(stages.forward.iter().map(FftPass::bytes))
+        .chain(stages.inverse.iter().map(FftPass::bytes))
+        .collect();
+    UniformBlocks::new(gpu, &blocks)
 }
 
 impl Schedule {
@@ -252,36 +321,41 @@ impl Schedule {
         };
         let st = |i: u32| storage_entry(i, true);
         let rw = |i: u32| storage_entry(i, false);
+        let (un, gr) = (uniform_entry(0), uniform_entry(15));
         let layouts = [
-            layout(&[uniform_entry(0), st(1), st(2), rw(3)]),
-            layout(&[uniform_entry(0), st(4), st(5), rw(6)]),
-            layout(&[
-                uniform_entry(0),
-                st(7),
-                st(8),
-                st(9),
-                st(10),
-                st(11),
-                rw(12),
-            ]),
-            layout(&[uniform_entry(0), st(13), rw(14)]),
+            layout(&[un, st(1), st(2), rw(3)]),
+            layout(&[un, gr, st(16), rw(3)]),
+            layout(&[un, gr, st(4), st(5), rw(6)]),
+            layout(&[un, gr, st(7), st(8), st(9), st(10), st(11), rw(12)]),
+            layout(&[un, st(13), rw(14)]),
         ];
         let fft = FftPipelines::new(dev);
-        let mut pipelines = vec![
-            pipeline(dev, &layouts[0], &module, "phasor"),
-            pipeline(dev, &layouts[1], &module, "seed"),
-            pipeline(dev, &layouts[2], &module, "accumulate"),
-            pipeline(dev, &layouts[3], &module, "crop"),
-        ];
-        let group = |l: usize, entries: &[wgpu::BindGroupEntry<'_>]| {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        let mut pipelines: Vec<wgpu::ComputePipeline> =
+            ["phasor", "place", "seed", "accumulate", "crop"]
+                .iter()
+                .zip(&layouts)
+                .map(|(name, l)| pipeline(dev, l, &module, name))
+                .collect();
+        let mut bind_groups = Vec::new();
+        let mut add = |l: usize, entries: &[wgpu::BindGroupEntry<'_>]| {
+            bind_groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: None,
                 layout: &layouts[l],
                 entries,
-            })
+            }));
+            bind_groups.len() - 1
         };
-        let [transfer, count, phase0, phase_step, residual] = &b.tables;
-        let mut bind_groups = Vec::new();
+        let groups = d.groups();
+        let first_fft = 1 + groups.len();
+        let phasor_bg = add(
+            PHASOR,
+            &[
+                entry(0, u.at(0)),
+                entry(1, whole(&b.capture)),
+                entry(2, whole(&b.weights)),
+                entry(3, whole(&b.phasor)),
+            ],
+        );
         let fft_passes = |list: &[FftPass], first: usize, bind_groups: &mut Vec<_>| {
             let (d, end) = record_passes(
                 dev,
@@ -305,67 +379,88 @@ impl Schedule {
                 .collect();
             (list, end)
         };
-        let (forward, fwd_end) = fft_passes(&stages.forward, 1, &mut bind_groups);
-        let (inverse, inv_end) =
-            fft_passes(&stages.inverse, 1 + stages.forward.len(), &mut bind_groups);
-        let first_own = bind_groups.len();
-        bind_groups.extend([
-            group(
-                PHASOR,
+        let (forward, fwd_end) = fft_passes(&stages.forward, first_fft, &mut bind_groups);
+        let (inverse, inv_end) = fft_passes(
+            &stages.inverse,
+            first_fft + stages.forward.len(),
+            &mut bind_groups,
+        );
+        let np = d.np();
+        let dispatch = |pipeline: usize, bind_group: usize, threads: usize| Dispatch {
+            pipeline,
+            bind_group,
+            groups: workgroups(threads, max_dim),
+        };
+        let mut spectra = Vec::new();
+        let mut depths = Vec::new();
+        for (g, (&(_, n), bufs)) in groups.iter().zip(&b.groups).enumerate() {
+            let [seeds, transfer, count, phase0, phase_step, residual] = bufs;
+            let mut add = |l: usize, entries: &[wgpu::BindGroupEntry<'_>]| {
+                bind_groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: None,
+                    layout: &layouts[l],
+                    entries,
+                }));
+                bind_groups.len() - 1
+            };
+            let grp = u.at(1 + g);
+            let place = add(
+                PLACE,
                 &[
                     entry(0, u.at(0)),
-                    entry(1, whole(&b.capture)),
-                    entry(2, whole(&b.weights)),
+                    entry(15, grp.clone()),
+                    entry(16, whole(&b.phasor)),
                     entry(3, whole(&b.work[0])),
                 ],
-            ),
-            group(
+            );
+            let seed = add(
                 SEED,
                 &[
                     entry(0, u.at(0)),
+                    entry(15, grp.clone()),
                     entry(4, whole(&b.work[fwd_end])),
                     entry(5, whole(transfer)),
-                    entry(6, whole(&b.seeds)),
+                    entry(6, whole(seeds)),
                 ],
-            ),
-            group(
+            );
+            let acc = add(
                 ACCUMULATE,
                 &[
                     entry(0, u.at(0)),
-                    entry(7, whole(&b.seeds)),
+                    entry(15, grp),
+                    entry(7, whole(seeds)),
                     entry(8, whole(count)),
                     entry(9, whole(phase0)),
                     entry(10, whole(phase_step)),
                     entry(11, whole(residual)),
                     entry(12, whole(&b.work[0])),
                 ],
-            ),
-            group(
-                CROP,
-                &[
+            );
+            spectra.push(dispatch(PLACE, place, n * np));
+            spectra.extend(forward.iter().copied());
+            spectra.push(dispatch(SEED, seed, n * np));
+            depths.push(dispatch(ACCUMULATE, acc, d.slots * np));
+        }
+        let crop = {
+            bind_groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &layouts[CROP],
+                entries: &[
                     entry(0, u.at(0)),
                     entry(13, whole(&b.work[inv_end])),
                     entry(14, whole(&b.out)),
                 ],
-            ),
-        ]);
-        let np = d.np();
-        let one = |pipeline: usize, threads: usize| Dispatch {
-            pipeline,
-            bind_group: first_own + pipeline,
-            groups: workgroups(threads, max_dim),
+            }));
+            bind_groups.len() - 1
         };
-        let mut spectra = forward;
-        spectra.push(one(SEED, d.nf * np));
-        let mut depths = vec![one(ACCUMULATE, d.slots * np)];
         depths.extend(inverse);
-        depths.push(one(CROP, d.slots * d.plane_out()));
+        depths.push(dispatch(CROP, crop, d.slots * d.plane_out()));
         pipelines.push(fft.stage);
         pipelines.push(fft.line);
         Self {
             pipelines,
             bind_groups,
-            phasor: vec![one(PHASOR, d.points * d.nf)],
+            phasor: vec![dispatch(PHASOR, phasor_bg, d.points * d.nf)],
             spectra,
             depths,
         }
@@ -431,9 +526,9 @@ impl GpuReconstructor {
     /// Uploads the plan's tables and prepares every pass.
     ///
     /// Errors: [`GpuError::Unsupported`] for a method other than confocal-fast (the exact and
-    /// non-confocal paths run on the CPU), [`GpuError::TooLarge`] when the spectra of the kept
-    /// frequencies, one padded plane or one time series exceed the device's largest storage
-    /// binding.
+    /// non-confocal paths run on the CPU), [`GpuError::TooLarge`] when the phasor field of the
+    /// kept frequencies on the wall, one padded plane or one time series exceeds the device's
+    /// largest storage binding.
     pub fn new(gpu: &Gpu, plan: &ReconstructionPlan) -> Result<Self> {
         Self::with_chunk_limit(gpu, plan, u64::MAX)
     }
@@ -475,12 +570,7 @@ impl GpuReconstructor {
         let stages = Stages::new(&dims, max_line)?;
         let dev = &gpu.inner.device;
         let buffers = Buffers::new(dev, &dims, &tables);
-        let params = dims.params();
-        let blocks: Vec<&[u8]> = std::iter::once(bytemuck::bytes_of(&params))
-            .chain(stages.forward.iter().map(FftPass::bytes))
-            .chain(stages.inverse.iter().map(FftPass::bytes))
-            .collect();
-        let uniforms = UniformBlocks::new(gpu, &blocks);
+        let uniforms = uniform_blocks(gpu, &dims, &stages);
         let schedule = Schedule::new(gpu, &dims, &buffers, &uniforms, &stages);
         Ok(Self {
             gpu: gpu.clone(),
@@ -512,6 +602,11 @@ impl GpuReconstructor {
     /// Wall points uploaded per chunk of the capture.
     pub fn capture_chunk(&self) -> usize {
         self.dims.points
+    }
+
+    /// Kept frequencies per group (each group's spectra and tables fit one storage binding).
+    pub fn frequency_group(&self) -> usize {
+        self.dims.group
     }
 
     /// Reconstructs `transient` (the capture the plan was made for); `progress` is told of
@@ -553,7 +648,7 @@ impl GpuReconstructor {
     }
 
     /// Uploads the weights and the capture chunk by chunk, each chunk's temporal sums into the
-    /// zeroed stack of padded planes.
+    /// phasor field (every point is written once).
     fn phasor_field(&self, transient: &Transient, weights: &[Complex32]) -> Result<()> {
         let queue = &self.gpu.inner.queue;
         let d = &self.dims;
@@ -572,9 +667,6 @@ impl GpuReconstructor {
             self.uniforms
                 .write(&self.gpu, 0, bytemuck::bytes_of(&params));
             let mut enc = self.encoder();
-            if c == 0 {
-                enc.clear_buffer(&self.buffers.work[0], 0, None);
-            }
             self.schedule.record(&mut enc, &self.schedule.phasor);
             queue.submit([enc.finish()]);
         }

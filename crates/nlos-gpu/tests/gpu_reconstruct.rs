@@ -141,9 +141,12 @@ fn chunked_runs_give_the_same_volume(gpu: &Gpu) {
     let t = capture(24, &[(7, 15, 0.42), (17, 6, 0.58)], 1.0);
     let p = plan(&t, None, false);
     let whole = GpuReconstructor::new(gpu, &p).unwrap();
-    // 37 series of 512 bins per capture chunk; 75 776 bytes hold four 48 x 48 depth planes.
+    // 37 series of 512 bins per capture chunk; 75 776 bytes hold four 48 x 48 depth planes, and
+    // four frequencies per group (24 kept: six groups).
     let chunked = GpuReconstructor::with_chunk_limit(gpu, &p, 37 * 512 * 4).unwrap();
     assert_eq!(chunked.capture_chunk(), 37);
+    assert_eq!(chunked.frequency_group(), 4);
+    assert_eq!(whole.frequency_group(), p.band().len());
     assert!(chunked.depth_chunk() < whole.depth_chunk());
     let done = Mutex::new(Vec::new());
     let progress = |d: usize, n: usize| done.lock().unwrap().push((d, n));
@@ -151,24 +154,28 @@ fn chunked_runs_give_the_same_volume(gpu: &Gpu) {
     let b = chunked.reconstruct(&t, Some(&progress)).unwrap();
     let err = volume_error(&b, &a);
     println!(
-        "chunked ({} points, {} depths per chunk) vs whole ({} points, {} depths): rel L2 {err:.3e}",
+        "chunked ({} points, {} depths, {} frequencies per chunk) vs whole ({} points, {} depths): \
+         rel L2 {err:.3e}",
         chunked.capture_chunk(),
         chunked.depth_chunk(),
+        chunked.frequency_group(),
         whole.capture_chunk(),
         whole.depth_chunk()
     );
     // The same operations per element in either split.
     assert!(err <= 1e-7, "{err}");
-    // The global-memory FFT stages (lines longer than 2048) instead of workgroup memory.
-    let staged = GpuReconstructor::with_max_line(gpu, &p, 1).unwrap();
-    let c = staged.reconstruct(&t, None).unwrap();
+    // Both FFT paths, whatever the adapter's choice: global-memory stages, workgroup memory.
     let cpu = CpuReconstructor::new(p.clone())
         .reconstruct(&t, None)
         .unwrap();
-    let err = volume_error(&c, &cpu);
-    println!("FFT by global-memory stages: GPU vs CPU rel L2 {err:.3e}");
-    assert!(err <= GPU_VS_CPU_REL_L2, "{err}");
-    assert_eq!(argmax3(&c.intensity), argmax3(&cpu.intensity));
+    for max_line in [1, 2048] {
+        let dev = GpuReconstructor::with_max_line(gpu, &p, max_line).unwrap();
+        let c = dev.reconstruct(&t, None).unwrap();
+        let err = volume_error(&c, &cpu);
+        println!("FFT lines up to {max_line} in workgroup memory: GPU vs CPU rel L2 {err:.3e}");
+        assert!(err <= GPU_VS_CPU_REL_L2, "{err}");
+        assert_eq!(argmax3(&c.intensity), argmax3(&cpu.intensity));
+    }
     let nz = p.depths().len();
     assert_eq!(
         *done.lock().unwrap(),
