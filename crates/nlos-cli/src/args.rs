@@ -103,8 +103,9 @@ pub struct PropagateArgs {
     pub precision: PrecisionArg,
 
     /// Where to run: cpu, gpu (an error, exit 2, when no adapter is found or the plan is not
-    /// one the GPU runs: f32 precision and the fft, asm or fresnel-tf method), or auto (the GPU
-    /// when both hold, else the CPU; the report says which and why).
+    /// one the GPU runs: f32 precision and the fft, asm or fresnel-tf method), or auto (a
+    /// hardware GPU when one is found and the plan is one it runs, else the CPU — a software
+    /// adapter such as lavapipe is slower than the CPU; the report says which and why).
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
     pub backend: BackendArg,
 
@@ -366,7 +367,7 @@ pub enum BackendArg {
     Cpu,
     /// The GPU (wgpu), f32.
     Gpu,
-    /// The GPU when an adapter is found and the plan is one it runs, else the CPU.
+    /// A hardware GPU when one is found and the plan is one it runs, else the CPU.
     Auto,
 }
 
