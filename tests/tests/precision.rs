@@ -7,7 +7,7 @@ use ndarray::{Array1, Array2};
 use nlos_core::propagation::{
     Plan, PropagationMethod, PropagationOptions, Propagator, propagate_1d, propagate_2d,
 };
-use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Precision, Real};
+use nlos_core::{Direction, Grid1, Grid2, Kernel, KernelKind, Precision, Real};
 use nlos_tests::Rng;
 use num_complex::{Complex32, Complex64};
 
@@ -216,19 +216,69 @@ fn the_one_call_functions_take_the_precision_from_the_options() {
     assert_eq!(planned.precision(), Precision::F64);
 }
 
+/// f64 data beyond the f32 range on an f32 plan (one sample of 1e39 among values near 1) was
+/// refused; it is now scaled by a power of two into the range, and the result is the f64
+/// plan's to f32 round-off (relative to the whole field: the samples near 1 are 1e-39 of it).
 #[test]
-fn f64_data_beyond_the_f32_range_is_refused_on_an_f32_plan() {
+fn f64_data_beyond_the_f32_range_is_scaled_on_an_f32_plan() {
     let (plan, mut f64_in) = plan_2d(PropagationMethod::Fft, Precision::F32);
     f64_in[[2, 5]] = Complex64::new(1e39, 0.0);
-    let err = Propagator::new(&plan)
+    let got = Propagator::new(&plan)
         .unwrap()
         .propagate_2d(f64_in.view())
-        .unwrap_err();
-    match err {
-        NlosError::NonFinite { what, index, .. } => {
-            assert_eq!(what, "input field cast to f32");
-            assert_eq!(index, vec![2, 5]);
-        }
-        e => panic!("{e:?}"),
+        .unwrap();
+    let (wide, _) = plan_2d(PropagationMethod::Fft, Precision::F64);
+    let want = Propagator::new(&wide)
+        .unwrap()
+        .propagate_2d(f64_in.view())
+        .unwrap();
+    let err = nlos_core::metrics::rel_l2(
+        got.mapv(|c| c / 1e39).iter(),
+        want.mapv(|c| c / 1e39).iter(),
+    );
+    println!("one sample of 1e39 on an f32 plan: rel L2 {err:.2e}");
+    assert!(err <= F32_SCALED_REL_L2, "{err:e}");
+}
+
+/// An f32 plan against the f64 plan on f64 data of amplitude 1e-300 … 1e300: measured ≤ 2.4e-7
+/// at every amplitude (f32 round-off), where narrowing the data first gave all zeros at 1e-300,
+/// 0.8 % at 1e-40 and a refusal at 1e38 (issue 12).
+const F32_SCALED_REL_L2: f64 = 1e-5;
+
+#[test]
+fn f32_plans_scale_extreme_amplitudes_into_range() {
+    let g = Grid2::square(32, 0.01).unwrap();
+    let kernel = Kernel::new(KernelKind::Rsd, 0.04, 0.5, Direction::Forward).unwrap();
+    let plan = |p: Precision| {
+        let o = PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_precision(p);
+        Propagator::new(&Plan::new_2d(g, g, kernel, o).unwrap()).unwrap()
+    };
+    let (p64, p32) = (plan(Precision::F64), plan(Precision::F32));
+    let mut rng = Rng::new(7);
+    let base = Array2::from_shape_fn((32, 32), |_| Complex64::new(rng.uniform(), rng.uniform()));
+    for amp in [1e-300, 1e-100, 1e-40, 1e-20, 1.0, 1e20, 1e38, 1e100, 1e300] {
+        let field = base.mapv(|c| c * amp);
+        let want = p64.propagate_2d(field.view()).unwrap();
+        let got = p32.propagate_2d(field.view()).unwrap();
+        // Compared at unit scale: the squares of 1e-300 underflow in the metric itself.
+        let unit = |a: &Array2<Complex64>| a.mapv(|c| c / amp);
+        let err = nlos_core::metrics::rel_l2(unit(&got).iter(), unit(&want).iter());
+        println!("f32 plan, amplitude {amp:e}: rel L2 {err:.2e} against the f64 plan");
+        assert!(err <= F32_SCALED_REL_L2, "amplitude {amp:e}: {err:e}");
     }
+    // f32 data near the top of its range: scaled too, and the result is right.
+    let big = base.mapv(|c| Complex32::new((c.re * 1e38) as f32, (c.im * 1e38) as f32));
+    let got = p32.propagate_2d(big.view()).unwrap();
+    let want = p64
+        .propagate_2d(
+            big.mapv(|c| Complex64::new(c.re.into(), c.im.into()))
+                .view(),
+        )
+        .unwrap();
+    let got64 = got.mapv(|c| Complex64::new(c.re.into(), c.im.into()));
+    let err = nlos_core::metrics::rel_l2(got64.iter(), want.iter());
+    println!("f32 data of amplitude 1e38 on the f32 plan: rel L2 {err:.2e}");
+    assert!(err <= F32_SCALED_REL_L2, "{err:e}");
 }

@@ -13,7 +13,7 @@ use ndarray::{Array1, Array2, ArrayD, ArrayViewD, Ix1, Ix2};
 use nlos_core::math::finite::{check_finite1, check_finite2};
 use nlos_core::{
     Complex64, Direction, Grid1, Grid2, Kernel, KernelKind, NlosError, Plan, Precision, Propagate,
-    PropagationMethod, PropagationOptions, Propagator, Real,
+    PropagationMethod, PropagationOptions, Propagator,
 };
 
 /// An input field of rank 1 or 2, in f64 (the file's dtype widened).
@@ -361,7 +361,8 @@ pub struct Outcome {
     pub plan_time: Duration,
     /// `Propagator::new` (kernel spectrum, FFT plans).
     pub build_time: Duration,
-    /// `Propagator::propagate_*`.
+    /// `Propagator::propagate_*` (for f32 plans including the narrowing of the f64 field and
+    /// the widening of the result).
     pub propagate_time: Duration,
     /// The backend that ran it.
     pub backend: BackendReport,
@@ -525,13 +526,15 @@ pub fn execute(planned: Planned, field: &Field, backend: BackendArg) -> Result<O
     let t0 = Instant::now();
     let (built, backend) = build(backend, &planned.plan)?;
     let build_time = t0.elapsed();
-    let (output, propagate_time) = match (&built, planned.plan.precision()) {
-        (Built::Cpu(p), Precision::F64) => run_on::<f64, _>(p, field),
-        (Built::Cpu(p), Precision::F32) => run_on::<f32, _>(p, field),
-        (Built::Gpu(p), _) => run_on::<f32, _>(p, field),
+    // f64 data on every plan: an f32 plan narrows it itself, scaling a field far from magnitude
+    // 1 by a power of two first (so 1e-300 does not underflow to zeros, nor 1e38 overflow), and
+    // widens the result again.
+    let (output, propagate_time) = match &built {
+        Built::Cpu(p) => run_on(p, field),
+        Built::Gpu(p) => run_on(p, field),
     }?;
-    // Kernels and sums are in f64, whose range extreme scales of --dx, --wavelength and --z (or
-    // f32 with large inputs) can overflow: a NaN output is an error, never a silent result.
+    // Kernels and sums are in f64, whose range extreme scales of --dx, --wavelength and --z can
+    // overflow: a NaN output is an error, never a silent result.
     let finite = match output.ndim() {
         1 => output
             .view()
@@ -546,8 +549,7 @@ pub fn execute(planned: Planned, field: &Field, backend: BackendArg) -> Result<O
     };
     finite.context(
         "numerical overflow in the propagation: the scales of --dx, --dy, --wavelength and --z \
-         are outside what floating point represents here (or the input is too large for \
-         --precision f32)",
+         are outside what floating point represents here",
     )?;
     Ok(Outcome {
         plan: planned.plan,
@@ -560,34 +562,21 @@ pub fn execute(planned: Planned, field: &Field, backend: BackendArg) -> Result<O
     })
 }
 
-/// Casts the field to `T` (the plan's precision), propagates on `p`, widens the result back to
-/// f64. The propagator would convert f64 data itself; casting here keeps the cast out of the
-/// timed call (data of the plan's precision runs without a copy).
-fn run_on<T: Real, P: Propagate>(p: &P, field: &Field) -> Result<(ArrayD<Complex64>, Duration)>
+/// Propagates the f64 field on `p` (an f32 plan narrows it, with its power-of-two scaling, and
+/// widens the result: inside the timed call).
+fn run_on<P: Propagate>(p: &P, field: &Field) -> Result<(ArrayD<Complex64>, Duration)>
 where
     P::Error: Send + Sync + 'static,
 {
-    let narrowed = T::PRECISION != Precision::F64;
+    let t = Instant::now();
     Ok(match field {
         Field::D1(a) => {
-            let x = a.mapv(T::from_c64);
-            if narrowed {
-                check_finite1("input field cast to f32", x.view())?;
-            }
-            let t = Instant::now();
-            let y = p.propagate_1d(x.view()).context("propagation failed")?;
-            let dt = t.elapsed();
-            (y.mapv(T::to_c64).into_dyn(), dt)
+            let y = p.propagate_1d(a.view()).context("propagation failed")?;
+            (y.into_dyn(), t.elapsed())
         }
         Field::D2(a) => {
-            let x = a.mapv(T::from_c64);
-            if narrowed {
-                check_finite2("input field cast to f32", x.view())?;
-            }
-            let t = Instant::now();
-            let y = p.propagate_2d(x.view()).context("propagation failed")?;
-            let dt = t.elapsed();
-            (y.mapv(T::to_c64).into_dyn(), dt)
+            let y = p.propagate_2d(a.view()).context("propagation failed")?;
+            (y.into_dyn(), t.elapsed())
         }
     })
 }

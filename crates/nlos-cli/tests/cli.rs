@@ -520,6 +520,29 @@ fn f32_run_matches_f64() {
     assert_eq!(json(&rep)["precision"], "f32");
 }
 
+/// `--precision f32` on fields far outside the f32 range (1e-300, 1e300, which narrowing first
+/// turned into zeros or refused as non-finite): scaled by a power of two into it, the result is
+/// the f64 run's to f32 round-off.
+#[test]
+fn f32_runs_of_extreme_amplitudes_match_f64() {
+    let t = TempDir::new("f32-extreme");
+    let args = ["--dx", DX, "--wavelength", LAM, "--z", Z, "--quiet"];
+    for amp in [1e-300, 1e300] {
+        let inp = t.path("in.npy");
+        let (o64, o32) = (t.path("o64.npy"), t.path("o32.npy"));
+        write_c128(&inp, &field2(20, 24).mapv(|c| c * amp).into_dyn());
+        let mut a = vec!["propagate", s(&inp), "-o", s(&o64)];
+        a.extend_from_slice(&args);
+        assert_ok(&nlos(&a));
+        let mut b = vec!["propagate", s(&inp), "-o", s(&o32), "--precision", "f32"];
+        b.extend_from_slice(&args);
+        assert_ok(&nlos(&b));
+        let unit = |p: &Path| read(p).0.mapv(|c| c / amp);
+        let e = rel_l2(unit(&o32).iter(), unit(&o64).iter());
+        assert!(e <= F32_REL && e > 0.0, "amplitude {amp:e}: rel L2 {e:e}");
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Sampling warnings and --strict
 
@@ -670,14 +693,6 @@ fn bad_input_gives_clear_errors() {
             extra: vec![],
             params: p,
             expect: &["non-finite", "index [1, 3]"],
-            code: 2,
-        },
-        Case {
-            name: "f32-overflow",
-            input: Some(with_value(1, Complex64::new(1e300, 0.0))),
-            extra: vec!["--precision", "f32"],
-            params: p,
-            expect: &["cast to f32", "index [1]"],
             code: 2,
         },
         Case {

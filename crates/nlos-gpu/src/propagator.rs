@@ -6,8 +6,9 @@ use std::sync::Mutex;
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 use nlos_core::math::finite::check_finite2;
+use nlos_core::math::scale;
 use nlos_core::propagation::{Plan, PropagationMethod, kernel_spectrum};
-use nlos_core::{Complex64, NlosError, Precision, Real};
+use nlos_core::{Complex32, Complex64, NlosError, Precision, Real};
 use num_complex::Complex;
 use wgpu::util::DeviceExt;
 
@@ -456,23 +457,23 @@ impl GpuPropagator {
             }
             .into());
         }
-        // The CPU propagator's checks and messages: non-finite input, and (for wider data)
+        // The CPU propagator's checks, messages and scaling: non-finite input, a field far
+        // from magnitude 1 scaled by 2^−exp into the f32 range (exact), and (for wider data)
         // values beyond the f32 range, which round to infinity.
         check_finite2("input field", input)?;
-        let narrow = input.mapv(|c| f32::from_c64(T::to_c64(c)));
-        if T::PRECISION != Precision::F32 {
+        let exp = scale::f32_exponent(input);
+        let narrow = scale::to_f32_scaled(input, exp);
+        if T::PRECISION != Precision::F32 || exp != 0 {
             check_finite2("input field cast to f32", narrow.view())?;
         }
         let data: Vec<[f32; 2]> = narrow.iter().map(|c| [c.re, c.im]).collect();
         let _guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
         let out = self.execute(&data)?;
         let (noy, nox) = self.output_shape;
-        let values: Vec<Complex<T>> = out
-            .iter()
-            .map(|v| T::from_c64(Complex64::new(f64::from(v[0]), f64::from(v[1]))))
-            .collect();
-        Array2::from_shape_vec((noy, nox), values)
-            .map_err(|e| NlosError::Internal(format!("GPU output shape: {e}")).into())
+        let values: Vec<Complex32> = out.iter().map(|v| Complex32::new(v[0], v[1])).collect();
+        let out = Array2::from_shape_vec((noy, nox), values)
+            .map_err(|e| NlosError::Internal(format!("GPU output shape: {e}")))?;
+        Ok(scale::from_f32_scaled(out, exp)?)
     }
 
     /// A command encoder with every pass of the propagation recorded, with timestamps written

@@ -260,8 +260,9 @@ struct Dispatch {
     groups: (u32, u32),
 }
 
-/// The pipelines (phasor, seed, accumulate, crop, fft stage) and the three sequences of
-/// dispatches: a capture chunk's temporal sums; the forward FFTs and seeds; a depth chunk.
+/// The pipelines (phasor, place, seed, accumulate, crop, FFT stage, FFT line; indexed by the
+/// constants below) and the three sequences of dispatches: a capture chunk's temporal sums; per
+/// group of frequencies the placement, forward FFTs and seeds; a depth chunk.
 struct Schedule {
     pipelines: Vec<wgpu::ComputePipeline>,
     bind_groups: Vec<wgpu::BindGroup>,
@@ -305,10 +306,16 @@ fn uniform_blocks(gpu: &Gpu, d: &Dims, stages: &Stages) -> UniformBlocks {
     UniformBlocks::new(gpu, &blocks)
 }
 
-impl Schedule {
-    fn new(gpu: &Gpu, d: &Dims, b: &Buffers, u: &UniformBlocks, stages: &Stages) -> Self {
-        let dev = &gpu.inner.device;
-        let max_dim = gpu.inner.limits.max_compute_workgroups_per_dimension;
+/// The bind group layouts and pipelines of `shaders/reconstruct.wgsl` (indexed by `PHASOR` …
+/// `CROP`) and of the FFT.
+struct Kernels {
+    layouts: Vec<wgpu::BindGroupLayout>,
+    pipelines: Vec<wgpu::ComputePipeline>,
+    fft: FftPipelines,
+}
+
+impl Kernels {
+    fn new(dev: &wgpu::Device) -> Self {
         let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("reconstruct.wgsl"),
             source: wgpu::ShaderSource::Wgsl(crate::shaders::RECONSTRUCT.into()),
@@ -322,32 +329,101 @@ impl Schedule {
         let st = |i: u32| storage_entry(i, true);
         let rw = |i: u32| storage_entry(i, false);
         let (un, gr) = (uniform_entry(0), uniform_entry(15));
-        let layouts = [
+        let layouts = vec![
             layout(&[un, st(1), st(2), rw(3)]),
             layout(&[un, gr, st(16), rw(3)]),
             layout(&[un, gr, st(4), st(5), rw(6)]),
             layout(&[un, gr, st(7), st(8), st(9), st(10), st(11), rw(12)]),
             layout(&[un, st(13), rw(14)]),
         ];
-        let fft = FftPipelines::new(dev);
-        let mut pipelines: Vec<wgpu::ComputePipeline> =
-            ["phasor", "place", "seed", "accumulate", "crop"]
-                .iter()
-                .zip(&layouts)
-                .map(|(name, l)| pipeline(dev, l, &module, name))
-                .collect();
-        let mut bind_groups = Vec::new();
-        let mut add = |l: usize, entries: &[wgpu::BindGroupEntry<'_>]| {
-            bind_groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        let pipelines = ["phasor", "place", "seed", "accumulate", "crop"]
+            .iter()
+            .zip(&layouts)
+            .map(|(name, l)| pipeline(dev, l, &module, name))
+            .collect();
+        Self {
+            layouts,
+            pipelines,
+            fft: FftPipelines::new(dev),
+        }
+    }
+}
+
+/// Bind groups being built, and the dispatches that use them.
+struct Recorder<'a> {
+    dev: &'a wgpu::Device,
+    kernels: &'a Kernels,
+    max_dim: u32,
+    bind_groups: Vec<wgpu::BindGroup>,
+}
+
+impl Recorder<'_> {
+    /// A dispatch of `kernel` over `threads` threads with a new bind group of `entries`.
+    fn dispatch(
+        &mut self,
+        kernel: usize,
+        entries: &[wgpu::BindGroupEntry<'_>],
+        threads: usize,
+    ) -> Dispatch {
+        self.bind_groups
+            .push(self.dev.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: None,
-                layout: &layouts[l],
+                layout: &self.kernels.layouts[kernel],
                 entries,
             }));
-            bind_groups.len() - 1
+        Dispatch {
+            pipeline: kernel,
+            bind_group: self.bind_groups.len() - 1,
+            groups: workgroups(threads, self.max_dim),
+        }
+    }
+
+    /// The FFT passes `list` on the work buffers (from `work[0]`) with uniform blocks
+    /// `first..`; and the index of the work buffer holding the result.
+    fn fft(
+        &mut self,
+        b: &Buffers,
+        u: &UniformBlocks,
+        list: &[FftPass],
+        first: usize,
+    ) -> (Vec<Dispatch>, usize) {
+        let (d, end) = record_passes(
+            self.dev,
+            &self.kernels.fft,
+            &b.work,
+            &b.twiddles,
+            u,
+            first,
+            list,
+            0,
+            self.max_dim,
+            &mut self.bind_groups,
+        );
+        let list = d
+            .into_iter()
+            .map(|d| Dispatch {
+                pipeline: if d.line { LINE } else { STAGE },
+                bind_group: d.bind_group,
+                groups: d.groups,
+            })
+            .collect();
+        (list, end)
+    }
+}
+
+impl Schedule {
+    fn new(gpu: &Gpu, d: &Dims, b: &Buffers, u: &UniformBlocks, stages: &Stages) -> Self {
+        let dev = &gpu.inner.device;
+        let kernels = Kernels::new(dev);
+        let mut r = Recorder {
+            dev,
+            kernels: &kernels,
+            max_dim: gpu.inner.limits.max_compute_workgroups_per_dimension,
+            bind_groups: Vec::new(),
         };
         let groups = d.groups();
         let first_fft = 1 + groups.len();
-        let phasor_bg = add(
+        let phasor = r.dispatch(
             PHASOR,
             &[
                 entry(0, u.at(0)),
@@ -355,79 +431,43 @@ impl Schedule {
                 entry(2, whole(&b.weights)),
                 entry(3, whole(&b.phasor)),
             ],
+            d.points * d.nf,
         );
-        let fft_passes = |list: &[FftPass], first: usize, bind_groups: &mut Vec<_>| {
-            let (d, end) = record_passes(
-                dev,
-                &fft,
-                &b.work,
-                &b.twiddles,
-                u,
-                first,
-                list,
-                0,
-                max_dim,
-                bind_groups,
-            );
-            let list: Vec<Dispatch> = d
-                .into_iter()
-                .map(|d| Dispatch {
-                    pipeline: if d.line { LINE } else { STAGE },
-                    bind_group: d.bind_group,
-                    groups: d.groups,
-                })
-                .collect();
-            (list, end)
-        };
-        let (forward, fwd_end) = fft_passes(&stages.forward, first_fft, &mut bind_groups);
-        let (inverse, inv_end) = fft_passes(
-            &stages.inverse,
-            first_fft + stages.forward.len(),
-            &mut bind_groups,
-        );
+        let (forward, fwd_end) = r.fft(b, u, &stages.forward, first_fft);
+        let (inverse, inv_end) = r.fft(b, u, &stages.inverse, first_fft + stages.forward.len());
         let np = d.np();
-        let dispatch = |pipeline: usize, bind_group: usize, threads: usize| Dispatch {
-            pipeline,
-            bind_group,
-            groups: workgroups(threads, max_dim),
-        };
         let mut spectra = Vec::new();
         let mut depths = Vec::new();
         for (g, (&(_, n), bufs)) in groups.iter().zip(&b.groups).enumerate() {
             let [seeds, transfer, count, phase0, phase_step, residual] = bufs;
-            let mut add = |l: usize, entries: &[wgpu::BindGroupEntry<'_>]| {
-                bind_groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: None,
-                    layout: &layouts[l],
-                    entries,
-                }));
-                bind_groups.len() - 1
-            };
-            let grp = u.at(1 + g);
-            let place = add(
+            let grp = || u.at(1 + g);
+            spectra.push(r.dispatch(
                 PLACE,
                 &[
                     entry(0, u.at(0)),
-                    entry(15, grp.clone()),
+                    entry(15, grp()),
                     entry(16, whole(&b.phasor)),
                     entry(3, whole(&b.work[0])),
                 ],
-            );
-            let seed = add(
+                n * np,
+            ));
+            spectra.extend(forward.iter().copied());
+            spectra.push(r.dispatch(
                 SEED,
                 &[
                     entry(0, u.at(0)),
-                    entry(15, grp.clone()),
+                    entry(15, grp()),
                     entry(4, whole(&b.work[fwd_end])),
                     entry(5, whole(transfer)),
                     entry(6, whole(seeds)),
                 ],
-            );
-            let acc = add(
+                n * np,
+            ));
+            depths.push(r.dispatch(
                 ACCUMULATE,
                 &[
                     entry(0, u.at(0)),
-                    entry(15, grp),
+                    entry(15, grp()),
                     entry(7, whole(seeds)),
                     entry(8, whole(count)),
                     entry(9, whole(phase0)),
@@ -435,32 +475,29 @@ impl Schedule {
                     entry(11, whole(residual)),
                     entry(12, whole(&b.work[0])),
                 ],
-            );
-            spectra.push(dispatch(PLACE, place, n * np));
-            spectra.extend(forward.iter().copied());
-            spectra.push(dispatch(SEED, seed, n * np));
-            depths.push(dispatch(ACCUMULATE, acc, d.slots * np));
+                d.slots * np,
+            ));
         }
-        let crop = {
-            bind_groups.push(dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: None,
-                layout: &layouts[CROP],
-                entries: &[
-                    entry(0, u.at(0)),
-                    entry(13, whole(&b.work[inv_end])),
-                    entry(14, whole(&b.out)),
-                ],
-            }));
-            bind_groups.len() - 1
-        };
         depths.extend(inverse);
-        depths.push(dispatch(CROP, crop, d.slots * d.plane_out()));
+        depths.push(r.dispatch(
+            CROP,
+            &[
+                entry(0, u.at(0)),
+                entry(13, whole(&b.work[inv_end])),
+                entry(14, whole(&b.out)),
+            ],
+            d.slots * d.plane_out(),
+        ));
+        let bind_groups = r.bind_groups;
+        let Kernels {
+            mut pipelines, fft, ..
+        } = kernels;
         pipelines.push(fft.stage);
         pipelines.push(fft.line);
         Self {
             pipelines,
             bind_groups,
-            phasor: vec![dispatch(PHASOR, phasor_bg, d.points * d.nf)],
+            phasor: vec![phasor],
             spectra,
             depths,
         }

@@ -22,7 +22,11 @@ const GPU_VS_CPU_F64_REL_L2: f64 = 1e-5;
 /// Sizes the issue names (n, and n × n in 2D); lavapipe is a CPU emulation, so ≤ 512.
 const SIZES: [usize; 6] = [1, 3, 64, 100, 257, 512];
 
-const TESTS: [(&str, nlos_gpu::harness::Test); 8] = [
+const TESTS: [(&str, nlos_gpu::harness::Test); 9] = [
+    (
+        "extreme_amplitudes_are_scaled_into_the_f32_range",
+        extreme_amplitudes_are_scaled_into_the_f32_range,
+    ),
     (
         "timestamps_time_the_passes_on_the_device",
         timestamps_time_the_passes_on_the_device,
@@ -165,6 +169,44 @@ fn both_fft_paths_match_the_cpu_f64(gpu: &Gpu) {
             eprintln!("{ny} x {nx}, lines > {max_line} by stages, {dir:?}: rel L2 {err:.2e}");
             assert!(err <= GPU_VS_CPU_F64_REL_L2, "{ny} x {nx} {dir:?}: {err:e}");
         }
+    }
+}
+
+/// f64 data of amplitude 1e-300 … 1e300 on the GPU: scaled by a power of two into the f32 range
+/// as on the CPU's f32 path, so the result is the CPU f64 result to f32 round-off (not zeros or
+/// infinities).
+fn extreme_amplitudes_are_scaled_into_the_f32_range(gpu: &Gpu) {
+    let g = Grid2::square(32, SPACING).unwrap();
+    let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
+    let p32 = Plan::new_2d(
+        g,
+        g,
+        kernel,
+        options(PropagationMethod::Fft, Precision::F32),
+    )
+    .unwrap();
+    let p64 = Plan::new_2d(
+        g,
+        g,
+        kernel,
+        options(PropagationMethod::Fft, Precision::F64),
+    )
+    .unwrap();
+    let (dev, cpu) = (
+        GpuPropagator::new(gpu, &p32).unwrap(),
+        Propagator::new(&p64).unwrap(),
+    );
+    let mut rng = SplitMix64::new(17);
+    let base = field2(&mut rng, 32, 32);
+    for amp in [1e-300, 1e-40, 1e38, 1e300] {
+        let f = base.mapv(|c| c * amp);
+        let got = dev.propagate_2d(f.view()).unwrap();
+        let want = cpu.propagate_2d(f.view()).unwrap();
+        // At unit scale: the squares of 1e-300 underflow in the metric itself.
+        let unit = |a: &Array2<Complex64>| a.mapv(|c| c / amp);
+        let err = rel_l2(unit(&got).iter(), unit(&want).iter());
+        eprintln!("GPU, amplitude {amp:e}: rel L2 {err:.2e} against the CPU in f64");
+        assert!(err <= GPU_VS_CPU_F64_REL_L2, "{amp:e}: {err:e}");
     }
 }
 
@@ -371,7 +413,7 @@ fn bad_fields_are_clear_errors(gpu: &Gpu) {
         matches!(err, GpuError::Core(NlosError::ShapeMismatch { .. })),
         "{err:?}"
     );
-    // NaN input, and f64 data beyond the f32 range: the CPU propagator's errors, word for word.
+    // NaN input: the CPU propagator's error, word for word.
     let cpu = Propagator::new(&plan).unwrap();
     let mut nan = Array2::<Complex32>::zeros((8, 8));
     nan[[3, 4]] = Complex32::new(f32::NAN, 0.0);
@@ -379,14 +421,15 @@ fn bad_fields_are_clear_errors(gpu: &Gpu) {
         prop.propagate_2d(nan.view()).unwrap_err(),
         GpuError::Core(cpu.propagate_2d(nan.view()).unwrap_err())
     );
+    // f64 data beyond the f32 range is scaled into it, as on the CPU (no error): the two agree.
     let mut big = Array2::<Complex64>::zeros((8, 8));
     big[[0, 0]] = Complex64::new(1e300, 0.0);
-    let err = prop.propagate_2d(big.view()).unwrap_err();
-    assert_eq!(
-        err,
-        GpuError::Core(cpu.propagate_2d(big.view()).unwrap_err())
+    let (g, c) = (
+        prop.propagate_2d(big.view()).unwrap(),
+        cpu.propagate_2d(big.view()).unwrap(),
     );
-    assert!(err.to_string().contains("f32"), "{err}");
+    let err = rel_l2(g.mapv(|v| v / 1e300).iter(), c.mapv(|v| v / 1e300).iter());
+    assert!(err <= GPU_VS_CPU_F64_REL_L2, "{err:e}");
     // A 1D call on a 2D plan.
     let line = Array1::<Complex32>::zeros(8);
     assert!(matches!(

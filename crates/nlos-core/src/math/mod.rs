@@ -7,4 +7,5 @@ pub mod buffers;
 pub mod finite;
 pub mod precision;
 pub mod rng;
+pub mod scale;
 pub mod special;

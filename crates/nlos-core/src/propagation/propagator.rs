@@ -10,6 +10,7 @@ use num_complex::{Complex, Complex64};
 use crate::error::{NlosError, Result};
 use crate::math::finite::{check_finite1, check_finite2};
 use crate::math::precision::{Precision, Real};
+use crate::math::scale;
 use crate::propagation::convolution::{Spectral, kernel_table};
 use crate::propagation::direct::direct;
 use crate::propagation::grid::{Grid1, Grid2};
@@ -68,7 +69,10 @@ fn not_the_same_type() -> NlosError {
 /// fields passed to [`Propagator::propagate_1d`] / [`Propagator::propagate_2d`] is only their I/O
 /// type: data of the plan's precision runs without a copy; other data is converted to the working
 /// precision on the way in and back on the way out (so f64 data on an f32 plan computes in f32,
-/// and f32 data on an f64 plan computes in f64 and rounds the result to f32).
+/// and f32 data on an f64 plan computes in f64 and rounds the result to f32). An f32 plan first
+/// scales a field whose largest component is more than 2³² away from 1 by a power of two into
+/// the f32 range, and the result back in f64 ([`crate::math::scale`]): amplitudes of 1e-300 or
+/// 1e300 neither underflow to zeros nor overflow.
 pub struct Propagator {
     plan: Plan,
     engines: Engines,
@@ -169,15 +173,21 @@ impl Propagator {
                     Ok(e.run(wide.view(), noy, nox).mapv(convert::<f64, T>))
                 }
             },
-            Engines::F32(e) => match T::view2_as_f32(input) {
-                Some(v) => T::array2_from_f32(e.run(v, noy, nox)).ok_or_else(not_the_same_type),
-                None => {
-                    let narrow = input.mapv(convert::<T, f32>);
-                    // Finite values beyond the f32 range round to infinity.
-                    check_finite2("input field cast to f32", narrow.view())?;
-                    Ok(e.run(narrow.view(), noy, nox).mapv(convert::<f32, T>))
+            Engines::F32(e) => {
+                // Fields far from magnitude 1 are scaled by 2^−exp into the f32 range first
+                // (exact), and the result by 2^exp in f64 (math::scale).
+                let exp = scale::f32_exponent(input);
+                match T::view2_as_f32(input) {
+                    Some(v) if exp == 0 => {
+                        T::array2_from_f32(e.run(v, noy, nox)).ok_or_else(not_the_same_type)
+                    }
+                    _ => {
+                        let narrow = scale::to_f32_scaled(input, exp);
+                        check_finite2("input field cast to f32", narrow.view())?;
+                        scale::from_f32_scaled(e.run(narrow.view(), noy, nox), exp)
+                    }
                 }
-            },
+            }
         }
     }
 }

@@ -6,33 +6,12 @@ use num_complex::Complex32;
 
 use crate::error::{NlosError, Result};
 
-/// `2^e` as f32 (`e` within ±126, where it is exact).
-pub(super) fn pow2(e: i32) -> f32 {
-    f32::from_bits(((e.clamp(-126, 127) + 127) as u32) << 23)
-}
+pub(super) use crate::math::scale::pow2_f32 as pow2;
 
 /// The exponent `e` with `max · 2^−e` in `[0.5, 1)`, for `max > 0` (0 otherwise), clamped so
 /// that `2^±e` is a normal f32.
 pub(super) fn scale_exponent(max: f32) -> i32 {
-    if !(max > 0.0 && max.is_finite()) {
-        return 0;
-    }
-    let (_, e) = frexp(f64::from(max));
-    e.clamp(-120, 120)
-}
-
-/// `(m, e)` with `x = m · 2^e`, `m` in `[0.5, 1)` (x > 0, finite).
-pub(super) fn frexp(x: f64) -> (f64, i32) {
-    let e = x.log2().floor() as i32 + 1;
-    let m = x / 2f64.powi(e);
-    // log2 can be off by one at exact powers of two.
-    if m >= 1.0 {
-        (m / 2.0, e + 1)
-    } else if m < 0.5 {
-        (m * 2.0, e - 1)
-    } else {
-        (m, e)
-    }
+    crate::math::scale::exponent_of(f64::from(max), 120)
 }
 
 /// Undoes the input scale `2^−e` on the volume (intensity by `2^{2e}`, field by `2^e`),
