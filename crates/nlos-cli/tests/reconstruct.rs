@@ -602,3 +602,50 @@ fn demo_writes_the_letters_files() {
     assert!(r_npy > DEMO_MIN_CORRELATION, "{r_npy}");
     assert!((r_npy - r).abs() < DEMO_SAME_CORRELATION, "{r_npy} vs {r}");
 }
+
+/// Sanity warnings on where the peak lies (issue 12): a point beyond the last requested depth
+/// puts the brightest voxel on the last plane, which is said (stderr and JSON); a point inside
+/// the range and the wall gives no such warning.
+#[test]
+fn a_peak_on_the_volume_boundary_is_a_warning() {
+    let t = TempDir::new("edge");
+    let cap = simulate_points(&t, "0.07,-0.11,0.46", &[]);
+    let run = |depths: &str, name: &str| {
+        let (vol, js) = (
+            t.path(&format!("{name}.npy")),
+            t.path(&format!("{name}.json")),
+        );
+        let o = nlos(&[
+            "reconstruct",
+            s(&cap),
+            "--wavelength",
+            "0.06",
+            "--depths",
+            depths,
+            "-o",
+            s(&vol),
+            "--json",
+            s(&js),
+        ]);
+        assert_ok(&o);
+        (stderr(&o), json(&js))
+    };
+    let (e, v) = run("0.3:0.4:0.02", "short");
+    assert!(
+        e.contains("warning: the intensity peak lies on the last depth plane"),
+        "{e}"
+    );
+    let w = v["warnings"].to_string();
+    assert!(
+        w.contains("last depth plane") && w.contains("widen --depths"),
+        "{w}"
+    );
+    assert_eq!(v["peak_z_m"].as_f64(), Some(0.4));
+    let (e, v) = run("0.3:0.7:0.02", "full");
+    assert!(!e.contains("intensity peak lies"), "{e}");
+    assert!(
+        !v["warnings"].to_string().contains("intensity peak"),
+        "{}",
+        v["warnings"]
+    );
+}

@@ -218,6 +218,18 @@ fn all_zero_capture_and_volume_warn_and_say_why() {
     assert!(e.contains("the capture is all zeros"), "{e}");
     let w = json(&rec_json)["warnings"].to_string();
     assert!(w.contains("volume is all zeros"), "{w}");
+    // ... and no peak is reported for it (issue 12: a capture with no counts had a "peak").
+    let r = json(&rec_json);
+    for key in [
+        "peak_x_m",
+        "peak_y_m",
+        "peak_z_m",
+        "peak_index",
+        "peak_intensity",
+    ] {
+        assert!(r[key].is_null(), "{key}: {}", r[key]);
+    }
+    assert!(e.contains("no peak (the volume is all zeros)"), "{e}");
 
     // An absurd wavelength is refused with the valid range, after the (small) read.
     for wl in ["1e-300", "0.009"] {

@@ -30,7 +30,7 @@ use serde::Serialize;
 
 use crate::args::{BackendArg, ReconstructArgs};
 use crate::commands::transient::{
-    apply_threads, check_trim, check_wavelength_bins, memory_limit, mip, note_capture_input,
+    Peak, apply_threads, check_trim, check_wavelength_bins, memory_limit, mip, note_capture_input,
     parse_depths, peak, plan_for, progress_bar, read_options, write_volume_exr,
 };
 use crate::engine::{BackendReport, Choice, choose, npy_error};
@@ -124,13 +124,14 @@ struct ReconstructReport {
     padding: [usize; 2],
     memory: MemoryReport,
     threads: usize,
-    peak_x_m: f64,
-    peak_y_m: f64,
-    peak_z_m: f64,
+    /// The brightest voxel (`null` for an all-zero volume, which has none).
+    peak_x_m: Option<f64>,
+    peak_y_m: Option<f64>,
+    peak_z_m: Option<f64>,
     /// `[iz, iy, ix]`.
-    peak_index: [usize; 3],
+    peak_index: Option<[usize; 3]>,
     peak_intensity: Option<f64>,
-    brightest_plane_z_m: f64,
+    brightest_plane_z_m: Option<f64>,
     /// Plan and reconstruction (s), no file I/O.
     wall_time_s: f64,
     phasor_time_s: f64,
@@ -198,7 +199,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let read_s = t.elapsed().as_secs_f64() - plan_s;
 
     let t = Instant::now();
-    let (rec, warnings, backend) =
+    let (rec, mut warnings, backend) =
         reconstruct_volume(args, &name, &transient, &plan, capture_zero)?;
     let wall_time_s = t.elapsed().as_secs_f64() + plan_s;
     drop(transient);
@@ -208,6 +209,17 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let write_s = t.elapsed().as_secs_f64();
 
     let pk = peak(&rec.intensity, plan.output_grid(), plan.depths());
+    // An all-zero volume has no peak (its warning says why); otherwise where the peak lies may
+    // say that the scene reaches beyond the volume.
+    let found = pk.intensity > 0.0;
+    if found {
+        for w in peak_warnings(&pk, &plan) {
+            if !args.quiet {
+                term::warn(&w);
+            }
+            warnings.push(w);
+        }
+    }
     let band = plan.band().report();
     let g = plan.output_grid();
     let report = ReconstructReport {
@@ -243,12 +255,12 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         padding: [plan.padded().0, plan.padded().1],
         memory,
         threads: global_threads(),
-        peak_x_m: pk.x_m,
-        peak_y_m: pk.y_m,
-        peak_z_m: pk.z_m,
-        peak_index: pk.index,
-        peak_intensity: finite(pk.intensity),
-        brightest_plane_z_m: pk.brightest_plane_z_m,
+        peak_x_m: found.then_some(pk.x_m),
+        peak_y_m: found.then_some(pk.y_m),
+        peak_z_m: found.then_some(pk.z_m),
+        peak_index: found.then_some(pk.index),
+        peak_intensity: found.then(|| finite(pk.intensity)).flatten(),
+        brightest_plane_z_m: found.then_some(pk.brightest_plane_z_m),
         wall_time_s,
         phasor_time_s: rec.timings.phasor_s,
         spectra_time_s: rec.timings.spectra_s,
@@ -340,10 +352,20 @@ impl ReconstructReport {
     fn summary(&self) -> String {
         let [ny, nx, nt] = self.capture.shape;
         let zs = &self.depths.values_m;
+        let peak = match (
+            self.peak_x_m,
+            self.peak_y_m,
+            self.peak_z_m,
+            self.brightest_plane_z_m,
+        ) {
+            (Some(x), Some(y), Some(z), Some(b)) => format!(
+                "peak at (x, y, z) = ({x:.4}, {y:.4}, {z:.4}) m, brightest plane z = {b:.4} m"
+            ),
+            _ => "no peak (the volume is all zeros)".to_string(),
+        };
         format!(
-            "{} -> {}: {} ({}) on {nx} x {ny} x {nt}, {} depths {}..{} m, {}/{} frequencies; peak at \
-             (x, y, z) = ({:.4}, {:.4}, {:.4}) m, brightest plane z = {:.4} m; {:.3} s (read \
-             {:.3} s, write {:.3} s), memory estimate {}",
+            "{} -> {}: {} ({}) on {nx} x {ny} x {nt}, {} depths {}..{} m, {}/{} frequencies; \
+             {peak}; {:.3} s (read {:.3} s, write {:.3} s), memory estimate {}",
             self.input,
             self.output,
             self.method,
@@ -353,16 +375,63 @@ impl ReconstructReport {
             zs[zs.len() - 1],
             self.frequencies_kept,
             self.frequencies_total,
-            self.peak_x_m,
-            self.peak_y_m,
-            self.peak_z_m,
-            self.brightest_plane_z_m,
             self.wall_time_s,
             self.read_time_s,
             self.write_time_s,
             human_bytes(self.memory.total_estimate_bytes)
         )
     }
+}
+
+/// Warnings on where the brightest voxel `pk` of a volume planned by `plan` lies: on its first
+/// or last depth plane, or on the edge of the output window (the scene may reach beyond the
+/// volume, and the true peak lie outside it), or outside the relay wall's lateral extent (seen
+/// only at grazing angles, poorly localised).
+fn peak_warnings(pk: &Peak, plan: &ReconstructionPlan) -> Vec<String> {
+    let mut out = Vec::new();
+    let (nz, ny, nx) = plan.output_shape();
+    let [k, i, j] = pk.index;
+    let zs = plan.depths();
+    if nz >= 3 && (k == 0 || k == nz - 1) {
+        out.push(format!(
+            "the intensity peak lies on the {} depth plane (z = {:.4} m): the scene may reach \
+             beyond the depth range {:.4}..{:.4} m; widen --depths to see whether it does",
+            if k == 0 { "first" } else { "last" },
+            zs[k],
+            zs[0],
+            zs[nz - 1]
+        ));
+    }
+    if (ny >= 3 && (i == 0 || i == ny - 1)) || (nx >= 3 && (j == 0 || j == nx - 1)) {
+        out.push(format!(
+            "the intensity peak lies on the edge of the output window, at (x, y) = ({:.4}, \
+             {:.4}) m: the scene may reach beyond it",
+            pk.x_m, pk.y_m
+        ));
+    }
+    let w = plan.wall_grid();
+    let inside = |v: f64, a: &nlos_core::Grid1| {
+        let (lo, hi) = (
+            a.coord(0).min(a.coord(a.len() - 1)),
+            a.coord(0).max(a.coord(a.len() - 1)),
+        );
+        let tol = 0.5 * a.spacing();
+        v >= lo - tol && v <= hi + tol
+    };
+    if !(inside(pk.x_m, &w.x) && inside(pk.y_m, &w.y)) {
+        out.push(format!(
+            "the intensity peak at (x, y) = ({:.4}, {:.4}) m lies outside the relay wall \
+             (x {:.4}..{:.4} m, y {:.4}..{:.4} m): points there are seen only at grazing angles \
+             and poorly localised",
+            pk.x_m,
+            pk.y_m,
+            w.x.coord(0),
+            w.x.coord(w.x.len() - 1),
+            w.y.coord(0),
+            w.y.coord(w.y.len() - 1)
+        ));
+    }
+    out
 }
 
 /// The flags that need no file, checked first (a bad flag should not wait for a large file to
