@@ -75,6 +75,11 @@ fn options(method: PropagationMethod, precision: Precision) -> PropagationOption
         .with_precision(precision)
 }
 
+/// The square-grid fft plan of `kernel` on `g` in `precision`.
+fn fft_plan(g: Grid2, kernel: Kernel, precision: Precision) -> Plan {
+    Plan::new_2d(g, g, kernel, options(PropagationMethod::Fft, precision)).unwrap()
+}
+
 fn field2(rng: &mut SplitMix64, ny: usize, nx: usize) -> Array2<Complex64> {
     Array2::from_shape_fn((ny, nx), |_| {
         Complex64::new(rng.signed_unit(), rng.signed_unit())
@@ -178,20 +183,8 @@ fn both_fft_paths_match_the_cpu_f64(gpu: &Gpu) {
 fn extreme_amplitudes_are_scaled_into_the_f32_range(gpu: &Gpu) {
     let g = Grid2::square(32, SPACING).unwrap();
     let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
-    let p32 = Plan::new_2d(
-        g,
-        g,
-        kernel,
-        options(PropagationMethod::Fft, Precision::F32),
-    )
-    .unwrap();
-    let p64 = Plan::new_2d(
-        g,
-        g,
-        kernel,
-        options(PropagationMethod::Fft, Precision::F64),
-    )
-    .unwrap();
+    let p32 = fft_plan(g, kernel, Precision::F32);
+    let p64 = fft_plan(g, kernel, Precision::F64);
     let (dev, cpu) = (
         GpuPropagator::new(gpu, &p32).unwrap(),
         Propagator::new(&p64).unwrap(),
@@ -216,13 +209,7 @@ fn extreme_amplitudes_are_scaled_into_the_f32_range(gpu: &Gpu) {
 fn timestamps_time_the_passes_on_the_device(gpu: &Gpu) {
     let g = Grid2::square(256, SPACING).unwrap();
     let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
-    let plan = Plan::new_2d(
-        g,
-        g,
-        kernel,
-        options(PropagationMethod::Fft, Precision::F32),
-    )
-    .unwrap();
+    let plan = fft_plan(g, kernel, Precision::F32);
     let prop = GpuPropagator::new(gpu, &plan).unwrap();
     let t = std::time::Instant::now();
     let timed = prop.execute_resident_timed().unwrap();
@@ -348,13 +335,7 @@ fn a_propagator_is_reused_across_fields(gpu: &Gpu) {
     let mut rng = SplitMix64::new(14);
     let g = Grid2::square(64, SPACING).unwrap();
     let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
-    let plan = Plan::new_2d(
-        g,
-        g,
-        kernel,
-        options(PropagationMethod::Fft, Precision::F32),
-    )
-    .unwrap();
+    let plan = fft_plan(g, kernel, Precision::F32);
     let prop = GpuPropagator::new(gpu, &plan).unwrap();
     let (a, b) = (
         to_c32(&field2(&mut rng, 64, 64)),
@@ -375,13 +356,7 @@ fn a_propagator_is_reused_across_fields(gpu: &Gpu) {
 fn unsupported_plans_are_clear_errors(gpu: &Gpu) {
     let g = Grid2::square(8, SPACING).unwrap();
     let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
-    let f64_plan = Plan::new_2d(
-        g,
-        g,
-        kernel,
-        options(PropagationMethod::Fft, Precision::F64),
-    )
-    .unwrap();
+    let f64_plan = fft_plan(g, kernel, Precision::F64);
     let err = GpuPropagator::new(gpu, &f64_plan).unwrap_err();
     assert!(matches!(err, GpuError::Unsupported { .. }), "{err:?}");
     assert!(err.to_string().contains("f32"), "{err}");
@@ -399,13 +374,7 @@ fn unsupported_plans_are_clear_errors(gpu: &Gpu) {
 fn bad_fields_are_clear_errors(gpu: &Gpu) {
     let g = Grid2::square(8, SPACING).unwrap();
     let kernel = Kernel::new(KernelKind::Rsd, LAMBDA, Z, Direction::Forward).unwrap();
-    let plan = Plan::new_2d(
-        g,
-        g,
-        kernel,
-        options(PropagationMethod::Fft, Precision::F32),
-    )
-    .unwrap();
+    let plan = fft_plan(g, kernel, Precision::F32);
     let prop = GpuPropagator::new(gpu, &plan).unwrap();
     let wrong = Array2::<Complex32>::zeros((8, 7));
     let err = prop.propagate_2d(wrong.view()).unwrap_err();
