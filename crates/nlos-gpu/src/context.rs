@@ -148,8 +148,8 @@ impl Gpu {
     /// Longest FFT line transformed in workgroup memory (`shaders/fft_line.wgsl`, one
     /// workgroup per line); longer lines take one global-memory pass per stage
     /// (`shaders/fft_stage.wgsl`). 2048 on hardware adapters; 0 (stages only) on software ones:
-    /// on lavapipe the workgroup-memory transform measured 6x slower than the stages (criterion
-    /// `rsd_plane/gpu/256`, 736 ms against 123 ms), its barriers being emulated on the CPU.
+    /// on lavapipe the workgroup-memory transform measured 4-8x slower than the stages (criterion
+    /// `rsd_plane/gpu/256`: 736 ms against 96 ms), its barriers being emulated on the CPU.
     pub fn fft_line_limit(&self) -> usize {
         if self.inner.summary.device_type == "cpu" {
             0
