@@ -472,19 +472,25 @@ pub fn choose(requested: BackendArg, refusal: Option<&str>) -> Result<Choice> {
         }
         return Ok(Choice::Cpu(why.to_string()));
     }
-    let gpu = match Gpu::new() {
-        Ok(g) => g,
-        Err(e) if requested == BackendArg::Auto => return Ok(Choice::Cpu(e.to_string())),
-        Err(e) => return Err(e).context("--backend gpu"),
-    };
-    if requested == BackendArg::Auto && gpu.adapter().device_type == "cpu" {
-        return Ok(Choice::Cpu(format!(
-            "the adapter found, {}, is a software one that emulates a GPU on the CPU and \
-             is slower than the CPU backend (--backend gpu runs there)",
-            gpu.adapter().name
-        )));
+    if requested == BackendArg::Auto {
+        // The adapter's kind first: no device is opened for one auto would not use.
+        match nlos_gpu::preferred_adapter_summary() {
+            Err(e) => return Ok(Choice::Cpu(e.to_string())),
+            Ok(a) if a.device_type == "cpu" => {
+                return Ok(Choice::Cpu(format!(
+                    "the adapter found, {}, is a software one that emulates a GPU on the CPU \
+                     and is slower than the CPU backend (--backend gpu runs there)",
+                    a.name
+                )));
+            }
+            Ok(_) => {}
+        }
     }
-    Ok(Choice::Gpu(gpu))
+    match Gpu::new() {
+        Ok(g) => Ok(Choice::Gpu(g)),
+        Err(e) if requested == BackendArg::Auto => Ok(Choice::Cpu(e.to_string())),
+        Err(e) => Err(e).context("--backend gpu"),
+    }
 }
 
 impl BackendReport {

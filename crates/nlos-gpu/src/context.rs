@@ -70,6 +70,26 @@ pub fn adapters() -> Vec<AdapterSummary> {
         .collect()
 }
 
+/// The adapter [`Gpu::new`] would open (no device is requested).
+fn preferred_adapter() -> Result<wgpu::Adapter> {
+    let instance = instance();
+    pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        apply_limit_buckets: false,
+    }))
+    .map_err(|e| GpuError::NoAdapter {
+        detail: e.to_string(),
+    })
+}
+
+/// What [`Gpu::new`] would open, without opening it (no device, no memory on it): for choosing
+/// a backend before paying for one. [`GpuError::NoAdapter`] when there is none.
+pub fn preferred_adapter_summary() -> Result<AdapterSummary> {
+    preferred_adapter().map(|a| AdapterSummary::new(&a.get_info()))
+}
+
 pub(crate) struct Inner {
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,
@@ -96,16 +116,7 @@ impl Gpu {
     /// The high-performance adapter (a discrete GPU when there is one), or
     /// [`GpuError::NoAdapter`].
     pub fn new() -> Result<Self> {
-        let instance = instance();
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            apply_limit_buckets: false,
-        }))
-        .map_err(|e| GpuError::NoAdapter {
-            detail: e.to_string(),
-        })?;
+        let adapter = preferred_adapter()?;
         let limits = adapter.limits();
         // Timestamp queries where the adapter has them (GPU-side timings of the benchmarks).
         let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;

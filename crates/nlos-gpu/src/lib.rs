@@ -55,7 +55,7 @@ mod reconstruct;
 #[doc(hidden)]
 pub mod harness;
 
-pub use context::{AdapterSummary, Gpu, adapters};
+pub use context::{AdapterSummary, Gpu, adapters, preferred_adapter_summary};
 pub use error::{GpuError, Result};
 pub use propagator::GpuPropagator;
 pub use reconstruct::GpuReconstructor;
