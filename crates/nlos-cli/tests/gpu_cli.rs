@@ -150,8 +150,8 @@ fn argmax(v: &[f64]) -> usize {
 }
 
 /// `nlos reconstruct FILE ARGS` on the CPU and on the GPU: the volumes agree (relative L2,
-/// peak voxel); the GPU report names the adapter. Returns the error.
-fn reconstruct_both(gpu: &Gpu, t: &TempDir, file: &std::path::Path, args: &[&str]) -> f64 {
+/// peak voxel); the GPU report names the adapter.
+fn reconstruct_both(gpu: &Gpu, t: &TempDir, file: &std::path::Path, args: &[&str]) {
     let run = |backend: &str| {
         let (vol, js) = (
             t.path(&format!("{backend}.npy")),
@@ -191,7 +191,6 @@ fn reconstruct_both(gpu: &Gpu, t: &TempDir, file: &std::path::Path, args: &[&str
         Some(gpu.adapter().name.as_str())
     );
     assert_eq!(cj["backend"]["used"].as_str(), Some("cpu"));
-    err
 }
 
 /// The real LCT capture (data/README.md), the flags of the CPU's real-capture test.
@@ -249,7 +248,8 @@ fn reconstruct_a_simulated_capture_on_the_gpu(gpu: &Gpu) {
         "--quiet",
     ]));
     let field = t.path("field.npy");
-    let err = reconstruct_both(
+    // The volumes' agreement is reconstruct_both's; here the kept field is also non-zero.
+    reconstruct_both(
         gpu,
         &t,
         &cap,
@@ -262,7 +262,6 @@ fn reconstruct_a_simulated_capture_on_the_gpu(gpu: &Gpu) {
             s(&field),
         ],
     );
-    assert!(err.is_finite());
     let (f, _) = npy::read_complex(&field).unwrap();
     assert!(f.iter().any(|c| c.norm() > 0.0));
 }

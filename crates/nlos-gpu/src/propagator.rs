@@ -5,9 +5,10 @@
 use std::sync::Mutex;
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
-use nlos_core::math::finite::check_finite2;
 use nlos_core::math::scale;
-use nlos_core::propagation::{Plan, PropagationMethod, kernel_spectrum};
+use nlos_core::propagation::{
+    Plan, PropagationMethod, check_input_1d, check_input_2d, kernel_spectrum,
+};
 use nlos_core::{Complex32, Complex64, NlosError, Precision, Real};
 use num_complex::Complex;
 use wgpu::util::DeviceExt;
@@ -78,7 +79,6 @@ impl Pipelines {
 pub struct GpuPropagator {
     gpu: Gpu,
     plan: Plan,
-    input_shape: (usize, usize),
     output_shape: (usize, usize),
     input: wgpu::Buffer,
     output: wgpu::Buffer,
@@ -390,7 +390,6 @@ impl GpuPropagator {
         Ok(Self {
             gpu: gpu.clone(),
             plan: plan.clone(),
-            input_shape: geometry.input,
             output_shape: geometry.output,
             input,
             output,
@@ -413,59 +412,34 @@ impl GpuPropagator {
     }
 
     /// Propagates a 1D field (length = the plan's input length); returns the output window.
+    /// The CPU propagator's checks and errors ([`check_input_1d`]).
     pub fn propagate_1d<T: Real>(
         &self,
         input: ArrayView1<Complex<T>>,
     ) -> Result<Array1<Complex<T>>> {
-        if self.plan.dims() != 1 {
-            return Err(NlosError::DimensionMismatch {
-                call: "propagate_1d",
-                plan_dims: self.plan.dims(),
-            }
-            .into());
-        }
-        let out = self.propagate_2d_unchecked(input.insert_axis(Axis(0)))?;
+        check_input_1d(&self.plan, input)?;
+        let out = self.run(input.insert_axis(Axis(0)))?;
         let m = out.len();
         out.into_shape_with_order(m)
             .map_err(|e| NlosError::Internal(format!("reshape: {e}")).into())
     }
 
     /// Propagates a 2D field of shape `(ny, nx)` = the plan's input; returns the output window.
+    /// The CPU propagator's checks and errors ([`check_input_2d`]).
     pub fn propagate_2d<T: Real>(
         &self,
         input: ArrayView2<Complex<T>>,
     ) -> Result<Array2<Complex<T>>> {
-        if self.plan.dims() != 2 {
-            return Err(NlosError::DimensionMismatch {
-                call: "propagate_2d",
-                plan_dims: self.plan.dims(),
-            }
-            .into());
-        }
-        self.propagate_2d_unchecked(input)
+        check_input_2d(&self.plan, input)?;
+        self.run(input)
     }
 
-    fn propagate_2d_unchecked<T: Real>(
-        &self,
-        input: ArrayView2<Complex<T>>,
-    ) -> Result<Array2<Complex<T>>> {
-        if input.dim() != self.input_shape {
-            return Err(NlosError::ShapeMismatch {
-                what: "input field",
-                expected: self.plan.input_shape(),
-                got: input.shape().to_vec(),
-            }
-            .into());
-        }
-        // The CPU propagator's checks, messages and scaling: non-finite input, a field far
-        // from magnitude 1 scaled by 2^−exp into the f32 range (exact), and (for wider data)
-        // values beyond the f32 range, which round to infinity.
-        check_finite2("input field", input)?;
+    /// Narrows a checked field to f32 with the CPU's power-of-two scaling (a field far from
+    /// magnitude 1 is scaled by 2^−exp into the f32 range, exactly), runs every pass, and
+    /// widens the result by 2^exp.
+    fn run<T: Real>(&self, input: ArrayView2<Complex<T>>) -> Result<Array2<Complex<T>>> {
         let exp = scale::f32_exponent(input);
-        let narrow = scale::to_f32_scaled(input, exp);
-        if T::PRECISION != Precision::F32 || exp != 0 {
-            check_finite2("input field cast to f32", narrow.view())?;
-        }
+        let narrow = scale::narrow_checked(input, exp)?;
         let data: Vec<[f32; 2]> = narrow.iter().map(|c| [c.re, c.im]).collect();
         let _guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
         let out = self.execute(&data)?;

@@ -68,6 +68,18 @@ pub fn to_f32_scaled<T: Real>(a: ArrayView2<'_, Complex<T>>, exp: i32) -> Array2
     })
 }
 
+/// [`to_f32_scaled`], refusing a value that still rounds to infinity (finite data beyond the
+/// f32 range that `exp` did not bring into it) with [`NlosError::NonFinite`] naming the
+/// sample.
+pub fn narrow_checked<T: Real>(
+    a: ArrayView2<'_, Complex<T>>,
+    exp: i32,
+) -> Result<Array2<Complex32>> {
+    let narrow = to_f32_scaled(a, exp);
+    crate::math::finite::check_finite2("input field cast to f32", narrow.view())?;
+    Ok(narrow)
+}
+
 /// `a · 2^exp` in `T` (the product in f64). Errors: [`NlosError::OutOfRange`] when a value
 /// does not fit `T` (an f32 result beyond its range).
 pub fn from_f32_scaled<T: Real>(a: Array2<Complex32>, exp: i32) -> Result<Array2<Complex<T>>> {

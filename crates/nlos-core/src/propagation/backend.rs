@@ -9,6 +9,52 @@ use crate::math::precision::Real;
 use crate::propagation::plan::Plan;
 use crate::propagation::propagator::Propagator;
 
+/// The checks every backend runs on a 1D field before propagating it with `plan`, with the
+/// same errors on every backend: a 1D plan ([`NlosError::DimensionMismatch`]), the plan's
+/// input length ([`NlosError::ShapeMismatch`]), finite values ([`NlosError::NonFinite`]).
+pub fn check_input_1d<T: Real>(
+    plan: &Plan,
+    input: ArrayView1<'_, Complex<T>>,
+) -> Result<(), NlosError> {
+    if plan.dims() != 1 {
+        return Err(NlosError::DimensionMismatch {
+            call: "propagate_1d",
+            plan_dims: plan.dims(),
+        });
+    }
+    let expected = plan.input_shape();
+    if input.shape() != expected.as_slice() {
+        return Err(NlosError::ShapeMismatch {
+            what: "input field",
+            expected,
+            got: input.shape().to_vec(),
+        });
+    }
+    crate::math::finite::check_finite1("input field", input)
+}
+
+/// [`check_input_1d`] for a 2D field: a 2D plan, its input shape `(ny, nx)`, finite values.
+pub fn check_input_2d<T: Real>(
+    plan: &Plan,
+    input: ArrayView2<'_, Complex<T>>,
+) -> Result<(), NlosError> {
+    if plan.dims() != 2 {
+        return Err(NlosError::DimensionMismatch {
+            call: "propagate_2d",
+            plan_dims: plan.dims(),
+        });
+    }
+    let expected = plan.input_shape();
+    if input.shape() != expected.as_slice() {
+        return Err(NlosError::ShapeMismatch {
+            what: "input field",
+            expected,
+            got: input.shape().to_vec(),
+        });
+    }
+    crate::math::finite::check_finite2("input field", input)
+}
+
 /// A backend that runs one [`Plan`] on any number of fields: plan in, field in, field out.
 ///
 /// The plan decides method, padding, sampling and working precision; the element type `T` of

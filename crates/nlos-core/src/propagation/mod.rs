@@ -38,7 +38,7 @@ mod convolution;
 mod direct;
 mod spectral;
 
-pub use backend::Propagate;
+pub use backend::{Propagate, check_input_1d, check_input_2d};
 pub use convolution::{KernelSpectrum, kernel_spectrum};
 pub use diagnostics::{AxisDiagnostics, Diagnostics, Warning};
 pub use grid::{Grid1, Grid2};

@@ -8,9 +8,9 @@ use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 use num_complex::{Complex, Complex64};
 
 use crate::error::{NlosError, Result};
-use crate::math::finite::{check_finite1, check_finite2};
 use crate::math::precision::{Precision, Real};
 use crate::math::scale;
+use crate::propagation::backend::{check_input_1d, check_input_2d};
 use crate::propagation::convolution::{Spectral, kernel_table};
 use crate::propagation::direct::direct;
 use crate::propagation::grid::{Grid1, Grid2};
@@ -110,21 +110,7 @@ impl Propagator {
         &self,
         input: ArrayView1<Complex<T>>,
     ) -> Result<Array1<Complex<T>>> {
-        if self.plan.dims() != 1 {
-            return Err(NlosError::DimensionMismatch {
-                call: "propagate_1d",
-                plan_dims: self.plan.dims(),
-            });
-        }
-        let n = self.plan.axes[0].input.len();
-        if input.len() != n {
-            return Err(NlosError::ShapeMismatch {
-                what: "input field",
-                expected: vec![n],
-                got: vec![input.len()],
-            });
-        }
-        check_finite1("input field", input)?;
+        check_input_1d(&self.plan, input)?;
         // A leading axis of length 1 (any stride): a 1 × n 2D problem.
         let out = self.run(input.insert_axis(Axis(0)))?;
         let m = out.len();
@@ -138,21 +124,7 @@ impl Propagator {
         &self,
         input: ArrayView2<Complex<T>>,
     ) -> Result<Array2<Complex<T>>> {
-        if self.plan.dims() != 2 {
-            return Err(NlosError::DimensionMismatch {
-                call: "propagate_2d",
-                plan_dims: self.plan.dims(),
-            });
-        }
-        let shape = self.plan.input_shape();
-        if input.shape() != shape.as_slice() {
-            return Err(NlosError::ShapeMismatch {
-                what: "input field",
-                expected: shape,
-                got: input.shape().to_vec(),
-            });
-        }
-        check_finite2("input field", input)?;
+        check_input_2d(&self.plan, input)?;
         self.run(input)
     }
 
@@ -182,8 +154,7 @@ impl Propagator {
                         T::array2_from_f32(e.run(v, noy, nox)).ok_or_else(not_the_same_type)
                     }
                     _ => {
-                        let narrow = scale::to_f32_scaled(input, exp);
-                        check_finite2("input field cast to f32", narrow.view())?;
+                        let narrow = scale::narrow_checked(input, exp)?;
                         scale::from_f32_scaled(e.run(narrow.view(), noy, nox), exp)
                     }
                 }
