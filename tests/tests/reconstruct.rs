@@ -32,11 +32,10 @@ const Z_STOP: f64 = 0.70;
 const Z_STEP: f64 = 0.02;
 /// The brief's bound: the intensity peak lies within one voxel of the truth along x, y and z.
 const PEAK_VOXELS: usize = 1;
-/// Fast confocal path (one-way `e^{jKr}/r`, analytic transfer function, band limit) vs the exact
-/// sampled round-trip kernel `e^{j2kr}/r²`, both volumes normalised to max 1: the two kernels
-/// differ in amplitude (`1/r` vs `1/r²`, a few % across the aperture) and in how the band edge is
-/// cut, so only their focal structure must agree (measured 0.11).
-const FAST_VS_EXACT_REL_L2: f64 = 0.2;
+/// Fast confocal path (`e^{jKr}/r`, analytic transfer function, band limit) vs the exact path
+/// (the same kernel sampled), both volumes normalised to max 1: they differ in how the band edge
+/// is cut (measured 0.0089; 0.11 when the exact path's kernel was `e^{j2kr}/r²`).
+const FAST_VS_EXACT_REL_L2: f64 = 0.05;
 /// Letters MIP vs the true albedo (Pearson correlation); the letter strokes (2.6 × 3.7 cm
 /// cells) are near the ~3 cm diffraction limit `λ_c z / L`, so the image is blurred but must
 /// correlate clearly (measured 0.93).

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use nlos_cli::io::capture::TimeValue;
 use nlos_core::transient::phasor::DEFAULT_SPECTRUM_THRESHOLD;
-use nlos_core::{KernelKind, Precision, PropagationMethod, Sampling};
+use nlos_core::{ErrorReference, KernelKind, Precision, PropagationMethod, Sampling};
 
 use crate::commands::wall::{PAPER_HALF_SIDE_M, PAPER_SPACING_M, PAPER_WAVELENGTH_M};
 
@@ -90,9 +90,29 @@ pub struct PropagateArgs {
     #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
     pub method: MethodArg,
 
-    /// Kernel sampling of the direct and FFT methods (auto: cell integrals when z < 3 spacings).
+    /// Kernel sampling of the direct and FFT methods (auto: by predicted error — point samples
+    /// where they are predicted to meet --tolerance, cell integrals otherwise).
     #[arg(long, value_enum, default_value_t = SamplingArg::Auto)]
     pub sampling: SamplingArg,
+
+    /// What the input's samples stand for, and what the predicted error is measured against:
+    /// cells (a field constant over each sample cell: sharp-edged apertures, masks; the
+    /// reference is the sum of cell-integrated kernels), samples (a smooth field the samples
+    /// resolve; the reference is the continuous integral), or auto (samples when the input's
+    /// energy above half the Nyquist frequency is at most the tolerance squared, else cells).
+    #[arg(long, value_enum, default_value_t = FieldModelArg::Auto)]
+    pub field_model: FieldModelArg,
+
+    /// The predicted relative L2 error to aim for: auto picks the cheapest plan predicted to
+    /// meet it, and a plan predicted above it warns (with --strict: an error, nothing written);
+    /// from 1e-300 to 1 [default: 1e-3].
+    #[arg(long, value_name = "REL", allow_hyphen_values = true)]
+    pub tolerance: Option<f64>,
+
+    /// Print the plans considered, with their predicted error and modeled cost, and which was
+    /// chosen and why (stderr).
+    #[arg(long)]
+    pub explain: bool,
 
     /// Propagate backward (conjugate kernel: focusing, reconstruction).
     #[arg(long)]
@@ -134,7 +154,8 @@ pub struct PropagateArgs {
     #[arg(long, value_name = "Y", allow_hyphen_values = true)]
     pub out_center_y: Option<f64>,
 
-    /// Treat kernel under-sampling as an error (nothing is written).
+    /// Treat kernel under-sampling, and a predicted error above --tolerance, as an error
+    /// (nothing is written).
     #[arg(long)]
     pub strict: bool,
 
@@ -339,10 +360,32 @@ impl From<MethodArg> for PropagationMethod {
     }
 }
 
+/// `--field-model`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FieldModelArg {
+    /// From the input's spectrum.
+    Auto,
+    /// A field constant over each sample cell.
+    Cells,
+    /// A smooth field the samples resolve.
+    Samples,
+}
+
+impl FieldModelArg {
+    /// The reference, or `None` for auto.
+    pub fn reference(self) -> Option<ErrorReference> {
+        match self {
+            Self::Auto => None,
+            Self::Cells => Some(ErrorReference::Cells),
+            Self::Samples => Some(ErrorReference::Samples),
+        }
+    }
+}
+
 /// `--sampling`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum SamplingArg {
-    /// Cell integrals in the near field, point values otherwise.
+    /// By predicted error (point values where they meet the tolerance, cell integrals otherwise).
     Auto,
     /// Point values of the kernel.
     Point,
@@ -910,7 +953,7 @@ pub enum ReconMethodArg {
     /// Confocal: analytic transfer function at half speed, frequencies summed in the spectral
     /// domain, one inverse FFT per depth.
     Fast,
-    /// Confocal: the sampled round-trip kernel e^{j2kr}/r², one FFT convolution per
+    /// Confocal: the fast path's kernel e^{jKr}/r (K = 2k) sampled, one FFT convolution per
     /// (frequency, depth) (the slow reference).
     Exact,
     /// One laser spot: per-voxel illumination phase with the one-way sensor kernel.

@@ -25,6 +25,54 @@ pub enum Field {
     D2(Array2<Complex64>),
 }
 
+/// Sets what the field's samples stand for: `asked`, or from the field's spectrum (samples when
+/// its energy above half the Nyquist frequency is at most the tolerance squared, else cells); the
+/// spectrum also goes to the planner. Returns the report of the choice.
+pub fn field_model(
+    spec: &mut Spec,
+    field: &Field,
+    asked: crate::args::FieldModelArg,
+) -> Result<crate::report::FieldModelReport> {
+    use nlos_core::{ErrorReference, FieldSpectrum};
+    let spectrum = match field {
+        Field::D1(a) => FieldSpectrum::of_1d(a.view()),
+        Field::D2(a) => FieldSpectrum::of_2d(a.view()),
+    };
+    let tolerance = spec.options.target()?;
+    let (reference, reason) = match asked.reference() {
+        Some(r) => (r, "requested"),
+        None if spectrum.reference(tolerance) == ErrorReference::Samples => (
+            ErrorReference::Samples,
+            "auto: the input's energy above half the Nyquist frequency is at most the \
+             tolerance squared (the samples resolve it)",
+        ),
+        None => (
+            ErrorReference::Cells,
+            "auto: the input's energy above half the Nyquist frequency exceeds the tolerance \
+             squared (edges the samples do not resolve)",
+        ),
+    };
+    spec.options = spec
+        .options
+        .with_reference(reference)
+        .with_field(Some(spectrum));
+    let requested = match asked {
+        crate::args::FieldModelArg::Auto => "auto",
+        crate::args::FieldModelArg::Cells => "cells",
+        crate::args::FieldModelArg::Samples => "samples",
+    };
+    Ok(crate::report::FieldModelReport {
+        requested,
+        used: reference.name(),
+        reason,
+        tail_fraction: crate::report::finite(spectrum.tail_fraction),
+        bandwidth_over_nyquist: spectrum.bandwidth[..field.dims()]
+            .iter()
+            .map(|&b| crate::report::finite(b))
+            .collect(),
+    })
+}
+
 /// An NPY error as a plain message. `NpyError::Io` both prints its `io::Error` and returns it
 /// as `source()`, so `{:#}` would print the OS message twice; its `Display` already says it all.
 pub fn npy_error(e: nlos_cli::io::npy::NpyError) -> anyhow::Error {
@@ -153,6 +201,7 @@ impl Spec {
 
     /// Checks every parameter that does not depend on the field (before reading it).
     pub fn validate(&self) -> Result<()> {
+        self.options.target().context(flag("--tolerance"))?;
         Grid1::centered(1, self.dx).context(flag("--dx"))?;
         if let Some(dy) = self.dy {
             Grid1::centered(1, dy).context(flag("--dy"))?;

@@ -111,8 +111,112 @@ pub struct RunReport {
     pub warnings: Vec<String>,
     /// Sampling diagnostics.
     pub diagnostics: DiagnosticsReport,
+    /// The plan's predicted relative L2 error and what it is measured against.
+    pub predicted_error: PredictedErrorReport,
+    /// The predicted error the planner aimed for (`--tolerance`).
+    pub tolerance: Option<f64>,
+    /// The plans the planner considered, cheapest first, the chosen one marked.
+    pub candidates: Vec<CandidateReport>,
+    /// What the input's samples were taken to stand for (`--field-model`); `null` where the
+    /// command does not read a field.
+    pub field_model: Option<FieldModelReport>,
     /// Which backend ran it, why, and on which adapter.
     pub backend: crate::engine::BackendReport,
+}
+
+/// A plan's predicted error (`nlos_core::propagation::PredictedError`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PredictedErrorReport {
+    /// Predicted relative L2 error of the output; `null` where none can be made (see
+    /// `unavailable`).
+    pub relative_l2: Option<f64>,
+    /// Of it, the method's and the sampling rule's.
+    pub discretisation: Option<f64>,
+    /// Of it, floating-point rounding.
+    pub rounding: Option<f64>,
+    /// `cells` or `samples`.
+    pub reference: &'static str,
+    /// Fresnel kernel: its own difference from the RS-I kernel (not part of `relative_l2`).
+    pub paraxial_vs_rs1: Option<f64>,
+    /// Why there is no prediction.
+    pub unavailable: Option<String>,
+}
+
+impl From<&nlos_core::PredictedError> for PredictedErrorReport {
+    fn from(p: &nlos_core::PredictedError) -> Self {
+        let known = p.relative_l2.is_some();
+        Self {
+            relative_l2: p.relative_l2.and_then(finite),
+            discretisation: known.then_some(p.discretisation).and_then(finite),
+            rounding: known.then_some(p.rounding).and_then(finite),
+            reference: p.reference.name(),
+            paraxial_vs_rs1: p.paraxial.and_then(finite),
+            unavailable: p.unavailable.clone(),
+        }
+    }
+}
+
+/// One plan the planner considered.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateReport {
+    /// Method.
+    pub method: &'static str,
+    /// Kernel sampling.
+    pub sampling: &'static str,
+    /// Predicted relative error (`null`: none, see `note`).
+    pub predicted_error: Option<f64>,
+    /// Modeled cost on one core (s): ranks the candidates, not a timing.
+    pub modeled_cost_s: Option<f64>,
+    /// Whether it ran.
+    pub chosen: bool,
+    /// Why it has no prediction or could not be planned.
+    pub note: Option<String>,
+}
+
+/// What the input's samples were taken to stand for.
+#[derive(Debug, Clone, Serialize)]
+pub struct FieldModelReport {
+    /// `--field-model`: `auto`, `cells` or `samples`.
+    pub requested: &'static str,
+    /// `cells` or `samples`.
+    pub used: &'static str,
+    /// Why.
+    pub reason: &'static str,
+    /// The input's energy above half the Nyquist frequency on some axis, as a fraction.
+    pub tail_fraction: Option<f64>,
+    /// Per axis in array order: the frequency below which all but 1e-12 of the energy lies,
+    /// over Nyquist.
+    pub bandwidth_over_nyquist: Vec<Option<f64>>,
+}
+
+/// The `--explain` text of a plan: the candidates, their predictions and costs, the choice.
+pub fn explain(plan: &Plan) -> String {
+    let mut s = format!(
+        "plans considered (tolerance {:.1e}, predicted error against the {} reference):\n",
+        plan.tolerance(),
+        plan.reference().name()
+    );
+    for c in plan.candidates() {
+        s.push_str(&format!(
+            "  {} {:<10} {:<5} predicted {:<9} modeled cost {}{}\n",
+            if c.chosen { "*" } else { " " },
+            c.method.name(),
+            c.sampling.name(),
+            c.predicted
+                .map_or("none".to_string(), |p| format!("{p:.2e}")),
+            c.modeled_cost_s
+                .map_or("-".to_string(), |t| format!("{t:.2e} s")),
+            c.note.as_ref().map_or(String::new(), |n| format!(" ({n})")),
+        ));
+    }
+    s.push_str(&format!(
+        "chosen: {} with {} sampling: {}; predicted error {}",
+        plan.method().name(),
+        plan.sampling().name(),
+        plan.method_reason(),
+        plan.predicted_error()
+    ));
+    s
 }
 
 /// The plan's sampling diagnostics.
@@ -207,6 +311,21 @@ impl RunReport {
                 band_kept_fraction: d.band_kept_fraction.and_then(finite),
                 axes: d.axes.iter().map(AxisReport::from).collect(),
             },
+            predicted_error: PredictedErrorReport::from(plan.predicted_error()),
+            tolerance: finite(plan.tolerance()),
+            candidates: plan
+                .candidates()
+                .iter()
+                .map(|c| CandidateReport {
+                    method: c.method.name(),
+                    sampling: c.sampling.name(),
+                    predicted_error: c.predicted.and_then(finite),
+                    modeled_cost_s: c.modeled_cost_s.and_then(finite),
+                    chosen: c.chosen,
+                    note: c.note.clone(),
+                })
+                .collect(),
+            field_model: None,
             backend: outcome.backend.clone(),
         }
     }
@@ -220,8 +339,9 @@ impl RunReport {
         }
         format!(
             "{}D field {} -> {}: kernel {} {}, wavelength = {:e} m, z = {:e} m, {spacing}; \
-             method {} ({}), sampling {}, precision {}, padding {:?}; on the {}{}; {:.3} ms \
-             (plan {:.3} ms, propagate {:.3} ms), about {} of working memory; {} warning{}.",
+             method {} ({}), sampling {}, precision {}, padding {:?}; predicted error {} \
+             against the {} reference; on the {}{}; {:.3} ms (plan {:.3} ms, propagate {:.3} \
+             ms), about {} of working memory; {} warning{}.",
             self.shape_in.len(),
             shape_repr(&self.shape_in),
             shape_repr(&self.shape_out),
@@ -234,6 +354,10 @@ impl RunReport {
             self.sampling,
             self.precision,
             self.padding,
+            self.predicted_error
+                .relative_l2
+                .map_or("none".to_string(), |p| format!("{p:.2e}")),
+            self.predicted_error.reference,
             self.backend.used.to_uppercase(),
             self.backend
                 .adapter

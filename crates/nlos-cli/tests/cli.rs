@@ -128,6 +128,9 @@ fn propagate_1d_complex128_matches_an_independent_direct_sum() {
     for method in ["auto", "fft", "direct"] {
         let o = nlos(&[
             "propagate",
+            // The reference is the point sum: the samples model.
+            "--field-model",
+            "samples",
             s(&inp),
             "-o",
             s(&out),
@@ -160,6 +163,9 @@ fn propagate_1d_output_window_offset_and_size() {
     let center = 3.3e-6;
     let o = nlos(&[
         "propagate",
+        // The reference is the point sum: the samples model.
+        "--field-model",
+        "samples",
         s(&inp),
         "-o",
         s(&out),
@@ -194,6 +200,9 @@ fn propagate_2d_complex128_non_square_window() {
     write_c128(&inp, &f.clone().into_dyn());
     let o = nlos(&[
         "propagate",
+        // The reference is the point sum: the samples model.
+        "--field-model",
+        "samples",
         s(&inp),
         "-o",
         s(&out),
@@ -236,6 +245,9 @@ fn propagate_float64_input_is_a_real_field() {
     npy::write_f64(&inp, &re.view().into_dyn()).unwrap();
     let o = nlos(&[
         "propagate",
+        // The reference is the point sum: the samples model.
+        "--field-model",
+        "samples",
         s(&inp),
         "-o",
         s(&out),
@@ -348,6 +360,10 @@ fn json_report_has_the_documented_keys() {
         "memory_bytes_estimate",
         "warnings",
         "diagnostics",
+        "predicted_error",
+        "tolerance",
+        "candidates",
+        "field_model",
     ] {
         assert!(v.get(key).is_some(), "missing {key} in {v:#}");
     }
@@ -360,7 +376,32 @@ fn json_report_has_the_documented_keys() {
     assert_eq!(v["kernel"], "rsd");
     assert_eq!(v["direction"], "forward");
     assert_eq!(v["precision"], "f64");
-    assert_eq!(v["sampling"], "point");
+    // This field (sinusoids and a ramp, cut off at the window's edges) has energy near Nyquist:
+    // the cells model, and cell integrals to meet the default tolerance.
+    assert_eq!(v["field_model"]["requested"], "auto");
+    assert_eq!(v["field_model"]["used"], "cells");
+    assert!(v["field_model"]["tail_fraction"].as_f64().unwrap() > 1e-6);
+    assert_eq!(v["sampling"], "cell");
+    let p = &v["predicted_error"];
+    assert_eq!(p["reference"], "cells");
+    let tolerance = v["tolerance"].as_f64().unwrap();
+    assert_eq!(tolerance, 1e-3);
+    assert!(p["relative_l2"].as_f64().unwrap() <= tolerance, "{p}");
+    for key in [
+        "discretisation",
+        "rounding",
+        "paraxial_vs_rs1",
+        "unavailable",
+    ] {
+        assert!(p.get(key).is_some(), "missing predicted_error.{key}");
+    }
+    let candidates = v["candidates"].as_array().unwrap();
+    assert_eq!(candidates.iter().filter(|c| c["chosen"] == true).count(), 1);
+    assert!(
+        candidates.len() >= 2,
+        "point samples were considered first: {candidates:?}"
+    );
+    assert_eq!(candidates[0]["sampling"], "point");
     // FFT linear convolution: a fast length >= N_in + N_out - 1.
     let pad: Vec<u64> = v["padding"]
         .as_array()
@@ -449,9 +490,25 @@ fn json_report_of_a_spectral_method_and_to_stdout() {
             .unwrap()
             > 0.0
     );
-    // --sampling cell does nothing for asm, and says so.
+    // --sampling cell does nothing for asm, and says so; the only other warning is the
+    // predicted error of asm on a random (cells) field, above the tolerance.
     assert!(stderr(&o).contains("warning: --sampling cell has no effect"));
-    assert_eq!(v["warnings"].as_array().unwrap().len(), 1);
+    let warnings = v["warnings"].as_array().unwrap();
+    assert!(
+        warnings.iter().all(|w| {
+            let w = w.as_str().unwrap();
+            w.starts_with("--sampling cell has no effect")
+                || w.starts_with("predicted relative error")
+        }),
+        "{warnings:?}"
+    );
+    let predicted = v["predicted_error"]["relative_l2"].as_f64().unwrap();
+    assert_eq!(v["predicted_error"]["reference"], "cells");
+    assert_eq!(v["field_model"]["used"], "cells");
+    assert_eq!(
+        warnings.len(),
+        1 + usize::from(predicted > v["tolerance"].as_f64().unwrap())
+    );
 }
 
 #[test]
@@ -561,6 +618,9 @@ fn under_sampled_args<'a>(inp: &'a Path, out: &'a Path) -> Vec<&'a str> {
         "10e-6",
         "--method",
         "fft",
+        // Point samples: cell integrals (what auto takes for this field) do not alias.
+        "--sampling",
+        "point",
     ]
 }
 
@@ -631,11 +691,23 @@ fn auto_avoids_aliasing_with_the_angular_spectrum() {
     let (inp, out, rep) = (t.path("in.npy"), t.path("out.npy"), t.path("r.json"));
     write_c128(&inp, &field1(64).into_dyn());
     let mut args = under_sampled_args(&inp, &out);
-    args.truncate(10); // drop --method fft
+    args.truncate(10); // drop --method fft --sampling point
+    // For a smooth field (the samples model) auto takes the band-limited transfer function; for
+    // cells (a random field is not resolved by its samples) the cell integrals, exact for it.
+    let mut smooth = args.clone();
+    smooth.extend_from_slice(&["--strict", "--field-model", "samples", "--json", s(&rep)]);
+    let o = nlos(&smooth);
+    assert_ok(&o);
+    assert_eq!(json(&rep)["method"], "asm");
     args.extend_from_slice(&["--strict", "--json", s(&rep)]);
     let o = nlos(&args);
     assert_ok(&o);
-    assert_eq!(json(&rep)["method"], "asm");
+    let v = json(&rep);
+    assert_eq!(
+        (v["method"].as_str(), v["sampling"].as_str()),
+        (Some("fft"), Some("cell"))
+    );
+    assert!(v["predicted_error"]["relative_l2"].as_f64().unwrap() < 1e-12);
 }
 
 // ---------------------------------------------------------------------------------------------

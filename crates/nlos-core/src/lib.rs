@@ -36,8 +36,9 @@ pub use error::{NlosError, Result};
 pub use math::precision::{Precision, Real};
 pub use num_complex::{Complex32, Complex64};
 pub use propagation::{
-    AxisDiagnostics, Diagnostics, Direction, Grid1, Grid2, Kernel, KernelKind, Plan, Propagate,
-    PropagationMethod, PropagationOptions, Propagator, Sampling, Warning,
+    AxisDiagnostics, Diagnostics, Direction, ErrorReference, FieldSpectrum, Grid1, Grid2, Kernel,
+    KernelKind, Plan, PredictedError, Propagate, PropagationMethod, PropagationOptions, Propagator,
+    Sampling, Warning,
 };
 
 /// The README's library example, compiled and run as a doc-test.

@@ -48,7 +48,9 @@ pub fn spec(args: &PropagateArgs) -> Spec {
             .with_method(method)
             .with_sampling(args.sampling.into())
             .with_precision(args.precision.into())
-            .with_strict(args.strict),
+            .with_strict(args.strict)
+            .with_tolerance(args.tolerance)
+            .with_reference(args.field_model.reference().unwrap_or_default()),
         out_n: args.out_n,
         out_nx: args.out_nx,
         out_ny: args.out_ny,
@@ -59,7 +61,7 @@ pub fn spec(args: &PropagateArgs) -> Spec {
 
 /// Runs `nlos propagate`. Nothing is written unless the propagation succeeded.
 pub fn run(args: &PropagateArgs) -> Result<()> {
-    let spec = spec(args);
+    let mut spec = spec(args);
     // Parameters first: a bad flag should not wait for a large file to load.
     spec.validate()?;
     nlos_cli::io::atomic::note_input("the input", &args.input);
@@ -76,8 +78,12 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
     spec.check_dims(field.dims())
         .with_context(|| input_name.clone())?;
     field.check_finite().with_context(|| input_name.clone())?;
+    let field_model = engine::field_model(&mut spec, &field, args.field_model)?;
 
     let planned = Planned::new(&spec, &field)?;
+    if args.explain {
+        term::err(&crate::report::explain(&planned.plan));
+    }
     if !args.quiet {
         for w in &planned.warnings {
             term::warn(w);
@@ -90,7 +96,8 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
     )?;
 
     npy::write_complex128(&args.output, &outcome.output.view()).map_err(npy_error)?;
-    let run = RunReport::new(&spec, &outcome);
+    let mut run = RunReport::new(&spec, &outcome);
+    run.field_model = Some(field_model);
     if !args.quiet {
         term::err(&format!(
             "{input_name} -> {}: {}",

@@ -22,7 +22,7 @@ use crate::error::{NlosError, Result, finite, positive_finite};
 use crate::math::finite::check_finite2;
 use crate::propagation::grid::Grid2;
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
-use crate::propagation::{Plan, PropagationOptions, Propagator};
+use crate::propagation::{ErrorReference, Plan, PropagationOptions, Propagator, Sampling};
 
 /// Largest memory (bytes) the propagators of one analysis may hold: 4 GiB.
 pub const MAX_ANALYSIS_BYTES: u64 = 4 << 30;
@@ -143,7 +143,14 @@ pub(crate) fn scaled_propagator(
 ) -> Result<Scaled> {
     let scale = model_scale(kind, wavelength, dir)?;
     let kernel = Kernel::new(kind, wavelength, z, dir)?;
-    let opts = PropagationOptions::default().with_max_memory_bytes(Some(MAX_ANALYSIS_BYTES));
+    // The model's convolutions are the discrete sums over the wall's point samples (the
+    // captures are point-sampled too): point kernel samples at every depth, the point sum as the
+    // reference of the predicted error. (Cell integrals near the wall made the focusing kernel
+    // differ from the capture's and the PSF jump where z crossed 3 spacings.)
+    let opts = PropagationOptions::default()
+        .with_max_memory_bytes(Some(MAX_ANALYSIS_BYTES))
+        .with_sampling(Sampling::Point)
+        .with_reference(ErrorReference::Samples);
     let plan = Plan::new_2d(input, output, kernel, opts)?;
     Ok(Scaled {
         prop: Propagator::new(&plan)?,

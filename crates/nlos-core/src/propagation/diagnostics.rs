@@ -68,12 +68,30 @@ pub enum Warning {
         /// Offset of the output window's centre from the input's (m), largest axis.
         offset_m: f64,
     },
+    /// The plan's predicted error exceeds the tolerance.
+    PredictedError {
+        /// The predicted relative L2 error.
+        predicted: f64,
+        /// The tolerance.
+        tolerance: f64,
+        /// The reference (`cells` or `samples`).
+        reference: &'static str,
+    },
 }
 
 impl Warning {
-    /// True for the warnings that `strict` turns into errors.
+    /// True for the under-sampling warning.
     pub fn is_under_sampling(&self) -> bool {
         matches!(self, Self::UnderSampled { .. })
+    }
+
+    /// True for the warnings that `strict` turns into errors: under-sampling, and a predicted
+    /// error above the tolerance.
+    pub fn is_refused_by_strict(&self) -> bool {
+        matches!(
+            self,
+            Self::UnderSampled { .. } | Self::PredictedError { .. }
+        )
     }
 }
 
@@ -110,6 +128,16 @@ impl fmt::Display for Warning {
                 f,
                 "angular spectrum with an output window offset by {offset_m:.6e} m: its band \
                  limit assumes overlapping windows; prefer --method fft"
+            ),
+            Self::PredictedError {
+                predicted,
+                tolerance,
+                reference,
+            } => write!(
+                f,
+                "predicted relative error {predicted:.2e} (against the {reference} reference) \
+                 exceeds the tolerance {tolerance:.1e}; a cheaper plan may not be accurate here \
+                 (see --explain)"
             ),
         }
     }
@@ -188,7 +216,12 @@ pub(super) fn diagnose(
         let max_off = a.max_offset();
         rho2 += max_off * max_off;
         let ad = axis_diagnostics(kernel, axes, i, names[i], method);
-        if method.samples_kernel() && ad.local_frequency_ratio() > 1.0 && axis_aliases[i] {
+        // Cell integrals are exact however fast the kernel oscillates: only point samples alias.
+        if method.samples_kernel()
+            && sampling == Sampling::Point
+            && ad.local_frequency_ratio() > 1.0
+            && axis_aliases[i]
+        {
             warnings.push(Warning::UnderSampled {
                 axis: names[i],
                 alias_offset_m: ad.alias_offset_m.unwrap_or(f64::INFINITY),
@@ -288,6 +321,11 @@ fn axis_aliases(kernel: &Kernel, axes: &[Axis]) -> Vec<bool> {
             None => false,
         })
         .collect()
+}
+
+/// The fraction of point kernel samples that alias on some axis, whatever the plan's method.
+pub(super) fn point_aliased_fraction(kernel: &Kernel, axes: &[Axis]) -> f64 {
+    aliased_fraction(kernel, axes)
 }
 
 /// Exact fraction of kernel samples whose local frequency exceeds Nyquist along at least one

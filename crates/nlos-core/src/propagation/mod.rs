@@ -28,6 +28,7 @@
 //! TF); [`propagator`] (the [`Propagator`] that runs a plan).
 
 pub mod diagnostics;
+pub mod error;
 pub mod grid;
 pub mod kernel;
 pub mod plan;
@@ -41,10 +42,11 @@ mod spectral;
 pub use backend::{Propagate, check_input_1d, check_input_2d};
 pub use convolution::{KernelSpectrum, kernel_spectrum};
 pub use diagnostics::{AxisDiagnostics, Diagnostics, Warning};
+pub use error::{ErrorReference, FieldSpectrum, PredictedError};
 pub use grid::{Grid1, Grid2};
 pub use kernel::{Direction, Kernel, KernelKind};
 pub use plan::{
-    LENGTH_RANGE_M, MAX_PADDED_ELEMENTS, NEAR_FIELD_SPACINGS, Plan, PropagationMethod,
-    PropagationOptions, Sampling, fast_len,
+    Candidate, DEFAULT_TOLERANCE, LENGTH_RANGE_M, MAX_PADDED_ELEMENTS, NEAR_FIELD_SPACINGS, Plan,
+    PropagationMethod, PropagationOptions, Sampling, TOLERANCE_RANGE, fast_len,
 };
 pub use propagator::{Propagator, propagate_1d, propagate_2d};

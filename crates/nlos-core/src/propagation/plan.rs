@@ -7,6 +7,7 @@ use std::fmt;
 use crate::error::{NlosError, Result};
 use crate::math::precision::Precision;
 use crate::propagation::diagnostics::{Diagnostics, Measured, Warning, diagnose};
+use crate::propagation::error::{self, ErrorReference, FieldSpectrum, PredictedError};
 use crate::propagation::grid::{Grid1, Grid2};
 use crate::propagation::kernel::{Kernel, KernelKind};
 
@@ -21,7 +22,10 @@ pub enum PropagationMethod {
     Asm,
     /// Fresnel transfer function (requires the Fresnel kernel).
     FresnelTf,
-    /// Chosen by the planner: `fft`, or `asm` where the kernel samples alias.
+    /// Chosen by the planner: with the [`ErrorReference::Cells`] reference the cheapest of
+    /// `fft` (point samples), `asm` / `fresnel-tf` and `fft` (cell integrals) predicted to meet
+    /// the tolerance; with [`ErrorReference::Samples`] `fft`, or `asm` / `fresnel-tf` where the
+    /// kernel samples alias and the windows overlap.
     #[default]
     Auto,
 }
@@ -52,7 +56,10 @@ pub enum Sampling {
     Point,
     /// Cell integrals of the kernel over each sample cell (near field).
     Cell,
-    /// Cell integrals when `z < 3Δ` (largest spacing), point values otherwise.
+    /// By predicted error where the planner can predict it (the [`ErrorReference::Cells`]
+    /// reference, or a known [`FieldSpectrum`]): point values when they are predicted to meet the
+    /// tolerance, cell integrals otherwise. Without either, cell integrals when `z < 3Δ`
+    /// (largest spacing), point values otherwise.
     #[default]
     Auto,
 }
@@ -68,8 +75,16 @@ impl Sampling {
     }
 }
 
-/// Below this many spacings, [`Sampling::Auto`] integrates the kernel over cells.
+/// Below this many spacings, [`Sampling::Auto`] integrates the kernel over cells when it cannot
+/// choose by predicted error.
 pub const NEAR_FIELD_SPACINGS: f64 = 3.0;
+
+/// The tolerance on the predicted relative error that the planner aims for and warns above when
+/// none is given ([`PropagationOptions::tolerance`]).
+pub const DEFAULT_TOLERANCE: f64 = 1e-3;
+
+/// Valid range of [`PropagationOptions::tolerance`].
+pub const TOLERANCE_RANGE: (f64, f64) = (1e-300, 1.0);
 
 /// Options of a plan: start from [`Default`] and set what differs with the `with_*` builders. The
 /// struct is `#[non_exhaustive]` (it will grow), so other crates build it this way rather than as
@@ -102,6 +117,15 @@ pub struct PropagationOptions {
     /// Refuse plans whose [`Plan::memory_bytes`] estimate exceeds this many bytes (`None`: only
     /// the hard limit of [`MAX_PADDED_ELEMENTS`] applies).
     pub max_memory_bytes: Option<u64>,
+    /// What the predicted error is measured against and `auto` plans for (default
+    /// [`ErrorReference::Samples`]: a smooth field, or a point-sampled wall).
+    pub reference: ErrorReference,
+    /// The predicted relative error the planner aims for, and warns above (`None`:
+    /// [`DEFAULT_TOLERANCE`]); with `strict`, a plan predicted above it is refused.
+    pub tolerance: Option<f64>,
+    /// The input field's spectrum, when known ([`FieldSpectrum::of_2d`]): sharpens the
+    /// prediction and lets [`Sampling::Auto`] choose by predicted error.
+    pub field: Option<FieldSpectrum>,
 }
 
 impl PropagationOptions {
@@ -139,6 +163,60 @@ impl PropagationOptions {
         self.max_memory_bytes = max_memory_bytes;
         self
     }
+
+    /// Sets [`PropagationOptions::reference`].
+    #[must_use]
+    pub fn with_reference(mut self, reference: ErrorReference) -> Self {
+        self.reference = reference;
+        self
+    }
+
+    /// Sets [`PropagationOptions::tolerance`].
+    #[must_use]
+    pub fn with_tolerance(mut self, tolerance: Option<f64>) -> Self {
+        self.tolerance = tolerance;
+        self
+    }
+
+    /// Sets [`PropagationOptions::field`].
+    #[must_use]
+    pub fn with_field(mut self, field: Option<FieldSpectrum>) -> Self {
+        self.field = field;
+        self
+    }
+
+    /// The tolerance in effect, checked: [`PropagationOptions::tolerance`] or
+    /// [`DEFAULT_TOLERANCE`].
+    pub fn target(&self) -> Result<f64> {
+        let t = self.tolerance.unwrap_or(DEFAULT_TOLERANCE);
+        if t.is_finite() && (TOLERANCE_RANGE.0..=TOLERANCE_RANGE.1).contains(&t) {
+            Ok(t)
+        } else {
+            Err(NlosError::InvalidParameter {
+                name: "tolerance (relative error)",
+                value: format!("{t:e}"),
+                range: "1e-300 to 1",
+            })
+        }
+    }
+}
+
+/// One plan the planner considered (see [`Plan::candidates`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// Its method.
+    pub method: PropagationMethod,
+    /// Its kernel sampling.
+    pub sampling: Sampling,
+    /// Its predicted relative error (`None`: no prediction, or it could not be planned).
+    pub predicted: Option<f64>,
+    /// Its modeled cost on one core (s), [`Plan::modeled_cost_s`]; `None` if it could not be
+    /// planned.
+    pub modeled_cost_s: Option<f64>,
+    /// Whether it is the plan.
+    pub chosen: bool,
+    /// Why it has no prediction or could not be planned.
+    pub note: Option<String>,
 }
 
 /// Largest padded grid (elements) any plan may ask for: 2^34, i.e. 256 GiB in complex f64.
@@ -225,6 +303,10 @@ pub struct Plan {
     /// Array order: `[x]` or `[y, x]`.
     pub(super) axes: Vec<Axis>,
     diagnostics: Diagnostics,
+    pub(super) reference: ErrorReference,
+    tolerance: f64,
+    predicted: PredictedError,
+    candidates: Vec<Candidate>,
 }
 
 /// Smallest `n >= len` whose prime factors are 2, 3 and 5 (fast FFT lengths).
@@ -276,53 +358,74 @@ fn check_lengths(kernel: &Kernel, axes: &[Axis]) -> Result<()> {
     Ok(())
 }
 
-/// The method to run and why: as requested, or for [`PropagationMethod::Auto`] the band-limited transfer
-/// function where point samples alias and the windows overlap, FFT convolution otherwise.
-fn resolve_method(
-    requested: PropagationMethod,
+const REQUESTED: &str = "requested";
+const AUTO_ALIASED: &str =
+    "auto: kernel samples alias and the windows overlap, so the band-limited transfer function";
+const AUTO_FFT: &str = "auto: FFT convolution of the sampled kernel";
+const AUTO_PLANNED: &str = "auto: the cheapest candidate predicted to meet the tolerance";
+const AUTO_FALLBACK: &str =
+    "auto: no candidate is predicted to meet the tolerance; the one predicted most accurate";
+
+/// The plans to consider, cheapest first: one where nothing is left to choose; by predicted
+/// error where the planner can predict it (the cells reference, or a known field spectrum);
+/// otherwise the fixed rules (the band-limited transfer function where point samples alias and
+/// the windows overlap; cell integrals below [`NEAR_FIELD_SPACINGS`]).
+fn candidates(
+    options: &PropagationOptions,
     kernel: &Kernel,
     measured: &Measured,
-) -> Result<(PropagationMethod, &'static str)> {
-    Ok(match requested {
-        PropagationMethod::FresnelTf if kernel.kind() != KernelKind::Fresnel => {
+) -> Result<Vec<(PropagationMethod, Sampling, &'static str)>> {
+    use PropagationMethod as M;
+    let transfer = if kernel.kind() == KernelKind::Fresnel {
+        M::FresnelTf
+    } else {
+        M::Asm
+    };
+    let cells = options.reference == ErrorReference::Cells;
+    let predictable = cells || options.field.is_some();
+    let samplings = |requested: Sampling| match requested {
+        Sampling::Auto if predictable => vec![Sampling::Point, Sampling::Cell],
+        Sampling::Auto if measured.z_over_spacing < NEAR_FIELD_SPACINGS => vec![Sampling::Cell],
+        Sampling::Auto => vec![Sampling::Point],
+        s => vec![s],
+    };
+    let with = |m: M, list: Vec<Sampling>, reason: &'static str| {
+        let reason = if list.len() > 1 { AUTO_PLANNED } else { reason };
+        list.into_iter()
+            .map(move |s| (m, s, reason))
+            .collect::<Vec<_>>()
+    };
+    Ok(match options.method {
+        M::FresnelTf if kernel.kind() != KernelKind::Fresnel => {
             return Err(NlosError::KernelNotSupported {
                 what: "method fresnel-tf",
                 needs: "the Fresnel kernel",
                 kernel: kernel.kind().name(),
             });
         }
-        PropagationMethod::Auto if measured.aliased_fraction > 0.0 && measured.windows_overlap => (
-            if kernel.kind() == KernelKind::Fresnel {
-                PropagationMethod::FresnelTf
-            } else {
-                PropagationMethod::Asm
-            },
-            "auto: kernel samples alias and the windows overlap, so the band-limited transfer function",
-        ),
-        PropagationMethod::Auto => (
-            PropagationMethod::Fft,
-            "auto: FFT convolution of the sampled kernel",
-        ),
-        m => (m, "requested"),
-    })
-}
-
-/// The kernel sampling: cell integrals in the near field for [`Sampling::Auto`]; point values
-/// for the transfer-function methods, which do not sample the kernel.
-fn resolve_sampling(
-    method: PropagationMethod,
-    requested: Sampling,
-    z_over_spacing: f64,
-) -> Sampling {
-    if method.samples_kernel() {
-        match requested {
-            Sampling::Auto if z_over_spacing < NEAR_FIELD_SPACINGS => Sampling::Cell,
-            Sampling::Auto => Sampling::Point,
-            s => s,
+        m @ (M::Asm | M::FresnelTf) => vec![(m, Sampling::Point, REQUESTED)],
+        m @ (M::Direct | M::Fft) => with(m, samplings(options.sampling), REQUESTED),
+        M::Auto if cells => {
+            let mut v = Vec::new();
+            if options.sampling != Sampling::Cell {
+                v.push((M::Fft, Sampling::Point, AUTO_PLANNED));
+                if measured.windows_overlap {
+                    v.push((transfer, Sampling::Point, AUTO_PLANNED));
+                }
+            }
+            if options.sampling != Sampling::Point {
+                v.push((M::Fft, Sampling::Cell, AUTO_PLANNED));
+            }
+            if v.len() == 1 {
+                v[0].2 = AUTO_FFT;
+            }
+            v
         }
-    } else {
-        Sampling::Point
-    }
+        M::Auto if measured.aliased_fraction > 0.0 && measured.windows_overlap => {
+            vec![(transfer, Sampling::Point, AUTO_ALIASED)]
+        }
+        M::Auto => with(M::Fft, samplings(options.sampling), AUTO_FFT),
+    })
 }
 
 /// Sets each axis' padded length: none for the direct sum, the linear-convolution length for
@@ -367,11 +470,11 @@ fn check_padded_size(axes: &[Axis]) -> Result<()> {
     Ok(())
 }
 
-/// With `strict`: the under-sampling warnings as one error.
+/// With `strict`: the under-sampling and predicted-error warnings as one error.
 fn refuse_under_sampling(warnings: &[Warning]) -> Result<()> {
     let msgs: Vec<String> = warnings
         .iter()
-        .filter(|w| w.is_under_sampling())
+        .filter(|w| w.is_refused_by_strict())
         .map(ToString::to_string)
         .collect();
     if msgs.is_empty() {
@@ -428,20 +531,129 @@ impl Plan {
         )
     }
 
-    /// Checks the lengths, measures the windows, resolves method and sampling, pads the axes,
-    /// computes the diagnostics and checks the limits.
-    fn build(kernel: Kernel, options: PropagationOptions, mut axes: Vec<Axis>) -> Result<Self> {
+    /// Checks the lengths, measures the windows, plans each candidate (padding, diagnostics,
+    /// predicted error) and keeps the cheapest predicted to meet the tolerance, then checks the
+    /// limits and warns (or with `strict` refuses) where the prediction exceeds the tolerance.
+    fn build(kernel: Kernel, options: PropagationOptions, axes: Vec<Axis>) -> Result<Self> {
+        let target = options.target()?;
         check_lengths(&kernel, &axes)?;
         let measured = Measured::new(&kernel, &axes);
-        let (method, method_reason) = resolve_method(options.method, &kernel, &measured)?;
-        let sampling = resolve_sampling(method, options.sampling, measured.z_over_spacing);
-        pad_axes(method, &mut axes)?;
-        let diagnostics = diagnose(&kernel, &axes, method, sampling, &measured);
-        check_padded_size(&axes)?;
-        if options.strict {
-            refuse_under_sampling(&diagnostics.warnings)?;
+        let list = candidates(&options, &kernel, &measured)?;
+        let single = list.len() == 1;
+        let mut considered: Vec<(Candidate, Option<Plan>)> = Vec::new();
+        let mut last_error = None;
+        for (method, sampling, reason) in list {
+            let planned = Self::resolved(
+                kernel,
+                &options,
+                axes.clone(),
+                (method, sampling, reason),
+                &measured,
+                target,
+            );
+            match planned {
+                Ok(plan) => {
+                    let predicted = plan.predicted.relative_l2;
+                    let meets = predicted.is_some_and(|v| v <= target);
+                    considered.push((
+                        Candidate {
+                            method,
+                            sampling: plan.sampling,
+                            predicted,
+                            modeled_cost_s: Some(plan.modeled_cost_s()),
+                            chosen: false,
+                            note: plan.predicted.unavailable.clone(),
+                        },
+                        Some(plan),
+                    ));
+                    if meets {
+                        break;
+                    }
+                }
+                Err(e) if !single => {
+                    considered.push((
+                        Candidate {
+                            method,
+                            sampling,
+                            predicted: None,
+                            modeled_cost_s: None,
+                            chosen: false,
+                            note: Some(e.to_string()),
+                        },
+                        None,
+                    ));
+                    last_error = Some(e);
+                }
+                Err(e) => return Err(e),
+            }
         }
-        let plan = Self {
+        let met = considered
+            .iter()
+            .position(|(c, p)| p.is_some() && c.predicted.is_some_and(|v| v <= target));
+        let pick = met.or_else(|| {
+            // The smallest prediction, else the first that could be planned.
+            let best = considered
+                .iter()
+                .enumerate()
+                .filter(|(_, (c, p))| p.is_some() && c.predicted.is_some())
+                .min_by(|a, b| {
+                    a.1.0
+                        .predicted
+                        .unwrap_or(f64::INFINITY)
+                        .total_cmp(&b.1.0.predicted.unwrap_or(f64::INFINITY))
+                })
+                .map(|(i, _)| i);
+            best.or_else(|| considered.iter().position(|(_, p)| p.is_some()))
+        });
+        let Some(pick) = pick else {
+            return Err(last_error.unwrap_or_else(|| {
+                NlosError::Internal("the planner had no candidate".to_string())
+            }));
+        };
+        if let (false, None, Some(p)) = (single, met, considered[pick].1.as_mut()) {
+            p.method_reason = AUTO_FALLBACK;
+        }
+        considered[pick].0.chosen = true;
+        let mut plan = considered[pick]
+            .1
+            .take()
+            .unwrap_or_else(|| unreachable!("the pick was planned"));
+        plan.candidates = considered.into_iter().map(|(c, _)| c).collect();
+        if let Some(p) = plan.predicted.relative_l2.filter(|&p| p > target) {
+            plan.diagnostics.warnings.push(Warning::PredictedError {
+                predicted: p,
+                tolerance: target,
+                reference: plan.reference.name(),
+            });
+        }
+        if options.strict {
+            refuse_under_sampling(&plan.diagnostics.warnings)?;
+        }
+        if let Some(limit) = options.max_memory_bytes {
+            plan.check_memory(limit)?;
+        }
+        Ok(plan)
+    }
+
+    /// One candidate planned: sampling (point for the transfer-function methods), padding,
+    /// diagnostics, size limit and predicted error.
+    fn resolved(
+        kernel: Kernel,
+        options: &PropagationOptions,
+        mut axes: Vec<Axis>,
+        (method, sampling, method_reason): (PropagationMethod, Sampling, &'static str),
+        measured: &Measured,
+        tolerance: f64,
+    ) -> Result<Self> {
+        let sampling = if method.samples_kernel() {
+            sampling
+        } else {
+            Sampling::Point
+        };
+        pad_axes(method, &mut axes)?;
+        let diagnostics = diagnose(&kernel, &axes, method, sampling, measured);
+        check_padded_size(&axes)?;
+        let mut plan = Self {
             kernel,
             method,
             method_reason,
@@ -449,10 +661,12 @@ impl Plan {
             precision: options.precision,
             axes,
             diagnostics,
+            reference: options.reference,
+            tolerance,
+            predicted: PredictedError::default(),
+            candidates: Vec::new(),
         };
-        if let Some(limit) = options.max_memory_bytes {
-            plan.check_memory(limit)?;
-        }
+        plan.predicted = error::predict(&plan, options.field.as_ref());
         Ok(plan)
     }
 
@@ -529,6 +743,72 @@ impl Plan {
         &self.diagnostics
     }
 
+    /// The predicted error of this plan (see [`crate::propagation::error`]), computed when it
+    /// was planned.
+    pub fn predicted_error(&self) -> &PredictedError {
+        &self.predicted
+    }
+
+    /// The predicted error of this plan for an input of the given spectrum.
+    pub fn predicted_error_for(&self, field: &FieldSpectrum) -> PredictedError {
+        error::predict(self, Some(field))
+    }
+
+    /// The reference the prediction is measured against.
+    pub fn reference(&self) -> ErrorReference {
+        self.reference
+    }
+
+    /// The tolerance the planner aimed for.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// The plans the planner considered, in the order it tried them (cheapest first); the
+    /// chosen one is marked. A plan with nothing left to choose has one entry.
+    pub fn candidates(&self) -> &[Candidate] {
+        &self.candidates
+    }
+
+    /// A modeled cost (s on one core) of building this plan's propagator and running it once:
+    /// kernel-table or transfer-function evaluations at rates measured on the 2-core
+    /// development machine (point sample 40 ns, 2D RSD / RS-I cell 8 µs, 1D or Fresnel cell
+    /// 1 µs, transfer function 40 ns) and `5 P log₂ P` flops per padded FFT at 0.4 ns. It ranks
+    /// candidates; it is not a timing.
+    pub fn modeled_cost_s(&self) -> f64 {
+        let two_d = self.axes.len() == 2;
+        let table: f64 = self
+            .axes
+            .iter()
+            .map(|a| (a.input.len() + a.output.len() - 1) as f64)
+            .product();
+        let padded: f64 = self.axes.iter().map(|a| a.padded as f64).product();
+        let fft = 5.0 * padded * padded.log2().max(1.0) * 0.4e-9;
+        let cell = match (self.kernel.kind(), two_d) {
+            (KernelKind::Rsd | KernelKind::Rs1, true) => 8e-6,
+            _ => 1e-6,
+        };
+        let per_entry = if self.sampling == Sampling::Cell {
+            cell
+        } else {
+            40e-9
+        };
+        // Centred windows mirror the table: about a quarter (2D) or half (1D) is evaluated.
+        let mirrored = if two_d { 0.25 } else { 0.5 };
+        match self.method {
+            PropagationMethod::Direct => {
+                let pairs: f64 = self
+                    .axes
+                    .iter()
+                    .map(|a| (a.input.len() * a.output.len()) as f64)
+                    .product();
+                table * mirrored * per_entry + pairs * 4e-9
+            }
+            PropagationMethod::Fft => table * mirrored * per_entry + 3.0 * fft,
+            _ => padded * mirrored * 40e-9 + 2.0 * fft,
+        }
+    }
+
     /// Bytes a [`Propagator`](super::Propagator) of this plan holds and uses per call (estimate).
     pub fn memory_bytes(&self) -> u64 {
         let elem: u64 = match self.precision {
@@ -591,6 +871,7 @@ impl fmt::Display for Plan {
             d.fresnel_phase_error_bound_rad,
             d.z_over_spacing
         )?;
+        writeln!(f, "  predicted error {}", self.predicted)?;
         for w in &d.warnings {
             writeln!(f, "  warning: {w}")?;
         }

@@ -1,5 +1,6 @@
-//! [`ReconMethod::ConfocalExact`](super::ReconMethod::ConfocalExact): the sampled round-trip
-//! kernel `e^{j2kr}/r²`, FFT linear convolution per frequency and depth (the reference path).
+//! [`ReconMethod::ConfocalExact`](super::ReconMethod::ConfocalExact): the fast path's kernel
+//! `e^{jKr}/r` (`K = 2k`, the round-trip phase) sampled on the grid, FFT linear convolution per
+//! frequency and depth (the reference path).
 
 use std::time::Instant;
 
@@ -11,7 +12,7 @@ use crate::transient::phasor::PhasorField;
 use crate::transient::reconstruct::lanes::Geometry;
 use crate::transient::reconstruct::{ReconstructionPlan, StageTimes, Volume};
 
-/// [`ReconMethod::ConfocalExact`]: per depth and frequency, the sampled round-trip kernel's spectrum
+/// [`ReconMethod::ConfocalExact`]: per depth and frequency, the sampled kernel's spectrum
 /// times the phasor field's, summed over the frequencies, and one inverse 2D FFT.
 pub(super) fn confocal_exact(
     plan: &ReconstructionPlan,
@@ -101,8 +102,10 @@ pub(super) fn padded_offsets(
         .collect()
 }
 
-/// Fills `kbuf` (`npy × npx`) with the round-trip kernel `e^{j2kr}/r²` (`k = 2πf`) at depth
-/// `z`, times the cell area (discrete convolution sum), at the padded offsets `offy`, `offx`.
+/// Fills `kbuf` (`npy × npx`) with the kernel `e^{jKr}/r` (`K = 2k = 4πf`: the round-trip
+/// phase) at depth `z`, times the cell area (discrete convolution sum), at the padded offsets
+/// `offy`, `offx`. (Its amplitude was `1/r²`, whose `Δ²/z²` under each wall sample outweighed the
+/// focus at depths below the wall spacing.)
 pub(super) fn round_trip_kernel(
     geo: &Geometry,
     offy: &[Option<f64>],
@@ -119,9 +122,8 @@ pub(super) fn round_trip_kernel(
             row[b] = match (oy, ox) {
                 (Some(y), Some(x)) => {
                     let r = (x * x + y * y + z * z).sqrt();
-                    // Round-trip kernel e^{j2kr}/r², k = 2πf, times
-                    // the cell area (discrete convolution sum).
-                    let c = cis_turns(2.0 * f * r) * (cell / (r * r));
+                    // e^{jKr}/r, K = 2k = 4πf, times the cell area (discrete convolution sum).
+                    let c = cis_turns(2.0 * f * r) * (cell / r);
                     Complex32::new(c.re as f32, c.im as f32)
                 }
                 _ => zero,

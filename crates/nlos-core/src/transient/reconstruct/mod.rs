@@ -19,7 +19,7 @@
 //!   offset `ρ = zν/q`, so it is kept while `z|ν_a|/q ≤ ρ_a` on both axes, `ρ_a` the largest
 //!   wall-to-voxel offset along axis a), so the periodic transfer-function kernel does not wrap
 //!   around and `1/q` stays bounded by `ρ_a/(z|ν_a|)`.
-//! - [`ReconMethod::ConfocalExact`]: the round-trip kernel `e^{j2kr}/r²` sampled on the grid, FFT
+//! - [`ReconMethod::ConfocalExact`]: the fast path's kernel `e^{jKr}/r` sampled on the grid, FFT
 //!   linear convolution per frequency and depth (the reference: slower, no approximation beyond
 //!   the sampling).
 //! - [`ReconMethod::NonConfocal`]: one fixed laser spot `l`. Per voxel `v` and frequency,

@@ -77,7 +77,8 @@ pub enum ReconMethod {
     Auto,
     /// Confocal, analytic transfer function at half speed, spectral sum, stepped phase.
     ConfocalFast,
-    /// Confocal, sampled round-trip kernel `e^{j2kr}/r²`, FFT convolution per (f, z).
+    /// Confocal, the fast path's kernel `e^{jKr}/r` (`K = 2k`) sampled, FFT convolution per
+    /// (f, z).
     ConfocalExact,
     /// One laser spot: illumination phase per voxel plus one-way sensor-side RSD.
     NonConfocal,
@@ -431,8 +432,8 @@ fn choose_method(requested: ReconMethod, acq: Acquisition) -> Result<(ReconMetho
         ),
         (ReconMethod::ConfocalExact, Acquisition::Confocal) => (
             ReconMethod::ConfocalExact,
-            "requested: sampled round-trip kernel e^{j2kr}/r², FFT convolution per \
-             frequency and depth (reference)",
+            "requested: the kernel e^{jKr}/r (K = 2k) sampled, FFT convolution per frequency \
+             and depth (reference)",
         ),
         (ReconMethod::Auto, Acquisition::NonConfocal { .. })
         | (ReconMethod::NonConfocal, Acquisition::NonConfocal { .. }) => (
