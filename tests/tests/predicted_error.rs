@@ -15,8 +15,8 @@ use num_complex::Complex64;
 
 /// Predictions up to this are ones the planner may accept; below it every measured error must be
 /// within the prediction. Above it a prediction means "wrong by order one" (module docs of
-/// `propagation::error`): measured up to 12× a prediction of 16 for a slit under an aliased
-/// Fresnel kernel.
+/// `propagation::error`): measured up to 4.2× a prediction of 47 for a slit under a Fresnel
+/// kernel at 4× Nyquist (15 of the 3,240 1D cases exceed a prediction above it).
 const ACCEPTABLE: f64 = 0.1;
 
 fn transfer(kind: KernelKind) -> PropagationMethod {

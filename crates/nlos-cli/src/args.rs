@@ -47,6 +47,31 @@ pub enum Command {
     Reconstruct(ReconstructArgs),
     /// Describe a capture file: shape, units, grid, acquisition, memory needs.
     Info(InfoArgs),
+    /// Error against run time: every propagation method, sampling rule and precision on a
+    /// standard set of cases, measured against independent references beside the predicted
+    /// error (report.json, report.md, one PNG per case).
+    Report(ReportArgs),
+}
+
+/// `nlos report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Output directory: report.json, report.md and one PNG per case.
+    #[arg(long, value_name = "DIR", default_value = "out/report")]
+    pub out: PathBuf,
+
+    /// Smaller cases and 3 repeats: under a minute on 2 cores (release build).
+    #[arg(long)]
+    pub quick: bool,
+
+    /// Runs per plan; the median time is reported [default: 3 with --quick, else 5].
+    #[arg(long, value_name = "N",
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100))]
+    pub repeats: Option<usize>,
+
+    /// Print only the final line.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Positive integer sizes (sample counts).

@@ -10,6 +10,7 @@ pub mod paper;
 pub mod propagate;
 pub mod psf;
 pub mod reconstruct;
+pub mod report;
 pub mod sampling;
 pub mod simulate;
 pub mod transient;

@@ -17,7 +17,7 @@
 //!   near zero, the rest in bins weighted by their pair counts), and the prediction is
 //!   [`WHITE_MARGIN`] times it. Where the kernel's point samples alias badly (predictions
 //!   above 0.1), a structured input can add the aliased errors coherently and exceed it
-//!   several times (12× measured for a slit under a Fresnel kernel at 4× Nyquist): such a
+//!   several times (4.2× measured for a slit under a Fresnel kernel at 4× Nyquist): such a
 //!   prediction says "wrong by order one", not by how much.
 //! - **Samples** — the field is a smooth, well-resolved function whose spectrum is negligible
 //!   beyond a bandwidth `ν_f` per axis (default half the Nyquist frequency, or measured by
@@ -36,11 +36,16 @@
 //!   for a smooth field and point-sampled plans have no prediction (the transfer-function
 //!   methods keep theirs).
 //!
-//! Rounding adds `u (16 + 4 log₂ P) A` for the FFT paths (`u` the unit round-off of the plan's
+//! Rounding adds `u (32 + 4 log₂ P) A` for the FFT paths (`u` the unit round-off of the plan's
 //! precision, `P` the padded size, `A ≥ 1` the ratio of the padded output's energy to the
-//! window's; the constant covers the kernel samples' own evaluation, a few `u₆₄` each),
-//! `12 u₆₄` for the compensated direct sum, and `2u₃₂` for the narrowing of an f32 plan's input
-//! and output. Cell tables add [`QUADRATURE_REL`], the quadrature's own accuracy.
+//! window's for a white input; the constant covers the kernel samples' own evaluation, a few
+//! `u₆₄` each, and the cancellation of the sums), the same with `u₆₄` and `P` the table's size
+//! for the compensated direct sum, and `2u₃₂` for the narrowing of an f32 plan's input and
+//! output, and `2π u₆₄ T` for a largest evaluated phase of `T` turns (the kernel's excess phase
+//! at its largest offset, or the transfer function's at its band limit; the carrier `e^{jkz}`
+//! is reduced exactly). The 1D RS-I kernel and the 1D RSD transfer function add [`SPECIAL_REL`], the
+//! accuracy of their Hankel functions. A window that receives a small share of the field's output (a beam aimed elsewhere)
+//! sees a larger relative rounding error than this, in proportion. Cell tables add [`QUADRATURE_REL`], the quadrature's own accuracy.
 //!
 //! The Fresnel kernel's *model* error — how far the paraxial kernel is from the RS-I kernel it
 //! approximates — is reported apart ([`PredictedError::paraxial`]), by the same white-input
@@ -90,6 +95,10 @@ pub const WHITE_MARGIN: f64 = 3.0;
 /// spectrum is weighted without the kernel's `|H(ν)|²` (measured/estimate 1.000 for a tilted
 /// Gaussian under RSD and RS-I at z = 3Δ, `tests/tests/predicted_error.rs`).
 pub const STAIRCASE_MARGIN: f64 = 2.0;
+
+/// Accuracy of the Hankel and Bessel functions (relative, their tables' target,
+/// `math::special`) that the 1D RS-I kernel and the 1D RSD transfer function evaluate.
+pub const SPECIAL_REL: f64 = 1e-13;
 
 /// Accuracy of the cell integrals' Gauss–Legendre quadrature, relative (measured ≤ 2.07e-14
 /// against independent quadratures and closed forms, `tests/tests/near_field.rs`).
@@ -573,6 +582,37 @@ fn unit_roundoff(p: Precision) -> f64 {
     }
 }
 
+/// The largest phase (turns, beyond the carrier `e^{jkz}`, which is reduced exactly) that the
+/// plan evaluates: the kernel's excess phase at the largest offset, or the transfer function's
+/// at its band limit. Evaluated in f64, it carries an absolute error of about `u₆₄` times it.
+fn max_phase_turns(plan: &Plan) -> f64 {
+    let k = plan.kernel;
+    let (lam, z) = (k.wavelength(), k.z());
+    if plan.method.samples_kernel() {
+        let rho2: f64 = plan.axes.iter().map(|a| a.max_offset().powi(2)).sum();
+        return match k.kind() {
+            KernelKind::Fresnel => rho2 / (2.0 * z * lam),
+            KernelKind::Rsd | KernelKind::Rs1 => {
+                let r = (rho2 + z * z).sqrt();
+                rho2 / ((r + z) * lam)
+            }
+        };
+    }
+    let nu2: f64 = plan
+        .axes
+        .iter()
+        .map(|a| crate::propagation::diagnostics::band_limit(&k, a).powi(2))
+        .sum();
+    match k.kind() {
+        KernelKind::Fresnel => 0.5 * lam * z * nu2,
+        KernelKind::Rsd | KernelKind::Rs1 => {
+            let nu2 = nu2.min(1.0 / (lam * lam));
+            let q = (1.0 / (lam * lam) - nu2).max(0.0).sqrt();
+            z * nu2 / (1.0 / lam + q)
+        }
+    }
+}
+
 /// The rounding part: see the [module docs](self). `all` is the padded output's energy per unit
 /// input energy, `den` the window's.
 fn rounding(plan: &Plan, all: f64, den: f64) -> f64 {
@@ -581,10 +621,16 @@ fn rounding(plan: &Plan, all: f64, den: f64) -> f64 {
         Precision::F64 => 0.0,
         Precision::F32 => 2.0 * unit_roundoff(Precision::F32),
     };
-    if plan.method == PropagationMethod::Direct {
-        return 12.0 * f64::EPSILON / 2.0 + io;
-    }
-    let p: f64 = plan.axes.iter().map(|a| a.padded as f64).product();
+    // The direct sum is compensated, but its kernel samples carry their own rounding, which the
+    // sum's cancellation amplifies as the FFT's does: the same form, over the table's length.
+    let p: f64 = if plan.method == PropagationMethod::Direct {
+        plan.axes
+            .iter()
+            .map(|a| (a.input.len() + a.output.len() - 1) as f64)
+            .product()
+    } else {
+        plan.axes.iter().map(|a| a.padded as f64).product()
+    };
     let n_in: f64 = plan.axes.iter().map(|a| a.input.len() as f64).product();
     let n_out: f64 = plan.axes.iter().map(|a| a.output.len() as f64).product();
     let amp = if den > 0.0 {
@@ -592,7 +638,13 @@ fn rounding(plan: &Plan, all: f64, den: f64) -> f64 {
     } else {
         1.0
     };
-    u * (16.0 + 4.0 * p.log2().max(1.0)) * amp + io
+    let u = if plan.method == PropagationMethod::Direct {
+        unit_roundoff(Precision::F64)
+    } else {
+        u
+    };
+    let phase = std::f64::consts::TAU * unit_roundoff(Precision::F64) * max_phase_turns(plan);
+    u * (32.0 + 4.0 * p.log2().max(1.0)) * amp + phase + io
 }
 
 /// Whether the point samples alias anywhere in the windows.
@@ -744,11 +796,19 @@ pub(super) fn predict(plan: &Plan, field: Option<&FieldSpectrum>) -> PredictedEr
         paraxial: paraxial(plan, &s),
         ..PredictedError::default()
     };
+    // The 1D RS-I kernel (point or cell) and the 1D RSD transfer function evaluate Hankel
+    // functions.
+    let special = plan.axes.len() == 1
+        && match plan.kernel.kind() {
+            KernelKind::Rs1 => plan.method.samples_kernel(),
+            KernelKind::Rsd => !plan.method.samples_kernel(),
+            KernelKind::Fresnel => false,
+        };
     match part {
         Ok((disc, den, all)) if disc.is_finite() && den > 0.0 => {
-            out.discretisation = disc;
+            out.discretisation = disc + if special { SPECIAL_REL } else { 0.0 };
             out.rounding = rounding(plan, all, den);
-            out.relative_l2 = Some(disc + out.rounding);
+            out.relative_l2 = Some(out.discretisation + out.rounding);
         }
         Ok(_) => {
             out.unavailable =
