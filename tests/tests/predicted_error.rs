@@ -492,3 +492,64 @@ fn strict_refuses_a_plan_predicted_above_the_tolerance() {
         "{bad}"
     );
 }
+
+/// Degenerate inputs: a zero field (an empty aperture), one open sample, sizes 1 and 2, under
+/// every method and both references: a finite output and a finite prediction (or a stated reason
+/// for none), never a panic; NaN and infinity are refused by the propagator with an error, and
+/// their spectrum summary does not panic either.
+#[test]
+fn degenerate_fields_give_finite_outputs_and_predictions() {
+    use PropagationMethod as M;
+    let k = Kernel::new(KernelKind::Rsd, 1.0, 3.0, Direction::Forward).unwrap();
+    for n in [1usize, 2, 7] {
+        let g = Grid1::centered(n, 0.5).unwrap();
+        let zero = Array1::<Complex64>::zeros(n);
+        let mut one = zero.clone();
+        one[n / 2] = Complex64::new(1.0, 0.0);
+        for f in [&zero, &one] {
+            let spectrum = FieldSpectrum::of_1d(f.view());
+            for reference in [ErrorReference::Cells, ErrorReference::Samples] {
+                for (m, s) in [
+                    (M::Fft, Sampling::Point),
+                    (M::Fft, Sampling::Cell),
+                    (M::Asm, Sampling::Point),
+                    (M::Direct, Sampling::Point),
+                    (M::Auto, Sampling::Auto),
+                ] {
+                    let o = PropagationOptions::default()
+                        .with_method(m)
+                        .with_sampling(s)
+                        .with_reference(reference)
+                        .with_field(Some(spectrum));
+                    let (p, y) = run1(g, k, o, f);
+                    assert!(
+                        y.iter().all(|v| v.re.is_finite() && v.im.is_finite()),
+                        "n = {n} {m:?}"
+                    );
+                    let pe = p.predicted_error();
+                    assert!(
+                        pe.relative_l2.is_some_and(f64::is_finite) || pe.unavailable.is_some(),
+                        "n = {n} {m:?}: {pe:?}"
+                    );
+                }
+            }
+        }
+        let mut bad = one.clone();
+        bad[0] = Complex64::new(f64::NAN, 0.0);
+        let _ = FieldSpectrum::of_1d(bad.view());
+        let p = Plan::new_1d(g, g, k, PropagationOptions::default()).unwrap();
+        assert!(
+            Propagator::new(&p)
+                .unwrap()
+                .propagate_1d(bad.view())
+                .is_err()
+        );
+        bad[0] = Complex64::new(f64::INFINITY, 0.0);
+        assert!(
+            Propagator::new(&p)
+                .unwrap()
+                .propagate_1d(bad.view())
+                .is_err()
+        );
+    }
+}

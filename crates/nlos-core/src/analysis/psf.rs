@@ -18,7 +18,6 @@ use rustfft::FftDirection;
 use crate::analysis::aperture::{Wall, open_extent};
 use crate::analysis::illumination::{Scaled, scaled_propagator};
 use crate::error::{NlosError, Result, finite, positive_finite};
-use crate::math::buffers::caches_f64;
 use crate::propagation::fast_len;
 use crate::propagation::grid::Grid2;
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
@@ -329,26 +328,6 @@ pub struct Bandwidth {
     pub radial_radius_cycles_per_m: f64,
 }
 
-/// In-place 2D DFT of a row-major `(ny, nx)` buffer.
-pub(crate) fn fft2_inplace(buf: &mut [Complex64], ny: usize, nx: usize) {
-    let c = caches_f64();
-    let fx = c.fft(nx, FftDirection::Forward);
-    for row in buf.chunks_mut(nx) {
-        fx.process(row);
-    }
-    let fy = c.fft(ny, FftDirection::Forward);
-    let mut col = vec![Complex64::new(0.0, 0.0); ny];
-    for j in 0..nx {
-        for i in 0..ny {
-            col[i] = buf[i * nx + j];
-        }
-        fy.process(&mut col);
-        for i in 0..ny {
-            buf[i * nx + j] = col[i];
-        }
-    }
-}
-
 /// Power spectrum of `field` zero-padded to `(py, px)`, ν ascending; returns it with
 /// `(ν_x0, Δν_x, ν_y0, Δν_y)`.
 pub(crate) fn power_spectrum(field: &Array2<Complex64>, grid: &Grid2) -> (Array2<f64>, [f64; 4]) {
@@ -358,7 +337,7 @@ pub(crate) fn power_spectrum(field: &Array2<Complex64>, grid: &Grid2) -> (Array2
     for ((i, j), v) in field.indexed_iter() {
         buf[i * px + j] = *v;
     }
-    fft2_inplace(&mut buf, py, px);
+    crate::math::buffers::fft2(&mut buf, py, px, FftDirection::Forward);
     let (hy, hx) = (py / 2, px / 2);
     let power = Array2::from_shape_fn((py, px), |(i, j)| {
         buf[((i + py - hy) % py) * px + (j + px - hx) % px].norm_sqr()

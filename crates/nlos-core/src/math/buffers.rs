@@ -11,7 +11,8 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
-use num_complex::Complex;
+use num_complex::{Complex, Complex64};
+use rayon::prelude::*;
 use rustfft::{Fft, FftDirection, FftPlanner};
 
 use crate::math::precision::Real;
@@ -191,6 +192,28 @@ pub fn caches_f32() -> &'static Caches<f32> {
 pub fn release_all() {
     caches_f64().release();
     caches_f32().release();
+}
+
+/// An unnormalised 2D DFT in place, row-major `(py, px)`.
+pub(crate) fn fft2(buf: &mut [Complex64], py: usize, px: usize, direction: FftDirection) {
+    let c = caches_f64();
+    if px > 1 {
+        let f = c.fft(px, direction);
+        buf.par_chunks_mut(px).for_each(|r| f.process(r));
+    }
+    if py > 1 {
+        let f = c.fft(py, direction);
+        let mut col = vec![Complex64::new(0.0, 0.0); py];
+        for j in 0..px {
+            for i in 0..py {
+                col[i] = buf[i * px + j];
+            }
+            f.process(&mut col);
+            for i in 0..py {
+                buf[i * px + j] = col[i];
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -145,7 +145,7 @@ impl FieldSpectrum {
     pub fn of_2d(field: ArrayView2<Complex64>) -> Self {
         let (ny, nx) = field.dim();
         let mut buf: Vec<Complex64> = field.iter().copied().collect();
-        fft2(&mut buf, ny, nx, FftDirection::Forward);
+        crate::math::buffers::fft2(&mut buf, ny, nx, FftDirection::Forward);
         // |ν|/Nyquist of bin p of a length-n DFT.
         let ratio = |p: usize, n: usize| {
             if n <= 1 {
@@ -550,28 +550,6 @@ fn spectral_vs_smooth(plan: &Plan, s: &Samples2, bandwidths: &[f64]) -> crate::e
     } else {
         f64::NAN
     })
-}
-
-/// An unnormalised 2D DFT in place, row-major `(py, px)`.
-fn fft2(buf: &mut [Complex64], py: usize, px: usize, direction: FftDirection) {
-    let c = crate::math::buffers::caches_f64();
-    if px > 1 {
-        let f = c.fft(px, direction);
-        buf.par_chunks_mut(px).for_each(|r| f.process(r));
-    }
-    if py > 1 {
-        let f = c.fft(py, direction);
-        let mut col = vec![Complex64::new(0.0, 0.0); py];
-        for j in 0..px {
-            for i in 0..py {
-                col[i] = buf[i * px + j];
-            }
-            f.process(&mut col);
-            for i in 0..py {
-                buf[i * px + j] = col[i];
-            }
-        }
-    }
 }
 
 /// Unit round-off of a precision.
