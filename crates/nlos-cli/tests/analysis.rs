@@ -182,6 +182,13 @@ fn psf_example_end_to_end() {
     }
     let peak = num(&v, "peak_intensity");
     assert!((f64::from(best) - peak).abs() <= F32_REL_TOL * peak);
+    // The focused field's predicted error, against the point sum over the wall samples (the
+    // plan's, docs/accuracy.md §7), and the intensity's.
+    let pe = &v["predicted_error"];
+    assert_eq!(pe["reference"], "samples");
+    let e = pe["relative_l2"].as_f64().unwrap();
+    assert!(e > 0.0 && e < 1e-3, "{pe}");
+    assert!((num(&v, "predicted_intensity_error") - (2.0 * e + e * e)).abs() <= 1e-15);
     // Row 0 is y = +1 m: the target's y = −0.2 m is row 120, its x = 0.3 m column 130.
     assert_eq!(at, (120, 130));
 }
@@ -242,6 +249,12 @@ fn psf_map_and_mask() {
     let v = json(&js);
     let e = v["entries"].as_array().unwrap();
     assert_eq!(e.len(), 6);
+    assert!(
+        e.iter().all(|x| x["predicted_error"]
+            .as_f64()
+            .is_some_and(|p| p > 0.0 && p < 1e-3)),
+        "{e:?}"
+    );
     for d in 0..2 {
         let f: Vec<f64> = (0..3).map(|i| num(&e[3 * d + i], "fwhm_x_m")).collect();
         eprintln!("map z index {d}: FWHM_x at x = 0, 0.1, 0.2 m: {f:?}");

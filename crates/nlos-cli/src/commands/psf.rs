@@ -44,6 +44,11 @@ struct PsfReport {
     peak_y_m: f64,
     /// Peak of |field|^2; the field Δ² Σ T h h* is dimensionless (h = e^{jkr}/r in 1/m).
     peak_intensity: f64,
+    /// The predicted relative L2 error of the focused field (the focusing propagation's plan,
+    /// against the point sum over the wall samples).
+    predicted_error: crate::report::PredictedErrorReport,
+    /// About twice it: the intensity's (`2e + e²`).
+    predicted_intensity_error: Option<f64>,
     #[serde(flatten)]
     fraunhofer: Fraunhofer,
     #[serde(flatten)]
@@ -62,6 +67,8 @@ struct MapEntry {
     fwhm_y_m: Option<f64>,
     peak_x_m: f64,
     peak_y_m: f64,
+    /// The predicted relative L2 error of the focused field (`null`: none could be made).
+    predicted_error: Option<f64>,
     #[serde(flatten)]
     fraunhofer: Fraunhofer,
 }
@@ -128,6 +135,12 @@ pub fn run_psf(args: &PsfArgs) -> Result<()> {
         peak_x_m: r.peak.x_m,
         peak_y_m: r.peak.y_m,
         peak_intensity: r.peak.value,
+        predicted_error: crate::report::PredictedErrorReport::from(&p.predicted_error),
+        predicted_intensity_error: p
+            .predicted_error
+            .relative_l2
+            .map(|e| 2.0 * e + e * e)
+            .and_then(finite),
         fraunhofer: fraunhofer(wall.wavelength_m, target.z_m, d, (r.fwhm_x_m, r.fwhm_y_m)),
         band: band_report(&b, wall.half_side_m, target.z_m, wall.wavelength_m),
         wall: wall_rep,
@@ -241,6 +254,7 @@ fn run_psf_map(
             fwhm_y_m: s.resolution.fwhm_y_m.and_then(finite),
             peak_x_m: s.resolution.peak.x_m,
             peak_y_m: s.resolution.peak.y_m,
+            predicted_error: s.predicted_error.and_then(finite),
             fraunhofer: fraunhofer(
                 wall.wavelength_m,
                 s.target.z_m,

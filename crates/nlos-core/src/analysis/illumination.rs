@@ -107,6 +107,11 @@ pub(crate) struct Scaled {
 }
 
 impl Scaled {
+    /// The predicted error of the propagation.
+    pub(crate) fn predicted_error(&self) -> &crate::propagation::PredictedError {
+        self.prop.plan().predicted_error()
+    }
+
     pub(crate) fn run(&self, f: ArrayView2<Complex64>) -> Result<Array2<Complex64>> {
         let mut out = self.prop.propagate_2d(f)?;
         if self.scale != Complex64::new(1.0, 0.0) {

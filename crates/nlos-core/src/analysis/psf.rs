@@ -75,6 +75,10 @@ pub struct Psf {
     pub field: Array2<Complex64>,
     /// `|field|²`, the PSF.
     pub intensity: Array2<f64>,
+    /// The predicted relative L2 error of `field` against the point sum over the wall samples
+    /// (the focusing propagation's plan, [`crate::propagation::Plan::predicted_error`]; the
+    /// capture itself is evaluated exactly). The intensity's is about twice it.
+    pub predicted_error: crate::propagation::PredictedError,
 }
 
 /// Focusing of point targets at one depth, with the propagator built once and reused.
@@ -174,6 +178,7 @@ impl PsfPlane {
             grid: self.window,
             field,
             intensity,
+            predicted_error: self.focus.predicted_error().clone(),
         })
     }
 }
@@ -431,6 +436,9 @@ pub struct ResolutionSample {
     pub fraunhofer_x_m: f64,
     /// Fraunhofer estimate `0.886 λ z / D_y` (m).
     pub fraunhofer_y_m: f64,
+    /// The predicted relative L2 error of its focused field ([`Psf::predicted_error`]); `None`
+    /// where none could be made.
+    pub predicted_error: Option<f64>,
 }
 
 impl ResolutionSample {
@@ -501,6 +509,7 @@ pub fn resolution_map(setup: &PsfSetup, spec: &ResolutionMapSpec) -> Result<Reso
                     resolution: resolution(&p)?,
                     fraunhofer_x_m: FRAUNHOFER_FWHM_FACTOR * lambda * z / dx,
                     fraunhofer_y_m: FRAUNHOFER_FWHM_FACTOR * lambda * z / dy,
+                    predicted_error: p.predicted_error.relative_l2,
                 });
             }
         }
