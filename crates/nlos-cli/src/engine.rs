@@ -34,6 +34,7 @@ pub fn field_model(
     asked: crate::args::FieldModelArg,
 ) -> Result<crate::report::FieldModelReport> {
     use nlos_core::{ErrorReference, FieldSpectrum};
+    let t = Instant::now();
     let spectrum = match field {
         Field::D1(a) => FieldSpectrum::of_1d(a.view()),
         Field::D2(a) => FieldSpectrum::of_2d(a.view()),
@@ -70,6 +71,7 @@ pub fn field_model(
             .iter()
             .map(|&b| crate::report::finite(b))
             .collect(),
+        time_s: t.elapsed().as_secs_f64(),
     })
 }
 

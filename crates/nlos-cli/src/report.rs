@@ -187,6 +187,8 @@ pub struct FieldModelReport {
     /// Per axis in array order: the frequency below which all but 1e-12 of the energy lies,
     /// over Nyquist.
     pub bandwidth_over_nyquist: Vec<Option<f64>>,
+    /// The input's spectrum (one f64 FFT of it), s: before planning, not in `wall_time_s`.
+    pub time_s: f64,
 }
 
 /// The `--explain` text of a plan: the candidates, their predictions and costs, the choice.

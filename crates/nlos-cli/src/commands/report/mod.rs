@@ -188,24 +188,44 @@ fn label(e: &Entry) -> String {
 /// The case's figure: error against time, log–log (x as log10 of the time), the Pareto front
 /// joined.
 fn figure(case: &CaseReport, path: &Path) -> Result<()> {
-    let mut plot = LinePlot::new(format!("{}: error against run time", case.name))
-        .x_label("log10 of the run time (s): plan, set-up, propagation")
-        .y_label(format!("relative L2 error against the {}", case.reference))
-        .log_y(18.0);
-    let mut front: Vec<(f64, f64)> = Vec::new();
-    for e in &case.entries {
-        let (Some(t), Some(err)) = (e.wall_time_s, e.error) else {
-            continue;
-        };
-        let (x, y) = (t.max(1e-9).log10(), err.max(ERROR_FLOOR));
-        plot = plot.series(Series::new(label(e), vec![x], vec![y]));
-        if e.pareto {
-            front.push((x, y));
-        }
-    }
+    let points: Vec<(String, f64, f64, bool)> = case
+        .entries
+        .iter()
+        .filter_map(|e| {
+            let (t, err) = (e.wall_time_s?, e.error?);
+            Some((
+                label(e),
+                t.max(1e-9).log10(),
+                err.max(ERROR_FLOOR),
+                e.pareto,
+            ))
+        })
+        .collect();
+    let mut front: Vec<(f64, f64)> = points.iter().filter(|p| p.3).map(|p| (p.1, p.2)).collect();
     front.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (fx, fy): (Vec<f64>, Vec<f64>) = front.into_iter().unzip();
-    plot = plot.series(Series::new("Pareto front", fx, fy));
+    // The front first (the palette's first colour); the x range padded so that no marker sits
+    // on the frame.
+    let (lo, hi) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.1), b.max(p.1))
+        });
+    let mut plot = LinePlot::new(format!(
+        "{}: error against run time (reference: {})",
+        case.name, case.reference
+    ))
+    .x_label("log10 of the run time (s): plan, set-up, propagation")
+    .y_label("relative L2 error")
+    .log_y(18.0)
+    .series(Series::new("Pareto front", fx, fy));
+    if lo.is_finite() && hi.is_finite() {
+        let pad = 0.1 * (hi - lo).max(0.5);
+        plot = plot.x_range(lo - pad, hi + pad);
+    }
+    for (name, x, y, _) in points {
+        plot = plot.series(Series::new(name, vec![x], vec![y]));
+    }
     render_png(&Figure::Line(plot), path).with_context(|| path.display().to_string())?;
     Ok(())
 }
