@@ -39,13 +39,14 @@
 //! Rounding adds `u (32 + 4 log₂ P) A` for the FFT paths (`u` the unit round-off of the plan's
 //! precision, `P` the padded size, `A ≥ 1` the ratio of the padded output's energy to the
 //! window's for a white input; the constant covers the kernel samples' own evaluation, a few
-//! `u₆₄` each, and the cancellation of the sums), the same with `u₆₄` and `P` the table's size
-//! for the compensated direct sum, and `2u₃₂` for the narrowing of an f32 plan's input and
-//! output, and `2π u₆₄ T` for a largest evaluated phase of `T` turns (the kernel's excess phase
-//! at its largest offset, or the transfer function's at its band limit; the carrier `e^{jkz}`
-//! is reduced exactly). The 1D RS-I kernel and the 1D RSD transfer function add [`SPECIAL_REL`], the
-//! accuracy of their Hankel functions. A window that receives a small share of the field's output (a beam aimed elsewhere)
-//! sees a larger relative rounding error than this, in proportion. Cell tables add [`QUADRATURE_REL`], the quadrature's own accuracy.
+//! `u₆₄` each, and the cancellation of the sums); the same with `u₆₄` and `P` the table's size
+//! for the compensated direct sum; `2u₃₂` for the narrowing of an f32 plan's input and output;
+//! and `2π u₆₄ T` for a largest evaluated phase of `T` turns (the kernel's excess phase at its
+//! largest offset, or the transfer function's at its band limit; the carrier `e^{jkz}` is
+//! reduced exactly). The 1D RS-I kernel and the 1D RSD transfer function add [`SPECIAL_REL`],
+//! the accuracy of their Hankel functions; cell tables add [`QUADRATURE_REL`], the quadrature's.
+//! A window that receives a small share of the field's output (a beam aimed elsewhere) sees a
+//! larger relative rounding error than this, in proportion.
 //!
 //! The Fresnel kernel's *model* error — how far the paraxial kernel is from the RS-I kernel it
 //! approximates — is reported apart ([`PredictedError::paraxial`]), by the same white-input
