@@ -128,8 +128,8 @@ pub struct PropagateArgs {
     #[arg(long, value_enum, default_value_t = FieldModelArg::Auto)]
     pub field_model: FieldModelArg,
 
-    /// The predicted relative L2 error to aim for: auto picks the cheapest plan predicted to
-    /// meet it, and a plan predicted above it warns (with --strict: an error, nothing written);
+    /// The predicted relative L2 error to aim for: auto takes the first of fft/point, the
+    /// transfer function and fft/cell (in that order of usual cost) predicted to meet it, and a plan predicted above it warns (with --strict: an error, nothing written);
     /// from 1e-300 to 1 [default: 1e-3].
     #[arg(long, value_name = "REL", allow_hyphen_values = true)]
     pub tolerance: Option<f64>,

@@ -115,7 +115,7 @@ pub struct RunReport {
     pub predicted_error: PredictedErrorReport,
     /// The predicted error the planner aimed for (`--tolerance`).
     pub tolerance: Option<f64>,
-    /// The plans the planner considered, cheapest first, the chosen one marked.
+    /// The plans the planner considered, in the order it tried them, the chosen one marked.
     pub candidates: Vec<CandidateReport>,
     /// What the input's samples were taken to stand for (`--field-model`); `null` where the
     /// command does not read a field.

@@ -22,9 +22,9 @@ pub enum PropagationMethod {
     Asm,
     /// Fresnel transfer function (requires the Fresnel kernel).
     FresnelTf,
-    /// Chosen by the planner: with the [`ErrorReference::Cells`] reference the cheapest of
-    /// `fft` (point samples), `asm` / `fresnel-tf` and `fft` (cell integrals) predicted to meet
-    /// the tolerance; with [`ErrorReference::Samples`] `fft`, or `asm` / `fresnel-tf` where the
+    /// Chosen by the planner: with the [`ErrorReference::Cells`] reference the first of `fft`
+    /// (point samples), `asm` / `fresnel-tf` and `fft` (cell integrals), in that order (of
+    /// their usual cost), predicted to meet the tolerance; with [`ErrorReference::Samples`] `fft`, or `asm` / `fresnel-tf` where the
     /// kernel samples alias and the windows overlap.
     #[default]
     Auto,
@@ -362,11 +362,13 @@ const REQUESTED: &str = "requested";
 const AUTO_ALIASED: &str =
     "auto: kernel samples alias and the windows overlap, so the band-limited transfer function";
 const AUTO_FFT: &str = "auto: FFT convolution of the sampled kernel";
-const AUTO_PLANNED: &str = "auto: the cheapest candidate predicted to meet the tolerance";
+const AUTO_PLANNED: &str = "auto: the first candidate predicted to meet the tolerance (fft/point, then the transfer \
+     function, then fft/cell)";
 const AUTO_FALLBACK: &str =
     "auto: no candidate is predicted to meet the tolerance; the one predicted most accurate";
 
-/// The plans to consider, cheapest first: one where nothing is left to choose; by predicted
+/// The plans to consider, in a fixed order of their usual cost (point samples, the transfer
+/// function, cell integrals; [`Plan::modeled_cost_s`] is reported, not used to order): one where nothing is left to choose; by predicted
 /// error where the planner can predict it (the cells reference, or a known field spectrum);
 /// otherwise the fixed rules (the band-limited transfer function where point samples alias and
 /// the windows overlap; cell integrals below [`NEAR_FIELD_SPACINGS`]).
@@ -532,7 +534,7 @@ impl Plan {
     }
 
     /// Checks the lengths, measures the windows, plans each candidate (padding, diagnostics,
-    /// predicted error) and keeps the cheapest predicted to meet the tolerance, then checks the
+    /// predicted error) in order and keeps the first predicted to meet the tolerance, then checks the
     /// limits and warns (or with `strict` refuses) where the prediction exceeds the tolerance.
     fn build(kernel: Kernel, options: PropagationOptions, axes: Vec<Axis>) -> Result<Self> {
         let target = options.target()?;
@@ -764,7 +766,8 @@ impl Plan {
         self.tolerance
     }
 
-    /// The plans the planner considered, in the order it tried them (cheapest first); the
+    /// The plans the planner considered, in the order it tried them (point samples, the transfer
+    /// function, cell integrals); the
     /// chosen one is marked. A plan with nothing left to choose has one entry.
     pub fn candidates(&self) -> &[Candidate] {
         &self.candidates
