@@ -652,9 +652,11 @@ pub fn reference_1d(
     } else {
         PropagationMethod::Fft
     };
+    // The signal's spectrum sharpens the plan's predicted error (and so its warnings).
     let options = PropagationOptions::default()
         .with_method(method)
-        .with_sampling(nlos_core::Sampling::Point);
+        .with_sampling(nlos_core::Sampling::Point)
+        .with_field(Some(nlos_core::FieldSpectrum::of_1d(signal)));
     let plan = Plan::new_1d(*grid, *grid, *kernel, options)?;
     let warnings = plan
         .diagnostics()
