@@ -24,8 +24,8 @@ pub enum PropagationMethod {
     FresnelTf,
     /// Chosen by the planner: with the [`ErrorReference::Cells`] reference the first of `fft`
     /// (point samples), `asm` / `fresnel-tf` and `fft` (cell integrals), in that order (of
-    /// their usual cost), predicted to meet the tolerance; with [`ErrorReference::Samples`] `fft`, or `asm` / `fresnel-tf` where the
-    /// kernel samples alias and the windows overlap.
+    /// their usual cost), predicted to meet the tolerance; with [`ErrorReference::Samples`]
+    /// `fft`, or `asm` / `fresnel-tf` where the kernel samples alias and the windows overlap.
     #[default]
     Auto,
 }
