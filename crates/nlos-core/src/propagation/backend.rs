@@ -16,21 +16,32 @@ pub fn check_input_1d<T: Real>(
     plan: &Plan,
     input: ArrayView1<'_, Complex<T>>,
 ) -> Result<(), NlosError> {
-    if plan.dims() != 1 {
+    check_plan_shape(plan, "propagate_1d", 1, input.shape())?;
+    crate::math::finite::check_finite1("input field", input)
+}
+
+/// The plan's dimensions (`dims`, for `call`) and input shape against a field's `shape`.
+fn check_plan_shape(
+    plan: &Plan,
+    call: &'static str,
+    dims: usize,
+    shape: &[usize],
+) -> Result<(), NlosError> {
+    if plan.dims() != dims {
         return Err(NlosError::DimensionMismatch {
-            call: "propagate_1d",
+            call,
             plan_dims: plan.dims(),
         });
     }
     let expected = plan.input_shape();
-    if input.shape() != expected.as_slice() {
+    if shape != expected.as_slice() {
         return Err(NlosError::ShapeMismatch {
             what: "input field",
             expected,
-            got: input.shape().to_vec(),
+            got: shape.to_vec(),
         });
     }
-    crate::math::finite::check_finite1("input field", input)
+    Ok(())
 }
 
 /// [`check_input_1d`] for a 2D field: a 2D plan, its input shape `(ny, nx)`, finite values.
@@ -38,20 +49,7 @@ pub fn check_input_2d<T: Real>(
     plan: &Plan,
     input: ArrayView2<'_, Complex<T>>,
 ) -> Result<(), NlosError> {
-    if plan.dims() != 2 {
-        return Err(NlosError::DimensionMismatch {
-            call: "propagate_2d",
-            plan_dims: plan.dims(),
-        });
-    }
-    let expected = plan.input_shape();
-    if input.shape() != expected.as_slice() {
-        return Err(NlosError::ShapeMismatch {
-            what: "input field",
-            expected,
-            got: input.shape().to_vec(),
-        });
-    }
+    check_plan_shape(plan, "propagate_2d", 2, input.shape())?;
     crate::math::finite::check_finite2("input field", input)
 }
 

@@ -510,9 +510,19 @@ fn spectral_vs_smooth(plan: &Plan, s: &Samples2, bandwidths: &[f64]) -> crate::e
             f64::NAN
         });
     }
-    let ks = kernel_spectrum(plan)?;
-    let (py, px) = ks.padded;
+    use crate::propagation::diagnostics::{band_limit, in_band};
     let one_d = plan.axes.len() == 1;
+    let (py, px) = if one_d {
+        (1, plan.axes[0].padded)
+    } else {
+        (plan.axes[0].padded, plan.axes[1].padded)
+    };
+    // The band limit the plan's transfer function is cut at (the same test as its spectrum's).
+    let limits: Vec<f64> = plan
+        .axes
+        .iter()
+        .map(|a| band_limit(&plan.kernel, a))
+        .collect();
     let (dy, dx) = if one_d {
         (1.0, plan.axes[0].input.spacing())
     } else {
@@ -541,7 +551,12 @@ fn spectral_vs_smooth(plan: &Plan, s: &Samples2, bandwidths: &[f64]) -> crate::e
             };
             let e = h.norm_sqr();
             total += e;
-            if ks.values[iy * px + jx] == Complex64::new(0.0, 0.0) {
+            let kept = if one_d {
+                in_band(k.kind(), &[nux], &limits)
+            } else {
+                in_band(k.kind(), &[nuy, nux], &limits)
+            };
+            if !kept {
                 lost += e;
             }
         }

@@ -79,12 +79,12 @@ struct Report {
 }
 
 /// Plans, builds and runs `v` on `case` once: the plan, the output, the time (s).
-fn run_once(case: &Case, v: Variant) -> Result<(Plan, Vec<num_complex::Complex64>, f64)> {
+fn run_once(
+    case: &Case,
+    spectrum: FieldSpectrum,
+    v: Variant,
+) -> Result<(Plan, Vec<num_complex::Complex64>, f64)> {
     // As `nlos propagate` plans: the field model given, the input's spectrum known.
-    let spectrum = match &case.data {
-        Data::D1(_, _, f) => FieldSpectrum::of_1d(f.view()),
-        Data::D2(_, _, f) => FieldSpectrum::of_2d(f.view()),
-    };
     let options = PropagationOptions::default()
         .with_method(v.method)
         .with_sampling(v.sampling)
@@ -113,8 +113,16 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The input's spectrum, as `nlos propagate` gives it to the planner.
+fn spectrum(case: &Case) -> FieldSpectrum {
+    match &case.data {
+        Data::D1(_, _, f) => FieldSpectrum::of_1d(f.view()),
+        Data::D2(_, _, f) => FieldSpectrum::of_2d(f.view()),
+    }
+}
+
 /// Runs `v` on `case` `repeats` times and scores it.
-fn run_variant(case: &Case, v: Variant, repeats: usize) -> Entry {
+fn run_variant(case: &Case, spectrum: FieldSpectrum, v: Variant, repeats: usize) -> Entry {
     let mut entry = Entry {
         method: v.method.name(),
         sampling: v.sampling.name(),
@@ -130,7 +138,7 @@ fn run_variant(case: &Case, v: Variant, repeats: usize) -> Entry {
     let mut times = Vec::with_capacity(repeats);
     let mut last = None;
     for _ in 0..repeats.max(1) {
-        match run_once(case, v) {
+        match run_once(case, spectrum, v) {
             Ok((plan, y, s)) => {
                 times.push(s);
                 last = Some((plan, y));
@@ -291,10 +299,11 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let mut reports = Vec::new();
     let mut exceptions = Vec::new();
     for case in &cases {
+        let s = spectrum(case);
         let mut entries: Vec<Entry> = case
             .variants
             .iter()
-            .map(|&v| run_variant(case, v, repeats))
+            .map(|&v| run_variant(case, s, v, repeats))
             .collect();
         mark_pareto(&mut entries);
         for e in &entries {
