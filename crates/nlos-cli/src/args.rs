@@ -1069,6 +1069,18 @@ pub struct ReconstructArgs {
     #[arg(long, value_name = "BYTES|P%")]
     pub max_memory: Option<String>,
 
+    /// The predicted relative L2 error of the field (against the discrete phasor-field integral
+    /// in f64) to aim for, from 1e-300 to 1: with --method auto on a confocal capture, the first
+    /// of fast and exact predicted to meet it; any method predicted above it warns. Without it,
+    /// --method decides and the prediction is only reported.
+    #[arg(long, value_name = "REL", allow_hyphen_values = true)]
+    pub tolerance: Option<f64>,
+
+    /// Print the methods considered, with their predicted error and cost, and which was chosen
+    /// and why (stderr).
+    #[arg(long)]
+    pub explain: bool,
+
     /// Print no warnings, progress or summary (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,

@@ -649,3 +649,116 @@ fn a_peak_on_the_volume_boundary_is_a_warning() {
         v["warnings"]
     );
 }
+
+/// Issue 12: every reconstruction reports its predicted error; `--tolerance` with
+/// `--method auto` takes the first of fast and exact predicted to meet it, `--explain` lists
+/// both, a method predicted above the tolerance warns, and a tolerance outside its range is
+/// refused before the capture is read.
+#[test]
+fn predicted_error_tolerance_and_explain() {
+    let t = TempDir::new("tolerance");
+    let cap = simulate_points(&t, "0.07,-0.11,0.46", &[]);
+    let run = |extra: &[&str], name: &str| {
+        let (vol, js) = (
+            t.path(&format!("{name}.npy")),
+            t.path(&format!("{name}.json")),
+        );
+        let mut a = vec![
+            "reconstruct",
+            s(&cap),
+            "--wavelength",
+            "0.06",
+            "--depths",
+            "0.3:0.6:0.02",
+            "-o",
+            s(&vol),
+            "--json",
+            s(&js),
+        ];
+        a.extend_from_slice(extra);
+        let o = nlos(&a);
+        (o, js)
+    };
+    // No tolerance: --method auto is the fast path, its prediction reported, no warning.
+    let (o, js) = run(&[], "plain");
+    assert_ok(&o);
+    let v = json(&js);
+    assert_eq!(v["method"], "confocal-fast");
+    let p = &v["predicted_error"];
+    let fast_pred = p["relative_l2"].as_f64().unwrap();
+    assert!(fast_pred > 0.0 && fast_pred.is_finite(), "{p}");
+    assert!(
+        p["reference"]
+            .as_str()
+            .unwrap()
+            .contains("phasor-field integral")
+    );
+    assert_eq!(p["pairs_evaluated"], 4);
+    assert!(v["tolerance"].is_null());
+    assert_eq!(v["candidates"].as_array().unwrap().len(), 1);
+    assert!(!stderr(&o).contains("--tolerance"), "{}", stderr(&o));
+
+    // A tolerance the fast path is predicted to miss: the exact path, explained.
+    let (o, js) = run(&["--tolerance", "1e-4", "--explain"], "tight");
+    assert_ok(&o);
+    let e = stderr(&o);
+    let v = json(&js);
+    assert!(fast_pred > 1e-4, "the fast path's prediction {fast_pred}");
+    assert_eq!(v["method"], "confocal-exact", "{e}");
+    let c = v["candidates"].as_array().unwrap();
+    assert_eq!(c.len(), 2);
+    assert_eq!(
+        (c[0]["method"].as_str(), c[0]["chosen"].as_bool()),
+        (Some("confocal-fast"), Some(false))
+    );
+    assert_eq!(
+        (c[1]["method"].as_str(), c[1]["chosen"].as_bool()),
+        (Some("confocal-exact"), Some(true))
+    );
+    assert!(c[1]["padded_ffts"].as_u64() > c[0]["padded_ffts"].as_u64());
+    let exact_pred = v["predicted_error"]["relative_l2"].as_f64().unwrap();
+    assert!(exact_pred <= 1e-4, "{exact_pred}");
+    assert_eq!(v["tolerance"].as_f64(), Some(1e-4));
+    for needle in [
+        "reconstruction methods considered",
+        "confocal-fast",
+        "* confocal-exact",
+        "predicted to meet --tolerance",
+    ] {
+        assert!(e.contains(needle), "{needle:?} in:\n{e}");
+    }
+    assert!(!e.contains("warning: confocal"), "{e}");
+
+    // An explicit method predicted above the tolerance: it runs, and warns with the figure.
+    let (o, js) = run(&["--method", "fast", "--tolerance", "1e-4"], "warned");
+    assert_ok(&o);
+    let e = stderr(&o);
+    assert!(
+        e.contains("warning: confocal-fast is predicted to differ"),
+        "{e}"
+    );
+    assert!(
+        json(&js)["warnings"]
+            .to_string()
+            .contains("above --tolerance")
+    );
+
+    // A loose tolerance: the fast path again.
+    let (o, js) = run(&["--tolerance", "1"], "loose");
+    assert_ok(&o);
+    let loose = json(&js);
+    assert_eq!(
+        loose["method"],
+        if fast_pred <= 1.0 {
+            "confocal-fast"
+        } else {
+            "confocal-exact"
+        }
+    );
+
+    for bad in ["0", "2", "nan", "-1e-3"] {
+        let (o, js) = run(&["--tolerance", bad], "bad");
+        assert_fails(&o, &["invalid --tolerance", "from 1e-300 to 1"]);
+        assert!(!js.exists());
+    }
+}

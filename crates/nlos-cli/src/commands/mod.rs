@@ -9,6 +9,7 @@ pub mod info;
 pub mod paper;
 pub mod propagate;
 pub mod psf;
+pub mod recon_choice;
 pub mod reconstruct;
 pub mod report;
 pub mod sampling;

@@ -29,6 +29,7 @@ use nlos_gpu::GpuReconstructor;
 use serde::Serialize;
 
 use crate::args::{BackendArg, ReconstructArgs};
+use crate::commands::recon_choice::{self, CandidateReport, PredictedReport};
 use crate::commands::transient::{
     Peak, apply_threads, check_trim, check_wavelength_bins, memory_limit, mip, note_capture_input,
     parse_depths, peak, plan_for, progress_bar, read_options, write_volume_exr,
@@ -140,6 +141,12 @@ struct ReconstructReport {
     read_time_s: f64,
     write_time_s: f64,
     total_time_s: f64,
+    /// The chosen method's predicted error (`recon_choice`).
+    predicted_error: PredictedReport,
+    /// `--tolerance`, when given.
+    tolerance: Option<f64>,
+    /// The methods considered, with their predicted error and cost.
+    candidates: Vec<CandidateReport>,
     warnings: Vec<String>,
 }
 
@@ -163,6 +170,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     note_capture_input(&args.input);
     // Flags first: a bad flag should not wait for a large file to load.
     let (pulse, depths) = check_flags(args)?;
+    let tolerance = recon_choice::check_tolerance(args.tolerance)?;
     let (limit, limit_source) = memory_limit(args.max_memory.as_deref())?;
     check_outputs(args)?;
     apply_threads(args.threads)?;
@@ -185,6 +193,26 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let t_plan = Instant::now();
     let plan = plan_for(&meta, &pulse, depths, &options)
         .map_err(|e| anyhow!("{name}: cannot plan the reconstruction: {e}"))?;
+    let choice = recon_choice::choose(
+        args.method,
+        tolerance,
+        &meta,
+        &pulse,
+        depths,
+        &options,
+        plan,
+    )
+    .with_context(|| format!("{name}: cannot plan the reconstruction"))?;
+    if args.explain {
+        term::err(&recon_choice::explain(&choice));
+    }
+    let recon_choice::Choice {
+        plan,
+        predicted,
+        candidates,
+        warning: tolerance_warning,
+        ..
+    } = choice;
     let plan_s = t_plan.elapsed().as_secs_f64();
     let (nz, nyo, nxo) = plan.output_shape();
     let memory = check_memory(args, &name, &meta, &plan, limit, limit_source)?;
@@ -211,6 +239,12 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let pk = peak(&rec.intensity, plan.output_grid(), plan.depths());
     // An all-zero volume has no peak (its warning says why); otherwise where the peak lies may
     // say that the scene reaches beyond the volume.
+    if let Some(w) = tolerance_warning {
+        if !args.quiet {
+            term::warn(&w);
+        }
+        warnings.push(w);
+    }
     let found = pk.intensity > 0.0;
     if found {
         for w in peak_warnings(&pk, &plan) {
@@ -268,6 +302,9 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         read_time_s: read_s,
         write_time_s: write_s,
         total_time_s: t_all.elapsed().as_secs_f64(),
+        predicted_error: predicted,
+        tolerance,
+        candidates,
         warnings,
     };
     if let Some(j) = &args.json {

@@ -35,6 +35,7 @@
 
 mod backend;
 mod confocal;
+mod error;
 mod exact;
 mod lanes;
 mod nonconfocal;
@@ -46,6 +47,7 @@ use std::time::Instant;
 pub use backend::{
     CpuReconstructor, PhasorWeights, Reconstruct, SpectralTables, finish, phasor_weights,
 };
+pub use error::ReconPredictedError;
 use ndarray::Array3;
 use num_complex::Complex32;
 pub use plan::{Depths, ReconMethod, ReconOptions, ReconstructionPlan};

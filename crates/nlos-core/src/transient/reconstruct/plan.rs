@@ -351,6 +351,13 @@ impl ReconstructionPlan {
         &self.warnings
     }
 
+    /// The predicted relative L2 error of the field `U` against the discrete phasor-field
+    /// integral in f64 ([`ReconPredictedError`]; how it is formed: its module's docs). Costs up
+    /// to four 2D FFTs of the padded size in f64.
+    pub fn predicted_error(&self) -> super::ReconPredictedError {
+        super::error::predict(self)
+    }
+
     /// Output shape `(nz, ny, nx)`.
     pub fn output_shape(&self) -> (usize, usize, usize) {
         let (ny, nx) = self.output.shape();

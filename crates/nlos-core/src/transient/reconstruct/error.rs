@@ -1,0 +1,221 @@
+//! The predicted error of a reconstruction plan ([`ReconstructionPlan::predicted_error`]),
+//! before it runs.
+//!
+//! **Reference**: the discrete phasor-field integral (paper Eq. 14) as the capture defines it —
+//! per kept frequency `f`, the phasor field on the point-sampled wall times the kernel
+//! `e^{j2πKr}/r` (`K = 2f` confocal, `f` non-confocal) sampled at every wall-to-voxel offset,
+//! times the cell area, summed in f64 (the non-confocal illumination phase is a unit-modulus
+//! factor per voxel and frequency and does not change the relative error).
+//!
+//! Each method computes, per frequency and depth, `U = Σ_w P(w) K(v − w)` with an *effective
+//! kernel* `K`: the f32-rounded point samples (`confocal-exact`), or the inverse DFT over the
+//! padded grid of the band-limited transfer function `j e^{j2πqz}/q` that the spectral paths
+//! multiply by (`confocal-fast`, `non-confocal`; the same entries, evanescent cut and per-depth
+//! band limit, built by the same code). The discretisation error is predicted as for a
+//! propagation plan under the `cells` model ([`crate::propagation::error`]): the white-input
+//! expectation `η² = Σ_t c_t |K_t − g_t|² / Σ_t c_t |g_t|²` over every wall-to-voxel offset `t`
+//! (`c_t` its number of wall/voxel pairs, `g` the reference kernel), times
+//! [`WHITE_MARGIN`](crate::propagation::error::WHITE_MARGIN), at the lowest and the highest kept
+//! frequency, each at the first and the last depth (the band limit cuts most at the deepest
+//! plane and at the highest frequency; a kept frequency between them lies between them), and
+//! the largest of the four is the prediction.
+//!
+//! **Rounding** (f32 work buffers): `u₃₂ (32 + 4 log₂ P + n_f) A` for the FFTs and the sum over
+//! the `n_f` kept frequencies (`P` the padded size, `A ≥ 1` the ratio of the padded output's
+//! energy to the window's for a white input), `2 u₃₂` for the phasor field's and the output's
+//! narrowing, and for the spectral paths the stepped phase's drift between re-seeds
+//! ([`RESEED_INTERVAL`](super::RESEED_INTERVAL), below 2.7e-6).
+
+use num_complex::Complex64;
+use rustfft::FftDirection;
+
+use crate::math::buffers::fft2;
+use crate::propagation::error::WHITE_MARGIN;
+use crate::propagation::kernel::cis_turns;
+use crate::transient::reconstruct::exact::padded_offsets;
+use crate::transient::reconstruct::lanes::Geometry;
+use crate::transient::reconstruct::plan::lane_scale;
+use crate::transient::reconstruct::{RESEED_INTERVAL, ReconMethod, ReconstructionPlan};
+
+/// Unit round-off of f32.
+const U32: f64 = f32::EPSILON as f64 / 2.0;
+
+/// The stepped phase's drift between re-seeds (module docs of [`super`]): `2·16·√2·2⁻²⁴`.
+const STEPPING_DRIFT: f64 = 2.0 * RESEED_INTERVAL as f64 * std::f64::consts::SQRT_2 * U32;
+
+/// The predicted relative L2 error of a reconstruction's complex field `U` (see the
+/// [module docs](self)).
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct ReconPredictedError {
+    /// `discretisation + rounding`: the predicted `‖U − U_ref‖ / ‖U_ref‖`.
+    pub relative_l2: f64,
+    /// The effective kernel's predicted difference from the point-sampled kernel.
+    pub discretisation: f64,
+    /// f32 rounding of the FFTs, the frequency sum and the stepped phase.
+    pub rounding: f64,
+    /// The predicted relative L2 error of the intensity `|U|²`: `2η + η²`.
+    pub intensity_relative_l2: f64,
+    /// Frequency (cycles/m of path) of the largest discretisation prediction.
+    pub worst_frequency_cycles_per_m: f64,
+    /// Depth (m) of the largest discretisation prediction.
+    pub worst_depth_m: f64,
+    /// The (frequency, depth) pairs evaluated.
+    pub evaluated: usize,
+}
+
+impl ReconPredictedError {
+    /// What the prediction is measured against.
+    pub const REFERENCE: &'static str = "the discrete phasor-field integral: the kernel e^{j2πKr}/r \
+         point-sampled at every wall-to-voxel offset, summed in f64";
+}
+
+/// Per-axis pair counts `c` of the padded offsets `0..n` (`None`: unused), for `nin` wall and
+/// `nout` output samples: offset index `m` (output minus wall) has `#{o : 0 ≤ o < nout,
+/// 0 ≤ o − m < nin}` pairs.
+fn pair_counts(n: usize, nin: usize, nout: usize) -> Vec<f64> {
+    (0..n)
+        .map(|a| {
+            let m = if a < nout {
+                a as i64
+            } else if a + nin > n {
+                a as i64 - n as i64
+            } else {
+                return 0.0;
+            };
+            let hi = (nout as i64).min(nin as i64 + m);
+            let lo = m.max(0);
+            (hi - lo).max(0) as f64
+        })
+        .collect()
+}
+
+/// The effective kernel of the plan's method at frequency `f` and depth `z` on the padded grid
+/// (row-major `(npy, npx)`), and the point-sampled reference kernel (times the cell area).
+fn kernels(
+    plan: &ReconstructionPlan,
+    geo: &Geometry,
+    f: f64,
+    z: f64,
+) -> (Vec<Complex64>, Vec<Complex64>) {
+    let (npy, npx) = (geo.npy, geo.npx);
+    let offx = padded_offsets(npx, geo.nx, geo.nxo, geo.dx, geo.shift.0);
+    let offy = padded_offsets(npy, geo.ny, geo.nyo, geo.dy, geo.shift.1);
+    let kk = lane_scale(plan.method) * f;
+    let cell = geo.dx * geo.dy;
+    let zero = Complex64::new(0.0, 0.0);
+    let mut g = vec![zero; npy * npx];
+    for (a, oy) in offy.iter().enumerate() {
+        for (b, ox) in offx.iter().enumerate() {
+            if let (Some(y), Some(x)) = (oy, ox) {
+                let r = (x * x + y * y + z * z).sqrt();
+                g[a * npx + b] = cis_turns(kk * r) * (cell / r);
+            }
+        }
+    }
+    let eff = if plan.method == ReconMethod::ConfocalExact {
+        g.iter()
+            .map(|c| Complex64::new(f64::from(c.re as f32), f64::from(c.im as f32)))
+            .collect()
+    } else {
+        let mut h = vec![zero; npy * npx];
+        for ky in 0..npy {
+            for kx in 0..npx {
+                if let Some(e) = geo.entry(kk, kx, ky, &[z]) {
+                    h[ky * npx + kx] = e.transfer * cis_turns(e.q * z);
+                }
+            }
+        }
+        fft2(&mut h, npy, npx, FftDirection::Inverse);
+        let s = 1.0 / (npy * npx) as f64;
+        h.iter_mut().for_each(|v| *v *= s);
+        h
+    };
+    (eff, g)
+}
+
+/// `(η², window energy, padded energy)` of one (frequency, depth) pair.
+fn white_sums(eff: &[Complex64], g: &[Complex64], cy: &[f64], cx: &[f64]) -> (f64, f64, f64) {
+    let npx = cx.len();
+    let (mut num, mut den, mut all) = (0.0, 0.0, 0.0);
+    for (a, &wy) in cy.iter().enumerate() {
+        for (b, &wx) in cx.iter().enumerate() {
+            let i = a * npx + b;
+            let c = wy * wx;
+            num += c * (eff[i] - g[i]).norm_sqr();
+            den += c * g[i].norm_sqr();
+            all += eff[i].norm_sqr();
+        }
+    }
+    (num, den, all)
+}
+
+/// The prediction of [`ReconstructionPlan::predicted_error`].
+pub(super) fn predict(plan: &ReconstructionPlan) -> ReconPredictedError {
+    let geo = Geometry::new(plan);
+    let cx = pair_counts(geo.npx, geo.nx, geo.nxo);
+    let cy = pair_counts(geo.npy, geo.ny, geo.nyo);
+    let freqs = &plan.band.freqs;
+    let zs = &plan.depths;
+    let mut fs = vec![freqs[0]];
+    if freqs.len() > 1 {
+        fs.push(freqs[freqs.len() - 1]);
+    }
+    let mut ds = vec![zs[0]];
+    if zs.len() > 1 {
+        ds.push(zs[zs.len() - 1]);
+    }
+    let n_in = (geo.nx * geo.ny) as f64;
+    let n_out = (geo.nxo * geo.nyo) as f64;
+    let p = (geo.npx * geo.npy) as f64;
+    let (mut worst, mut worst_at, mut amp, mut evaluated) = (0.0f64, (fs[0], ds[0]), 1.0f64, 0);
+    for &f in &fs {
+        for &z in &ds {
+            let (eff, g) = kernels(plan, &geo, f, z);
+            let (num, den, all) = white_sums(&eff, &g, &cy, &cx);
+            if den <= 0.0 || den.is_nan() {
+                continue;
+            }
+            evaluated += 1;
+            let eta = WHITE_MARGIN * (num / den).sqrt();
+            if eta > worst || !eta.is_finite() {
+                worst = eta;
+                worst_at = (f, z);
+            }
+            amp = amp.max((n_in * n_out * all / (p * den)).sqrt());
+        }
+    }
+    if evaluated == 0 || !worst.is_finite() {
+        // No pair could be compared (cannot happen for a checked plan): no number to trust.
+        worst = f64::INFINITY;
+    }
+    let spectral = plan.method != ReconMethod::ConfocalExact;
+    let rounding = U32 * (32.0 + 4.0 * p.log2().max(1.0) + freqs.len() as f64) * amp
+        + 2.0 * U32
+        + if spectral { STEPPING_DRIFT } else { U32 };
+    let relative_l2 = worst + rounding;
+    ReconPredictedError {
+        relative_l2,
+        discretisation: worst,
+        rounding,
+        intensity_relative_l2: 2.0 * relative_l2 + relative_l2 * relative_l2,
+        worst_frequency_cycles_per_m: worst_at.0,
+        worst_depth_m: worst_at.1,
+        evaluated,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pair_counts_sum_to_all_pairs() {
+        for (nin, nout) in [(1, 1), (3, 5), (8, 8), (7, 2)] {
+            let n = nin + nout - 1 + 3;
+            let c = pair_counts(n, nin, nout);
+            assert_eq!(c.iter().sum::<f64>(), (nin * nout) as f64, "{nin} {nout}");
+            assert_eq!(c[0], nin.min(nout) as f64);
+        }
+    }
+}
