@@ -574,6 +574,9 @@ fn demo_writes_the_letters_files() {
         l["simulate_time_s"], l["wall_time_s"]
     );
     assert!(r > DEMO_MIN_CORRELATION, "{r}");
+    // The reconstruction's predicted error is reported (issue 12).
+    let p = l["predicted_error"]["relative_l2"].as_f64().unwrap();
+    assert!(p > 0.0 && p.is_finite(), "{}", l["predicted_error"]);
     let step = l["depth_step_m"].as_f64().unwrap();
     assert!(dz.abs() <= PEAK_VOXELS * step + COORD_EPS_M, "{dz}");
     let a = read_volume(&dir.join("volume.npy"));

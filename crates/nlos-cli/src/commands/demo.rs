@@ -30,6 +30,7 @@ use nlos_core::{
 use serde::Serialize;
 
 use crate::args::{BackendArg, DemoArgs};
+use crate::commands::recon_choice::PredictedReport;
 use crate::commands::transient::{letters_scene, memory_limit, mip, peak, progress_bar};
 use crate::engine::{self, Field, Planned, Spec, npy_error};
 use crate::figures::{MapStyle, plane_map};
@@ -96,6 +97,8 @@ struct LettersReport {
     /// Pearson correlation of the MIP with the true albedo sampled on the wall grid.
     mip_correlation: Option<f64>,
     memory_estimate_bytes: u64,
+    /// The reconstruction's predicted error against the discrete phasor-field integral.
+    predicted_error: PredictedReport,
     simulate_time_s: f64,
     /// Plan and reconstruction (s).
     wall_time_s: f64,
@@ -280,6 +283,7 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
         brightest_plane_z_m: pk.brightest_plane_z_m,
         mip_correlation: finite(r),
         memory_estimate_bytes: plan.memory_bytes(),
+        predicted_error: PredictedReport::of(&plan),
         simulate_time_s,
         wall_time_s,
         volume: volume.display().to_string(),

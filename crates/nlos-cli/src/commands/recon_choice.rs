@@ -39,6 +39,13 @@ pub struct PredictedReport {
 }
 
 impl PredictedReport {
+    /// The prediction of `plan`, timed.
+    pub fn of(plan: &ReconstructionPlan) -> Self {
+        let t = Instant::now();
+        let e = plan.predicted_error();
+        Self::new(&e, t.elapsed().as_secs_f64())
+    }
+
     fn new(p: &ReconPredictedError, time_s: f64) -> Self {
         Self {
             relative_l2: finite(p.relative_l2),
