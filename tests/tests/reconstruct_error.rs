@@ -2,13 +2,14 @@
 //! pulse wavelengths, depth ranges, output windows and acquisitions, each method's complex field
 //! `U` against the discrete phasor-field integral summed directly in f64 (the kernel
 //! `e^{j2πKr}/r` at every wall-to-voxel offset, written here independently of the library's
-//! kernels and FFTs), must not exceed `plan.predicted_error()`.
+//! kernels and FFTs), must not exceed `plan.predicted_error_for(capture)` (the capture's own
+//! phasor field) nor `plan.predicted_error()` (a white one).
 
 use ndarray::Array3;
 use nlos_core::transient::capture::{Acquisition, SimOptions, Transient};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
-    Depths, ReconMethod, ReconOptions, ReconstructionPlan, phasor_weights, reconstruct,
+    Depths, ReconMethod, ReconOptions, ReconstructionPlan, Weighting, phasor_weights, reconstruct,
 };
 use nlos_core::{Grid1, Grid2};
 use nlos_tests::captures;
@@ -146,6 +147,7 @@ fn every_method_is_within_its_predicted_error() {
         window: Some((6, 9)),
     });
     let mut worst_ratio = 0.0f64;
+    let mut least_spectral = f64::INFINITY;
     let mut checked = 0;
     for c in &cases {
         let wall = Grid2::square(c.n, c.spacing).unwrap();
@@ -182,18 +184,20 @@ fn every_method_is_within_its_predicted_error() {
                 &opts,
             )
             .unwrap();
-            let p = plan.predicted_error();
+            let white = plan.predicted_error();
+            let p = plan.predicted_error_for(&t).unwrap();
             let rec = reconstruct(&t, &plan, None).unwrap();
             let err = rel_l2(rec.field.as_ref().unwrap(), &direct_field(&t, &plan));
             let ratio = err / p.relative_l2;
             println!(
-                "n {} Δ {} λ/Δ {} {}: error {err:.3e} predicted {:.3e} (discretisation {:.3e} \
-                 at f {:.2}, z {:.3}; rounding {:.2e}) ratio {ratio:.3}",
+                "n {} Δ {} λ/Δ {} {}: error {err:.3e} predicted {:.3e} (white {:.3e}; \
+                 discretisation {:.3e} at f {:.2}, z {:.3}; rounding {:.2e}) ratio {ratio:.3}",
                 c.n,
                 c.spacing,
                 c.lambda_over_spacing,
                 m.name(),
                 p.relative_l2,
+                white.relative_l2,
                 p.discretisation,
                 p.worst_frequency_cycles_per_m,
                 p.worst_depth_m,
@@ -201,9 +205,23 @@ fn every_method_is_within_its_predicted_error() {
             );
             assert!(p.relative_l2.is_finite() && p.relative_l2 > 0.0);
             assert!(err <= p.relative_l2, "measured {err:.3e} > predicted {p:?}");
+            assert!(
+                err <= white.relative_l2,
+                "measured {err:.3e} > white {white:?}"
+            );
             worst_ratio = worst_ratio.max(ratio);
+            assert_eq!(p.weighting, Weighting::Capture);
+            if m != ReconMethod::ConfocalExact {
+                least_spectral = least_spectral.min(ratio);
+            }
             checked += 1;
         }
     }
-    println!("{checked} plans, worst measured/predicted {worst_ratio:.3}");
+    println!(
+        "{checked} plans, worst measured/predicted {worst_ratio:.3}; least for the spectral \
+         paths {least_spectral:.3}"
+    );
+    // The capture-weighted prediction tracks the spectral paths' error (measured 0.16–0.32 of
+    // it), rather than only bounding it.
+    assert!(least_spectral >= 0.1, "{least_spectral}");
 }

@@ -696,7 +696,10 @@ fn predicted_error_tolerance_and_explain() {
             .unwrap()
             .contains("phasor-field integral")
     );
-    assert_eq!(p["pairs_evaluated"], 4);
+    // Three frequencies (lowest, strongest, highest) at the first and the last depth, on the
+    // capture's own phasor field.
+    assert_eq!(p["pairs_evaluated"], 6);
+    assert_eq!(p["weighting"], "capture");
     assert!(v["tolerance"].is_null());
     assert_eq!(v["candidates"].as_array().unwrap().len(), 1);
     assert!(!stderr(&o).contains("--tolerance"), "{}", stderr(&o));
@@ -764,4 +767,61 @@ fn predicted_error_tolerance_and_explain() {
         assert_fails(&o, &["invalid --tolerance", "from 1e-300 to 1"]);
         assert!(!js.exists());
     }
+}
+
+/// Issue 12 on real data: the fast path's field on the shipped capture differs from the exact
+/// path's (which is predicted at f32 round-off of the discrete integral) by no more than the
+/// fast path's capture-weighted prediction, and by more than a tenth of it (measured 0.039
+/// against 0.079 at these settings; 0.048 with 2.5 cm depth steps).
+#[test]
+fn real_capture_fast_path_is_within_its_predicted_error() {
+    let file = lct_capture();
+    let t = TempDir::new("lct-pred");
+    let run = |method: &str| {
+        let (vol, field, js) = (
+            t.path(&format!("{method}.npy")),
+            t.path(&format!("{method}-u.npy")),
+            t.path(&format!("{method}.json")),
+        );
+        let o = nlos(&[
+            "reconstruct",
+            s(&file),
+            "--wavelength",
+            "0.05",
+            "--depths",
+            "0.5:1.2:0.05",
+            "--method",
+            method,
+            "-o",
+            s(&vol),
+            "--complex",
+            s(&field),
+            "--json",
+            s(&js),
+            "--quiet",
+        ]);
+        assert_ok(&o);
+        let (u, _) = npy::read_complex(&field).unwrap();
+        (
+            u,
+            json(&js)["predicted_error"]["relative_l2"]
+                .as_f64()
+                .unwrap(),
+        )
+    };
+    let (fast, fast_pred) = run("fast");
+    let (exact, exact_pred) = run("exact");
+    let num: f64 = fast
+        .iter()
+        .zip(&exact)
+        .map(|(a, b)| (a - b).norm_sqr())
+        .sum();
+    let den: f64 = exact.iter().map(|b| b.norm_sqr()).sum();
+    let err = (num / den).sqrt();
+    println!(
+        "real capture: fast vs exact {err:.4}, predicted {fast_pred:.4} (exact {exact_pred:.2e})"
+    );
+    assert!(exact_pred < 1e-4, "{exact_pred}");
+    assert!(err <= fast_pred, "{err} > {fast_pred}");
+    assert!(err >= 0.1 * fast_pred, "{err} vs {fast_pred}");
 }

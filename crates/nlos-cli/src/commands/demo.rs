@@ -248,6 +248,8 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
     pb.finish_and_clear();
     let rec = rec.context("cannot reconstruct the letters")?;
     let wall_time_s = t.elapsed().as_secs_f64();
+    let predicted_error = PredictedReport::of(&plan, &capture)
+        .context("cannot predict the letters reconstruction's error")?;
 
     let grid = plan.output_grid();
     let pk = peak(&rec.intensity, grid, plan.depths());
@@ -283,7 +285,7 @@ fn run_letters(dir: &Path) -> Result<LettersReport> {
         brightest_plane_z_m: pk.brightest_plane_z_m,
         mip_correlation: finite(r),
         memory_estimate_bytes: plan.memory_bytes(),
-        predicted_error: PredictedReport::of(&plan),
+        predicted_error,
         simulate_time_s,
         wall_time_s,
         volume: volume.display().to_string(),

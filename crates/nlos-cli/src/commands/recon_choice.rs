@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Result, anyhow, bail};
 use nlos_core::propagation::plan::TOLERANCE_RANGE;
-use nlos_core::transient::capture::Acquisition;
+use nlos_core::transient::capture::{Acquisition, Transient};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
     Depths, ReconMethod, ReconOptions, ReconPredictedError, ReconstructionPlan,
@@ -29,6 +29,8 @@ pub struct PredictedReport {
     /// Predicted relative L2 error of the intensity volume `|U|²`.
     pub intensity_relative_l2: Option<f64>,
     pub reference: &'static str,
+    /// `capture` (the discretisation part evaluated on this capture's phasor field) or `white`.
+    pub weighting: &'static str,
     /// Where the discretisation prediction is largest.
     pub worst_frequency_cycles_per_m: f64,
     pub worst_depth_m: f64,
@@ -39,11 +41,11 @@ pub struct PredictedReport {
 }
 
 impl PredictedReport {
-    /// The prediction of `plan`, timed.
-    pub fn of(plan: &ReconstructionPlan) -> Self {
+    /// The prediction of `plan` for the capture `transient`, timed.
+    pub fn of(plan: &ReconstructionPlan, transient: &Transient) -> Result<Self> {
         let t = Instant::now();
-        let e = plan.predicted_error();
-        Self::new(&e, t.elapsed().as_secs_f64())
+        let e = plan.predicted_error_for(transient)?;
+        Ok(Self::new(&e, t.elapsed().as_secs_f64()))
     }
 
     fn new(p: &ReconPredictedError, time_s: f64) -> Self {
@@ -53,6 +55,7 @@ impl PredictedReport {
             rounding: finite(p.rounding),
             intensity_relative_l2: finite(p.intensity_relative_l2),
             reference: ReconPredictedError::REFERENCE,
+            weighting: p.weighting.name(),
             worst_frequency_cycles_per_m: p.worst_frequency_cycles_per_m,
             worst_depth_m: p.worst_depth_m,
             pairs_evaluated: p.evaluated,
@@ -108,34 +111,53 @@ fn padded_ffts(plan: &ReconstructionPlan) -> usize {
     }
 }
 
-/// Chooses the plan (see the module docs); `plan` is the one `--method` gave.
-pub fn choose(
-    method: ReconMethodArg,
-    tolerance: Option<f64>,
-    meta: &CaptureMeta,
-    pulse: &Pulse,
-    depths: Depths,
-    options: &ReconOptions,
-    plan: ReconstructionPlan,
-) -> Result<Choice> {
+/// What [`choose`] chooses from.
+pub struct Request<'a> {
+    pub method: ReconMethodArg,
+    pub tolerance: Option<f64>,
+    pub meta: &'a CaptureMeta,
+    pub pulse: &'a Pulse,
+    pub depths: Depths,
+    pub options: &'a ReconOptions,
+    /// Bytes a candidate's reconstruction may take (the memory limit less the capture and
+    /// the outputs).
+    pub memory_room: u64,
+}
+
+/// Chooses the plan (see the module docs); `plan` is the one `--method` gave, `transient` the
+/// capture it was made for (the predictions are for its phasor field).
+pub fn choose(r: &Request<'_>, plan: ReconstructionPlan, transient: &Transient) -> Result<Choice> {
+    let tolerance = r.tolerance;
+    let meta = r.meta;
     let mut plans = vec![plan];
-    let search = method == ReconMethodArg::Auto
+    let search = r.method == ReconMethodArg::Auto
         && tolerance.is_some()
         && meta.acquisition == Acquisition::Confocal;
+    let mut left_out = None;
     if search {
         let exact = plan_for(
             meta,
-            pulse,
-            depths,
-            &options.with_method(ReconMethod::ConfocalExact),
+            r.pulse,
+            r.depths,
+            &r.options.with_method(ReconMethod::ConfocalExact),
         )
         .map_err(|e| anyhow!("cannot plan confocal-exact: {e}"))?;
-        plans.push(exact);
+        if exact.memory_bytes() <= r.memory_room {
+            plans.push(exact);
+        } else {
+            left_out = Some(format!(
+                "confocal-exact left out: it needs {} bytes, above the {} the memory limit leaves",
+                exact.memory_bytes(),
+                r.memory_room
+            ));
+        }
     }
     let mut predicted = Vec::with_capacity(plans.len());
     for p in &plans {
         let t = Instant::now();
-        let e = p.predicted_error();
+        let e = p
+            .predicted_error_for(transient)
+            .map_err(|e| anyhow!("cannot predict the error of {}: {e}", p.method().name()))?;
         predicted.push((e, t.elapsed().as_secs_f64()));
     }
     let meets = |e: &ReconPredictedError| tolerance.is_none_or(|t| e.relative_l2 <= t);
@@ -161,7 +183,11 @@ pub fn choose(
         (Some(t), true) => {
             format!("none is predicted to meet --tolerance {t:e}: the one predicted most accurate")
         }
-        _ => format!("--method {}: {}", method_name(method), plans[0].reason()),
+        _ => format!("--method {}: {}", method_name(r.method), plans[0].reason()),
+    };
+    let why = match left_out {
+        Some(l) => format!("{why}; {l}"),
+        None => why,
     };
     let warning = tolerance.filter(|_| !meets(&predicted[pick].0)).map(|t| {
         format!(

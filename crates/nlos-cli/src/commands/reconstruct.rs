@@ -193,14 +193,35 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let t_plan = Instant::now();
     let plan = plan_for(&meta, &pulse, depths, &options)
         .map_err(|e| anyhow!("{name}: cannot plan the reconstruction: {e}"))?;
+    let plan_s = t_plan.elapsed().as_secs_f64();
+    let first_memory = check_memory(args, &name, &meta, &plan, limit, limit_source.clone())?;
+
+    let mut capture = capture_io::read_capture(&args.input, &opts)?;
+    trim(&mut capture, args.trim_bins)?;
+    let capture_zero = capture.data.iter().all(|&v| v == 0.0);
+    let capture_report = CaptureReport::new(&capture, args.trim_bins);
+    let transient = capture
+        .into_transient()
+        .with_context(|| format!("{name}: invalid capture"))?;
+    let read_s = t.elapsed().as_secs_f64() - plan_s;
+
+    // The method by predicted error (with --tolerance), predicted for this capture's phasor
+    // field; the candidates within the memory the first plan left.
+    let t_choice = Instant::now();
+    let room =
+        limit.saturating_sub(first_memory.total_estimate_bytes - first_memory.reconstruction_bytes);
     let choice = recon_choice::choose(
-        args.method,
-        tolerance,
-        &meta,
-        &pulse,
-        depths,
-        &options,
+        &recon_choice::Request {
+            method: args.method,
+            tolerance,
+            meta: &meta,
+            pulse: &pulse,
+            depths,
+            options: &options,
+            memory_room: room,
+        },
         plan,
+        &transient,
     )
     .with_context(|| format!("{name}: cannot plan the reconstruction"))?;
     if args.explain {
@@ -213,18 +234,9 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         warning: tolerance_warning,
         ..
     } = choice;
-    let plan_s = t_plan.elapsed().as_secs_f64();
+    let plan_s = plan_s + t_choice.elapsed().as_secs_f64();
     let (nz, nyo, nxo) = plan.output_shape();
     let memory = check_memory(args, &name, &meta, &plan, limit, limit_source)?;
-
-    let mut capture = capture_io::read_capture(&args.input, &opts)?;
-    trim(&mut capture, args.trim_bins)?;
-    let capture_zero = capture.data.iter().all(|&v| v == 0.0);
-    let capture_report = CaptureReport::new(&capture, args.trim_bins);
-    let transient = capture
-        .into_transient()
-        .with_context(|| format!("{name}: invalid capture"))?;
-    let read_s = t.elapsed().as_secs_f64() - plan_s;
 
     let t = Instant::now();
     let (rec, mut warnings, backend) =

@@ -11,14 +11,24 @@
 //! kernel* `K`: the f32-rounded point samples (`confocal-exact`), or the inverse DFT over the
 //! padded grid of the band-limited transfer function `j e^{j2πqz}/q` that the spectral paths
 //! multiply by (`confocal-fast`, `non-confocal`; the same entries, evanescent cut and per-depth
-//! band limit, built by the same code). The discretisation error is predicted as for a
-//! propagation plan under the `cells` model ([`crate::propagation::error`]): the white-input
-//! expectation `η² = Σ_t c_t |K_t − g_t|² / Σ_t c_t |g_t|²` over every wall-to-voxel offset `t`
-//! (`c_t` its number of wall/voxel pairs, `g` the reference kernel), times
-//! [`WHITE_MARGIN`](crate::propagation::error::WHITE_MARGIN), at the lowest and the highest kept
-//! frequency, each at the first and the last depth (the band limit cuts most at the deepest
-//! plane and at the highest frequency; a kept frequency between them lies between them), and
-//! the largest of the four is the prediction.
+//! band limit, built by the same code), at the lowest kept frequency, the one the pulse weights
+//! most and the highest, each at the first and the last depth (the band limit cuts most at the
+//! deepest plane and at the highest frequency), against the point samples `g`:
+//!
+//! - **white** ([`ReconstructionPlan::predicted_error`], from the plan alone): as for a
+//!   propagation plan under the `cells` model ([`crate::propagation::error`]), the white-input
+//!   expectation `η² = Σ_t c_t |K_t − g_t|² / Σ_t c_t |g_t|²` over every wall-to-voxel offset
+//!   `t` (`c_t` its number of wall/voxel pairs), times
+//!   [`WHITE_MARGIN`](crate::propagation::error::WHITE_MARGIN); the largest over the pairs.
+//!   An upper estimate: a white field has much energy near the evanescent cut-off, where the
+//!   transfer function's `1/q` differs most from the sampled kernel, and a scene's has little
+//!   (1.3–3.1 predicted where 0.07–0.95 was measured, `tests/tests/reconstruct_error.rs`).
+//! - **capture** ([`ReconstructionPlan::predicted_error_for`]): the capture's own phasor field
+//!   `P` at those frequencies (direct temporal sums), and per pair the error `P ⊛ (K − g)` and
+//!   the reference `P ⊛ g` on the output window (padded FFTs); `WHITE_MARGIN ·
+//!   √(Σ‖e‖² / Σ‖r‖²)` over the pairs, so that frequencies the pulse weights little count as
+//!   little as they do in the volume. The margin covers the frequencies and depths between the
+//!   pairs (measured/estimate up to 0.96 in the sweep, 1.8 on the shipped real capture).
 //!
 //! **Rounding** (f32 work buffers): `u₃₂ (32 + 4 log₂ P + n_f) A` for the FFTs and the sum over
 //! the `n_f` kept frequencies (`P` the padded size, `A ≥ 1` the ratio of the padded output's
@@ -27,11 +37,15 @@
 //! ([`RESEED_INTERVAL`](super::RESEED_INTERVAL), below 2.7e-6).
 
 use num_complex::Complex64;
+use rayon::prelude::*;
 use rustfft::FftDirection;
 
+use crate::error::Result;
 use crate::math::buffers::fft2;
 use crate::propagation::error::WHITE_MARGIN;
 use crate::propagation::kernel::cis_turns;
+use crate::transient::capture::Transient;
+use crate::transient::reconstruct::backend::phasor_weights;
 use crate::transient::reconstruct::exact::padded_offsets;
 use crate::transient::reconstruct::lanes::Geometry;
 use crate::transient::reconstruct::plan::lane_scale;
@@ -62,6 +76,30 @@ pub struct ReconPredictedError {
     pub worst_depth_m: f64,
     /// The (frequency, depth) pairs evaluated.
     pub evaluated: usize,
+    /// What input the discretisation part assumes.
+    pub weighting: Weighting,
+}
+
+/// The input a reconstruction's discretisation prediction assumes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Weighting {
+    /// A white phasor field (independent random phases): an upper estimate for a real scene,
+    /// whose phasor field has little energy near the evanescent cut-off where the transfer
+    /// function's `1/q` differs most from the sampled kernel.
+    White,
+    /// The capture's own phasor field at the evaluated frequencies: the error of those
+    /// (frequency, depth) pairs on this capture, computed on the output window.
+    Capture,
+}
+
+impl Weighting {
+    /// `white` or `capture`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::White => "white",
+            Self::Capture => "capture",
+        }
+    }
 }
 
 impl ReconPredictedError {
@@ -134,6 +172,102 @@ fn kernels(
     (eff, g)
 }
 
+/// The kept frequencies evaluated (indices): the lowest, the one the pulse weights most, and
+/// the highest (without repeats).
+fn evaluated_bins(plan: &ReconstructionPlan) -> Vec<usize> {
+    let w = &plan.band.weights;
+    let peak = (0..w.len())
+        .max_by(|&a, &b| w[a].abs().total_cmp(&w[b].abs()))
+        .unwrap_or(0);
+    let mut qs = vec![0, peak, w.len().saturating_sub(1)];
+    qs.dedup();
+    qs
+}
+
+/// The phasor field on the wall at the evaluated frequencies ([`evaluated_bins`]),
+/// zero-padded to the plan's padded grid and transformed (2D DFT, row-major): direct temporal
+/// sums in f64 of the plan's weights (the capture checked against the plan).
+fn phasor_spectra(
+    transient: &Transient,
+    plan: &ReconstructionPlan,
+    geo: &Geometry,
+) -> Result<Vec<Vec<Complex64>>> {
+    let w = phasor_weights(transient, plan)?;
+    let data = transient.data();
+    let (ny, nx, nt) = data.dim();
+    let qs = evaluated_bins(plan);
+    let nq = qs.len();
+    // Weights interleaved per time bin, so that one pass over each series forms every sum.
+    let mut wt = vec![Complex64::new(0.0, 0.0); nt * nq];
+    for (k, &q) in qs.iter().enumerate() {
+        for (n, c) in w.values[q * nt..(q + 1) * nt].iter().enumerate() {
+            wt[n * nq + k] = Complex64::new(f64::from(c.re), f64::from(c.im));
+        }
+    }
+    let (npy, npx) = (geo.npy, geo.npx);
+    let mut planes = vec![vec![Complex64::new(0.0, 0.0); npy * npx]; nq];
+    let sums: Vec<Vec<Complex64>> = (0..ny)
+        .into_par_iter()
+        .map(|i| {
+            let mut row = vec![Complex64::new(0.0, 0.0); nx * nq];
+            for j in 0..nx {
+                let acc = &mut row[j * nq..(j + 1) * nq];
+                for (&g, ws) in data
+                    .slice(ndarray::s![i, j, ..])
+                    .iter()
+                    .zip(wt.chunks_exact(nq))
+                {
+                    let g = f64::from(g);
+                    for (a, c) in acc.iter_mut().zip(ws) {
+                        *a += c * g;
+                    }
+                }
+            }
+            row
+        })
+        .collect();
+    for (i, row) in sums.iter().enumerate() {
+        for j in 0..nx {
+            for (k, plane) in planes.iter_mut().enumerate() {
+                plane[i * npx + j] = row[j * nq + k];
+            }
+        }
+    }
+    for plane in &mut planes {
+        fft2(plane, npy, npx, FftDirection::Forward);
+    }
+    Ok(planes)
+}
+
+/// `(‖e‖², ‖r‖²)` on the output window for the input spectrum `pf`: `e = P ⊛ (K − g)`,
+/// `r = P ⊛ g` (circular on the padded grid, which is the linear sum on the window).
+fn windowed_sums(
+    geo: &Geometry,
+    pf: &[Complex64],
+    eff: &[Complex64],
+    g: &[Complex64],
+) -> (f64, f64) {
+    let (npy, npx) = (geo.npy, geo.npx);
+    let mut d: Vec<Complex64> = eff.iter().zip(g).map(|(a, b)| a - b).collect();
+    let mut r = g.to_vec();
+    fft2(&mut d, npy, npx, FftDirection::Forward);
+    fft2(&mut r, npy, npx, FftDirection::Forward);
+    for ((dv, rv), p) in d.iter_mut().zip(r.iter_mut()).zip(pf) {
+        *dv *= p;
+        *rv *= p;
+    }
+    fft2(&mut d, npy, npx, FftDirection::Inverse);
+    fft2(&mut r, npy, npx, FftDirection::Inverse);
+    let (mut num, mut den) = (0.0, 0.0);
+    for y in 0..geo.nyo {
+        for x in 0..geo.nxo {
+            num += d[y * npx + x].norm_sqr();
+            den += r[y * npx + x].norm_sqr();
+        }
+    }
+    (num, den)
+}
+
 /// `(η², window energy, padded energy)` of one (frequency, depth) pair.
 fn white_sums(eff: &[Complex64], g: &[Complex64], cy: &[f64], cx: &[f64]) -> (f64, f64, f64) {
     let npx = cx.len();
@@ -150,17 +284,22 @@ fn white_sums(eff: &[Complex64], g: &[Complex64], cy: &[f64], cx: &[f64]) -> (f6
     (num, den, all)
 }
 
-/// The prediction of [`ReconstructionPlan::predicted_error`].
-pub(super) fn predict(plan: &ReconstructionPlan) -> ReconPredictedError {
+/// The prediction of [`ReconstructionPlan::predicted_error`] (white input) and, with the
+/// capture, of [`ReconstructionPlan::predicted_error_for`].
+pub(super) fn predict(
+    plan: &ReconstructionPlan,
+    transient: Option<&Transient>,
+) -> Result<ReconPredictedError> {
     let geo = Geometry::new(plan);
+    let spectra = match transient {
+        Some(t) => Some(phasor_spectra(t, plan, &geo)?),
+        None => None,
+    };
     let cx = pair_counts(geo.npx, geo.nx, geo.nxo);
     let cy = pair_counts(geo.npy, geo.ny, geo.nyo);
     let freqs = &plan.band.freqs;
     let zs = &plan.depths;
-    let mut fs = vec![freqs[0]];
-    if freqs.len() > 1 {
-        fs.push(freqs[freqs.len() - 1]);
-    }
+    let qs = evaluated_bins(plan);
     let mut ds = vec![zs[0]];
     if zs.len() > 1 {
         ds.push(zs[zs.len() - 1]);
@@ -168,8 +307,12 @@ pub(super) fn predict(plan: &ReconstructionPlan) -> ReconPredictedError {
     let n_in = (geo.nx * geo.ny) as f64;
     let n_out = (geo.nxo * geo.nyo) as f64;
     let p = (geo.npx * geo.npy) as f64;
-    let (mut worst, mut worst_at, mut amp, mut evaluated) = (0.0f64, (fs[0], ds[0]), 1.0f64, 0);
-    for &f in &fs {
+    let mut worst_at = (freqs[qs[0]], ds[0]);
+    let (mut worst, mut amp, mut evaluated) = (0.0f64, 1.0f64, 0);
+    // The capture's error and reference energies summed over the pairs.
+    let (mut e_sum, mut r_sum, mut weighted) = (0.0, 0.0, spectra.is_some());
+    for (fi, &q) in qs.iter().enumerate() {
+        let f = freqs[q];
         for &z in &ds {
             let (eff, g) = kernels(plan, &geo, f, z);
             let (num, den, all) = white_sums(&eff, &g, &cy, &cx);
@@ -177,12 +320,32 @@ pub(super) fn predict(plan: &ReconstructionPlan) -> ReconPredictedError {
                 continue;
             }
             evaluated += 1;
-            let eta = WHITE_MARGIN * (num / den).sqrt();
+            amp = amp.max((n_in * n_out * all / (p * den)).sqrt());
+            let mut ratio = num / den;
+            if let Some(pf) = spectra.as_ref().map(|s| &s[fi]) {
+                let (e2, r2) = windowed_sums(&geo, pf, &eff, &g);
+                e_sum += e2;
+                r_sum += r2;
+                if r2 > 0.0 {
+                    ratio = e2 / r2;
+                }
+            }
+            let eta = WHITE_MARGIN * ratio.sqrt();
             if eta > worst || !eta.is_finite() {
                 worst = eta;
                 worst_at = (f, z);
             }
-            amp = amp.max((n_in * n_out * all / (p * den)).sqrt());
+        }
+    }
+    if weighted {
+        if r_sum > 0.0 && e_sum.is_finite() {
+            // The pairs' error energy over their reference energy: frequencies the pulse
+            // weights little (the band edges, where the transfer function errs most) count as
+            // little as they do in the volume.
+            worst = WHITE_MARGIN * (e_sum / r_sum).sqrt();
+        } else {
+            // A capture with nothing at these frequencies: the white-input figure stands.
+            weighted = false;
         }
     }
     if evaluated == 0 || !worst.is_finite() {
@@ -194,15 +357,20 @@ pub(super) fn predict(plan: &ReconstructionPlan) -> ReconPredictedError {
         + 2.0 * U32
         + if spectral { STEPPING_DRIFT } else { U32 };
     let relative_l2 = worst + rounding;
-    ReconPredictedError {
+    Ok(ReconPredictedError {
         relative_l2,
+        weighting: if weighted {
+            Weighting::Capture
+        } else {
+            Weighting::White
+        },
         discretisation: worst,
         rounding,
         intensity_relative_l2: 2.0 * relative_l2 + relative_l2 * relative_l2,
         worst_frequency_cycles_per_m: worst_at.0,
         worst_depth_m: worst_at.1,
         evaluated,
-    }
+    })
 }
 
 #[cfg(test)]

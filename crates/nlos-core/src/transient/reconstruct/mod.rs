@@ -47,7 +47,7 @@ use std::time::Instant;
 pub use backend::{
     CpuReconstructor, PhasorWeights, Reconstruct, SpectralTables, finish, phasor_weights,
 };
-pub use error::ReconPredictedError;
+pub use error::{ReconPredictedError, Weighting};
 use ndarray::Array3;
 use num_complex::Complex32;
 pub use plan::{Depths, ReconMethod, ReconOptions, ReconstructionPlan};

@@ -352,10 +352,18 @@ impl ReconstructionPlan {
     }
 
     /// The predicted relative L2 error of the field `U` against the discrete phasor-field
-    /// integral in f64 ([`ReconPredictedError`]; how it is formed: its module's docs). Costs up
-    /// to four 2D FFTs of the padded size in f64.
+    /// integral in f64, for a white phasor field ([`ReconPredictedError`]; how it is formed: its
+    /// module's docs). Costs up to six 2D FFTs of the padded size in f64.
     pub fn predicted_error(&self) -> super::ReconPredictedError {
-        super::error::predict(self)
+        super::error::predict(self, None).expect("no capture to check")
+    }
+
+    /// [`ReconstructionPlan::predicted_error`] with the discretisation part evaluated for
+    /// `transient`'s own phasor field (three direct temporal sums over the wall, then per
+    /// evaluated pair four 2D FFTs more) instead of a white input. Errors if `transient` is
+    /// not the capture the plan was made for.
+    pub fn predicted_error_for(&self, transient: &Transient) -> Result<super::ReconPredictedError> {
+        super::error::predict(self, Some(transient))
     }
 
     /// Output shape `(nz, ny, nx)`.
