@@ -1,87 +1,20 @@
 //! The predicted error of a reconstruction plan (issue 12): swept over wall sizes, spacings,
 //! pulse wavelengths, depth ranges, output windows and acquisitions, each method's complex field
-//! `U` against the discrete phasor-field integral summed directly in f64 (the kernel
-//! `e^{j2πKr}/r` at every wall-to-voxel offset, written here independently of the library's
-//! kernels and FFTs), must not exceed `plan.predicted_error_for(capture)` (the capture's own
+//! `U` against the discrete phasor-field integral summed directly in f64 (`direct_field`: the
+//! kernel `e^{j2πKr}/r` at every wall-to-voxel offset, no FFT, transfer function or kernel
+//! table; the exact path, which shares none of its code, agrees with it to 0.9–1.9e-7), must
+//! not exceed `plan.predicted_error_for(capture)` (the capture's own
 //! phasor field) nor `plan.predicted_error()` (a white one).
 
 use ndarray::Array3;
-use nlos_core::transient::capture::{Acquisition, SimOptions, Transient};
+use nlos_core::transient::capture::{Acquisition, SimOptions};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
-    Depths, ReconMethod, ReconOptions, ReconstructionPlan, Weighting, phasor_weights, reconstruct,
+    Depths, ReconMethod, ReconOptions, ReconstructionPlan, Weighting, direct_field, reconstruct,
 };
 use nlos_core::{Grid1, Grid2};
 use nlos_tests::captures;
 use num_complex::{Complex32, Complex64};
-
-/// `e^{j2π·turns}` in f64, without the library's phase reduction.
-fn cis(turns: f64) -> Complex64 {
-    Complex64::from_polar(1.0, std::f64::consts::TAU * turns.fract())
-}
-
-/// The reference field `U_ref[z, y, x]`: per kept frequency the phasor field (from the plan's
-/// temporal weights, summed in f64) times the point-sampled kernel times the cell area, the
-/// non-confocal illumination phase per voxel, summed over frequencies; the input scale undone.
-fn direct_field(t: &Transient, plan: &ReconstructionPlan) -> Array3<Complex64> {
-    let w = phasor_weights(t, plan).unwrap();
-    let data = t.data();
-    let (ny, nx, nt) = data.dim();
-    let wall = plan.wall_grid();
-    let out = plan.output_grid();
-    let (nyo, nxo) = out.shape();
-    let freqs = &plan.band().freqs;
-    let (scale, laser) = match t.acquisition() {
-        Acquisition::Confocal => (2.0, None),
-        Acquisition::NonConfocal { laser } => (1.0, Some(laser)),
-    };
-    let cell = wall.x.spacing() * wall.y.spacing();
-    let gain = 2f64.powi(w.exponent);
-    let phasor: Vec<Vec<Complex64>> = (0..freqs.len())
-        .map(|q| {
-            let wq = &w.values[q * nt..(q + 1) * nt];
-            (0..ny * nx)
-                .map(|s| {
-                    let (i, j) = (s / nx, s % nx);
-                    (0..nt)
-                        .map(|n| {
-                            let c = wq[n];
-                            Complex64::new(f64::from(c.re), f64::from(c.im))
-                                * f64::from(data[[i, j, n]])
-                        })
-                        .sum()
-                })
-                .collect()
-        })
-        .collect();
-    let mut u = Array3::<Complex64>::zeros((plan.depths().len(), nyo, nxo));
-    for (d, &z) in plan.depths().iter().enumerate() {
-        for yo in 0..nyo {
-            for xo in 0..nxo {
-                let (vx, vy) = (out.x.coord(xo), out.y.coord(yo));
-                let mut acc = Complex64::new(0.0, 0.0);
-                for (q, &f) in freqs.iter().enumerate() {
-                    let mut s = Complex64::new(0.0, 0.0);
-                    for i in 0..ny {
-                        for j in 0..nx {
-                            let (dx, dy) = (vx - wall.x.coord(j), vy - wall.y.coord(i));
-                            let r = (dx * dx + dy * dy + z * z).sqrt();
-                            s += phasor[q][i * nx + j] * cis(scale * f * r) / r;
-                        }
-                    }
-                    if let Some(l) = laser {
-                        let dl =
-                            ((vx - l[0]).powi(2) + (vy - l[1]).powi(2) + (z - l[2]).powi(2)).sqrt();
-                        s *= cis(f * dl);
-                    }
-                    acc += s;
-                }
-                u[[d, yo, xo]] = acc * cell * gain;
-            }
-        }
-    }
-    u
-}
 
 fn rel_l2(a: &Array3<Complex32>, b: &Array3<Complex64>) -> f64 {
     let num: f64 = a
@@ -187,7 +120,10 @@ fn every_method_is_within_its_predicted_error() {
             let white = plan.predicted_error();
             let p = plan.predicted_error_for(&t).unwrap();
             let rec = reconstruct(&t, &plan, None).unwrap();
-            let err = rel_l2(rec.field.as_ref().unwrap(), &direct_field(&t, &plan));
+            let err = rel_l2(
+                rec.field.as_ref().unwrap(),
+                &direct_field(&t, &plan).unwrap(),
+            );
             let ratio = err / p.relative_l2;
             println!(
                 "n {} Δ {} λ/Δ {} {}: error {err:.3e} predicted {:.3e} (white {:.3e}; \

@@ -28,6 +28,7 @@ fn quick_report_measures_every_plan_within_its_prediction() {
         "under-sampled",
         "off-axis-window",
         "large-phase",
+        "confocal-reconstruction",
     ] {
         assert!(names.contains(&want), "missing case {want}: {names:?}");
     }
@@ -35,7 +36,21 @@ fn quick_report_measures_every_plan_within_its_prediction() {
     for c in cases {
         let name = c["name"].as_str().unwrap();
         let entries = c["entries"].as_array().unwrap();
-        assert!(entries.len() >= 7, "{name}: {} plans", entries.len());
+        if name == "confocal-reconstruction" {
+            // fast, exact and the planner's choice, in f32, against the direct f64 sum.
+            let methods: Vec<&str> = entries
+                .iter()
+                .map(|e| e["method"].as_str().unwrap())
+                .collect();
+            assert_eq!(
+                methods,
+                ["confocal-fast", "confocal-exact", "auto"],
+                "{name}"
+            );
+            assert_eq!(c["field_model"], "capture");
+        } else {
+            assert!(entries.len() >= 7, "{name}: {} plans", entries.len());
+        }
         // Every plan ran, was timed, and has a prediction that holds (the quick cases are
         // chosen where every plan can be predicted).
         for e in entries {

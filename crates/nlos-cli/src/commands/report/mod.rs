@@ -1,12 +1,14 @@
-//! `nlos report`: error against run time on a standard set of propagation cases (issue 12).
-//! Every method, sampling rule and precision runs on each case; its error is measured against an
-//! independent reference (a closed form, or a direct f64 sum: [`cases`]) and set beside the
-//! plan's predicted error and its run time (median of repeats of plan + set-up + propagation,
+//! `nlos report`: error against run time on a standard set of propagation cases and one
+//! confocal reconstruction of a known point (issue 12). Every method, sampling rule and
+//! precision runs on each case; its error is measured against an independent reference (a
+//! closed form, or a direct f64 sum: [`cases`], `recon`) and set beside the plan's predicted
+//! error and its run time (median of repeats of plan + set-up + propagation or reconstruction,
 //! as a one-off run costs). Writes `report.json`, `report.md` and one PNG per case (error
 //! against time, log–log, the Pareto front drawn), and lists every entry whose measured error
 //! exceeds its prediction or that has none.
 
 pub mod cases;
+mod recon;
 
 use std::fmt::Write as _;
 use std::fs;
@@ -289,6 +291,54 @@ fn markdown(report: &Report) -> String {
     s
 }
 
+/// What names a finished case.
+struct Finished<'a> {
+    name: &'a str,
+    description: &'a str,
+    reference: &'static str,
+    field_model: &'static str,
+}
+
+/// Marks a case's Pareto front, lists its exceptions, draws its figure.
+fn finish_case(
+    args: &ReportArgs,
+    case: &Finished<'_>,
+    mut entries: Vec<Entry>,
+    exceptions: &mut Vec<String>,
+) -> Result<CaseReport> {
+    mark_pareto(&mut entries);
+    for e in &entries {
+        match (e.error, e.predicted_error) {
+            (Some(err), Some(p)) if err > p => exceptions.push(format!(
+                "{} / {}: measured {err:.3e} > predicted {p:.3e}",
+                case.name,
+                label(e)
+            )),
+            (_, None) => exceptions.push(format!(
+                "{} / {}: no prediction ({})",
+                case.name,
+                label(e),
+                e.note.as_deref().unwrap_or("none given")
+            )),
+            _ => {}
+        }
+    }
+    let figure_name = format!("{}.png", case.name);
+    let report = CaseReport {
+        name: case.name.to_string(),
+        description: case.description.to_string(),
+        reference: case.reference,
+        field_model: case.field_model,
+        figure: figure_name.clone(),
+        entries,
+    };
+    figure(&report, &args.out.join(&figure_name))?;
+    if !args.quiet {
+        term::err(&format!("{}: {} plans", case.name, report.entries.len()));
+    }
+    Ok(report)
+}
+
 /// Runs `nlos report`.
 pub fn run(args: &ReportArgs) -> Result<()> {
     let t_all = Instant::now();
@@ -300,43 +350,27 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let mut exceptions = Vec::new();
     for case in &cases {
         let s = spectrum(case);
-        let mut entries: Vec<Entry> = case
+        let entries: Vec<Entry> = case
             .variants
             .iter()
             .map(|&v| run_variant(case, s, v, repeats))
             .collect();
-        mark_pareto(&mut entries);
-        for e in &entries {
-            match (e.error, e.predicted_error) {
-                (Some(err), Some(p)) if err > p => exceptions.push(format!(
-                    "{} / {}: measured {err:.3e} > predicted {p:.3e}",
-                    case.name,
-                    label(e)
-                )),
-                (_, None) => exceptions.push(format!(
-                    "{} / {}: no prediction ({})",
-                    case.name,
-                    label(e),
-                    e.note.as_deref().unwrap_or("none given")
-                )),
-                _ => {}
-            }
-        }
-        let figure_name = format!("{}.png", case.name);
-        let report = CaseReport {
-            name: case.name.clone(),
-            description: case.description.clone(),
+        let done = Finished {
+            name: &case.name,
+            description: &case.description,
             reference: case.reference,
             field_model: case.model.name(),
-            figure: figure_name.clone(),
-            entries,
         };
-        figure(&report, &args.out.join(&figure_name))?;
-        if !args.quiet {
-            term::err(&format!("{}: {} plans", case.name, report.entries.len()));
-        }
-        reports.push(report);
+        reports.push(finish_case(args, &done, entries, &mut exceptions)?);
     }
+    let rc = recon::case(args.quick, repeats).context("the reconstruction case")?;
+    let done = Finished {
+        name: &rc.name,
+        description: &rc.description,
+        reference: rc.reference,
+        field_model: "capture",
+    };
+    reports.push(finish_case(args, &done, rc.entries, &mut exceptions)?);
     let report = Report {
         command: "report",
         version: env!("CARGO_PKG_VERSION"),

@@ -40,6 +40,7 @@ mod exact;
 mod lanes;
 mod nonconfocal;
 mod plan;
+mod reference;
 mod scaling;
 
 use std::time::Instant;
@@ -51,6 +52,7 @@ pub use error::{ReconPredictedError, Weighting};
 use ndarray::Array3;
 use num_complex::Complex32;
 pub use plan::{Depths, ReconMethod, ReconOptions, ReconstructionPlan};
+pub use reference::{MAX_DIRECT_TERMS, direct_field};
 
 use crate::error::{NlosError, Result};
 use crate::transient::capture::{Acquisition, Transient};
