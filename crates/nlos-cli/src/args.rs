@@ -611,7 +611,24 @@ pub struct PsfArgs {
     #[arg(long, value_name = "PATH")]
     pub exr: Option<PathBuf>,
 
-    /// Print no summary.
+    /// The predicted relative L2 error of the focused field (against the point sum over the
+    /// wall samples) to plan for, from 1e-300 to 1 [default: 1e-3]. The focusing propagation is
+    /// point-sampled, as the capture is (fft; the transfer function where the kernel's samples
+    /// alias); a plan predicted above the tolerance warns. One target only (not with --map).
+    #[arg(
+        long,
+        value_name = "REL",
+        allow_hyphen_values = true,
+        conflicts_with = "map"
+    )]
+    pub tolerance: Option<f64>,
+
+    /// Print the focusing plans considered, with their predicted error and modeled cost, and
+    /// which was chosen and why (stderr). One target only (not with --map).
+    #[arg(long, conflicts_with = "map")]
+    pub explain: bool,
+
+    /// Print no summary or warnings.
     #[arg(short, long)]
     pub quiet: bool,
 }

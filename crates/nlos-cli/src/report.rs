@@ -173,6 +173,23 @@ pub struct CandidateReport {
     pub note: Option<String>,
 }
 
+impl CandidateReport {
+    /// The candidates of `plan`.
+    pub fn list(plan: &Plan) -> Vec<Self> {
+        plan.candidates()
+            .iter()
+            .map(|c| Self {
+                method: c.method.name(),
+                sampling: c.sampling.name(),
+                predicted_error: c.predicted.and_then(finite),
+                modeled_cost_s: c.modeled_cost_s.and_then(finite),
+                chosen: c.chosen,
+                note: c.note.clone(),
+            })
+            .collect()
+    }
+}
+
 /// What the input's samples were taken to stand for.
 #[derive(Debug, Clone, Serialize)]
 pub struct FieldModelReport {
@@ -315,18 +332,7 @@ impl RunReport {
             },
             predicted_error: PredictedErrorReport::from(plan.predicted_error()),
             tolerance: finite(plan.tolerance()),
-            candidates: plan
-                .candidates()
-                .iter()
-                .map(|c| CandidateReport {
-                    method: c.method.name(),
-                    sampling: c.sampling.name(),
-                    predicted_error: c.predicted.and_then(finite),
-                    modeled_cost_s: c.modeled_cost_s.and_then(finite),
-                    chosen: c.chosen,
-                    note: c.note.clone(),
-                })
-                .collect(),
+            candidates: CandidateReport::list(plan),
             field_model: None,
             backend: outcome.backend.clone(),
         }
@@ -388,6 +394,21 @@ pub fn human_bytes(b: u64) -> String {
         format!("{b} B")
     } else {
         format!("{v:.1} {}", UNITS[u])
+    }
+}
+
+/// `--tolerance`, checked (before any file is read).
+pub fn check_tolerance(tolerance: Option<f64>) -> Result<Option<f64>> {
+    use nlos_core::propagation::plan::TOLERANCE_RANGE;
+    match tolerance {
+        Some(t) if !(t.is_finite() && (TOLERANCE_RANGE.0..=TOLERANCE_RANGE.1).contains(&t)) => {
+            bail!(
+                "invalid --tolerance: {t:e} (a relative L2 error from {:e} to {})",
+                TOLERANCE_RANGE.0,
+                TOLERANCE_RANGE.1
+            )
+        }
+        t => Ok(t),
     }
 }
 

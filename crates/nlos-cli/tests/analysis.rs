@@ -605,3 +605,62 @@ fn paper_fig6_writes_its_files() {
     // The full square sees the letters best; discarding 90 % of the wall costs quality.
     assert!(corr[0] > corr[5], "{corr:?}");
 }
+
+/// Issue 12: `psf --tolerance` plans the focusing propagation for it and warns (in the JSON too)
+/// when the plan is predicted above it; `--explain` lists the plans; a tolerance out of range is
+/// refused, and both flags conflict with --map.
+#[test]
+fn psf_tolerance_warns_and_explain_lists_the_plans() {
+    let t = TempDir::new("psf-tol");
+    let js = t.path("p.json");
+    let base = ["psf", "--target", "0.1,0,1", "--json", s(&js)];
+    let run = |extra: &[&str]| {
+        let mut a: Vec<&str> = base.to_vec();
+        a.extend_from_slice(extra);
+        nlos(&a)
+    };
+    let o = run(&["--tolerance", "1e-6", "--explain"]);
+    assert_ok(&o);
+    let e = stderr(&o);
+    assert!(e.contains("plans considered (tolerance 1.0e-6"), "{e}");
+    assert!(e.contains("* fft"), "{e}");
+    assert!(!e.contains("warning:"), "{e}");
+    let v = json(&js);
+    assert_eq!(v["tolerance"].as_f64(), Some(1e-6));
+    let c = v["candidates"].as_array().unwrap();
+    assert_eq!(c.iter().filter(|c| c["chosen"] == true).count(), 1, "{c:?}");
+    let p = v["predicted_error"]["relative_l2"].as_f64().unwrap();
+    assert!(p <= 1e-6, "{p}");
+    assert!(v["warnings"].as_array().unwrap().is_empty());
+
+    // Below the plan's predicted error: it runs, and warns with the figure.
+    let o = run(&["--tolerance", "1e-20"]);
+    assert_ok(&o);
+    let e = stderr(&o);
+    assert!(e.contains("warning: predicted relative error"), "{e}");
+    assert!(e.contains("exceeds the tolerance 1.0e-20"), "{e}");
+    let w = json(&js)["warnings"].to_string();
+    assert!(w.contains("exceeds the tolerance"), "{w}");
+
+    let o = run(&["--tolerance", "2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("invalid --tolerance: 2e0"),
+        "{}",
+        stderr(&o)
+    );
+    let o = nlos(&[
+        "psf",
+        "--map",
+        "--xs",
+        "0",
+        "--ys",
+        "0",
+        "--depths",
+        "1",
+        "--tolerance",
+        "1e-3",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+}

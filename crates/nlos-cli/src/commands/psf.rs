@@ -14,7 +14,7 @@ use anyhow::{Context, Result, bail};
 use ndarray::Array2;
 use nlos_core::analysis::aperture::Wall;
 use nlos_core::analysis::psf::{
-    PsfSetup, ResolutionMap, ResolutionMapSpec, bandwidth, psf, resolution, resolution_map,
+    PsfPlane, PsfSetup, ResolutionMap, ResolutionMapSpec, bandwidth, resolution, resolution_map,
 };
 use serde::Serialize;
 
@@ -49,6 +49,12 @@ struct PsfReport {
     predicted_error: crate::report::PredictedErrorReport,
     /// About twice it: the intensity's (`2e + e²`).
     predicted_intensity_error: Option<f64>,
+    /// The tolerance the focusing propagation was planned for.
+    tolerance: Option<f64>,
+    /// The focusing plans considered.
+    candidates: Vec<crate::report::CandidateReport>,
+    /// The focusing plan's warnings (a predicted error above the tolerance, under-sampling).
+    warnings: Vec<String>,
     #[serde(flatten)]
     fraunhofer: Fraunhofer,
     #[serde(flatten)]
@@ -110,6 +116,7 @@ pub fn run_psf(args: &PsfArgs) -> Result<()> {
     let text = args.target.as_deref().context("--target is required")?;
     let target = parse_target(text)?;
     let window = target_window(&wall, args.window_n, &target)?;
+    let tolerance = crate::report::check_tolerance(args.tolerance)?;
 
     let start = Instant::now();
     let setup = PsfSetup {
@@ -117,7 +124,23 @@ pub fn run_psf(args: &PsfArgs) -> Result<()> {
         wavelength_m: wall.wavelength_m,
         window: Some(window),
     };
-    let p = psf(&setup, target)?;
+    let plane = PsfPlane::with_tolerance(&setup, target.z_m, tolerance)?;
+    let plan = plane.focus_plan();
+    if args.explain {
+        term::err(&crate::report::explain(plan));
+    }
+    let warnings: Vec<String> = plan
+        .diagnostics()
+        .warnings
+        .iter()
+        .map(ToString::to_string)
+        .collect();
+    if !args.quiet {
+        for w in &warnings {
+            term::warn(w);
+        }
+    }
+    let p = plane.psf(target.x_m, target.y_m)?;
     let r = resolution(&p)?;
     let b = bandwidth(&p)?;
     let wall_rep = wall_report(&wall, &ap.aperture, ap.mask_file.clone())?;
@@ -141,6 +164,9 @@ pub fn run_psf(args: &PsfArgs) -> Result<()> {
             .relative_l2
             .map(|e| 2.0 * e + e * e)
             .and_then(finite),
+        tolerance: finite(plan.tolerance()),
+        candidates: crate::report::CandidateReport::list(plan),
+        warnings,
         fraunhofer: fraunhofer(wall.wavelength_m, target.z_m, d, (r.fwhm_x_m, r.fwhm_y_m)),
         band: band_report(&b, wall.half_side_m, target.z_m, wall.wavelength_m),
         wall: wall_rep,

@@ -5,8 +5,7 @@
 
 use std::time::Instant;
 
-use anyhow::{Result, anyhow, bail};
-use nlos_core::propagation::plan::TOLERANCE_RANGE;
+use anyhow::{Result, anyhow};
 use nlos_core::transient::capture::{Acquisition, Transient};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
@@ -83,20 +82,6 @@ pub struct Choice {
     pub why: String,
     /// Set when a tolerance was asked for and the chosen plan is predicted above it.
     pub warning: Option<String>,
-}
-
-/// `--tolerance`, checked (before any file is read).
-pub fn check_tolerance(tolerance: Option<f64>) -> Result<Option<f64>> {
-    match tolerance {
-        Some(t) if !(t.is_finite() && (TOLERANCE_RANGE.0..=TOLERANCE_RANGE.1).contains(&t)) => {
-            bail!(
-                "invalid --tolerance: {t:e} (a relative L2 error from {:e} to {})",
-                TOLERANCE_RANGE.0,
-                TOLERANCE_RANGE.1
-            )
-        }
-        t => Ok(t),
-    }
 }
 
 /// 2D FFTs of the padded size a plan runs: the phasor planes' spectra, then per depth one

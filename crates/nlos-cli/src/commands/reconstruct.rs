@@ -170,7 +170,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     note_capture_input(&args.input);
     // Flags first: a bad flag should not wait for a large file to load.
     let (pulse, depths) = check_flags(args)?;
-    let tolerance = recon_choice::check_tolerance(args.tolerance)?;
+    let tolerance = report::check_tolerance(args.tolerance)?;
     let (limit, limit_source) = memory_limit(args.max_memory.as_deref())?;
     check_outputs(args)?;
     apply_threads(args.threads)?;

@@ -162,8 +162,8 @@ pub fn focus_error(setup: &PsfSetup, case: &FocusErrorCase) -> Result<FocusError
     let t = case.target;
     let zf = case.focus_depth_m.unwrap_or(t.z_m);
     let u = illumination_at(&setup.wall, &case.illumination, setup.wavelength_m, t)?;
-    let fre = PsfPlane::with_focus(setup, t.z_m, zf, KernelKind::Fresnel)?;
-    let rsd = PsfPlane::with_focus(setup, t.z_m, zf, KernelKind::Rsd)?;
+    let fre = PsfPlane::with_focus(setup, t.z_m, zf, KernelKind::Fresnel, None)?;
+    let rsd = PsfPlane::with_focus(setup, t.z_m, zf, KernelKind::Rsd, None)?;
     let captured = rsd.captured(t.x_m, t.y_m)?.mapv(|v| v * u);
     // paper Eq. 20
     let e = fre.focus_field(captured.view())?;

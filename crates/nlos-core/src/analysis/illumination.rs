@@ -112,6 +112,11 @@ impl Scaled {
         self.prop.plan().predicted_error()
     }
 
+    /// The propagation's plan.
+    pub(crate) fn plan(&self) -> &Plan {
+        self.prop.plan()
+    }
+
     pub(crate) fn run(&self, f: ArrayView2<Complex64>) -> Result<Array2<Complex64>> {
         let mut out = self.prop.propagate_2d(f)?;
         if self.scale != Complex64::new(1.0, 0.0) {
@@ -145,6 +150,7 @@ pub(crate) fn scaled_propagator(
     wavelength: f64,
     z: f64,
     dir: Direction,
+    tolerance: Option<f64>,
 ) -> Result<Scaled> {
     let scale = model_scale(kind, wavelength, dir)?;
     let kernel = Kernel::new(kind, wavelength, z, dir)?;
@@ -155,7 +161,8 @@ pub(crate) fn scaled_propagator(
     let opts = PropagationOptions::default()
         .with_max_memory_bytes(Some(MAX_ANALYSIS_BYTES))
         .with_sampling(Sampling::Point)
-        .with_reference(ErrorReference::Samples);
+        .with_reference(ErrorReference::Samples)
+        .with_tolerance(tolerance);
     let plan = Plan::new_2d(input, output, kernel, opts)?;
     Ok(Scaled {
         prop: Propagator::new(&plan)?,
@@ -204,8 +211,15 @@ impl ForwardModel {
         let target_grid = scene.target_grid.unwrap_or(wall_grid);
         let transmission = scene.wall.transmission()?;
         let kind = scene.kernel;
-        let wall_to_target =
-            scaled_propagator(wall_grid, target_grid, kind, lambda, z, Direction::Forward)?;
+        let wall_to_target = scaled_propagator(
+            wall_grid,
+            target_grid,
+            kind,
+            lambda,
+            z,
+            Direction::Forward,
+            None,
+        )?;
         let target_to_wall = if target_grid == wall_grid {
             None
         } else {
@@ -216,10 +230,18 @@ impl ForwardModel {
                 lambda,
                 z,
                 Direction::Forward,
+                None,
             )?)
         };
-        let focus =
-            scaled_propagator(wall_grid, target_grid, kind, lambda, z, Direction::Backward)?;
+        let focus = scaled_propagator(
+            wall_grid,
+            target_grid,
+            kind,
+            lambda,
+            z,
+            Direction::Backward,
+            None,
+        )?;
         Ok(Self {
             scene: scene.clone(),
             target_grid,

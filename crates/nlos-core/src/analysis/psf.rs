@@ -96,7 +96,19 @@ pub struct PsfPlane {
 impl PsfPlane {
     /// Focusing at depth `depth_m` (m) with the RSD kernel's conjugate (paper Eq. 16).
     pub fn new(setup: &PsfSetup, depth_m: f64) -> Result<Self> {
-        Self::with_focus(setup, depth_m, depth_m, KernelKind::Rsd)
+        Self::with_focus(setup, depth_m, depth_m, KernelKind::Rsd, None)
+    }
+
+    /// [`PsfPlane::new`] with the focusing propagation planned for `tolerance` (the predicted
+    /// relative error `auto` plans for, [`crate::propagation::PropagationOptions::tolerance`];
+    /// `None`: the default). The kernel stays point-sampled (the capture is).
+    pub fn with_tolerance(setup: &PsfSetup, depth_m: f64, tolerance: Option<f64>) -> Result<Self> {
+        Self::with_focus(setup, depth_m, depth_m, KernelKind::Rsd, tolerance)
+    }
+
+    /// The focusing propagation's plan (its candidates, prediction and warnings).
+    pub fn focus_plan(&self) -> &crate::propagation::Plan {
+        self.focus.plan()
     }
 
     /// Targets at depth `target_depth_m`, focused at `focus_depth_m` with `conj(h)` of the model
@@ -107,6 +119,7 @@ impl PsfPlane {
         target_depth_m: f64,
         focus_depth_m: f64,
         focus_kernel: KernelKind,
+        tolerance: Option<f64>,
     ) -> Result<Self> {
         let lambda = positive_finite("wavelength (m)", setup.wavelength_m)?;
         let zt = positive_finite("target depth z (m)", target_depth_m)?;
@@ -121,6 +134,7 @@ impl PsfPlane {
             lambda,
             zf,
             Direction::Backward,
+            tolerance,
         )?;
         Ok(Self {
             wall_grid,
