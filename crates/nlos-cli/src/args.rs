@@ -268,6 +268,17 @@ pub struct WdfArgs {
     #[arg(long, value_name = "PATH")]
     pub json: Option<PathBuf>,
 
+    /// The tolerance the WDF is chosen for, from 1e-300 to 1 [default: 1e-3 for --plain's
+    /// warning]: the plain WDF (half the lag FFT length and ν span) where the signal's energy
+    /// above 1/(4Δ), which it would alias, is at most the tolerance squared, else the
+    /// alias-free one. Without it the alias-free WDF runs unless --plain.
+    #[arg(long, value_name = "REL", allow_hyphen_values = true)]
+    pub tolerance: Option<f64>,
+
+    /// Print the WDFs considered, their cost, and which was chosen and why (stderr).
+    #[arg(long)]
+    pub explain: bool,
+
     /// Print no summary (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,

@@ -865,3 +865,96 @@ fn paper_fig2_writes_its_figures_and_checks_both_propagators() {
     assert!(d > 1e-3 && d < 0.5, "RSD vs Fresnel difference {d}");
     assert!(f64_of(&r, "fresnel_escaped_abs_fraction") < 1e-3);
 }
+
+/// Issue 12: `wdf --tolerance` takes the plain WDF (half the lag FFT length) where the signal
+/// has nothing above 1/(4Δ) to alias, the alias-free one otherwise; `--explain` lists both; a
+/// `--plain` that aliases warns (and says so in the JSON's notes); every report carries the
+/// predicted ν-marginal error, which bounds the measured one, and says why the x marginal has
+/// no prediction.
+#[test]
+fn tolerance_chooses_plain_or_alias_free_and_plain_aliasing_warns() {
+    let t = TempDir::new("wdf-tol");
+    let (n, d) = (128usize, 1e-3);
+    let x = coords(n, d);
+    let write = |name: &str, nu0: f64| {
+        let f: Array1<Complex64> = x
+            .iter()
+            .map(|&x| Complex64::from_polar((-(x / 0.008).powi(2) / 2.0).exp(), TAU * nu0 * x))
+            .collect();
+        let p = t.path(name);
+        write_c128(&p, &f.into_dyn());
+        p
+    };
+    let low = write("low.npy", 60.0);
+    let high = write("high.npy", 380.0);
+    let (out, js) = (t.path("w.npy"), t.path("w.json"));
+    let run = |input: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "wdf",
+            s(input),
+            "-o",
+            s(&out),
+            "--dx",
+            "0.001",
+            "--json",
+            s(&js),
+        ];
+        a.extend_from_slice(extra);
+        let o = nlos(&a);
+        assert_ok(&o);
+        (stderr(&o), json(&js))
+    };
+    let (e, v) = run(&low, &["--tolerance", "1e-6", "--explain"]);
+    assert_eq!(v["alias_free"], false, "{e}");
+    assert_eq!(usize_of(&v, "nnu"), n, "plain: lag FFT length n");
+    assert!(
+        e.contains("WDFs considered") && e.contains("* plain"),
+        "{e}"
+    );
+    let c = v["candidates"].as_array().unwrap();
+    assert_eq!(c.len(), 2);
+    assert_eq!(c[1]["variant"], "plain");
+    assert_eq!(c[1]["chosen"], true);
+    assert!(c[0]["lag_products"].as_u64() > c[1]["lag_products"].as_u64());
+    let p = &v["predicted_error"];
+    assert!(f64_of(&v, "nu_marginal_rel_error") <= f64_of(p, "nu_marginal_rel_error"));
+    assert!(p["x_marginal_rel_error"].is_null());
+    assert!(
+        p["x_marginal_unavailable"]
+            .as_str()
+            .unwrap()
+            .contains("window edges")
+    );
+    assert!(f64_of(p, "aliased_energy_fraction") < 1e-12);
+
+    let (e, v) = run(&high, &["--tolerance", "1e-6", "--explain"]);
+    assert_eq!(v["alias_free"], true, "{e}");
+    assert!(
+        e.contains("* alias-free") && e.contains("would alias it"),
+        "{e}"
+    );
+    assert!(!e.contains("warning:"), "{e}");
+
+    let (e, v) = run(&high, &["--plain"]);
+    assert_eq!(v["alias_free"], false);
+    assert!(e.contains("warning: the plain WDF aliases"), "{e}");
+    assert!(v["notes"].to_string().contains("plain WDF aliases"));
+    assert!(f64_of(&v["predicted_error"], "aliased_energy_fraction") > 0.9);
+    // Without --tolerance: the alias-free default, no warning.
+    let (e, v) = run(&low, &[]);
+    assert_eq!(v["alias_free"], true);
+    assert!(v["tolerance"].is_null() && !e.contains("warning:"), "{e}");
+
+    let o = nlos(&[
+        "wdf",
+        s(&low),
+        "-o",
+        s(&out),
+        "--dx",
+        "0.001",
+        "--tolerance",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("invalid --tolerance"), "{}", stderr(&o));
+}

@@ -17,3 +17,4 @@ pub mod simulate;
 pub mod transient;
 pub mod wall;
 pub mod wdf;
+pub mod wdf_choice;

@@ -16,6 +16,7 @@ use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind, NlosError};
 use serde::Serialize;
 
 use crate::args::{WdfArgs, WdfPropagateArg};
+use crate::commands::wdf_choice::{self, WdfCandidate, WdfPredictedReport};
 use crate::engine::{npy_error, reference_1d, shape_repr};
 use crate::figures::{self, MapStyle};
 use crate::report::{check_output, check_outputs, ensure_finite_f64, finite, write_json};
@@ -57,6 +58,12 @@ struct WdfReport {
     /// `‖Σ_i W Δx − |F(ν_q)|²‖ / ‖|F|²‖`, `F(ν) = Δ Σ_n f[n] e^{−j2πν x_n}` summed directly;
     /// `null` when skipped (see `notes`).
     x_marginal_rel_error: Option<f64>,
+    /// What the WDF's marginals are predicted to be off by (`wdf_choice`).
+    predicted_error: WdfPredictedReport,
+    /// `--tolerance`, when given.
+    tolerance: Option<f64>,
+    /// The WDFs considered.
+    candidates: Vec<WdfCandidate>,
     notes: Vec<String>,
 }
 
@@ -95,6 +102,7 @@ struct Line {
 pub fn run(args: &WdfArgs) -> Result<()> {
     nlos_cli::io::atomic::note_input("the input", &args.input);
     let kernel = check_flags(args)?;
+    let tolerance = crate::report::check_tolerance(args.tolerance)?;
     let input_name = args.input.display().to_string();
     let (data, dtype) = npy::read_complex(&args.input).map_err(npy_error)?;
     let input_shape = data.shape().to_vec();
@@ -118,9 +126,17 @@ pub fn run(args: &WdfArgs) -> Result<()> {
     } else {
         "invalid --dx"
     })?;
-    let opts = WdfOptions::default()
-        .with_alias_free(!args.plain)
-        .with_lag_window(args.lag_window);
+    let choice =
+        wdf_choice::choose(args, tolerance, signal.view(), &grid).map_err(|e| match e {
+            NlosError::InvalidParameter { .. } => {
+                anyhow::Error::new(e).context("invalid --lag-window")
+            }
+            e => anyhow::Error::new(e),
+        })?;
+    if args.explain {
+        term::err(&wdf_choice::explain(&choice));
+    }
+    let opts = choice.options;
     let start = Instant::now();
     let (w_in, propagated, shear) =
         compute(signal.view(), &grid, &opts, kernel.as_ref(), &input_name)?;
@@ -148,6 +164,12 @@ pub fn run(args: &WdfArgs) -> Result<()> {
     }
 
     let mut notes = Vec::new();
+    if let Some(w) = &choice.warning {
+        if !args.quiet {
+            term::warn(w);
+        }
+        notes.push(w.clone());
+    }
     let propagation = match &kernel {
         Some(k) => {
             let p = propagation_report(k, w, signal.view(), &grid, shear)?;
@@ -174,6 +196,7 @@ pub fn run(args: &WdfArgs) -> Result<()> {
             nu_err,
             x_err,
             wall_time_s,
+            w_alias_free: opts.alias_free,
         };
         term::err(&summary.line(args));
     }
@@ -202,6 +225,9 @@ pub fn run(args: &WdfArgs) -> Result<()> {
             wall_time_s,
             nu_marginal_rel_error: finite(nu_err),
             x_marginal_rel_error: x_err.and_then(finite),
+            predicted_error: WdfPredictedReport::from(&choice.predicted),
+            tolerance,
+            candidates: choice.candidates,
             notes,
         };
         write_json(path, &report)?;
@@ -243,6 +269,7 @@ struct Summary<'a> {
     nu_err: f64,
     x_err: Option<f64>,
     wall_time_s: f64,
+    w_alias_free: bool,
 }
 
 impl Summary<'_> {
@@ -265,7 +292,11 @@ impl Summary<'_> {
             self.samples,
             self.axis,
             self.spacing,
-            if args.plain { "plain" } else { "alias-free" },
+            if self.w_alias_free {
+                "alias-free"
+            } else {
+                "plain"
+            },
             args.lag_window
                 .map_or_else(String::new, |l| format!(", lag window {l}")),
             if args.analytic {
