@@ -425,6 +425,12 @@ fn fresnel_error_reports_both_illuminations() {
     assert_ok(&o);
     let v = json(&js);
     let (c, n) = (&v["confocal"], &v["non_confocal"]);
+    // Issue 12: the two focusing propagations' predicted error, far below the model difference
+    // it qualifies.
+    for r in [c, n] {
+        let p = num(r, "predicted_error");
+        assert!(p > 0.0 && p < 1e-9 * num(r, "rel_l2_vs_rsd"), "{p}");
+    }
     for key in ["peak_shift_m", "peak_loss", "rel_l2_vs_rsd"] {
         let (a, b) = (num(c, key), num(n, key));
         assert!(
@@ -518,6 +524,8 @@ fn sampling_criterion_over_depth() {
         assert!((rec - 0.5 / num(e, "nu_max_cycles_per_m")).abs() < 1e-12);
         let saved = 1.0 - num(e, "samples_recommended") / num(e, "samples_half_wavelength");
         assert!((saved - num(e, "samples_saved_fraction")).abs() < 1e-12);
+        let p = num(e, "predicted_error");
+        assert!(p > 0.0 && p < 1e-9, "predicted error of the capture {p}");
     }
     assert_figure(&png);
 }
@@ -578,6 +586,8 @@ fn paper_fig6_writes_its_files() {
     let a = v["apertures"].as_array().unwrap();
     assert_eq!(a.len(), 6);
     for e in a {
+        let p = num(e, "predicted_error");
+        assert!(p > 0.0 && p < 1e-9, "predicted error of p_r {p}");
         for f in e["files"].as_array().unwrap() {
             assert_figure(&dir.join(f.as_str().unwrap()));
         }

@@ -144,6 +144,7 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
             open_fraction: r.open_fraction,
             correlation: r.correlation,
             nrmse: r.nrmse,
+            predicted_error: r.predicted_error.and_then(crate::report::finite),
             files,
         });
     }

@@ -546,6 +546,9 @@ pub(crate) struct FocusReport {
     pub peak_loss: f64,
     /// `‖E − E_RSD‖ / ‖E_RSD‖`.
     pub rel_l2_vs_rsd: f64,
+    /// The predicted relative L2 error of E and of the RSD reference as computed (the two
+    /// focusing propagations' predictions, summed): how far the figures above can be off.
+    pub predicted_error: Option<f64>,
 }
 
 impl From<FocusSummary> for FocusReport {
@@ -567,6 +570,7 @@ impl From<FocusSummary> for FocusReport {
             peak_shift_m: f.peak_shift_abs_m,
             peak_loss: f.peak_loss,
             rel_l2_vs_rsd: f.rel_l2_vs_rsd,
+            predicted_error: f.predicted_error.and_then(crate::report::finite),
         }
     }
 }
@@ -592,6 +596,8 @@ pub(crate) struct SamplingEntry {
     pub samples_half_wavelength: u64,
     /// `1 − samples_recommended / samples_half_wavelength` (negative: more than λ/2 asks).
     pub samples_saved_fraction: f64,
+    /// The predicted relative L2 error of the simulated capture whose spectrum sets ν_max.
+    pub predicted_error: Option<f64>,
 }
 
 impl From<SamplingPoint> for SamplingEntry {
@@ -603,6 +609,7 @@ impl From<SamplingPoint> for SamplingEntry {
             samples_recommended: p.samples_recommended,
             samples_half_wavelength: p.samples_half_wavelength,
             samples_saved_fraction: p.saved_fraction,
+            predicted_error: p.predicted_error.and_then(crate::report::finite),
         }
     }
 }
@@ -692,6 +699,8 @@ pub(crate) struct CodingEntry {
     pub correlation: f64,
     /// `‖s |p_r| − f‖ / ‖f‖` after the least-squares scale s (0 = perfect).
     pub nrmse: f64,
+    /// The predicted relative L2 error of p_r as computed (capture and reconstruction).
+    pub predicted_error: Option<f64>,
     pub files: Vec<String>,
 }
 

@@ -275,6 +275,9 @@ pub struct CodingResult {
     /// Quality (b): normalised L2 error `‖s·|p_r| − f‖ / ‖f‖` after the least-squares scale `s`
     /// (0 = perfect).
     pub nrmse: f64,
+    /// The predicted relative L2 error of `p_r` (capture and reconstruction,
+    /// [`crate::analysis::illumination::ForwardModel::predicted_error`]).
+    pub predicted_error: Option<f64>,
 }
 
 /// Pearson correlation and least-squares-scaled normalised L2 error of `image` against `truth`.
@@ -370,6 +373,7 @@ pub fn aperture_coding_albedo(
             reconstruction: p_r,
             correlation,
             nrmse,
+            predicted_error: model.predicted_error(),
         });
     }
     Ok(out)

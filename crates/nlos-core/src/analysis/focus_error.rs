@@ -54,6 +54,10 @@ pub struct FocusError {
     pub peak_loss: f64,
     /// `‖E − E_RSD‖ / ‖E_RSD‖` over the window.
     pub rel_l2_vs_rsd: f64,
+    /// The predicted relative L2 error of `E` and of the RSD reference as computed (the two
+    /// focusing propagations' predictions, summed; `None` when one has none): how far
+    /// `rel_l2_vs_rsd` itself can be off.
+    pub predicted_error: Option<f64>,
 }
 
 /// The numbers of one [`FocusError`] as the reports give them (paper Eq. 20).
@@ -83,6 +87,8 @@ pub struct FocusSummary {
     pub peak_loss: f64,
     /// [`FocusError::rel_l2_vs_rsd`].
     pub rel_l2_vs_rsd: f64,
+    /// [`FocusError::predicted_error`].
+    pub predicted_error: Option<f64>,
 }
 
 impl FocusError {
@@ -105,6 +111,7 @@ impl FocusError {
             peak_shift_abs_m: self.peak_shift_m.0.hypot(self.peak_shift_m.1),
             peak_loss: self.peak_loss,
             rel_l2_vs_rsd: self.rel_l2_vs_rsd,
+            predicted_error: self.predicted_error,
         }
     }
 }
@@ -165,6 +172,12 @@ pub fn focus_error(setup: &PsfSetup, case: &FocusErrorCase) -> Result<FocusError
     let fre = PsfPlane::with_focus(setup, t.z_m, zf, KernelKind::Fresnel, None)?;
     let rsd = PsfPlane::with_focus(setup, t.z_m, zf, KernelKind::Rsd, None)?;
     let captured = rsd.captured(t.x_m, t.y_m)?.mapv(|v| v * u);
+    let predicted_error = fre
+        .focus_plan()
+        .predicted_error()
+        .relative_l2
+        .zip(rsd.focus_plan().predicted_error().relative_l2)
+        .map(|(a, b)| a + b);
     // paper Eq. 20
     let e = fre.focus_field(captured.view())?;
     let r = rsd.focus_field(captured.view())?;
@@ -185,6 +198,7 @@ pub fn focus_error(setup: &PsfSetup, case: &FocusErrorCase) -> Result<FocusError
             0.0
         },
         rel_l2_vs_rsd: if den > 0.0 { (num / den).sqrt() } else { 0.0 },
+        predicted_error,
         error_field: e,
         rsd_field: r,
         error_peak: ep,

@@ -366,6 +366,18 @@ impl ForwardModel {
         Ok(p)
     }
 
+    /// The predicted relative L2 error of a simulated capture followed by its reconstruction:
+    /// the sum of the propagations' predictions (illumination, target to wall, focusing;
+    /// [`crate::propagation::Plan::predicted_error`] against the point sum over the samples),
+    /// `None` when one of them has no prediction.
+    pub fn predicted_error(&self) -> Option<f64> {
+        let mut sum = self.wall_to_target.predicted_error().relative_l2?;
+        if let Some(p) = &self.target_to_wall {
+            sum += p.predicted_error().relative_l2?;
+        }
+        Some(sum + self.focus.predicted_error().relative_l2?)
+    }
+
     /// `p_r = p_o ⊛ h*_z` on the target grid.
     pub fn reconstruct(&self, captured: ArrayView2<Complex64>) -> Result<Array2<Complex64>> {
         self.focus.run(captured)

@@ -48,6 +48,10 @@ pub struct SamplingPoint {
     /// `1 − samples_recommended / samples_half_wavelength` (negative when the criterion asks
     /// for more than `λ/2`).
     pub saved_fraction: f64,
+    /// The predicted relative L2 error of the simulated capture `p_o` whose spectrum sets
+    /// `ν_max` (its propagations' predictions summed, an upper estimate:
+    /// [`crate::analysis::illumination::ForwardModel::predicted_error`]).
+    pub predicted_error: Option<f64>,
 }
 
 impl SamplingStudy {
@@ -131,6 +135,7 @@ pub fn sampling_criterion(study: &SamplingStudy) -> Result<Vec<SamplingPoint>> {
             samples_recommended: rec,
             samples_half_wavelength: safe,
             saved_fraction: 1.0 - rec as f64 / safe as f64,
+            predicted_error: model.predicted_error(),
         });
     }
     Ok(out)

@@ -54,6 +54,7 @@ pub(super) fn fig6(dir: &Path) -> Result<String> {
                 open_fraction: r.open_fraction,
                 correlation: r.correlation,
                 nrmse: r.nrmse,
+                predicted_error: r.predicted_error.and_then(crate::report::finite),
                 files: coding_pngs(dir, "fig6", r, &w.grid, &sub)?,
             })
         })
