@@ -672,6 +672,14 @@ fn propagate_rsd_and_fresnel_reproduce_the_spatial_intensity() {
         let p = &r["propagation"];
         let self_check = f64_of(p, "intensity_rel_error_vs_spatial");
         println!("{kernel}: marginal vs direct sum {err:.2e}, reported {self_check:.2e}");
+        // No prediction for the WDF-domain propagation, and the report says why (issue 12).
+        assert!(p["predicted_error"].is_null());
+        assert!(
+            p["predicted_error_unavailable"]
+                .as_str()
+                .unwrap()
+                .contains("escaped")
+        );
         assert!(err < PROPAGATED_INTENSITY_TOL, "{kernel}: {err:e}");
         assert!(
             self_check < PROPAGATED_INTENSITY_TOL,

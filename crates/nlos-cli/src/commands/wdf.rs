@@ -87,9 +87,16 @@ struct PropagationReport {
     escaped_abs_fraction: Option<f64>,
     /// Fresnel only: the largest shift `|λzν|` over the ν axis (m).
     max_shift_m: Option<f64>,
+    /// Not predicted (`null`): see `predicted_error_unavailable`.
+    predicted_error: Option<f64>,
+    predicted_error_unavailable: &'static str,
     /// Sampling warnings of the spatial kernel on this grid.
     warnings: Vec<String>,
 }
+
+/// Why `nlos wdf --propagate` has no predicted error (issue 12; measured over 144 Fresnel
+/// cases: docs/accuracy.md §7).
+const PROPAGATION_UNPREDICTED: &str = "the WDF-domain propagation's agreement with the spatial     propagator depends on how much of the field leaves the x window (the escaped fractions)     and on the signal's content near Nyquist, which no estimate here bounds:     intensity_rel_error_vs_spatial measures it";
 
 /// The line the WDF is computed of, with where it came from.
 struct Line {
@@ -455,6 +462,8 @@ fn propagation_report(
         escaped_energy_fraction: shear.map(|r| r.escaped_energy_fraction),
         escaped_abs_fraction: shear.map(|r| r.escaped_abs_fraction),
         max_shift_m: shear.map(|r| r.max_shift_m),
+        predicted_error: None,
+        predicted_error_unavailable: PROPAGATION_UNPREDICTED,
         warnings,
     })
 }
