@@ -141,8 +141,9 @@ struct ReconstructReport {
     read_time_s: f64,
     write_time_s: f64,
     total_time_s: f64,
-    /// The chosen method's predicted error (`recon_choice`).
-    predicted_error: PredictedReport,
+    /// The chosen method's predicted error (`recon_choice`; computed whenever the JSON is
+    /// written).
+    predicted_error: Option<PredictedReport>,
     /// `--tolerance`, when given.
     tolerance: Option<f64>,
     /// The methods considered, with their predicted error and cost.
@@ -206,34 +207,40 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let read_s = t.elapsed().as_secs_f64() - plan_s;
 
     // The method by predicted error (with --tolerance), predicted for this capture's phasor
-    // field; the candidates within the memory the first plan left.
+    // field; the candidates within the memory the first plan left. Only where something shows
+    // the prediction (the JSON, --tolerance, --explain): on the shipped capture it costs about
+    // a third of the reconstruction's own time.
     let t_choice = Instant::now();
-    let room =
-        limit.saturating_sub(first_memory.total_estimate_bytes - first_memory.reconstruction_bytes);
-    let choice = recon_choice::choose(
-        &recon_choice::Request {
-            method: args.method,
-            tolerance,
-            meta: &meta,
-            pulse: &pulse,
-            depths,
-            options: &options,
-            memory_room: room,
-        },
-        plan,
-        &transient,
-    )
-    .with_context(|| format!("{name}: cannot plan the reconstruction"))?;
-    if args.explain {
-        term::err(&recon_choice::explain(&choice));
-    }
-    let recon_choice::Choice {
-        plan,
-        predicted,
-        candidates,
-        warning: tolerance_warning,
-        ..
-    } = choice;
+    let wanted = args.json.is_some() || tolerance.is_some() || args.explain;
+    let (plan, predicted, candidates, tolerance_warning) = if wanted {
+        let room = limit
+            .saturating_sub(first_memory.total_estimate_bytes - first_memory.reconstruction_bytes);
+        let choice = recon_choice::choose(
+            &recon_choice::Request {
+                method: args.method,
+                tolerance,
+                meta: &meta,
+                pulse: &pulse,
+                depths,
+                options: &options,
+                memory_room: room,
+            },
+            plan,
+            &transient,
+        )
+        .with_context(|| format!("{name}: cannot plan the reconstruction"))?;
+        if args.explain {
+            term::err(&recon_choice::explain(&choice));
+        }
+        (
+            choice.plan,
+            Some(choice.predicted),
+            choice.candidates,
+            choice.warning,
+        )
+    } else {
+        (plan, None, Vec::new(), None)
+    };
     let plan_s = plan_s + t_choice.elapsed().as_secs_f64();
     let (nz, nyo, nxo) = plan.output_shape();
     let memory = check_memory(args, &name, &meta, &plan, limit, limit_source)?;
