@@ -19,7 +19,7 @@
 //!   propagation plan under the `cells` model ([`crate::propagation::error`]), the white-input
 //!   expectation `η² = Σ_t c_t |K_t − g_t|² / Σ_t c_t |g_t|²` over every wall-to-voxel offset
 //!   `t` (`c_t` its number of wall/voxel pairs), times
-//!   [`WHITE_MARGIN`](crate::propagation::error::WHITE_MARGIN); the largest over the pairs.
+//!   [`WHITE_MARGIN`]; the largest over the pairs.
 //!   An upper estimate: a white field has much energy near the evanescent cut-off, where the
 //!   transfer function's `1/q` differs most from the sampled kernel, and a scene's has little
 //!   (1.3–3.1 predicted where 0.07–0.95 was measured, `tests/tests/reconstruct_error.rs`).
@@ -34,7 +34,7 @@
 //! the `n_f` kept frequencies (`P` the padded size, `A ≥ 1` the ratio of the padded output's
 //! energy to the window's for a white input), `2 u₃₂` for the phasor field's and the output's
 //! narrowing, and for the spectral paths the stepped phase's drift between re-seeds
-//! ([`RESEED_INTERVAL`](super::RESEED_INTERVAL), below 2.7e-6).
+//! ([`RESEED_INTERVAL`], below 2.7e-6).
 
 use num_complex::Complex64;
 use rayon::prelude::*;

@@ -35,7 +35,7 @@
 
 mod backend;
 mod confocal;
-mod error;
+pub mod error;
 mod exact;
 mod lanes;
 mod nonconfocal;

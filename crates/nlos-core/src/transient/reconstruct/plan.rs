@@ -352,8 +352,8 @@ impl ReconstructionPlan {
     }
 
     /// The predicted relative L2 error of the field `U` against the discrete phasor-field
-    /// integral in f64, for a white phasor field ([`ReconPredictedError`]; how it is formed: its
-    /// module's docs). Costs up to six 2D FFTs of the padded size in f64.
+    /// integral in f64, for a white phasor field ([`ReconPredictedError`](super::ReconPredictedError);
+    /// how it is formed: [`super::error`]). Costs up to six 2D FFTs of the padded size in f64.
     pub fn predicted_error(&self) -> super::ReconPredictedError {
         super::error::predict(self, None).expect("no capture to check")
     }
