@@ -6,7 +6,7 @@
 //! not exceed `plan.predicted_error_for(capture)` (the capture's own
 //! phasor field) nor `plan.predicted_error()` (a white one).
 
-use ndarray::Array3;
+use nlos_core::metrics::rel_l2;
 use nlos_core::transient::capture::{Acquisition, SimOptions};
 use nlos_core::transient::phasor::Pulse;
 use nlos_core::transient::reconstruct::{
@@ -14,17 +14,6 @@ use nlos_core::transient::reconstruct::{
 };
 use nlos_core::{Grid1, Grid2};
 use nlos_tests::captures;
-use num_complex::{Complex32, Complex64};
-
-fn rel_l2(a: &Array3<Complex32>, b: &Array3<Complex64>) -> f64 {
-    let num: f64 = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (Complex64::new(f64::from(x.re), f64::from(x.im)) - y).norm_sqr())
-        .sum();
-    let den: f64 = b.iter().map(|y| y.norm_sqr()).sum();
-    (num / den).sqrt()
-}
 
 /// One case of the sweep.
 struct Case {
@@ -160,4 +149,44 @@ fn every_method_is_within_its_predicted_error() {
     // The capture-weighted prediction tracks the spectral paths' error (measured 0.16–0.32 of
     // it), rather than only bounding it.
     assert!(least_spectral >= 0.1, "{least_spectral}");
+}
+
+/// The capture's spectra are sampled once and serve every plan with the same band and padding
+/// (fast and exact give what `predicted_error_for` gives), and are refused for a plan padded
+/// otherwise (another output window).
+#[test]
+fn capture_spectra_are_shared_only_where_they_fit() {
+    let wall = Grid2::square(12, 0.02).unwrap();
+    let t = captures::point_capture(
+        wall,
+        &[(6, 4, 0.2)],
+        Acquisition::Confocal,
+        &SimOptions::new(512, 0.005),
+        1.0,
+    );
+    let pulse = Pulse::new(0.06, 4.0).unwrap();
+    let depths = Depths::new(0.1, 0.3, 0.05);
+    let plan = |m: ReconMethod, output: Option<Grid2>| {
+        let opts = ReconOptions::default().with_method(m).with_output(output);
+        ReconstructionPlan::new(&t, &pulse, depths, &opts).unwrap()
+    };
+    let fast = plan(ReconMethod::ConfocalFast, None);
+    let exact = plan(ReconMethod::ConfocalExact, None);
+    let spectra = fast.capture_spectra(&t).unwrap();
+    assert_eq!(
+        exact.predicted_error_with(&spectra).unwrap(),
+        exact.predicted_error_for(&t).unwrap()
+    );
+    assert_eq!(
+        fast.predicted_error_with(&spectra).unwrap(),
+        fast.predicted_error_for(&t).unwrap()
+    );
+    let g = Grid1::new(4, 0.02, 0.0).unwrap();
+    let windowed = plan(ReconMethod::ConfocalFast, Some(Grid2::new(g, g)));
+    assert_ne!(windowed.padded(), fast.padded());
+    let e = windowed.predicted_error_with(&spectra).unwrap_err();
+    assert!(
+        e.to_string().contains("another kept band or padding"),
+        "{e}"
+    );
 }

@@ -137,13 +137,19 @@ pub fn choose(r: &Request<'_>, plan: ReconstructionPlan, transient: &Transient) 
             ));
         }
     }
+    // The capture's spectra once: fast and exact share the band and the padding.
+    let t = Instant::now();
+    let spectra = plans[0]
+        .capture_spectra(transient)
+        .map_err(|e| anyhow!("cannot sample the capture's phasor field: {e}"))?;
+    let spectra_s = t.elapsed().as_secs_f64();
     let mut predicted = Vec::with_capacity(plans.len());
     for p in &plans {
         let t = Instant::now();
         let e = p
-            .predicted_error_for(transient)
+            .predicted_error_with(&spectra)
             .map_err(|e| anyhow!("cannot predict the error of {}: {e}", p.method().name()))?;
-        predicted.push((e, t.elapsed().as_secs_f64()));
+        predicted.push((e, spectra_s + t.elapsed().as_secs_f64()));
     }
     let meets = |e: &ReconPredictedError| tolerance.is_none_or(|t| e.relative_l2 <= t);
     let pick = predicted

@@ -17,6 +17,8 @@ use nlos_core::transient::reconstruct::{
 };
 use num_complex::Complex64;
 
+use nlos_core::metrics::rel_l2;
+
 use super::{Entry, median};
 use crate::report::finite;
 
@@ -43,23 +45,20 @@ fn plan(t: &Transient, method: ReconMethod, depths: Depths) -> Result<Reconstruc
     Ok(ReconstructionPlan::new(t, &pulse, depths, &opts)?)
 }
 
-/// Relative L2 of an f32 field against the f64 reference.
-fn rel_l2(a: &ndarray::Array3<num_complex::Complex32>, b: &ndarray::Array3<Complex64>) -> f64 {
-    let num: f64 = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (Complex64::new(f64::from(x.re), f64::from(x.im)) - y).norm_sqr())
-        .sum();
-    let den: f64 = b.iter().map(|y| y.norm_sqr()).sum();
-    (num / den).sqrt()
-}
-
 /// The method `auto` takes at the default tolerance: the first of fast and exact predicted to
 /// meet it (as `nlos reconstruct --tolerance`), else the one predicted most accurate.
 fn by_tolerance(t: &Transient, depths: Depths) -> Result<ReconMethod> {
     let mut best = (ReconMethod::ConfocalFast, f64::INFINITY);
+    let mut spectra = None;
     for m in [ReconMethod::ConfocalFast, ReconMethod::ConfocalExact] {
-        let e = plan(t, m, depths)?.predicted_error_for(t)?.relative_l2;
+        let p = plan(t, m, depths)?;
+        // Sampled once: both methods share the band and the padding.
+        if spectra.is_none() {
+            spectra = Some(p.capture_spectra(t)?);
+        }
+        let e = p
+            .predicted_error_with(spectra.as_ref().context("sampled above")?)?
+            .relative_l2;
         if e <= DEFAULT_TOLERANCE {
             return Ok(m);
         }
@@ -95,7 +94,7 @@ fn entry(
     }
     let (p, rec) = last.context("no run")?;
     let field = rec.field.as_ref().context("the plan keeps the field")?;
-    let error = rel_l2(field, want);
+    let error = rel_l2(field.iter().copied(), want.iter().copied());
     let predicted = p.predicted_error_for(t)?.relative_l2;
     Ok(Entry {
         method: method.name(),

@@ -40,7 +40,7 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 use rustfft::FftDirection;
 
-use crate::error::Result;
+use crate::error::{NlosError, Result};
 use crate::math::buffers::fft2;
 use crate::propagation::error::WHITE_MARGIN;
 use crate::propagation::kernel::cis_turns;
@@ -128,14 +128,19 @@ fn pair_counts(n: usize, nin: usize, nout: usize) -> Vec<f64> {
         .collect()
 }
 
-/// The effective kernel of the plan's method at frequency `f` and depth `z` on the padded grid
-/// (row-major `(npy, npx)`), and the point-sampled reference kernel (times the cell area).
-fn kernels(
-    plan: &ReconstructionPlan,
-    geo: &Geometry,
-    f: f64,
-    z: f64,
-) -> (Vec<Complex64>, Vec<Complex64>) {
+/// The effective kernel and reference of one (frequency, depth) pair on the padded grid
+/// (row-major `(npy, npx)`).
+struct Kernels {
+    /// The plan's method's effective kernel.
+    eff: Vec<Complex64>,
+    /// Its 2D DFT where the method builds it as a spectrum (the transfer-function paths).
+    eff_spectrum: Option<Vec<Complex64>>,
+    /// The point-sampled reference kernel, times the cell area.
+    g: Vec<Complex64>,
+}
+
+/// The [`Kernels`] of the plan's method at frequency `f` and depth `z`.
+fn kernels(plan: &ReconstructionPlan, geo: &Geometry, f: f64, z: f64) -> Kernels {
     let (npy, npx) = (geo.npy, geo.npx);
     let offx = padded_offsets(npx, geo.nx, geo.nxo, geo.dx, geo.shift.0);
     let offy = padded_offsets(npy, geo.ny, geo.nyo, geo.dy, geo.shift.1);
@@ -151,25 +156,34 @@ fn kernels(
             }
         }
     }
-    let eff = if plan.method == ReconMethod::ConfocalExact {
-        g.iter()
+    if plan.method == ReconMethod::ConfocalExact {
+        let eff = g
+            .iter()
             .map(|c| Complex64::new(f64::from(c.re as f32), f64::from(c.im as f32)))
-            .collect()
-    } else {
-        let mut h = vec![zero; npy * npx];
-        for ky in 0..npy {
-            for kx in 0..npx {
-                if let Some(e) = geo.entry(kk, kx, ky, &[z]) {
-                    h[ky * npx + kx] = e.transfer * cis_turns(e.q * z);
-                }
+            .collect();
+        return Kernels {
+            eff,
+            eff_spectrum: None,
+            g,
+        };
+    }
+    let mut h = vec![zero; npy * npx];
+    for ky in 0..npy {
+        for kx in 0..npx {
+            if let Some(e) = geo.entry(kk, kx, ky, &[z]) {
+                h[ky * npx + kx] = e.transfer * cis_turns(e.q * z);
             }
         }
-        fft2(&mut h, npy, npx, FftDirection::Inverse);
-        let s = 1.0 / (npy * npx) as f64;
-        h.iter_mut().for_each(|v| *v *= s);
-        h
-    };
-    (eff, g)
+    }
+    let mut eff = h.clone();
+    fft2(&mut eff, npy, npx, FftDirection::Inverse);
+    let s = 1.0 / (npy * npx) as f64;
+    eff.iter_mut().for_each(|v| *v *= s);
+    Kernels {
+        eff,
+        eff_spectrum: Some(h),
+        g,
+    }
 }
 
 /// The kept frequencies evaluated (indices): the lowest, the one the pulse weights most, and
@@ -184,14 +198,44 @@ fn evaluated_bins(plan: &ReconstructionPlan) -> Vec<usize> {
     qs
 }
 
+/// A capture's phasor field at the frequencies a prediction evaluates, zero-padded and
+/// transformed ([`ReconstructionPlan::capture_spectra`]); plans of one capture with the same
+/// kept band and padding (its fast and exact plans) share it
+/// ([`ReconstructionPlan::predicted_error_with`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureSpectra {
+    /// The kept-band indices evaluated.
+    bins: Vec<usize>,
+    /// Their temporal frequency bins (FFT indices), to recognise the band.
+    fft_bins: Vec<usize>,
+    /// The padded grid `(npy, npx)`.
+    padded: (usize, usize),
+    /// One 2D DFT (row-major) per evaluated frequency.
+    planes: Vec<Vec<Complex64>>,
+}
+
+impl CaptureSpectra {
+    /// Whether these spectra serve `plan`'s prediction.
+    fn serves(&self, plan: &ReconstructionPlan) -> bool {
+        let bins = evaluated_bins(plan);
+        self.padded == plan.padded
+            && self.bins == bins
+            && self
+                .fft_bins
+                .iter()
+                .zip(&bins)
+                .all(|(&b, &q)| plan.band.bins.get(q) == Some(&b))
+    }
+}
+
 /// The phasor field on the wall at the evaluated frequencies ([`evaluated_bins`]),
 /// zero-padded to the plan's padded grid and transformed (2D DFT, row-major): direct temporal
 /// sums in f64 of the plan's weights (the capture checked against the plan).
-fn phasor_spectra(
+pub(super) fn capture_spectra(
     transient: &Transient,
     plan: &ReconstructionPlan,
-    geo: &Geometry,
-) -> Result<Vec<Vec<Complex64>>> {
+) -> Result<CaptureSpectra> {
+    let geo = Geometry::new(plan);
     let w = phasor_weights(transient, plan)?;
     let data = transient.data();
     let (ny, nx, nt) = data.dim();
@@ -236,22 +280,29 @@ fn phasor_spectra(
     for plane in &mut planes {
         fft2(plane, npy, npx, FftDirection::Forward);
     }
-    Ok(planes)
+    Ok(CaptureSpectra {
+        fft_bins: qs.iter().map(|&q| plan.band.bins[q]).collect(),
+        bins: qs,
+        padded: plan.padded,
+        planes,
+    })
 }
 
 /// `(‖e‖², ‖r‖²)` on the output window for the input spectrum `pf`: `e = P ⊛ (K − g)`,
 /// `r = P ⊛ g` (circular on the padded grid, which is the linear sum on the window).
-fn windowed_sums(
-    geo: &Geometry,
-    pf: &[Complex64],
-    eff: &[Complex64],
-    g: &[Complex64],
-) -> (f64, f64) {
+fn windowed_sums(geo: &Geometry, pf: &[Complex64], k: &Kernels) -> (f64, f64) {
     let (npy, npx) = (geo.npy, geo.npx);
-    let mut d: Vec<Complex64> = eff.iter().zip(g).map(|(a, b)| a - b).collect();
-    let mut r = g.to_vec();
-    fft2(&mut d, npy, npx, FftDirection::Forward);
+    let mut r = k.g.clone();
     fft2(&mut r, npy, npx, FftDirection::Forward);
+    let mut d: Vec<Complex64> = match &k.eff_spectrum {
+        // The transfer function is the effective kernel's spectrum already.
+        Some(h) => h.iter().zip(&r).map(|(a, b)| a - b).collect(),
+        None => {
+            let mut d: Vec<Complex64> = k.eff.iter().zip(&k.g).map(|(a, b)| a - b).collect();
+            fft2(&mut d, npy, npx, FftDirection::Forward);
+            d
+        }
+    };
     for ((dv, rv), p) in d.iter_mut().zip(r.iter_mut()).zip(pf) {
         *dv *= p;
         *rv *= p;
@@ -285,16 +336,20 @@ fn white_sums(eff: &[Complex64], g: &[Complex64], cy: &[f64], cx: &[f64]) -> (f6
 }
 
 /// The prediction of [`ReconstructionPlan::predicted_error`] (white input) and, with the
-/// capture, of [`ReconstructionPlan::predicted_error_for`].
+/// capture's spectra, of [`ReconstructionPlan::predicted_error_with`].
 pub(super) fn predict(
     plan: &ReconstructionPlan,
-    transient: Option<&Transient>,
+    spectra: Option<&CaptureSpectra>,
 ) -> Result<ReconPredictedError> {
+    if spectra.is_some_and(|s| !s.serves(plan)) {
+        return Err(NlosError::InvalidParameter {
+            name: "capture spectra of a reconstruction prediction",
+            value: "made for a plan with another kept band or padding".to_string(),
+            range: "spectra from ReconstructionPlan::capture_spectra of a plan with the same                     kept frequencies and padded grid",
+        });
+    }
     let geo = Geometry::new(plan);
-    let spectra = match transient {
-        Some(t) => Some(phasor_spectra(t, plan, &geo)?),
-        None => None,
-    };
+    let spectra = spectra.map(|s| &s.planes);
     let cx = pair_counts(geo.npx, geo.nx, geo.nxo);
     let cy = pair_counts(geo.npy, geo.ny, geo.nyo);
     let freqs = &plan.band.freqs;
@@ -314,8 +369,8 @@ pub(super) fn predict(
     for (fi, &q) in qs.iter().enumerate() {
         let f = freqs[q];
         for &z in &ds {
-            let (eff, g) = kernels(plan, &geo, f, z);
-            let (num, den, all) = white_sums(&eff, &g, &cy, &cx);
+            let k = kernels(plan, &geo, f, z);
+            let (num, den, all) = white_sums(&k.eff, &k.g, &cy, &cx);
             if den <= 0.0 || den.is_nan() {
                 continue;
             }
@@ -323,7 +378,7 @@ pub(super) fn predict(
             amp = amp.max((n_in * n_out * all / (p * den)).sqrt());
             let mut ratio = num / den;
             if let Some(pf) = spectra.as_ref().map(|s| &s[fi]) {
-                let (e2, r2) = windowed_sums(&geo, pf, &eff, &g);
+                let (e2, r2) = windowed_sums(&geo, pf, &k);
                 e_sum += e2;
                 r_sum += r2;
                 if r2 > 0.0 {

@@ -359,11 +359,29 @@ impl ReconstructionPlan {
     }
 
     /// [`ReconstructionPlan::predicted_error`] with the discretisation part evaluated for
-    /// `transient`'s own phasor field (three direct temporal sums over the wall, then per
-    /// evaluated pair four 2D FFTs more) instead of a white input. Errors if `transient` is
-    /// not the capture the plan was made for.
+    /// `transient`'s own phasor field instead of a white input:
+    /// [`ReconstructionPlan::capture_spectra`], then
+    /// [`ReconstructionPlan::predicted_error_with`]. Errors if `transient` is not the capture
+    /// the plan was made for.
     pub fn predicted_error_for(&self, transient: &Transient) -> Result<super::ReconPredictedError> {
-        super::error::predict(self, Some(transient))
+        self.predicted_error_with(&self.capture_spectra(transient)?)
+    }
+
+    /// The phasor field of `transient` at the frequencies the prediction evaluates (three direct
+    /// temporal sums over the wall, three padded 2D FFTs), for
+    /// [`ReconstructionPlan::predicted_error_with`] of this plan or of another of the same
+    /// capture with the same kept band and padding (its other methods).
+    pub fn capture_spectra(&self, transient: &Transient) -> Result<super::error::CaptureSpectra> {
+        super::error::capture_spectra(transient, self)
+    }
+
+    /// The capture-weighted prediction from `spectra` (per evaluated pair four 2D FFTs more);
+    /// [`NlosError::InvalidParameter`] when they were made for another band or padding.
+    pub fn predicted_error_with(
+        &self,
+        spectra: &super::error::CaptureSpectra,
+    ) -> Result<super::ReconPredictedError> {
+        super::error::predict(self, Some(spectra))
     }
 
     /// Output shape `(nz, ny, nx)`.
