@@ -232,6 +232,10 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         if args.explain {
             term::err(&recon_choice::explain(&choice));
         }
+        // Said before the run, not after it.
+        if let (Some(w), false) = (&choice.warning, args.quiet) {
+            term::warn(w);
+        }
         (
             choice.plan,
             Some(choice.predicted),
@@ -256,14 +260,9 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let write_s = t.elapsed().as_secs_f64();
 
     let pk = peak(&rec.intensity, plan.output_grid(), plan.depths());
+    warnings.extend(tolerance_warning);
     // An all-zero volume has no peak (its warning says why); otherwise where the peak lies may
     // say that the scene reaches beyond the volume.
-    if let Some(w) = tolerance_warning {
-        if !args.quiet {
-            term::warn(&w);
-        }
-        warnings.push(w);
-    }
     let found = pk.intensity > 0.0;
     if found {
         for w in peak_warnings(&pk, &plan) {
