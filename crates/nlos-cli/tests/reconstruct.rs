@@ -417,6 +417,53 @@ fn info_describes_the_real_capture() {
     ] {
         assert!(text.contains(needle), "{needle} in\n{text}");
     }
+    // The plan's predicted error, from the plan alone (info reads no counts): white weighting.
+    let o = nlos(&[
+        "info",
+        s(&file),
+        "--depths",
+        "0.3:0.8:0.01",
+        "--wavelength",
+        "0.08",
+        "--json",
+        "-",
+    ]);
+    assert_ok(&o);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let p = &v["plan"]["predicted_error"];
+    assert_eq!(p["weighting"], "white", "{p}");
+    let e = p["relative_l2"].as_f64().unwrap();
+    assert!(e > 0.0 && e.is_finite(), "{p}");
+}
+
+#[test]
+fn simulate_json_says_why_it_predicts_no_error() {
+    let t = TempDir::new("simjson");
+    let j = t.path("s.json");
+    let o = nlos(&[
+        "simulate",
+        "-o",
+        s(&t.path("c.npy")),
+        "--points",
+        "0,0,0.5",
+        "--wall-points",
+        "8",
+        "--bins",
+        "256",
+        "--json",
+        s(&j),
+        "--quiet",
+    ]);
+    assert_ok(&o);
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&j).unwrap()).unwrap();
+    assert!(v["predicted_error"].is_null(), "{v}");
+    assert!(
+        v["predicted_error_unavailable"]
+            .as_str()
+            .unwrap()
+            .contains("forward model"),
+        "{v}"
+    );
 }
 
 #[test]

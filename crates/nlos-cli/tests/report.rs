@@ -28,6 +28,7 @@ fn quick_report_measures_every_plan_within_its_prediction() {
         "under-sampled",
         "off-axis-window",
         "large-phase",
+        "wdf-propagation",
         "confocal-reconstruction",
     ] {
         assert!(names.contains(&want), "missing case {want}: {names:?}");
@@ -48,6 +49,23 @@ fn quick_report_measures_every_plan_within_its_prediction() {
                 "{name}"
             );
             assert_eq!(c["field_model"], "capture");
+        } else if name == "wdf-propagation" {
+            // The shear of the input's WDF, and the spatial propagators followed by the WDF.
+            let methods: Vec<&str> = entries
+                .iter()
+                .map(|e| e["method"].as_str().unwrap())
+                .collect();
+            assert_eq!(
+                methods,
+                ["wdf-shear", "fresnel-tf", "fresnel-tf", "auto"],
+                "{name}"
+            );
+            // The shear's aliasing is measurable here (core sweep: within 2-6x of its bound),
+            // and the spatial route in f64 is at rounding.
+            let shear = entries[0]["error"].as_f64().unwrap();
+            assert!(shear > 1e-4, "{name}: shear error {shear}");
+            let spatial = entries[1]["error"].as_f64().unwrap();
+            assert!(spatial < 1e-10, "{name}: spatial error {spatial}");
         } else {
             assert!(entries.len() >= 7, "{name}: {} plans", entries.len());
         }

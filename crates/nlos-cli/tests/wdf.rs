@@ -672,14 +672,24 @@ fn propagate_rsd_and_fresnel_reproduce_the_spatial_intensity() {
         let p = &r["propagation"];
         let self_check = f64_of(p, "intensity_rel_error_vs_spatial");
         println!("{kernel}: marginal vs direct sum {err:.2e}, reported {self_check:.2e}");
-        // No prediction for the WDF-domain propagation, and the report says why (issue 12).
-        assert!(p["predicted_error"].is_null());
-        assert!(
-            p["predicted_error_unavailable"]
-                .as_str()
-                .unwrap()
-                .contains("escaped")
-        );
+        if kernel == "fresnel" {
+            // The shear's bound (issue 12): a Gaussian whose WDF's columns do not alias is at
+            // rounding (the marginal's measured error is of the same order or below).
+            let pred = f64_of(p, "predicted_error");
+            println!("fresnel: predicted {pred:.2e}");
+            assert!(pred < 1e-12, "{pred:e}");
+            assert!(p["predicted_error_unavailable"].is_null());
+            assert!(f64_of(p, "x_aliased_fraction") < 1e-20);
+        } else {
+            // No prediction for Eq. 8, and the report says why.
+            assert!(p["predicted_error"].is_null());
+            assert!(
+                p["predicted_error_unavailable"]
+                    .as_str()
+                    .unwrap()
+                    .contains("cancellation")
+            );
+        }
         assert!(err < PROPAGATED_INTENSITY_TOL, "{kernel}: {err:e}");
         assert!(
             self_check < PROPAGATED_INTENSITY_TOL,
@@ -732,6 +742,64 @@ fn propagate_flags_are_checked() {
         assert!(e.contains(flag) && e.contains("valid range"), "{e}");
         assert!(!out.exists());
     }
+}
+
+#[test]
+fn propagate_fresnel_warns_when_the_columns_alias() {
+    // Two Gaussians on carriers ±220 cycles/m at Δ = 1 mm: their cross term oscillates along x
+    // at ~440 cycles/m, and its tails above 1/(2Δ) = 500 alias (core sweep: measured 3.3e-2
+    // against 0.196 predicted at this z).
+    let t = TempDir::new("xalias");
+    let (inp, out, rep) = (t.path("g.npy"), t.path("w.npy"), t.path("r.json"));
+    let (n, d) = (192, 1e-3);
+    let xs = coords(n, d);
+    let f: Vec<Complex64> = xs
+        .iter()
+        .map(|&x| {
+            let g = |a: f64, c: f64| {
+                Complex64::from_polar((-(x - a).powi(2) / (2.0 * 36e-6)).exp(), TAU * c * x)
+            };
+            g(-0.018, -220.0) + g(0.018, 220.0)
+        })
+        .collect();
+    write_c128(&inp, &Array1::from(f).into_dyn());
+    let args = |tol: &'static str| {
+        vec![
+            "wdf".to_string(),
+            s(&inp).to_string(),
+            "--dx".into(),
+            "1e-3".into(),
+            "-o".into(),
+            s(&out).to_string(),
+            "--json".into(),
+            s(&rep).to_string(),
+            "--propagate".into(),
+            "fresnel".into(),
+            "--z".into(),
+            "0.011".into(),
+            "--wavelength".into(),
+            "5e-4".into(),
+            "--tolerance".into(),
+            tol.into(),
+        ]
+    };
+    let run = |tol| {
+        let a = args(tol);
+        nlos(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = run("1e-3");
+    assert_ok(&o);
+    assert!(stderr(&o).contains("x-frequencies"), "{}", stderr(&o));
+    let r = json(&rep);
+    let p = &r["propagation"];
+    let pred = f64_of(p, "predicted_error");
+    assert!((0.05..0.5).contains(&pred), "{pred}");
+    assert!(f64_of(p, "x_aliased_fraction") > 1e-3);
+    assert!(r["notes"].to_string().contains("x-frequencies"));
+    // Above the prediction: no warning.
+    let o = run("0.9");
+    assert_ok(&o);
+    assert!(!stderr(&o).contains("x-frequencies"), "{}", stderr(&o));
 }
 
 #[test]

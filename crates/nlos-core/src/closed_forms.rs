@@ -66,3 +66,31 @@ pub fn fresnel_slit(x: f64, a: f64, z: f64, wavelength: f64) -> Complex64 {
     let sqrt2j = Complex64::new(1.0, 1.0); // √(2j) = 1 + j
     Complex64::new(c2 - c1, s2 - s1) / sqrt2j
 }
+
+/// The 1D Fresnel integral of a Gaussian on a carrier,
+/// `f_z(x) = (jλz)^{−1/2} ∫ g(x') e^{jπ(x − x')²/(λz)} dx'` with
+/// `g(x) = e^{−(x − a)²/(2s²)} e^{j2πcx}` (a: `center_m`, s: `sigma_m`, c: `carrier_cycles_per_m`),
+/// without the carrier `e^{jkz}` — the field that the 1D Fresnel kernel
+/// ([`crate::KernelKind::Fresnel`]) propagates `g` to, whose WDF is the shear `W_g(x − λzν, ν)`
+/// (paper Eq. 9). With `α = 1/(2s²)`, `β = π/(λz)`, `A = α − jβ` and `P = αa + jπc`, the
+/// Gaussian integral `∫e^{−Ax² + Bx} dx = √(π/A) e^{B²/(4A)}` (principal roots) gives
+/// `f_z = √(β/(jA)) exp(jαβx²/A − 2jβPx/A + P²/A − αa²)`, the `β²x²` terms cancelled by hand so
+/// that large `βx²` loses no digits. Lengths in metres; `z > 0`.
+pub fn fresnel_gaussian_1d(
+    x: f64,
+    center_m: f64,
+    sigma_m: f64,
+    carrier_cycles_per_m: f64,
+    wavelength_m: f64,
+    z_m: f64,
+) -> Complex64 {
+    let alpha = 1.0 / (2.0 * sigma_m * sigma_m);
+    let beta = PI / (wavelength_m * z_m);
+    let j = Complex64::new(0.0, 1.0);
+    let a = Complex64::new(alpha, -beta);
+    let p = Complex64::new(alpha * center_m, PI * carrier_cycles_per_m);
+    let amp = (Complex64::new(beta, 0.0) / (j * a)).sqrt();
+    let exponent = j * (alpha * beta * x * x) / a - j * (2.0 * beta * x) * p / a + p * p / a
+        - alpha * center_m * center_m;
+    amp * exponent.exp()
+}

@@ -10,6 +10,7 @@ use nlos_core::transient::reconstruct::{Depths, ReconOptions};
 use serde::Serialize;
 
 use crate::args::InfoArgs;
+use crate::commands::recon_choice::PredictedReport;
 use crate::commands::transient::{
     INFO_DEFAULT_DEPTHS, check_trim, check_wavelength_bins, memory_limit, note_capture_input,
     parse_depths, plan_for, read_options,
@@ -50,6 +51,9 @@ struct InfoPlan {
     plan: PlanSummary,
     padding: [usize; 2],
     memory_estimate_bytes: u64,
+    /// The plan's predicted error for white input (`weighting: white`, an upper estimate: info
+    /// does not read the counts; `nlos reconstruct --json` weights it by the capture).
+    predicted_error: PredictedReport,
     warnings: Vec<String>,
 }
 
@@ -171,6 +175,7 @@ fn info_plan(
         plan: PlanSummary::new(&plan),
         padding: [plan.padded().0, plan.padded().1],
         memory_estimate_bytes: plan.memory_bytes().saturating_add(meta.data_bytes()),
+        predicted_error: PredictedReport::white(&plan),
         warnings: plan.warnings().to_vec(),
     })
 }

@@ -47,6 +47,14 @@ impl PredictedReport {
         Ok(Self::new(&e, t.elapsed().as_secs_f64()))
     }
 
+    /// The prediction of `plan` from the plan alone (white input: an upper estimate, without the
+    /// capture's counts), timed.
+    pub fn white(plan: &ReconstructionPlan) -> Self {
+        let t = Instant::now();
+        let e = plan.predicted_error();
+        Self::new(&e, t.elapsed().as_secs_f64())
+    }
+
     fn new(p: &ReconPredictedError, time_s: f64) -> Self {
         Self {
             relative_l2: finite(p.relative_l2),

@@ -52,8 +52,16 @@ struct SimulateReport {
     memory_estimate_bytes: u64,
     memory_limit_bytes: u64,
     wall_time_s: f64,
+    /// Always `null`: see `predicted_error_unavailable`.
+    predicted_error: Option<f64>,
+    predicted_error_unavailable: &'static str,
     warnings: Vec<String>,
 }
+
+/// Why `nlos simulate` predicts no error.
+const SIMULATE_UNPREDICTED: &str = "the simulation is the forward model itself (each scatterer's \
+     path lengths to the wall points, binned in time, with the falloff, jitter and noise asked \
+     for), not an approximation of another computation: there is no reference to be off from";
 
 /// Memory estimate (bytes) of `nlos simulate` on an `n × n` wall with `bins` bins and a jitter
 /// σ of `jitter_bins` bins: f32 counts plus their encoded file bytes (8 per sample), the f64
@@ -150,6 +158,8 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         memory_estimate_bytes: estimate,
         memory_limit_bytes: limit,
         wall_time_s: t_all.elapsed().as_secs_f64(),
+        predicted_error: None,
+        predicted_error_unavailable: SIMULATE_UNPREDICTED,
         warnings,
     };
     if let Some(j) = &args.json {

@@ -10,6 +10,8 @@ use ndarray::{Array1, ArrayView1, Ix1, Ix2};
 use nlos_cli::io::npy::{self, NpyDtype};
 use nlos_core::math::finite::{check_finite1, check_finite2};
 use nlos_core::metrics::rel_l2;
+use nlos_core::propagation::plan::DEFAULT_TOLERANCE;
+use nlos_core::wigner::error::shear_predicted_error;
 use nlos_core::wigner::ops::{ShearReport, fresnel_shear_report, rsd_propagate_wdf};
 use nlos_core::wigner::wdf1d::{Wdf, WdfOptions, analytic_signal, wdf};
 use nlos_core::{Complex64, Direction, Grid1, Kernel, KernelKind, NlosError};
@@ -87,16 +89,24 @@ struct PropagationReport {
     escaped_abs_fraction: Option<f64>,
     /// Fresnel only: the largest shift `|λzν|` over the ν axis (m).
     max_shift_m: Option<f64>,
-    /// Not predicted (`null`): see `predicted_error_unavailable`.
+    /// Fresnel: bound on the relative L2 (Frobenius) error of the propagated WDF against the
+    /// continuous WDF of the propagated field at its samples
+    /// (`nlos_core::wigner::error::shear_predicted_error`); `null` with
+    /// `predicted_error_unavailable` where none holds (and always for rsd).
     predicted_error: Option<f64>,
-    predicted_error_unavailable: &'static str,
+    predicted_error_unavailable: Option<String>,
+    /// Fresnel: the share of `∫∫W²` at x-frequencies `≥ 1/(2Δ)`, which the rows alias.
+    x_aliased_fraction: Option<f64>,
+    /// Fresnel: `max |sin(π λzν/Δ)|` over the ν axis.
+    shift_factor: Option<f64>,
     /// Sampling warnings of the spatial kernel on this grid.
     warnings: Vec<String>,
 }
 
-/// Why `nlos wdf --propagate` has no predicted error (issue 12; measured over 144 Fresnel
-/// cases: docs/accuracy.md §7).
-const PROPAGATION_UNPREDICTED: &str = "the WDF-domain propagation's agreement with the spatial     propagator depends on how much of the field leaves the x window (the escaped fractions)     and on the signal's content near Nyquist, which no estimate here bounds:     intensity_rel_error_vs_spatial measures it";
+/// Why `nlos wdf --propagate rsd` has no predicted error (docs/accuracy.md §7).
+const RSD_UNPREDICTED: &str = "the x-convolution of Eq. 8 loses digits to the cancellation of \
+     the kernel WDF's interference terms (measured 1.6e-7 to 1.9e-6 against the spatial \
+     propagator), which no estimate here bounds: intensity_rel_error_vs_spatial measures it";
 
 /// The line the WDF is computed of, with where it came from.
 struct Line {
@@ -179,8 +189,8 @@ pub fn run(args: &WdfArgs) -> Result<()> {
     }
     let propagation = match &kernel {
         Some(k) => {
-            let p = propagation_report(k, w, signal.view(), &grid, shear)?;
-            warn_propagation(args, &p, &mut notes);
+            let p = propagation_report(k, w, signal.view(), &grid, &opts, shear)?;
+            warn_propagation(args, &p, tolerance, &mut notes);
             Some(p)
         }
         None => None,
@@ -244,7 +254,32 @@ pub fn run(args: &WdfArgs) -> Result<()> {
 
 /// Prints the propagation's warnings (unless `--quiet`) and notes that the marginal checks are
 /// the input's.
-fn warn_propagation(args: &WdfArgs, p: &PropagationReport, notes: &mut Vec<String>) {
+fn warn_propagation(
+    args: &WdfArgs,
+    p: &PropagationReport,
+    tolerance: Option<f64>,
+    notes: &mut Vec<String>,
+) {
+    let tol = tolerance.unwrap_or(DEFAULT_TOLERANCE);
+    let warning = match (p.predicted_error, &p.predicted_error_unavailable) {
+        (Some(e), _) if e > tol => Some(format!(
+            "the propagated WDF is predicted off by up to {e:.2e} (relative L2), above the \
+             tolerance {tol:.1e}: {:.2e} of the input WDF's ∫∫W² lies at x-frequencies of \
+             1/(2Δ) and above, which the rows alias and the shear moves with the wrong phase \
+             (halve the spacing, or propagate the field and take its WDF)",
+            p.x_aliased_fraction.unwrap_or(f64::NAN)
+        )),
+        (None, Some(why)) if p.kernel == "fresnel" => {
+            Some(format!("the propagated WDF has no predicted error: {why}"))
+        }
+        _ => None,
+    };
+    if let Some(w) = warning {
+        if !args.quiet {
+            term::warn(&w);
+        }
+        notes.push(w);
+    }
     if !args.quiet {
         for msg in &p.warnings {
             term::warn(msg);
@@ -442,12 +477,25 @@ fn propagation_report(
     w: &Wdf,
     signal: ArrayView1<Complex64>,
     grid: &Grid1,
+    opts: &WdfOptions,
     shear: Option<nlos_core::wigner::ops::ShearReport>,
 ) -> Result<PropagationReport> {
     let (out, warnings) = reference_1d(kernel, grid, signal)?;
     let marginal = w.nu_marginal();
     let err = rel_l2(marginal.iter().copied(), out.iter().map(|c| c.norm_sqr()));
     let fresnel = kernel.kind() == KernelKind::Fresnel;
+    let predicted = if fresnel {
+        Some(shear_predicted_error(
+            signal,
+            grid,
+            opts,
+            kernel.wavelength(),
+            kernel.z(),
+            w,
+        )?)
+    } else {
+        None
+    };
     Ok(PropagationReport {
         kernel: if fresnel { "fresnel" } else { "rsd" },
         method: if fresnel {
@@ -462,8 +510,16 @@ fn propagation_report(
         escaped_energy_fraction: shear.map(|r| r.escaped_energy_fraction),
         escaped_abs_fraction: shear.map(|r| r.escaped_abs_fraction),
         max_shift_m: shear.map(|r| r.max_shift_m),
-        predicted_error: None,
-        predicted_error_unavailable: PROPAGATION_UNPREDICTED,
+        predicted_error: predicted
+            .as_ref()
+            .and_then(|p| p.relative_l2)
+            .and_then(finite),
+        predicted_error_unavailable: match &predicted {
+            Some(p) => p.unavailable.clone(),
+            None => Some(RSD_UNPREDICTED.to_string()),
+        },
+        x_aliased_fraction: predicted.as_ref().map(|p| p.x_aliased_fraction),
+        shift_factor: predicted.as_ref().map(|p| p.shift_factor),
         warnings,
     })
 }

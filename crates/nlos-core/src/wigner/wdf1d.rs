@@ -436,6 +436,72 @@ pub fn wdf(signal: ArrayView1<Complex64>, grid: &Grid1, opts: &WdfOptions) -> Re
     Ok(Wdf::from_parts(values, lay.axes))
 }
 
+/// The slow reference: the continuous WDF of the function `f` (x in m) at the samples of
+/// `axes` (`n_x` rows, `n_nu` columns), by the direct lag sum
+/// `W(x_i, ν_q) = Δ Σ_{|m| ≤ max_lag} f(x_i + mΔ/2) f*(x_i − mΔ/2) e^{−j2πν_q mΔ}` in f64, with
+/// `Δ = axes.dx_m`: the Riemann sum of the WDF integral at lag spacing Δ, which is exact for a
+/// field band-limited within `|ν| < 1/(2Δ)` once `max_lag` covers its support — no FFT, no
+/// upsampling, no window. The columns must be those of an alias-free [`wdf`] (or any ν axis with
+/// `1/(Δν Δ) = M` and `ν_0/Δν` integers): the phases then come from one exact table of length
+/// `M`, the lags folded modulo `M`. Cost `n_x (2 max_lag + 1 + n_nu M)` evaluations and products;
+/// rows in parallel.
+///
+/// Errors: [`NlosError::InvalidParameter`] for a ν axis not of that form, or spacings not finite
+/// and positive.
+pub fn wdf_direct(
+    f: impl Fn(f64) -> Complex64 + Sync,
+    axes: &WdfAxes,
+    n_x: usize,
+    n_nu: usize,
+    max_lag: usize,
+) -> Result<Wdf> {
+    crate::error::positive_finite("WDF x spacing (m)", axes.dx_m)?;
+    crate::error::positive_finite("WDF ν spacing (cycles/m)", axes.dnu_cycles_per_m)?;
+    let m_f = 1.0 / (axes.dnu_cycles_per_m * axes.dx_m);
+    let q0_f = axes.nu0_cycles_per_m / axes.dnu_cycles_per_m;
+    let integral = |v: f64| (v - v.round()).abs() <= 1e-9 * v.abs().max(1.0);
+    if !((1.0..1e8).contains(&m_f) && integral(m_f) && integral(q0_f)) {
+        return Err(NlosError::InvalidParameter {
+            name: "ν axis of the direct WDF",
+            value: format!(
+                "Δν = {}, ν0 = {} cycles/m at Δ = {} m",
+                axes.dnu_cycles_per_m, axes.nu0_cycles_per_m, axes.dx_m
+            ),
+            range: "1/(Δν Δ) and ν0/Δν integers (the axes of an alias-free WDF)",
+        });
+    }
+    let (m_len, q0) = (m_f.round() as usize, q0_f.round() as i64);
+    let d = axes.dx_m;
+    let table: Vec<Complex64> = (0..m_len)
+        .map(|r| Complex64::cis(-std::f64::consts::TAU * r as f64 / m_len as f64))
+        .collect();
+    let lag = max_lag as i64;
+    let rows: Vec<Vec<f64>> = (0..n_x)
+        .into_par_iter()
+        .map(|i| {
+            let x = axes.x(i);
+            let mut folded = vec![Complex64::new(0.0, 0.0); m_len];
+            for m in -lag..=lag {
+                let h = m as f64 * d / 2.0;
+                folded[m.rem_euclid(m_len as i64) as usize] += f(x + h) * f(x - h).conj();
+            }
+            (0..n_nu)
+                .map(|q| {
+                    let k = (q0 + q as i64).rem_euclid(m_len as i64) as usize;
+                    let s: Complex64 = folded
+                        .iter()
+                        .enumerate()
+                        .map(|(r, v)| v * table[(k * r) % m_len])
+                        .sum();
+                    s.re * d
+                })
+                .collect()
+        })
+        .collect();
+    let values = Array2::from_shape_fn((n_x, n_nu), |(i, q)| rows[i][q]);
+    Ok(Wdf::from_parts(values, *axes))
+}
+
 /// Cross-WDF `W_fg(x, ν) = ∫ f(x+τ/2) g*(x−τ/2) e^{−j2πντ} dτ` (complex; x in m, ν in
 /// cycles/m), discretised as [`wdf`] (same axes for the same length and options). It satisfies
 /// `W_fg = conj(W_gf)` and `W_ff = W_f`. Returns the values, shape `(n_x, n_nu)`, and the axes.

@@ -1,5 +1,5 @@
-//! `nlos report`: error against run time on a standard set of propagation cases and one
-//! confocal reconstruction of a known point (issue 12). Every method, sampling rule and
+//! `nlos report`: error against run time on a standard set of propagation cases, one
+//! WDF-domain propagation and one confocal reconstruction of a known point (issue 12). Every method, sampling rule and
 //! precision runs on each case; its error is measured against an independent reference (a
 //! closed form, or a direct f64 sum: [`cases`], `recon`) and set beside the plan's predicted
 //! error and its run time (median of repeats of plan + set-up + propagation or reconstruction,
@@ -9,6 +9,7 @@
 
 pub mod cases;
 mod recon;
+mod wdf;
 
 use std::fmt::Write as _;
 use std::fs;
@@ -189,7 +190,9 @@ fn mark_pareto(entries: &mut [Entry]) {
 fn label(e: &Entry) -> String {
     let what = match &e.chosen {
         Some(c) => format!("auto ({c})"),
-        None if e.method == "asm" || e.method == "fresnel-tf" => e.method.to_string(),
+        None if e.method == "asm" || e.method == "fresnel-tf" || e.sampling == "-" => {
+            e.method.to_string()
+        }
         None => format!("{} {}", e.method, e.sampling),
     };
     format!("{what} {}", e.precision)
@@ -291,6 +294,16 @@ fn markdown(report: &Report) -> String {
     s
 }
 
+/// A case with its own runner (not a propagation plan): the reconstruction, the WDF-domain
+/// propagation.
+struct OwnCase {
+    name: String,
+    description: String,
+    reference: &'static str,
+    field_model: &'static str,
+    entries: Vec<Entry>,
+}
+
 /// What names a finished case.
 struct Finished<'a> {
     name: &'a str,
@@ -363,14 +376,19 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         };
         reports.push(finish_case(args, &done, entries, &mut exceptions)?);
     }
-    let rc = recon::case(args.quick, repeats).context("the reconstruction case")?;
-    let done = Finished {
-        name: &rc.name,
-        description: &rc.description,
-        reference: rc.reference,
-        field_model: "capture",
-    };
-    reports.push(finish_case(args, &done, rc.entries, &mut exceptions)?);
+    let own = [
+        wdf::case(args.quick, repeats).context("the WDF-domain case")?,
+        recon::case(args.quick, repeats).context("the reconstruction case")?,
+    ];
+    for c in own {
+        let done = Finished {
+            name: &c.name,
+            description: &c.description,
+            reference: c.reference,
+            field_model: c.field_model,
+        };
+        reports.push(finish_case(args, &done, c.entries, &mut exceptions)?);
+    }
     let report = Report {
         command: "report",
         version: env!("CARGO_PKG_VERSION"),

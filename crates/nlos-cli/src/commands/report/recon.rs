@@ -19,16 +19,8 @@ use num_complex::Complex64;
 
 use nlos_core::metrics::rel_l2;
 
-use super::{Entry, median};
+use super::{Entry, OwnCase, median};
 use crate::report::finite;
-
-/// The case's name, description, reference and entries.
-pub struct ReconCase {
-    pub name: String,
-    pub description: String,
-    pub reference: &'static str,
-    pub entries: Vec<Entry>,
-}
 
 /// Wall spacing (m), pulse wavelength (3 spacings) and cycles, time bins.
 const SPACING_M: f64 = 0.02;
@@ -111,7 +103,7 @@ fn entry(
 }
 
 /// The case: a point 0.25 m (quick) or 0.3 m from a 12 × 12 (quick) or 20 × 20 wall at 2 cm.
-pub fn case(quick: bool, repeats: usize) -> Result<ReconCase> {
+pub fn case(quick: bool, repeats: usize) -> Result<OwnCase> {
     let (n, point, depths) = if quick {
         (12, [0.02, -0.03, 0.25], Depths::new(0.15, 0.35, 0.04))
     } else {
@@ -140,7 +132,7 @@ pub fn case(quick: bool, repeats: usize) -> Result<ReconCase> {
     .into_iter()
     .map(|m| entry(&t, depths, m, &want, repeats))
     .collect::<Result<Vec<_>>>()?;
-    Ok(ReconCase {
+    Ok(OwnCase {
         name: "confocal-reconstruction".to_string(),
         description: format!(
             "confocal capture of a point at ({}, {}, {}) m, {n} x {n} wall at {SPACING_M} m, \
@@ -151,6 +143,7 @@ pub fn case(quick: bool, repeats: usize) -> Result<ReconCase> {
             depths.values()?.len()
         ),
         reference: "the discrete phasor-field integral summed directly in f64 (complex field)",
+        field_model: "capture",
         entries,
     })
 }
