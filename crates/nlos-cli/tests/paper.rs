@@ -89,6 +89,13 @@ fn max(a: &Array2<f64>) -> f64 {
 #[test]
 fn paper_fig3_files_and_metrics() {
     let (_t, dir, v) = run("fig3");
+    // Every PSF of 3b and 3c carries its focusing plan's predicted error (issue 12).
+    for key in ["fig3b_positions", "on_axis_bandwidth"] {
+        for e in v[key].as_array().unwrap() {
+            let p = num(e, "predicted_error");
+            assert!(p > 0.0 && p < 1e-6, "{key}: {e}");
+        }
+    }
     let w = PaperSetup::paper().unwrap();
     let spec = Fig3Spec::paper();
     for key in [
@@ -156,6 +163,11 @@ fn paper_fig4_files_and_metrics() {
     let (_t, dir, v) = run("fig4");
     let maps = v["maps"].as_array().unwrap();
     assert_eq!(maps.len(), 8);
+    // captured_rel_l2 is a difference of two forward models: their predictions bound its error.
+    for m in maps {
+        let p = num(m, "predicted_error");
+        assert!(p > 0.0 && p < 1e-3 * num(m, "captured_rel_l2"), "{m}");
+    }
     let layers = read_exr_layers(dir.join(v["exr"].as_str().unwrap())).unwrap();
     assert_eq!(layers.len(), 8);
     let mut worst = 0.0f64;

@@ -882,6 +882,16 @@ fn paper_fig2_writes_its_figures_and_checks_both_propagators() {
     let o = nlos(&["paper", "fig2", "--out", s(&dir), "--quiet"]);
     assert_ok(&o);
     let r = json(&dir.join("fig2.json"));
+    // The sheared WDF's bound (issue 12), and the reason Eq. 8 has none.
+    let p = f64_of(&r, "fresnel_output_predicted_error");
+    assert!(p > 0.0 && p < 1e-3, "{p}");
+    assert!(r["rsd_output_predicted_error"].is_null());
+    assert!(
+        r["rsd_output_predicted_error_unavailable"]
+            .as_str()
+            .unwrap()
+            .contains("cancellation")
+    );
     for key in [
         "input_wdf",
         "rsd_kernel_wdf",

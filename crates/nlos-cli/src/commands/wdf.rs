@@ -104,7 +104,7 @@ struct PropagationReport {
 }
 
 /// Why `nlos wdf --propagate rsd` has no predicted error (docs/accuracy.md §7).
-const RSD_UNPREDICTED: &str = "the x-convolution of Eq. 8 loses digits to the cancellation of \
+pub(crate) const RSD_UNPREDICTED: &str = "the x-convolution of Eq. 8 loses digits to the cancellation of \
      the kernel WDF's interference terms (measured 1.6e-7 to 1.9e-6 against the spatial \
      propagator), which no estimate here bounds: intensity_rel_error_vs_spatial measures it";
 

@@ -242,6 +242,9 @@ pub struct WdfErrorMap {
     pub max_abs_diff: f64,
     /// `‖p_o^RSD − p_o^Fre‖ / ‖p_o^RSD‖` over the whole wall.
     pub captured_rel_l2: f64,
+    /// How far `captured_rel_l2` can be off: the sum of the two forward models' predicted
+    /// relative L2 errors ([`ForwardModel::predicted_error`]); `None` where one has none.
+    pub predicted_error: Option<f64>,
 }
 
 fn normalised_wdf(mut w: Wdf) -> Wdf {
@@ -313,6 +316,10 @@ pub fn wdf_error_maps(study: &WdfErrorStudy) -> Result<Vec<WdfErrorMap>> {
                 wdf_rsd: wr,
                 wdf_fresnel: wf,
                 captured_rel_l2: if den > 0.0 { (num / den).sqrt() } else { 0.0 },
+                predicted_error: models[0]
+                    .predicted_error()
+                    .zip(models[1].predicted_error())
+                    .map(|(a, b)| a + b),
             });
         }
     }

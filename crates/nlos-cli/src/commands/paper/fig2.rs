@@ -87,6 +87,13 @@ struct Fig2Report {
     fresnel_intensity_peak_x_m: f64,
     /// Fraction of `Σ|W|` the shear moved out of the window (0 = the window holds it all).
     fresnel_escaped_abs_fraction: f64,
+    /// The sheared WDF's predicted relative L2 error (`nlos wdf --propagate fresnel`'s bound);
+    /// `null` with the reason where none holds.
+    fresnel_output_predicted_error: Option<f64>,
+    fresnel_output_predicted_error_unavailable: Option<String>,
+    /// Always `null` (Eq. 8 has no bound): see `rsd_output_predicted_error_unavailable`.
+    rsd_output_predicted_error: Option<f64>,
+    rsd_output_predicted_error_unavailable: &'static str,
     wall_time_s: f64,
 }
 
@@ -213,6 +220,10 @@ pub(super) fn fig2(dir: &Path, quiet: bool) -> Result<()> {
         rsd_intensity_peak_x_m: f.rsd_intensity_peak_x_m,
         fresnel_intensity_peak_x_m: f.fresnel_intensity_peak_x_m,
         fresnel_escaped_abs_fraction: f.fresnel_escaped_abs_fraction,
+        fresnel_output_predicted_error: f.fresnel_predicted_error.relative_l2.and_then(finite),
+        fresnel_output_predicted_error_unavailable: f.fresnel_predicted_error.unavailable.clone(),
+        rsd_output_predicted_error: None,
+        rsd_output_predicted_error_unavailable: crate::commands::wdf::RSD_UNPREDICTED,
         wall_time_s,
     };
     let xs = f.grid.coords();

@@ -13,7 +13,7 @@ use serde::Serialize;
 use crate::commands::wall::{BandReport, Fraunhofer, spectrum_png, write_exr};
 use crate::figures::{self, MapStyle};
 use crate::paper::{FigureHead, paper_wall};
-use crate::report::write_json;
+use crate::report::{finite, write_json};
 
 #[derive(Debug, Serialize)]
 struct Fig3Position {
@@ -29,6 +29,8 @@ struct Fig3Position {
     fraunhofer: Fraunhofer,
     #[serde(flatten)]
     band: BandReport,
+    /// The PSF's predicted relative L2 error (its focusing plan's).
+    predicted_error: Option<f64>,
     spectrum_png: String,
 }
 
@@ -44,6 +46,8 @@ struct OnAxisBand {
     nu_x_half_width_over_na_lambda: Option<f64>,
     /// radial 95 % radius / (NA/λ).
     radial_radius_over_na_lambda: Option<f64>,
+    /// The PSF's predicted relative L2 error (its focusing plan's).
+    predicted_error: Option<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -187,6 +191,7 @@ fn write_boxes(dir: &Path, w: &PaperSetup, f: &Fig3) -> Result<Vec<Fig3Position>
             peak_y_m: b.resolution.peak.y_m,
             fraunhofer: b.fraunhofer.into(),
             band: b.band.into(),
+            predicted_error: b.predicted_error.and_then(finite),
             spectrum_png: png,
         });
     }
@@ -204,6 +209,7 @@ fn on_axis(f: &Fig3) -> Vec<OnAxisBand> {
             nu_x_half_width_over_na_lambda: o.band.nu_x_half_width_over_na_lambda(),
             radial_radius_over_na_lambda: o.band.radial_radius_over_na_lambda(),
             band: o.band.into(),
+            predicted_error: o.predicted_error.and_then(finite),
         })
         .collect()
 }

@@ -27,6 +27,8 @@ struct Fig4Map {
     captured_rel_l2: f64,
     /// Offset beyond which the sampled Fresnel kernel aliases: λz/(2Δ) (m).
     fresnel_kernel_alias_offset_m: f64,
+    /// How far captured_rel_l2 can be off: the two forward models' predicted errors summed.
+    predicted_error: Option<f64>,
     wdf_rsd_png: String,
     wdf_fresnel_png: String,
     abs_diff_png: String,
@@ -193,6 +195,7 @@ fn write_map(
         max_abs_diff: m.max_abs_diff,
         captured_rel_l2: m.captured_rel_l2,
         fresnel_kernel_alias_offset_m: alias,
+        predicted_error: m.predicted_error.and_then(crate::report::finite),
         wdf_rsd_png,
         wdf_fresnel_png,
         abs_diff_png,

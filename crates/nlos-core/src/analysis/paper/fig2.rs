@@ -10,6 +10,7 @@ use crate::error::Result;
 use crate::propagation::grid::Grid1;
 use crate::propagation::kernel::{Direction, Kernel, KernelKind};
 use crate::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator, Sampling};
+use crate::wigner::error::{ShearPredictedError, shear_predicted_error};
 use crate::wigner::ops::{fresnel_shear_report, rsd_propagate_wdf};
 use crate::wigner::wdf1d::{Wdf, WdfOptions, wdf};
 
@@ -60,6 +61,9 @@ pub struct Fig2 {
     pub fresnel_output_wdf: Wdf,
     /// Fraction of `Σ|W|` the shear moved out of the window.
     pub fresnel_escaped_abs_fraction: f64,
+    /// The sheared WDF's predicted error
+    /// ([`crate::wigner::error::shear_predicted_error`]).
+    pub fresnel_predicted_error: ShearPredictedError,
     /// The ν-marginal of the RSD output (Eq. 10), per x.
     pub rsd_intensity: Vec<f64>,
     /// The ν-marginal of the Fresnel output.
@@ -97,6 +101,14 @@ pub fn fig2(spec: &Fig2Spec) -> Result<Fig2> {
     let rsd_output_wdf = rsd_propagate_wdf(f.view(), &grid, spec.wavelength_m, spec.z_m, &opts)?;
     let (fresnel_output_wdf, shear) =
         fresnel_shear_report(&input_wdf, spec.wavelength_m, spec.z_m)?;
+    let fresnel_predicted_error = shear_predicted_error(
+        f.view(),
+        &grid,
+        &opts,
+        spec.wavelength_m,
+        spec.z_m,
+        &fresnel_output_wdf,
+    )?;
     let rsd_kernel_wdf = kernel_wdf(spec, &opts)?;
     let rsd_intensity = rsd_output_wdf.nu_marginal().to_vec();
     let fresnel_intensity = fresnel_output_wdf.nu_marginal().to_vec();
@@ -120,6 +132,7 @@ pub fn fig2(spec: &Fig2Spec) -> Result<Fig2> {
         rsd_intensity_peak_x_m: argmax_x(&rsd_intensity, &grid),
         fresnel_intensity_peak_x_m: argmax_x(&fresnel_intensity, &grid),
         fresnel_escaped_abs_fraction: shear.escaped_abs_fraction,
+        fresnel_predicted_error,
         input_wdf,
         rsd_kernel_wdf,
         rsd_output_wdf,

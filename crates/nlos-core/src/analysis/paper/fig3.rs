@@ -77,6 +77,9 @@ pub struct Fig3Box {
     pub band: BandFigures,
     /// The FWHM against `0.886 λz/D`.
     pub fraunhofer: Fraunhofer,
+    /// The PSF's predicted relative L2 error (its focusing plan's,
+    /// [`crate::propagation::Plan::predicted_error`]); `None` where the plan has none.
+    pub predicted_error: Option<f64>,
 }
 
 /// One depth of the on-axis profiles and bandwidths (Fig. 3c).
@@ -94,6 +97,8 @@ pub struct Fig3OnAxis {
     pub profile_x_m: Vec<f64>,
     /// The PSF on the row through its peak at those x, over that row's maximum.
     pub profile: Vec<f64>,
+    /// The PSF's predicted relative L2 error, as [`Fig3Box::predicted_error`].
+    pub predicted_error: Option<f64>,
 }
 
 /// The checkerboard imaged at one depth (one-way model, `u = 1`).
@@ -201,6 +206,7 @@ fn spectrum_box(setup: &PaperSetup, plane: &PsfPlane, z: f64, x: f64, y: f64) ->
         band: BandFigures::new(&b, setup.half_side_m, z, setup.wavelength_m),
         fraunhofer: fraunhofer(setup.wavelength_m, z, (d, d), (r.fwhm_x_m, r.fwhm_y_m)),
         bandwidth: b,
+        predicted_error: p.predicted_error.relative_l2,
     })
 }
 
@@ -223,6 +229,7 @@ fn on_axis(setup: &PaperSetup, z: f64, profile_half_m: f64) -> Result<Fig3OnAxis
         fraunhofer: fraunhofer(setup.wavelength_m, z, (d, d), (r.fwhm_x_m, r.fwhm_y_m)),
         profile_x_m: keep.iter().map(|&j| gx.coord(j)).collect(),
         profile: keep.iter().map(|&j| row[j] / m).collect(),
+        predicted_error: p.predicted_error.relative_l2,
     })
 }
 
