@@ -143,9 +143,11 @@ pub struct PropagateArgs {
     #[arg(long)]
     pub backward: bool,
 
-    /// Working precision (the output is written as complex128 either way).
-    #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
-    pub precision: PrecisionArg,
+    /// Working precision (the output is written as complex128 either way); auto: f32 where the
+    /// run goes to a GPU (--backend gpu, or auto with a hardware adapter) and its predicted
+    /// error meets --tolerance, else f64 (on the CPU the f64 plan costs less for one run).
+    #[arg(long, value_enum, default_value_t = PropagatePrecisionArg::F64)]
+    pub precision: PropagatePrecisionArg,
 
     /// Where to run: cpu, gpu (an error, exit 2, when no adapter is found or the plan is not
     /// one the GPU runs: f32 precision and the fft, asm or fresnel-tf method), or auto (a
@@ -468,6 +470,28 @@ pub enum PrecisionArg {
     F64,
     /// Single precision (FFTs and products in f32).
     F32,
+}
+
+/// `nlos propagate --precision`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PropagatePrecisionArg {
+    /// Double precision.
+    F64,
+    /// Single precision (FFTs and products in f32).
+    F32,
+    /// f32 on a GPU where its predicted error meets --tolerance, else f64.
+    Auto,
+}
+
+impl PropagatePrecisionArg {
+    /// The precision asked for; `None` for auto.
+    pub fn fixed(self) -> Option<Precision> {
+        match self {
+            Self::F64 => Some(Precision::F64),
+            Self::F32 => Some(Precision::F32),
+            Self::Auto => None,
+        }
+    }
 }
 
 impl From<PrecisionArg> for Precision {

@@ -78,6 +78,8 @@ pub struct RunReport {
     pub direction: &'static str,
     /// `f64` or `f32`.
     pub precision: &'static str,
+    /// `--precision auto`: which precision it took and why.
+    pub precision_reason: Option<String>,
     /// Resolved kernel sampling.
     pub sampling: &'static str,
     /// Padded FFT lengths in array order (1 for the direct method).
@@ -307,6 +309,7 @@ impl RunReport {
             kernel: kernel.kind().name(),
             direction: direction_name(kernel.direction()),
             precision: plan.precision().name(),
+            precision_reason: None,
             sampling: plan.sampling().name(),
             padding: plan.padding(),
             wavelength_m: finite(kernel.wavelength()),

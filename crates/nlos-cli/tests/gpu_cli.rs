@@ -21,7 +21,7 @@ const GPU_VS_CPU_F64_REL_L2: f64 = 1e-5;
 /// The GPU's volume against the CPU's (relative L2 of the intensity), as the library's tests.
 const GPU_VS_CPU_VOLUME_REL_L2: f64 = 1e-4;
 
-const TESTS: [(&str, nlos_gpu::harness::Test); 7] = [
+const TESTS: [(&str, nlos_gpu::harness::Test); 8] = [
     ("info_lists_the_adapter", info_lists_the_adapter),
     (
         "propagate_on_the_gpu_gives_the_cpu_answer",
@@ -32,6 +32,10 @@ const TESTS: [(&str, nlos_gpu::harness::Test); 7] = [
         auto_picks_a_hardware_gpu_for_f32_and_says_why,
     ),
     ("gpu_refuses_an_f64_plan", gpu_refuses_an_f64_plan),
+    (
+        "precision_auto_takes_f32_for_a_gpu_only",
+        precision_auto_takes_f32_for_a_gpu_only,
+    ),
     (
         "reconstruct_the_real_capture_on_the_gpu",
         reconstruct_the_real_capture_on_the_gpu,
@@ -123,6 +127,50 @@ fn auto_picks_a_hardware_gpu_for_f32_and_says_why(gpu: &Gpu) {
     assert!(v["backend"]["adapter"].is_null());
     let why = v["backend"]["reason"].as_str().unwrap();
     assert!(why.contains("f32"), "{why}");
+}
+
+/// `--precision auto`: f32 where the run goes to a GPU (`--backend gpu`, or `auto` with a
+/// hardware adapter) and it meets the tolerance; f64 on the CPU, and the report says why.
+fn precision_auto_takes_f32_for_a_gpu_only(gpu: &Gpu) {
+    let t = TempDir::new("gpu-precision");
+    let inp = input(&t, 64, 64);
+    let js = t.path("p.json");
+    let run = |extra: &[&str]| {
+        let mut a = vec!["--precision", "auto"];
+        a.extend_from_slice(extra);
+        propagate(&inp, &t.path("o.npy"), &js, &a);
+        json(&js)
+    };
+    let v = run(&["--backend", "gpu"]);
+    assert_eq!(v["precision"], "f32", "{v}");
+    assert_eq!(v["backend"]["used"], "gpu", "{v}");
+    assert!(v["precision_reason"].as_str().unwrap().contains("GPU"));
+    let v = run(&["--backend", "cpu"]);
+    assert_eq!(v["precision"], "f64", "{v}");
+    assert!(v["precision_reason"].as_str().unwrap().contains("CPU"));
+    let v = run(&[]);
+    let hardware = gpu.adapter().device_type != "cpu";
+    assert_eq!(v["precision"], if hardware { "f32" } else { "f64" }, "{v}");
+    assert_eq!(
+        v["backend"]["used"],
+        if hardware { "gpu" } else { "cpu" },
+        "{v}"
+    );
+    if !hardware {
+        let why = v["precision_reason"].as_str().unwrap();
+        assert!(
+            why.contains("software") && why.contains(&gpu.adapter().name),
+            "{why}"
+        );
+    }
+    // Above what f32 can meet, auto stays in f64 (on the CPU) even with a hardware GPU.
+    let v = run(&["--tolerance", "1e-12"]);
+    assert_eq!(v["precision"], "f64", "{v}");
+    assert!(
+        v["precision_reason"].as_str().unwrap().contains("above")
+            || v["precision_reason"].as_str().unwrap().contains("CPU"),
+        "{v}"
+    );
 }
 
 /// What `auto` must have chosen on `gpu`: the GPU if it is hardware, else the CPU, saying so.

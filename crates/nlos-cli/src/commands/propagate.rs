@@ -4,10 +4,10 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use nlos_cli::io::npy;
-use nlos_core::{Direction, KernelKind, PropagationMethod, PropagationOptions};
+use nlos_core::{Direction, KernelKind, Precision, PropagationMethod, PropagationOptions};
 use serde::Serialize;
 
-use crate::args::PropagateArgs;
+use crate::args::{BackendArg, PropagateArgs, PropagatePrecisionArg};
 use crate::engine::{self, Field, Planned, Spec, npy_error};
 use crate::report::{RunReport, check_output, ensure_finite_c64, write_json};
 use crate::term;
@@ -47,7 +47,7 @@ pub fn spec(args: &PropagateArgs) -> Spec {
         options: PropagationOptions::default()
             .with_method(method)
             .with_sampling(args.sampling.into())
-            .with_precision(args.precision.into())
+            .with_precision(args.precision.fixed().unwrap_or(Precision::F64))
             .with_strict(args.strict)
             .with_tolerance(args.tolerance)
             .with_reference(args.field_model.reference().unwrap_or_default()),
@@ -80,7 +80,15 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
     field.check_finite().with_context(|| input_name.clone())?;
     let field_model = engine::field_model(&mut spec, &field, args.field_model)?;
 
-    let planned = Planned::new(&spec, &field)?;
+    let (planned, precision_reason) = if args.precision == PropagatePrecisionArg::Auto {
+        let (p, why) = by_precision(&mut spec, &field, args.backend)?;
+        if args.explain {
+            term::err(&format!("precision auto: {why}"));
+        }
+        (p, Some(why))
+    } else {
+        (Planned::new(&spec, &field)?, None)
+    };
     if args.explain {
         term::err(&crate::report::explain(&planned.plan));
     }
@@ -98,6 +106,7 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
     npy::write_complex128(&args.output, &outcome.output.view()).map_err(npy_error)?;
     let mut run = RunReport::new(&spec, &outcome);
     run.field_model = Some(field_model);
+    run.precision_reason = precision_reason;
     if !args.quiet {
         term::err(&format!(
             "{input_name} -> {}: {}",
@@ -117,4 +126,63 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
         write_json(path, &report)?;
     }
     Ok(())
+}
+
+/// `--precision auto`: the f32 plan where it will run on a GPU (`--backend gpu`, or `auto` with
+/// a hardware adapter) and its predicted error meets the tolerance, else the f64 plan (planned
+/// as asked, `--strict` included). On the CPU the f64 plan is taken: for one run it costs less
+/// (its set-up is cheaper: 256² ASM, measured 4 ms against 35–46 ms for f32, and it runs
+/// 7 against 4–6 ms). `spec` is left with the precision chosen.
+fn by_precision(spec: &mut Spec, field: &Field, backend: BackendArg) -> Result<(Planned, String)> {
+    let tol = spec
+        .options
+        .tolerance
+        .unwrap_or(nlos_core::propagation::plan::DEFAULT_TOLERANCE);
+    let gpu = match backend {
+        BackendArg::Cpu => Err("--backend cpu".to_string()),
+        BackendArg::Gpu => Ok(String::new()),
+        BackendArg::Auto => match nlos_gpu::preferred_adapter_summary() {
+            Ok(a) if a.device_type != "cpu" => Ok(format!("a hardware GPU ({})", a.name)),
+            Ok(a) => Err(format!("the only adapter, {}, is a software one", a.name)),
+            Err(e) => Err(format!("no GPU adapter ({e})")),
+        },
+    };
+    if backend == BackendArg::Gpu {
+        // The only precision the GPU runs; above the tolerance the plan warns (or, --strict,
+        // refuses) as any plan does.
+        spec.options = spec.options.with_precision(Precision::F32);
+        let p = Planned::new(spec, field)?;
+        let e = p.plan.predicted_error().relative_l2;
+        return Ok((
+            p,
+            format!(
+                "f32, the precision the GPU runs (--backend gpu): predicted {}",
+                e.map_or_else(|| "none".to_string(), |e| format!("{e:.2e}"))
+            ),
+        ));
+    }
+    let why_f64 = match gpu {
+        Ok(on) => {
+            let mut single = *spec;
+            single.options = single
+                .options
+                .with_precision(Precision::F32)
+                .with_strict(false);
+            let p32 = Planned::new(&single, field)?;
+            match p32.plan.predicted_error().relative_l2 {
+                Some(e) if e <= tol => {
+                    spec.options = spec.options.with_precision(Precision::F32);
+                    return Ok((
+                        p32,
+                        format!("f32 for {on}: predicted {e:.2e}, meets the tolerance {tol:.1e}"),
+                    ));
+                }
+                Some(e) => format!("f32 is predicted at {e:.2e}, above the tolerance {tol:.1e}"),
+                None => "the f32 plan has no prediction".to_string(),
+            }
+        }
+        Err(cpu) => format!("on the CPU ({cpu}) the f64 plan costs less for one run"),
+    };
+    spec.options = spec.options.with_precision(Precision::F64);
+    Ok((Planned::new(spec, field)?, format!("f64: {why_f64}")))
 }
