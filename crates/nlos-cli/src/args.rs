@@ -1099,13 +1099,9 @@ pub struct ReconstructArgs {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub trim_bins: usize,
 
-    /// Time-bin width for files that lack one (LCT MAT: default 4 ps), in --unit.
-    #[arg(long, value_name = "V", allow_hyphen_values = true, requires = "unit")]
-    pub bin_width: Option<f64>,
-
-    /// Unit of --bin-width: s or m (optical path).
-    #[arg(long, value_enum, requires = "bin_width")]
-    pub unit: Option<UnitArg>,
+    /// What the capture file holds: variable, geometry, bin width, orientation.
+    #[command(flatten)]
+    pub capture: CaptureFlags,
 
     /// Relative pulse-spectrum threshold for keeping a frequency bin, in (0, 1).
     #[arg(long, value_name = "T", default_value_t = DEFAULT_SPECTRUM_THRESHOLD,
@@ -1138,6 +1134,57 @@ pub struct ReconstructArgs {
     pub quiet: bool,
 }
 
+/// What a capture file holds, said on the command line (`reconstruct`, `info`; issue 13).
+#[derive(Debug, Clone, Args)]
+pub struct CaptureFlags {
+    /// The variable holding the counts, in a MAT file [default: the first of rect_data, meas,
+    /// data, sig, sig_in, transient, counts, sub_Sig present, else the only 3-D variable].
+    #[arg(long, value_name = "NAME")]
+    pub var: Option<String>,
+
+    /// The distance between the outermost scan points along each axis (m; LCT's 2 x width):
+    /// used where the file has no size, and over the file's own (with a warning where it
+    /// differs).
+    #[arg(long, value_name = "M", allow_hyphen_values = true,
+          conflicts_with_all = ["width", "spacing"])]
+    pub wall_size: Option<f64>,
+
+    /// Half of --wall-size (m): LCT's `width`.
+    #[arg(
+        long,
+        value_name = "M",
+        allow_hyphen_values = true,
+        conflicts_with = "spacing"
+    )]
+    pub width: Option<f64>,
+
+    /// The distance between neighbouring scan points (m).
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub spacing: Option<f64>,
+
+    /// Time-bin width, in --unit: used where the file has none (LCT MAT: otherwise the format
+    /// default 4 ps, with a warning), and over the file's own (with a warning where it differs).
+    #[arg(long, value_name = "V", allow_hyphen_values = true, requires = "unit")]
+    pub bin_width: Option<f64>,
+
+    /// Unit of --bin-width: s or m (optical path).
+    #[arg(long, value_enum, requires = "bin_width")]
+    pub unit: Option<UnitArg>,
+
+    /// Swap the wall's x and y axes (applied first), e.g. to match the figures of the lab that
+    /// released the data.
+    #[arg(long)]
+    pub transpose: bool,
+
+    /// Reverse the wall's x axis (the scene is mirrored about the wall's centre line).
+    #[arg(long)]
+    pub flip_x: bool,
+
+    /// Reverse the wall's y axis.
+    #[arg(long)]
+    pub flip_y: bool,
+}
+
 /// `nlos info`.
 #[derive(Debug, Args)]
 pub struct InfoArgs {
@@ -1150,13 +1197,9 @@ pub struct InfoArgs {
     #[arg(long)]
     pub adapters: bool,
 
-    /// Time-bin width for files that lack one, in --unit.
-    #[arg(long, value_name = "V", allow_hyphen_values = true, requires = "unit")]
-    pub bin_width: Option<f64>,
-
-    /// Unit of --bin-width: s or m (optical path).
-    #[arg(long, value_enum, requires = "bin_width")]
-    pub unit: Option<UnitArg>,
+    /// What the capture file holds: variable, geometry, bin width, orientation.
+    #[command(flatten)]
+    pub capture: CaptureFlags,
 
     /// With --counts: ignore the first N bins when locating the peak of the summed time
     /// response (and report the fraction of the counts in them).

@@ -10,10 +10,12 @@ use ndarray::Dimension;
 use nlos_cli::io::capture::{
     self, CaptureError, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue,
 };
+use nlos_cli::io::layout::Geometry;
 use nlos_cli::io::mat::{self, MatClass};
 use nlos_core::transient::capture::{Acquisition, C_M_PER_S};
 
 use common::TempDir;
+use common::mat_writer::MatWriter;
 
 /// Relative tolerance for values computed from the same f64 expression in two places.
 const EXACT_REL: f64 = 1e-12;
@@ -76,68 +78,6 @@ fn mat_fixtures_compressed_and_plain_column_major() {
         assert!(e.contains("'st' is a struct"), "{e}");
         let e = m.get("nope", file).unwrap_err().to_string();
         assert!(e.contains("missing") && e.contains("cube"), "{e}");
-    }
-}
-
-/// A minimal MAT v5 writer for cases scipy does not produce: doubles stored as small ints,
-/// small-element data, big-endian files.
-struct MatWriter {
-    big: bool,
-    out: Vec<u8>,
-}
-
-impl MatWriter {
-    fn new(big: bool) -> Self {
-        let mut out = b"MATLAB 5.0 MAT-file, written by the nlos tests".to_vec();
-        out.resize(116, b' ');
-        out.extend_from_slice(&[0; 8]);
-        if big {
-            out.extend_from_slice(&[0x01, 0x00]);
-            out.extend_from_slice(b"MI");
-        } else {
-            out.extend_from_slice(&[0x00, 0x01]);
-            out.extend_from_slice(b"IM");
-        }
-        Self { big, out }
-    }
-
-    fn u32(&self, v: u32) -> [u8; 4] {
-        if self.big {
-            v.to_be_bytes()
-        } else {
-            v.to_le_bytes()
-        }
-    }
-
-    /// One element (small format when it fits in 4 bytes and `small`).
-    fn element(&self, ty: u32, payload: &[u8], small: bool) -> Vec<u8> {
-        let mut e = Vec::new();
-        if small && payload.len() <= 4 {
-            e.extend_from_slice(&self.u32(((payload.len() as u32) << 16) | ty));
-            let mut p = payload.to_vec();
-            p.resize(4, 0);
-            e.extend_from_slice(&p);
-        } else {
-            e.extend_from_slice(&self.u32(ty));
-            e.extend_from_slice(&self.u32(payload.len() as u32));
-            e.extend_from_slice(payload);
-            e.resize(e.len().div_ceil(8) * 8, 0);
-        }
-        e
-    }
-
-    /// A double-class matrix whose values are stored with miType `ty` from `raw` bytes.
-    fn matrix(&mut self, name: &str, dims: &[i32], ty: u32, raw: &[u8], small: bool) {
-        let mut body = Vec::new();
-        let mut flags = self.u32(6).to_vec();
-        flags.extend_from_slice(&[0; 4]);
-        body.extend(self.element(6, &flags, false));
-        let d: Vec<u8> = dims.iter().flat_map(|&v| self.u32(v as u32)).collect();
-        body.extend(self.element(5, &d, false));
-        body.extend(self.element(1, name.as_bytes(), true));
-        body.extend(self.element(ty, raw, small));
-        let el = self.element(14, &body, false);
-        self.out.extend(el);
     }
 }
 
@@ -281,7 +221,8 @@ fn lct_small_fixture_orientation_and_bin() {
         };
         assert_eq!(v, want, "[{iy}, {ix}, {b}]");
     }
-    // A flag does not override the file's own value, and says so.
+    // A flag is used over the file's own value (the caller says what the file holds: a
+    // release whose stored unit is wrong is read right), and the difference is warned about.
     let opts = ReadOptions {
         bin_width: Some(TimeValue {
             value: 1e-12,
@@ -290,11 +231,12 @@ fn lct_small_fixture_orientation_and_bin() {
         ..ReadOptions::default()
     };
     let c2 = capture::read_capture(&p, &opts).unwrap();
-    assert_eq!(c2.bin_m, c.bin_m);
+    assert!(close(c2.bin_m, 1e-12 * C_M_PER_S));
+    assert_eq!(c2.time_source, TimeSource::Flag);
     assert!(
+        capture::warnings(&c2.notes).any(|n| n.contains("--bin-width") && n.contains("file's")),
+        "{:?}",
         c2.notes
-            .iter()
-            .any(|n| n.contains("flag") && n.contains("ignored"))
     );
     let t = c.into_transient().unwrap();
     assert_eq!(t.nt(), 16);
@@ -306,7 +248,7 @@ fn lct_bad_files_give_clear_errors() {
     let e = capture::read_capture(&data("lct_nowidth.mat"), &o)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("'width'") && e.contains("required"), "{e}");
+    assert!(e.contains("width") && e.contains("--wall-size"), "{e}");
     let e = capture::read_capture(&data("lct_2d.mat"), &o)
         .unwrap_err()
         .to_string();
@@ -710,4 +652,250 @@ fn mat_headers_without_the_data() {
         h.get("width", "lct").unwrap().values.as_deref(),
         Some(&[0.35][..])
     );
+}
+
+// ---- Captures as other labs ship them (issue 13): names, geometry, units, orientation ------
+
+/// `sig` of MATLAB size (n1, n2, nt) with `sig(i, j, b) = 100 i + 10 j + b` (0-based), stored
+/// column-major, plus the extra variables `extra` adds.
+fn lab_mat(path: &Path, var: &str, dims: [usize; 3], extra: impl FnOnce(&mut MatWriter)) {
+    let [n1, n2, nt] = dims;
+    let mut vals = Vec::with_capacity(n1 * n2 * nt);
+    for b in 0..nt {
+        for j in 0..n2 {
+            for i in 0..n1 {
+                vals.push((100 * i + 10 * j + b) as f64);
+            }
+        }
+    }
+    let mut w = MatWriter::new(false);
+    w.double(var, &dims, &vals);
+    extra(&mut w);
+    w.write(path);
+}
+
+fn warnings_of(notes: &[String]) -> Vec<&str> {
+    capture::warnings(notes).collect()
+}
+
+#[test]
+fn mat_with_other_names_reads_with_its_geometry_and_inferred_unit() {
+    let t = TempDir::new("lab-names");
+    let p = t.path("sig.mat");
+    lab_mat(&p, "sig", [4, 3, 16], |w| {
+        w.double("wall_size", &[1, 1], &[0.3]);
+        w.double("timeRes", &[1, 1], &[32.0]);
+        w.double("camera_pos", &[1, 3], &[0.0, 0.1, 1.0]);
+        w.double("unrelated", &[1, 1], &[7.0]);
+    });
+    let c = capture::read_capture(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(c.data.dim(), (3, 4, 16));
+    // wall_size is the distance between the outermost points: 0.3 m over 3 gaps.
+    assert!(close(c.wall.x.spacing(), 0.1) && close(c.wall.x.start(), -0.15));
+    // timeRes = 32 read as picoseconds, and said so.
+    assert!(close(c.bin_m, 32e-12 * C_M_PER_S), "{}", c.bin_m);
+    assert_eq!(c.time_source, TimeSource::File);
+    let w = warnings_of(&c.notes);
+    assert!(
+        w.iter()
+            .any(|w| w.contains("'timeRes' = 32 read as picoseconds")),
+        "{w:?}"
+    );
+    // The unused position is named; a name that looks like neither is not.
+    assert!(w.iter().any(|w| w.contains("'camera_pos'")), "{w:?}");
+    assert!(!w.iter().any(|w| w.contains("unrelated")), "{w:?}");
+    // LCT orientation: data[iy, ix, b] = sig(n1-1-ix, n2-1-iy, b).
+    for ((iy, ix, b), &v) in c.data.indexed_iter() {
+        assert_eq!(v as usize, 100 * (3 - ix) + 10 * (2 - iy) + b);
+    }
+    // The metadata reader says the same without the counts.
+    let m = capture::read_capture_meta(&p, &ReadOptions::default()).unwrap();
+    assert_eq!((m.shape, m.wall, m.bin_m), ([3, 4, 16], c.wall, c.bin_m));
+    assert_eq!(m.notes, c.notes);
+    // timeRes in seconds, as other releases store it.
+    lab_mat(&p, "sig", [4, 3, 16], |w| {
+        w.double("width", &[1, 1], &[0.15]);
+        w.double("timeRes", &[1, 1], &[32e-12]);
+    });
+    let c = capture::read_capture(&p, &ReadOptions::default()).unwrap();
+    assert!(close(c.bin_m, 32e-12 * C_M_PER_S));
+    assert!(close(c.wall.x.spacing(), 0.1));
+    // Neither seconds nor picoseconds: refused, naming the flag.
+    lab_mat(&p, "sig", [4, 3, 16], |w| {
+        w.double("width", &[1, 1], &[0.15]);
+        w.double("timeRes", &[1, 1], &[1e-3]);
+    });
+    let e = capture::read_capture_meta(&p, &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("timeRes") && e.contains("--bin-width"), "{e}");
+}
+
+#[test]
+fn mat_variable_is_found_or_named() {
+    let t = TempDir::new("lab-var");
+    let p = t.path("c.mat");
+    // The only 3-D variable, whatever its name.
+    lab_mat(&p, "histogram", [2, 2, 8], |w| {
+        w.double("width", &[1, 1], &[0.5]);
+        w.double("deltaT", &[1, 1], &[4e-12]);
+    });
+    let c = capture::read_capture(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(c.data.dim(), (2, 2, 8));
+    // Two 3-D variables and no known name: --var is asked for, and both are listed.
+    lab_mat(&p, "a3", [2, 2, 8], |w| {
+        w.double("b3", &[2, 2, 4], &[1.0; 16]);
+        w.double("width", &[1, 1], &[0.5]);
+    });
+    let e = capture::read_capture_meta(&p, &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("--var") && e.contains("a3") && e.contains("b3"),
+        "{e}"
+    );
+    let opts = |v: &str| ReadOptions {
+        var: Some(v.to_string()),
+        ..ReadOptions::default()
+    };
+    let c = capture::read_capture(&p, &opts("b3")).unwrap();
+    assert_eq!(c.data.dim(), (2, 2, 4));
+    assert!(c.data.iter().all(|&v| v == 1.0));
+    let e = capture::read_capture(&p, &opts("nope"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("--var nope") && e.contains("a3 [2, 2, 8]"),
+        "{e}"
+    );
+    let e = capture::read_capture(&p, &opts("width"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("expected 3 non-empty axes"), "{e}");
+}
+
+#[test]
+fn geometry_and_bin_width_flags_fill_in_and_override() {
+    let t = TempDir::new("lab-geom");
+    let p = t.path("c.mat");
+    lab_mat(&p, "meas", [5, 5, 8], |_| {});
+    // No size in the file: an error that names the flags; the flag fills it in.
+    let e = capture::read_capture_meta(&p, &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--wall-size") && e.contains("--spacing"), "{e}");
+    let with = |g: Geometry| ReadOptions {
+        geometry: Some(g),
+        ..ReadOptions::default()
+    };
+    for g in [
+        Geometry::Spacing(0.05),
+        Geometry::WallSize(0.2),
+        Geometry::HalfWidth(0.1),
+    ] {
+        let m = capture::read_capture_meta(&p, &with(g)).unwrap();
+        assert!(
+            close(m.wall.x.spacing(), 0.05),
+            "{g:?}: {}",
+            m.wall.x.spacing()
+        );
+        // No bin width anywhere: the LCT default, as a warning, not a silent note.
+        let w = warnings_of(&m.notes);
+        assert!(w.iter().any(|w| w.contains("format default 4 ps")), "{w:?}");
+    }
+    // A file value and a differing flag: the flag is used, and the difference said.
+    lab_mat(&p, "meas", [5, 5, 8], |w| {
+        w.double("width", &[1, 1], &[0.1]);
+        w.double("bin_resolution", &[1, 1], &[4e-12]);
+    });
+    let opts = ReadOptions {
+        geometry: Some(Geometry::Spacing(0.1)),
+        bin_width: Some(TimeValue {
+            value: 32e-12,
+            unit: TimeUnit::Seconds,
+        }),
+        ..ReadOptions::default()
+    };
+    let c = capture::read_capture(&p, &opts).unwrap();
+    assert!(close(c.wall.x.spacing(), 0.1));
+    assert!(close(c.bin_m, 32e-12 * C_M_PER_S));
+    assert_eq!(c.time_source, TimeSource::Flag);
+    let w = warnings_of(&c.notes);
+    assert!(
+        w.iter()
+            .any(|w| w.contains("--spacing 0.1 m") && w.contains("'width'")),
+        "{w:?}"
+    );
+    assert!(w.iter().any(|w| w.contains("--bin-width")), "{w:?}");
+    // Equal values: nothing to warn about.
+    let same = ReadOptions {
+        geometry: Some(Geometry::HalfWidth(0.1)),
+        ..ReadOptions::default()
+    };
+    let c = capture::read_capture(&p, &same).unwrap();
+    assert!(warnings_of(&c.notes).is_empty(), "{:?}", c.notes);
+}
+
+#[test]
+fn orientation_flags_move_counts_wall_and_laser() {
+    let t = TempDir::new("orient");
+    let p = t.path("c.npy");
+    let (ny, nx, nt) = (2, 3, 4);
+    let data =
+        ndarray::Array3::from_shape_fn((ny, nx, nt), |(i, j, b)| (100 * i + 10 * j + b) as f32);
+    let wall = nlos_core::Grid2::new(
+        nlos_core::Grid1::new(nx, 0.1, 0.5).unwrap(),
+        nlos_core::Grid1::new(ny, 0.2, -0.3).unwrap(),
+    );
+    let c0 = capture::CaptureFile {
+        data: data.clone(),
+        wall,
+        t0_m: 0.0,
+        bin_m: 0.01,
+        time_source: TimeSource::File,
+        acquisition: Acquisition::NonConfocal {
+            laser: [0.45, -0.2, 0.0],
+        },
+        format: CaptureFormat::NpyJson,
+        notes: vec![],
+    };
+    capture::write_npy_capture(&p, &c0).unwrap();
+    let opts = ReadOptions {
+        orientation: nlos_cli::io::layout::Orientation {
+            transpose: true,
+            flip_x: true,
+            flip_y: true,
+        },
+        ..ReadOptions::default()
+    };
+    let c = capture::read_capture(&p, &opts).unwrap();
+    assert_eq!(c.data.dim(), (nx, ny, nt));
+    // Transposed, then both axes reversed: c[j', i', b] = data[ny-1-i', nx-1-j', b].
+    for ((jj, ii, b), &v) in c.data.indexed_iter() {
+        assert_eq!(v, data[[ny - 1 - ii, nx - 1 - jj, b]]);
+    }
+    assert!(close(c.wall.x.spacing(), 0.2) && close(c.wall.x.center(), -0.3));
+    assert!(close(c.wall.y.spacing(), 0.1) && close(c.wall.y.center(), 0.5));
+    // The laser: swapped to (-0.2, 0.45), then mirrored about the centres (-0.3, 0.5).
+    let Acquisition::NonConfocal { laser } = c.acquisition else {
+        panic!("{:?}", c.acquisition)
+    };
+    assert!(close(laser[0], -0.4) && close(laser[1], 0.55), "{laser:?}");
+    assert!(c.notes.iter().any(|n| n.contains("--transpose")));
+    let m = capture::read_capture_meta(&p, &opts).unwrap();
+    assert_eq!(
+        (m.shape, m.wall, m.acquisition),
+        ([nx, ny, nt], c.wall, c.acquisition)
+    );
+    // --var names a MAT variable only.
+    let e = capture::read_capture(
+        &p,
+        &ReadOptions {
+            var: Some("x".into()),
+            ..ReadOptions::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("--var x") && e.contains("MAT files only"), "{e}");
 }

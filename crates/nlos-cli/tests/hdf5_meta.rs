@@ -65,8 +65,8 @@ fn config() -> Config {
 
 fn opts() -> ReadOptions {
     ReadOptions {
-        bin_width: None,
         max_bytes: LIMIT,
+        ..ReadOptions::default()
     }
 }
 

@@ -536,7 +536,7 @@ fn mat_zip_bomb_is_refused_at_the_limit() {
     let nw = t.path("nowidth.mat");
     std::fs::write(&nw, mat_bomb([512, 512, 640])).unwrap();
     let (o, dt) = run(&["info", s(&nw), "--counts", "--max-memory", limit]);
-    assert_refused(&o, &["nowidth.mat", "'width'", "is required"]);
+    assert_refused(&o, &["nowidth.mat", "no wall size", "--wall-size"]);
     assert!(dt < Duration::from_secs(2), "{dt:?}");
     let args = ["info", s(&p), "--counts", "--max-memory", limit];
     let (o, dt) = run(&args);

@@ -111,7 +111,7 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
         check_output("--json", j)?;
     }
     let (limit, _) = memory_limit(args.max_memory.as_deref())?;
-    let opts = read_options(input, args.bin_width, args.unit, limit)?;
+    let opts = read_options(input, &args.capture, limit)?;
     let meta = capture_io::read_capture_meta(input, &opts)?;
     let nt = meta.shape[2];
     check_trim(args.trim_bins, nt)?;
@@ -305,7 +305,10 @@ fn text_lines(report: &InfoReport, stats: Option<&CountStats>) -> Vec<String> {
         }
     }
     for n in &s.notes {
-        lines.push(format!("  note: {n}"));
+        match n.strip_prefix(capture_io::WARNING_PREFIX) {
+            Some(w) => lines.push(format!("  warning: {w}")),
+            None => lines.push(format!("  note: {n}")),
+        }
     }
     lines
 }

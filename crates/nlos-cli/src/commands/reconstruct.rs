@@ -177,12 +177,21 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     apply_threads(args.threads)?;
 
     let t = Instant::now();
-    let opts = read_options(&args.input, args.bin_width, args.unit, limit)?;
+    let opts = read_options(&args.input, &args.capture, limit)?;
     let name = args.input.display().to_string();
     // The metadata first (headers, sidecar, scalars, grids): every check it allows runs before
     // the counts are read, so a bad flag does not wait for (or run out of memory on) a large
     // file.
     let meta = capture_io::read_capture_meta(&args.input, &opts)?;
+    // What the reader assumed or left unused, said before anything runs.
+    let capture_warnings: Vec<String> = capture_io::warnings(&meta.notes)
+        .map(|w| format!("{name}: {w}"))
+        .collect();
+    if !args.quiet {
+        for w in &capture_warnings {
+            term::warn(w);
+        }
+    }
     check_wavelength_bins(pulse.wavelength_m(), &meta)?;
     check_trim(args.trim_bins, meta.shape[2])?;
     meta.check_read_memory(&args.input, limit)?;
@@ -261,6 +270,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
 
     let pk = peak(&rec.intensity, plan.output_grid(), plan.depths());
     warnings.extend(tolerance_warning);
+    warnings.splice(0..0, capture_warnings);
     // An all-zero volume has no peak (its warning says why); otherwise where the peak lies may
     // say that the scene reaches beyond the volume.
     let found = pk.intensity > 0.0;

@@ -10,6 +10,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use ndarray::{Array2, Array3, Axis, s};
 use nlos_cli::io::capture::{self as capture_io, CaptureMeta, ReadOptions, TimeUnit, TimeValue};
 use nlos_cli::io::exr;
+use nlos_cli::io::layout::{Geometry, Orientation};
 use nlos_core::analysis::targets::LetterTarget;
 use nlos_core::transient::capture::{AlbedoPlane, CaptureShape, Scatterer, SimScene};
 use nlos_core::transient::phasor::Pulse;
@@ -19,7 +20,7 @@ use nlos_core::transient::reconstruct::{
 use nlos_core::{Grid1, Grid2};
 use serde::Serialize;
 
-use crate::args::{ReconMethodArg, UnitArg};
+use crate::args::{CaptureFlags, ReconMethodArg, UnitArg};
 use crate::report::human_bytes;
 
 /// Default `--max-memory`: this percentage of the total RAM (`MemTotal` of `/proc/meminfo`).
@@ -395,13 +396,8 @@ pub fn write_volume_exr(path: &Path, volume: &Array3<f32>, depths: &[f64]) -> Re
 // nlos info
 
 /// The read options of `--bin-width` / `--unit` and the size limit; checks that `path` exists.
-pub(crate) fn read_options(
-    path: &Path,
-    bin_width: Option<f64>,
-    unit: Option<UnitArg>,
-    max: u64,
-) -> Result<ReadOptions> {
-    let bin_width = match (bin_width, unit) {
+pub(crate) fn read_options(path: &Path, flags: &CaptureFlags, max: u64) -> Result<ReadOptions> {
+    let bin_width = match (flags.bin_width, flags.unit) {
         (Some(v), Some(u)) => {
             if !(v.is_finite() && v > 0.0) {
                 bail!("invalid --bin-width {v}: must be > 0 ({})", u.name());
@@ -413,12 +409,32 @@ pub(crate) fn read_options(
         }
         _ => None,
     };
+    let geometry = match (flags.wall_size, flags.width, flags.spacing) {
+        (Some(v), _, _) => Some(Geometry::WallSize(v)),
+        (_, Some(v), _) => Some(Geometry::HalfWidth(v)),
+        (_, _, Some(v)) => Some(Geometry::Spacing(v)),
+        _ => None,
+    }
+    .map(|g| g.checked().map_err(|e| anyhow!("invalid {e}")))
+    .transpose()?;
+    if let Some(v) = &flags.var
+        && v.trim().is_empty()
+    {
+        bail!("invalid --var '{v}': name the variable that holds the counts");
+    }
     if fs::metadata(path).is_err() {
         bail!("{}: no such file", path.display());
     }
     Ok(ReadOptions {
         bin_width,
         max_bytes: max,
+        var: flags.var.clone(),
+        geometry,
+        orientation: Orientation {
+            transpose: flags.transpose,
+            flip_x: flags.flip_x,
+            flip_y: flags.flip_y,
+        },
     })
 }
 

@@ -10,13 +10,23 @@
 //! wall point `(x_j, y_i)` of `CaptureFile::wall` in time bin `b`, centred on the optical path
 //! `t0_m + b·bin_m` (m). This is the layout of `Transient`.
 //!
-//! ## LCT / f-k MAT captures
-//! Variables: `rect_data` (or `meas`, `data`) of shape `(N1, N2, nt)` as MATLAB reports it,
-//! `width` (half the side of the scanned square, m), optionally a bin width `bin_resolution` or
-//! `deltat` / `deltaT` (s) or `bin_m` (m of optical path). Without one, the caller's
-//! [`ReadOptions::bin_width`], else the LCT default of 4 ps ([`LCT_DEFAULT_BIN_S`]), recorded in
-//! the notes. Confocal, grid `N1 × N2` of spacing `2·width/(N−1)` centred on 0 (the LCT code's
-//! `linspace(-width, width, N)`).
+//! ## MAT captures (LCT, f-k and other releases)
+//! The counts: the variable [`ReadOptions::var`] (`--var`), else the first of
+//! [`MAT_DATA_VARS`] present (`rect_data`, `meas`, `data`, `sig`, `sig_in`, `transient`,
+//! `counts`, `sub_Sig`), else the file's only 3-D numeric variable; MATLAB size `(N1, N2, nt)`.
+//! The wall: `width` (half the side of the scanned square, m) or `wall_size` / `wallSize` (the
+//! side, m), or the flags of [`ReadOptions::geometry`] (`--width`, `--wall-size`, `--spacing`,
+//! used over the file's own value with a warning where they differ); without either, an error
+//! that names the flags. Confocal, grid `N1 × N2` of spacing `2·width/(N−1)` centred on 0 (the
+//! LCT code's `linspace(-width, width, N)`). The bin width: the first of
+//! [`layout::TIME_NAMES`] present — `bin_resolution`, `deltat`, `deltaT` (s), `timeRes`,
+//! `time_res`, `bin_width` (seconds or picoseconds, inferred from the value and warned about:
+//! [`layout::infer_time`]), `bin_m` (m of optical path) — or [`ReadOptions::bin_width`]
+//! (`--bin-width`, used over the file's value with a warning where they differ); without
+//! either, the LCT default of 4 ps ([`LCT_DEFAULT_BIN_S`]) with a warning. Small variables whose
+//! names look like a time or a size and that were not used are named in a warning
+//! ([`layout::unused_scalars`]). Warnings are notes that start with [`WARNING_PREFIX`]
+//! ([`warnings`]).
 //!
 //! Orientation: MATLAB index 1 is x and index 2 is y, both reversed:
 //! `data[iy, ix, b] = rect_data(N1 − ix, N2 − iy, b + 1)` (1-based MATLAB indices on the right).
@@ -46,6 +56,11 @@
 //!   wall).
 //! - `notes` optional. Unknown keys are errors (they are most likely typos).
 //!
+//! ## Orientation flags
+//! [`ReadOptions::orientation`] (`--transpose`, `--flip-x`, `--flip-y`, in that order) applies
+//! to every format after its reader's own mapping: see [`layout::Orientation`]. The shape, wall
+//! and laser reported are those after it.
+//!
 //! [`write_npy_capture`] writes both files atomically (float32, `t0`/`bin` in metres).
 //! [`write_capture`] writes either NPY + JSON or (feature `hdf5`) a tal HDF5 file.
 
@@ -58,6 +73,10 @@ use nlos_core::transient::capture::{Acquisition, C_M_PER_S, Transient};
 use nlos_core::{Grid1, Grid2, NlosError};
 use serde::{Deserialize, Serialize};
 
+use crate::io::layout::{
+    self, AMBIGUOUS_TIME_NAMES, Geometry, HALF_WIDTH_NAMES, Orientation, TIME_NAMES,
+    WALL_SIZE_NAMES,
+};
 use crate::io::mat::{self, MatError, MatFile};
 use crate::io::npy;
 
@@ -216,14 +235,23 @@ impl fmt::Display for CaptureFormat {
     }
 }
 
-/// Options of [`read_capture`].
+/// Options of [`read_capture`]: what the caller says the file holds (issue 13).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReadOptions {
-    /// Bin width to use when the file has none (overrides the format default; a file's own
-    /// value wins and a differing flag is noted).
+    /// The bin width (`--bin-width`): used where the file has none, and over the file's own
+    /// value where it has one (a differing value is warned about).
     pub bin_width: Option<TimeValue>,
     /// Largest capture accepted, in bytes of f32 samples (memory estimate before allocating).
     pub max_bytes: u64,
+    /// The variable holding the counts (`--var`; MAT files): otherwise the first of
+    /// [`MAT_DATA_VARS`] present, else the file's only 3-D numeric variable.
+    pub var: Option<String>,
+    /// The wall geometry (`--wall-size`, `--width`, `--spacing`): used where the file has none
+    /// and over the file's own (warned about where it differs); HDF5 files give their wall's
+    /// positions, and the flags are ignored there with a warning.
+    pub geometry: Option<Geometry>,
+    /// `--transpose`, `--flip-x`, `--flip-y`, applied to the capture as read.
+    pub orientation: Orientation,
 }
 
 impl Default for ReadOptions {
@@ -231,8 +259,25 @@ impl Default for ReadOptions {
         Self {
             bin_width: None,
             max_bytes: DEFAULT_MAX_BYTES,
+            var: None,
+            geometry: None,
+            orientation: Orientation::default(),
         }
     }
+}
+
+/// Notes that start with this are warnings: the CLI prints them (and lists them in its report's
+/// warnings) as well as keeping them in the notes.
+pub const WARNING_PREFIX: &str = "warning: ";
+
+/// The warnings among `notes` (see [`WARNING_PREFIX`]), without the prefix.
+pub fn warnings(notes: &[String]) -> impl Iterator<Item = &str> {
+    notes.iter().filter_map(|n| n.strip_prefix(WARNING_PREFIX))
+}
+
+/// Adds a warning to `notes` (see [`WARNING_PREFIX`]).
+pub fn warn(notes: &mut Vec<String>, message: impl std::fmt::Display) {
+    notes.push(format!("{WARNING_PREFIX}{message}"));
 }
 
 /// A capture as read from a file, before validation into a `Transient`.
@@ -577,7 +622,9 @@ fn detect_file(path: &Path) -> Result<Detected, CaptureError> {
 /// Reads a capture file of any supported format, recognised by content (see the module docs).
 /// Refuses anything that is not a regular file before opening it.
 pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureError> {
-    match detect_file(path)? {
+    let detected = detect_file(path)?;
+    check_var(path, detected, opts)?;
+    let mut c = match detected {
         Detected::Mat => {
             // The reader holds each variable as f64 (twice the f32 capture): bound it too.
             let m = mat::read_mat_limited(path, opts.max_bytes)?;
@@ -585,6 +632,49 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
         }
         Detected::Npy => read_npy_capture(path, opts),
         Detected::Hdf5 => read_hdf5(path, opts),
+    }?;
+    if detected == Detected::Hdf5 {
+        geometry_ignored(&mut c.notes, opts);
+    }
+    let o = opts.orientation;
+    if !o.is_identity() {
+        let data = std::mem::take(&mut c.data);
+        c.data = o.data(data);
+        (c.wall, c.acquisition) = o.wall(c.wall, c.acquisition);
+        c.notes.push(format!("orientation: {}", o.describe()));
+    }
+    Ok(c)
+}
+
+/// `--var` names a variable of a MAT file; the other formats have one array of counts.
+fn check_var(path: &Path, detected: Detected, opts: &ReadOptions) -> Result<(), CaptureError> {
+    match (&opts.var, detected) {
+        (Some(v), Detected::Npy | Detected::Hdf5) => Err(CaptureError::Unsupported {
+            path: path.to_path_buf(),
+            format: if detected == Detected::Npy {
+                "NPY + JSON"
+            } else {
+                "HDF5"
+            },
+            detail: format!(
+                "--var {v}: the variable is chosen by name in MAT files only; this format holds \
+                 one array of counts (NPY) or names it itself (tal 'H', Zaragoza 'data')"
+            ),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// HDF5 files give the wall's positions: a geometry flag is not used, and said so.
+fn geometry_ignored(notes: &mut Vec<String>, opts: &ReadOptions) {
+    if let Some(g) = opts.geometry {
+        warn(
+            notes,
+            format!(
+                "{} ignored: the HDF5 file gives the wall's positions",
+                g.describe()
+            ),
+        );
     }
 }
 
@@ -598,14 +688,26 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
 /// The metadata equals [`CaptureFile::meta`] of [`read_capture`] on the same file, but for
 /// `read_bytes` and `data_source`.
 pub fn read_capture_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta, CaptureError> {
-    match detect_file(path)? {
+    let detected = detect_file(path)?;
+    check_var(path, detected, opts)?;
+    let mut m = match detected {
         Detected::Mat => {
             let h = mat::read_mat_headers(path)?;
             lct_meta(&h, path, opts)
         }
         Detected::Npy => read_npy_meta(path, opts),
         Detected::Hdf5 => read_hdf5_meta(path, opts),
+    }?;
+    if detected == Detected::Hdf5 {
+        geometry_ignored(&mut m.notes, opts);
     }
+    let o = opts.orientation;
+    if !o.is_identity() {
+        m.shape = o.shape(m.shape);
+        (m.wall, m.acquisition) = o.wall(m.wall, m.acquisition);
+        m.notes.push(format!("orientation: {}", o.describe()));
+    }
+    Ok(m)
 }
 
 #[cfg(feature = "hdf5")]
@@ -678,33 +780,50 @@ pub(crate) fn resolve_bin(
     notes: &mut Vec<String>,
 ) -> Option<(f64, TimeSource)> {
     match (from_file, opts.bin_width) {
-        (Some(f), flag) => {
-            if let Some(fl) = flag
-                && (fl.metres() - f.metres()).abs() > 1e-9 * f.metres().abs()
-            {
-                notes.push(format!(
-                    "bin width flag ({} m) ignored: the file gives {} m",
-                    fl.metres(),
-                    f.metres()
-                ));
+        (Some(f), Some(fl)) => {
+            if (fl.metres() - f.metres()).abs() > 1e-9 * f.metres().abs() {
+                warn(
+                    notes,
+                    format!(
+                        "--bin-width ({} m of optical path) used over the file's {} m",
+                        fl.metres(),
+                        f.metres()
+                    ),
+                );
             }
-            Some((f.metres(), TimeSource::File))
+            Some((fl.metres(), TimeSource::Flag))
         }
+        (Some(f), None) => Some((f.metres(), TimeSource::File)),
         (None, Some(fl)) => Some((fl.metres(), TimeSource::Flag)),
         (None, None) => default_s.map(|s| {
-            notes.push(format!(
-                "bin width not in the file: using the format default {} ps ({} m of optical \
-                 path); pass the real value if it differs",
-                s * 1e12,
-                s * C_M_PER_S
-            ));
+            warn(
+                notes,
+                format!(
+                    "no bin width in the file (none of {}): using the format default {} ps ({} m \
+                     of optical path); pass the real value with --bin-width and --unit if it \
+                     differs",
+                    TIME_NAMES.join(", "),
+                    s * 1e12,
+                    s * C_M_PER_S
+                ),
+            );
             (s * C_M_PER_S, TimeSource::Default)
         }),
     }
 }
 
-/// The capture variable of an LCT MAT file: the first of `rect_data`, `meas`, `data` present.
-const LCT_DATA_VARS: [&str; 3] = ["rect_data", "meas", "data"];
+/// The capture variable of a MAT file without `--var`: the first of these present (LCT, f-k,
+/// and the names other releases use), else the file's only 3-D numeric variable.
+pub const MAT_DATA_VARS: [&str; 8] = [
+    "rect_data",
+    "meas",
+    "data",
+    "sig",
+    "sig_in",
+    "transient",
+    "counts",
+    "sub_Sig",
+];
 
 /// The metadata of an LCT / f-k confocal capture from the array headers of a MAT file (see the
 /// module docs for the variables, defaults and orientation). `path` is used in messages.
@@ -713,11 +832,14 @@ pub fn lct_meta(
     path: &Path,
     opts: &ReadOptions,
 ) -> Result<CaptureMeta, CaptureError> {
-    let var = lct_data_var(h, path)?;
+    let var = lct_data_var(h, path, opts)?;
     let (n1, n2, nt) = (var.dims[0], var.dims[1], var.dims[2]);
-    let w = lct_width(h, path)?;
     let mut notes = Vec::new();
-    let file_bin = lct_file_bin(h, path)?;
+    let mut used = vec![var.name.as_str()];
+    let (w, w_name) = lct_width(h, path, opts, n1, n2, &mut notes)?;
+    used.extend(w_name);
+    let (file_bin, bin_name) = lct_file_bin(h, path, &mut notes)?;
+    used.extend(bin_name);
     let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
         .expect("a default is given");
     if let Some(s) = file_bin
@@ -728,6 +850,14 @@ pub fn lct_meta(
             "bin width {} s is outside the usual 0.1 ps .. 1 ns of SPAD captures: check its unit",
             s.value
         ));
+    }
+    for w in layout::unused_scalars(
+        h.arrays
+            .iter()
+            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
+        &used,
+    ) {
+        warn(&mut notes, w);
     }
     let wall = lct_wall(n1, n2, w, path)?;
     notes.push(format!(
@@ -786,25 +916,57 @@ fn single_value(v: &mat::MatArrayHeader) -> Option<f64> {
     }
 }
 
-/// The capture variable (the first of [`LCT_DATA_VARS`] present), of 3 non-empty axes.
+/// The capture variable: `--var`, else the first of [`MAT_DATA_VARS`] present, else the only
+/// 3-D numeric variable; of 3 non-empty axes.
 fn lct_data_var<'h>(
     h: &'h mat::MatHeaders,
     path: &Path,
+    opts: &ReadOptions,
 ) -> Result<&'h mat::MatArrayHeader, CaptureError> {
-    let var = LCT_DATA_VARS
-        .iter()
-        .find_map(|n| h.find(n))
-        .ok_or_else(|| {
-            let names: Vec<&str> = h.arrays.iter().map(|v| v.name.as_str()).collect();
+    let listing = || {
+        h.arrays
+            .iter()
+            .map(|v| format!("{} {:?}", v.name, v.dims))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let var = match &opts.var {
+        Some(name) => h.find(name).ok_or_else(|| {
             lct_invalid(
                 path,
                 format!(
-                    "no capture variable: expected 'rect_data' or 'meas' (or 'data') of shape \
-                     (x, y, t); numeric variables present: [{}]",
-                    names.join(", ")
+                    "--var {name}: no numeric variable of that name; present: [{}]",
+                    listing()
                 ),
             )
-        })?;
+        })?,
+        None => match MAT_DATA_VARS.iter().find_map(|n| h.find(n)) {
+            Some(v) => v,
+            None => {
+                let three: Vec<&mat::MatArrayHeader> =
+                    h.arrays.iter().filter(|v| v.dims.len() == 3).collect();
+                match three.as_slice() {
+                    [only] => *only,
+                    _ => {
+                        return Err(lct_invalid(
+                            path,
+                            format!(
+                                "no capture variable: none of {} is present{}; name it with \
+                                 --var (numeric variables present: [{}])",
+                                MAT_DATA_VARS.join(", "),
+                                if three.is_empty() {
+                                    ", nor any 3-D variable"
+                                } else {
+                                    ", and several are 3-D"
+                                },
+                                listing()
+                            ),
+                        ));
+                    }
+                }
+            }
+        },
+    };
     if var.dims.len() != 3 || var.dims.contains(&0) {
         return Err(lct_invalid(
             path,
@@ -817,61 +979,134 @@ fn lct_data_var<'h>(
     Ok(var)
 }
 
-/// `width`: half the side of the scanned square (m), one finite value > 0, required.
-fn lct_width(h: &mat::MatHeaders, path: &Path) -> Result<f64, CaptureError> {
-    let width = h.get("width", &path.display().to_string()).map_err(|e| {
-        lct_invalid(
-            path,
-            format!("{e}; 'width' (half the side of the scanned square, m) is required"),
-        )
-    })?;
-    match single_value(width) {
-        Some(w) if w.is_finite() && w > 0.0 => Ok(w),
-        _ => Err(lct_invalid(
+/// One finite value > 0 of the variable `n`, if present (an error names it otherwise).
+fn positive_scalar(h: &mat::MatHeaders, path: &Path, n: &str) -> Result<Option<f64>, CaptureError> {
+    match h.find(n) {
+        None => Ok(None),
+        Some(v) => match single_value(v) {
+            Some(x) if x.is_finite() && x > 0.0 => Ok(Some(x)),
+            _ => Err(lct_invalid(
+                path,
+                format!(
+                    "'{n}' must be one finite value > 0, got {:?} ({} values)",
+                    v.values
+                        .as_deref()
+                        .map_or(&[][..], |x| &x[..x.len().min(4)]),
+                    v.count()
+                ),
+            )),
+        },
+    }
+}
+
+/// The half side `w` (m) of the `n1 × n2` scan, the LCT `linspace(-w, w, N)` of the first axis,
+/// and the variable it came from: `--wall-size` / `--width` / `--spacing` (over the file's own,
+/// warned about where it differs), else `width` (half side) or `wall_size` / `wallSize` (full
+/// side), else an error that names the flags.
+fn lct_width(
+    h: &mat::MatHeaders,
+    path: &Path,
+    opts: &ReadOptions,
+    n1: usize,
+    n2: usize,
+    notes: &mut Vec<String>,
+) -> Result<(f64, Option<&'static str>), CaptureError> {
+    let mut file = None;
+    for n in HALF_WIDTH_NAMES {
+        if let Some(w) = positive_scalar(h, path, n)? {
+            file = Some((Geometry::HalfWidth(w), n));
+            break;
+        }
+    }
+    if file.is_none() {
+        for n in WALL_SIZE_NAMES {
+            if let Some(s) = positive_scalar(h, path, n)? {
+                file = Some((Geometry::WallSize(s), n));
+                break;
+            }
+        }
+    }
+    let half = |g: Geometry| g.spacing(n1) * n1.saturating_sub(1).max(1) as f64 / 2.0;
+    match (opts.geometry, file) {
+        (Some(g), Some((f, name))) => {
+            let (a, b) = (half(g), half(f));
+            if (a - b).abs() > 1e-9 * b {
+                warn(
+                    notes,
+                    format!(
+                        "{} (half side {a} m) used over the file's '{name}' (half side {b} m)",
+                        g.describe()
+                    ),
+                );
+            }
+            if n1 != n2 && matches!(g, Geometry::WallSize(_) | Geometry::HalfWidth(_)) {
+                notes.push(format!(
+                    "{n1} x {n2} scan: the spacing from {} is that of the first axis, used for \
+                     both",
+                    g.describe()
+                ));
+            }
+            Ok((a, Some(name)))
+        }
+        (Some(g), None) => Ok((half(g), None)),
+        (None, Some((f, name))) => Ok((half(f), Some(name))),
+        (None, None) => Err(lct_invalid(
             path,
             format!(
-                "'width' must be one finite value > 0 (m), got {:?}",
-                width
-                    .values
-                    .as_deref()
-                    .map_or(&[][..], |v| &v[..v.len().min(4)])
+                "no wall size: none of {} (half the side of the scanned square, m) or {} (the \
+                 side) is in the file; give it with --width, --wall-size or --spacing (m)",
+                HALF_WIDTH_NAMES.join(", "),
+                WALL_SIZE_NAMES.join(", ")
             ),
         )),
     }
 }
 
-/// The file's bin width, if it gives one: `bin_resolution`, else `deltat` or `deltaT` (s),
-/// else `bin_m` (m); each, when present, one finite value > 0.
-fn lct_file_bin(h: &mat::MatHeaders, path: &Path) -> Result<Option<TimeValue>, CaptureError> {
-    let scalar = |n: &str| -> Result<Option<f64>, CaptureError> {
-        match h.find(n) {
-            None => Ok(None),
-            Some(v) => match single_value(v) {
-                Some(x) if x.is_finite() && x > 0.0 => Ok(Some(x)),
-                _ => Err(lct_invalid(
+/// The file's bin width, if it gives one, and the variable it came from: the first of
+/// [`TIME_NAMES`] present (seconds; the unit of [`AMBIGUOUS_TIME_NAMES`] inferred and noted;
+/// `bin_m` in metres), each one finite value > 0.
+fn lct_file_bin(
+    h: &mat::MatHeaders,
+    path: &Path,
+    notes: &mut Vec<String>,
+) -> Result<(Option<TimeValue>, Option<&'static str>), CaptureError> {
+    for n in TIME_NAMES {
+        let Some(v) = positive_scalar(h, path, n)? else {
+            continue;
+        };
+        if n == "bin_m" {
+            return Ok((
+                Some(TimeValue {
+                    value: v,
+                    unit: TimeUnit::Metres,
+                }),
+                Some(n),
+            ));
+        }
+        let seconds = if AMBIGUOUS_TIME_NAMES.contains(&n) {
+            let Some((s, said)) = layout::infer_time(n, v) else {
+                return Err(lct_invalid(
                     path,
                     format!(
-                        "'{n}' must be one finite value > 0, got {} values",
-                        v.count()
+                        "'{n}' = {v} is neither a bin width in seconds (1e-13 .. 1e-8) nor in \
+                         picoseconds (0.1 .. 1e5): give the bin width with --bin-width and --unit"
                     ),
-                )),
-            },
-        }
-    };
-    let seconds = |value| TimeValue {
-        value,
-        unit: TimeUnit::Seconds,
-    };
-    Ok(if let Some(s) = scalar("bin_resolution")? {
-        Some(seconds(s))
-    } else if let Some(s) = scalar("deltat")?.or(scalar("deltaT")?) {
-        Some(seconds(s))
-    } else {
-        scalar("bin_m")?.map(|v| TimeValue {
-            value: v,
-            unit: TimeUnit::Metres,
-        })
-    })
+                ));
+            };
+            warn(notes, said);
+            s
+        } else {
+            v
+        };
+        return Ok((
+            Some(TimeValue {
+                value: seconds,
+                unit: TimeUnit::Seconds,
+            }),
+            Some(n),
+        ));
+    }
+    Ok((None, None))
 }
 
 /// The `n1` x `n2` wall grid spanning `-w..w` m along both axes.
@@ -902,11 +1137,10 @@ pub fn lct_from_mat(
     path: &Path,
     opts: &ReadOptions,
 ) -> Result<CaptureFile, CaptureError> {
-    let meta = lct_meta(&m.headers(0), path, opts)?;
-    let var = LCT_DATA_VARS
-        .iter()
-        .find_map(|n| m.find(n))
-        .expect("lct_meta found it");
+    let headers = m.headers(0);
+    let meta = lct_meta(&headers, path, opts)?;
+    let name = lct_data_var(&headers, path, opts)?.name.clone();
+    let var = m.find(&name).expect("lct_meta found it");
     let a = &var.data;
     let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
     // The f32 capture is built while the decoded (f64) variables are held.

@@ -12,5 +12,6 @@ pub mod capture;
 pub mod exr;
 #[cfg(feature = "hdf5")]
 pub mod hdf5;
+pub mod layout;
 pub mod mat;
 pub mod npy;

@@ -13,6 +13,8 @@ use serde_json::Value;
 
 pub use nlos_cli::io::npy;
 
+pub mod mat_writer;
+
 /// Set (to anything) to keep the tests' scratch directories for inspection: each is then left
 /// in place and its path printed to stderr (`--nocapture` shows it).
 pub const KEEP_ENV: &str = "NLOS_TEST_KEEP";

@@ -1,0 +1,264 @@
+//! `nlos reconstruct` and `nlos info` on captures as other labs ship them (issue 13): a MAT
+//! file with another variable name, no `width`, an ambiguous `timeRes` and unused metadata,
+//! read with flags only, gives the same volume as the same counts in the native NPY layout;
+//! `--flip-x` / `--transpose` move the volume as they say; every bad flag is a clear error.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::mat_writer::MatWriter;
+use common::*;
+use ndarray::Array3;
+use nlos_cli::io::capture::{self, CaptureFile, CaptureFormat, TimeSource};
+use nlos_core::transient::capture::{
+    Acquisition, Scatterer, SimOptions, SimScene, Transient, simulate,
+};
+use nlos_core::{Grid1, Grid2};
+
+/// 12 × 12 wall points 2 cm apart, 384 bins of 5 mm of optical path.
+const N: usize = 12;
+const SPACING_M: f64 = 0.02;
+const NT: usize = 384;
+const BIN_M: f64 = 0.005;
+
+fn capture() -> Transient {
+    let wall = Grid2::new(
+        Grid1::centered(N, SPACING_M).unwrap(),
+        Grid1::centered(N, SPACING_M).unwrap(),
+    );
+    let scene = SimScene {
+        points: vec![Scatterer {
+            position: [0.04, -0.02, 0.3],
+            albedo: 1.0,
+        }],
+        planes: vec![],
+    };
+    simulate(
+        &scene,
+        &wall,
+        Acquisition::Confocal,
+        &SimOptions::new(NT, BIN_M),
+    )
+    .unwrap()
+}
+
+/// The capture in the native layout (NPY + JSON sidecar).
+fn write_native(t: &Transient, path: &Path) {
+    capture::write_npy_capture(
+        path,
+        &CaptureFile {
+            data: t.data().to_owned(),
+            wall: *t.grid(),
+            t0_m: 0.0,
+            bin_m: BIN_M,
+            time_source: TimeSource::File,
+            acquisition: Acquisition::Confocal,
+            format: CaptureFormat::NpyJson,
+            notes: vec![],
+        },
+    )
+    .unwrap();
+}
+
+/// The same counts as a lab's MAT file: variable `sig` of MATLAB size (x, y, t) in the LCT
+/// orientation (`data[iy, ix, b] = sig(N-ix, N-iy, b+1)`), the bin width as `timeRes` in
+/// picoseconds, no `width`, and a `camera_pos` that is not used.
+fn write_lab_mat(t: &Transient, path: &Path) {
+    let d = t.data();
+    let mut vals = Vec::with_capacity(N * N * NT);
+    for b in 0..NT {
+        for j in 0..N {
+            for i in 0..N {
+                vals.push(f64::from(d[[N - 1 - j, N - 1 - i, b]]));
+            }
+        }
+    }
+    let mut w = MatWriter::new(false);
+    w.double("sig", &[N, N, NT], &vals);
+    let ps = BIN_M / nlos_core::transient::capture::C_M_PER_S * 1e12;
+    w.double("timeRes", &[1, 1], &[ps]);
+    w.double("camera_pos", &[1, 3], &[0.0, 0.0, -1.0]);
+    w.write(path);
+}
+
+fn reconstruct(input: &Path, out: &Path, js: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "reconstruct",
+        s(input),
+        "-o",
+        s(out),
+        "--json",
+        s(js),
+        "--wavelength",
+        "0.06",
+        "--depths",
+        "0.2:0.4:0.02",
+    ];
+    args.extend_from_slice(extra);
+    nlos(&args)
+}
+
+fn volume(path: &Path) -> Array3<f64> {
+    let (a, _) = npy::read_complex(path).unwrap();
+    let sh = a.shape().to_vec();
+    Array3::from_shape_vec((sh[0], sh[1], sh[2]), a.iter().map(|c| c.re).collect()).unwrap()
+}
+
+struct Files {
+    _t: TempDir,
+    native: PathBuf,
+    lab: PathBuf,
+    dir: PathBuf,
+}
+
+fn files(name: &str) -> Files {
+    let t = TempDir::new(name);
+    let c = capture();
+    let native = t.path("native.npy");
+    let lab = t.path("lab.mat");
+    write_native(&c, &native);
+    write_lab_mat(&c, &lab);
+    let dir = t.0.clone();
+    Files {
+        _t: t,
+        native,
+        lab,
+        dir,
+    }
+}
+
+#[test]
+fn lab_mat_read_with_flags_gives_the_native_volume() {
+    let f = files("lab-recon");
+    let (vn, vl) = (f.dir.join("vn.npy"), f.dir.join("vl.npy"));
+    let (jn, jl) = (f.dir.join("n.json"), f.dir.join("l.json"));
+    // Without the geometry: a clear error naming the flags (exit 2).
+    let o = reconstruct(&f.lab, &vl, &jl, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--wall-size"), "{}", stderr(&o));
+    let size = ((N - 1) as f64 * SPACING_M).to_string();
+    let o = reconstruct(&f.lab, &vl, &jl, &["--var", "sig", "--wall-size", &size]);
+    assert_ok(&o);
+    // The assumed unit and the unused position are warned about, on the terminal and in the
+    // JSON.
+    let e = stderr(&o);
+    assert!(e.contains("'timeRes'") && e.contains("picoseconds"), "{e}");
+    assert!(e.contains("'camera_pos'"), "{e}");
+    let r = json(&jl);
+    let warnings = r["warnings"].to_string();
+    assert!(warnings.contains("camera_pos"), "{warnings}");
+    // The bin width came back through picoseconds: 5 mm to within an ulp.
+    let bin = r["capture"]["bin_m"].as_f64().unwrap();
+    assert!((bin - BIN_M).abs() <= 2.0 * f64::EPSILON * BIN_M, "{bin}");
+    // The same counts, geometry and bin width: the same volume, bit for bit (the native
+    // capture given that bin width: one ulp of it moves this small fast-path volume by 2.8e-4,
+    // measured, within the path's predicted 0.32).
+    let bin_flag = bin.to_string();
+    assert_ok(&reconstruct(
+        &f.native,
+        &vn,
+        &jn,
+        &["--bin-width", &bin_flag, "--unit", "m", "-q"],
+    ));
+    let (a, b) = (volume(&vn), volume(&vl));
+    assert_eq!(a.dim(), b.dim());
+    assert_eq!(a, b, "lab MAT vs native NPY");
+    // --spacing says the same as --wall-size.
+    let vs = f.dir.join("vs.npy");
+    let spacing = SPACING_M.to_string();
+    assert_ok(&reconstruct(
+        &f.lab,
+        &vs,
+        &jl,
+        &["--spacing", &spacing, "-q"],
+    ));
+    assert_eq!(volume(&vs), a, "--spacing vs --wall-size");
+}
+
+#[test]
+fn flip_and_transpose_move_the_volume() {
+    let f = files("lab-flip");
+    let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
+    let js = f.dir.join("r.json");
+    assert_ok(&reconstruct(&f.native, &v0, &js, &["-q"]));
+    let a = volume(&v0);
+    let (nz, ny, nx) = a.dim();
+    for (flags, map) in [
+        (
+            &["--flip-x"][..],
+            Box::new(|z: usize, y: usize, x: usize| (z, y, nx - 1 - x))
+                as Box<dyn Fn(usize, usize, usize) -> (usize, usize, usize)>,
+        ),
+        (&["--flip-y"][..], Box::new(|z, y, x| (z, ny - 1 - y, x))),
+        (&["--transpose"][..], Box::new(|z, y, x| (z, x, y))),
+    ] {
+        let mut args = flags.to_vec();
+        args.push("-q");
+        assert_ok(&reconstruct(&f.native, &v1, &js, &args));
+        let b = volume(&v1);
+        assert_eq!(b.dim(), (nz, nx, ny), "{flags:?}");
+        let peak = a.iter().fold(0.0f64, |m, &v| m.max(v));
+        let mut worst = 0.0f64;
+        for ((z, y, x), &v) in b.indexed_iter() {
+            let (zz, yy, xx) = map(z, y, x);
+            worst = worst.max((v - a[[zz, yy, xx]]).abs() / peak);
+        }
+        println!("{flags:?}: largest difference from the moved volume {worst:.2e} of the peak");
+        assert!(worst < 1e-5, "{flags:?}: {worst}");
+        let r = json(&js);
+        assert!(
+            r["capture"]["notes"].to_string().contains("orientation:"),
+            "{flags:?}: {}",
+            r["capture"]
+        );
+        assert!(
+            r["capture"].to_string().contains("orientation")
+                || r.to_string().contains("--flip")
+                || r.to_string().contains("--transpose"),
+            "{flags:?}"
+        );
+    }
+}
+
+#[test]
+fn bad_capture_flags_are_clear_errors() {
+    let f = files("lab-bad");
+    let (v, js) = (f.dir.join("v.npy"), f.dir.join("r.json"));
+    for (args, needle) in [
+        (&["--var", "sig"][..], "MAT files only"),
+        (
+            &["--spacing", "0"][..],
+            "--spacing 0 m: must be finite and > 0",
+        ),
+        (&["--wall-size", "nan"][..], "must be finite and > 0"),
+        (&["--var", " "][..], "invalid --var"),
+    ] {
+        let o = reconstruct(&f.native, &v, &js, args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"));
+    }
+    // Two geometry flags: a usage error.
+    let o = reconstruct(&f.lab, &v, &js, &["--wall-size", "0.2", "--width", "0.1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+    // --var naming a missing variable lists what is there.
+    let o = reconstruct(&f.lab, &v, &js, &["--var", "nope", "--spacing", "0.02"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("sig [12, 12, 384]"), "{}", stderr(&o));
+}
+
+#[test]
+fn info_shows_the_warnings_and_the_flags_geometry() {
+    let f = files("lab-info");
+    let o = nlos(&["info", s(&f.lab), "--width", "0.11"]);
+    assert_ok(&o);
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        text.contains("warning: the file has 'camera_pos'"),
+        "{text}"
+    );
+    assert!(text.contains("picoseconds"), "{text}");
+    assert!(text.contains("spacing 0.020000 x 0.020000 m"), "{text}");
+}
