@@ -47,6 +47,9 @@ pub enum Command {
     Reconstruct(ReconstructArgs),
     /// Describe a capture file: shape, units, grid, acquisition, memory needs.
     Info(InfoArgs),
+    /// Clean a raw capture (snake order, time zero, time window, binning) and write it as
+    /// NPY + JSON (or tal HDF5), reading any layout `reconstruct` reads.
+    Preprocess(PreprocessArgs),
     /// Error against run time: every propagation method, sampling rule and precision on a
     /// standard set of cases, measured against independent references beside the predicted
     /// error (report.json, report.md, one PNG per case).
@@ -1103,6 +1106,10 @@ pub struct ReconstructArgs {
     #[command(flatten)]
     pub capture: CaptureFlags,
 
+    /// Preprocessing of a raw capture, before --trim-bins.
+    #[command(flatten)]
+    pub steps: PreprocessFlags,
+
     /// Relative pulse-spectrum threshold for keeping a frequency bin, in (0, 1).
     #[arg(long, value_name = "T", default_value_t = DEFAULT_SPECTRUM_THRESHOLD,
           allow_hyphen_values = true)]
@@ -1183,6 +1190,87 @@ pub struct CaptureFlags {
     /// Reverse the wall's y axis.
     #[arg(long)]
     pub flip_y: bool,
+}
+
+/// `--unsnake`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SnakeArg {
+    /// The scan ran along x: every other row (1, 3, ...) was recorded right to left.
+    X,
+    /// The scan ran along y: every other column was recorded reversed.
+    Y,
+}
+
+/// Preprocessing of a raw capture (`reconstruct`, `preprocess`; issue 13), applied in this
+/// order after reading: --unsnake, --t0-from-peak, --time-window, --bin-time, --bin-space.
+#[derive(Debug, Clone, Default, Args)]
+pub struct PreprocessFlags {
+    /// Undo a snake (zigzag) scan order along the axis the scan ran.
+    #[arg(long, value_enum, value_name = "AXIS")]
+    pub unsnake: Option<SnakeArg>,
+
+    /// Align each wall point's time zero on its first-bounce peak (the largest count of its
+    /// histogram moves to bin 0: path 0 at the wall); then trim the direct bounce with
+    /// --trim-bins.
+    #[arg(long)]
+    pub t0_from_peak: bool,
+
+    /// Keep only the time bins START:END (0-based, END excluded), after the alignment.
+    #[arg(long, value_name = "START:END")]
+    pub time_window: Option<String>,
+
+    /// Sum groups of K consecutive time bins.
+    #[arg(long, value_name = "K", value_parser = count())]
+    pub bin_time: Option<usize>,
+
+    /// Sum K x K blocks of wall points.
+    #[arg(long, value_name = "K", value_parser = count())]
+    pub bin_space: Option<usize>,
+}
+
+impl PreprocessFlags {
+    /// Whether any step is asked for.
+    pub fn any(&self) -> bool {
+        self.unsnake.is_some()
+            || self.t0_from_peak
+            || self.time_window.is_some()
+            || self.bin_time.is_some()
+            || self.bin_space.is_some()
+    }
+}
+
+/// `nlos preprocess`.
+#[derive(Debug, Args)]
+pub struct PreprocessArgs {
+    /// The capture (MAT, NPY + JSON sidecar, HDF5 with the hdf5 feature).
+    #[arg(value_name = "FILE")]
+    pub input: PathBuf,
+
+    /// The cleaned capture: float32 NPY (ny, nx, nt) with its JSON sidecar, or, for a .h5 /
+    /// .hdf5 path, a tal HDF5 file (needs the hdf5 feature); written atomically.
+    #[arg(short, long, value_name = "CAPTURE.npy")]
+    pub output: PathBuf,
+
+    /// What the capture file holds: variable, geometry, bin width, orientation.
+    #[command(flatten)]
+    pub capture: CaptureFlags,
+
+    /// The steps.
+    #[command(flatten)]
+    pub steps: PreprocessFlags,
+
+    /// Refuse runs whose memory estimate exceeds this: bytes (suffixes K, M, G, KiB, MiB,
+    /// GiB) or a percentage of the RAM [default: 75%].
+    #[arg(long, value_name = "BYTES|P%")]
+    pub max_memory: Option<String>,
+
+    /// Write a JSON report of the run to PATH (atomically; `-` for stdout).
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+
+    /// Print no warnings or summary (errors are still printed).
+    #[arg(short, long)]
+    pub quiet: bool,
 }
 
 /// `nlos info`.

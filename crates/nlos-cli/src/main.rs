@@ -19,8 +19,8 @@ mod term;
 
 use args::{Cli, Command};
 use commands::{
-    aperture, demo, fresnel_error, info, paper, propagate, psf, reconstruct, report as report_cmd,
-    sampling, simulate, wdf,
+    aperture, demo, fresnel_error, info, paper, preprocess, propagate, psf, reconstruct,
+    report as report_cmd, sampling, simulate, wdf,
 };
 use nlos_cli::io::atomic;
 
@@ -135,6 +135,7 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Simulate(args) => simulate::run_simulate(args),
         Command::Reconstruct(args) => reconstruct::run_reconstruct(args),
         Command::Info(args) => info::run_info(args),
+        Command::Preprocess(args) => preprocess::run(args),
         Command::Report(args) => report_cmd::run(args),
     }
 }

@@ -262,3 +262,138 @@ fn info_shows_the_warnings_and_the_flags_geometry() {
     assert!(text.contains("picoseconds"), "{text}");
     assert!(text.contains("spacing 0.020000 x 0.020000 m"), "{text}");
 }
+
+/// The native capture's counts, changed by `f`, written as NPY + sidecar at `path`.
+fn write_changed(path: &Path, f: impl Fn(&mut Array3<f32>)) -> Array3<f32> {
+    let c = capture();
+    let mut d = c.data().to_owned();
+    f(&mut d);
+    let t = Transient::new(d.clone(), *c.grid(), 0.0, BIN_M, Acquisition::Confocal).unwrap();
+    write_native(&t, path);
+    d
+}
+
+#[test]
+fn snake_order_and_time_zero_are_undone() {
+    let f = files("lab-pre");
+    let js = f.dir.join("r.json");
+    let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
+    assert_ok(&reconstruct(
+        &f.native,
+        &v0,
+        &js,
+        &["-q", "--trim-bins", "1"],
+    ));
+    let want = volume(&v0);
+    // A snake scan along x: every odd row recorded right to left.
+    let snaked = f.dir.join("snaked.npy");
+    write_changed(&snaked, |d| {
+        for i in (1..N).step_by(2) {
+            let row = d.slice(ndarray::s![i, ..;-1, ..]).to_owned();
+            d.slice_mut(ndarray::s![i, .., ..]).assign(&row);
+        }
+    });
+    assert_ok(&reconstruct(
+        &snaked,
+        &v1,
+        &js,
+        &["-q", "--trim-bins", "1", "--unsnake", "x"],
+    ));
+    assert_eq!(volume(&v1), want, "--unsnake x");
+    let r = json(&js);
+    assert!(
+        r["preprocessing"][0].as_str().unwrap().contains("snake"),
+        "{}",
+        r["preprocessing"]
+    );
+    // Each wall point delayed by its own 3..25 bins behind a direct bounce far above the rest:
+    // --t0-from-peak moves each bounce to bin 0, --trim-bins 1 removes it.
+    let raw = f.dir.join("raw.npy");
+    write_changed(&raw, |d| {
+        for i in 0..N {
+            for j in 0..N {
+                let delay = 3 + (7 * i + 5 * j) % 23;
+                let h = d.slice(ndarray::s![i, j, ..NT - delay]).to_owned();
+                d.slice_mut(ndarray::s![i, j, delay..]).assign(&h);
+                d.slice_mut(ndarray::s![i, j, ..delay]).fill(0.0);
+                d[[i, j, delay]] = 1e6;
+            }
+        }
+    });
+    assert_ok(&reconstruct(
+        &raw,
+        &v1,
+        &js,
+        &["-q", "--trim-bins", "1", "--t0-from-peak"],
+    ));
+    assert_eq!(volume(&v1), want, "--t0-from-peak");
+    let steps = json(&js)["preprocessing"].to_string();
+    assert!(steps.contains("bins 3..25 moved to bin 0"), "{steps}");
+}
+
+#[test]
+fn preprocess_writes_the_cleaned_capture() {
+    let f = files("lab-prep");
+    let out = f.dir.join("clean.npy");
+    let js = f.dir.join("p.json");
+    let o = nlos(&[
+        "preprocess",
+        s(&f.lab),
+        "--spacing",
+        "0.02",
+        "--time-window",
+        "10:210",
+        "--bin-time",
+        "2",
+        "--bin-space",
+        "2",
+        "-o",
+        s(&out),
+        "--json",
+        s(&js),
+    ]);
+    assert_ok(&o);
+    let r = json(&js);
+    assert_eq!(r["shape_in"].to_string(), "[12,12,384]");
+    assert_eq!(r["shape_out"].to_string(), "[6,6,100]");
+    let steps = r["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 3, "{steps:?}");
+    // The written capture reads back as what the steps say, and equals the core's binning of
+    // the window.
+    let c = capture::read_capture(&out, &Default::default()).unwrap();
+    assert_eq!(c.data.dim(), (6, 6, 100));
+    assert!((c.bin_m - 2.0 * BIN_M).abs() < 1e-12 * BIN_M);
+    assert!((c.t0_m - (10.5 * BIN_M)).abs() < 1e-12, "{}", c.t0_m);
+    assert!((c.wall.x.spacing() - 2.0 * SPACING_M).abs() < 1e-12);
+    let t = capture();
+    let win = Transient::new(
+        t.data().slice(ndarray::s![.., .., 10..210]).to_owned(),
+        *t.grid(),
+        10.0 * BIN_M,
+        BIN_M,
+        Acquisition::Confocal,
+    )
+    .unwrap();
+    let want = win.bin_time(2).unwrap().bin_space(2).unwrap();
+    let got = c.data.mapv(f64::from);
+    let want = want.data().mapv(f64::from);
+    let err = nlos_core::metrics::rel_l2(got.iter().copied(), want.iter().copied());
+    assert!(err < 1e-7, "{err}");
+    // Bad steps: clear errors, nothing written.
+    for (args, needle) in [
+        (&["--time-window", "5:3"][..], "invalid --time-window '5:3'"),
+        (
+            &["--time-window", "300:400"][..],
+            "start < end <= the number of time bins",
+        ),
+        (&[][..], "nothing to do"),
+    ] {
+        let bad = f.dir.join("bad.npy");
+        let mut a = vec!["preprocess", s(&f.native), "-o", s(&bad)];
+        a.extend_from_slice(args);
+        let o = nlos(&a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!bad.exists(), "{args:?}");
+    }
+}

@@ -7,6 +7,7 @@ pub mod demo;
 pub mod fresnel_error;
 pub mod info;
 pub mod paper;
+pub mod preprocess;
 pub mod propagate;
 pub mod psf;
 pub mod recon_choice;

@@ -31,8 +31,8 @@ use serde::Serialize;
 use crate::args::{BackendArg, ReconstructArgs};
 use crate::commands::recon_choice::{self, CandidateReport, PredictedReport};
 use crate::commands::transient::{
-    Peak, apply_threads, check_trim, check_wavelength_bins, memory_limit, mip, note_capture_input,
-    parse_depths, peak, plan_for, progress_bar, read_options, write_volume_exr,
+    Peak, apply_threads, capture_warnings, check_trim, check_wavelength_bins, memory_limit, mip,
+    note_capture_input, parse_depths, peak, plan_for, progress_bar, read_options, write_volume_exr,
 };
 use crate::engine::{BackendReport, Choice, choose, npy_error};
 use crate::figures::{MapStyle, plane_map};
@@ -105,6 +105,9 @@ struct ReconstructReport {
     mip: Option<String>,
     complex: Option<String>,
     capture: CaptureReport,
+    /// The preprocessing steps applied after reading (`--unsnake`, `--t0-from-peak`,
+    /// `--time-window`, `--bin-time`, `--bin-space`), one line each, in order.
+    preprocessing: Vec<String>,
     wavelength_m: f64,
     cycles: f64,
     pulse_sigma_m: f64,
@@ -182,16 +185,22 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     // The metadata first (headers, sidecar, scalars, grids): every check it allows runs before
     // the counts are read, so a bad flag does not wait for (or run out of memory on) a large
     // file.
+    crate::commands::preprocess::check_flags(&args.steps)?;
     let meta = capture_io::read_capture_meta(&args.input, &opts)?;
+    // With preprocessing the counts are read first (the steps change the time axis and the
+    // wall): the checks below then run on the preprocessed capture.
+    let (meta, preprocessed) = if args.steps.any() {
+        meta.check_read_memory(&args.input, limit)?;
+        let mut c = capture_io::read_capture(&args.input, &opts)?;
+        let log = crate::commands::preprocess::apply(&mut c, &args.steps, &name)?;
+        let mut m = c.meta();
+        m.notes.clone_from(&c.notes);
+        (m, Some((c, log)))
+    } else {
+        (meta, None)
+    };
     // What the reader assumed or left unused, said before anything runs.
-    let capture_warnings: Vec<String> = capture_io::warnings(&meta.notes)
-        .map(|w| format!("{name}: {w}"))
-        .collect();
-    if !args.quiet {
-        for w in &capture_warnings {
-            term::warn(w);
-        }
-    }
+    let capture_warnings = capture_warnings(&name, &meta.notes, args.quiet);
     check_wavelength_bins(pulse.wavelength_m(), &meta)?;
     check_trim(args.trim_bins, meta.shape[2])?;
     meta.check_read_memory(&args.input, limit)?;
@@ -206,7 +215,10 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     let plan_s = t_plan.elapsed().as_secs_f64();
     let first_memory = check_memory(args, &name, &meta, &plan, limit, limit_source.clone())?;
 
-    let mut capture = capture_io::read_capture(&args.input, &opts)?;
+    let (mut capture, steps) = match preprocessed {
+        Some((c, log)) => (c, log),
+        None => (capture_io::read_capture(&args.input, &opts)?, Vec::new()),
+    };
     trim(&mut capture, args.trim_bins)?;
     let capture_zero = capture.data.iter().all(|&v| v == 0.0);
     let capture_report = CaptureReport::new(&capture, args.trim_bins);
@@ -293,6 +305,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         mip: args.mip.as_ref().map(|p| p.display().to_string()),
         complex: args.complex.as_ref().map(|p| p.display().to_string()),
         capture: capture_report,
+        preprocessing: steps,
         wavelength_m: pulse.wavelength_m(),
         cycles: pulse.cycles(),
         pulse_sigma_m: pulse.sigma_m(),

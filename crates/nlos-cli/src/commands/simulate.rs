@@ -237,7 +237,7 @@ fn check_flags(args: &SimulateArgs) -> Result<SceneArg> {
 }
 
 /// `.h5` / `.hdf5`: a tal HDF5 file (feature hdf5); anything else: NPY + JSON sidecar.
-fn output_format(output: &Path) -> Result<CaptureFormat> {
+pub(crate) fn output_format(output: &Path) -> Result<CaptureFormat> {
     let ext = output
         .extension()
         .and_then(|e| e.to_str())

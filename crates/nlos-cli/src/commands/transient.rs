@@ -438,6 +438,20 @@ pub(crate) fn read_options(path: &Path, flags: &CaptureFlags, max: u64) -> Resul
     })
 }
 
+/// The warnings among a capture's notes (what its reader assumed or left unused), each naming
+/// the file, printed unless `quiet`: said before anything runs.
+pub(crate) fn capture_warnings(name: &str, notes: &[String], quiet: bool) -> Vec<String> {
+    let w: Vec<String> = capture_io::warnings(notes)
+        .map(|w| format!("{name}: {w}"))
+        .collect();
+    if !quiet {
+        for x in &w {
+            crate::term::warn(x);
+        }
+    }
+    w
+}
+
 /// Refuses a central wavelength shorter than two time bins of the capture: its frequency would
 /// lie above the time axis' Nyquist frequency, and nothing of the capture would be kept.
 pub(crate) fn check_wavelength_bins(wavelength_m: f64, meta: &CaptureMeta) -> Result<()> {

@@ -4,4 +4,5 @@
 
 pub mod capture;
 pub mod phasor;
+pub mod preprocess;
 pub mod reconstruct;
