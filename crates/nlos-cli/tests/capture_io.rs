@@ -803,6 +803,14 @@ fn geometry_and_bin_width_flags_fill_in_and_override() {
         let w = warnings_of(&m.notes);
         assert!(w.iter().any(|w| w.contains("format default 4 ps")), "{w:?}");
     }
+    // A scan of 5 x 3 points: a spacing is that spacing on both axes; a size is the same
+    // extent on both (LCT's linspace(-w, w, N) per axis).
+    lab_mat(&p, "meas", [5, 3, 8], |_| {});
+    let m = capture::read_capture_meta(&p, &with(Geometry::Spacing(0.05))).unwrap();
+    assert!(close(m.wall.x.spacing(), 0.05) && close(m.wall.y.spacing(), 0.05));
+    let m = capture::read_capture_meta(&p, &with(Geometry::HalfWidth(0.1))).unwrap();
+    assert!(close(m.wall.x.spacing(), 0.05) && close(m.wall.y.spacing(), 0.1));
+    assert!(close(m.wall.y.start(), -0.1) && close(m.wall.x.coord(4), 0.1));
     // A file value and a differing flag: the flag is used, and the difference said.
     lab_mat(&p, "meas", [5, 5, 8], |w| {
         w.double("width", &[1, 1], &[0.1]);
@@ -886,6 +894,20 @@ fn orientation_flags_move_counts_wall_and_laser() {
     assert_eq!(
         (m.shape, m.wall, m.acquisition),
         ([nx, ny, nt], c.wall, c.acquisition)
+    );
+    // A geometry flag is used over the sidecar's spacing (centre kept), and said so.
+    let g = ReadOptions {
+        geometry: Some(Geometry::Spacing(0.05)),
+        ..ReadOptions::default()
+    };
+    let c = capture::read_capture(&p, &g).unwrap();
+    assert!(close(c.wall.x.spacing(), 0.05) && close(c.wall.y.spacing(), 0.05));
+    assert!(close(c.wall.x.center(), 0.5) && close(c.wall.y.center(), -0.3));
+    assert!(
+        capture::warnings(&c.notes)
+            .any(|w| w.contains("--spacing 0.05 m") && w.contains("sidecar")),
+        "{:?}",
+        c.notes
     );
     // --var names a MAT variable only.
     let e = capture::read_capture(

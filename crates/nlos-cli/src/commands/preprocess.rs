@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use nlos_cli::io::capture::{self as capture_io, CaptureFile, CaptureFormat};
+use nlos_core::transient::capture::Transient;
 use nlos_core::transient::preprocess::{SnakeAxis, align_to_peaks, time_window, unsnake};
 use serde::Serialize;
 
@@ -56,10 +57,15 @@ pub fn apply(
         return Ok(Vec::new());
     }
     let ctx = |step: &str| format!("{name}: {step}");
-    let mut t = capture
-        .clone()
-        .into_transient()
-        .with_context(|| format!("{name}: invalid capture"))?;
+    // The counts are moved, not copied (a raw capture can be most of the memory).
+    let mut t = Transient::new(
+        std::mem::take(&mut capture.data),
+        capture.wall,
+        capture.t0_m,
+        capture.bin_m,
+        capture.acquisition,
+    )
+    .with_context(|| format!("{name}: invalid capture"))?;
     let mut log = Vec::new();
     if let Some(axis) = steps.unsnake {
         let a = match axis {

@@ -836,7 +836,7 @@ pub fn lct_meta(
     let (n1, n2, nt) = (var.dims[0], var.dims[1], var.dims[2]);
     let mut notes = Vec::new();
     let mut used = vec![var.name.as_str()];
-    let (w, w_name) = lct_width(h, path, opts, n1, n2, &mut notes)?;
+    let (geometry, w_name) = lct_geometry(h, path, opts, n1, n2, &mut notes)?;
     used.extend(w_name);
     let (file_bin, bin_name) = lct_file_bin(h, path, &mut notes)?;
     used.extend(bin_name);
@@ -859,7 +859,10 @@ pub fn lct_meta(
     ) {
         warn(&mut notes, w);
     }
-    let wall = lct_wall(n1, n2, w, path)?;
+    let wall = geometry.wall(n2, n1).map_err(|source| CaptureError::Core {
+        path: path.to_path_buf(),
+        source,
+    })?;
     notes.push(format!(
         "'{}' ({}) mapped as data[iy, ix, t] = {}(N1-ix, N2-iy, t+1): MATLAB axis 1 = x, axis 2 \
          = y, both reversed; view with y up",
@@ -868,7 +871,11 @@ pub fn lct_meta(
         var.name
     ));
     notes.push(format!(
-        "confocal; wall {n1} x {n2} points spanning -{w}..{w} m"
+        "confocal; wall {n1} x {n2} points spanning {}..{} m along x, {}..{} m along y",
+        wall.x.start(),
+        wall.x.coord(n1 - 1),
+        wall.y.start(),
+        wall.y.coord(n2 - 1)
     ));
     let counts = (n1 as u64)
         .saturating_mul(n2 as u64)
@@ -999,18 +1006,19 @@ fn positive_scalar(h: &mat::MatHeaders, path: &Path, n: &str) -> Result<Option<f
     }
 }
 
-/// The half side `w` (m) of the `n1 × n2` scan, the LCT `linspace(-w, w, N)` of the first axis,
-/// and the variable it came from: `--wall-size` / `--width` / `--spacing` (over the file's own,
-/// warned about where it differs), else `width` (half side) or `wall_size` / `wallSize` (full
-/// side), else an error that names the flags.
-fn lct_width(
+/// The geometry of the `n1 × n2` scan and the variable it came from: `--wall-size` / `--width`
+/// / `--spacing` (over the file's own, warned about where the spacings differ), else `width`
+/// (half side) or `wall_size` / `wallSize` (full side), else an error that names the flags. A
+/// size gives both axes the same extent (the LCT code's `linspace(-width, width, N)` per axis);
+/// a spacing gives both axes that spacing.
+fn lct_geometry(
     h: &mat::MatHeaders,
     path: &Path,
     opts: &ReadOptions,
     n1: usize,
     n2: usize,
     notes: &mut Vec<String>,
-) -> Result<(f64, Option<&'static str>), CaptureError> {
+) -> Result<(Geometry, Option<&'static str>), CaptureError> {
     let mut file = None;
     for n in HALF_WIDTH_NAMES {
         if let Some(w) = positive_scalar(h, path, n)? {
@@ -1026,30 +1034,30 @@ fn lct_width(
             }
         }
     }
-    let half = |g: Geometry| g.spacing(n1) * n1.saturating_sub(1).max(1) as f64 / 2.0;
     match (opts.geometry, file) {
         (Some(g), Some((f, name))) => {
-            let (a, b) = (half(g), half(f));
-            if (a - b).abs() > 1e-9 * b {
+            let differs = [n1, n2].iter().any(|&n| {
+                let (a, b) = (g.spacing(n), f.spacing(n));
+                (a - b).abs() > 1e-9 * b
+            });
+            if differs {
                 warn(
                     notes,
                     format!(
-                        "{} (half side {a} m) used over the file's '{name}' (half side {b} m)",
-                        g.describe()
+                        "{} (spacing {} x {} m) used over the file's '{name}' (spacing {} x {} \
+                         m)",
+                        g.describe(),
+                        g.spacing(n1),
+                        g.spacing(n2),
+                        f.spacing(n1),
+                        f.spacing(n2)
                     ),
                 );
             }
-            if n1 != n2 && matches!(g, Geometry::WallSize(_) | Geometry::HalfWidth(_)) {
-                notes.push(format!(
-                    "{n1} x {n2} scan: the spacing from {} is that of the first axis, used for \
-                     both",
-                    g.describe()
-                ));
-            }
-            Ok((a, Some(name)))
+            Ok((g, Some(name)))
         }
-        (Some(g), None) => Ok((half(g), None)),
-        (None, Some((f, name))) => Ok((half(f), Some(name))),
+        (Some(g), None) => Ok((g, None)),
+        (None, Some((f, name))) => Ok((f, Some(name))),
         (None, None) => Err(lct_invalid(
             path,
             format!(
@@ -1107,26 +1115,6 @@ fn lct_file_bin(
         ));
     }
     Ok((None, None))
-}
-
-/// The `n1` x `n2` wall grid spanning `-w..w` m along both axes.
-fn lct_wall(n1: usize, n2: usize, w: f64, path: &Path) -> Result<Grid2, CaptureError> {
-    let grid_axis = |n: usize| {
-        let spacing = if n > 1 {
-            2.0 * w / (n - 1) as f64
-        } else {
-            2.0 * w
-        };
-        Grid1::centered(n, spacing)
-    };
-    let core = |source: NlosError| CaptureError::Core {
-        path: path.to_path_buf(),
-        source,
-    };
-    Ok(Grid2::new(
-        grid_axis(n1).map_err(core)?,
-        grid_axis(n2).map_err(core)?,
-    ))
 }
 
 /// Builds an LCT / f-k confocal capture from the variables of a MAT file (see the module docs
@@ -1489,11 +1477,28 @@ fn parse_sidecar(
         path: p.to_path_buf(),
         source,
     };
+    let mut notes = sc.notes;
+    // A geometry flag is used over the sidecar's spacing (the centre is kept).
+    let (dx, dy) = match opts.geometry {
+        Some(g) => {
+            let (gx, gy) = (g.spacing(sc.wall.nx), g.spacing(sc.wall.ny));
+            if (gx - dx).abs() > 1e-9 * dx || (gy - dy).abs() > 1e-9 * dy {
+                warn(
+                    &mut notes,
+                    format!(
+                        "{} (spacing {gx} x {gy} m) used over the sidecar's {dx} x {dy} m",
+                        g.describe()
+                    ),
+                );
+            }
+            (gx, gy)
+        }
+        None => (dx, dy),
+    };
     let wall = Grid2::new(
         Grid1::new(sc.wall.nx, dx, sc.wall.center_m[0]).map_err(|e| core(&side, e))?,
         Grid1::new(sc.wall.ny, dy, sc.wall.center_m[1]).map_err(|e| core(&side, e))?,
     );
-    let mut notes = sc.notes;
     let bin_file = TimeValue {
         value: sc.time.bin,
         unit: sc.time.unit,
