@@ -1149,6 +1149,12 @@ pub struct CaptureFlags {
     #[arg(long, value_name = "NAME")]
     pub var: Option<String>,
 
+    /// A flattened scan (MAT): the variable of per-measurement wall positions, (P, 2) or
+    /// (P, 3) in metres, for counts of shape (P, nt); grid points without a measurement are
+    /// absent (zero counts), and the fill fraction is reported.
+    #[arg(long, value_name = "NAME")]
+    pub positions: Option<String>,
+
     /// The distance between the outermost scan points along each axis (m; LCT's 2 x width):
     /// used where the file has no size, and over the file's own (with a warning where it
     /// differs).

@@ -397,3 +397,111 @@ fn preprocess_writes_the_cleaned_capture() {
         assert!(!bad.exists(), "{args:?}");
     }
 }
+
+#[test]
+fn flattened_scan_with_positions_reads_as_its_grid_with_absent_points() {
+    let f = files("lab-flat");
+    let c = capture();
+    let d = c.data();
+    let xs = c.grid().x.coords();
+    let ys = c.grid().y.coords();
+    // Every grid point but a fifth of them (a deterministic pattern), in a shuffled order.
+    let mut kept: Vec<(usize, usize)> = (0..N)
+        .flat_map(|i| (0..N).map(move |j| (i, j)))
+        .filter(|&(i, j)| (3 * i + 7 * j) % 5 != 0)
+        .collect();
+    kept.sort_by_key(|&(i, j)| (j * 31 + i * 17) % 101);
+    let p = kept.len();
+    // MATLAB column-major: counts (P, nt) and positions (P, 3) with z = 0.
+    let mut counts = vec![0.0; p * NT];
+    let mut pos = vec![0.0; p * 3];
+    for (k, &(i, j)) in kept.iter().enumerate() {
+        for b in 0..NT {
+            counts[b * p + k] = f64::from(d[[i, j, b]]);
+        }
+        pos[k] = xs[j];
+        pos[p + k] = ys[i];
+    }
+    let flat = f.dir.join("flat.mat");
+    let mut w = MatWriter::new(false);
+    w.double("transient", &[p, NT], &counts);
+    w.double("lighting", &[p, 3], &pos);
+    w.double("bin_m", &[1, 1], &[BIN_M]);
+    w.write(&flat);
+    // The same counts on the grid, absent points zero, in the native layout.
+    let holes = f.dir.join("holes.npy");
+    write_changed(&holes, |d| {
+        for i in 0..N {
+            for j in 0..N {
+                if (3 * i + 7 * j) % 5 == 0 {
+                    d.slice_mut(ndarray::s![i, j, ..]).fill(0.0);
+                }
+            }
+        }
+    });
+    let js = f.dir.join("r.json");
+    let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
+    // The grid spacing comes back from the positions to within ulps of the native one; the
+    // exact path is the same to the bit for that, while the fast path's output moves by ~3e-4
+    // for one ulp of spacing or bin width (measured; the cause is not yet found), so the
+    // exact path is compared.
+    assert_ok(&reconstruct(&holes, &v0, &js, &["-q", "--method", "exact"]));
+    let o = reconstruct(
+        &flat,
+        &v1,
+        &js,
+        &["--positions", "lighting", "--method", "exact"],
+    );
+    assert_ok(&o);
+    let r = json(&js);
+    let dx = r["capture"]["wall_dx_m"].as_f64().unwrap();
+    assert!(
+        (dx - SPACING_M).abs() <= 4.0 * f64::EPSILON * SPACING_M,
+        "{dx}"
+    );
+    assert_eq!(volume(&v1), volume(&v0), "flattened vs gridded");
+    let e = stderr(&o);
+    let fill = p as f64 / (N * N) as f64;
+    assert!(e.contains(&format!("fill fraction {fill:.4}")), "{e}");
+    assert!(json(&js)["warnings"].to_string().contains("fill fraction"));
+    // Positions off the grid, repeated, or of the wrong shape: clear errors.
+    let bad = f.dir.join("bad.mat");
+    for (name, edit) in [
+        (
+            "off-grid",
+            Box::new(|pos: &mut Vec<f64>, _p: usize| pos[0] += 0.3 * SPACING_M)
+                as Box<dyn Fn(&mut Vec<f64>, usize)>,
+        ),
+        (
+            "repeated",
+            Box::new(|pos: &mut Vec<f64>, p: usize| {
+                pos[1] = pos[0];
+                pos[p + 1] = pos[p];
+            }),
+        ),
+    ] {
+        let mut q = pos.clone();
+        edit(&mut q, p);
+        let mut w = MatWriter::new(false);
+        w.double("transient", &[p, NT], &counts);
+        w.double("lighting", &[p, 3], &q);
+        w.write(&bad);
+        let o = reconstruct(&bad, &v1, &js, &["--positions", "lighting"]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains("not on a regular grid") || e.contains("share the position"),
+            "{name}: {e}"
+        );
+    }
+    let o = reconstruct(&flat, &v1, &js, &["--positions", "transient"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("expected (P, 2) or (P, 3)"),
+        "{}",
+        stderr(&o)
+    );
+    let o = reconstruct(&f.native, &v1, &js, &["--positions", "x"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("MAT files only"), "{}", stderr(&o));
+}

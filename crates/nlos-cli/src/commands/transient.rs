@@ -435,6 +435,7 @@ pub(crate) fn read_options(path: &Path, flags: &CaptureFlags, max: u64) -> Resul
             flip_x: flags.flip_x,
             flip_y: flags.flip_y,
         },
+        positions: flags.positions.clone(),
     })
 }
 

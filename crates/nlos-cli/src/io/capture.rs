@@ -252,6 +252,9 @@ pub struct ReadOptions {
     pub geometry: Option<Geometry>,
     /// `--transpose`, `--flip-x`, `--flip-y`, applied to the capture as read.
     pub orientation: Orientation,
+    /// `--positions NAME` (MAT files): the variable of per-measurement wall positions `(P, 2|3)`
+    /// (m) of a flattened scan whose counts are `(P, nt)`; see [`flat_from_mat`].
+    pub positions: Option<String>,
 }
 
 impl Default for ReadOptions {
@@ -262,6 +265,7 @@ impl Default for ReadOptions {
             var: None,
             geometry: None,
             orientation: Orientation::default(),
+            positions: None,
         }
     }
 }
@@ -628,7 +632,11 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
         Detected::Mat => {
             // The reader holds each variable as f64 (twice the f32 capture): bound it too.
             let m = mat::read_mat_limited(path, opts.max_bytes)?;
-            lct_from_mat(&m, path, opts)
+            if opts.positions.is_some() {
+                flat_from_mat(&m, path, opts)
+            } else {
+                lct_from_mat(&m, path, opts)
+            }
         }
         Detected::Npy => read_npy_capture(path, opts),
         Detected::Hdf5 => read_hdf5(path, opts),
@@ -646,8 +654,23 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
     Ok(c)
 }
 
-/// `--var` names a variable of a MAT file; the other formats have one array of counts.
+/// `--var` and `--positions` name variables of a MAT file; the other formats have one array of
+/// counts.
 fn check_var(path: &Path, detected: Detected, opts: &ReadOptions) -> Result<(), CaptureError> {
+    if let (Some(p), Detected::Npy | Detected::Hdf5) = (&opts.positions, detected) {
+        return Err(CaptureError::Unsupported {
+            path: path.to_path_buf(),
+            format: if detected == Detected::Npy {
+                "NPY + JSON"
+            } else {
+                "HDF5"
+            },
+            detail: format!(
+                "--positions {p}: flattened scans are read from MAT files only so far (an NPY \
+                 capture is a (ny, nx, nt) grid; tal HDF5 gives its positions itself)"
+            ),
+        });
+    }
     match (&opts.var, detected) {
         (Some(v), Detected::Npy | Detected::Hdf5) => Err(CaptureError::Unsupported {
             path: path.to_path_buf(),
@@ -691,6 +714,14 @@ pub fn read_capture_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta,
     let detected = detect_file(path)?;
     check_var(path, detected, opts)?;
     let mut m = match detected {
+        // A flattened scan's grid comes from its positions' values: the file is read.
+        Detected::Mat if opts.positions.is_some() => {
+            let m = mat::read_mat_limited(path, opts.max_bytes)?;
+            let c = flat_from_mat(&m, path, opts)?;
+            let mut meta = c.meta();
+            meta.notes = c.notes;
+            Ok(meta)
+        }
         Detected::Mat => {
             let h = mat::read_mat_headers(path)?;
             lct_meta(&h, path, opts)
@@ -1115,6 +1146,240 @@ fn lct_file_bin(
         ));
     }
     Ok((None, None))
+}
+
+/// One axis of a flattened scan's grid: the distinct coordinates `values` (m) as
+/// `(first, spacing, n)`, the spacing the smallest gap between distinct values (`other`, the
+/// other axis' spacing, for a single value). Every value must lie within 1e-3 spacings of a node.
+fn flat_axis(values: &[f64], other: Option<f64>) -> Result<(f64, f64, usize), String> {
+    let mut v: Vec<f64> = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let (lo, hi) = (v[0], v[v.len() - 1]);
+    let tol = 1e-9 * lo.abs().max(hi.abs()).max(1e-3);
+    let gap = v
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|&d| d > tol)
+        .fold(f64::INFINITY, f64::min);
+    if !gap.is_finite() {
+        return Ok((lo, other.unwrap_or(1.0), 1));
+    }
+    let n = ((hi - lo) / gap).round() as usize + 1;
+    // The spacing over the whole extent: closer to the scan's than the smallest gap.
+    let gap = (hi - lo) / (n - 1) as f64;
+    if let Some(x) = v.iter().find(|&&x| {
+        let k = ((x - lo) / gap).round();
+        (x - lo - k * gap).abs() > 1e-3 * gap
+    }) {
+        return Err(format!(
+            "the coordinate {x} m is not on a regular grid of spacing {gap} m from {lo} m"
+        ));
+    }
+    Ok((lo, gap, n))
+}
+
+/// A flattened scan from a MAT file (`--positions`, issue 13): the counts `(P, nt)` (or
+/// `(nt, P)`) of [`ReadOptions::var`] (or the first of [`MAT_DATA_VARS`] present) and the wall
+/// positions `(P, 2)` or `(P, 3)` (x, y[, z] in m; or transposed) of the variable `--positions`
+/// names, placed on the regular grid the positions span (spacing: the smallest gap between
+/// distinct coordinates; every position must lie on it). Grid points without a measurement are
+/// absent: their counts are zero, which is what an absent measurement adds to the phasor-field
+/// sums, and the fill fraction is warned about. Confocal; the bin width as for other MAT files.
+/// No reversal of axes: `data[iy, ix, b]` is the measurement at `(x_ix, y_iy)`.
+pub fn flat_from_mat(
+    m: &MatFile,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<CaptureFile, CaptureError> {
+    let pos_name = opts.positions.as_deref().unwrap_or_default();
+    let pos = m.find(pos_name).ok_or_else(|| {
+        let names: Vec<String> = m
+            .variables
+            .iter()
+            .map(|v| format!("{} {:?}", v.name, v.data.shape()))
+            .collect();
+        lct_invalid(
+            path,
+            format!(
+                "--positions {pos_name}: no numeric variable of that name; present: [{}]",
+                names.join(", ")
+            ),
+        )
+    })?;
+    let data_var = match &opts.var {
+        Some(v) => m.find(v),
+        None => MAT_DATA_VARS.iter().find_map(|n| m.find(n)),
+    }
+    .ok_or_else(|| {
+        lct_invalid(
+            path,
+            "no counts variable for the flattened scan: name it with --var (counts of shape \
+             (P, nt))"
+                .to_string(),
+        )
+    })?;
+    let ps = pos.data.shape();
+    let (p, coords_first) = match ps {
+        [p, k] if (*k == 2 || *k == 3) && *p != *k => (*p, false),
+        [k, p] if *k == 2 || *k == 3 => (*p, true),
+        _ => {
+            return Err(lct_invalid(
+                path,
+                format!(
+                    "--positions {pos_name} has shape {ps:?}; expected (P, 2) or (P, 3): x, y[, \
+                     z] in metres per measurement"
+                ),
+            ));
+        }
+    };
+    let coord = |i: usize, c: usize| {
+        if coords_first {
+            pos.data[[c, i]]
+        } else {
+            pos.data[[i, c]]
+        }
+    };
+    let ds = data_var.data.shape();
+    let (nt, time_last) = match ds {
+        [a, b] if *a == p => (*b, true),
+        [a, b] if *b == p => (*a, false),
+        _ => {
+            return Err(lct_invalid(
+                path,
+                format!(
+                    "'{}' has shape {ds:?}; a flattened scan's counts are (P, nt) with P = {p} \
+                     positions",
+                    data_var.name
+                ),
+            ));
+        }
+    };
+    let mut notes = Vec::new();
+    let k = if coords_first { ps[0] } else { ps[1] };
+    let xs: Vec<f64> = (0..p).map(|i| coord(i, 0)).collect();
+    let ys: Vec<f64> = (0..p).map(|i| coord(i, 1)).collect();
+    if let Some(v) = xs.iter().chain(&ys).find(|v| !v.is_finite()) {
+        return Err(lct_invalid(
+            path,
+            format!("--positions {pos_name}: a coordinate is {v}; all must be finite (m)"),
+        ));
+    }
+    if k == 3 {
+        let zs: Vec<f64> = (0..p).map(|i| coord(i, 2)).collect();
+        let (zl, zh) = zs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| {
+                (a.min(z), b.max(z))
+            });
+        let extent = xs
+            .iter()
+            .chain(&ys)
+            .fold(0.0f64, |a, &v| a.max(v.abs()))
+            .max(1e-3);
+        if zh - zl > 1e-6 * extent {
+            return Err(CaptureError::Unsupported {
+                path: path.to_path_buf(),
+                format: "MAT flattened scan",
+                detail: format!(
+                    "--positions {pos_name}: z spans {zl}..{zh} m; only a planar wall (one z) is \
+                     handled"
+                ),
+            });
+        }
+        notes.push(format!(
+            "wall positions' z = {zl} m (planar) taken as the wall plane"
+        ));
+    }
+    let invalid = |d: String| lct_invalid(path, format!("--positions {pos_name}: {d}"));
+    let (x0, dx0, nx) = flat_axis(&xs, None).map_err(invalid)?;
+    let (y0, dy, ny) = flat_axis(&ys, Some(dx0)).map_err(invalid)?;
+    let dx = if nx == 1 { dy } else { dx0 };
+    let cells = (nx as u64).saturating_mul(ny as u64);
+    if cells > 64 * p as u64 {
+        return Err(invalid(format!(
+            "the positions span a {nx} x {ny} grid for {p} measurements (fill below 1/64): not \
+             a regular grid scan"
+        )));
+    }
+    check_size(path, [ny, nx, nt], opts.max_bytes)?;
+    let mut data = Array3::<f32>::zeros((ny, nx, nt));
+    let mut seen = ndarray::Array2::<bool>::from_elem((ny, nx), false);
+    for i in 0..p {
+        let ix = ((xs[i] - x0) / dx).round() as usize;
+        let iy = ((ys[i] - y0) / dy).round() as usize;
+        if seen[[iy, ix]] {
+            return Err(invalid(format!(
+                "measurements {i} and an earlier one share the position ({}, {}) m",
+                xs[i], ys[i]
+            )));
+        }
+        seen[[iy, ix]] = true;
+        for b in 0..nt {
+            let v = if time_last {
+                data_var.data[[i, b]]
+            } else {
+                data_var.data[[b, i]]
+            };
+            data[[iy, ix, b]] = v as f32;
+        }
+    }
+    check_finite(path, &data)?;
+    let headers = m.headers(0);
+    let (file_bin, bin_name) = lct_file_bin(&headers, path, &mut notes)?;
+    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
+        .expect("a default is given");
+    let mut used = vec![data_var.name.as_str(), pos.name.as_str()];
+    used.extend(bin_name);
+    for w in layout::unused_scalars(
+        headers
+            .arrays
+            .iter()
+            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
+        &used,
+    ) {
+        warn(&mut notes, w);
+    }
+    if let Some(g) = opts.geometry {
+        warn(
+            &mut notes,
+            format!("{} ignored: the positions give the wall", g.describe()),
+        );
+    }
+    let core = |source: NlosError| CaptureError::Core {
+        path: path.to_path_buf(),
+        source,
+    };
+    let wall = Grid2::new(
+        Grid1::new(nx, dx, x0 + 0.5 * (nx - 1) as f64 * dx).map_err(core)?,
+        Grid1::new(ny, dy, y0 + 0.5 * (ny - 1) as f64 * dy).map_err(core)?,
+    );
+    notes.push(format!(
+        "flattened scan: '{}' {ds:?} placed by '{pos_name}' on a {nx} x {ny} grid at {dx} x {dy} \
+         m (x {x0}.., y {y0}..); confocal",
+        data_var.name
+    ));
+    let absent = cells as usize - p;
+    if absent > 0 {
+        warn(
+            &mut notes,
+            format!(
+                "{absent} of the {cells} grid points have no measurement (fill fraction {:.4}): \
+                 they are absent, with zero counts (an absent measurement adds nothing to the \
+                 phasor-field sums)",
+                p as f64 / cells as f64
+            ),
+        );
+    }
+    Ok(CaptureFile {
+        data,
+        wall,
+        t0_m: 0.0,
+        bin_m,
+        time_source,
+        acquisition: Acquisition::Confocal,
+        format: CaptureFormat::LctMat,
+        notes,
+    })
 }
 
 /// Builds an LCT / f-k confocal capture from the variables of a MAT file (see the module docs
