@@ -1152,8 +1152,17 @@ pub struct CaptureFlags {
     /// A flattened scan (MAT): the variable of per-measurement wall positions, (P, 2) or
     /// (P, 3) in metres, for counts of shape (P, nt); grid points without a measurement are
     /// absent (zero counts), and the fill fraction is reported.
-    #[arg(long, value_name = "NAME")]
+    #[arg(long, value_name = "NAME", conflicts_with = "indices")]
     pub positions: Option<String>,
+
+    /// A flattened scan (MAT) addressed by an index list: the variable of 1-based linear
+    /// indices (MATLAB order) into the --grid scan, for counts of shape (P, nt).
+    #[arg(long, value_name = "NAME", requires = "grid")]
+    pub indices: Option<String>,
+
+    /// The N1xN2 scan --indices addresses (MATLAB's size of the full (N1, N2, nt) array).
+    #[arg(long, value_name = "N1xN2", requires = "indices")]
+    pub grid: Option<String>,
 
     /// The distance between the outermost scan points along each axis (m; LCT's 2 x width):
     /// used where the file has no size, and over the file's own (with a warning where it

@@ -505,3 +505,84 @@ fn flattened_scan_with_positions_reads_as_its_grid_with_absent_points() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("MAT files only"), "{}", stderr(&o));
 }
+
+#[test]
+fn indexed_scan_reads_as_its_grid() {
+    let f = files("lab-idx");
+    let c = capture();
+    let d = c.data();
+    // Every grid point but a fifth (the same pattern as the positions test), as 1-based linear
+    // indices into the (N1, N2) = (N, N) MATLAB array the LCT orientation reads:
+    // data[iy, ix] = A(N - ix, N - iy), so A's (i1, i2) = (N-1-ix, N-1-iy), index i1 + N i2 + 1.
+    let kept: Vec<(usize, usize)> = (0..N)
+        .flat_map(|i| (0..N).map(move |j| (i, j)))
+        .filter(|&(i, j)| (3 * i + 7 * j) % 5 != 0)
+        .rev()
+        .collect();
+    let p = kept.len();
+    let mut counts = vec![0.0; p * NT];
+    let mut idx = Vec::with_capacity(p);
+    for (k, &(iy, ix)) in kept.iter().enumerate() {
+        for b in 0..NT {
+            counts[b * p + k] = f64::from(d[[iy, ix, b]]);
+        }
+        idx.push(((N - 1 - ix) + N * (N - 1 - iy) + 1) as f64);
+    }
+    let mat = f.dir.join("idx.mat");
+    let mut w = MatWriter::new(false);
+    w.double("sub_Sig", &[p, NT], &counts);
+    w.double("C_i", &[p, 1], &idx);
+    w.double("width", &[1, 1], &[0.5 * (N - 1) as f64 * SPACING_M]);
+    w.double("bin_m", &[1, 1], &[BIN_M]);
+    w.write(&mat);
+    let holes = f.dir.join("holes.npy");
+    write_changed(&holes, |d| {
+        for i in 0..N {
+            for j in 0..N {
+                if (3 * i + 7 * j) % 5 == 0 {
+                    d.slice_mut(ndarray::s![i, j, ..]).fill(0.0);
+                }
+            }
+        }
+    });
+    let js = f.dir.join("r.json");
+    let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
+    assert_ok(&reconstruct(&holes, &v0, &js, &["-q", "--method", "exact"]));
+    let grid = format!("{N}x{N}");
+    let o = reconstruct(
+        &mat,
+        &v1,
+        &js,
+        &["--indices", "C_i", "--grid", &grid, "--method", "exact"],
+    );
+    assert_ok(&o);
+    assert!(stderr(&o).contains("fill fraction"), "{}", stderr(&o));
+    let (a, b) = (volume(&v1), volume(&v0));
+    let err = nlos_core::metrics::rel_l2(a.iter().copied(), b.iter().copied());
+    println!("indexed vs gridded: rel L2 {err:.3e}");
+    assert!(err <= 1e-12, "{err}");
+    // Bad indices and flags: clear errors.
+    for (args, needle) in [
+        (&["--indices", "C_i"][..], "--grid"),
+        (
+            &["--indices", "C_i", "--grid", "12"][..],
+            "invalid --grid '12'",
+        ),
+        (
+            &["--indices", "C_i", "--grid", "5x5"][..],
+            "indices are whole numbers 1..=25",
+        ),
+        (
+            &["--indices", "nope", "--grid", "12x12"][..],
+            "--indices nope",
+        ),
+        (
+            &["--indices", "C_i", "--grid", "12x12", "--positions", "C_i"][..],
+            "cannot be used with",
+        ),
+    ] {
+        let o = reconstruct(&mat, &v1, &js, args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}

@@ -436,7 +436,26 @@ pub(crate) fn read_options(path: &Path, flags: &CaptureFlags, max: u64) -> Resul
             flip_y: flags.flip_y,
         },
         positions: flags.positions.clone(),
+        indices: match (&flags.indices, &flags.grid) {
+            (Some(i), Some(g)) => Some((i.clone(), parse_grid(g)?)),
+            _ => None,
+        },
     })
+}
+
+/// `--grid N1xN2`: two whole numbers >= 1.
+fn parse_grid(g: &str) -> Result<[usize; 2]> {
+    let bad =
+        || anyhow!("invalid --grid '{g}': expected N1xN2, two whole numbers >= 1 (e.g. 64x64)");
+    let (a, b) = g.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (a, b): (usize, usize) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if a == 0 || b == 0 {
+        return Err(bad());
+    }
+    Ok([a, b])
 }
 
 /// The warnings among a capture's notes (what its reader assumed or left unused), each naming

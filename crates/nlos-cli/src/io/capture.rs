@@ -56,6 +56,10 @@
 //!   wall).
 //! - `notes` optional. Unknown keys are errors (they are most likely typos).
 //!
+//! Flattened scans: counts `(P, nt)` with a position per measurement ([`flat_from_mat`],
+//! `--positions`) or a 1-based linear index into an `N1 × N2` scan ([`indexed_from_mat`],
+//! `--indices` with `--grid`).
+//!
 //! ## Orientation flags
 //! [`ReadOptions::orientation`] (`--transpose`, `--flip-x`, `--flip-y`, in that order) applies
 //! to every format after its reader's own mapping: see [`layout::Orientation`]. The shape, wall
@@ -255,6 +259,10 @@ pub struct ReadOptions {
     /// `--positions NAME` (MAT files): the variable of per-measurement wall positions `(P, 2|3)`
     /// (m) of a flattened scan whose counts are `(P, nt)`; see [`flat_from_mat`].
     pub positions: Option<String>,
+    /// `--indices NAME` with `--grid N1xN2` (MAT files): the variable of 1-based linear
+    /// indices into an `N1 × N2` scan (MATLAB order) of a flattened scan whose counts are
+    /// `(P, nt)`; see [`indexed_from_mat`].
+    pub indices: Option<(String, [usize; 2])>,
 }
 
 impl Default for ReadOptions {
@@ -266,6 +274,7 @@ impl Default for ReadOptions {
             geometry: None,
             orientation: Orientation::default(),
             positions: None,
+            indices: None,
         }
     }
 }
@@ -634,6 +643,8 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
             let m = mat::read_mat_limited(path, opts.max_bytes)?;
             if opts.positions.is_some() {
                 flat_from_mat(&m, path, opts)
+            } else if opts.indices.is_some() {
+                indexed_from_mat(&m, path, opts)
             } else {
                 lct_from_mat(&m, path, opts)
             }
@@ -657,7 +668,12 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
 /// `--var` and `--positions` name variables of a MAT file; the other formats have one array of
 /// counts.
 fn check_var(path: &Path, detected: Detected, opts: &ReadOptions) -> Result<(), CaptureError> {
-    if let (Some(p), Detected::Npy | Detected::Hdf5) = (&opts.positions, detected) {
+    let flat = opts
+        .positions
+        .as_ref()
+        .map(|p| format!("--positions {p}"))
+        .or_else(|| opts.indices.as_ref().map(|(i, _)| format!("--indices {i}")));
+    if let (Some(p), Detected::Npy | Detected::Hdf5) = (flat, detected) {
         return Err(CaptureError::Unsupported {
             path: path.to_path_buf(),
             format: if detected == Detected::Npy {
@@ -666,8 +682,8 @@ fn check_var(path: &Path, detected: Detected, opts: &ReadOptions) -> Result<(), 
                 "HDF5"
             },
             detail: format!(
-                "--positions {p}: flattened scans are read from MAT files only so far (an NPY \
-                 capture is a (ny, nx, nt) grid; tal HDF5 gives its positions itself)"
+                "{p}: flattened scans are read from MAT files only so far (an NPY capture is a \
+                 (ny, nx, nt) grid; tal HDF5 gives its positions itself)"
             ),
         });
     }
@@ -715,9 +731,13 @@ pub fn read_capture_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta,
     check_var(path, detected, opts)?;
     let mut m = match detected {
         // A flattened scan's grid comes from its positions' values: the file is read.
-        Detected::Mat if opts.positions.is_some() => {
+        Detected::Mat if opts.positions.is_some() || opts.indices.is_some() => {
             let m = mat::read_mat_limited(path, opts.max_bytes)?;
-            let c = flat_from_mat(&m, path, opts)?;
+            let c = if opts.positions.is_some() {
+                flat_from_mat(&m, path, opts)?
+            } else {
+                indexed_from_mat(&m, path, opts)?
+            };
             let mut meta = c.meta();
             meta.notes = c.notes;
             Ok(meta)
@@ -1366,6 +1386,139 @@ pub fn flat_from_mat(
                 "{absent} of the {cells} grid points have no measurement (fill fraction {:.4}): \
                  they are absent, with zero counts (an absent measurement adds nothing to the \
                  phasor-field sums)",
+                p as f64 / cells as f64
+            ),
+        );
+    }
+    Ok(CaptureFile {
+        data,
+        wall,
+        t0_m: 0.0,
+        bin_m,
+        time_source,
+        acquisition: Acquisition::Confocal,
+        format: CaptureFormat::LctMat,
+        notes,
+    })
+}
+
+/// A flattened scan addressed by an index list (`--indices NAME --grid N1xN2`, issue 13): the
+/// counts `(P, nt)` (or `(nt, P)`) of [`ReadOptions::var`] (or the first of [`MAT_DATA_VARS`]
+/// present) and `P` 1-based linear indices into an `N1 × N2` scan in MATLAB's column-major
+/// order, each measurement placed where the `(N1, N2, nt)` array it was cut from would put it
+/// (the LCT orientation of the module docs: `data[iy, ix] = A(N1 − ix, N2 − iy)`). The wall and
+/// the bin width as for any MAT capture (`width` / `wall_size` or the geometry flags); grid
+/// points without a measurement are absent, with zero counts, and the fill fraction is warned
+/// about. Confocal.
+pub fn indexed_from_mat(
+    m: &MatFile,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<CaptureFile, CaptureError> {
+    let (idx_name, [n1, n2]) = opts.indices.clone().unwrap_or_default();
+    let idx = m.find(&idx_name).ok_or_else(|| {
+        lct_invalid(
+            path,
+            format!("--indices {idx_name}: no numeric variable of that name"),
+        )
+    })?;
+    let p = idx.data.len();
+    let data_var = match &opts.var {
+        Some(v) => m.find(v),
+        None => MAT_DATA_VARS.iter().find_map(|n| m.find(n)),
+    }
+    .ok_or_else(|| {
+        lct_invalid(
+            path,
+            "no counts variable for the indexed scan: name it with --var (counts of shape (P, \
+             nt))"
+                .to_string(),
+        )
+    })?;
+    let ds = data_var.data.shape().to_vec();
+    let (nt, time_last) = match ds.as_slice() {
+        [a, b] if *a == p => (*b, true),
+        [a, b] if *b == p => (*a, false),
+        _ => {
+            return Err(lct_invalid(
+                path,
+                format!(
+                    "'{}' has shape {ds:?}; an indexed scan's counts are (P, nt) with P = {p} \
+                     indices in '{idx_name}'",
+                    data_var.name
+                ),
+            ));
+        }
+    };
+    let cells = n1.saturating_mul(n2);
+    check_size(path, [n2, n1, nt], opts.max_bytes)?;
+    let mut notes = Vec::new();
+    let headers = m.headers(0);
+    let (geometry, size_name) = lct_geometry(&headers, path, opts, n1, n2, &mut notes)?;
+    let mut data = Array3::<f32>::zeros((n2, n1, nt));
+    let mut seen = vec![false; cells];
+    for (i, &v) in idx.data.iter().enumerate() {
+        if !(v.fract() == 0.0 && v >= 1.0 && v <= cells as f64) {
+            return Err(lct_invalid(
+                path,
+                format!(
+                    "--indices {idx_name}: entry {i} is {v}; indices are whole numbers 1..={cells} \
+                     (1-based, into the {n1} x {n2} --grid)"
+                ),
+            ));
+        }
+        let k = v as usize - 1;
+        if seen[k] {
+            return Err(lct_invalid(
+                path,
+                format!("--indices {idx_name}: index {v} appears twice"),
+            ));
+        }
+        seen[k] = true;
+        let (i1, i2) = (k % n1, k / n1);
+        let (ix, iy) = (n1 - 1 - i1, n2 - 1 - i2);
+        for b in 0..nt {
+            let c = if time_last {
+                data_var.data[[i, b]]
+            } else {
+                data_var.data[[b, i]]
+            };
+            data[[iy, ix, b]] = c as f32;
+        }
+    }
+    check_finite(path, &data)?;
+    let (file_bin, bin_name) = lct_file_bin(&headers, path, &mut notes)?;
+    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
+        .expect("a default is given");
+    let mut used = vec![data_var.name.as_str(), idx.name.as_str()];
+    used.extend(bin_name);
+    used.extend(size_name);
+    for w in layout::unused_scalars(
+        headers
+            .arrays
+            .iter()
+            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
+        &used,
+    ) {
+        warn(&mut notes, w);
+    }
+    let wall = geometry.wall(n2, n1).map_err(|source| CaptureError::Core {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    notes.push(format!(
+        "indexed scan: '{}' {ds:?} placed by the 1-based indices '{idx_name}' into a {n1} x {n2} \
+         grid in the LCT orientation (data[iy, ix] = A(N1-ix, N2-iy)); confocal",
+        data_var.name
+    ));
+    if p < cells {
+        warn(
+            &mut notes,
+            format!(
+                "{} of the {cells} grid points have no measurement (fill fraction {:.4}): they \
+                 are absent, with zero counts (an absent measurement adds nothing to the \
+                 phasor-field sums)",
+                cells - p,
                 p as f64 / cells as f64
             ),
         );
