@@ -398,6 +398,26 @@ fn preprocess_writes_the_cleaned_capture() {
     }
 }
 
+/// The grid points the flattened-scan tests leave out (a fifth, a fixed pattern).
+fn is_hole(i: usize, j: usize) -> bool {
+    (3 * i + 7 * j).is_multiple_of(5)
+}
+
+/// The native capture with the holes' counts zeroed: what a flattened scan should read as.
+fn write_holes(dir: &Path) -> PathBuf {
+    let holes = dir.join("holes.npy");
+    write_changed(&holes, |d| {
+        for i in 0..N {
+            for j in 0..N {
+                if is_hole(i, j) {
+                    d.slice_mut(ndarray::s![i, j, ..]).fill(0.0);
+                }
+            }
+        }
+    });
+    holes
+}
+
 #[test]
 fn flattened_scan_with_positions_reads_as_its_grid_with_absent_points() {
     let f = files("lab-flat");
@@ -408,7 +428,7 @@ fn flattened_scan_with_positions_reads_as_its_grid_with_absent_points() {
     // Every grid point but a fifth of them (a deterministic pattern), in a shuffled order.
     let mut kept: Vec<(usize, usize)> = (0..N)
         .flat_map(|i| (0..N).map(move |j| (i, j)))
-        .filter(|&(i, j)| (3 * i + 7 * j) % 5 != 0)
+        .filter(|&(i, j)| !is_hole(i, j))
         .collect();
     kept.sort_by_key(|&(i, j)| (j * 31 + i * 17) % 101);
     let p = kept.len();
@@ -429,16 +449,7 @@ fn flattened_scan_with_positions_reads_as_its_grid_with_absent_points() {
     w.double("bin_m", &[1, 1], &[BIN_M]);
     w.write(&flat);
     // The same counts on the grid, absent points zero, in the native layout.
-    let holes = f.dir.join("holes.npy");
-    write_changed(&holes, |d| {
-        for i in 0..N {
-            for j in 0..N {
-                if (3 * i + 7 * j) % 5 == 0 {
-                    d.slice_mut(ndarray::s![i, j, ..]).fill(0.0);
-                }
-            }
-        }
-    });
+    let holes = write_holes(&f.dir);
     let js = f.dir.join("r.json");
     let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
     // The grid spacing comes back from the positions to within ulps of the native one; the
@@ -516,7 +527,7 @@ fn indexed_scan_reads_as_its_grid() {
     // data[iy, ix] = A(N - ix, N - iy), so A's (i1, i2) = (N-1-ix, N-1-iy), index i1 + N i2 + 1.
     let kept: Vec<(usize, usize)> = (0..N)
         .flat_map(|i| (0..N).map(move |j| (i, j)))
-        .filter(|&(i, j)| (3 * i + 7 * j) % 5 != 0)
+        .filter(|&(i, j)| !is_hole(i, j))
         .rev()
         .collect();
     let p = kept.len();
@@ -535,16 +546,7 @@ fn indexed_scan_reads_as_its_grid() {
     w.double("width", &[1, 1], &[0.5 * (N - 1) as f64 * SPACING_M]);
     w.double("bin_m", &[1, 1], &[BIN_M]);
     w.write(&mat);
-    let holes = f.dir.join("holes.npy");
-    write_changed(&holes, |d| {
-        for i in 0..N {
-            for j in 0..N {
-                if (3 * i + 7 * j) % 5 == 0 {
-                    d.slice_mut(ndarray::s![i, j, ..]).fill(0.0);
-                }
-            }
-        }
-    });
+    let holes = write_holes(&f.dir);
     let js = f.dir.join("r.json");
     let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
     assert_ok(&reconstruct(&holes, &v0, &js, &["-q", "--method", "exact"]));

@@ -668,39 +668,35 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
 /// `--var` and `--positions` name variables of a MAT file; the other formats have one array of
 /// counts.
 fn check_var(path: &Path, detected: Detected, opts: &ReadOptions) -> Result<(), CaptureError> {
+    let format = match detected {
+        Detected::Mat => return Ok(()),
+        Detected::Npy => "NPY + JSON",
+        Detected::Hdf5 => "HDF5",
+    };
+    let refuse = |detail: String| {
+        Err(CaptureError::Unsupported {
+            path: path.to_path_buf(),
+            format,
+            detail,
+        })
+    };
     let flat = opts
         .positions
         .as_ref()
         .map(|p| format!("--positions {p}"))
         .or_else(|| opts.indices.as_ref().map(|(i, _)| format!("--indices {i}")));
-    if let (Some(p), Detected::Npy | Detected::Hdf5) = (flat, detected) {
-        return Err(CaptureError::Unsupported {
-            path: path.to_path_buf(),
-            format: if detected == Detected::Npy {
-                "NPY + JSON"
-            } else {
-                "HDF5"
-            },
-            detail: format!(
-                "{p}: flattened scans are read from MAT files only so far (an NPY capture is a \
-                 (ny, nx, nt) grid; tal HDF5 gives its positions itself)"
-            ),
-        });
+    if let Some(p) = flat {
+        return refuse(format!(
+            "{p}: flattened scans are read from MAT files only so far (an NPY capture is a (ny, \
+             nx, nt) grid; tal HDF5 gives its positions itself)"
+        ));
     }
-    match (&opts.var, detected) {
-        (Some(v), Detected::Npy | Detected::Hdf5) => Err(CaptureError::Unsupported {
-            path: path.to_path_buf(),
-            format: if detected == Detected::Npy {
-                "NPY + JSON"
-            } else {
-                "HDF5"
-            },
-            detail: format!(
-                "--var {v}: the variable is chosen by name in MAT files only; this format holds \
-                 one array of counts (NPY) or names it itself (tal 'H', Zaragoza 'data')"
-            ),
-        }),
-        _ => Ok(()),
+    match &opts.var {
+        Some(v) => refuse(format!(
+            "--var {v}: the variable is chosen by name in MAT files only; this format holds one \
+             array of counts (NPY) or names it itself (tal 'H', Zaragoza 'data')"
+        )),
+        None => Ok(()),
     }
 }
 
@@ -1198,6 +1194,111 @@ fn flat_axis(values: &[f64], other: Option<f64>) -> Result<(f64, f64, usize), St
     Ok((lo, gap, n))
 }
 
+/// The counts `(P, nt)` or `(nt, P)` of a flattened scan: [`ReadOptions::var`], else the first
+/// of [`MAT_DATA_VARS`] present. `what` names the layout and its `P` source in messages.
+struct FlatCounts<'m> {
+    var: &'m mat::MatVariable,
+    nt: usize,
+    time_last: bool,
+}
+
+impl<'m> FlatCounts<'m> {
+    fn find(
+        m: &'m MatFile,
+        path: &Path,
+        opts: &ReadOptions,
+        p: usize,
+        what: &str,
+    ) -> Result<Self, CaptureError> {
+        let var = match &opts.var {
+            Some(v) => m.find(v),
+            None => MAT_DATA_VARS.iter().find_map(|n| m.find(n)),
+        }
+        .ok_or_else(|| {
+            lct_invalid(
+                path,
+                format!("no counts variable for the {what}: name it with --var (counts of shape (P, nt))"),
+            )
+        })?;
+        let ds = var.data.shape();
+        let (nt, time_last) = match ds {
+            [a, b] if *a == p => (*b, true),
+            [a, b] if *b == p => (*a, false),
+            _ => {
+                return Err(lct_invalid(
+                    path,
+                    format!(
+                        "'{}' has shape {ds:?}; the {what}'s counts are (P, nt) with P = {p}",
+                        var.name
+                    ),
+                ));
+            }
+        };
+        Ok(Self { var, nt, time_last })
+    }
+
+    /// Measurement `i`'s count in bin `b`.
+    fn at(&self, i: usize, b: usize) -> f64 {
+        if self.time_last {
+            self.var.data[[i, b]]
+        } else {
+            self.var.data[[b, i]]
+        }
+    }
+}
+
+/// What a flattened scan's readers share once the counts are on the grid: the bin width, the
+/// unused-variable and fill-fraction warnings, and the confocal capture.
+fn finish_flat(
+    m: &MatFile,
+    path: &Path,
+    opts: &ReadOptions,
+    grid: (Array3<f32>, Grid2, usize),
+    used: &[&str],
+    mut notes: Vec<String>,
+) -> Result<CaptureFile, CaptureError> {
+    let (data, wall, p) = grid;
+    check_finite(path, &data)?;
+    let headers = m.headers(0);
+    let (file_bin, bin_name) = lct_file_bin(&headers, path, &mut notes)?;
+    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
+        .expect("a default is given");
+    let mut used = used.to_vec();
+    used.extend(bin_name);
+    for w in layout::unused_scalars(
+        headers
+            .arrays
+            .iter()
+            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
+        &used,
+    ) {
+        warn(&mut notes, w);
+    }
+    let cells = data.dim().0 * data.dim().1;
+    if p < cells {
+        warn(
+            &mut notes,
+            format!(
+                "{} of the {cells} grid points have no measurement (fill fraction {:.4}): they \
+                 are absent, with zero counts (an absent measurement adds nothing to the \
+                 phasor-field sums)",
+                cells - p,
+                p as f64 / cells as f64
+            ),
+        );
+    }
+    Ok(CaptureFile {
+        data,
+        wall,
+        t0_m: 0.0,
+        bin_m,
+        time_source,
+        acquisition: Acquisition::Confocal,
+        format: CaptureFormat::LctMat,
+        notes,
+    })
+}
+
 /// A flattened scan from a MAT file (`--positions`, issue 13): the counts `(P, nt)` (or
 /// `(nt, P)`) of [`ReadOptions::var`] (or the first of [`MAT_DATA_VARS`] present) and the wall
 /// positions `(P, 2)` or `(P, 3)` (x, y[, z] in m; or transposed) of the variable `--positions`
@@ -1226,18 +1327,6 @@ pub fn flat_from_mat(
             ),
         )
     })?;
-    let data_var = match &opts.var {
-        Some(v) => m.find(v),
-        None => MAT_DATA_VARS.iter().find_map(|n| m.find(n)),
-    }
-    .ok_or_else(|| {
-        lct_invalid(
-            path,
-            "no counts variable for the flattened scan: name it with --var (counts of shape \
-             (P, nt))"
-                .to_string(),
-        )
-    })?;
     let ps = pos.data.shape();
     let (p, coords_first) = match ps {
         [p, k] if (*k == 2 || *k == 3) && *p != *k => (*p, false),
@@ -1259,21 +1348,9 @@ pub fn flat_from_mat(
             pos.data[[i, c]]
         }
     };
+    let counts = FlatCounts::find(m, path, opts, p, "flattened scan")?;
+    let (data_var, nt) = (counts.var, counts.nt);
     let ds = data_var.data.shape();
-    let (nt, time_last) = match ds {
-        [a, b] if *a == p => (*b, true),
-        [a, b] if *b == p => (*a, false),
-        _ => {
-            return Err(lct_invalid(
-                path,
-                format!(
-                    "'{}' has shape {ds:?}; a flattened scan's counts are (P, nt) with P = {p} \
-                     positions",
-                    data_var.name
-                ),
-            ));
-        }
-    };
     let mut notes = Vec::new();
     let k = if coords_first { ps[0] } else { ps[1] };
     let xs: Vec<f64> = (0..p).map(|i| coord(i, 0)).collect();
@@ -1335,29 +1412,8 @@ pub fn flat_from_mat(
         }
         seen[[iy, ix]] = true;
         for b in 0..nt {
-            let v = if time_last {
-                data_var.data[[i, b]]
-            } else {
-                data_var.data[[b, i]]
-            };
-            data[[iy, ix, b]] = v as f32;
+            data[[iy, ix, b]] = counts.at(i, b) as f32;
         }
-    }
-    check_finite(path, &data)?;
-    let headers = m.headers(0);
-    let (file_bin, bin_name) = lct_file_bin(&headers, path, &mut notes)?;
-    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
-        .expect("a default is given");
-    let mut used = vec![data_var.name.as_str(), pos.name.as_str()];
-    used.extend(bin_name);
-    for w in layout::unused_scalars(
-        headers
-            .arrays
-            .iter()
-            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
-        &used,
-    ) {
-        warn(&mut notes, w);
     }
     if let Some(g) = opts.geometry {
         warn(
@@ -1378,28 +1434,14 @@ pub fn flat_from_mat(
          m (x {x0}.., y {y0}..); confocal",
         data_var.name
     ));
-    let absent = cells as usize - p;
-    if absent > 0 {
-        warn(
-            &mut notes,
-            format!(
-                "{absent} of the {cells} grid points have no measurement (fill fraction {:.4}): \
-                 they are absent, with zero counts (an absent measurement adds nothing to the \
-                 phasor-field sums)",
-                p as f64 / cells as f64
-            ),
-        );
-    }
-    Ok(CaptureFile {
-        data,
-        wall,
-        t0_m: 0.0,
-        bin_m,
-        time_source,
-        acquisition: Acquisition::Confocal,
-        format: CaptureFormat::LctMat,
+    finish_flat(
+        m,
+        path,
+        opts,
+        (data, wall, p),
+        &[data_var.name.as_str(), pos.name.as_str()],
         notes,
-    })
+    )
 }
 
 /// A flattened scan addressed by an index list (`--indices NAME --grid N1xN2`, issue 13): the
@@ -1423,33 +1465,9 @@ pub fn indexed_from_mat(
         )
     })?;
     let p = idx.data.len();
-    let data_var = match &opts.var {
-        Some(v) => m.find(v),
-        None => MAT_DATA_VARS.iter().find_map(|n| m.find(n)),
-    }
-    .ok_or_else(|| {
-        lct_invalid(
-            path,
-            "no counts variable for the indexed scan: name it with --var (counts of shape (P, \
-             nt))"
-                .to_string(),
-        )
-    })?;
-    let ds = data_var.data.shape().to_vec();
-    let (nt, time_last) = match ds.as_slice() {
-        [a, b] if *a == p => (*b, true),
-        [a, b] if *b == p => (*a, false),
-        _ => {
-            return Err(lct_invalid(
-                path,
-                format!(
-                    "'{}' has shape {ds:?}; an indexed scan's counts are (P, nt) with P = {p} \
-                     indices in '{idx_name}'",
-                    data_var.name
-                ),
-            ));
-        }
-    };
+    let counts = FlatCounts::find(m, path, opts, p, "indexed scan")?;
+    let (data_var, nt) = (counts.var, counts.nt);
+    let ds = data_var.data.shape();
     let cells = n1.saturating_mul(n2);
     check_size(path, [n2, n1, nt], opts.max_bytes)?;
     let mut notes = Vec::new();
@@ -1478,29 +1496,8 @@ pub fn indexed_from_mat(
         let (i1, i2) = (k % n1, k / n1);
         let (ix, iy) = (n1 - 1 - i1, n2 - 1 - i2);
         for b in 0..nt {
-            let c = if time_last {
-                data_var.data[[i, b]]
-            } else {
-                data_var.data[[b, i]]
-            };
-            data[[iy, ix, b]] = c as f32;
+            data[[iy, ix, b]] = counts.at(i, b) as f32;
         }
-    }
-    check_finite(path, &data)?;
-    let (file_bin, bin_name) = lct_file_bin(&headers, path, &mut notes)?;
-    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
-        .expect("a default is given");
-    let mut used = vec![data_var.name.as_str(), idx.name.as_str()];
-    used.extend(bin_name);
-    used.extend(size_name);
-    for w in layout::unused_scalars(
-        headers
-            .arrays
-            .iter()
-            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
-        &used,
-    ) {
-        warn(&mut notes, w);
     }
     let wall = geometry.wall(n2, n1).map_err(|source| CaptureError::Core {
         path: path.to_path_buf(),
@@ -1511,28 +1508,9 @@ pub fn indexed_from_mat(
          grid in the LCT orientation (data[iy, ix] = A(N1-ix, N2-iy)); confocal",
         data_var.name
     ));
-    if p < cells {
-        warn(
-            &mut notes,
-            format!(
-                "{} of the {cells} grid points have no measurement (fill fraction {:.4}): they \
-                 are absent, with zero counts (an absent measurement adds nothing to the \
-                 phasor-field sums)",
-                cells - p,
-                p as f64 / cells as f64
-            ),
-        );
-    }
-    Ok(CaptureFile {
-        data,
-        wall,
-        t0_m: 0.0,
-        bin_m,
-        time_source,
-        acquisition: Acquisition::Confocal,
-        format: CaptureFormat::LctMat,
-        notes,
-    })
+    let mut used = vec![data_var.name.as_str(), idx.name.as_str()];
+    used.extend(size_name);
+    finish_flat(m, path, opts, (data, wall, p), &used, notes)
 }
 
 /// Builds an LCT / f-k confocal capture from the variables of a MAT file (see the module docs
