@@ -454,7 +454,7 @@ fn flattened_scan_with_positions_reads_as_its_grid_with_absent_points() {
     let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
     // The grid spacing comes back from the positions to within ulps of the native one; the
     // exact path is the same to the bit for that, while the fast path's output moves by ~3e-4
-    // for one ulp of spacing or bin width (measured; the cause is not yet found), so the
+    // for one ulp of bin width or three of spacing (measured; cause not yet found), so the
     // exact path is compared.
     assert_ok(&reconstruct(&holes, &v0, &js, &["-q", "--method", "exact"]));
     let o = reconstruct(

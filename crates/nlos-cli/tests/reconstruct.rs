@@ -418,6 +418,9 @@ fn info_describes_the_real_capture() {
         assert!(text.contains(needle), "{needle} in\n{text}");
     }
     // The plan's predicted error, from the plan alone (info reads no counts): white weighting.
+    // (With --json, info writes the JSON instead of the text: a second run.)
+    let t = TempDir::new("info-plan");
+    let js = t.path("info.json");
     let o = nlos(&[
         "info",
         s(&file),
@@ -426,10 +429,10 @@ fn info_describes_the_real_capture() {
         "--wavelength",
         "0.08",
         "--json",
-        "-",
+        s(&js),
     ]);
     assert_ok(&o);
-    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let v = json(&js);
     let p = &v["plan"]["predicted_error"];
     assert_eq!(p["weighting"], "white", "{p}");
     let e = p["relative_l2"].as_f64().unwrap();

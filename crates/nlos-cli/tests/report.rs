@@ -37,12 +37,12 @@ fn quick_report_measures_every_plan_within_its_prediction() {
     for c in cases {
         let name = c["name"].as_str().unwrap();
         let entries = c["entries"].as_array().unwrap();
+        let methods: Vec<&str> = entries
+            .iter()
+            .map(|e| e["method"].as_str().unwrap())
+            .collect();
         if name == "confocal-reconstruction" {
             // fast, exact and the planner's choice, in f32, against the direct f64 sum.
-            let methods: Vec<&str> = entries
-                .iter()
-                .map(|e| e["method"].as_str().unwrap())
-                .collect();
             assert_eq!(
                 methods,
                 ["confocal-fast", "confocal-exact", "auto"],
@@ -51,10 +51,6 @@ fn quick_report_measures_every_plan_within_its_prediction() {
             assert_eq!(c["field_model"], "capture");
         } else if name == "wdf-propagation" {
             // The shear of the input's WDF, and the spatial propagators followed by the WDF.
-            let methods: Vec<&str> = entries
-                .iter()
-                .map(|e| e["method"].as_str().unwrap())
-                .collect();
             assert_eq!(
                 methods,
                 ["wdf-shear", "fresnel-tf", "fresnel-tf", "auto"],

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::args::{PreprocessArgs, PreprocessFlags, SnakeArg};
 use crate::commands::transient::{
-    capture_warnings, memory_limit, note_capture_input, read_options,
+    capture_warnings, memory_limit, note_capture_input, read_counts, read_options,
 };
 use crate::report::{check_output, write_json};
 use crate::term;
@@ -165,10 +165,8 @@ pub fn run(args: &PreprocessArgs) -> Result<()> {
     let (limit, _) = memory_limit(args.max_memory.as_deref())?;
     let opts = read_options(&args.input, &args.capture, limit)?;
     let name = args.input.display().to_string();
-    let meta = capture_io::read_capture_meta(&args.input, &opts)?;
-    meta.check_read_memory(&args.input, limit)?;
-    let warnings = capture_warnings(&name, &meta.notes, args.quiet);
-    let mut capture = capture_io::read_capture(&args.input, &opts)?;
+    let mut capture = read_counts(&args.input, &opts, limit)?;
+    let warnings = capture_warnings(&name, &capture.notes, args.quiet);
     let (ny, nx, nt) = capture.data.dim();
     let steps = apply(&mut capture, &args.steps, &name)?;
     capture.format = format;

@@ -32,7 +32,8 @@ use crate::args::{BackendArg, ReconstructArgs};
 use crate::commands::recon_choice::{self, CandidateReport, PredictedReport};
 use crate::commands::transient::{
     Peak, apply_threads, capture_warnings, check_trim, check_wavelength_bins, memory_limit, mip,
-    note_capture_input, parse_depths, peak, plan_for, progress_bar, read_options, write_volume_exr,
+    note_capture_input, parse_depths, peak, plan_for, progress_bar, read_counts, read_options,
+    write_volume_exr,
 };
 use crate::engine::{BackendReport, Choice, choose, npy_error};
 use crate::figures::{MapStyle, plane_map};
@@ -186,18 +187,15 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     // the counts are read, so a bad flag does not wait for (or run out of memory on) a large
     // file.
     crate::commands::preprocess::check_flags(&args.steps)?;
-    let meta = capture_io::read_capture_meta(&args.input, &opts)?;
-    // With preprocessing the counts are read first (the steps change the time axis and the
-    // wall): the checks below then run on the preprocessed capture.
-    let (meta, preprocessed) = if args.steps.any() {
-        meta.check_read_memory(&args.input, limit)?;
-        let mut c = capture_io::read_capture(&args.input, &opts)?;
+    // With preprocessing (the steps change the time axis and the wall), or a layout whose
+    // metadata needs the counts (a flattened scan), the counts are read first, once: the checks
+    // below then run on the capture as it will be reconstructed.
+    let (meta, preprocessed) = if args.steps.any() || opts.meta_reads_counts() {
+        let mut c = read_counts(&args.input, &opts, limit)?;
         let log = crate::commands::preprocess::apply(&mut c, &args.steps, &name)?;
-        let mut m = c.meta();
-        m.notes.clone_from(&c.notes);
-        (m, Some((c, log)))
+        (c.meta(), Some((c, log)))
     } else {
-        (meta, None)
+        (capture_io::read_capture_meta(&args.input, &opts)?, None)
     };
     // What the reader assumed or left unused, said before anything runs.
     let capture_warnings = capture_warnings(&name, &meta.notes, args.quiet);

@@ -8,7 +8,9 @@ use std::time::Duration;
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use ndarray::{Array2, Array3, Axis, s};
-use nlos_cli::io::capture::{self as capture_io, CaptureMeta, ReadOptions, TimeUnit, TimeValue};
+use nlos_cli::io::capture::{
+    self as capture_io, CaptureFile, CaptureMeta, ReadOptions, TimeUnit, TimeValue,
+};
 use nlos_cli::io::exr;
 use nlos_cli::io::layout::{Geometry, Orientation};
 use nlos_core::analysis::targets::LetterTarget;
@@ -456,6 +458,17 @@ fn parse_grid(g: &str) -> Result<[usize; 2]> {
         return Err(bad());
     }
     Ok([a, b])
+}
+
+/// Reads a capture's counts once, for a command that needs them before it plans: the
+/// metadata first (headers only) and the memory check of reading, unless the layout's metadata
+/// needs the counts' file anyway (a flattened scan, read whole and bounded by `opts.max_bytes`),
+/// then the counts.
+pub(crate) fn read_counts(path: &Path, opts: &ReadOptions, limit: u64) -> Result<CaptureFile> {
+    if !opts.meta_reads_counts() {
+        capture_io::read_capture_meta(path, opts)?.check_read_memory(path, limit)?;
+    }
+    Ok(capture_io::read_capture(path, opts)?)
 }
 
 /// The warnings among a capture's notes (what its reader assumed or left unused), each naming

@@ -279,6 +279,14 @@ impl Default for ReadOptions {
     }
 }
 
+impl ReadOptions {
+    /// Whether the metadata of this layout needs the counts' file read whole: a flattened scan
+    /// (`positions`, `indices`), whose grid comes from its variables' values.
+    pub fn meta_reads_counts(&self) -> bool {
+        self.positions.is_some() || self.indices.is_some()
+    }
+}
+
 /// Notes that start with this are warnings: the CLI prints them (and lists them in its report's
 /// warnings) as well as keeping them in the notes.
 pub const WARNING_PREFIX: &str = "warning: ";
@@ -727,16 +735,14 @@ pub fn read_capture_meta(path: &Path, opts: &ReadOptions) -> Result<CaptureMeta,
     check_var(path, detected, opts)?;
     let mut m = match detected {
         // A flattened scan's grid comes from its positions' values: the file is read.
-        Detected::Mat if opts.positions.is_some() || opts.indices.is_some() => {
+        Detected::Mat if opts.meta_reads_counts() => {
             let m = mat::read_mat_limited(path, opts.max_bytes)?;
             let c = if opts.positions.is_some() {
                 flat_from_mat(&m, path, opts)?
             } else {
                 indexed_from_mat(&m, path, opts)?
             };
-            let mut meta = c.meta();
-            meta.notes = c.notes;
-            Ok(meta)
+            Ok(c.meta())
         }
         Detected::Mat => {
             let h = mat::read_mat_headers(path)?;

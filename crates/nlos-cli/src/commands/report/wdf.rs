@@ -50,14 +50,18 @@ fn field(x: f64, z: Option<f64>) -> Complex64 {
         .sum()
 }
 
-/// One run's WDF, its predicted error and why there is none.
-type Run = (Wdf, Option<f64>, Option<String>);
-
 /// A scored plan: measured error, predicted error, note, median time (s).
 struct Scored(Option<f64>, Option<f64>, Option<String>, Option<f64>);
 
-/// Times `run` (`repeats` runs, the median) and scores its last WDF against `want`.
-fn timed(repeats: usize, want: &Wdf, mut run: impl FnMut() -> Result<Run>) -> Result<Scored> {
+/// Times `run` (`repeats` runs, the median: the computation only), then scores its last WDF
+/// against `want` and asks `predict` (once, outside the timing) for its predicted error and
+/// the reason when there is none.
+fn timed<T>(
+    repeats: usize,
+    want: &Wdf,
+    mut run: impl FnMut() -> Result<(Wdf, T)>,
+    predict: impl FnOnce(&Wdf, &T) -> Result<(Option<f64>, Option<String>)>,
+) -> Result<Scored> {
     let mut times = Vec::with_capacity(repeats);
     let mut last = None;
     for _ in 0..repeats.max(1) {
@@ -66,11 +70,12 @@ fn timed(repeats: usize, want: &Wdf, mut run: impl FnMut() -> Result<Run>) -> Re
         times.push(t.elapsed().as_secs_f64());
         last = Some(r);
     }
-    let (w, predicted, note) = last.context("no run")?;
+    let (w, extra) = last.context("no run")?;
     let error = rel_l2(w.values.iter().copied(), want.values.iter().copied());
+    let (predicted, note) = predict(&w, &extra)?;
     Ok(Scored(
         finite(error),
-        predicted,
+        predicted.and_then(finite),
         note,
         finite(median(times)),
     ))
@@ -111,11 +116,20 @@ pub fn case(quick: bool, repeats: usize) -> Result<OwnCase> {
     let want = wdf_direct(|x| field(x, Some(Z)), &axes.axes(), nx, nn, 4 * n)?;
     let mut entries = Vec::new();
 
-    let shear = timed(repeats, &want, || {
-        let w = fresnel_shear(&wdf(f.view(), &grid, &opts)?, WAVELENGTH, Z)?;
-        let p = shear_predicted_error(f.view(), &grid, &opts, WAVELENGTH, Z, &w)?;
-        Ok((w, p.relative_l2.and_then(finite), p.unavailable))
-    })?;
+    let shear = timed(
+        repeats,
+        &want,
+        || {
+            Ok((
+                fresnel_shear(&wdf(f.view(), &grid, &opts)?, WAVELENGTH, Z)?,
+                (),
+            ))
+        },
+        |w, ()| {
+            let p = shear_predicted_error(f.view(), &grid, &opts, WAVELENGTH, Z, w)?;
+            Ok((p.relative_l2, p.unavailable))
+        },
+    )?;
     entries.push(entry("wdf-shear", "-", None, shear));
 
     let kernel = Kernel::new(KernelKind::Fresnel, WAVELENGTH, Z, Direction::Forward)?;
@@ -128,36 +142,42 @@ pub fn case(quick: bool, repeats: usize) -> Result<OwnCase> {
         (PropagationMethod::Auto, Precision::F64),
     ] {
         let mut chosen = None;
-        let scored = timed(repeats, &want, || {
-            let options = PropagationOptions::default()
-                .with_method(method)
-                .with_precision(precision)
-                .with_reference(ErrorReference::Samples)
-                .with_field(Some(FieldSpectrum::of_1d(f.view())));
-            let plan = Plan::new_1d(grid, grid, kernel, options)?;
-            let g = Propagator::new(&plan)?.propagate_1d(f.view())?;
-            let w = wdf(g.view(), &grid, &opts)?;
-            let predicted = plan.predicted_error();
-            let bound = predicted
-                .relative_l2
-                .and_then(|e| wdf_error_from_field_error(g.view(), &grid, &opts, e, &w));
-            let note = match (&predicted.unavailable, bound) {
-                (Some(why), _) => Some(why.clone()),
-                (None, None) => Some(format!(
-                    "the field's predicted error {} gives no WDF bound (1/2 or more)",
-                    predicted.relative_l2.unwrap_or(f64::NAN)
-                )),
-                _ => None,
-            };
-            if method == PropagationMethod::Auto {
-                chosen = Some(format!(
-                    "{}/{}",
-                    plan.method().name(),
-                    plan.sampling().name()
-                ));
-            }
-            Ok((w, bound.and_then(finite), note))
-        })?;
+        let scored = timed(
+            repeats,
+            &want,
+            || {
+                let options = PropagationOptions::default()
+                    .with_method(method)
+                    .with_precision(precision)
+                    .with_reference(ErrorReference::Samples)
+                    .with_field(Some(FieldSpectrum::of_1d(f.view())));
+                let plan = Plan::new_1d(grid, grid, kernel, options)?;
+                let g = Propagator::new(&plan)?.propagate_1d(f.view())?;
+                Ok((wdf(g.view(), &grid, &opts)?, (plan, g)))
+            },
+            |w, (plan, g)| {
+                if method == PropagationMethod::Auto {
+                    chosen = Some(format!(
+                        "{}/{}",
+                        plan.method().name(),
+                        plan.sampling().name()
+                    ));
+                }
+                let predicted = plan.predicted_error();
+                let bound = predicted
+                    .relative_l2
+                    .and_then(|e| wdf_error_from_field_error(g.view(), &grid, &opts, e, w));
+                let note = match (&predicted.unavailable, bound) {
+                    (Some(why), _) => Some(why.clone()),
+                    (None, None) => Some(format!(
+                        "the field's predicted error {} gives no WDF bound (1/2 or more)",
+                        predicted.relative_l2.unwrap_or(f64::NAN)
+                    )),
+                    _ => None,
+                };
+                Ok((bound, note))
+            },
+        )?;
         // The spatial method's name; the WDF of its output follows (the description says so).
         let mut e = entry(method.name(), "-", chosen, scored);
         e.precision = precision.name();
