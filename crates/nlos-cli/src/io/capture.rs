@@ -1170,36 +1170,6 @@ fn lct_file_bin(
     Ok((None, None))
 }
 
-/// One axis of a flattened scan's grid: the distinct coordinates `values` (m) as
-/// `(first, spacing, n)`, the spacing the smallest gap between distinct values (`other`, the
-/// other axis' spacing, for a single value). Every value must lie within 1e-3 spacings of a node.
-fn flat_axis(values: &[f64], other: Option<f64>) -> Result<(f64, f64, usize), String> {
-    let mut v: Vec<f64> = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let (lo, hi) = (v[0], v[v.len() - 1]);
-    let tol = 1e-9 * lo.abs().max(hi.abs()).max(1e-3);
-    let gap = v
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|&d| d > tol)
-        .fold(f64::INFINITY, f64::min);
-    if !gap.is_finite() {
-        return Ok((lo, other.unwrap_or(1.0), 1));
-    }
-    let n = ((hi - lo) / gap).round() as usize + 1;
-    // The spacing over the whole extent: closer to the scan's than the smallest gap.
-    let gap = (hi - lo) / (n - 1) as f64;
-    if let Some(x) = v.iter().find(|&&x| {
-        let k = ((x - lo) / gap).round();
-        (x - lo - k * gap).abs() > 1e-3 * gap
-    }) {
-        return Err(format!(
-            "the coordinate {x} m is not on a regular grid of spacing {gap} m from {lo} m"
-        ));
-    }
-    Ok((lo, gap, n))
-}
-
 /// The counts `(P, nt)` or `(nt, P)` of a flattened scan: [`ReadOptions::var`], else the first
 /// of [`MAT_DATA_VARS`] present. `what` names the layout and its `P` source in messages.
 struct FlatCounts<'m> {
@@ -1394,8 +1364,9 @@ pub fn flat_from_mat(
         ));
     }
     let invalid = |d: String| lct_invalid(path, format!("--positions {pos_name}: {d}"));
-    let (x0, dx0, nx) = flat_axis(&xs, None).map_err(invalid)?;
-    let (y0, dy, ny) = flat_axis(&ys, Some(dx0)).map_err(invalid)?;
+    let (x0, dx0, nx) = nlos_core::transient::pairs::regular_axis(&xs, None).map_err(invalid)?;
+    let (y0, dy, ny) =
+        nlos_core::transient::pairs::regular_axis(&ys, Some(dx0)).map_err(invalid)?;
     let dx = if nx == 1 { dy } else { dx0 };
     let cells = (nx as u64).saturating_mul(ny as u64);
     if cells > 64 * p as u64 {

@@ -3,6 +3,7 @@
 //! phasor field ([`phasor`]), and the reconstruction plans and paths ([`reconstruct`]).
 
 pub mod capture;
+pub mod pairs;
 pub mod phasor;
 pub mod preprocess;
 pub mod reconstruct;

@@ -39,6 +39,7 @@ pub mod error;
 mod exact;
 mod lanes;
 mod nonconfocal;
+mod pairs;
 mod plan;
 mod reference;
 mod scaling;
@@ -51,6 +52,10 @@ pub use backend::{
 pub use error::{ReconPredictedError, Weighting};
 use ndarray::Array3;
 use num_complex::Complex32;
+pub use pairs::{
+    DEFAULT_MAX_PAIR_TERMS, MidpointReport, PairMethod, PairOptions, PairReconstruction,
+    reconstruct_pairs,
+};
 pub use plan::{Depths, ReconMethod, ReconOptions, ReconstructionPlan};
 pub use reference::{MAX_DIRECT_TERMS, direct_field};
 
