@@ -116,7 +116,9 @@ fn laser_scans_are_within_the_non_confocal_predicted_error_of_the_direct_sum() {
         &pc,
         &pulse,
         depths,
-        &PairOptions::default().with_keep_field(true),
+        &PairOptions::default()
+            .with_keep_field(true)
+            .with_predict(true),
     )
     .unwrap();
     assert_eq!(auto.method, PairMethod::LaserScans, "{}", auto.reason);
@@ -154,7 +156,7 @@ fn laser_scans_are_within_the_non_confocal_predicted_error_of_the_direct_sum() {
             .sqrt();
         bound += eta * norm;
     }
-    let total: f64 = field(&direct)
+    let total: f64 = field(&auto)
         .iter()
         .map(|v| f64::from(v.norm_sqr()))
         .sum::<f64>()
@@ -162,6 +164,12 @@ fn laser_scans_are_within_the_non_confocal_predicted_error_of_the_direct_sum() {
     let predicted = bound / total;
     println!("laser scans vs direct: measured {measured:.3e}, predicted {predicted:.3e}");
     assert!(measured <= predicted, "{measured} > {predicted}");
+    // The reconstruction's own prediction is the same sum (over ‖ΣU_k‖ of its own field).
+    let own = auto.predicted_error.expect("asked for");
+    assert!(
+        (own - predicted).abs() <= 1e-6 * predicted,
+        "{own} vs {predicted}"
+    );
     // The brightest voxel is at the nearer scatterer (x = 0.01, y = -0.01, z = 0.2).
     let (d, i, j) = argmax(&auto.intensity);
     let at = [

@@ -1040,6 +1040,33 @@ pub enum ReconMethodArg {
     NonConfocal,
 }
 
+/// `nlos reconstruct --pairs`: how a paired capture (a laser spot and a sensor point per
+/// measurement) is reconstructed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PairsArg {
+    /// laser-scans when every laser spot has a full sensor grid (exhaustive), else direct
+    /// within its term limit, else midpoint; midpoint first where --tolerance allows its bound.
+    Auto,
+    /// One non-confocal reconstruction per laser spot, the complex fields summed.
+    LaserScans,
+    /// The phasor-field sum over every pair in f64 (exact; voxels x pairs x frequencies).
+    Direct,
+    /// Each pair as a confocal measurement at its midpoint (fast; its error bound is reported).
+    Midpoint,
+}
+
+impl From<PairsArg> for nlos_core::transient::reconstruct::PairMethod {
+    fn from(a: PairsArg) -> Self {
+        use nlos_core::transient::reconstruct::PairMethod;
+        match a {
+            PairsArg::Auto => PairMethod::Auto,
+            PairsArg::LaserScans => PairMethod::LaserScans,
+            PairsArg::Direct => PairMethod::Direct,
+            PairsArg::Midpoint => PairMethod::Midpoint,
+        }
+    }
+}
+
 /// `nlos reconstruct`.
 #[derive(Debug, Args)]
 pub struct ReconstructArgs {
@@ -1069,6 +1096,11 @@ pub struct ReconstructArgs {
     /// Reconstruction method.
     #[arg(long, value_enum, default_value_t = ReconMethodArg::Auto)]
     pub method: ReconMethodArg,
+
+    /// A paired capture's path (tal exhaustive or paired HDF5, an NPY with "pairs", a MAT with
+    /// --lasers); --method fast|exact then picks the midpoint path's confocal method.
+    #[arg(long, value_enum, default_value_t = PairsArg::Auto)]
+    pub pairs: PairsArg,
 
     /// Where to run: cpu, gpu (an error, exit 2, when no adapter is found or the method is not
     /// confocal-fast, the one the GPU runs), or auto (a hardware GPU when one is found and the
@@ -1164,6 +1196,12 @@ pub struct CaptureFlags {
     #[arg(long, value_name = "N1xN2", requires = "indices")]
     pub grid: Option<String>,
 
+    /// A paired capture (MAT): the variable of per-measurement laser spots, (P, 2) or (P, 3) in
+    /// metres, with --positions the sensor points and counts of shape (P, nt); reconstructed
+    /// as --pairs says.
+    #[arg(long, value_name = "NAME", requires = "positions")]
+    pub lasers: Option<String>,
+
     /// The distance between the outermost scan points along each axis (m; LCT's 2 x width):
     /// used where the file has no size, and over the file's own (with a warning where it
     /// differs).
@@ -1230,6 +1268,17 @@ pub struct PreprocessFlags {
     #[arg(long)]
     pub t0_from_peak: bool,
 
+    /// Align each wall point's time zero on a calibration: an NPY file of shape (ny, nx) in
+    /// the capture's orientation as read, or the name of a variable of the input MAT file
+    /// (MATLAB size (N1, N2), mapped onto the wall as the counts are); values in --t0-unit.
+    /// Each point's histogram moves that far earlier (whole bins, the rounding reported).
+    #[arg(long, value_name = "FILE.npy|VAR", conflicts_with = "t0_from_peak")]
+    pub t0_shifts: Option<String>,
+
+    /// Unit of the --t0-shifts values [default: bins].
+    #[arg(long, value_enum, value_name = "UNIT", requires = "t0_shifts")]
+    pub t0_unit: Option<T0UnitArg>,
+
     /// Keep only the time bins START:END (0-based, END excluded), after the alignment.
     #[arg(long, value_name = "START:END")]
     pub time_window: Option<String>,
@@ -1248,10 +1297,24 @@ impl PreprocessFlags {
     pub fn any(&self) -> bool {
         self.unsnake.is_some()
             || self.t0_from_peak
+            || self.t0_shifts.is_some()
             || self.time_window.is_some()
             || self.bin_time.is_some()
             || self.bin_space.is_some()
     }
+}
+
+/// `--t0-unit`: the unit of a time-zero calibration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum T0UnitArg {
+    /// Time bins of the capture as read.
+    Bins,
+    /// Seconds.
+    S,
+    /// Picoseconds.
+    Ps,
+    /// Metres of optical path.
+    M,
 }
 
 /// `nlos preprocess`.

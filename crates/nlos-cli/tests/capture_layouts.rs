@@ -588,3 +588,122 @@ fn indexed_scan_reads_as_its_grid() {
         assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
     }
 }
+
+/// Per-point delay (bins) of the calibration tests, at data index `[iy, ix]`.
+fn delay(iy: usize, ix: usize) -> usize {
+    2 + (5 * iy + 3 * ix) % 17
+}
+
+/// Counts `d` with each wall point delayed by [`delay`] bins.
+fn delayed(d: &mut Array3<f32>) {
+    for i in 0..N {
+        for j in 0..N {
+            let k = delay(i, j);
+            let h = d.slice(ndarray::s![i, j, ..NT - k]).to_owned();
+            d.slice_mut(ndarray::s![i, j, k..]).assign(&h);
+            d.slice_mut(ndarray::s![i, j, ..k]).fill(0.0);
+        }
+    }
+}
+
+#[test]
+fn time_zero_calibration_from_a_mat_variable_or_an_npy_undoes_the_delays() {
+    let f = files("lab-t0cal");
+    let js = f.dir.join("r.json");
+    let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
+    assert_ok(&reconstruct(&f.native, &v0, &js, &["-q"]));
+    let want = volume(&v0);
+
+    // A lab MAT file: the delayed counts and a calibration variable `t0cal` of MATLAB size
+    // (N, N) in picoseconds, in the counts' orientation (A(N-ix, N-iy) is point [iy, ix]).
+    let c = capture();
+    let mut d = c.data().to_owned();
+    delayed(&mut d);
+    let t = Transient::new(d, *c.grid(), 0.0, BIN_M, Acquisition::Confocal).unwrap();
+    let mat = f.dir.join("delayed.mat");
+    write_lab_mat(&t, &mat);
+    let bin_ps = BIN_M / nlos_core::transient::capture::C_M_PER_S * 1e12;
+    let mut cal = vec![0.0; N * N];
+    for iy in 0..N {
+        for ix in 0..N {
+            // MATLAB column-major (a, b) at a + b·N, with a = N-1-ix, b = N-1-iy.
+            cal[(N - 1 - ix) + (N - 1 - iy) * N] = delay(iy, ix) as f64 * bin_ps;
+        }
+    }
+    let mut w = MatWriter::new(false);
+    let dd = t.data();
+    let mut vals = Vec::with_capacity(N * N * NT);
+    for b in 0..NT {
+        for j in 0..N {
+            for i in 0..N {
+                vals.push(f64::from(dd[[N - 1 - j, N - 1 - i, b]]));
+            }
+        }
+    }
+    w.double("sig", &[N, N, NT], &vals);
+    w.double("timeRes", &[1, 1], &[bin_ps]);
+    w.double("t0cal", &[N, N], &cal);
+    w.write(&mat);
+    assert_ok(&reconstruct(
+        &mat,
+        &v1,
+        &js,
+        &[
+            "-q",
+            "--spacing",
+            "0.02",
+            // The native bin width exactly (timeRes in ps comes back an ulp off, which moves
+            // this small fast-path volume by 2.8e-4: see the test above).
+            "--bin-width",
+            "0.005",
+            "--unit",
+            "m",
+            "--t0-shifts",
+            "t0cal",
+            "--t0-unit",
+            "ps",
+        ],
+    ));
+    assert_eq!(volume(&v1), want, "--t0-shifts t0cal");
+    let steps = json(&js)["preprocessing"].to_string();
+    assert!(steps.contains("2..18 bins earlier"), "{steps}");
+    assert!(steps.contains("at most 0.000 bins off"), "{steps}");
+
+    // The same from an NPY calibration (ny, nx) in bins, on an NPY capture.
+    let raw = f.dir.join("raw.npy");
+    write_changed(&raw, delayed);
+    let cal_npy = f.dir.join("cal.npy");
+    let cal = ndarray::Array2::from_shape_fn((N, N), |(i, j)| delay(i, j) as f64);
+    npy::write_f64(&cal_npy, &cal.view().into_dyn()).unwrap();
+    assert_ok(&reconstruct(
+        &raw,
+        &v1,
+        &js,
+        &["-q", "--t0-shifts", s(&cal_npy)],
+    ));
+    assert_eq!(volume(&v1), want, "--t0-shifts cal.npy");
+
+    // Refusals: a variable name on an NPY capture, a wrong shape, a shift beyond the axis,
+    // --t0-unit alone, and both alignments at once.
+    let bad = f.dir.join("bad.npy");
+    npy::write_f64(&bad, &cal.slice(ndarray::s![..3, ..]).into_dyn()).unwrap();
+    let far = f.dir.join("far.npy");
+    npy::write_f64(&far, &cal.mapv(|_| NT as f64).view().into_dyn()).unwrap();
+    for (extra, want_msg) in [
+        (vec!["--t0-shifts", "t0cal"], "gridded MAT capture"),
+        (
+            vec!["--t0-shifts", s(&bad)],
+            "time-zero calibration (ny, nx)",
+        ),
+        (vec!["--t0-shifts", s(&far)], "shorter than the time axis"),
+        (vec!["--t0-unit", "ps"], "--t0-shifts"),
+        (
+            vec!["--t0-shifts", s(&cal_npy), "--t0-from-peak"],
+            "cannot be used with",
+        ),
+    ] {
+        let o = reconstruct(&raw, &f.dir.join("never.npy"), &js, &extra);
+        assert!(!o.status.success(), "{extra:?}");
+        assert!(stderr(&o).contains(want_msg), "{extra:?}: {}", stderr(&o));
+    }
+}

@@ -112,6 +112,9 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
     }
     let (limit, _) = memory_limit(args.max_memory.as_deref())?;
     let opts = read_options(input, &args.capture, limit)?;
+    if let Some(file) = nlos_cli::io::pairs::read_pairs(input, &opts)? {
+        return pairs_info(args, input, &file);
+    }
     let meta = capture_io::read_capture_meta(input, &opts)?;
     let nt = meta.shape[2];
     check_trim(args.trim_bins, nt)?;
@@ -311,4 +314,96 @@ fn text_lines(report: &InfoReport, stats: Option<&CountStats>) -> Vec<String> {
         }
     }
     lines
+}
+
+/// `nlos info --json` of a paired capture.
+#[derive(Debug, serde::Serialize)]
+struct PairsInfo {
+    command: &'static str,
+    input: String,
+    format: capture_io::CaptureFormat,
+    layout: &'static str,
+    measurements: usize,
+    distinct_laser_spots: usize,
+    time_bins: usize,
+    bin_m: f64,
+    t0_m: f64,
+    max_half_separation_m: f64,
+    confocal: bool,
+    laser_scans: Option<usize>,
+    midpoint_grid: Option<[usize; 2]>,
+    midpoint_fill: Option<f64>,
+    midpoint_refused: Option<String>,
+    notes: Vec<String>,
+}
+
+/// `nlos info` on a paired capture: its layout, and what each reconstruction path can do with
+/// it (laser scans, the midpoint grid).
+fn pairs_info(
+    args: &InfoArgs,
+    input: &std::path::Path,
+    file: &nlos_cli::io::pairs::PairsFile,
+) -> Result<()> {
+    let c = &file.capture;
+    let scans = c.has_laser_scans().then(|| c.distinct_lasers().len());
+    let mid = c.midpoint_grid();
+    let report = PairsInfo {
+        command: "info",
+        input: input.display().to_string(),
+        format: file.format,
+        layout: "paired (a laser spot and a sensor point per measurement)",
+        measurements: c.len(),
+        distinct_laser_spots: c.distinct_lasers().len(),
+        time_bins: c.nt(),
+        bin_m: c.bin_m(),
+        t0_m: c.t0_m(),
+        max_half_separation_m: c.max_half_separation_m(),
+        confocal: c.is_confocal(),
+        laser_scans: scans,
+        midpoint_grid: mid.as_ref().ok().map(|m| {
+            let (ny, nx) = m.grid.shape();
+            [ny, nx]
+        }),
+        midpoint_fill: mid.as_ref().ok().map(|m| {
+            let (ny, nx) = m.grid.shape();
+            (c.len() - m.repeated) as f64 / (ny * nx) as f64
+        }),
+        midpoint_refused: mid.as_ref().err().map(|e| e.to_string()),
+        notes: file.notes.clone(),
+    };
+    let mut text = format!(
+        "{}: {} paired capture, {} measurements x {} bins of {:.6e} m (t0 {:.6e} m), {} laser \
+         spots, half-separation up to {:.4} m{}",
+        report.input,
+        file.format.name(),
+        report.measurements,
+        report.time_bins,
+        report.bin_m,
+        report.t0_m,
+        report.distinct_laser_spots,
+        report.max_half_separation_m,
+        if report.confocal { " (confocal)" } else { "" }
+    );
+    match scans {
+        Some(n) => text.push_str(&format!(
+            "\n  laser scans: {n} (each spot has a full sensor grid)"
+        )),
+        None => text.push_str("\n  laser scans: none (the direct sum or the midpoint path)"),
+    }
+    match (&report.midpoint_grid, &report.midpoint_refused) {
+        (Some([ny, nx]), _) => text.push_str(&format!(
+            "\n  midpoint grid: {nx} x {ny}, fill {:.4}",
+            report.midpoint_fill.unwrap_or(0.0)
+        )),
+        (None, Some(e)) => text.push_str(&format!("\n  midpoint path: {e}")),
+        _ => {}
+    }
+    for n in &file.notes {
+        text.push_str(&format!("\n  {n}"));
+    }
+    println!("{text}");
+    if let Some(j) = &args.json {
+        crate::report::write_json(j, &report)?;
+    }
+    Ok(())
 }

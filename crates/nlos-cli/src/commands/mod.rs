@@ -6,6 +6,7 @@ pub mod aperture;
 pub mod demo;
 pub mod fresnel_error;
 pub mod info;
+pub mod pairs;
 pub mod paper;
 pub mod preprocess;
 pub mod propagate;

@@ -8,11 +8,13 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use nlos_cli::io::capture::{self as capture_io, CaptureFile, CaptureFormat};
-use nlos_core::transient::capture::Transient;
-use nlos_core::transient::preprocess::{SnakeAxis, align_to_peaks, time_window, unsnake};
+use nlos_core::transient::capture::{C_M_PER_S, Transient};
+use nlos_core::transient::preprocess::{
+    SnakeAxis, align_to_peaks, shift_time_zero, time_window, unsnake,
+};
 use serde::Serialize;
 
-use crate::args::{PreprocessArgs, PreprocessFlags, SnakeArg};
+use crate::args::{PreprocessArgs, PreprocessFlags, SnakeArg, T0UnitArg};
 use crate::commands::transient::{
     capture_warnings, memory_limit, note_capture_input, read_counts, read_options,
 };
@@ -51,11 +53,13 @@ pub fn check_flags(steps: &PreprocessFlags) -> Result<()> {
 pub fn apply(
     capture: &mut CaptureFile,
     steps: &PreprocessFlags,
-    name: &str,
+    input: &Path,
+    opts: &capture_io::ReadOptions,
 ) -> Result<Vec<String>> {
     if !steps.any() {
         return Ok(Vec::new());
     }
+    let name = &input.display().to_string();
     let ctx = |step: &str| format!("{name}: {step}");
     // The counts are moved, not copied (a raw capture can be most of the memory).
     let mut t = Transient::new(
@@ -80,6 +84,22 @@ pub fn apply(
         let (o, _, line) = align_to_peaks(&t).with_context(|| ctx("--t0-from-peak"))?;
         t = o;
         log.push(line);
+    }
+    if let Some(source) = &steps.t0_shifts {
+        let (ny, nx) = t.grid().shape();
+        let raw = capture_io::read_t0_calibration(input, opts, source, [ny, nx])
+            .with_context(|| ctx("--t0-shifts"))?;
+        let unit = steps.t0_unit.unwrap_or(T0UnitArg::Bins);
+        let to_m = match unit {
+            T0UnitArg::Bins => t.bin_m(),
+            T0UnitArg::S => C_M_PER_S,
+            T0UnitArg::Ps => C_M_PER_S * 1e-12,
+            T0UnitArg::M => 1.0,
+        };
+        let t0 = raw.mapv(|v| v * to_m);
+        let (o, line) = shift_time_zero(&t, t0.view()).with_context(|| ctx("--t0-shifts"))?;
+        t = o;
+        log.push(format!("{line}; calibration '{source}' in {unit:?}"));
     }
     if let Some(w) = &steps.time_window {
         let (a, b) = parse_window(w)?;
@@ -144,8 +164,8 @@ pub fn run(args: &PreprocessArgs) -> Result<()> {
     check_flags(&args.steps)?;
     if !args.steps.any() {
         bail!(
-            "nothing to do: give at least one of --unsnake, --t0-from-peak, --time-window, \
-             --bin-time, --bin-space"
+            "nothing to do: give at least one of --unsnake, --t0-from-peak, --t0-shifts, \
+             --time-window, --bin-time, --bin-space"
         );
     }
     let format = crate::commands::simulate::output_format(&args.output)?;
@@ -168,7 +188,7 @@ pub fn run(args: &PreprocessArgs) -> Result<()> {
     let mut capture = read_counts(&args.input, &opts, limit)?;
     let warnings = capture_warnings(&name, &capture.notes, args.quiet);
     let (ny, nx, nt) = capture.data.dim();
-    let steps = apply(&mut capture, &args.steps, &name)?;
+    let steps = apply(&mut capture, &args.steps, &args.input, &opts)?;
     capture.format = format;
     capture_io::write_capture(&args.output, &capture, format)?;
     let (ny2, nx2, nt2) = capture.data.dim();

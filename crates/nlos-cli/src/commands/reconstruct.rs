@@ -182,6 +182,10 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
 
     let t = Instant::now();
     let opts = read_options(&args.input, &args.capture, limit)?;
+    // A paired capture (a laser spot per measurement) has its own path.
+    if let Some(file) = nlos_cli::io::pairs::read_pairs(&args.input, &opts)? {
+        return crate::commands::pairs::run(args, file, pulse, depths, tolerance, limit, t_all);
+    }
     let name = args.input.display().to_string();
     // The metadata first (headers, sidecar, scalars, grids): every check it allows runs before
     // the counts are read, so a bad flag does not wait for (or run out of memory on) a large
@@ -192,7 +196,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     // below then run on the capture as it will be reconstructed.
     let (meta, preprocessed) = if args.steps.any() || opts.meta_reads_counts() {
         let mut c = read_counts(&args.input, &opts, limit)?;
-        let log = crate::commands::preprocess::apply(&mut c, &args.steps, &name)?;
+        let log = crate::commands::preprocess::apply(&mut c, &args.steps, &args.input, &opts)?;
         (c.meta(), Some((c, log)))
     } else {
         (capture_io::read_capture_meta(&args.input, &opts)?, None)

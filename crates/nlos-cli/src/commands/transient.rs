@@ -438,6 +438,7 @@ pub(crate) fn read_options(path: &Path, flags: &CaptureFlags, max: u64) -> Resul
             flip_y: flags.flip_y,
         },
         positions: flags.positions.clone(),
+        lasers: flags.lasers.clone(),
         indices: match (&flags.indices, &flags.grid) {
             (Some(i), Some(g)) => Some((i.clone(), parse_grid(g)?)),
             _ => None,

@@ -263,6 +263,9 @@ pub struct ReadOptions {
     /// indices into an `N1 × N2` scan (MATLAB order) of a flattened scan whose counts are
     /// `(P, nt)`; see [`indexed_from_mat`].
     pub indices: Option<(String, [usize; 2])>,
+    /// `--lasers NAME` (MAT files, with `positions` the sensor points): the variable of
+    /// per-measurement laser spots `(P, 2|3)` (m) of a paired capture; see [`pairs_from_mat`].
+    pub lasers: Option<String>,
 }
 
 impl Default for ReadOptions {
@@ -275,6 +278,7 @@ impl Default for ReadOptions {
             orientation: Orientation::default(),
             positions: None,
             indices: None,
+            lasers: None,
         }
     }
 }
@@ -617,13 +621,13 @@ pub(crate) fn check_regular_op(path: &Path, op: &'static str) -> Result<u64, Cap
     })
 }
 
-fn check_regular(path: &Path) -> Result<u64, CaptureError> {
+pub(crate) fn check_regular(path: &Path) -> Result<u64, CaptureError> {
     check_regular_op(path, "cannot read")
 }
 
 /// The format of the regular file at `path` from its first bytes (refusing anything that is
 /// not a regular file before opening it).
-fn detect_file(path: &Path) -> Result<Detected, CaptureError> {
+pub(crate) fn detect_file(path: &Path) -> Result<Detected, CaptureError> {
     use std::io::Read;
     check_regular(path)?;
     let mut head = Vec::with_capacity(32);
@@ -673,9 +677,122 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
     Ok(c)
 }
 
+/// A time-zero calibration (`--t0-shifts`) for a capture of wall shape `[ny, nx]` (as read, after
+/// the orientation flags): `source` is an NPY file (`*.npy`) of that shape, in that
+/// orientation, or the name of a variable of the MAT file `input` of MATLAB size `(N1, N2)`
+/// mapped onto the wall as the counts of a gridded MAT capture are
+/// (`c[iy, ix] = A(N1 - ix, N2 - iy)`, then the orientation flags). Values as stored, finite.
+pub fn read_t0_calibration(
+    input: &Path,
+    opts: &ReadOptions,
+    source: &str,
+    wall: [usize; 2],
+) -> Result<ndarray::Array2<f64>, CaptureError> {
+    let invalid = |path: &Path, format: &'static str, detail: String| CaptureError::Invalid {
+        path: path.to_path_buf(),
+        format,
+        detail,
+    };
+    let a = if source.to_ascii_lowercase().ends_with(".npy") {
+        let path = Path::new(source);
+        let len = check_regular(path)?;
+        if len > opts.max_bytes {
+            return Err(invalid(
+                path,
+                "NPY",
+                format!("{len} bytes: above the memory limit"),
+            ));
+        }
+        let bytes = fs::read(path).map_err(|source| CaptureError::Io {
+            path: path.to_path_buf(),
+            op: "cannot read the time-zero calibration",
+            source,
+        })?;
+        // Real dtypes in any byte order, read in f64 (complex values are refused below).
+        let (c, _) = npy::parse_complex(&bytes, source)?;
+        if c.iter().any(|v| v.im != 0.0) {
+            return Err(invalid(
+                path,
+                "NPY",
+                "the time-zero calibration must be real".into(),
+            ));
+        }
+        c.mapv(|v| v.re)
+            .into_dimensionality::<ndarray::Ix2>()
+            .map_err(|_| {
+                invalid(
+                    path,
+                    "NPY",
+                    format!("the time-zero calibration must be 2-D (ny, nx) = {wall:?}"),
+                )
+            })?
+    } else {
+        if detect_file(input)? != Detected::Mat
+            || opts.positions.is_some()
+            || opts.indices.is_some()
+        {
+            return Err(invalid(
+                input,
+                "capture",
+                format!(
+                    "--t0-shifts {source}: a variable name is read from a gridded MAT capture; \
+                     for other files give an NPY file (ny, nx) in the capture's orientation"
+                ),
+            ));
+        }
+        let m = mat::read_mat_limited(input, opts.max_bytes)?;
+        let var = m.find(source).ok_or_else(|| {
+            lct_invalid(
+                input,
+                format!("--t0-shifts {source}: no numeric variable of that name"),
+            )
+        })?;
+        let d = var.data.shape().to_vec();
+        let [n1, n2] = d[..] else {
+            return Err(lct_invalid(
+                input,
+                format!("--t0-shifts {source} has MATLAB size {d:?}; expected (N1, N2)"),
+            ));
+        };
+        let a3 = ndarray::Array3::from_shape_fn((n2, n1, 1), |(iy, ix, _)| {
+            var.data[[n1 - 1 - ix, n2 - 1 - iy]]
+        });
+        let a3 = opts.orientation.data(a3);
+        a3.index_axis_move(ndarray::Axis(2), 0)
+    };
+    if a.dim() != (wall[0], wall[1]) {
+        return Err(CaptureError::Core {
+            path: input.to_path_buf(),
+            source: NlosError::ShapeMismatch {
+                what: "time-zero calibration (ny, nx) vs the capture's wall",
+                expected: wall.to_vec(),
+                got: a.shape().to_vec(),
+            },
+        });
+    }
+    if let Some(v) = a.iter().find(|v| !v.is_finite()) {
+        return Err(invalid(
+            input,
+            "capture",
+            format!("--t0-shifts {source}: a value is {v}; all must be finite"),
+        ));
+    }
+    Ok(a)
+}
+
 /// `--var` and `--positions` name variables of a MAT file; the other formats have one array of
 /// counts.
 fn check_var(path: &Path, detected: Detected, opts: &ReadOptions) -> Result<(), CaptureError> {
+    if let Some(l) = &opts.lasers {
+        return Err(CaptureError::Unsupported {
+            path: path.to_path_buf(),
+            format: "MAT paired capture",
+            detail: format!(
+                "--lasers {l}: a paired capture (a laser spot per measurement) is not a gridded \
+                 capture; it is read by io::pairs::read_pairs, as nlos reconstruct does"
+            ),
+        });
+    }
     let format = match detected {
         Detected::Mat => return Ok(()),
         Detected::Npy => "NPY + JSON",
@@ -1275,6 +1392,60 @@ fn finish_flat(
     })
 }
 
+/// The points `(P, 2)` or `(P, 3)` (x, y[, z] in m, or transposed; z = 0 for two columns) of
+/// the MAT variable `name` that the flag `flag` names, every coordinate finite; with the
+/// variable and its column count.
+fn mat_points<'m>(
+    m: &'m MatFile,
+    path: &Path,
+    flag: &str,
+    name: &str,
+) -> Result<(&'m mat::MatVariable, Vec<[f64; 3]>, usize), CaptureError> {
+    let var = m.find(name).ok_or_else(|| {
+        let names: Vec<String> = m
+            .variables
+            .iter()
+            .map(|v| format!("{} {:?}", v.name, v.data.shape()))
+            .collect();
+        lct_invalid(
+            path,
+            format!(
+                "{flag} {name}: no numeric variable of that name; present: [{}]",
+                names.join(", ")
+            ),
+        )
+    })?;
+    let ps = var.data.shape();
+    let (p, k, coords_first) = match ps {
+        [p, k] if (*k == 2 || *k == 3) && *p != *k => (*p, *k, false),
+        [k, p] if *k == 2 || *k == 3 => (*p, *k, true),
+        _ => {
+            return Err(lct_invalid(
+                path,
+                format!(
+                    "{flag} {name} has shape {ps:?}; expected (P, 2) or (P, 3): x, y[, z] in \
+                     metres per measurement"
+                ),
+            ));
+        }
+    };
+    let coord = |i: usize, c: usize| match (c < k, coords_first) {
+        (false, _) => 0.0,
+        (true, true) => var.data[[c, i]],
+        (true, false) => var.data[[i, c]],
+    };
+    let points: Vec<[f64; 3]> = (0..p)
+        .map(|i| [coord(i, 0), coord(i, 1), coord(i, 2)])
+        .collect();
+    if let Some(v) = points.iter().flatten().find(|v| !v.is_finite()) {
+        return Err(lct_invalid(
+            path,
+            format!("{flag} {name}: a coordinate is {v}; all must be finite (m)"),
+        ));
+    }
+    Ok((var, points, k))
+}
+
 /// A flattened scan from a MAT file (`--positions`, issue 13): the counts `(P, nt)` (or
 /// `(nt, P)`) of [`ReadOptions::var`] (or the first of [`MAT_DATA_VARS`] present) and the wall
 /// positions `(P, 2)` or `(P, 3)` (x, y[, z] in m; or transposed) of the variable `--positions`
@@ -1289,54 +1460,15 @@ pub fn flat_from_mat(
     opts: &ReadOptions,
 ) -> Result<CaptureFile, CaptureError> {
     let pos_name = opts.positions.as_deref().unwrap_or_default();
-    let pos = m.find(pos_name).ok_or_else(|| {
-        let names: Vec<String> = m
-            .variables
-            .iter()
-            .map(|v| format!("{} {:?}", v.name, v.data.shape()))
-            .collect();
-        lct_invalid(
-            path,
-            format!(
-                "--positions {pos_name}: no numeric variable of that name; present: [{}]",
-                names.join(", ")
-            ),
-        )
-    })?;
-    let ps = pos.data.shape();
-    let (p, coords_first) = match ps {
-        [p, k] if (*k == 2 || *k == 3) && *p != *k => (*p, false),
-        [k, p] if *k == 2 || *k == 3 => (*p, true),
-        _ => {
-            return Err(lct_invalid(
-                path,
-                format!(
-                    "--positions {pos_name} has shape {ps:?}; expected (P, 2) or (P, 3): x, y[, \
-                     z] in metres per measurement"
-                ),
-            ));
-        }
-    };
-    let coord = |i: usize, c: usize| {
-        if coords_first {
-            pos.data[[c, i]]
-        } else {
-            pos.data[[i, c]]
-        }
-    };
+    let (pos, points, k) = mat_points(m, path, "--positions", pos_name)?;
+    let p = points.len();
+    let coord = |i: usize, c: usize| points[i][c];
     let counts = FlatCounts::find(m, path, opts, p, "flattened scan")?;
     let (data_var, nt) = (counts.var, counts.nt);
     let ds = data_var.data.shape();
     let mut notes = Vec::new();
-    let k = if coords_first { ps[0] } else { ps[1] };
     let xs: Vec<f64> = (0..p).map(|i| coord(i, 0)).collect();
     let ys: Vec<f64> = (0..p).map(|i| coord(i, 1)).collect();
-    if let Some(v) = xs.iter().chain(&ys).find(|v| !v.is_finite()) {
-        return Err(lct_invalid(
-            path,
-            format!("--positions {pos_name}: a coordinate is {v}; all must be finite (m)"),
-        ));
-    }
     if k == 3 {
         let zs: Vec<f64> = (0..p).map(|i| coord(i, 2)).collect();
         let (zl, zh) = zs
@@ -1419,6 +1551,93 @@ pub fn flat_from_mat(
         &[data_var.name.as_str(), pos.name.as_str()],
         notes,
     )
+}
+
+/// A paired capture from a MAT file (`--lasers`, issue 13): the counts `(P, nt)` (or `(nt, P)`)
+/// of [`ReadOptions::var`] (or the first of [`MAT_DATA_VARS`] present), the sensor points of
+/// `--positions` and the laser spots of `--lasers`, `(P, 2|3)` each (m; z = 0 for two
+/// columns); the bin width as for other MAT files; t0 = 0 (times start at the wall).
+pub fn pairs_from_mat(
+    m: &MatFile,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<crate::io::pairs::PairsFile, CaptureError> {
+    let (Some(sensor_name), Some(laser_name)) = (opts.positions.as_deref(), opts.lasers.as_deref())
+    else {
+        return Err(lct_invalid(
+            path,
+            "--lasers needs --positions: the sensor point of each measurement".into(),
+        ));
+    };
+    let (svar, sensors, _) = mat_points(m, path, "--positions", sensor_name)?;
+    let (lvar, lasers, _) = mat_points(m, path, "--lasers", laser_name)?;
+    if lasers.len() != sensors.len() {
+        return Err(lct_invalid(
+            path,
+            format!(
+                "--lasers {laser_name} has {} points and --positions {sensor_name} {}: one laser \
+                 spot and one sensor point per measurement",
+                lasers.len(),
+                sensors.len()
+            ),
+        ));
+    }
+    let p = sensors.len();
+    let counts = FlatCounts::find(m, path, opts, p, "paired capture")?;
+    let nt = counts.nt;
+    check_size(path, [1, p, nt], opts.max_bytes)?;
+    let data = ndarray::Array2::from_shape_fn((p, nt), |(i, b)| counts.at(i, b) as f32);
+    let mut notes = vec![format!(
+        "paired capture: '{}' ({p} measurements x {nt} bins), sensor points '{}', laser spots \
+         '{}'",
+        counts.var.name, svar.name, lvar.name
+    )];
+    if let Some(g) = opts.geometry {
+        warn(
+            &mut notes,
+            format!("{} ignored: the positions give the wall", g.describe()),
+        );
+    }
+    if !opts.orientation.is_identity() {
+        warn(
+            &mut notes,
+            format!(
+                "{} ignored: a paired capture's points are used as given",
+                opts.orientation.describe()
+            ),
+        );
+    }
+    let headers = m.headers(0);
+    let (file_bin, bin_name) = lct_file_bin(&headers, path, &mut notes)?;
+    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
+        .expect("a default is given");
+    let mut used = vec![
+        counts.var.name.as_str(),
+        svar.name.as_str(),
+        lvar.name.as_str(),
+    ];
+    used.extend(bin_name);
+    for w in layout::unused_scalars(
+        headers
+            .arrays
+            .iter()
+            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
+        &used,
+    ) {
+        warn(&mut notes, w);
+    }
+    let capture =
+        nlos_core::transient::pairs::PairedCapture::new(data, lasers, sensors, 0.0, bin_m)
+            .map_err(|source| CaptureError::Core {
+                path: path.to_path_buf(),
+                source,
+            })?;
+    Ok(crate::io::pairs::PairsFile {
+        capture,
+        format: CaptureFormat::LctMat,
+        time_source,
+        notes,
+    })
 }
 
 /// A flattened scan addressed by an index list (`--indices NAME --grid N1xN2`, issue 13): the
@@ -1638,7 +1857,7 @@ enum SidecarAcq {
 pub const MAX_NPY_HEADER_BYTES: usize = 1 << 20;
 
 /// The text of the JSON sidecar of `npy_path`, refusing a non-regular or oversized file.
-fn read_sidecar(npy_path: &Path) -> Result<String, CaptureError> {
+pub(crate) fn read_sidecar(npy_path: &Path) -> Result<String, CaptureError> {
     let side = sidecar_path(npy_path);
     let side_len = check_regular_op(&side, "cannot read the JSON sidecar of the NPY capture")?;
     if side_len > MAX_SIDECAR_BYTES {

@@ -1,8 +1,9 @@
 //! tal / Zaragoza HDF5 captures (feature `hdf5`, needs the system libhdf5).
 //!
 //! Entry points: [`read_hdf5_capture`] (called by `capture::read_capture` for any file with
-//! the HDF5 signature; it picks the layout by its datasets), [`read_tal`], [`read_zaragoza`]
-//! and the writer [`write_tal`] (also reachable as
+//! the HDF5 signature; it picks the layout by its datasets), [`read_tal`], [`read_zaragoza`],
+//! [`read_tal_pairs`] (tal captures with a laser point per measurement, into a
+//! [`PairsFile`]) and the writer [`write_tal`] (also reachable as
 //! `capture::write_capture(path, &capture, CaptureFormat::TalHdf5)`).
 //!
 //! ## tal layout (`H` present)
@@ -13,16 +14,40 @@
 //!   The numbering changed between tal versions (`T_Sx_Sy` was 0, now 1; `X_Y_3` was 1, now 2),
 //!   so an enum is decoded **by member name**; a plain integer by the current numbering
 //!   (`UNKNOWN` 0, `T_Sx_Sy` 1, `T_Lx_Ly_Sx_Sy` 2, `T_Si` 3, `T_Li_Si` 4; a 0 with a 3-D `H` is
-//!   read as the old `T_Sx_Sy`, with a note). Accepted: `T_Sx_Sy` with `X_Y_3` grids; every
-//!   other format is refused with a message naming it.
+//!   read as the old `T_Sx_Sy`, with a note). Accepted by [`read_tal`]: `T_Sx_Sy` with `X_Y_3`
+//!   grids; by [`read_tal_pairs`]: the exhaustive and paired layouts below; every other format
+//!   (`T_Si`, `T_Li_Si`, grid format `N_3`, …) is refused with a message naming it.
 //! - `sensor_grid_xyz`, `laser_grid_xyz` float `(Sx, Sy, 3)` (m). Confocal when the laser grid
 //!   equals the sensor grid (`np.allclose`, as tal's `is_confocal`); single-laser when the laser
-//!   grid is one point (the laser spot on the wall); anything else is refused.
+//!   grid is one point (the laser spot on the wall); paired (below) when it has the sensor
+//!   grid's shape but other positions; anything else is refused.
 //! - `delta_t`, `t_start`: scalars, metres of optical path (`t_start` absent or empty: 0, noted).
 //! - `t_accounts_first_and_last_bounces` (bool): when true the times include the paths laser
 //!   origin → laser spot and sensor point → sensor origin; they are removed (see below) using
 //!   `laser_xyz` and `sensor_xyz`, which must then be present.
 //! - `sensor_grid_normals`, `laser_grid_normals`, `scene_info` (YAML text) are not interpreted.
+//!
+//! ## tal exhaustive and paired captures ([`read_tal_pairs`])
+//! Captures with a laser point per measurement, read into a
+//! [`PairedCapture`] (counts `(P, nt)`, a laser and a sensor point per row); [`read_tal`]
+//! refuses them with a message naming [`read_tal_pairs`], which returns `None` for what
+//! [`read_tal`] reads (confocal, one laser point) and for files that are not tal captures.
+//! - **Exhaustive**: `H_format` `T_Lx_Ly_Sx_Sy`, `H` `(T, Lx, Ly, Sx, Sy)` with `Lx·Ly > 1`,
+//!   `laser_grid_xyz` `(Lx, Ly, 3)`, `sensor_grid_xyz` `(Sx, Sy, 3)`. `P = Lx·Ly·Sx·Sy`
+//!   measurements, ordered by laser point `(lx, ly)` row-major, then sensor point `(sx, sy)`
+//!   row-major: row `(lx·Ly + ly)·Sx·Sy + sx·Sy + sy` is `H[:, lx, ly, sx, sy]`, with the laser
+//!   on `laser_grid_xyz[lx, ly]` and the sensor on `sensor_grid_xyz[sx, sy]`.
+//! - **Paired**: `H_format` `T_Sx_Sy`, `H` `(T, Sx, Sy)`, `laser_grid_xyz` of the sensor grid's
+//!   shape `(Sx, Sy, 3)` but not `np.allclose` to it: `P = Sx·Sy` measurements, row
+//!   `sx·Sy + sy` is `H[:, sx, sy]`, with the laser on `laser_grid_xyz[sx, sy]` and the sensor
+//!   on `sensor_grid_xyz[sx, sy]`.
+//!
+//! Grid formats must be `X_Y_3` (or `UNKNOWN`), as above. The points are taken as the file
+//! gives them (m): they need not form a regular grid nor lie in the plane z = 0, only be
+//! finite; the orientation and geometry flags do not apply (a `warning: ` note says they were
+//! ignored). The time axis (`delta_t`, `t_start`, the `--bin-width` override), the memory
+//! limit and `t_accounts_first_and_last_bounces` are handled as for [`read_tal`]; the bounces
+//! are removed per measurement, from its own laser and sensor points (see below).
 //!
 //! ## Zaragoza layout (`data` present)
 //! `data` `(colors, t, bounces, s1, s0)` in h5py order, or the same axes reversed
@@ -46,7 +71,8 @@
 //! mapped). A one-row grid takes the other axis' spacing (square cells, noted).
 //!
 //! ## Removing the first and last bounces
-//! For each sensor point `s` (laser spot `l = s` when confocal) the path
+//! For each sensor point `s` (laser spot `l = s` when confocal; for [`read_tal_pairs`], each
+//! measurement's own laser and sensor points) the path
 //! `d = |laser_xyz − l| + |sensor_xyz − s|` is removed by moving that point's response
 //! `round(d / bin)` bins earlier (bins shifted in from beyond the end are 0). The rounding moves
 //! each response by at most half a bin; the range of `d` is noted.
@@ -69,7 +95,7 @@ use std::str::FromStr;
 
 use h5::types::{TypeDescriptor, VarLenUnicode};
 use hdf5_metno as h5;
-use ndarray::{Array3, ArrayD, s};
+use ndarray::{Array2, Array3, ArrayD, ArrayViewMut1, s};
 use nlos_core::transient::capture::Acquisition;
 use nlos_core::{Grid1, Grid2, NlosError};
 
@@ -77,6 +103,8 @@ use crate::io::capture::{
     self, CaptureError, CaptureFile, CaptureFormat, CaptureMeta, ReadOptions, TimeSource, TimeUnit,
     TimeValue,
 };
+use crate::io::pairs::PairsFile;
+use nlos_core::transient::pairs::PairedCapture;
 
 /// Relative tolerance of the sensor-grid regularity check (see the module docs): a few float32
 /// ulps (float32 epsilon is 1.2e-7), so float32 grids written by tal or h5py pass.
@@ -234,6 +262,23 @@ pub fn read_tal(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureE
     let ctx = Ctx { path, fmt: TAL };
     let file = h5::File::open(path).map_err(|e| ctx.h5("opening the file", e))?;
     tal_from_file(&file, path, opts)
+}
+
+/// A tal capture whose laser and sensor points differ per measurement (exhaustive or paired), or
+/// `None` for one that `read_tal` reads (confocal, one laser point) or that is not a tal file.
+///
+/// See the module docs ("tal exhaustive and paired captures") for the layouts and the order of
+/// the measurements. Not a tal file: not an HDF5 file (it cannot be opened as one) or no `H`
+/// dataset. A tal file that neither this nor [`read_tal`] reads is refused with
+/// [`read_tal`]'s message.
+pub fn read_tal_pairs(path: &Path, opts: &ReadOptions) -> Result<Option<PairsFile>, CaptureError> {
+    let Ok(file) = h5::File::open(path) else {
+        return Ok(None);
+    };
+    if !file.link_exists("H") {
+        return Ok(None);
+    }
+    tal_pairs_from_file(&file, path, opts)
 }
 
 /// Reads a Zaragoza NLOS dataset capture (see the module docs).
@@ -835,28 +880,42 @@ fn bounce_shifts(
     laser_origin: [f64; 3],
     bin_m: f64,
 ) -> (Vec<usize>, String) {
-    let dist = |a: [f64; 3], b: [f64; 3]| {
-        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-    };
     let (ny, nx) = wall.shape();
-    let (mut dmin, mut dmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    let (mut kmin, mut kmax) = (usize::MAX, 0usize);
-    let mut shifts = Vec::with_capacity(ny * nx);
-    for iy in 0..ny {
-        for ix in 0..nx {
+    let pairs = (0..ny).flat_map(|iy| {
+        (0..nx).map(move |ix| {
             let sp = [wall.x.coord(ix), wall.y.coord(iy), 0.0];
             let spot = match acquisition {
                 Acquisition::Confocal => sp,
                 Acquisition::NonConfocal { laser } => laser,
             };
-            let d = dist(laser_origin, spot) + dist(sensor_origin, sp);
-            dmin = dmin.min(d);
-            dmax = dmax.max(d);
-            let k = (d / bin_m).round().max(0.0) as usize;
-            kmin = kmin.min(k);
-            kmax = kmax.max(k);
-            shifts.push(k);
-        }
+            (spot, sp)
+        })
+    });
+    pair_bounce_shifts(pairs, sensor_origin, laser_origin, bin_m)
+}
+
+/// The shift (bins) of each measurement of `(laser spot, sensor point)` pairs that removes the
+/// first and last bounces (see the module docs), and the note saying so.
+fn pair_bounce_shifts(
+    pairs: impl Iterator<Item = ([f64; 3], [f64; 3])>,
+    sensor_origin: [f64; 3],
+    laser_origin: [f64; 3],
+    bin_m: f64,
+) -> (Vec<usize>, String) {
+    let dist = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    let (mut dmin, mut dmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut kmin, mut kmax) = (usize::MAX, 0usize);
+    let mut shifts = Vec::with_capacity(pairs.size_hint().0);
+    for (spot, sp) in pairs {
+        let d = dist(laser_origin, spot) + dist(sensor_origin, sp);
+        dmin = dmin.min(d);
+        dmax = dmax.max(d);
+        let k = (d / bin_m).round().max(0.0) as usize;
+        kmin = kmin.min(k);
+        kmax = kmax.max(k);
+        shifts.push(k);
     }
     let note = format!(
         "first and last bounces removed: laser origin -> laser spot plus sensor point -> sensor \
@@ -868,15 +927,27 @@ fn bounce_shifts(
 
 /// Moves each wall point's response `shifts[iy·nx + ix]` bins earlier (zeros shifted in).
 fn apply_shifts(data: &mut Array3<f32>, shifts: &[usize]) {
-    let (ny, nx, nt) = data.dim();
+    let (ny, nx, _) = data.dim();
     for iy in 0..ny {
         for ix in 0..nx {
-            let k = shifts[iy * nx + ix];
-            let mut lane = data.slice_mut(s![iy, ix, ..]);
-            for b in 0..nt {
-                lane[b] = if b + k < nt { lane[b + k] } else { 0.0 };
-            }
+            shift_lane(data.slice_mut(s![iy, ix, ..]), shifts[iy * nx + ix]);
         }
+    }
+}
+
+/// Moves each row `i` of `data` (`(P, nt)`) `shifts[i]` bins earlier (zeros shifted in).
+fn apply_row_shifts(data: &mut Array2<f32>, shifts: &[usize]) {
+    for (row, &k) in data.rows_mut().into_iter().zip(shifts) {
+        shift_lane(row, k);
+    }
+}
+
+/// Moves one response `k` bins earlier (zeros shifted in from beyond the end).
+fn shift_lane(mut lane: ArrayViewMut1<'_, f32>, k: usize) {
+    let nt = lane.len();
+    for b in 0..nt {
+        // `k < nt - b`: no overflow for any k (b < nt).
+        lane[b] = if k < nt - b { lane[b + k] } else { 0.0 };
     }
 }
 
@@ -1277,10 +1348,18 @@ fn tal_h_axes(
             notes.push("H_format T_Lx_Ly_Sx_Sy with a single laser point: read as T_Sx_Sy".into());
             (t, a, b)
         }
-        (HFormat::TLxLySxSy, _) => {
+        (HFormat::TLxLySxSy, &[_, lx, ly, _, _]) if lx.saturating_mul(ly) > 1 => {
             return Err(ctx.unsupported(format!(
-                "H_format T_Lx_Ly_Sx_Sy (exhaustive: a grid of laser points) with H of shape \
-                 {hs:?} is not supported; supported: T_Sx_Sy, confocal or one laser point"
+                "H_format T_Lx_Ly_Sx_Sy with H of shape {hs:?} is an exhaustive capture ({lx} x \
+                 {ly} laser points, each with the whole sensor grid): read it with \
+                 io::hdf5::read_tal_pairs (nlos reconstruct does); read_tal reads T_Sx_Sy \
+                 captures, confocal or with one laser point"
+            )));
+        }
+        (HFormat::TLxLySxSy, _) => {
+            return Err(ctx.invalid(format!(
+                "H has shape {hs:?}; H_format T_Lx_Ly_Sx_Sy needs 5 axes (T, Lx, Ly, Sx, Sy), \
+                 each with at least one sample"
             )));
         }
         (HFormat::Other(name), _) => {
@@ -1335,7 +1414,8 @@ fn check_tal_grid_formats(
 }
 
 /// Confocal (`laser_grid_xyz` equal to the sensor grid `sg`, positions `sgv`) or one laser
-/// point; anything else is refused.
+/// point; anything else is refused (a paired capture with a message pointing to
+/// [`read_tal_pairs`]).
 fn tal_acquisition(
     file: &h5::File,
     sg: &h5::Dataset,
@@ -1343,7 +1423,39 @@ fn tal_acquisition(
     opts: &ReadOptions,
     ctx: Ctx<'_>,
 ) -> Result<Acquisition, CaptureError> {
-    let sgs = sg.shape();
+    match tal_laser_grid(file, &sg.shape(), sgv, opts, ctx)? {
+        TalLaserGrid::Confocal => Ok(Acquisition::Confocal),
+        TalLaserGrid::One(laser) => Ok(Acquisition::NonConfocal { laser }),
+        TalLaserGrid::Paired(_) => Err(ctx.unsupported(
+            "laser_grid_xyz has the sensor grid's shape but other positions: a paired capture \
+             (one laser point per sensor point): read it with io::hdf5::read_tal_pairs (nlos \
+             reconstruct does); read_tal reads confocal (laser grid = sensor grid) or one-laser-\
+             point captures",
+        )),
+    }
+}
+
+/// What `laser_grid_xyz` of a `T_Sx_Sy` capture holds.
+#[derive(Debug, Clone, PartialEq)]
+enum TalLaserGrid {
+    /// Equal to the sensor grid (`np.allclose`).
+    Confocal,
+    /// One laser point (m).
+    One([f64; 3]),
+    /// The sensor grid's shape, other positions: the laser point of each sensor point
+    /// (row-major `(Sx, Sy, 3)`, m).
+    Paired(Vec<f64>),
+}
+
+/// Reads `laser_grid_xyz` of a `T_Sx_Sy` capture whose sensor grid has shape `sgs` and
+/// positions `sgv`: confocal, one laser point or paired; any other shape is refused.
+fn tal_laser_grid(
+    file: &h5::File,
+    sgs: &[usize],
+    sgv: &[f64],
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+) -> Result<TalLaserGrid, CaptureError> {
     let lg = dataset(file, "laser_grid_xyz", ctx).map_err(|_| {
         ctx.invalid(
             "dataset 'laser_grid_xyz' is missing: it tells confocal (equal to \
@@ -1364,17 +1476,13 @@ fn tal_acquisition(
             .iter()
             .zip(sgv)
             .all(|(a, b)| (a - b).abs() <= 1e-8 + 1e-5 * b.abs());
-        if !close {
-            return Err(ctx.unsupported(
-                "laser_grid_xyz has the sensor grid's shape but other positions (a paired, \
-                 non-confocal scan); supported: confocal (laser grid = sensor grid) or one laser \
-                 point",
-            ));
-        }
-        Ok(Acquisition::Confocal)
+        Ok(if close {
+            TalLaserGrid::Confocal
+        } else {
+            TalLaserGrid::Paired(lgv)
+        })
     } else if lgv.len() == 3 {
-        let laser = read_point(&lg, "laser_grid_xyz", ctx)?;
-        Ok(Acquisition::NonConfocal { laser })
+        Ok(TalLaserGrid::One(read_point(&lg, "laser_grid_xyz", ctx)?))
     } else {
         Err(ctx.unsupported(format!(
             "laser_grid_xyz of shape {:?}: {} laser points that are not the sensor grid are \
@@ -1405,6 +1513,239 @@ fn tal_times_include_bounces(
             }
         },
     )
+}
+
+// ---------------------------------------------------------------------------------------------
+// tal exhaustive and paired captures
+
+/// The measurements of a tal capture with a laser point per measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TalPairsLayout {
+    /// `T_Lx_Ly_Sx_Sy`: every laser point `(Lx, Ly)` with every sensor point `(Sx, Sy)`.
+    Exhaustive { lasers: [usize; 2] },
+    /// `T_Sx_Sy` with a laser point per sensor point.
+    Paired,
+}
+
+fn tal_pairs_from_file(
+    file: &h5::File,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<Option<PairsFile>, CaptureError> {
+    let ctx = Ctx { path, fmt: TAL };
+    let mut notes = Vec::new();
+    let h = dataset(file, "H", ctx)?;
+    let hs = h.shape();
+    let hf_ds = dataset(file, "H_format", ctx)?;
+    let hformat = tal_h_format(&hf_ds, hs.len(), ctx, &mut notes)?;
+    let (nt, lasers_shape, [s0, s1]) = match (hformat, hs.as_slice()) {
+        (HFormat::TLxLySxSy, &[t, lx, ly, a, b]) if lx.saturating_mul(ly) > 1 => {
+            if t == 0 || a == 0 || b == 0 {
+                return Err(ctx.invalid(format!(
+                    "dataset 'H' (T, Lx, Ly, Sx, Sy) has shape {hs:?}: every axis needs at \
+                     least one sample"
+                )));
+            }
+            (t, Some([lx, ly]), [a, b])
+        }
+        _ => {
+            // The other formats as read_tal: its refusals, or a single-laser T_Lx_Ly_Sx_Sy.
+            let (t, a, b) = tal_h_axes(hformat, &hs, ctx, &mut notes)?;
+            if hs.len() != 3 {
+                return Ok(None);
+            }
+            (t, None, [a, b])
+        }
+    };
+    let ns = s0.saturating_mul(s1);
+    // Counts, positions as f64 (the grids and the points of every pair) and one block, checked
+    // before anything but the grids is read (a T_Sx_Sy capture once known to be paired, so
+    // that one read_tal reads is judged by read_tal's estimate).
+    let check_memory = |nl: usize| {
+        let np = (nl as u64).saturating_mul(ns as u64);
+        let grid_f64 = np
+            .saturating_mul(6)
+            .saturating_add((nl as u64).saturating_add(ns as u64).saturating_mul(3));
+        check_capture_memory(&h, "H", [nl, ns, nt], grid_f64, opts, ctx)
+    };
+    if let Some([lx, ly]) = lasers_shape {
+        check_memory(lx.saturating_mul(ly))?;
+    }
+    check_tal_grid_formats(file, ctx, &mut notes)?;
+
+    // The sensor grid: any finite points (not necessarily a regular grid, nor z = 0).
+    let sg = dataset(file, "sensor_grid_xyz", ctx)?;
+    if sg.shape() != [s0, s1, 3] {
+        return Err(ctx.core(NlosError::ShapeMismatch {
+            what: if lasers_shape.is_some() {
+                "tal sensor_grid_xyz (Sx, Sy, 3) vs H (T, Lx, Ly, Sx, Sy)"
+            } else {
+                "tal sensor_grid_xyz (Sx, Sy, 3) vs H (T, Sx, Sy)"
+            },
+            expected: vec![s0, s1, 3],
+            got: sg.shape(),
+        }));
+    }
+    let sgv = read_f64(&sg, "sensor_grid_xyz", opts.max_bytes, ctx)?;
+    let (layout, lgv) = match lasers_shape {
+        Some([lx, ly]) => {
+            let lg = dataset(file, "laser_grid_xyz", ctx)?;
+            if lg.shape() != [lx, ly, 3] {
+                return Err(ctx.core(NlosError::ShapeMismatch {
+                    what: "tal laser_grid_xyz (Lx, Ly, 3) vs H (T, Lx, Ly, Sx, Sy)",
+                    expected: vec![lx, ly, 3],
+                    got: lg.shape(),
+                }));
+            }
+            let lgv = read_f64(&lg, "laser_grid_xyz", opts.max_bytes, ctx)?;
+            (TalPairsLayout::Exhaustive { lasers: [lx, ly] }, lgv)
+        }
+        None => match tal_laser_grid(file, &sg.shape(), &sgv, opts, ctx)? {
+            TalLaserGrid::Paired(lgv) => {
+                check_memory(1)?;
+                (TalPairsLayout::Paired, lgv)
+            }
+            TalLaserGrid::Confocal | TalLaserGrid::One(_) => return Ok(None),
+        },
+    };
+    check_read(&h, "H", 4, opts.max_bytes, ctx)?;
+    check_finite_points(&sgv, "tal sensor_grid_xyz positions (Sx, Sy, xyz)", s1, ctx)?;
+    // Within the memory limit (checked above): the products do not overflow.
+    let nl = match layout {
+        TalPairsLayout::Exhaustive { lasers: [lx, ly] } => {
+            check_finite_points(&lgv, "tal laser_grid_xyz positions (Lx, Ly, xyz)", ly, ctx)?;
+            lx.saturating_mul(ly)
+        }
+        TalPairsLayout::Paired => {
+            check_finite_points(&lgv, "tal laser_grid_xyz positions (Sx, Sy, xyz)", s1, ctx)?;
+            1
+        }
+    };
+    let point = |g: &[f64], i: usize| [g[3 * i], g[3 * i + 1], g[3 * i + 2]];
+    // Measurement order: laser (lx, ly) row-major, then sensor (sx, sy) row-major (exhaustive);
+    // sensor (sx, sy) row-major with its own laser point (paired).
+    let (lasers, sensors): (Vec<[f64; 3]>, Vec<[f64; 3]>) = match layout {
+        TalPairsLayout::Exhaustive { .. } => (0..nl)
+            .flat_map(|li| (0..ns).map(move |si| (li, si)))
+            .map(|(li, si)| (point(&lgv, li), point(&sgv, si)))
+            .unzip(),
+        TalPairsLayout::Paired => (0..ns).map(|si| (point(&lgv, si), point(&sgv, si))).unzip(),
+    };
+    let np = lasers.len();
+    notes.push(match layout {
+        TalPairsLayout::Exhaustive { lasers: [lx, ly] } => format!(
+            "tal exhaustive capture: {lx} x {ly} laser points x {s0} x {s1} sensor points = {np} \
+             measurements, ordered by laser point (Lx, Ly) row-major, then sensor point (Sx, Sy) \
+             row-major"
+        ),
+        TalPairsLayout::Paired => format!(
+            "tal paired capture: {s0} x {s1} sensor points, each with its own laser point \
+             (laser_grid_xyz), {np} measurements in (Sx, Sy) row-major order"
+        ),
+    });
+
+    let time = read_time_axis(
+        file,
+        ["delta_t", "t_start"],
+        "t_start absent or empty: time origin 0 m",
+        opts,
+        ctx,
+        &mut notes,
+    )?;
+    let shifts = if tal_times_include_bounces(file, ctx, &mut notes)? {
+        let [so, lo] = device_origins(
+            file,
+            ["sensor_xyz", "laser_xyz"],
+            [
+                "t_accounts_first_and_last_bounces is true but ",
+                "the first and last bounces cannot be removed",
+            ],
+            ctx,
+        )?;
+        let pairs = lasers.iter().copied().zip(sensors.iter().copied());
+        let (sh, note) = pair_bounce_shifts(pairs, so, lo, time.bin_m);
+        notes.push(note);
+        Some(sh)
+    } else {
+        None
+    };
+    if !opts.orientation.is_identity() {
+        capture::warn(
+            &mut notes,
+            format!(
+                "{} ignored for paired captures: the laser and sensor points are used as the \
+                 file gives them",
+                opts.orientation.describe()
+            ),
+        );
+    }
+    if let Some(g) = opts.geometry {
+        capture::warn(
+            &mut notes,
+            format!(
+                "{} ignored for paired captures: the HDF5 file gives the laser and sensor \
+                 positions",
+                g.describe()
+            ),
+        );
+    }
+
+    // H[b, ...] holds the measurements of bin b in their order: read a block of bins at a
+    // time into (P, nt) (viewed as (1, P, nt)).
+    let mut data = Array3::<f32>::zeros((1, np, nt));
+    let targets: Vec<usize> = (0..np).map(|i| i * nt).collect();
+    let step = bins_per_block(np);
+    for b0 in (0..nt).step_by(step) {
+        let b1 = (b0 + step).min(nt);
+        let block: ArrayD<f32> = match layout {
+            TalPairsLayout::Exhaustive { .. } => h.read_slice(s![b0..b1, .., .., .., ..]),
+            TalPairsLayout::Paired => h.read_slice(s![b0..b1, .., ..]),
+        }
+        .map_err(|e| ctx.invalid(format!("'H' cannot be read as float32 counts: {e}")))?;
+        add_block(&mut data, &targets, b0, b1 - b0, &block.view(), true)
+            .map_err(|e| ctx.invalid(format!("'H' bins {b0}..{b1}: {e}")))?;
+    }
+    let mut data = data
+        .into_shape_with_order((np, nt))
+        .expect("(1, P, nt) in standard layout");
+    if let Some((idx, v)) = data.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(ctx.core(NlosError::NonFinite {
+            what: "paired capture counts (measurement, bin)",
+            value: v.to_string(),
+            index: vec![idx.0, idx.1],
+        }));
+    }
+    if let Some(sh) = &shifts {
+        apply_row_shifts(&mut data, sh);
+    }
+    notes.push(
+        "laser spot and sensor point per measurement; time axis in metres of optical path".into(),
+    );
+    let capture = PairedCapture::new(data, lasers, sensors, time.t0_m, time.bin_m)
+        .map_err(|e| ctx.core(e))?;
+    Ok(Some(PairsFile {
+        capture,
+        format: CaptureFormat::TalHdf5,
+        time_source: time.source,
+        notes,
+    }))
+}
+
+/// Refuses a non-finite coordinate of the row-major `(n0, n1, 3)` positions `g`.
+fn check_finite_points(
+    g: &[f64],
+    what: &'static str,
+    n1: usize,
+    ctx: Ctx<'_>,
+) -> Result<(), CaptureError> {
+    match g.iter().position(|v| !v.is_finite()) {
+        Some(k) => Err(ctx.core(NlosError::NonFinite {
+            what,
+            value: g[k].to_string(),
+            index: vec![k / 3 / n1, k / 3 % n1, k % 3],
+        })),
+        None => Ok(()),
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -117,7 +117,7 @@ impl Orientation {
     }
 
     /// The counts `(ny, nx, nt)` after the transform.
-    pub fn data(self, data: Array3<f32>) -> Array3<f32> {
+    pub fn data<T: Clone>(self, data: Array3<T>) -> Array3<T> {
         let mut d = data;
         if self.transpose {
             d = d.permuted_axes([1, 0, 2]).as_standard_layout().into_owned();

@@ -15,3 +15,4 @@ pub mod hdf5;
 pub mod layout;
 pub mod mat;
 pub mod npy;
+pub mod pairs;

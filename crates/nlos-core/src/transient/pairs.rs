@@ -197,13 +197,24 @@ impl PairedCapture {
 
     /// Distinct laser spots (exactly equal coordinates), in order of first appearance.
     pub fn distinct_lasers(&self) -> Vec<[f64; 3]> {
-        let mut out: Vec<[f64; 3]> = Vec::new();
-        for l in &self.lasers {
-            if !out.contains(l) {
-                out.push(*l);
-            }
+        self.laser_groups().into_iter().map(|(l, _)| l).collect()
+    }
+
+    /// The rows of each distinct laser spot, in order of first appearance (one pass, hashed
+    /// on the coordinates' bits).
+    fn laser_groups(&self) -> Vec<([f64; 3], Vec<usize>)> {
+        let mut index: std::collections::HashMap<[u64; 3], usize> = Default::default();
+        let mut groups: Vec<([f64; 3], Vec<usize>)> = Vec::new();
+        for (i, l) in self.lasers.iter().enumerate() {
+            // +0.0 and -0.0 are the same spot.
+            let key = l.map(|v| (v + 0.0).to_bits());
+            let k = *index.entry(key).or_insert_with(|| {
+                groups.push((*l, Vec::new()));
+                groups.len() - 1
+            });
+            groups[k].1.push(i);
         }
-        out
+        groups
     }
 
     /// Whether every laser spot is its sensor point (within 1e-9 m).
@@ -229,22 +240,8 @@ impl PairedCapture {
     /// directly). The scans keep the order of [`PairedCapture::distinct_lasers`].
     pub fn laser_scans(&self) -> Option<Vec<Transient>> {
         let mut scans = Vec::new();
-        for laser in self.distinct_lasers() {
-            let rows: Vec<usize> = (0..self.len())
-                .filter(|&i| self.lasers[i] == laser)
-                .collect();
-            if rows.len() < 2 || rows.iter().any(|&i| self.sensors[i][2] != 0.0) {
-                return None;
-            }
-            let xy: Vec<[f64; 2]> = rows
-                .iter()
-                .map(|&i| [self.sensors[i][0], self.sensors[i][1]])
-                .collect();
-            let g = PointGrid::of(&xy).ok()?;
+        for (laser, rows, g) in self.laser_scan_grids()? {
             let (ny, nx) = g.grid.shape();
-            if g.repeated > 0 || ny * nx != rows.len() {
-                return None;
-            }
             let mut data = Array3::<f32>::zeros((ny, nx, self.nt()));
             for (k, &i) in rows.iter().enumerate() {
                 let (iy, ix) = g.nodes[k];
@@ -257,12 +254,35 @@ impl PairedCapture {
         Some(scans)
     }
 
-    /// The midpoint approximation (module docs): a confocal [`Transient`] on the regular grid the
-    /// midpoints `(l_i + s_i)/2` span, pairs sharing a node summed, nodes no pair reaches zero.
-    /// Every laser spot and sensor point must be on the wall (z = 0) and the midpoints on a
-    /// regular grid. The counts keep their time axis: the path `|X − l| + |X − s|` is read as the
-    /// confocal `2|X − m|` (the error [`midpoint_error`] bounds).
-    pub fn midpoints(&self) -> Result<MidpointCapture> {
+    /// Whether [`PairedCapture::laser_scans`] would give scans (without copying the counts).
+    pub fn has_laser_scans(&self) -> bool {
+        self.laser_scan_grids().is_some()
+    }
+
+    /// Each laser spot with its rows and their full sensor grid, or `None`.
+    fn laser_scan_grids(&self) -> Option<Vec<LaserScanGrid>> {
+        let mut out = Vec::new();
+        for (laser, rows) in self.laser_groups() {
+            if rows.len() < 2 || rows.iter().any(|&i| self.sensors[i][2] != 0.0) {
+                return None;
+            }
+            let xy: Vec<[f64; 2]> = rows
+                .iter()
+                .map(|&i| [self.sensors[i][0], self.sensors[i][1]])
+                .collect();
+            let g = PointGrid::of(&xy).ok()?;
+            let (ny, nx) = g.grid.shape();
+            if g.repeated > 0 || ny * nx != rows.len() {
+                return None;
+            }
+            out.push((laser, rows, g));
+        }
+        Some(out)
+    }
+
+    /// The regular grid of the pair midpoints (see [`PairedCapture::midpoints`]), without
+    /// copying the counts: what the midpoint path needs, checked.
+    pub fn midpoint_grid(&self) -> Result<PointGrid> {
         if let Some(p) = self
             .lasers
             .iter()
@@ -287,6 +307,24 @@ impl PairedCapture {
             range: "points on a regular grid (within 1e-3 spacings of its nodes)",
         })?;
         let (ny, nx) = g.grid.shape();
+        if (ny * nx) as u64 > 64 * self.len() as u64 {
+            return Err(NlosError::InvalidParameter {
+                name: "pair midpoints (m) for the midpoint approximation",
+                value: format!("a {nx} x {ny} grid for {} pairs", self.len()),
+                range: "a regular grid scan (fill at least 1/64)",
+            });
+        }
+        Ok(g)
+    }
+
+    /// The midpoint approximation (module docs): a confocal [`Transient`] on the regular grid the
+    /// midpoints `(l_i + s_i)/2` span, pairs sharing a node summed, nodes no pair reaches zero.
+    /// Every laser spot and sensor point must be on the wall (z = 0) and the midpoints on a
+    /// regular grid. The counts keep their time axis: the path `|X − l| + |X − s|` is read as the
+    /// confocal `2|X − m|` (the error [`midpoint_error`] bounds).
+    pub fn midpoints(&self) -> Result<MidpointCapture> {
+        let g = self.midpoint_grid()?;
+        let (ny, nx) = g.grid.shape();
         let mut data = Array3::<f32>::zeros((ny, nx, self.nt()));
         let mut hit = vec![false; ny * nx];
         for (i, &(iy, ix)) in g.nodes.iter().enumerate() {
@@ -306,6 +344,9 @@ impl PairedCapture {
         })
     }
 }
+
+/// A laser spot, its rows, and the full sensor grid they fill.
+type LaserScanGrid = ([f64; 3], Vec<usize>, PointGrid);
 
 /// What [`PairedCapture::midpoints`] returns.
 #[derive(Debug, Clone, PartialEq)]

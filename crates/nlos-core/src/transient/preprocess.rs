@@ -1,12 +1,12 @@
 //! Preprocessing that raw captures need before a reconstruction (issue 13): undoing a
 //! snake (zigzag) scan order ([`unsnake`]), aligning each wall point's time zero on its
-//! first-bounce peak ([`align_to_peaks`]) and keeping a window of time bins ([`time_window`]).
+//! first-bounce peak ([`align_to_peaks`]) or on a calibration ([`shift_time_zero`]) and keeping a window of time bins ([`time_window`]).
 //! Binning in time and space is [`Transient::bin_time`] / [`Transient::bin_space`].
 //!
 //! Each works on a [`Transient`] and returns a new one, with a line for the log that says what
 //! it did.
 
-use ndarray::{Array3, s};
+use ndarray::{Array3, ArrayView2, s};
 
 use crate::error::{NlosError, Result};
 use crate::transient::capture::Transient;
@@ -134,6 +134,57 @@ pub fn align_to_peaks(t: &Transient) -> Result<(Transient, PeakAlignment, String
     ))
 }
 
+/// Shifts each wall point's histogram by its time-zero calibration: `t0_m[i, j]` (m of optical
+/// path, shape `(ny, nx)`, finite) is where that point's time zero lies on the capture's axis,
+/// so its histogram moves `round(t0_m[i, j] / bin)` bins earlier (a negative value: later),
+/// zeros shifted in; the capture's `t0_m` is unchanged. Each shift must be shorter than the
+/// time axis. The log line gives the shift range and the largest rounding (bins).
+pub fn shift_time_zero(t: &Transient, t0_m: ArrayView2<'_, f64>) -> Result<(Transient, String)> {
+    let src = t.data();
+    let (ny, nx, nt) = src.dim();
+    if t0_m.dim() != (ny, nx) {
+        return Err(NlosError::ShapeMismatch {
+            what: "time-zero calibration (ny, nx) vs the capture's wall",
+            expected: vec![ny, nx],
+            got: t0_m.shape().to_vec(),
+        });
+    }
+    let bin = t.bin_m();
+    let mut data = Array3::<f32>::zeros((ny, nx, nt));
+    let (mut lo, mut hi, mut worst) = (i64::MAX, i64::MIN, 0.0f64);
+    for ((i, j), &v) in t0_m.indexed_iter() {
+        let b = v / bin;
+        if !b.is_finite() || b.abs() >= nt as f64 {
+            return Err(NlosError::InvalidParameter {
+                name: "time-zero calibration (m of optical path)",
+                value: format!("{v} at wall point (row {i}, column {j}) = {b:.3} bins"),
+                range: "finite, and shorter than the time axis (|t0| < nt bins)",
+            });
+        }
+        let k = b.round() as i64;
+        worst = worst.max((b - k as f64).abs());
+        lo = lo.min(k);
+        hi = hi.max(k);
+        let h = src.slice(s![i, j, ..]);
+        let n = nt - k.unsigned_abs() as usize;
+        if k >= 0 {
+            let k = k as usize;
+            data.slice_mut(s![i, j, ..n]).assign(&h.slice(s![k..]));
+        } else {
+            let k = k.unsigned_abs() as usize;
+            data.slice_mut(s![i, j, k..]).assign(&h.slice(s![..n]));
+        }
+    }
+    let out = rebuild(t, data, t.t0_m())?;
+    Ok((
+        out,
+        format!(
+            "time zero shifted per wall point by the calibration: {lo}..{hi} bins earlier \
+             (rounded to whole bins, at most {worst:.3} bins off)"
+        ),
+    ))
+}
+
 /// Keeps the time bins `start..end` (`end` at most the number of bins, `start < end`); the
 /// first kept bin's path becomes `t0_m`.
 pub fn time_window(t: &Transient, start: usize, end: usize) -> Result<(Transient, String)> {
@@ -165,6 +216,35 @@ fn rebuild(t: &Transient, data: Array3<f32>, t0_m: f64) -> Result<Transient> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn calibration_shifts_each_point_by_its_bins() {
+        let t = capture(2, 3, 10, |i, j, b| (100 * i + 10 * j + b) as f32);
+        let bin = t.bin_m();
+        let cal = ndarray::Array2::from_shape_fn((2, 3), |(i, j)| {
+            (i as f64 * 3.0 - j as f64 + 0.2) * bin
+        });
+        let (o, line) = shift_time_zero(&t, cal.view()).unwrap();
+        assert!(line.contains("-2..3 bins"), "{line}");
+        for i in 0..2 {
+            for j in 0..3 {
+                let k = 3 * i as i64 - j as i64;
+                for b in 0..10i64 {
+                    let src = b + k;
+                    let want = if (0..10).contains(&src) {
+                        (100 * i + 10 * j) as f32 + src as f32
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(o.data()[[i, j, b as usize]], want, "{i} {j} {b}");
+                }
+            }
+        }
+        let mut bad = cal.clone();
+        bad[[1, 2]] = 10.0 * bin;
+        assert!(shift_time_zero(&t, bad.view()).is_err());
+        assert!(shift_time_zero(&t, cal.slice(s![..1, ..])).is_err());
+    }
     use crate::propagation::grid::{Grid1, Grid2};
     use crate::transient::capture::Acquisition;
 

@@ -74,6 +74,9 @@ pub struct PairOptions {
     pub keep_field: bool,
     /// With [`PairMethod::Auto`]: take the midpoint path where its bound is below this.
     pub tolerance: Option<f64>,
+    /// Also predict the error ([`PairReconstruction::predicted_error`]); costs about one more
+    /// pass over the phasor field per laser scan or midpoint capture.
+    pub predict: bool,
 }
 
 impl Default for PairOptions {
@@ -87,6 +90,7 @@ impl Default for PairOptions {
             max_direct_terms: DEFAULT_MAX_PAIR_TERMS,
             keep_field: false,
             tolerance: None,
+            predict: false,
         }
     }
 }
@@ -124,6 +128,20 @@ impl PairOptions {
     #[must_use]
     pub fn with_tolerance(mut self, tolerance: Option<f64>) -> Self {
         self.tolerance = tolerance;
+        self
+    }
+
+    /// Sets [`PairOptions::threshold`].
+    #[must_use]
+    pub fn with_threshold(mut self, threshold: f64) -> Self {
+        self.threshold = threshold;
+        self
+    }
+
+    /// Sets [`PairOptions::predict`].
+    #[must_use]
+    pub fn with_predict(mut self, predict: bool) -> Self {
+        self.predict = predict;
         self
     }
 
@@ -178,6 +196,14 @@ pub struct PairReconstruction {
     pub scans: usize,
     /// The midpoint path's bound, fill and plan (midpoint method).
     pub midpoint: Option<MidpointReport>,
+    /// Predicted relative L2 error of the field against the direct sum over pairs (with
+    /// [`PairOptions::predict`]; `None` for the direct sum itself, and without it):
+    /// laser scans `Σ_k η_k‖U_k‖ / ‖Σ_k U_k‖`, `η_k` each non-confocal plan's capture-weighted
+    /// prediction; midpoint: [`MidpointError::total`] plus the confocal plan's capture-weighted
+    /// prediction (the midpoint bound is per term, relative to a perfect focus).
+    pub predicted_error: Option<f64>,
+    /// What the prediction is, or why there is none.
+    pub predicted_reason: String,
     /// Wall-clock time (s).
     pub total_s: f64,
 }
@@ -202,24 +228,32 @@ pub fn reconstruct_pairs(
             .with_memory_limit_bytes(options.memory_limit_bytes)
             .with_keep_field(true)
     };
-    let (field, output, n_scans, midpoint) = match method {
+    let (field, output, n_scans, midpoint, predicted_error, why) = match method {
         PairMethod::LaserScans => {
             let scans = scans.unwrap_or_default();
             let output = options.output.unwrap_or(*scans[0].grid());
             let mut sum: Option<Array3<Complex32>> = None;
+            let mut bound = 0.0;
             for s in &scans {
                 let o = recon_opts(Some(output)).with_method(ReconMethod::NonConfocal);
-                let r = reconstruct(s, &ReconstructionPlan::new(s, pulse, depths, &o)?, None)?;
+                let plan = ReconstructionPlan::new(s, pulse, depths, &o)?;
+                let r = reconstruct(s, &plan, None)?;
                 let f = r
                     .field
                     .ok_or_else(|| NlosError::Internal("laser scan field".into()))?;
+                if options.predict {
+                    bound += plan.predicted_error_for(s)?.relative_l2 * l2(&f);
+                }
                 match sum.as_mut() {
                     Some(acc) => *acc += &f,
                     None => sum = Some(f),
                 }
             }
             let f = sum.ok_or_else(|| NlosError::Internal("no laser scans".into()))?;
-            (f, output, scans.len(), None)
+            let predicted = options.predict.then(|| bound / l2(&f));
+            let why = "Σ_k η_k‖U_k‖/‖ΣU_k‖ over the laser scans, η_k each non-confocal \
+                       plan's capture-weighted prediction against the direct sum";
+            (f, output, scans.len(), None, predicted, why)
         }
         PairMethod::Midpoint => {
             let mid = capture.midpoints()?;
@@ -232,13 +266,20 @@ pub fn reconstruct_pairs(
                 .ok_or_else(|| NlosError::Internal("midpoint field".into()))?;
             let ratio = mid.area_ratio as f32;
             f.par_mapv_inplace(|u| u * ratio);
+            let predicted = if options.predict {
+                Some(mid_err.total + plan.predicted_error_for(&mid.transient)?.relative_l2)
+            } else {
+                None
+            };
+            let why = "the midpoint bound (per term, relative to a perfect focus) plus the \
+                       confocal plan's capture-weighted prediction";
             let report = MidpointReport {
                 error: mid_err,
                 fill: mid.fill,
                 merged: mid.merged,
                 plan,
             };
-            (f, output, 0, Some(report))
+            (f, output, 0, Some(report), predicted, why)
         }
         PairMethod::Direct => {
             let output = match options.output {
@@ -260,6 +301,12 @@ pub fn reconstruct_pairs(
         output,
         scans: n_scans,
         midpoint,
+        predicted_error,
+        predicted_reason: if options.predict {
+            why.into()
+        } else {
+            "not asked for".into()
+        },
         total_s: t.elapsed().as_secs_f64(),
     })
 }
@@ -289,7 +336,7 @@ fn choose(
         }
         PairMethod::Midpoint => Ok((PairMethod::Midpoint, "asked for".into(), None)),
         PairMethod::Auto => {
-            if capture.is_confocal() && capture.midpoints().is_ok() {
+            if capture.is_confocal() && capture.midpoint_grid().is_ok() {
                 return Ok((
                     PairMethod::Midpoint,
                     "every laser spot is its sensor point: the midpoint capture is exact".into(),
@@ -298,7 +345,7 @@ fn choose(
             }
             if let Some(tol) = options.tolerance
                 && mid_err.total <= tol
-                && capture.midpoints().is_ok()
+                && capture.midpoint_grid().is_ok()
             {
                 return Ok((
                     PairMethod::Midpoint,
@@ -323,7 +370,7 @@ fn choose(
                     None,
                 ));
             }
-            if capture.midpoints().is_ok() {
+            if capture.midpoint_grid().is_ok() {
                 return Ok((
                     PairMethod::Midpoint,
                     format!(
@@ -495,8 +542,20 @@ fn direct(
         output,
         scans: 0,
         midpoint: None,
+        predicted_error: None,
+        predicted_reason: "the direct sum over pairs is the reference (f64 sums; f32 temporal \
+                           spectra)"
+            .into(),
         total_s: t.elapsed().as_secs_f64(),
     })
+}
+
+/// `‖u‖₂` in f64.
+fn l2(u: &Array3<Complex32>) -> f64 {
+    u.iter()
+        .map(|v| f64::from(v.norm_sqr()))
+        .sum::<f64>()
+        .sqrt()
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
