@@ -1262,6 +1262,13 @@ pub struct PreprocessFlags {
     #[arg(long, value_enum, value_name = "AXIS")]
     pub unsnake: Option<SnakeArg>,
 
+    /// Wall points to treat as absent (bad or unscanned): an NPY file of shape (ny, nx) in the
+    /// capture's orientation as read, or the name of a variable of the input MAT file (MATLAB
+    /// size (N1, N2), mapped as the counts are); 0 = absent, anything else = measured. Absent
+    /// points' counts become zero (they add nothing), and the fill fraction is reported.
+    #[arg(long, value_name = "FILE.npy|VAR")]
+    pub mask: Option<String>,
+
     /// Align each wall point's time zero on its first-bounce peak (the largest count of its
     /// histogram moves to bin 0: path 0 at the wall); then trim the direct bounce with
     /// --trim-bins.
@@ -1296,6 +1303,7 @@ impl PreprocessFlags {
     /// Whether any step is asked for.
     pub fn any(&self) -> bool {
         self.unsnake.is_some()
+            || self.mask.is_some()
             || self.t0_from_peak
             || self.t0_shifts.is_some()
             || self.time_window.is_some()

@@ -693,7 +693,7 @@ fn time_zero_calibration_from_a_mat_variable_or_an_npy_undoes_the_delays() {
         (vec!["--t0-shifts", "t0cal"], "gridded MAT capture"),
         (
             vec!["--t0-shifts", s(&bad)],
-            "time-zero calibration (ny, nx)",
+            "bad.npy: shape mismatch for per-point array",
         ),
         (vec!["--t0-shifts", s(&far)], "shorter than the time axis"),
         (vec!["--t0-unit", "ps"], "--t0-shifts"),
@@ -706,4 +706,96 @@ fn time_zero_calibration_from_a_mat_variable_or_an_npy_undoes_the_delays() {
         assert!(!o.status.success(), "{extra:?}");
         assert!(stderr(&o).contains(want_msg), "{extra:?}: {}", stderr(&o));
     }
+}
+
+#[test]
+fn a_mask_marks_points_absent_and_reports_the_fill() {
+    let f = files("lab-mask");
+    let js = f.dir.join("r.json");
+    let (v0, v1) = (f.dir.join("v0.npy"), f.dir.join("v1.npy"));
+    let absent = |i: usize, j: usize| (3 * i + 7 * j).is_multiple_of(11);
+    let zeroed = f.dir.join("zeroed.npy");
+    write_changed(&zeroed, |d| {
+        for i in 0..N {
+            for j in 0..N {
+                if absent(i, j) {
+                    d.slice_mut(ndarray::s![i, j, ..]).fill(0.0);
+                }
+            }
+        }
+    });
+    assert_ok(&reconstruct(&zeroed, &v0, &js, &["-q"]));
+    let want = volume(&v0);
+    let n_absent = (0..N * N).filter(|k| absent(k / N, k % N)).count();
+    // An NPY mask in the capture's orientation (0 = absent).
+    let mask = f.dir.join("mask.npy");
+    let m = ndarray::Array2::from_shape_fn((N, N), |(i, j)| if absent(i, j) { 0.0 } else { 1.0 });
+    npy::write_f64(&mask, &m.view().into_dyn()).unwrap();
+    let o = reconstruct(&f.native, &v1, &js, &["--mask", s(&mask)]);
+    assert_ok(&o);
+    assert_eq!(volume(&v1), want, "--mask mask.npy");
+    let r = json(&js);
+    let said = format!("{n_absent} of {} wall points absent", N * N);
+    assert!(
+        r["preprocessing"].to_string().contains(&said),
+        "{}",
+        r["preprocessing"]
+    );
+    assert!(
+        r["warnings"].to_string().contains(&said),
+        "{}",
+        r["warnings"]
+    );
+    assert!(stderr(&o).contains(&said), "{}", stderr(&o));
+    // The same mask as a variable of the lab's MAT file (MATLAB (N, N), the counts'
+    // orientation: A(N-ix, N-iy) is point [iy, ix]).
+    let mat = f.dir.join("masked.mat");
+    let c = capture();
+    let d = c.data();
+    let mut vals = Vec::with_capacity(N * N * NT);
+    for b in 0..NT {
+        for j in 0..N {
+            for i in 0..N {
+                vals.push(f64::from(d[[N - 1 - j, N - 1 - i, b]]));
+            }
+        }
+    }
+    let mut mv = vec![0.0; N * N];
+    for iy in 0..N {
+        for ix in 0..N {
+            mv[(N - 1 - ix) + (N - 1 - iy) * N] = m[[iy, ix]];
+        }
+    }
+    let mut w = MatWriter::new(false);
+    w.double("sig", &[N, N, NT], &vals);
+    w.double("good", &[N, N], &mv);
+    w.write(&mat);
+    assert_ok(&reconstruct(
+        &mat,
+        &v1,
+        &js,
+        &[
+            "-q",
+            "--spacing",
+            "0.02",
+            "--bin-width",
+            "0.005",
+            "--unit",
+            "m",
+            "--mask",
+            "good",
+        ],
+    ));
+    assert_eq!(volume(&v1), want, "--mask good (MAT variable)");
+    // A mask that keeps nothing is refused.
+    let none = f.dir.join("none.npy");
+    npy::write_f64(&none, &m.mapv(|_| 0.0).view().into_dyn()).unwrap();
+    let o = reconstruct(
+        &f.native,
+        &f.dir.join("never.npy"),
+        &js,
+        &["--mask", s(&none)],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("no wall point kept"), "{}", stderr(&o));
 }

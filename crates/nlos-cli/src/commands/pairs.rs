@@ -94,9 +94,9 @@ fn check_pair_flags(args: &ReconstructArgs) -> Result<ReconMethod> {
     }
     if args.steps.any() {
         bail!(
-            "the preprocessing steps (--unsnake, --t0-from-peak, --t0-shifts, --time-window, \
-             --bin-time, --bin-space) take gridded captures; a paired capture takes --trim-bins \
-             only"
+            "the preprocessing steps (--unsnake, --mask, --t0-from-peak, --t0-shifts, \
+             --time-window, --bin-time, --bin-space) take gridded captures; a paired capture \
+             takes --trim-bins only"
         );
     }
     Ok(match args.method {

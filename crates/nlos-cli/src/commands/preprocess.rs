@@ -10,7 +10,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use nlos_cli::io::capture::{self as capture_io, CaptureFile, CaptureFormat};
 use nlos_core::transient::capture::{C_M_PER_S, Transient};
 use nlos_core::transient::preprocess::{
-    SnakeAxis, align_to_peaks, shift_time_zero, time_window, unsnake,
+    SnakeAxis, align_to_peaks, apply_mask, shift_time_zero, time_window, unsnake,
 };
 use serde::Serialize;
 
@@ -80,6 +80,16 @@ pub fn apply(
         t = o;
         log.push(line);
     }
+    if let Some(source) = &steps.mask {
+        let (ny, nx) = t.grid().shape();
+        let raw = capture_io::read_wall_array(input, opts, "--mask", source, [ny, nx])
+            .with_context(|| ctx("--mask"))?;
+        let (o, line) =
+            apply_mask(&t, raw.mapv(|v| v != 0.0).view()).with_context(|| ctx("--mask"))?;
+        t = o;
+        capture_io::warn(&mut capture.notes, &line);
+        log.push(line);
+    }
     if steps.t0_from_peak {
         let (o, _, line) = align_to_peaks(&t).with_context(|| ctx("--t0-from-peak"))?;
         t = o;
@@ -87,7 +97,7 @@ pub fn apply(
     }
     if let Some(source) = &steps.t0_shifts {
         let (ny, nx) = t.grid().shape();
-        let raw = capture_io::read_t0_calibration(input, opts, source, [ny, nx])
+        let raw = capture_io::read_wall_array(input, opts, "--t0-shifts", source, [ny, nx])
             .with_context(|| ctx("--t0-shifts"))?;
         let unit = steps.t0_unit.unwrap_or(T0UnitArg::Bins);
         let to_m = match unit {
@@ -164,8 +174,8 @@ pub fn run(args: &PreprocessArgs) -> Result<()> {
     check_flags(&args.steps)?;
     if !args.steps.any() {
         bail!(
-            "nothing to do: give at least one of --unsnake, --t0-from-peak, --t0-shifts, \
-             --time-window, --bin-time, --bin-space"
+            "nothing to do: give at least one of --unsnake, --mask, --t0-from-peak, \
+             --t0-shifts, --time-window, --bin-time, --bin-space"
         );
     }
     let format = crate::commands::simulate::output_format(&args.output)?;

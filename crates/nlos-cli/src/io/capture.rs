@@ -677,14 +677,15 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
     Ok(c)
 }
 
-/// A time-zero calibration (`--t0-shifts`) for a capture of wall shape `[ny, nx]` (as read, after
-/// the orientation flags): `source` is an NPY file (`*.npy`) of that shape, in that
-/// orientation, or the name of a variable of the MAT file `input` of MATLAB size `(N1, N2)`
-/// mapped onto the wall as the counts of a gridded MAT capture are
-/// (`c[iy, ix] = A(N1 - ix, N2 - iy)`, then the orientation flags). Values as stored, finite.
-pub fn read_t0_calibration(
+/// A per-wall-point array (`--t0-shifts`, `--mask`: `flag` names it in messages) for a capture
+/// of wall shape `[ny, nx]` (as read, after the orientation flags): `source` is an NPY file
+/// (`*.npy`) of that shape, in that orientation, or the name of a variable of the MAT file
+/// `input` of MATLAB size `(N1, N2)` mapped onto the wall as the counts of a gridded MAT capture
+/// are (`c[iy, ix] = A(N1 - ix, N2 - iy)`, then the orientation flags). Values as stored, finite.
+pub fn read_wall_array(
     input: &Path,
     opts: &ReadOptions,
+    flag: &str,
     source: &str,
     wall: [usize; 2],
 ) -> Result<ndarray::Array2<f64>, CaptureError> {
@@ -693,7 +694,10 @@ pub fn read_t0_calibration(
         format,
         detail,
     };
-    let a = if source.to_ascii_lowercase().ends_with(".npy") {
+    let is_npy = source.to_ascii_lowercase().ends_with(".npy");
+    // Where a problem with the values lies: the NPY file, or the MAT variable's file.
+    let at = if is_npy { Path::new(source) } else { input };
+    let a = if is_npy {
         let path = Path::new(source);
         let len = check_regular(path)?;
         if len > opts.max_bytes {
@@ -705,7 +709,7 @@ pub fn read_t0_calibration(
         }
         let bytes = fs::read(path).map_err(|source| CaptureError::Io {
             path: path.to_path_buf(),
-            op: "cannot read the time-zero calibration",
+            op: "cannot read the per-point array",
             source,
         })?;
         // Real dtypes in any byte order, read in f64 (complex values are refused below).
@@ -714,7 +718,7 @@ pub fn read_t0_calibration(
             return Err(invalid(
                 path,
                 "NPY",
-                "the time-zero calibration must be real".into(),
+                format!("{flag}: the array must be real"),
             ));
         }
         c.mapv(|v| v.re)
@@ -723,7 +727,7 @@ pub fn read_t0_calibration(
                 invalid(
                     path,
                     "NPY",
-                    format!("the time-zero calibration must be 2-D (ny, nx) = {wall:?}"),
+                    format!("{flag}: the array must be 2-D (ny, nx) = {wall:?}"),
                 )
             })?
     } else {
@@ -735,7 +739,7 @@ pub fn read_t0_calibration(
                 input,
                 "capture",
                 format!(
-                    "--t0-shifts {source}: a variable name is read from a gridded MAT capture; \
+                    "{flag} {source}: a variable name is read from a gridded MAT capture; \
                      for other files give an NPY file (ny, nx) in the capture's orientation"
                 ),
             ));
@@ -744,14 +748,14 @@ pub fn read_t0_calibration(
         let var = m.find(source).ok_or_else(|| {
             lct_invalid(
                 input,
-                format!("--t0-shifts {source}: no numeric variable of that name"),
+                format!("{flag} {source}: no numeric variable of that name"),
             )
         })?;
         let d = var.data.shape().to_vec();
         let [n1, n2] = d[..] else {
             return Err(lct_invalid(
                 input,
-                format!("--t0-shifts {source} has MATLAB size {d:?}; expected (N1, N2)"),
+                format!("{flag} {source} has MATLAB size {d:?}; expected (N1, N2)"),
             ));
         };
         let a3 = ndarray::Array3::from_shape_fn((n2, n1, 1), |(iy, ix, _)| {
@@ -762,9 +766,9 @@ pub fn read_t0_calibration(
     };
     if a.dim() != (wall[0], wall[1]) {
         return Err(CaptureError::Core {
-            path: input.to_path_buf(),
+            path: at.to_path_buf(),
             source: NlosError::ShapeMismatch {
-                what: "time-zero calibration (ny, nx) vs the capture's wall",
+                what: "per-point array (--t0-shifts, --mask) (ny, nx) vs the capture's wall",
                 expected: wall.to_vec(),
                 got: a.shape().to_vec(),
             },
@@ -772,9 +776,9 @@ pub fn read_t0_calibration(
     }
     if let Some(v) = a.iter().find(|v| !v.is_finite()) {
         return Err(invalid(
-            input,
+            at,
             "capture",
-            format!("--t0-shifts {source}: a value is {v}; all must be finite"),
+            format!("{flag} {source}: a value is {v}; all must be finite"),
         ));
     }
     Ok(a)

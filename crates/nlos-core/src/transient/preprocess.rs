@@ -134,6 +134,46 @@ pub fn align_to_peaks(t: &Transient) -> Result<(Transient, PeakAlignment, String
     ))
 }
 
+/// Marks the wall points where `measured[i, j]` is false as absent (a mask of bad or unscanned
+/// points, shape `(ny, nx)`): their counts become zero, which is what an absent measurement adds
+/// to the phasor-field sums (nothing), so they do not read as a dark wall point. At least one
+/// point must be kept. The log line gives the fill fraction.
+pub fn apply_mask(t: &Transient, measured: ArrayView2<'_, bool>) -> Result<(Transient, String)> {
+    let (ny, nx, _) = t.data().dim();
+    if measured.dim() != (ny, nx) {
+        return Err(NlosError::ShapeMismatch {
+            what: "mask (ny, nx) vs the capture's wall",
+            expected: vec![ny, nx],
+            got: measured.shape().to_vec(),
+        });
+    }
+    let kept = measured.iter().filter(|&&m| m).count();
+    if kept == 0 {
+        return Err(NlosError::InvalidParameter {
+            name: "mask",
+            value: "no wall point kept".into(),
+            range: "at least one measured point (non-zero in the mask)",
+        });
+    }
+    let mut data = t.data().to_owned();
+    for ((i, j), &m) in measured.indexed_iter() {
+        if !m {
+            data.slice_mut(s![i, j, ..]).fill(0.0);
+        }
+    }
+    let out = rebuild(t, data, t.t0_m())?;
+    Ok((
+        out,
+        format!(
+            "mask: {} of {} wall points absent (fill fraction {:.4}); their counts are zero, \
+             so they add nothing to the reconstruction",
+            ny * nx - kept,
+            ny * nx,
+            kept as f64 / (ny * nx) as f64
+        ),
+    ))
+}
+
 /// Shifts each wall point's histogram by its time-zero calibration: `t0_m[i, j]` (m of optical
 /// path, shape `(ny, nx)`, finite) is where that point's time zero lies on the capture's axis,
 /// so its histogram moves `round(t0_m[i, j] / bin)` bins earlier (a negative value: later),
@@ -244,6 +284,20 @@ mod tests {
         bad[[1, 2]] = 10.0 * bin;
         assert!(shift_time_zero(&t, bad.view()).is_err());
         assert!(shift_time_zero(&t, cal.slice(s![..1, ..])).is_err());
+    }
+
+    #[test]
+    fn mask_zeroes_the_absent_points_only() {
+        let t = capture(2, 3, 4, |i, j, b| (1 + 100 * i + 10 * j + b) as f32);
+        let m = ndarray::arr2(&[[true, false, true], [true, true, false]]);
+        let (o, line) = apply_mask(&t, m.view()).unwrap();
+        assert!(line.contains("2 of 6 wall points absent"), "{line}");
+        for ((i, j, b), &v) in o.data().indexed_iter() {
+            let want = if m[[i, j]] { t.data()[[i, j, b]] } else { 0.0 };
+            assert_eq!(v, want);
+        }
+        assert!(apply_mask(&t, ndarray::Array2::from_elem((2, 3), false).view()).is_err());
+        assert!(apply_mask(&t, ndarray::Array2::from_elem((3, 2), true).view()).is_err());
     }
     use crate::propagation::grid::{Grid1, Grid2};
     use crate::transient::capture::Acquisition;
