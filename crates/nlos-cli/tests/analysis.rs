@@ -674,3 +674,49 @@ fn psf_tolerance_warns_and_explain_lists_the_plans() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
 }
+
+#[test]
+fn psf_map_takes_targets_outside_the_wall_and_normalises_by_the_effective_na() {
+    let t = TempDir::new("psf-map-out");
+    let js = t.path("map.json");
+    // A 0.5 m wall: x = 0.5 and 0.8 m are beyond its edge (0.25 m).
+    let o = nlos(&[
+        "psf",
+        "--half-side",
+        "0.25",
+        "--map",
+        "--xs",
+        "0,0.2,0.5,0.8",
+        "--ys",
+        "0",
+        "--depths",
+        "0.5",
+        "--json",
+        s(&js),
+        "-q",
+    ]);
+    assert_ok(&o);
+    let v = json(&js);
+    let e = v["entries"].as_array().unwrap();
+    assert_eq!(e.len(), 4);
+    // The window spans the wall and the farthest target with a margin.
+    let w = &v["window"];
+    let hi = num(w, "x0_m") + (num(w, "nx") - 1.0) * num(w, "dx_m");
+    assert!(hi > 0.8 && num(w, "ny") == 51.0, "{w}");
+    let mut last = (0.0, f64::INFINITY);
+    for x in e {
+        let (f, na) = (num(x, "fwhm_x_m"), num(x, "effective_na_x"));
+        let r = num(x, "fwhm_x_over_diffraction");
+        eprintln!(
+            "x_t {}: FWHM_x {f:.4} m, NA_x {na:.4}, FWHM / (0.886 lambda/(2 NA)) {r:.3}, \
+             FWHM / Fraunhofer {:.3}",
+            num(x, "x_m"),
+            num(x, "fwhm_x_over_fraunhofer")
+        );
+        // The focus is found off the wall too, where the resolution is lost (FWHM grows, the
+        // aperture seen shrinks), and it stays diffraction-limited by what is seen.
+        assert!(f > last.0 && na < last.1, "{x}");
+        assert!((r - 1.0).abs() < 0.08, "{x}");
+        last = (f, na);
+    }
+}

@@ -1,6 +1,7 @@
 //! tal HDF5 captures with a laser point per measurement (feature `hdf5`):
 //! `io::hdf5::read_tal_pairs` on exhaustive (`T_Lx_Ly_Sx_Sy`) and paired (`T_Sx_Sy` with a laser
-//! grid of the sensor grid's shape) files written here with hdf5-metno from tal's format
+//! grid of the sensor grid's shape) files and on point lists (`T_Si`: confocal, paired or one
+//! laser point; `T_Li_Si`: exhaustive) written here with hdf5-metno from tal's format
 //! description (`NLOSCaptureData`, h5py axis order), the h5py-made fixtures, and what stays
 //! refused.
 #![cfg(feature = "hdf5")]
@@ -11,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use common::TempDir;
 use hdf5_metno as h5;
-use ndarray::{Array3, Array5, ArrayD, IxDyn};
+use ndarray::{Array2, Array3, Array5, ArrayD, IxDyn};
 use nlos_cli::io::capture::{self, CaptureFormat, ReadOptions, TimeSource, TimeUnit, TimeValue};
 use nlos_cli::io::hdf5;
 use nlos_cli::io::layout::{Geometry, Orientation};
@@ -20,6 +21,8 @@ use nlos_cli::io::pairs::PairsFile;
 /// tal's current `HFormat` numbers, written as plain integers (read by the current numbering).
 const T_SX_SY: i32 = 1;
 const T_LX_LY_SX_SY: i32 = 2;
+const T_SI: i32 = 3;
+const T_LI_SI: i32 = 4;
 /// tal's `GridFormat` numbers.
 const N_3: i32 = 1;
 const X_Y_3: i32 = 2;
@@ -478,22 +481,33 @@ fn mismatched_and_unsupported_layouts_are_clear_errors() {
             ],
         ),
         (
-            "N_3 grid format",
+            "N_3 grid format with X_Y_3 grids",
             true,
             Box::new(|s| s.grid_format = N_3),
-            &["N_3", "not supported"],
+            &[
+                "sensor_grid_format is N_3",
+                "T_Lx_Ly_Sx_Sy",
+                "X_Y_3",
+                "sensor_grid_xyz has shape [3, 4, 3]",
+            ],
         ),
         (
-            "H_format T_Si",
+            "H_format T_Si with a 3-D H",
             false,
-            Box::new(|s| s.h_format = 3),
-            &["H_format T_Si is not supported"],
+            Box::new(|s| s.h_format = T_SI),
+            &[
+                "H has shape [8, 3, 4]",
+                "H_format T_Si needs 2 axes (T, Si)",
+            ],
         ),
         (
-            "H_format T_Li_Si",
+            "H_format T_Li_Si with a 5-D H",
             true,
-            Box::new(|s| s.h_format = 4),
-            &["H_format T_Li_Si is not supported"],
+            Box::new(|s| s.h_format = T_LI_SI),
+            &[
+                "H has shape [8, 2, 2, 3, 4]",
+                "H_format T_Li_Si needs 3 axes (T, Li, Si)",
+            ],
         ),
         (
             "exhaustive H of rank 4",
@@ -618,4 +632,496 @@ fn flags_bin_width_orientation_geometry_and_memory_limit() {
         Ok(r) => panic!("accepted under 2 KiB: {:?}", r.map(|f| f.notes)),
     };
     assert!(e.contains("memory limit") && e.contains("'H'"), "{e}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Point lists: H_format T_Si (H (T, Si)) and T_Li_Si (H (T, Li, Si)), grid format N_3.
+
+/// tal's enums with numbers of their own (as an older or newer tal might number them): the
+/// reader decodes HDF5 enums by member name. The `H5Type` derive emits an `unsafe impl`.
+#[allow(unsafe_code, dead_code, clippy::enum_variant_names)]
+mod shuffled {
+    use hdf5_metno::H5Type;
+
+    #[derive(H5Type, Clone, Copy, Debug, PartialEq, Eq)]
+    #[repr(i32)]
+    pub enum HFormat {
+        #[hdf5(rename = "T_Li_Si")]
+        TLiSi = 0,
+        #[hdf5(rename = "T_Si")]
+        TSi = 1,
+        #[hdf5(rename = "T_Sx_Sy")]
+        TSxSy = 2,
+    }
+
+    #[derive(H5Type, Clone, Copy, Debug, PartialEq, Eq)]
+    #[repr(i32)]
+    pub enum GridFormat {
+        #[hdf5(rename = "X_Y_3")]
+        XY3 = 1,
+        #[hdf5(rename = "N_3")]
+        N3 = 2,
+    }
+}
+
+/// Seven sensor points that form no grid (nor lie in one plane).
+const LIST: [[f32; 3]; 7] = [
+    [-0.31, 0.12, 0.0],
+    [0.07, -0.22, 0.01],
+    [0.25, 0.18, -0.02],
+    [-0.12, -0.05, 0.0],
+    [0.4, -0.33, 0.03],
+    [-0.27, 0.41, 0.0],
+    [0.11, 0.29, 0.015],
+];
+
+/// Two laser points of the T_Li_Si files.
+const LIST_LASERS: [[f32; 3]; 2] = [[0.05, -0.1, 0.02], [-0.35, 0.2, 0.0]];
+
+/// Distinct value of `H[t, i]` (T_Si) or `H[t, li, si]` (`i = 10·li + si`, T_Li_Si).
+fn hval_list(t: usize, i: usize) -> f32 {
+    (1_000 * t + i) as f32 + 0.75
+}
+
+fn points(p: &[[f32; 3]]) -> ArrayD<f32> {
+    Array2::from_shape_fn((p.len(), 3), |(i, k)| p[i][k]).into_dyn()
+}
+
+/// Paired laser of list point `i`: the sensor point moved.
+fn list_laser(i: usize) -> [f32; 3] {
+    let s = LIST[i];
+    [s[0] - 0.05, s[1] + 0.02 * i as f32, 0.01]
+}
+
+/// T_Si with the seven-point list, confocal (laser list = sensor list).
+fn t_si_spec(nt: usize) -> TalSpec {
+    TalSpec {
+        h: Array2::from_shape_fn((nt, LIST.len()), |(t, i)| hval_list(t, i)).into_dyn(),
+        h_format: T_SI,
+        sensors: points(&LIST),
+        lasers: points(&LIST),
+        grid_format: N_3,
+        bounces: None,
+    }
+}
+
+/// T_Li_Si: the two lasers with the first five sensor points.
+fn t_li_si_spec(nt: usize) -> TalSpec {
+    TalSpec {
+        h: Array3::from_shape_fn((nt, 2, 5), |(t, l, s)| hval_list(t, 10 * l + s)).into_dyn(),
+        h_format: T_LI_SI,
+        sensors: points(&LIST[..5]),
+        lasers: points(&LIST_LASERS),
+        grid_format: N_3,
+        bounces: None,
+    }
+}
+
+/// Replaces dataset `name` of the file at `p` by an `(1,)` int32 `v`.
+fn replace_i32(p: &Path, name: &str, v: i32) {
+    let _guard = common::no_spawns();
+    let f = h5::File::open_rw(p).unwrap();
+    f.unlink(name).unwrap();
+    f.new_dataset_builder()
+        .with_data(&[v][..])
+        .create(name)
+        .unwrap();
+    f.close().unwrap();
+}
+
+/// Replaces the format datasets of the file at `p` by HDF5 enums of [`shuffled`].
+fn write_shuffled_enums(p: &Path, h: shuffled::HFormat, grids: shuffled::GridFormat) {
+    let _guard = common::no_spawns();
+    let f = h5::File::open_rw(p).unwrap();
+    f.unlink("H_format").unwrap();
+    f.new_dataset::<shuffled::HFormat>()
+        .shape([1])
+        .create("H_format")
+        .unwrap()
+        .write_raw(&[h][..])
+        .unwrap();
+    for n in ["sensor_grid_format", "laser_grid_format"] {
+        f.unlink(n).unwrap();
+        f.new_dataset::<shuffled::GridFormat>()
+            .shape([1])
+            .create(n)
+            .unwrap()
+            .write_raw(&[grids][..])
+            .unwrap();
+    }
+    f.close().unwrap();
+}
+
+#[test]
+fn t_si_confocal_list_is_a_flattened_scan() {
+    let dir = TempDir::new("pairs-tsi");
+    let nt = 12;
+    let p = written(&dir, "tsi.hdf5", &t_si_spec(nt));
+    let f = read_some(&p, &ReadOptions::default());
+    assert_eq!(f.format, CaptureFormat::TalHdf5);
+    assert_eq!(f.time_source, TimeSource::File);
+    assert_eq!(capture::warnings(&f.notes).count(), 0, "{:?}", f.notes);
+    let c = &f.capture;
+    assert_eq!(c.len(), 7);
+    assert_eq!(c.nt(), nt);
+    assert_eq!(c.data().dim(), (7, nt));
+    assert_eq!(c.bin_m(), DELTA_T);
+    assert_eq!(c.t0_m(), T_START);
+    assert_eq!(c.lasers(), c.sensors());
+    assert!(c.is_confocal());
+    for (i, &s) in LIST.iter().enumerate() {
+        assert_eq!(c.sensors()[i], f64s(s), "sensor of row {i}");
+        for t in 0..nt {
+            assert_eq!(c.data()[[i, t]], hval_list(t, i), "row {i} bin {t}");
+        }
+    }
+    assert!(
+        f.notes
+            .iter()
+            .any(|n| n.contains("T_Si") && n.contains("confocal") && n.contains("7 measurements")),
+        "{:?}",
+        f.notes
+    );
+    // The path nlos reconstruct takes reads it as a paired capture too.
+    let g = nlos_cli::io::pairs::read_pairs(&p, &ReadOptions::default())
+        .unwrap()
+        .expect("read as paired");
+    assert_eq!(g.capture.data(), c.data());
+}
+
+#[test]
+fn t_si_with_one_laser_point() {
+    let dir = TempDir::new("pairs-tsi-one");
+    let nt = 12;
+    let laser = [0.05f32, -0.4, 0.02];
+    // (1, 3) N_3, (3,) and (1, 1, 3) (written as a 1 x 1 X_Y_3 grid).
+    let shapes: [(&str, &[usize], i32); 3] = [
+        ("one-13.hdf5", &[1, 3], N_3),
+        ("one-3.hdf5", &[3], N_3),
+        ("one-113.hdf5", &[1, 1, 3], X_Y_3),
+    ];
+    for (name, shape, laser_format) in shapes {
+        let mut spec = t_si_spec(nt);
+        spec.lasers = ArrayD::from_shape_vec(IxDyn(shape), laser.to_vec()).unwrap();
+        let p = written(&dir, name, &spec);
+        replace_i32(&p, "laser_grid_format", laser_format);
+        let f = read_some(&p, &ReadOptions::default());
+        let c = &f.capture;
+        assert_eq!(c.len(), 7, "{name}");
+        assert!(
+            c.lasers().iter().all(|&l| l == f64s(laser)),
+            "{name}: {:?}",
+            c.lasers()
+        );
+        assert_eq!(c.distinct_lasers(), vec![f64s(laser)], "{name}");
+        for (i, &s) in LIST.iter().enumerate() {
+            assert_eq!(c.sensors()[i], f64s(s), "{name}: sensor of row {i}");
+            for t in 0..nt {
+                assert_eq!(c.data()[[i, t]], hval_list(t, i), "{name}: row {i} bin {t}");
+            }
+        }
+        assert!(
+            f.notes.iter().any(|n| n.contains("one laser point")),
+            "{name}: {:?}",
+            f.notes
+        );
+    }
+}
+
+#[test]
+fn t_si_paired_list() {
+    let dir = TempDir::new("pairs-tsi-pair");
+    let nt = 12;
+    let mut spec = t_si_spec(nt);
+    let lasers: Vec<[f32; 3]> = (0..LIST.len()).map(list_laser).collect();
+    spec.lasers = points(&lasers);
+    let p = written(&dir, "tsi-pair.hdf5", &spec);
+    let f = read_some(&p, &ReadOptions::default());
+    let c = &f.capture;
+    assert_eq!(c.len(), 7);
+    assert!(!c.is_confocal());
+    for (i, &s) in LIST.iter().enumerate() {
+        assert_eq!(c.sensors()[i], f64s(s), "sensor of row {i}");
+        assert_eq!(c.lasers()[i], f64s(list_laser(i)), "laser of row {i}");
+        for t in 0..nt {
+            assert_eq!(c.data()[[i, t]], hval_list(t, i), "row {i} bin {t}");
+        }
+    }
+    assert!(
+        f.notes
+            .iter()
+            .any(|n| n.contains("T_Si") && n.contains("its own laser point")),
+        "{:?}",
+        f.notes
+    );
+}
+
+#[test]
+fn t_li_si_exhaustive_list_order_and_rows() {
+    let dir = TempDir::new("pairs-tlisi");
+    let nt = 12;
+    let p = written(&dir, "tlisi.hdf5", &t_li_si_spec(nt));
+    let f = read_some(&p, &ReadOptions::default());
+    assert_eq!(capture::warnings(&f.notes).count(), 0, "{:?}", f.notes);
+    let c = &f.capture;
+    assert_eq!(c.len(), 10);
+    assert_eq!(c.nt(), nt);
+    assert_eq!(c.bin_m(), DELTA_T);
+    assert_eq!(c.t0_m(), T_START);
+    for (li, &laser) in LIST_LASERS.iter().enumerate() {
+        for (si, &sensor) in LIST[..5].iter().enumerate() {
+            let i = li * 5 + si;
+            assert_eq!(c.lasers()[i], f64s(laser), "laser of row {i}");
+            assert_eq!(c.sensors()[i], f64s(sensor), "sensor of row {i}");
+            for t in 0..nt {
+                assert_eq!(
+                    c.data()[[i, t]],
+                    hval_list(t, 10 * li + si),
+                    "row {i} bin {t}"
+                );
+            }
+        }
+    }
+    assert_eq!(
+        c.distinct_lasers(),
+        vec![f64s(LIST_LASERS[0]), f64s(LIST_LASERS[1])]
+    );
+    assert!(
+        f.notes
+            .iter()
+            .any(|n| n.contains("T_Li_Si") && n.contains("10 measurements")),
+        "{:?}",
+        f.notes
+    );
+}
+
+#[test]
+fn point_list_formats_are_decoded_by_enum_name() {
+    use shuffled::{GridFormat, HFormat};
+    let dir = TempDir::new("pairs-enum");
+    let p = written(&dir, "tsi.hdf5", &t_si_spec(8));
+    // T_Si is 1 here: T_Sx_Sy in the current numbering if read as a number.
+    write_shuffled_enums(&p, HFormat::TSi, GridFormat::N3);
+    assert_eq!(read_some(&p, &ReadOptions::default()).capture.len(), 7);
+    let q = written(&dir, "tlisi.hdf5", &t_li_si_spec(8));
+    write_shuffled_enums(&q, HFormat::TLiSi, GridFormat::N3);
+    assert_eq!(read_some(&q, &ReadOptions::default()).capture.len(), 10);
+    // X_Y_3 by name (2 here is N_3 in the current numbering) with the list: refused.
+    write_shuffled_enums(&q, HFormat::TLiSi, GridFormat::XY3);
+    let e = pairs_err(&q);
+    for n in ["sensor_grid_format is X_Y_3", "T_Li_Si", "N_3", "[5, 3]"] {
+        assert!(e.contains(n), "'{n}' not in: {e}");
+    }
+}
+
+#[test]
+fn point_list_bounces_flags_and_memory_limit() {
+    let dir = TempDir::new("pairs-list-flags");
+    let nt = 240;
+    let so = [-0.45f32, 0.05, 0.3];
+    let lo = [0.5f32, -0.35, 0.25];
+    let mut spec = t_li_si_spec(nt);
+    spec.bounces = Some((so, lo));
+    let p = written(&dir, "b.hdf5", &spec);
+    let opts = ReadOptions {
+        orientation: Orientation {
+            transpose: true,
+            flip_x: false,
+            flip_y: false,
+        },
+        ..ReadOptions::default()
+    };
+    let f = read_some(&p, &opts);
+    let c = &f.capture;
+    let dist = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    let mut shifts = Vec::new();
+    for (li, &laser) in LIST_LASERS.iter().enumerate() {
+        for (si, &sensor) in LIST[..5].iter().enumerate() {
+            let i = li * 5 + si;
+            let d = dist(f64s(lo), f64s(laser)) + dist(f64s(so), f64s(sensor));
+            let k = (d / DELTA_T).round() as usize;
+            assert!(k > 0 && k < nt, "test set-up: shift {k}");
+            shifts.push(k);
+            for t in 0..nt {
+                let want = if t + k < nt {
+                    hval_list(t + k, 10 * li + si)
+                } else {
+                    0.0
+                };
+                assert_eq!(c.data()[[i, t]], want, "row {i} bin {t} (shift {k})");
+            }
+        }
+    }
+    let (kmin, kmax) = (shifts.iter().min().unwrap(), shifts.iter().max().unwrap());
+    assert!(kmax > kmin, "shifts should differ: {kmin} .. {kmax}");
+    assert!(
+        f.notes
+            .iter()
+            .any(|n| n.contains(&format!("moved {kmin} .. {kmax} bins"))),
+        "{:?}",
+        f.notes
+    );
+    assert!(
+        capture::warnings(&f.notes).any(|w| w.contains("--transpose") && w.contains("ignored")),
+        "{:?}",
+        f.notes
+    );
+
+    // The counts (10 x 240 and 7 x 200 f32: 9.6 and 5.6 KB) over a 4 KiB limit: refused
+    // before reading H.
+    let small = ReadOptions {
+        max_bytes: 4096,
+        ..ReadOptions::default()
+    };
+    let q = written(&dir, "tsi.hdf5", &t_si_spec(200));
+    for p in [&p, &q] {
+        let e = match hdf5::read_tal_pairs(p, &small) {
+            Err(e) => e.to_string(),
+            Ok(r) => panic!("accepted under 4 KiB: {:?}", r.map(|f| f.notes)),
+        };
+        assert!(e.contains("memory limit") && e.contains("'H'"), "{e}");
+    }
+}
+
+#[test]
+fn point_list_mismatches_are_clear_errors() {
+    let dir = TempDir::new("pairs-list-bad");
+    type Edit = Box<dyn Fn(&mut TalSpec)>;
+    let cases: Vec<(&str, bool, Edit, &[&str])> = vec![
+        (
+            "H (T, 6) with 7 sensor points",
+            false,
+            Box::new(|s| s.h = ArrayD::zeros(IxDyn(&[8, 6]))),
+            &[
+                "sensor_grid_xyz has shape [7, 3]",
+                "6 sensor points",
+                "[6, 3]",
+                "[8, 6]",
+            ],
+        ),
+        (
+            "laser list of 3 points for 7 sensors",
+            false,
+            Box::new(|s| s.lasers = points(&LIST[..3])),
+            &[
+                "laser_grid_xyz has shape [3, 3]",
+                "7 sensor points",
+                "[7, 3]",
+                "one point",
+            ],
+        ),
+        (
+            "N_3 format with a (2, 3, 3) sensor dataset",
+            false,
+            Box::new(|s| {
+                s.h = ArrayD::zeros(IxDyn(&[8, 6]));
+                s.sensors = grid(2, 3, sensor_xyz);
+                s.lasers = grid(2, 3, sensor_xyz);
+            }),
+            &[
+                "sensor_grid_xyz has shape [2, 3, 3]",
+                "sensor_grid_format is N_3",
+                "expected shape [6, 3]",
+            ],
+        ),
+        (
+            "X_Y_3 format with point lists",
+            false,
+            Box::new(|s| s.grid_format = X_Y_3),
+            &["sensor_grid_format is X_Y_3", "T_Si", "N_3", "[7, 3]"],
+        ),
+        (
+            "H of rank 3 for T_Si",
+            false,
+            Box::new(|s| s.h = ArrayD::zeros(IxDyn(&[8, 7, 1]))),
+            &["H has shape [8, 7, 1]", "T_Si needs 2 axes (T, Si)"],
+        ),
+        (
+            "empty sensor list",
+            false,
+            Box::new(|s| {
+                s.h = ArrayD::zeros(IxDyn(&[8, 0]));
+                s.sensors = ArrayD::zeros(IxDyn(&[0, 3]));
+                s.lasers = ArrayD::zeros(IxDyn(&[0, 3]));
+            }),
+            &["[8, 0]", "every axis needs at least one sample"],
+        ),
+        (
+            "NaN sensor point",
+            false,
+            Box::new(|s| s.sensors[[4, 1]] = f32::NAN),
+            &["sensor_grid_xyz positions (Si, xyz)", "NaN", "[4, 1]"],
+        ),
+        (
+            "T_Li_Si with 3 laser points for 2 laser axes",
+            true,
+            Box::new(|s| s.lasers = points(&LIST[..3])),
+            &[
+                "laser_grid_xyz has shape [3, 3]",
+                "2 laser points",
+                "[2, 3]",
+            ],
+        ),
+        (
+            "T_Li_Si with a sensor list of 7 for 5",
+            true,
+            Box::new(|s| s.sensors = points(&LIST)),
+            &[
+                "sensor_grid_xyz has shape [7, 3]",
+                "5 sensor points",
+                "[5, 3]",
+            ],
+        ),
+        (
+            "T_Li_Si with a rank-2 H",
+            true,
+            Box::new(|s| s.h = ArrayD::zeros(IxDyn(&[8, 10]))),
+            &["H has shape [8, 10]", "T_Li_Si needs 3 axes (T, Li, Si)"],
+        ),
+        (
+            "T_Li_Si infinite count",
+            true,
+            Box::new(|s| s.h[[3, 1, 2]] = f32::INFINITY),
+            &["paired capture counts", "inf", "[7, 3]"],
+        ),
+    ];
+    for (i, (what, exhaustive, edit, needles)) in cases.into_iter().enumerate() {
+        let mut spec = if exhaustive {
+            t_li_si_spec(8)
+        } else {
+            t_si_spec(8)
+        };
+        edit(&mut spec);
+        let p = written(&dir, &format!("bad{i}.hdf5"), &spec);
+        let e = pairs_err(&p);
+        for n in needles {
+            assert!(e.contains(n), "{what}: '{n}' not in: {e}");
+        }
+        println!("{what}: {e}");
+    }
+}
+
+#[test]
+fn read_tal_refuses_point_lists_naming_read_tal_pairs() {
+    let dir = TempDir::new("pairs-list-readtal");
+    let opts = ReadOptions::default();
+    for (name, spec, format) in [
+        ("tsi.hdf5", t_si_spec(8), "H_format T_Si"),
+        ("tlisi.hdf5", t_li_si_spec(8), "H_format T_Li_Si"),
+    ] {
+        let p = written(&dir, name, &spec);
+        let e = hdf5::read_tal(&p, &opts).unwrap_err().to_string();
+        for n in [format, "read_tal_pairs", "nlos reconstruct"] {
+            assert!(e.contains(n), "{name}: '{n}' not in: {e}");
+        }
+        // The generic and the metadata readers share read_tal's checks.
+        let e = capture::read_capture(&p, &opts).unwrap_err().to_string();
+        assert!(e.contains("read_tal_pairs"), "{name}: {e}");
+        let e = capture::read_capture_meta(&p, &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("read_tal_pairs"), "{name}: {e}");
+    }
 }

@@ -16,12 +16,13 @@ use nlos_core::analysis::aperture::Wall;
 use nlos_core::analysis::psf::{
     PsfPlane, PsfSetup, ResolutionMap, ResolutionMapSpec, bandwidth, resolution, resolution_map,
 };
+use nlos_core::{Grid1, Grid2};
 use serde::Serialize;
 
 use crate::args::PsfArgs;
 use crate::commands::wall::{
-    ApertureSpec, BandReport, Fraunhofer, GridReport, PSF_PNG_DECADES, WallReport, WallSpec,
-    band_report, check_in_window, fraunhofer, normalised, parse_list, parse_target, positive,
+    ApertureSpec, BandReport, Fraunhofer, GridReport, MAX_WALL_SAMPLES, PSF_PNG_DECADES,
+    WallReport, WallSpec, band_report, fraunhofer, normalised, parse_list, parse_target, positive,
     spectrum_png, target_window, wall_from_args, wall_report, write_exr,
 };
 use crate::figures::{self, MapStyle};
@@ -59,6 +60,8 @@ struct PsfReport {
     fraunhofer: Fraunhofer,
     #[serde(flatten)]
     band: BandReport,
+    #[serde(flatten)]
+    diffraction: crate::commands::wall::DiffractionReport,
     /// The PSF, spectrum and reporting (no file I/O), s.
     wall_time_s: f64,
     files: Vec<String>,
@@ -77,6 +80,12 @@ struct MapEntry {
     predicted_error: Option<f64>,
     #[serde(flatten)]
     fraunhofer: Fraunhofer,
+    /// The target's effective numerical aperture per axis.
+    effective_na_x: f64,
+    effective_na_y: f64,
+    /// FWHM over the diffraction limit `0.886 λ/(2 NA(x_t, z))`.
+    fwhm_x_over_diffraction: Option<f64>,
+    fwhm_y_over_diffraction: Option<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -143,6 +152,9 @@ pub fn run_psf(args: &PsfArgs) -> Result<()> {
     let p = plane.psf(target.x_m, target.y_m)?;
     let r = resolution(&p)?;
     let b = bandwidth(&p)?;
+    let covered = nlos_core::analysis::psf::covered_band(&p, wall.wavelength_m)?;
+    let t = setup.wall.transmission()?;
+    let na = nlos_core::analysis::psf::effective_na(&setup.wall.grid, t.view(), target)?;
     let wall_rep = wall_report(&wall, &ap.aperture, ap.mask_file.clone())?;
     let d = (wall_rep.aperture_width_x_m, wall_rep.aperture_width_y_m);
     let report = PsfReport {
@@ -169,6 +181,12 @@ pub fn run_psf(args: &PsfArgs) -> Result<()> {
         warnings,
         fraunhofer: fraunhofer(wall.wavelength_m, target.z_m, d, (r.fwhm_x_m, r.fwhm_y_m)),
         band: band_report(&b, wall.half_side_m, target.z_m, wall.wavelength_m),
+        diffraction: crate::commands::wall::DiffractionReport::new(
+            &covered,
+            &na,
+            wall.wavelength_m,
+            (r.fwhm_x_m, r.fwhm_y_m),
+        ),
         wall: wall_rep,
         wall_time_s: start.elapsed().as_secs_f64(),
         files,
@@ -232,6 +250,40 @@ pub fn run_psf(args: &PsfArgs) -> Result<()> {
     Ok(())
 }
 
+/// Samples of margin beyond the outermost target of a map's window: the PSF's main lobe and
+/// its half-maximum crossings stay inside it (the FWHM is a few samples where the wall
+/// resolves, and grows off the wall).
+const MAP_MARGIN_SAMPLES: f64 = 16.0;
+
+/// One axis of a map's output window: the wall's axis extended, on its nodes, to every target
+/// `targets` (m, finite) plus [`MAP_MARGIN_SAMPLES`]; at most [`MAX_WALL_SAMPLES`] samples.
+fn map_axis(flag: &str, wall: &Grid1, targets: &[f64]) -> Result<Grid1> {
+    let d = wall.spacing();
+    let (x0, n) = (wall.coord(0), wall.len() as f64);
+    let (mut lo, mut hi) = (0.0f64, n - 1.0);
+    for &t in targets {
+        if !t.is_finite() {
+            bail!("invalid {flag}: target position {t} must be finite (m)");
+        }
+        let k = (t - x0) / d;
+        if k < 0.0 {
+            lo = lo.min((k - MAP_MARGIN_SAMPLES).floor());
+        }
+        if k > n - 1.0 {
+            hi = hi.max((k + MAP_MARGIN_SAMPLES).ceil());
+        }
+    }
+    let samples = hi - lo + 1.0;
+    if samples > MAX_WALL_SAMPLES as f64 {
+        bail!(
+            "invalid {flag}: the targets need an output window of {samples} samples along this \
+             axis (the wall and every target, {MAP_MARGIN_SAMPLES} samples of margin); at most \
+             {MAX_WALL_SAMPLES}: bring the targets closer to the wall"
+        );
+    }
+    Ok(Grid1::new(samples as usize, d, x0 + 0.5 * (lo + hi) * d)?)
+}
+
 fn run_psf_map(
     args: &PsfArgs,
     wall: &WallSpec,
@@ -247,12 +299,12 @@ fn run_psf_map(
     let xs = list("--xs", &args.xs)?;
     let ys = list("--ys", &args.ys)?;
     let depths = list("--depths", &args.depths)?;
-    for &x in &xs {
-        check_in_window("--xs", "x_t", x, &wall.grid.x)?;
-    }
-    for &y in &ys {
-        check_in_window("--ys", "y_t", y, &wall.grid.y)?;
-    }
+    // Targets outside the wall are allowed (resolution is lost there): the output window then
+    // spans the wall and every target with a margin, on the wall's sample nodes.
+    let window = Grid2::new(
+        map_axis("--xs", &wall.grid.x, &xs)?,
+        map_axis("--ys", &wall.grid.y, &ys)?,
+    );
     for &z in &depths {
         positive("resolution map depth z (m)", z).context("invalid --depths")?;
     }
@@ -260,7 +312,7 @@ fn run_psf_map(
     let setup = PsfSetup {
         wall: Wall::new(wall.grid, ap.aperture.clone()),
         wavelength_m: wall.wavelength_m,
-        window: None,
+        window: Some(window),
     };
     let spec = ResolutionMapSpec {
         xs_m: xs.clone(),
@@ -287,6 +339,10 @@ fn run_psf_map(
                 d,
                 (s.resolution.fwhm_x_m, s.resolution.fwhm_y_m),
             ),
+            effective_na_x: s.effective_na.na_x,
+            effective_na_y: s.effective_na.na_y,
+            fwhm_x_over_diffraction: s.ratio_na_x(),
+            fwhm_y_over_diffraction: s.ratio_na_y(),
         })
         .collect();
     let report = MapReport {
@@ -295,7 +351,7 @@ fn run_psf_map(
         mode: "map",
         wavelength_m: wall.wavelength_m,
         wall: wall_report(wall, &ap.aperture, ap.mask_file.clone())?,
-        window: GridReport::from(&wall.grid),
+        window: GridReport::from(&window),
         xs_m: xs.clone(),
         ys_m: ys.clone(),
         depths_m: depths.clone(),

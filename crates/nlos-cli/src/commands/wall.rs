@@ -12,6 +12,8 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
+
+use crate::report::finite;
 use image::{DynamicImage, ImageDecoder, ImageError, ImageFormat, ImageReader, Limits};
 use ndarray::{Array2, ArrayView2, Axis};
 use nlos_core::analysis::aperture::{
@@ -21,7 +23,8 @@ use nlos_core::analysis::focus_error::{FocusError, FocusSummary};
 use nlos_core::analysis::illumination::Illumination;
 use nlos_core::analysis::paper;
 use nlos_core::analysis::psf::{
-    BAND_ENERGY_FRACTION, BAND_POWER_FRACTION, BandFigures, Bandwidth, PointTarget,
+    BAND_ENERGY_FRACTION, BAND_POWER_FRACTION, BandFigures, Bandwidth, COVERED_POWER_FRACTION,
+    CoveredBand, EffectiveNa, PointTarget,
 };
 use nlos_core::analysis::sampling::{SamplingPoint, SamplingStudy, sampling_criterion};
 use nlos_core::analysis::targets::LetterTarget;
@@ -514,6 +517,66 @@ impl From<BandFigures> for BandReport {
                 BAND_POWER_FRACTION * 100.0
             ),
             na_over_lambda_cycles_per_m: b.na_over_lambda_cycles_per_m,
+        }
+    }
+}
+
+/// The honest resolution measures of a PSF in a report (issue 14): the band its focused field
+/// covers with the kernel's weight divided out, the target's effective numerical aperture, and
+/// the FWHM against the diffraction limit `0.886 λ/(2 NA)`.
+#[derive(Debug, Serialize)]
+pub(crate) struct DiffractionReport {
+    pub covered_nu_x_band_cycles_per_m: [Option<f64>; 2],
+    pub covered_nu_x_half_width_cycles_per_m: Option<f64>,
+    pub covered_nu_y_half_width_cycles_per_m: Option<f64>,
+    pub covered_equivalent_radius_cycles_per_m: Option<f64>,
+    pub covered_definition: String,
+    pub effective_na_x: f64,
+    pub effective_na_y: f64,
+    pub effective_na_x_over_lambda_cycles_per_m: f64,
+    /// `covered ν_x half width / (NA_x/λ)`: 1 where the measure tracks the visible aperture.
+    pub covered_over_effective_na_lambda: Option<f64>,
+    pub effective_na_definition: &'static str,
+    pub diffraction_fwhm_x_m: f64,
+    pub diffraction_fwhm_y_m: f64,
+    pub fwhm_x_over_diffraction: Option<f64>,
+    pub fwhm_y_over_diffraction: Option<f64>,
+}
+
+impl DiffractionReport {
+    /// The report of `c` and `na` at wavelength `lambda` for a PSF of FWHMs `fwhm` (m).
+    pub fn new(
+        c: &CoveredBand,
+        na: &EffectiveNa,
+        lambda: f64,
+        fwhm: (Option<f64>, Option<f64>),
+    ) -> Self {
+        let (dx, dy) = (na.fwhm_x_m(lambda), na.fwhm_y_m(lambda));
+        let na_nu = na.na_x / lambda;
+        Self {
+            covered_nu_x_band_cycles_per_m: [
+                finite(c.nu_x_band_cycles_per_m.0),
+                finite(c.nu_x_band_cycles_per_m.1),
+            ],
+            covered_nu_x_half_width_cycles_per_m: finite(c.nu_x_half_width_cycles_per_m),
+            covered_nu_y_half_width_cycles_per_m: finite(c.nu_y_half_width_cycles_per_m),
+            covered_equivalent_radius_cycles_per_m: finite(c.equivalent_radius_cycles_per_m),
+            covered_definition: format!(
+                "the spectrum of the focused field times cos^4(theta) (the kernel's 1/q^2 weights \
+                 divided out), where it is >= {:.0} % of its in-band median; half widths along \
+                 the lines through its centroid, equivalent radius sqrt(area/pi)",
+                COVERED_POWER_FRACTION * 100.0
+            ),
+            effective_na_x: na.na_x,
+            effective_na_y: na.na_y,
+            effective_na_x_over_lambda_cycles_per_m: na_nu,
+            covered_over_effective_na_lambda: finite(c.nu_x_half_width_cycles_per_m / na_nu),
+            effective_na_definition: "half the spread of the direction sines from the target to \
+                                      the open aperture's two edges, per axis",
+            diffraction_fwhm_x_m: dx,
+            diffraction_fwhm_y_m: dy,
+            fwhm_x_over_diffraction: fwhm.0.and_then(|f| finite(f / dx)),
+            fwhm_y_over_diffraction: fwhm.1.and_then(|f| finite(f / dy)),
         }
     }
 }

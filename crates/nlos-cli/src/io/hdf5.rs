@@ -2,8 +2,8 @@
 //!
 //! Entry points: [`read_hdf5_capture`] (called by `capture::read_capture` for any file with
 //! the HDF5 signature; it picks the layout by its datasets), [`read_tal`], [`read_zaragoza`],
-//! [`read_tal_pairs`] (tal captures with a laser point per measurement, into a
-//! [`PairsFile`]) and the writer [`write_tal`] (also reachable as
+//! [`read_tal_pairs`] (tal captures with a laser point per measurement, and tal point lists,
+//! into a [`PairsFile`]) and the writer [`write_tal`] (also reachable as
 //! `capture::write_capture(path, &capture, CaptureFormat::TalHdf5)`).
 //!
 //! ## tal layout (`H` present)
@@ -14,24 +14,35 @@
 //!   The numbering changed between tal versions (`T_Sx_Sy` was 0, now 1; `X_Y_3` was 1, now 2),
 //!   so an enum is decoded **by member name**; a plain integer by the current numbering
 //!   (`UNKNOWN` 0, `T_Sx_Sy` 1, `T_Lx_Ly_Sx_Sy` 2, `T_Si` 3, `T_Li_Si` 4; a 0 with a 3-D `H` is
-//!   read as the old `T_Sx_Sy`, with a note). Accepted by [`read_tal`]: `T_Sx_Sy` with `X_Y_3`
-//!   grids; by [`read_tal_pairs`]: the exhaustive and paired layouts below; every other format
-//!   (`T_Si`, `T_Li_Si`, grid format `N_3`, …) is refused with a message naming it.
-//! - `sensor_grid_xyz`, `laser_grid_xyz` float `(Sx, Sy, 3)` (m). Confocal when the laser grid
-//!   equals the sensor grid (`np.allclose`, as tal's `is_confocal`); single-laser when the laser
-//!   grid is one point (the laser spot on the wall); paired (below) when it has the sensor
-//!   grid's shape but other positions; anything else is refused.
+//!   read as the old `T_Sx_Sy`, with a note). Grid formats: `N_3` 1 (a list of points
+//!   `(N, 3)`), `X_Y_3` 2 (a grid `(X, Y, 3)`), `UNKNOWN` 0 (read as the kind `H_format` needs,
+//!   noted).
+//! - Accepted by [`read_tal`]: `T_Sx_Sy` (and single-laser `T_Lx_Ly_Sx_Sy`) with `X_Y_3` grids;
+//!   by [`read_tal_pairs`]: the exhaustive, paired and point-list layouts below. [`read_tal`]
+//!   refuses `T_Lx_Ly_Sx_Sy` with several laser points, paired `T_Sx_Sy`, `T_Si` and `T_Li_Si`
+//!   with a message naming [`read_tal_pairs`]; every other format (`T_Si_Li`, `UNKNOWN`, an
+//!   unknown number) is refused by both with a message naming it. A grid format other than the
+//!   kind `H_format` needs (`X_Y_3` for `T_Sx_Sy` and `T_Lx_Ly_Sx_Sy`, `N_3` for `T_Si` and
+//!   `T_Li_Si`), or a positions dataset shaped as the other kind (`(N, 3)` declared `X_Y_3`,
+//!   `(X, Y, 3)` declared `N_3`), is refused naming the shapes; a dataset of one point (3
+//!   values: `(3,)`, `(1, 3)`, `(1, 1, 3)`) fits either format.
+//! - `sensor_grid_xyz`, `laser_grid_xyz` float `(Sx, Sy, 3)` (m; for the point lists, below,
+//!   `(Si, 3)` and `(Li, 3)`). Confocal when the laser grid equals the sensor grid
+//!   (`np.allclose`, as tal's `is_confocal`); single-laser when the laser grid is one point
+//!   (the laser spot on the wall); paired (below) when it has the sensor grid's shape but other
+//!   positions; anything else is refused.
 //! - `delta_t`, `t_start`: scalars, metres of optical path (`t_start` absent or empty: 0, noted).
 //! - `t_accounts_first_and_last_bounces` (bool): when true the times include the paths laser
 //!   origin → laser spot and sensor point → sensor origin; they are removed (see below) using
 //!   `laser_xyz` and `sensor_xyz`, which must then be present.
 //! - `sensor_grid_normals`, `laser_grid_normals`, `scene_info` (YAML text) are not interpreted.
 //!
-//! ## tal exhaustive and paired captures ([`read_tal_pairs`])
-//! Captures with a laser point per measurement, read into a
+//! ## tal exhaustive, paired and point-list captures ([`read_tal_pairs`])
+//! Captures with a laser point per measurement, and point lists, read into a
 //! [`PairedCapture`] (counts `(P, nt)`, a laser and a sensor point per row); [`read_tal`]
 //! refuses them with a message naming [`read_tal_pairs`], which returns `None` for what
-//! [`read_tal`] reads (confocal, one laser point) and for files that are not tal captures.
+//! [`read_tal`] reads (`T_Sx_Sy` confocal or with one laser point) and for files that are not
+//! tal captures.
 //! - **Exhaustive**: `H_format` `T_Lx_Ly_Sx_Sy`, `H` `(T, Lx, Ly, Sx, Sy)` with `Lx·Ly > 1`,
 //!   `laser_grid_xyz` `(Lx, Ly, 3)`, `sensor_grid_xyz` `(Sx, Sy, 3)`. `P = Lx·Ly·Sx·Sy`
 //!   measurements, ordered by laser point `(lx, ly)` row-major, then sensor point `(sx, sy)`
@@ -41,10 +52,24 @@
 //!   shape `(Sx, Sy, 3)` but not `np.allclose` to it: `P = Sx·Sy` measurements, row
 //!   `sx·Sy + sy` is `H[:, sx, sy]`, with the laser on `laser_grid_xyz[sx, sy]` and the sensor
 //!   on `sensor_grid_xyz[sx, sy]`.
+//! - **Point list**: `H_format` `T_Si`, `H` `(T, Si)`, `sensor_grid_xyz` `(Si, 3)`: `P = Si`
+//!   measurements, row `i` is `H[:, i]` with the sensor on `sensor_grid_xyz[i]` and the laser
+//!   on `laser_grid_xyz[i]` when that is `(Si, 3)` (`np.allclose` to the sensor list: confocal,
+//!   a flattened confocal scan, the laser exactly on each row's sensor point; otherwise paired),
+//!   or on its one point for every row when it holds one point (`(1, 3)`, `(3,)` or
+//!   `(1, 1, 3)`); any other laser shape is refused. A confocal list is returned too (`Some`):
+//!   the caller reconstructs it through the paired path, whose midpoint method is exact for
+//!   confocal data.
+//! - **Exhaustive point list**: `H_format` `T_Li_Si`, `H` `(T, Li, Si)`, `laser_grid_xyz`
+//!   `(Li, 3)`, `sensor_grid_xyz` `(Si, 3)`: `P = Li·Si` measurements ordered laser-major: row
+//!   `li·Si + si` is `H[:, li, si]`, with the laser on `laser_grid_xyz[li]` and the sensor on
+//!   `sensor_grid_xyz[si]`.
 //!
-//! Grid formats must be `X_Y_3` (or `UNKNOWN`), as above. The points are taken as the file
-//! gives them (m): they need not form a regular grid nor lie in the plane z = 0, only be
-//! finite; the orientation and geometry flags do not apply (a `warning: ` note says they were
+//! Grid formats: `X_Y_3` for the exhaustive and paired layouts, `N_3` for the point lists (or
+//! `UNKNOWN`, or absent), as above; the numbers of points of `H` and of the positions must
+//! agree (a mismatch is refused naming the shapes). The points are taken as the file gives
+//! them (m): they need not form a regular grid nor lie in the plane z = 0, only be finite;
+//! the orientation and geometry flags do not apply (a `warning: ` note says they were
 //! ignored). The time axis (`delta_t`, `t_start`, the `--bin-width` override), the memory
 //! limit and `t_accounts_first_and_last_bounces` are handled as for [`read_tal`]; the bounces
 //! are removed per measurement, from its own laser and sensor points (see below).
@@ -265,11 +290,12 @@ pub fn read_tal(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, CaptureE
 }
 
 /// A tal capture whose laser and sensor points differ per measurement (exhaustive or paired), or
-/// `None` for one that `read_tal` reads (confocal, one laser point) or that is not a tal file.
+/// a tal point list (`T_Si`, confocal included, or `T_Li_Si`), or `None` for one that
+/// `read_tal` reads (`T_Sx_Sy` confocal, one laser point) or that is not a tal file.
 ///
-/// See the module docs ("tal exhaustive and paired captures") for the layouts and the order of
-/// the measurements. Not a tal file: not an HDF5 file (it cannot be opened as one) or no `H`
-/// dataset. A tal file that neither this nor [`read_tal`] reads is refused with
+/// See the module docs ("tal exhaustive, paired and point-list captures") for the layouts and
+/// the order of the measurements. Not a tal file: not an HDF5 file (it cannot be opened as
+/// one) or no `H` dataset. A tal file that neither this nor [`read_tal`] reads is refused with
 /// [`read_tal`]'s message.
 pub fn read_tal_pairs(path: &Path, opts: &ReadOptions) -> Result<Option<PairsFile>, CaptureError> {
     let Ok(file) = h5::File::open(path) else {
@@ -1136,8 +1162,26 @@ fn capture_meta(
 enum HFormat {
     TSxSy,
     TLxLySxSy,
+    /// `H` `(T, Si)`: a list of sensor points.
+    TSi,
+    /// `H` `(T, Li, Si)`: every point of a laser list with every point of a sensor list.
+    TLiSi,
     Other(&'static str),
     Number(i64),
+}
+
+impl HFormat {
+    /// The format as tal names it (a number tal does not know as itself).
+    fn name(self) -> String {
+        match self {
+            HFormat::TSxSy => "T_Sx_Sy".into(),
+            HFormat::TLxLySxSy => "T_Lx_Ly_Sx_Sy".into(),
+            HFormat::TSi => "T_Si".into(),
+            HFormat::TLiSi => "T_Li_Si".into(),
+            HFormat::Other(n) => n.into(),
+            HFormat::Number(n) => n.to_string(),
+        }
+    }
 }
 
 /// What reading the counts of a tal file needs besides its metadata.
@@ -1209,7 +1253,15 @@ fn tal_parts(
     if read_counts {
         check_capture_memory(&h, "H", [n0, n1, nt], grid_values(n0, n1), opts, ctx)?;
     }
-    check_tal_grid_formats(file, ctx, &mut notes)?;
+    let h_desc = format!("H_format {} (H of shape {hs:?})", hformat.name());
+    check_tal_grid_formats(
+        file,
+        GridKind::Grid,
+        &h_desc,
+        [Some(&[n0, n1, 3][..]), None],
+        ctx,
+        &mut notes,
+    )?;
     let (sg, sgv, map) = tal_sensor_grid(file, [n0, n1], opts, ctx, &mut notes)?;
     let acquisition = tal_acquisition(file, &sg, &sgv, opts, ctx)?;
     let time = read_time_axis(
@@ -1308,8 +1360,8 @@ fn tal_h_format(
             Ok(HFormatAnyVersion::TSxSy) => HFormat::TSxSy,
             Ok(HFormatAnyVersion::TLxLySxSy) => HFormat::TLxLySxSy,
             Ok(HFormatAnyVersion::Unknown) => HFormat::Other("UNKNOWN"),
-            Ok(HFormatAnyVersion::TSi) => HFormat::Other("T_Si"),
-            Ok(HFormatAnyVersion::TLiSi) => HFormat::Other("T_Li_Si"),
+            Ok(HFormatAnyVersion::TSi) => HFormat::TSi,
+            Ok(HFormatAnyVersion::TLiSi) => HFormat::TLiSi,
             Ok(HFormatAnyVersion::TSiLi) => HFormat::Other("T_Si_Li"),
             Err(1) => HFormat::TSxSy,
             Err(0) if h_rank == 3 => {
@@ -1322,8 +1374,8 @@ fn tal_h_format(
             }
             Err(0) => HFormat::Other("UNKNOWN"),
             Err(2) => HFormat::TLxLySxSy,
-            Err(3) => HFormat::Other("T_Si"),
-            Err(4) => HFormat::Other("T_Li_Si"),
+            Err(3) => HFormat::TSi,
+            Err(4) => HFormat::TLiSi,
             Err(n) => HFormat::Number(n),
         },
     )
@@ -1362,16 +1414,34 @@ fn tal_h_axes(
                  each with at least one sample"
             )));
         }
+        (HFormat::TSi | HFormat::TLiSi, _) => {
+            let (name, axes) = if hformat == HFormat::TSi {
+                ("T_Si", "(T, Si), a list of sensor points")
+            } else {
+                (
+                    "T_Li_Si",
+                    "(T, Li, Si), a list of laser points with a list of sensor points",
+                )
+            };
+            return Err(ctx.unsupported(format!(
+                "H_format {name} is not supported by read_tal: H {axes} (here of shape {hs:?}), \
+                 is a point-list capture: read it with io::hdf5::read_tal_pairs (nlos \
+                 reconstruct does); read_tal reads T_Sx_Sy captures, confocal or with one laser \
+                 point"
+            )));
+        }
         (HFormat::Other(name), _) => {
             return Err(ctx.unsupported(format!(
                 "H_format {name} is not supported; supported: T_Sx_Sy (confocal or one laser \
-                 point)"
+                 point: read_tal; a laser point per sensor point: read_tal_pairs), and \
+                 T_Lx_Ly_Sx_Sy, T_Si, T_Li_Si (io::hdf5::read_tal_pairs)"
             )));
         }
         (HFormat::Number(n), _) => {
             return Err(ctx.unsupported(format!(
                 "H_format {n} is not a known tal format number (0 UNKNOWN, 1 T_Sx_Sy, 2 \
-                 T_Lx_Ly_Sx_Sy, 3 T_Si, 4 T_Li_Si); supported: T_Sx_Sy"
+                 T_Lx_Ly_Sx_Sy, 3 T_Si, 4 T_Li_Si); supported: T_Sx_Sy, and T_Lx_Ly_Sx_Sy, \
+                 T_Si, T_Li_Si (io::hdf5::read_tal_pairs)"
             )));
         }
     };
@@ -1383,31 +1453,111 @@ fn tal_h_axes(
     Ok((nt, n0, n1))
 }
 
-/// Refuses a sensor or laser grid format other than `X_Y_3` (`UNKNOWN` is read as it).
+/// What a tal grid dataset holds, as its grid format says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GridKind {
+    /// `N_3`: a list of points `(N, 3)`.
+    List,
+    /// `X_Y_3`: a grid of points `(X, Y, 3)`.
+    Grid,
+}
+
+impl GridKind {
+    fn name(self) -> &'static str {
+        match self {
+            GridKind::List => "N_3",
+            GridKind::Grid => "X_Y_3",
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            GridKind::List => "a list of points (N, 3)",
+            GridKind::Grid => "a grid of points (X, Y, 3)",
+        }
+    }
+
+    /// The kind a positions dataset of shape `s` has by its shape, if either.
+    fn of_shape(s: &[usize]) -> Option<Self> {
+        match s {
+            [_, 3] => Some(GridKind::List),
+            [_, _, 3] => Some(GridKind::Grid),
+            _ => None,
+        }
+    }
+}
+
+/// Checks `sensor_grid_format` and `laser_grid_format` (when present) against `kind`, the grid
+/// kind of the file's `H` layout (`h_desc`, for messages: its format and shape), and against
+/// the shapes of `sensor_grid_xyz` and `laser_grid_xyz`: a format other than `kind`, or a
+/// dataset shaped as the other kind (`(N, 3)` for `X_Y_3`, `(X, Y, 3)` for `N_3`), is refused
+/// naming the shapes (`expected`: the shapes `H` implies for the sensor and laser positions,
+/// where it fixes one). `UNKNOWN` is read as `kind` (noted); a dataset of one point (3 values)
+/// is both a 1-point list and a 1 x 1 grid.
 fn check_tal_grid_formats(
     file: &h5::File,
+    kind: GridKind,
+    h_desc: &str,
+    expected: [Option<&[usize]>; 2],
     ctx: Ctx<'_>,
     notes: &mut Vec<String>,
 ) -> Result<(), CaptureError> {
-    for name in ["sensor_grid_format", "laser_grid_format"] {
+    let names = [
+        ("sensor_grid_format", "sensor_grid_xyz"),
+        ("laser_grid_format", "laser_grid_xyz"),
+    ];
+    for ((name, xyz_name), want) in names.into_iter().zip(expected) {
         let Some(ds) = opt_dataset(file, name, ctx)? else {
             continue;
         };
-        match read_tal_enum::<GridFormatTal>(&ds, name, &["UNKNOWN", "N_3", "X_Y_3"], ctx)? {
-            Ok(GridFormatTal::XY3) | Err(2) => {}
-            Ok(GridFormatTal::N3) | Err(1) => {
-                return Err(ctx.unsupported(format!(
-                    "{name} N_3 (a list of points) is not supported; supported: X_Y_3"
-                )));
-            }
-            Ok(GridFormatTal::Unknown) | Err(0) => {
-                notes.push(format!("{name} is UNKNOWN (or 0): treated as X_Y_3"));
-            }
-            Err(n) => {
-                return Err(ctx.unsupported(format!(
-                    "{name} = {n} is not a known tal grid format (1 N_3, 2 X_Y_3)"
-                )));
-            }
+        let declared =
+            match read_tal_enum::<GridFormatTal>(&ds, name, &["UNKNOWN", "N_3", "X_Y_3"], ctx)? {
+                Ok(GridFormatTal::N3) | Err(1) => GridKind::List,
+                Ok(GridFormatTal::XY3) | Err(2) => GridKind::Grid,
+                Ok(GridFormatTal::Unknown) | Err(0) => {
+                    notes.push(format!(
+                        "{name} is UNKNOWN (or 0): treated as {} ({h_desc})",
+                        kind.name()
+                    ));
+                    continue;
+                }
+                Err(n) => {
+                    return Err(ctx.unsupported(format!(
+                        "{name} = {n} is not a known tal grid format (1 N_3, 2 X_Y_3)"
+                    )));
+                }
+            };
+        // A missing positions dataset is refused where it is read.
+        let Some(xyz) = opt_dataset(file, xyz_name, ctx)? else {
+            continue;
+        };
+        if declared_count(&xyz) == Some(3) {
+            continue;
+        }
+        let shape = xyz.shape();
+        // The shape H implies, where it fixes one and the dataset has another.
+        let want = want.filter(|w| *w != shape.as_slice());
+        if declared != kind {
+            return Err(ctx.invalid(format!(
+                "{name} is {} ({}) but {h_desc} needs {} positions ({}); {xyz_name} has shape \
+                 {shape:?}{}",
+                declared.name(),
+                declared.describe(),
+                kind.name(),
+                kind.describe(),
+                want.map_or(String::new(), |w| format!(" (expected shape {w:?})")),
+            )));
+        }
+        if let Some(k) = GridKind::of_shape(&shape)
+            && k != declared
+        {
+            return Err(ctx.invalid(format!(
+                "{xyz_name} has shape {shape:?}, {}, but {name} is {}, {}, as {h_desc} needs{}",
+                k.describe(),
+                declared.name(),
+                declared.describe(),
+                want.map_or(String::new(), |w| format!(": expected shape {w:?}")),
+            )));
         }
     }
     Ok(())
@@ -1516,15 +1666,17 @@ fn tal_times_include_bounces(
 }
 
 // ---------------------------------------------------------------------------------------------
-// tal exhaustive and paired captures
+// tal exhaustive, paired and point-list captures
 
-/// The measurements of a tal capture with a laser point per measurement.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum TalPairsLayout {
-    /// `T_Lx_Ly_Sx_Sy`: every laser point `(Lx, Ly)` with every sensor point `(Sx, Sy)`.
-    Exhaustive { lasers: [usize; 2] },
-    /// `T_Sx_Sy` with a laser point per sensor point.
-    Paired,
+/// The measurements of a tal capture with a laser point per measurement, in `H`'s order after
+/// its time axis.
+struct TalPoints {
+    /// Time bins of `H`.
+    nt: usize,
+    /// The laser spot of each measurement (m).
+    lasers: Vec<[f64; 3]>,
+    /// The sensor point of each measurement (m).
+    sensors: Vec<[f64; 3]>,
 }
 
 fn tal_pairs_from_file(
@@ -1538,6 +1690,45 @@ fn tal_pairs_from_file(
     let hs = h.shape();
     let hf_ds = dataset(file, "H_format", ctx)?;
     let hformat = tal_h_format(&hf_ds, hs.len(), ctx, &mut notes)?;
+    let points = match hformat {
+        HFormat::TSi => tal_list_points(file, &h, false, opts, ctx, &mut notes)?,
+        HFormat::TLiSi => tal_list_points(file, &h, true, opts, ctx, &mut notes)?,
+        _ => match tal_grid_points(file, &h, hformat, opts, ctx, &mut notes)? {
+            Some(p) => p,
+            None => return Ok(None),
+        },
+    };
+    tal_pairs_counts(file, &h, points, opts, ctx, notes).map(Some)
+}
+
+/// Checks before reading that the counts of `nl` laser by `ns` sensor points (`nl` = 1: one
+/// measurement per sensor point) of `nt` bins, their positions (as f64: the lists and the
+/// points of every measurement) and one block fit in the memory limit.
+fn check_pairs_memory(
+    h: &h5::Dataset,
+    [nl, ns, nt]: [usize; 3],
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+) -> Result<(), CaptureError> {
+    let np = (nl as u64).saturating_mul(ns as u64);
+    let grid_f64 = np
+        .saturating_mul(6)
+        .saturating_add((nl as u64).saturating_add(ns as u64).saturating_mul(3));
+    check_capture_memory(h, "H", [nl, ns, nt], grid_f64, opts, ctx)
+}
+
+/// The measurements of an exhaustive (`T_Lx_Ly_Sx_Sy`) or paired (`T_Sx_Sy`) capture, or `None`
+/// for one that [`read_tal`] reads (confocal, one laser point); other formats are refused with
+/// [`read_tal`]'s message.
+fn tal_grid_points(
+    file: &h5::File,
+    h: &h5::Dataset,
+    hformat: HFormat,
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<Option<TalPoints>, CaptureError> {
+    let hs = h.shape();
     let (nt, lasers_shape, [s0, s1]) = match (hformat, hs.as_slice()) {
         (HFormat::TLxLySxSy, &[t, lx, ly, a, b]) if lx.saturating_mul(ly) > 1 => {
             if t == 0 || a == 0 || b == 0 {
@@ -1550,7 +1741,7 @@ fn tal_pairs_from_file(
         }
         _ => {
             // The other formats as read_tal: its refusals, or a single-laser T_Lx_Ly_Sx_Sy.
-            let (t, a, b) = tal_h_axes(hformat, &hs, ctx, &mut notes)?;
+            let (t, a, b) = tal_h_axes(hformat, &hs, ctx, notes)?;
             if hs.len() != 3 {
                 return Ok(None);
             }
@@ -1558,20 +1749,21 @@ fn tal_pairs_from_file(
         }
     };
     let ns = s0.saturating_mul(s1);
-    // Counts, positions as f64 (the grids and the points of every pair) and one block, checked
-    // before anything but the grids is read (a T_Sx_Sy capture once known to be paired, so
-    // that one read_tal reads is judged by read_tal's estimate).
-    let check_memory = |nl: usize| {
-        let np = (nl as u64).saturating_mul(ns as u64);
-        let grid_f64 = np
-            .saturating_mul(6)
-            .saturating_add((nl as u64).saturating_add(ns as u64).saturating_mul(3));
-        check_capture_memory(&h, "H", [nl, ns, nt], grid_f64, opts, ctx)
-    };
+    // Checked before anything but the grids is read (a T_Sx_Sy capture once known to be
+    // paired, so that one read_tal reads is judged by read_tal's estimate).
     if let Some([lx, ly]) = lasers_shape {
-        check_memory(lx.saturating_mul(ly))?;
+        check_pairs_memory(h, [lx.saturating_mul(ly), ns, nt], opts, ctx)?;
     }
-    check_tal_grid_formats(file, ctx, &mut notes)?;
+    let h_desc = format!("H_format {} (H of shape {hs:?})", hformat.name());
+    let laser_want = lasers_shape.map(|[lx, ly]| [lx, ly, 3]);
+    check_tal_grid_formats(
+        file,
+        GridKind::Grid,
+        &h_desc,
+        [Some(&[s0, s1, 3][..]), laser_want.as_ref().map(|w| &w[..])],
+        ctx,
+        notes,
+    )?;
 
     // The sensor grid: any finite points (not necessarily a regular grid, nor z = 0).
     let sg = dataset(file, "sensor_grid_xyz", ctx)?;
@@ -1587,7 +1779,7 @@ fn tal_pairs_from_file(
         }));
     }
     let sgv = read_f64(&sg, "sensor_grid_xyz", opts.max_bytes, ctx)?;
-    let (layout, lgv) = match lasers_shape {
+    let lgv = match lasers_shape {
         Some([lx, ly]) => {
             let lg = dataset(file, "laser_grid_xyz", ctx)?;
             if lg.shape() != [lx, ly, 3] {
@@ -1597,53 +1789,225 @@ fn tal_pairs_from_file(
                     got: lg.shape(),
                 }));
             }
-            let lgv = read_f64(&lg, "laser_grid_xyz", opts.max_bytes, ctx)?;
-            (TalPairsLayout::Exhaustive { lasers: [lx, ly] }, lgv)
+            read_f64(&lg, "laser_grid_xyz", opts.max_bytes, ctx)?
         }
         None => match tal_laser_grid(file, &sg.shape(), &sgv, opts, ctx)? {
             TalLaserGrid::Paired(lgv) => {
-                check_memory(1)?;
-                (TalPairsLayout::Paired, lgv)
+                check_pairs_memory(h, [1, ns, nt], opts, ctx)?;
+                lgv
             }
             TalLaserGrid::Confocal | TalLaserGrid::One(_) => return Ok(None),
         },
     };
-    check_read(&h, "H", 4, opts.max_bytes, ctx)?;
-    check_finite_points(&sgv, "tal sensor_grid_xyz positions (Sx, Sy, xyz)", s1, ctx)?;
-    // Within the memory limit (checked above): the products do not overflow.
-    let nl = match layout {
-        TalPairsLayout::Exhaustive { lasers: [lx, ly] } => {
-            check_finite_points(&lgv, "tal laser_grid_xyz positions (Lx, Ly, xyz)", ly, ctx)?;
-            lx.saturating_mul(ly)
+    check_finite_points(
+        &sgv,
+        "tal sensor_grid_xyz positions (Sx, Sy, xyz)",
+        Some(s1),
+        ctx,
+    )?;
+    let (lasers, sensors): (Vec<[f64; 3]>, Vec<[f64; 3]>) = match lasers_shape {
+        // Laser (lx, ly) row-major, then sensor (sx, sy) row-major.
+        Some([lx, ly]) => {
+            check_finite_points(
+                &lgv,
+                "tal laser_grid_xyz positions (Lx, Ly, xyz)",
+                Some(ly),
+                ctx,
+            )?;
+            // Within the memory limit (checked above): the product does not overflow.
+            let nl = lx * ly;
+            let (lasers, sensors) = (0..nl)
+                .flat_map(|li| (0..ns).map(move |si| (li, si)))
+                .map(|(li, si)| (list_point(&lgv, li), list_point(&sgv, si)))
+                .unzip();
+            notes.push(format!(
+                "tal exhaustive capture: {lx} x {ly} laser points x {s0} x {s1} sensor points = \
+                 {} measurements, ordered by laser point (Lx, Ly) row-major, then sensor point \
+                 (Sx, Sy) row-major",
+                nl * ns
+            ));
+            (lasers, sensors)
         }
-        TalPairsLayout::Paired => {
-            check_finite_points(&lgv, "tal laser_grid_xyz positions (Sx, Sy, xyz)", s1, ctx)?;
-            1
+        // Sensor (sx, sy) row-major with its own laser point.
+        None => {
+            check_finite_points(
+                &lgv,
+                "tal laser_grid_xyz positions (Sx, Sy, xyz)",
+                Some(s1),
+                ctx,
+            )?;
+            notes.push(format!(
+                "tal paired capture: {s0} x {s1} sensor points, each with its own laser point \
+                 (laser_grid_xyz), {ns} measurements in (Sx, Sy) row-major order"
+            ));
+            (0..ns)
+                .map(|si| (list_point(&lgv, si), list_point(&sgv, si)))
+                .unzip()
         }
     };
-    let point = |g: &[f64], i: usize| [g[3 * i], g[3 * i + 1], g[3 * i + 2]];
-    // Measurement order: laser (lx, ly) row-major, then sensor (sx, sy) row-major (exhaustive);
-    // sensor (sx, sy) row-major with its own laser point (paired).
-    let (lasers, sensors): (Vec<[f64; 3]>, Vec<[f64; 3]>) = match layout {
-        TalPairsLayout::Exhaustive { .. } => (0..nl)
-            .flat_map(|li| (0..ns).map(move |si| (li, si)))
-            .map(|(li, si)| (point(&lgv, li), point(&sgv, si)))
-            .unzip(),
-        TalPairsLayout::Paired => (0..ns).map(|si| (point(&lgv, si), point(&sgv, si))).unzip(),
-    };
-    let np = lasers.len();
-    notes.push(match layout {
-        TalPairsLayout::Exhaustive { lasers: [lx, ly] } => format!(
-            "tal exhaustive capture: {lx} x {ly} laser points x {s0} x {s1} sensor points = {np} \
-             measurements, ordered by laser point (Lx, Ly) row-major, then sensor point (Sx, Sy) \
-             row-major"
-        ),
-        TalPairsLayout::Paired => format!(
-            "tal paired capture: {s0} x {s1} sensor points, each with its own laser point \
-             (laser_grid_xyz), {np} measurements in (Sx, Sy) row-major order"
-        ),
-    });
+    Ok(Some(TalPoints {
+        nt,
+        lasers,
+        sensors,
+    }))
+}
 
+/// Point `i` of row-major positions `g` (`(…, 3)`, m).
+fn list_point(g: &[f64], i: usize) -> [f64; 3] {
+    [g[3 * i], g[3 * i + 1], g[3 * i + 2]]
+}
+
+/// The measurements of a point-list capture: `T_Si` (`exhaustive` false; `H` `(T, Si)`, a
+/// laser list equal to the sensor list, of the same length, or one point) or `T_Li_Si`
+/// (`H` `(T, Li, Si)`, every laser point with every sensor point, laser-major).
+fn tal_list_points(
+    file: &h5::File,
+    h: &h5::Dataset,
+    exhaustive: bool,
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<TalPoints, CaptureError> {
+    let hs = h.shape();
+    let (name, axes) = if exhaustive {
+        ("T_Li_Si", "(T, Li, Si)")
+    } else {
+        ("T_Si", "(T, Si)")
+    };
+    let (nt, nl, ns) = match (exhaustive, hs.as_slice()) {
+        (false, &[t, si]) => (t, None, si),
+        (true, &[t, li, si]) => (t, Some(li), si),
+        _ => {
+            return Err(ctx.invalid(format!(
+                "H has shape {hs:?}; H_format {name} needs {} axes {axes}",
+                if exhaustive { 3 } else { 2 }
+            )));
+        }
+    };
+    if hs.contains(&0) {
+        return Err(ctx.invalid(format!(
+            "dataset 'H' {axes} has shape {hs:?}: every axis needs at least one sample"
+        )));
+    }
+    check_pairs_memory(h, [nl.unwrap_or(1), ns, nt], opts, ctx)?;
+    let h_desc = format!("H_format {name} (H {axes} of shape {hs:?})");
+    let laser_want = nl.map(|l| [l, 3]);
+    check_tal_grid_formats(
+        file,
+        GridKind::List,
+        &h_desc,
+        [Some(&[ns, 3][..]), laser_want.as_ref().map(|w| &w[..])],
+        ctx,
+        notes,
+    )?;
+    // A list of `n` points `(n, 3)`; one point may also be `(3,)` or `(1, 1, 3)`.
+    let is_list = |ds: &h5::Dataset, n: usize| {
+        ds.shape() == [n, 3] || (n == 1 && declared_count(ds) == Some(3))
+    };
+
+    // The sensor list: any finite points.
+    let sg = dataset(file, "sensor_grid_xyz", ctx)?;
+    if !is_list(&sg, ns) {
+        return Err(ctx.invalid(format!(
+            "sensor_grid_xyz has shape {:?} but {h_desc} has {ns} sensor points: expected a \
+             list of {ns} points of shape {:?}",
+            sg.shape(),
+            [ns, 3]
+        )));
+    }
+    let sgv = read_f64(&sg, "sensor_grid_xyz", opts.max_bytes, ctx)?;
+    check_finite_points(&sgv, "tal sensor_grid_xyz positions (Si, xyz)", None, ctx)?;
+    let lg = dataset(file, "laser_grid_xyz", ctx)?;
+    let ls = lg.shape();
+    let (lasers, sensors): (Vec<[f64; 3]>, Vec<[f64; 3]>) = match nl {
+        Some(nl) => {
+            if !is_list(&lg, nl) {
+                return Err(ctx.invalid(format!(
+                    "laser_grid_xyz has shape {ls:?} but {h_desc} has {nl} laser points: \
+                     expected a list of {nl} points of shape {:?}",
+                    [nl, 3]
+                )));
+            }
+            let lgv = read_f64(&lg, "laser_grid_xyz", opts.max_bytes, ctx)?;
+            check_finite_points(&lgv, "tal laser_grid_xyz positions (Li, xyz)", None, ctx)?;
+            notes.push(format!(
+                "tal exhaustive point-list capture (H_format T_Li_Si): {nl} laser points x {ns} \
+                 sensor points = {} measurements, ordered by laser point, then sensor point \
+                 (row li·Si + si is H[:, li, si])",
+                nl * ns
+            ));
+            (0..nl)
+                .flat_map(|li| (0..ns).map(move |si| (li, si)))
+                .map(|(li, si)| (list_point(&lgv, li), list_point(&sgv, si)))
+                .unzip()
+        }
+        None if ls == [ns, 3] => {
+            let lgv = read_f64(&lg, "laser_grid_xyz", opts.max_bytes, ctx)?;
+            check_finite_points(&lgv, "tal laser_grid_xyz positions (Si, xyz)", None, ctx)?;
+            let sensors: Vec<[f64; 3]> = (0..ns).map(|i| list_point(&sgv, i)).collect();
+            // np.allclose defaults, as tal's is_confocal.
+            let confocal = lgv
+                .iter()
+                .zip(&sgv)
+                .all(|(a, b)| (a - b).abs() <= 1e-8 + 1e-5 * b.abs());
+            if confocal {
+                notes.push(format!(
+                    "tal point-list capture (H_format T_Si): {ns} sensor points, confocal \
+                     (laser_grid_xyz = sensor_grid_xyz: a flattened confocal scan, the laser on \
+                     each measurement's sensor point), {ns} measurements in list order"
+                ));
+                (sensors.clone(), sensors)
+            } else {
+                notes.push(format!(
+                    "tal point-list capture (H_format T_Si): {ns} sensor points, each with its \
+                     own laser point (laser_grid_xyz row i), {ns} measurements in list order"
+                ));
+                ((0..ns).map(|i| list_point(&lgv, i)).collect(), sensors)
+            }
+        }
+        None if declared_count(&lg) == Some(3) => {
+            let laser = read_point(&lg, "laser_grid_xyz", ctx)?;
+            notes.push(format!(
+                "tal point-list capture (H_format T_Si): {ns} sensor points with one laser \
+                 point ({:.6}, {:.6}, {:.6}) m, {ns} measurements in list order",
+                laser[0], laser[1], laser[2]
+            ));
+            (0..ns).map(|i| (laser, list_point(&sgv, i))).unzip()
+        }
+        None => {
+            return Err(ctx.invalid(format!(
+                "laser_grid_xyz has shape {ls:?} but {h_desc} has {ns} sensor points \
+                 (sensor_grid_xyz {:?}): expected the sensor list's shape {:?} (confocal or a \
+                 laser point per sensor point) or one point ((1, 3), (3,) or (1, 1, 3))",
+                sg.shape(),
+                [ns, 3]
+            )));
+        }
+    };
+    Ok(TalPoints {
+        nt,
+        lasers,
+        sensors,
+    })
+}
+
+/// Reads the counts of the measurements `points` from `H` (a row per measurement, in `H`'s order
+/// after its time axis) with the time axis, the bounce removal and the flags' warnings.
+fn tal_pairs_counts(
+    file: &h5::File,
+    h: &h5::Dataset,
+    points: TalPoints,
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+    mut notes: Vec<String>,
+) -> Result<PairsFile, CaptureError> {
+    let TalPoints {
+        nt,
+        lasers,
+        sensors,
+    } = points;
+    check_read(h, "H", 4, opts.max_bytes, ctx)?;
+    let np = lasers.len();
     let time = read_time_axis(
         file,
         ["delta_t", "t_start"],
@@ -1692,14 +2056,17 @@ fn tal_pairs_from_file(
 
     // H[b, ...] holds the measurements of bin b in their order: read a block of bins at a
     // time into (P, nt) (viewed as (1, P, nt)).
+    let rank = h.shape().len();
     let mut data = Array3::<f32>::zeros((1, np, nt));
     let targets: Vec<usize> = (0..np).map(|i| i * nt).collect();
     let step = bins_per_block(np);
     for b0 in (0..nt).step_by(step) {
         let b1 = (b0 + step).min(nt);
-        let block: ArrayD<f32> = match layout {
-            TalPairsLayout::Exhaustive { .. } => h.read_slice(s![b0..b1, .., .., .., ..]),
-            TalPairsLayout::Paired => h.read_slice(s![b0..b1, .., ..]),
+        let block: ArrayD<f32> = match rank {
+            2 => h.read_slice(s![b0..b1, ..]),
+            3 => h.read_slice(s![b0..b1, .., ..]),
+            // T_Lx_Ly_Sx_Sy (the layouts above have 2, 3 or 5 axes).
+            _ => h.read_slice(s![b0..b1, .., .., .., ..]),
         }
         .map_err(|e| ctx.invalid(format!("'H' cannot be read as float32 counts: {e}")))?;
         add_block(&mut data, &targets, b0, b1 - b0, &block.view(), true)
@@ -1723,26 +2090,30 @@ fn tal_pairs_from_file(
     );
     let capture = PairedCapture::new(data, lasers, sensors, time.t0_m, time.bin_m)
         .map_err(|e| ctx.core(e))?;
-    Ok(Some(PairsFile {
+    Ok(PairsFile {
         capture,
         format: CaptureFormat::TalHdf5,
         time_source: time.source,
         notes,
-    }))
+    })
 }
 
-/// Refuses a non-finite coordinate of the row-major `(n0, n1, 3)` positions `g`.
+/// Refuses a non-finite coordinate of the row-major positions `g`: `(n0, n1, 3)` with `n1`
+/// given, else a list `(n, 3)` (the index in the message follows).
 fn check_finite_points(
     g: &[f64],
     what: &'static str,
-    n1: usize,
+    n1: Option<usize>,
     ctx: Ctx<'_>,
 ) -> Result<(), CaptureError> {
     match g.iter().position(|v| !v.is_finite()) {
         Some(k) => Err(ctx.core(NlosError::NonFinite {
             what,
             value: g[k].to_string(),
-            index: vec![k / 3 / n1, k / 3 % n1, k % 3],
+            index: match n1 {
+                Some(n1) => vec![k / 3 / n1, k / 3 % n1, k % 3],
+                None => vec![k / 3, k % 3],
+            },
         })),
         None => Ok(()),
     }

@@ -2,10 +2,12 @@
 //! ([`nlos_core::transient::pairs::PairedCapture`]).
 //!
 //! Layouts read:
-//! - tal HDF5 (feature `hdf5`, [`super::hdf5::read_tal_pairs`]): exhaustive
+//! - tal HDF5 (feature `hdf5`, `io::hdf5::read_tal_pairs`): exhaustive
 //!   (`H_format` `T_Lx_Ly_Sx_Sy`, `H` `(T, Lx, Ly, Sx, Sy)`, `laser_grid_xyz` `(Lx, Ly, 3)`,
-//!   more than one laser point) and paired (`T_Sx_Sy` with a `laser_grid_xyz` of the sensor grid's
-//!   shape but other positions: one laser spot per sensor point);
+//!   more than one laser point), paired (`T_Sx_Sy` with a `laser_grid_xyz` of the sensor grid's
+//!   shape but other positions: one laser spot per sensor point), and the point lists (`N_3`
+//!   grids) `T_Si` (`H` `(T, Si)`: confocal — a flattened scan —, paired or one laser spot) and
+//!   `T_Li_Si` (`H` `(T, Li, Si)`: an exhaustive list);
 //! - NPY + JSON: counts `(P, nt)` and a sidecar with `pairs`: `laser_positions_m` and
 //!   `sensor_positions_m`, `P` points `[x, y, z]` (m) each (without `laser_positions_m`: a
 //!   confocal flattened scan);

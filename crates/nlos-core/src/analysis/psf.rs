@@ -7,8 +7,11 @@
 //! From a PSF: the peak (sub-sample, parabolic), the lateral resolution as the FWHM along x and y
 //! through the peak (half-maximum crossings interpolated linearly between samples, so it is
 //! resolved only when the FWHM spans a few wall spacings), and the 2D spectrum of the focused
-//! complex field with two bandwidth figures (see [`Bandwidth`]). A [`ResolutionMap`] gathers the
-//! FWHM over target positions × depths next to the Fraunhofer estimate `0.886 λ z / D`.
+//! complex field with two bandwidth figures (see [`Bandwidth`]) and the band it covers with the
+//! kernel's weight divided out ([`CoveredBand`]), which tracks the target's effective numerical
+//! aperture ([`EffectiveNa`]) on and off axis. A [`ResolutionMap`] gathers the FWHM over target
+//! positions × depths next to the diffraction limit `0.886 λ/(2 NA(x_t, z))` (and the paraxial
+//! Fraunhofer estimate `0.886 λ z / D`, which only holds on axis far from the wall).
 //! Frequencies are in cycles/m.
 
 use ndarray::{Array2, ArrayView1, ArrayView2, Zip};
@@ -428,6 +431,200 @@ pub fn bandwidth(psf: &Psf) -> Result<Bandwidth> {
     })
 }
 
+/// Power threshold of [`CoveredBand`], relative to the in-band level of the corrected spectrum:
+/// where the aperture's edge cuts the covered region, the amplitude falls to half its inner
+/// level (a blurred step), so the power to a quarter.
+pub const COVERED_POWER_FRACTION: f64 = 0.25;
+
+/// The spatial frequencies a focused field carries, with the kernel's weight divided out (issue
+/// 14): the region of the spectrum the aperture covers as seen from the target, which shrinks
+/// off axis as the paper says (Fig. 3c).
+///
+/// The focused field's spectrum is `F[T·h_t] · H*`, `H ∝ e^{j2πqz}/q` (`q = √(1/λ² − |ν|²)`),
+/// and by stationary phase `F[T·h_t] ≈ H` on the frequencies whose rays from the target land on
+/// the open aperture (`ν = sin θ/λ` per axis), 0 elsewhere: the power is `∝ 1/q⁴` there, whose
+/// bright rim near `|ν| = 1/λ` is what misleads the plain [`Bandwidth`] figures off axis. The
+/// corrected spectrum `C(ν) = P(ν)·(λq)⁴ = P(ν) cos⁴θ` is flat over the covered region; its
+/// in-band level is the median of `C` over the bins above a tenth of its maximum, and the region
+/// is where `C ≥` [`COVERED_POWER_FRACTION`] × that level.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoveredBand {
+    /// The in-band level of the corrected spectrum (same units as [`Bandwidth::power`]).
+    pub level: f64,
+    /// Area of the covered region (cycles²/m²).
+    pub area_cycles2_per_m2: f64,
+    /// `√(area/π)`: the radius of the disc of that area (cycles/m).
+    pub equivalent_radius_cycles_per_m: f64,
+    /// Centroid of the covered region `(ν_x, ν_y)` (cycles/m; corrected-power weighted).
+    pub centroid_cycles_per_m: (f64, f64),
+    /// Along the ν_x line through the centroid, the outermost covered ν_x `(low, high)`.
+    pub nu_x_band_cycles_per_m: (f64, f64),
+    /// Half its width (cycles/m): compare with [`EffectiveNa::na_x`]`/λ`.
+    pub nu_x_half_width_cycles_per_m: f64,
+    /// Along the ν_y line through the centroid, the outermost covered ν_y `(low, high)`.
+    pub nu_y_band_cycles_per_m: (f64, f64),
+    /// Half its width (cycles/m).
+    pub nu_y_half_width_cycles_per_m: f64,
+}
+
+/// The covered region of the focused field of `psf` at wavelength `wavelength_m` (see
+/// [`CoveredBand`]).
+pub fn covered_band(psf: &Psf, wavelength_m: f64) -> Result<CoveredBand> {
+    let lambda = positive_finite("wavelength (m)", wavelength_m)?;
+    let (mut c, axes) = power_spectrum(&psf.field, &psf.grid);
+    let [nx0, dnx, ny0, dny] = axes;
+    for ((i, j), v) in c.indexed_iter_mut() {
+        let (nx, ny) = (nx0 + j as f64 * dnx, ny0 + i as f64 * dny);
+        let cos2 = 1.0 - lambda * lambda * (nx * nx + ny * ny);
+        *v = if cos2 > 0.0 { *v * cos2 * cos2 } else { 0.0 };
+    }
+    let max = c.iter().fold(0.0f64, |m, &v| m.max(v));
+    if max <= 0.0 {
+        return Err(NlosError::Empty {
+            what: "focused field spectrum (all zero)",
+        });
+    }
+    let mut inband: Vec<f64> = c.iter().copied().filter(|&v| v >= 0.1 * max).collect();
+    inband.sort_unstable_by(f64::total_cmp);
+    let level = inband[inband.len() / 2];
+    let thr = COVERED_POWER_FRACTION * level;
+    let (mut n, mut w, mut cx, mut cy) = (0usize, 0.0, 0.0, 0.0);
+    for ((i, j), &v) in c.indexed_iter() {
+        if v >= thr {
+            n += 1;
+            w += v;
+            cx += v * (nx0 + j as f64 * dnx);
+            cy += v * (ny0 + i as f64 * dny);
+        }
+    }
+    let area = n as f64 * dnx * dny;
+    let centroid = (cx / w, cy / w);
+    let (py, px) = c.dim();
+    let row = (((centroid.1 - ny0) / dny).round() as usize).min(py - 1);
+    let col = (((centroid.0 - nx0) / dnx).round() as usize).min(px - 1);
+    let (xl, xh) = outer_crossings(c.row(row), thr);
+    let (yl, yh) = outer_crossings(c.column(col), thr);
+    let nu_x = (nx0 + xl * dnx, nx0 + xh * dnx);
+    let nu_y = (ny0 + yl * dny, ny0 + yh * dny);
+    Ok(CoveredBand {
+        level,
+        area_cycles2_per_m2: area,
+        equivalent_radius_cycles_per_m: (area / std::f64::consts::PI).sqrt(),
+        centroid_cycles_per_m: centroid,
+        nu_x_band_cycles_per_m: nu_x,
+        nu_x_half_width_cycles_per_m: 0.5 * (nu_x.1 - nu_x.0),
+        nu_y_band_cycles_per_m: nu_y,
+        nu_y_half_width_cycles_per_m: 0.5 * (nu_y.1 - nu_y.0),
+    })
+}
+
+/// The outermost positions (fractional indices, linearly interpolated) where `line ≥ thr`.
+fn outer_crossings(line: ArrayView1<f64>, thr: f64) -> (f64, f64) {
+    let n = line.len();
+    let first = line.iter().position(|&v| v >= thr).unwrap_or(0);
+    let last = line.iter().rposition(|&v| v >= thr).unwrap_or(n - 1);
+    let lo = if first > 0 {
+        let (a, b) = (line[first - 1], line[first]);
+        first as f64 - (b - thr) / (b - a)
+    } else {
+        0.0
+    };
+    let hi = if last + 1 < n {
+        let (a, b) = (line[last], line[last + 1]);
+        last as f64 + (a - thr) / (a - b)
+    } else {
+        (n - 1) as f64
+    };
+    (lo, hi)
+}
+
+/// The effective numerical aperture of a target through the open aperture, per axis: half the
+/// spread of the direction sines of the rays from the target to the aperture's two edges (the
+/// open samples' bounding box, each edge half a spacing beyond its outermost open sample), on the
+/// wall line through the band's centre (`sin θ_x(x) = (x − x_t)/√((x − x_t)² + (y_c − y_t)² +
+/// z²)`, `y_c` the aperture point whose ray has the mean of the y sines, clamped into the
+/// aperture; likewise for y). On axis it is the usual `NA = sin(atan(D/2z))`;
+/// off axis it shrinks, and with it the band the focused field carries (`2·NA/λ` wide) and the
+/// resolution: the diffraction-limited FWHM is `0.886 λ/(2 NA)` ([`EffectiveNa::fwhm_x_m`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EffectiveNa {
+    /// `(sin θ_x at the low edge, at the high edge)`.
+    pub sin_x: (f64, f64),
+    /// `(sin θ_y at the low edge, at the high edge)`.
+    pub sin_y: (f64, f64),
+    /// `(sin_x.1 − sin_x.0)/2`.
+    pub na_x: f64,
+    /// `(sin_y.1 − sin_y.0)/2`.
+    pub na_y: f64,
+}
+
+impl EffectiveNa {
+    /// `0.886 λ/(2 NA_x)` (m): the FWHM of a focus whose band is `2 NA_x/λ` wide.
+    pub fn fwhm_x_m(&self, wavelength_m: f64) -> f64 {
+        FRAUNHOFER_FWHM_FACTOR * wavelength_m / (2.0 * self.na_x)
+    }
+
+    /// `0.886 λ/(2 NA_y)` (m).
+    pub fn fwhm_y_m(&self, wavelength_m: f64) -> f64 {
+        FRAUNHOFER_FWHM_FACTOR * wavelength_m / (2.0 * self.na_y)
+    }
+}
+
+/// The [`EffectiveNa`] of `target` through the aperture `t` (open where `> 0`) on `grid`.
+pub fn effective_na(grid: &Grid2, t: ArrayView2<f64>, target: PointTarget) -> Result<EffectiveNa> {
+    let z = positive_finite("target depth z (m)", target.z_m)?;
+    let (xt, yt) = (
+        finite("target x (m)", target.x_m)?,
+        finite("target y (m)", target.y_m)?,
+    );
+    if t.dim() != grid.shape() {
+        return Err(NlosError::ShapeMismatch {
+            what: "aperture transmission vs wall grid",
+            expected: vec![grid.shape().0, grid.shape().1],
+            got: t.shape().to_vec(),
+        });
+    }
+    let (mut i0, mut i1, mut j0, mut j1) = (usize::MAX, 0usize, usize::MAX, 0usize);
+    for ((i, j), &v) in t.indexed_iter() {
+        if v > 0.0 {
+            (i0, i1, j0, j1) = (i0.min(i), i1.max(i), j0.min(j), j1.max(j));
+        }
+    }
+    if i0 == usize::MAX {
+        return Err(NlosError::Empty {
+            what: "open aperture (no sample with T > 0)",
+        });
+    }
+    let (hx, hy) = (0.5 * grid.x.spacing(), 0.5 * grid.y.spacing());
+    let (xe, ye) = (
+        (grid.x.coord(j0) - hx, grid.x.coord(j1) + hx),
+        (grid.y.coord(i0) - hy, grid.y.coord(i1) + hy),
+    );
+    let sin = |d: f64, other: f64| d / (d * d + other * other + z * z).sqrt();
+    // The wall line of each axis' band: through the aperture point whose ray has the mean
+    // direction sine of the other axis (the band's centre), clamped into the aperture.
+    let centre = |lo: f64, hi: f64, t: f64, s0: f64, s1: f64| {
+        let m = 0.5 * (s0 + s1);
+        (t + z * m / (1.0 - m * m).sqrt()).clamp(lo, hi)
+    };
+    let yc0 = yt.clamp(ye.0, ye.1);
+    let xc0 = xt.clamp(xe.0, xe.1);
+    let sx0 = (sin(xe.0 - xt, yc0 - yt), sin(xe.1 - xt, yc0 - yt));
+    let sy0 = (sin(ye.0 - yt, xc0 - xt), sin(ye.1 - yt, xc0 - xt));
+    let (xc, yc) = (
+        centre(xe.0, xe.1, xt, sx0.0, sx0.1),
+        centre(ye.0, ye.1, yt, sy0.0, sy0.1),
+    );
+    let sin_x = (sin(xe.0 - xt, yc - yt), sin(xe.1 - xt, yc - yt));
+    let sin_y = (sin(ye.0 - yt, xc - xt), sin(ye.1 - yt, xc - xt));
+    Ok(EffectiveNa {
+        sin_x,
+        sin_y,
+        na_x: 0.5 * (sin_x.1 - sin_x.0),
+        na_y: 0.5 * (sin_y.1 - sin_y.0),
+    })
+}
+
 /// Target positions and depths of a [`ResolutionMap`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResolutionMapSpec {
@@ -453,9 +650,29 @@ pub struct ResolutionSample {
     /// The predicted relative L2 error of its focused field ([`Psf::predicted_error`]); `None`
     /// where none could be made.
     pub predicted_error: Option<f64>,
+    /// The target's effective numerical aperture through the open aperture.
+    pub effective_na: EffectiveNa,
+    /// The diffraction limit `0.886 λ/(2 NA_x)` (m) of [`ResolutionSample::effective_na`].
+    pub diffraction_x_m: f64,
+    /// `0.886 λ/(2 NA_y)` (m).
+    pub diffraction_y_m: f64,
 }
 
 impl ResolutionSample {
+    /// `FWHM_x / (0.886 λ/(2 NA_x))`: 1 for a diffraction-limited focus, on and off axis.
+    pub fn ratio_na_x(&self) -> Option<f64> {
+        self.resolution
+            .fwhm_x_m
+            .and_then(|f| finite_or_none(f / self.diffraction_x_m))
+    }
+
+    /// `FWHM_y / (0.886 λ/(2 NA_y))`.
+    pub fn ratio_na_y(&self) -> Option<f64> {
+        self.resolution
+            .fwhm_y_m
+            .and_then(|f| finite_or_none(f / self.diffraction_y_m))
+    }
+
     /// `FWHM_x / (0.886 λ z / D_x)`.
     pub fn ratio_x(&self) -> Option<f64> {
         self.resolution.fwhm_x_m.map(|f| f / self.fraunhofer_x_m)
@@ -518,12 +735,16 @@ pub fn resolution_map(setup: &PsfSetup, spec: &ResolutionMapSpec) -> Result<Reso
         for &y in &spec.ys_m {
             for &x in &spec.xs_m {
                 let p = plane.psf(x, y)?;
+                let na = effective_na(&setup.wall.grid, t.view(), p.target)?;
                 samples.push(ResolutionSample {
                     target: p.target,
                     resolution: resolution(&p)?,
                     fraunhofer_x_m: FRAUNHOFER_FWHM_FACTOR * lambda * z / dx,
                     fraunhofer_y_m: FRAUNHOFER_FWHM_FACTOR * lambda * z / dy,
                     predicted_error: p.predicted_error.relative_l2,
+                    effective_na: na,
+                    diffraction_x_m: na.fwhm_x_m(lambda),
+                    diffraction_y_m: na.fwhm_y_m(lambda),
                 });
             }
         }

@@ -10,7 +10,7 @@ use nlos_core::analysis::paper::{self, Fig3, Fig3Spec, PaperSetup};
 use nlos_core::{Grid1, Grid2};
 use serde::Serialize;
 
-use crate::commands::wall::{BandReport, Fraunhofer, spectrum_png, write_exr};
+use crate::commands::wall::{BandReport, DiffractionReport, Fraunhofer, spectrum_png, write_exr};
 use crate::figures::{self, MapStyle};
 use crate::paper::{FigureHead, paper_wall};
 use crate::report::{finite, write_json};
@@ -29,6 +29,8 @@ struct Fig3Position {
     fraunhofer: Fraunhofer,
     #[serde(flatten)]
     band: BandReport,
+    #[serde(flatten)]
+    diffraction: DiffractionReport,
     /// The PSF's predicted relative L2 error (its focusing plan's).
     predicted_error: Option<f64>,
     spectrum_png: String,
@@ -46,6 +48,8 @@ struct OnAxisBand {
     nu_x_half_width_over_na_lambda: Option<f64>,
     /// radial 95 % radius / (NA/λ).
     radial_radius_over_na_lambda: Option<f64>,
+    #[serde(flatten)]
+    diffraction: DiffractionReport,
     /// The PSF's predicted relative L2 error (its focusing plan's).
     predicted_error: Option<f64>,
 }
@@ -59,6 +63,10 @@ struct MapEntry {
     fwhm_y_m: Option<f64>,
     fwhm_x_over_fraunhofer: Option<f64>,
     fwhm_y_over_fraunhofer: Option<f64>,
+    effective_na_x: f64,
+    effective_na_y: f64,
+    fwhm_x_over_diffraction: Option<f64>,
+    fwhm_y_over_diffraction: Option<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -108,7 +116,7 @@ pub(super) fn fig3(dir: &Path) -> Result<String> {
     let (resolution_map_png, resolution_map_fwhm_png) = write_map(dir, &f)?;
     let exr = "fig3.exr".to_string();
     write_exr(&dir.join(&exr), &layers)?;
-    let on_axis = on_axis(&f);
+    let on_axis = on_axis(&f, w.wavelength_m);
     let summary = summary(&on_axis, &f.spec.depths_m);
     let report = Fig3Report {
         head: FigureHead::new(
@@ -191,6 +199,12 @@ fn write_boxes(dir: &Path, w: &PaperSetup, f: &Fig3) -> Result<Vec<Fig3Position>
             peak_y_m: b.resolution.peak.y_m,
             fraunhofer: b.fraunhofer.into(),
             band: b.band.into(),
+            diffraction: DiffractionReport::new(
+                &b.covered,
+                &b.effective_na,
+                w.wavelength_m,
+                (b.resolution.fwhm_x_m, b.resolution.fwhm_y_m),
+            ),
             predicted_error: b.predicted_error.and_then(finite),
             spectrum_png: png,
         });
@@ -199,7 +213,7 @@ fn write_boxes(dir: &Path, w: &PaperSetup, f: &Fig3) -> Result<Vec<Fig3Position>
 }
 
 /// c. The on-axis bandwidths over depth, for the JSON.
-fn on_axis(f: &Fig3) -> Vec<OnAxisBand> {
+fn on_axis(f: &Fig3, wavelength_m: f64) -> Vec<OnAxisBand> {
     f.on_axis
         .iter()
         .map(|o| OnAxisBand {
@@ -208,6 +222,12 @@ fn on_axis(f: &Fig3) -> Vec<OnAxisBand> {
             fraunhofer: o.fraunhofer.into(),
             nu_x_half_width_over_na_lambda: o.band.nu_x_half_width_over_na_lambda(),
             radial_radius_over_na_lambda: o.band.radial_radius_over_na_lambda(),
+            diffraction: DiffractionReport::new(
+                &o.covered,
+                &o.effective_na,
+                wavelength_m,
+                (o.resolution.fwhm_x_m, o.resolution.fwhm_y_m),
+            ),
             band: o.band.into(),
             predicted_error: o.predicted_error.and_then(finite),
         })
@@ -286,15 +306,15 @@ fn write_map(dir: &Path, f: &Fig3) -> Result<(String, String)> {
         .collect();
     let series: Vec<(&str, &[f64], &[f64])> = names
         .iter()
-        .zip(&f.map_ratio_x_middle_row)
+        .zip(&f.map_ratio_na_x_middle_row)
         .map(|(n, v)| (n.as_str(), pos.as_slice(), v.as_slice()))
         .collect();
     let ratio_png = "fig3_resolution_ratio.png".to_string();
     figures::line_plot(
         &dir.join(&ratio_png),
-        "Lateral resolution: FWHM_x / (0.886 lambda z / D) along y_t = 0 (D = 2.01 m)",
+        "Lateral resolution: FWHM_x / (0.886 lambda / (2 NA_x(x_t, z))) along y_t = 0",
         "target x_t (m)",
-        "FWHM_x / Fraunhofer estimate",
+        "FWHM_x / diffraction limit",
         &series,
     )?;
     let (n, step) = (f.spec.map_n, f.spec.map_step_m);
@@ -323,6 +343,10 @@ fn map_entries(f: &Fig3) -> Vec<MapEntry> {
             fwhm_y_m: s.resolution.fwhm_y_m,
             fwhm_x_over_fraunhofer: s.ratio_x(),
             fwhm_y_over_fraunhofer: s.ratio_y(),
+            effective_na_x: s.effective_na.na_x,
+            effective_na_y: s.effective_na.na_y,
+            fwhm_x_over_diffraction: s.ratio_na_x(),
+            fwhm_y_over_diffraction: s.ratio_na_y(),
         })
         .collect()
 }

@@ -8,8 +8,9 @@ use super::PaperSetup;
 use crate::analysis::aperture::{Aperture, aperture_coding_albedo};
 use crate::analysis::illumination::Illumination;
 use crate::analysis::psf::{
-    BandFigures, Bandwidth, Fraunhofer, PointTarget, PsfPlane, Resolution, ResolutionMap,
-    ResolutionMapSpec, bandwidth, fraunhofer, normalised_to_max, resolution, resolution_map,
+    BandFigures, Bandwidth, CoveredBand, EffectiveNa, Fraunhofer, PointTarget, PsfPlane,
+    Resolution, ResolutionMap, ResolutionMapSpec, bandwidth, covered_band, effective_na,
+    fraunhofer, normalised_to_max, resolution, resolution_map,
 };
 use crate::error::Result;
 use crate::propagation::grid::Grid1;
@@ -77,6 +78,10 @@ pub struct Fig3Box {
     pub band: BandFigures,
     /// The FWHM against `0.886 λz/D`.
     pub fraunhofer: Fraunhofer,
+    /// The band the focused field covers, the kernel's weight divided out.
+    pub covered: CoveredBand,
+    /// The target's effective numerical aperture (the diffraction limit of its FWHM).
+    pub effective_na: EffectiveNa,
     /// The PSF's predicted relative L2 error (its focusing plan's,
     /// [`crate::propagation::Plan::predicted_error`]); `None` where the plan has none.
     pub predicted_error: Option<f64>,
@@ -93,6 +98,10 @@ pub struct Fig3OnAxis {
     pub band: BandFigures,
     /// The FWHM against `0.886 λz/D`.
     pub fraunhofer: Fraunhofer,
+    /// The band the focused field covers, the kernel's weight divided out.
+    pub covered: CoveredBand,
+    /// The on-axis target's effective numerical aperture.
+    pub effective_na: EffectiveNa,
     /// x of the profile samples (m), `|x| ≤ profile_half_m`.
     pub profile_x_m: Vec<f64>,
     /// The PSF on the row through its peak at those x, over that row's maximum.
@@ -133,6 +142,9 @@ pub struct Fig3 {
     pub map: ResolutionMap,
     /// Per depth, `FWHM_x / Fraunhofer` along the middle row of the map (`NaN` where undefined).
     pub map_ratio_x_middle_row: Vec<Vec<f64>>,
+    /// Per depth, `FWHM_x / (0.886 λ/(2 NA_x(x_t, z)))` along the middle row of the map (`NaN`
+    /// where undefined): 1 for a diffraction-limited focus, on and off axis.
+    pub map_ratio_na_x_middle_row: Vec<Vec<f64>>,
     /// `FWHM_x` (m) over the map's positions at its first depth, shape `(map_n, map_n)`
     /// (`NaN` where undefined).
     pub map_fwhm_x_first_depth_m: Array2<f64>,
@@ -170,6 +182,7 @@ pub fn fig3(setup: &PaperSetup, spec: &Fig3Spec) -> Result<Fig3> {
         },
     )?;
     let (map_ratio_x_middle_row, map_fwhm_x_first_depth_m) = map_views(&map, spec.map_n);
+    let map_ratio_na_x_middle_row = middle_row(&map, spec.map_n, |s| s.ratio_na_x());
     Ok(Fig3 {
         spec: spec.clone(),
         psf_sum,
@@ -179,6 +192,7 @@ pub fn fig3(setup: &PaperSetup, spec: &Fig3Spec) -> Result<Fig3> {
         checkers,
         map,
         map_ratio_x_middle_row,
+        map_ratio_na_x_middle_row,
         map_fwhm_x_first_depth_m,
     })
 }
@@ -200,11 +214,14 @@ fn spectrum_box(setup: &PaperSetup, plane: &PsfPlane, z: f64, x: f64, y: f64) ->
     let r = resolution(&p)?;
     let b = bandwidth(&p)?;
     let d = setup.aperture_width_m();
+    let (covered, effective_na) = honest(setup, &p)?;
     Ok(Fig3Box {
         target: p.target,
         resolution: r,
         band: BandFigures::new(&b, setup.half_side_m, z, setup.wavelength_m),
         fraunhofer: fraunhofer(setup.wavelength_m, z, (d, d), (r.fwhm_x_m, r.fwhm_y_m)),
+        covered,
+        effective_na,
         bandwidth: b,
         predicted_error: p.predicted_error.relative_l2,
     })
@@ -222,11 +239,14 @@ fn on_axis(setup: &PaperSetup, z: f64, profile_half_m: f64) -> Result<Fig3OnAxis
         .collect();
     let row = p.intensity.row(r.peak.index.0);
     let m = row.iter().fold(0.0f64, |m, &v| m.max(v));
+    let (covered, effective_na) = honest(setup, &p)?;
     Ok(Fig3OnAxis {
         z_m: z,
         resolution: r,
         band: BandFigures::new(&b, setup.half_side_m, z, setup.wavelength_m),
         fraunhofer: fraunhofer(setup.wavelength_m, z, (d, d), (r.fwhm_x_m, r.fwhm_y_m)),
+        covered,
+        effective_na,
         profile_x_m: keep.iter().map(|&j| gx.coord(j)).collect(),
         profile: keep.iter().map(|&j| row[j] / m).collect(),
         predicted_error: p.predicted_error.relative_l2,
@@ -272,21 +292,34 @@ fn checker(setup: &PaperSetup, albedo: &Array2<f64>, z: f64) -> Result<Fig3Check
     })
 }
 
+/// The covered band of `p`'s focused field and its target's effective NA on the paper's wall.
+fn honest(setup: &PaperSetup, p: &crate::analysis::psf::Psf) -> Result<(CoveredBand, EffectiveNa)> {
+    let t = setup.psf_setup().wall.transmission()?;
+    Ok((
+        covered_band(p, setup.wavelength_m)?,
+        effective_na(&setup.grid, t.view(), p.target)?,
+    ))
+}
+
+/// Per depth, `f` of the map's entries along its middle row (`NaN` where `None`).
+fn middle_row(
+    map: &ResolutionMap,
+    n: usize,
+    f: impl Fn(&crate::analysis::psf::ResolutionSample) -> Option<f64>,
+) -> Vec<Vec<f64>> {
+    (0..map.spec.depths_m.len())
+        .map(|k| {
+            (0..n)
+                .map(|ix| map.get(k, n / 2, ix).and_then(&f).unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect()
+}
+
 /// The two views of the map the figure plots: per depth the ratio along the middle row, and
 /// the FWHM_x map at the first depth.
 fn map_views(map: &ResolutionMap, n: usize) -> (Vec<Vec<f64>>, Array2<f64>) {
-    let mid = n / 2;
-    let rows = (0..map.spec.depths_m.len())
-        .map(|k| {
-            (0..n)
-                .map(|ix| {
-                    map.get(k, mid, ix)
-                        .and_then(|s| s.ratio_x())
-                        .unwrap_or(f64::NAN)
-                })
-                .collect()
-        })
-        .collect();
+    let rows = middle_row(map, n, |s| s.ratio_x());
     let fwhm0 = Array2::from_shape_fn((n, n), |(iy, ix)| {
         map.get(0, iy, ix)
             .and_then(|s| s.resolution.fwhm_x_m)
