@@ -320,6 +320,9 @@ pub enum PaperFigure {
     Fig6,
     /// Section 4.2: the spatial-sampling criterion over depth.
     Sampling,
+    /// Every figure, and index.md / index.html / index.json pairing each quantitative claim of
+    /// the paper with the number measured, its reference and a verdict.
+    All,
 }
 
 /// `nlos wdf --propagate`.

@@ -333,3 +333,73 @@ fn paper_sampling_files_and_metrics() {
     );
     assert!(rel(num(e, "nu_max_cycles_per_m"), p.nu_max_cycles_per_m) < SAME_CODE_REL);
 }
+
+/// `nlos paper all`: every figure's files, and an index (Markdown, HTML, JSON) whose every row
+/// pairs a claim with a measured number, a reference and a verdict — the one claim that fails
+/// on this setup (confocal vs non-confocal Fresnel error at 2 m) included, with its reason.
+#[test]
+fn paper_all_writes_every_figure_and_an_index_of_the_claims() {
+    let dir = TempDir::new("paper-all");
+    let o = nlos(&["paper", "all", "--out", s(&dir.0), "-q"]);
+    assert_ok(&o);
+    for f in ["fig2", "fig3", "fig4", "fig5", "fig6", "sampling"] {
+        assert!(dir.path(&format!("{f}.json")).is_file(), "{f}.json missing");
+    }
+    let index = json(&dir.path("index.json"));
+    let claims = index["claims"].as_array().unwrap();
+    assert!(claims.len() >= 13, "{} claims", claims.len());
+    let (mut passed, mut failed) = (0, 0);
+    for c in claims {
+        let measured = c["measured"].as_str().unwrap();
+        assert!(
+            measured.chars().any(|ch| ch.is_ascii_digit()),
+            "no number in {measured}"
+        );
+        assert!(!c["reference"].as_str().unwrap().is_empty(), "{c}");
+        match c["verdict"].as_str().unwrap() {
+            "pass" => passed += 1,
+            "fail" => {
+                failed += 1;
+                assert!(
+                    !c["note"].as_str().unwrap().is_empty(),
+                    "a failure says why: {c}"
+                );
+            }
+            v => panic!("verdict {v}"),
+        }
+    }
+    assert_eq!(
+        (index["passed"].as_u64(), index["failed"].as_u64()),
+        (Some(passed), Some(failed))
+    );
+    // Every figure contributes a claim.
+    for f in ["fig2", "fig3", "fig4", "fig5", "fig6", "sampling"] {
+        assert!(claims.iter().any(|c| c["figure"] == f), "no claim of {f}");
+    }
+    let fig4 = claims.iter().find(|c| c["figure"] == "fig4").unwrap();
+    assert_eq!(fig4["verdict"], "fail");
+    assert!(
+        fig4["note"].as_str().unwrap().contains("fails at [2.0] m"),
+        "{fig4}"
+    );
+    // The Markdown has a row per claim; the HTML shows figures that exist.
+    let md = std::fs::read_to_string(dir.path("index.md")).unwrap();
+    let rows = md
+        .lines()
+        .filter(|l| {
+            l.starts_with("| sampling ")
+                || (l.starts_with("| fig") && l[5..].starts_with(|c: char| c.is_ascii_digit()))
+        })
+        .count();
+    assert_eq!(rows, claims.len(), "{md}");
+    let html = std::fs::read_to_string(dir.path("index.html")).unwrap();
+    let imgs: Vec<&str> = html
+        .split("<img src=\"")
+        .skip(1)
+        .map(|t| t.split('"').next().unwrap())
+        .collect();
+    assert!(imgs.len() >= 20, "{} images", imgs.len());
+    for i in &imgs {
+        assert!(dir.path(i).is_file(), "{i} shown but not written");
+    }
+}

@@ -223,6 +223,26 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     }
 }
 
+/// Where `target`'s newest content is during this run: the temporary staged for it in the open
+/// [`Transaction`] (the last one, if it was written more than once), else `target` itself. For a
+/// command that reads back what it wrote before committing (`nlos paper all`).
+pub fn current_path(target: &Path) -> PathBuf {
+    state()
+        .staged
+        .as_ref()
+        .and_then(|v| v.iter().rev().find(|(_, t)| t == target))
+        .map_or_else(|| target.to_path_buf(), |(tmp, _)| tmp.clone())
+}
+
+/// The targets staged so far in the open [`Transaction`] (none without one), in order.
+pub fn staged_targets() -> Vec<PathBuf> {
+    state()
+        .staged
+        .as_ref()
+        .map(|v| v.iter().map(|(_, t)| t.clone()).collect())
+        .unwrap_or_default()
+}
+
 /// Makes a rename into `target`'s directory durable where the platform allows it (best
 /// effort).
 fn sync_dir(target: &Path) {

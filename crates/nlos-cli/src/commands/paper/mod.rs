@@ -7,6 +7,7 @@
 //! letters' size, ε, seeds) are in `nlos_core::analysis::paper`, whose functions return every
 //! number and array a figure shows; these modules render and write them.
 
+mod all;
 mod fig2;
 mod fig3;
 mod fig4;
@@ -38,6 +39,18 @@ pub fn run(args: &PaperArgs) -> Result<()> {
     if args.figure == PaperFigure::Fig2 {
         return fig2::fig2(&args.out, args.quiet);
     }
+    if args.figure == PaperFigure::All {
+        let start = Instant::now();
+        let summary = all::all(&args.out, args.quiet)?;
+        if !args.quiet {
+            term::out(&format!(
+                "{summary}; -> {}; {:.2} s",
+                args.out.display(),
+                start.elapsed().as_secs_f64()
+            ));
+        }
+        return Ok(());
+    }
     let dir = args.out.as_path();
     let start = Instant::now();
     let summary = match args.figure {
@@ -46,7 +59,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         PaperFigure::Fig5 => fig5::fig5(dir)?,
         PaperFigure::Fig6 => fig6::fig6(dir)?,
         PaperFigure::Sampling => sampling::sampling(dir)?,
-        PaperFigure::Fig2 => unreachable!("returned above"),
+        PaperFigure::Fig2 | PaperFigure::All => unreachable!("returned above"),
     };
     if !args.quiet {
         term::out(&format!(
