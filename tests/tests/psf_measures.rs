@@ -217,3 +217,70 @@ fn effective_na_is_the_on_axis_na_and_refuses_bad_input() {
         .is_err()
     );
 }
+
+#[test]
+fn fine_profiles_resolve_the_fwhm_the_wall_grid_draws_as_a_triangle() {
+    use nlos_core::analysis::psf::{fine_profile_x, profile_fwhm};
+    // The paper's wall, on axis at 0.5 m: a 2 cm FWHM on the 1 cm grid.
+    let wall = Wall::full_square(201, SPACING).unwrap();
+    let setup = PsfSetup {
+        wall: wall.clone(),
+        wavelength_m: LAMBDA,
+        window: None,
+    };
+    let target = PointTarget::on_axis(0.5);
+    let (xs, v) = fine_profile_x(&setup, target, 0.05, 8).unwrap();
+    assert!(
+        xs.windows(2)
+            .all(|w| (w[1] - w[0] - SPACING / 8.0).abs() < 1e-12),
+        "spacing"
+    );
+    let fine = profile_fwhm(&xs, &v).unwrap();
+    // Reference: the same focus summed directly at the fine positions (no FFT), x only.
+    let t = wall.transmission().unwrap();
+    let h = Kernel::new(KernelKind::Rsd, LAMBDA, target.z_m, Direction::Forward).unwrap();
+    let g = wall.grid;
+    let direct: Vec<f64> = xs
+        .iter()
+        .map(|&x| {
+            let mut acc = Complex64::new(0.0, 0.0);
+            for i in 0..g.y.len() {
+                for j in 0..g.x.len() {
+                    if t[[i, j]] > 0.0 {
+                        let (wx, wy) = (g.x.coord(j), g.y.coord(i));
+                        acc += h.eval2(wx, wy) * h.eval2(x - wx, -wy).conj();
+                    }
+                }
+            }
+            acc.norm_sqr()
+        })
+        .collect();
+    let m = direct.iter().fold(0.0f64, |a, &b| a.max(b));
+    let direct: Vec<f64> = direct.iter().map(|d| d / m).collect();
+    let worst = v
+        .iter()
+        .zip(&direct)
+        .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+    let coarse = resolution(&PsfPlane::new(&setup, 0.5).unwrap().psf(0.0, 0.0).unwrap())
+        .unwrap()
+        .fwhm_x_m
+        .unwrap();
+    let na = effective_na(&wall.grid, t.view(), target).unwrap();
+    println!(
+        "on axis, z 0.5 m: FWHM {:.5} m (profile at Δ/8; max |profile − direct sum| {worst:.1e}) \
+         vs {coarse:.5} m on the wall's samples; diffraction limit {:.5} m",
+        fine,
+        na.fwhm_x_m(LAMBDA)
+    );
+    assert!(worst < 1e-9, "{worst}");
+    let direct_fwhm = profile_fwhm(&xs, &direct).unwrap();
+    assert!((fine - direct_fwhm).abs() < 1e-9, "{fine} vs {direct_fwhm}");
+    // The fine FWHM is closer to the diffraction limit than the coarse one.
+    let lim = na.fwhm_x_m(LAMBDA);
+    assert!(
+        (fine - lim).abs() < (coarse - lim).abs(),
+        "{fine} {coarse} {lim}"
+    );
+    assert!(fine_profile_x(&setup, target, 0.05, 0).is_err());
+    assert!(fine_profile_x(&setup, target, -1.0, 4).is_err());
+}

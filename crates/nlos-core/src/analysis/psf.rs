@@ -208,6 +208,83 @@ pub fn psf(setup: &PsfSetup, target: PointTarget) -> Result<Psf> {
     PsfPlane::new(setup, target.z_m)?.psf(target.x_m, target.y_m)
 }
 
+/// Most oversampling factor of [`fine_profile_x`].
+pub const MAX_PROFILE_OVERSAMPLING: usize = 64;
+
+/// The PSF of `target` along x through `y_t`, sampled `k` times finer than the wall (`k`
+/// one-row windows at the wall's spacing, offset by `Δ/k` from one another: the same discrete
+/// focusing, evaluated between the wall's nodes), over `|x − x_t| ≤ half_m`; x ascending, values
+/// over their maximum. The FWHM of a focus only a few samples wide is then resolved (a 2 cm FWHM
+/// on a 1 cm wall draws as a triangle on the wall's samples).
+pub fn fine_profile_x(
+    setup: &PsfSetup,
+    target: PointTarget,
+    half_m: f64,
+    k: usize,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let half = positive_finite("profile half width (m)", half_m)?;
+    if !(1..=MAX_PROFILE_OVERSAMPLING).contains(&k) {
+        return Err(NlosError::InvalidParameter {
+            name: "profile oversampling factor",
+            value: format!("{k}"),
+            range: "1..=64",
+        });
+    }
+    let (dx, dy) = (setup.wall.grid.x.spacing(), setup.wall.grid.y.spacing());
+    let m = (half / dx).ceil() as usize;
+    let mut pts: Vec<(f64, f64)> = Vec::with_capacity(k * (2 * m + 1));
+    for s in 0..k {
+        let off = s as f64 * dx / k as f64;
+        let window = Grid2::new(
+            crate::propagation::grid::Grid1::new(2 * m + 1, dx, target.x_m + off)?,
+            crate::propagation::grid::Grid1::new(1, dy, target.y_m)?,
+        );
+        let st = PsfSetup {
+            window: Some(window),
+            ..setup.clone()
+        };
+        let p = PsfPlane::new(&st, target.z_m)?.psf(target.x_m, target.y_m)?;
+        for (j, &v) in p.intensity.row(0).iter().enumerate() {
+            let x = window.x.coord(j);
+            if (x - target.x_m).abs() <= half + 1e-12 {
+                pts.push((x, v));
+            }
+        }
+    }
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let max = pts.iter().fold(0.0f64, |a, p| a.max(p.1));
+    if max <= 0.0 {
+        return Err(NlosError::Empty {
+            what: "PSF profile (all zero)",
+        });
+    }
+    Ok((
+        pts.iter().map(|p| p.0).collect(),
+        pts.iter().map(|p| p.1 / max).collect(),
+    ))
+}
+
+/// FWHM (m) of a profile `(xs ascending, values)` about its maximum, half-maximum crossings
+/// interpolated linearly; `None` if the half maximum is not reached on both sides.
+pub fn profile_fwhm(xs: &[f64], values: &[f64]) -> Option<f64> {
+    let (imax, &vmax) = values
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))?;
+    let half = 0.5 * vmax;
+    let left = (1..=imax).rev().find(|&i| values[i - 1] < half).map(|i| {
+        let (a, b) = (values[i - 1], values[i]);
+        xs[i - 1] + (half - a) / (b - a) * (xs[i] - xs[i - 1])
+    })?;
+    let right = (imax..values.len() - 1)
+        .find(|&i| values[i + 1] < half)
+        .map(|i| {
+            let (a, b) = (values[i], values[i + 1]);
+            xs[i] + (a - half) / (a - b) * (xs[i + 1] - xs[i])
+        })?;
+    Some(right - left)
+}
+
 /// The peak of a sampled 2D intensity, refined to sub-sample position by a parabola through the
 /// peak sample and its neighbours along each axis.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -40,6 +40,8 @@ struct Fig3Position {
 struct OnAxisBand {
     z_m: f64,
     fwhm_x_m: Option<f64>,
+    /// The FWHM of the profile sampled 8 times finer than the wall (m).
+    fine_fwhm_x_m: Option<f64>,
     #[serde(flatten)]
     fraunhofer: Fraunhofer,
     #[serde(flatten)]
@@ -219,6 +221,7 @@ fn on_axis(f: &Fig3, wavelength_m: f64) -> Vec<OnAxisBand> {
         .map(|o| OnAxisBand {
             z_m: o.z_m,
             fwhm_x_m: o.resolution.fwhm_x_m,
+            fine_fwhm_x_m: o.fine_fwhm_x_m,
             fraunhofer: o.fraunhofer.into(),
             nu_x_half_width_over_na_lambda: o.band.nu_x_half_width_over_na_lambda(),
             radial_radius_over_na_lambda: o.band.radial_radius_over_na_lambda(),

@@ -10,7 +10,7 @@ use crate::analysis::illumination::Illumination;
 use crate::analysis::psf::{
     BandFigures, Bandwidth, CoveredBand, EffectiveNa, Fraunhofer, PointTarget, PsfPlane,
     Resolution, ResolutionMap, ResolutionMapSpec, bandwidth, covered_band, effective_na,
-    fraunhofer, normalised_to_max, resolution, resolution_map,
+    fine_profile_x, fraunhofer, normalised_to_max, profile_fwhm, resolution, resolution_map,
 };
 use crate::error::Result;
 use crate::propagation::grid::Grid1;
@@ -102,10 +102,14 @@ pub struct Fig3OnAxis {
     pub covered: CoveredBand,
     /// The on-axis target's effective numerical aperture.
     pub effective_na: EffectiveNa,
-    /// x of the profile samples (m), `|x| ≤ profile_half_m`.
+    /// x of the profile samples (m), `|x| ≤ profile_half_m`, [`PROFILE_OVERSAMPLING`] per wall
+    /// spacing.
     pub profile_x_m: Vec<f64>,
-    /// The PSF on the row through its peak at those x, over that row's maximum.
+    /// The PSF along x through the target at those x, over its maximum
+    /// ([`crate::analysis::psf::fine_profile_x`]).
     pub profile: Vec<f64>,
+    /// The FWHM of that profile (m): resolved finer than the wall's samples.
+    pub fine_fwhm_x_m: Option<f64>,
     /// The PSF's predicted relative L2 error, as [`Fig3Box::predicted_error`].
     pub predicted_error: Option<f64>,
 }
@@ -149,6 +153,9 @@ pub struct Fig3 {
     /// (`NaN` where undefined).
     pub map_fwhm_x_first_depth_m: Array2<f64>,
 }
+
+/// Samples per wall spacing of the Fig. 3c profiles.
+pub const PROFILE_OVERSAMPLING: usize = 8;
 
 /// Computes Fig. 3 on `setup`.
 ///
@@ -233,12 +240,14 @@ fn on_axis(setup: &PaperSetup, z: f64, profile_half_m: f64) -> Result<Fig3OnAxis
     let r = resolution(&p)?;
     let b = bandwidth(&p)?;
     let d = setup.aperture_width_m();
-    let gx = setup.grid.x;
-    let keep: Vec<usize> = (0..gx.len())
-        .filter(|&j| gx.coord(j).abs() <= profile_half_m + 1e-12)
-        .collect();
-    let row = p.intensity.row(r.peak.index.0);
-    let m = row.iter().fold(0.0f64, |m, &v| m.max(v));
+    // The profile PROFILE_OVERSAMPLING times finer than the wall (its FWHM is 2–4 samples).
+    let (profile_x_m, profile) = fine_profile_x(
+        &setup.psf_setup(),
+        p.target,
+        profile_half_m,
+        PROFILE_OVERSAMPLING,
+    )?;
+    let fine_fwhm_x_m = profile_fwhm(&profile_x_m, &profile);
     let (covered, effective_na) = honest(setup, &p)?;
     Ok(Fig3OnAxis {
         z_m: z,
@@ -247,8 +256,9 @@ fn on_axis(setup: &PaperSetup, z: f64, profile_half_m: f64) -> Result<Fig3OnAxis
         fraunhofer: fraunhofer(setup.wavelength_m, z, (d, d), (r.fwhm_x_m, r.fwhm_y_m)),
         covered,
         effective_na,
-        profile_x_m: keep.iter().map(|&j| gx.coord(j)).collect(),
-        profile: keep.iter().map(|&j| row[j] / m).collect(),
+        profile_x_m,
+        profile,
+        fine_fwhm_x_m,
         predicted_error: p.predicted_error.relative_l2,
     })
 }
@@ -426,9 +436,16 @@ mod tests {
         );
         // The box on the axis is the on-axis PSF at the same depth.
         assert_eq!(f.boxes[0].resolution, near.resolution);
-        // Profiles: |x| <= 0.1 m, 21 samples, max 1 at x = 0.
-        assert_eq!(near.profile_x_m.len(), 21);
-        assert_eq!(near.profile[10], 1.0);
+        // Profiles: |x| <= 0.1 m at Δ/8 (1.25 mm): 161 samples, max 1 at x = 0; the fine FWHM
+        // within a wall spacing of the one on the wall's samples.
+        assert_eq!(near.profile_x_m.len(), 161);
+        assert_eq!(near.profile[80], 1.0);
+        assert!(near.profile_x_m[80].abs() < 1e-15);
+        let (fine, coarse) = (
+            near.fine_fwhm_x_m.unwrap(),
+            near.resolution.fwhm_x_m.unwrap(),
+        );
+        assert!((fine - coarse).abs() < s.spacing_m, "{fine} vs {coarse}");
 
         // The map: the entry at the centre, first depth, is the on-axis FWHM.
         assert_eq!(
