@@ -13,7 +13,7 @@ use nlos_core::analysis::aperture::{
 use nlos_core::analysis::focus_error::{
     FocusErrorCase, WdfErrorStudy, focus_error, wdf_error_maps,
 };
-use nlos_core::analysis::illumination::{ForwardModel, Illumination, TargetScene};
+use nlos_core::analysis::illumination::{ForwardModel, Illumination, Surface, TargetScene};
 use nlos_core::analysis::psf::{
     FRAUNHOFER_FWHM_FACTOR, PointTarget, PsfPlane, PsfSetup, ResolutionMapSpec, bandwidth,
     numerical_aperture_frequency, psf, resolution, resolution_map,
@@ -365,6 +365,7 @@ fn aperture_coding_quality() {
         depth_m: 1.0,
         target: LetterTarget::nlos(1.2, 0.4),
         illumination: Illumination::Uniform,
+        surface: Surface::Flat,
     };
     let res = aperture_coding(&study).unwrap();
     for r in &res {
@@ -484,6 +485,7 @@ fn bad_inputs_are_clear_errors() {
         depths_m: vec![1.0],
         illumination: Illumination::Uniform,
         energy_epsilon: 1.0,
+        surface: Surface::Flat,
     };
     let e = msg(sampling_criterion(&study).unwrap_err());
     assert!(e.contains("epsilon") && e.contains("(0, 1)"), "{e}");
@@ -631,6 +633,7 @@ fn kmax_matches_a_direct_sum_and_does_not_increase_with_depth() {
             depths_m: depths.to_vec(),
             illumination: ill.clone(),
             energy_epsilon: eps,
+            surface: Surface::Flat,
         };
         let pts = sampling_criterion(&study).unwrap();
         for (p, &z) in pts.iter().zip(&depths) {
@@ -670,4 +673,52 @@ fn kmax_matches_a_direct_sum_and_does_not_increase_with_depth() {
             );
         }
     }
+}
+
+#[test]
+fn a_diffuse_target_fills_the_band_and_speckles() {
+    // A 1 m wall at 1 cm, λ = 4 cm, the letters at 1 and 2 m: the same albedo, flat and with a
+    // random phase per sample (a rough surface).
+    let grid = Grid2::square(101, SPACING).unwrap();
+    let target = LetterTarget::nlos(0.6, 0.2);
+    let ill = Illumination::confocal();
+    let depths = [1.0, 2.0];
+    let flat = SamplingStudy::for_target(&grid, LAMBDA, &depths, 0.01, &ill, &target).unwrap();
+    let rough = flat.clone().with_surface(Surface::Diffuse { seed: 7 });
+    let (pf, pr) = (
+        sampling_criterion(&flat).unwrap(),
+        sampling_criterion(&rough).unwrap(),
+    );
+    for (a, b) in pf.iter().zip(&pr) {
+        println!(
+            "Z {} m: nu_max flat {:.2}, diffuse {:.2} cycles/m; saved vs λ/2 {:.0} % vs {:.0} %",
+            a.depth_m,
+            a.nu_max_cycles_per_m,
+            b.nu_max_cycles_per_m,
+            100.0 * a.saved_fraction,
+            100.0 * b.saved_fraction
+        );
+        // Speckle spreads the captured spectrum: the diffuse target needs finer sampling, so
+        // the flat target's savings are optimistic.
+        assert!(b.nu_max_cycles_per_m > a.nu_max_cycles_per_m, "{a:?} {b:?}");
+        assert!(b.saved_fraction < a.saved_fraction);
+    }
+    // The same seed, the same result; another seed, another speckle.
+    assert_eq!(sampling_criterion(&rough).unwrap(), pr);
+    let other = flat.clone().with_surface(Surface::Diffuse { seed: 8 });
+    assert_ne!(sampling_criterion(&other).unwrap(), pr);
+    // Aperture coding of the rough target: |p_r| is speckled, below the flat target's quality.
+    let study = |surface| CodingStudy {
+        grid,
+        apertures: vec![Aperture::Square { half_side_m: 0.5 }],
+        wavelength_m: LAMBDA,
+        depth_m: 1.0,
+        target: target.clone(),
+        illumination: Illumination::Uniform,
+        surface,
+    };
+    let cf = aperture_coding(&study(Surface::Flat)).unwrap()[0].correlation;
+    let cr = aperture_coding(&study(Surface::Diffuse { seed: 7 })).unwrap()[0].correlation;
+    println!("square aperture, 1 m: correlation flat {cf:.3}, diffuse {cr:.3}");
+    assert!(cr < cf - 0.05 && cr > 0.0, "{cf} {cr}");
 }

@@ -748,6 +748,29 @@ pub struct LettersSceneArgs {
     /// Width of the built-in "NLOS" letters target (m); default 0.6 x the wall side.
     #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub letters_width: Option<f64>,
+
+    /// A diffuse (optically rough) target: a uniform random phase per sample on the albedo
+    /// (speckle). The flat default makes the sampling savings optimistic.
+    #[arg(long)]
+    pub diffuse: bool,
+
+    /// Seed of the --diffuse phases.
+    #[arg(long, value_name = "N", default_value_t = 1, requires = "diffuse")]
+    pub diffuse_seed: u64,
+}
+
+impl LettersSceneArgs {
+    /// The target surface these flags ask for.
+    pub fn surface(&self) -> nlos_core::analysis::illumination::Surface {
+        use nlos_core::analysis::illumination::Surface;
+        if self.diffuse {
+            Surface::Diffuse {
+                seed: self.diffuse_seed,
+            }
+        } else {
+            Surface::Flat
+        }
+    }
 }
 
 /// `nlos sampling`.

@@ -720,3 +720,46 @@ fn psf_map_takes_targets_outside_the_wall_and_normalises_by_the_effective_na() {
         last = (f, na);
     }
 }
+
+#[test]
+fn sampling_and_aperture_take_a_diffuse_target() {
+    let t = TempDir::new("diffuse");
+    let run = |extra: &[&str], cmd: &str, js: &Path| {
+        let mut a = vec![cmd, "--half-side", "0.5", "--json", s(js), "-q"];
+        a.extend_from_slice(extra);
+        let o = nlos(&a);
+        assert_ok(&o);
+        json(js)
+    };
+    let (a, b) = (t.path("flat.json"), t.path("rough.json"));
+    let flat = run(&["--depths", "1,2"], "sampling", &a);
+    let rough = run(
+        &["--depths", "1,2", "--diffuse", "--diffuse-seed", "3"],
+        "sampling",
+        &b,
+    );
+    assert_eq!(flat["target_surface"], "flat");
+    assert!(rough["target_surface"].as_str().unwrap().contains("seed 3"));
+    for (f, r) in flat["depths"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(rough["depths"].as_array().unwrap())
+    {
+        assert!(
+            num(r, "nu_max_cycles_per_m") > num(f, "nu_max_cycles_per_m"),
+            "{f} {r}"
+        );
+    }
+    let flat = run(&["--types", "square", "--depth", "1"], "aperture", &a);
+    let rough = run(
+        &["--types", "square", "--depth", "1", "--diffuse"],
+        "aperture",
+        &b,
+    );
+    let c = |v: &Value| num(&v["apertures"][0], "correlation");
+    assert!(c(&rough) < c(&flat), "{} vs {}", c(&rough), c(&flat));
+    // --diffuse-seed needs --diffuse.
+    let o = nlos(&["sampling", "--diffuse-seed", "2"]);
+    assert_eq!(o.status.code(), Some(2));
+}

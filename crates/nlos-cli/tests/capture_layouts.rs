@@ -65,6 +65,17 @@ fn write_native(t: &Transient, path: &Path) {
 /// orientation (`data[iy, ix, b] = sig(N-ix, N-iy, b+1)`), the bin width as `timeRes` in
 /// picoseconds, no `width`, and a `camera_pos` that is not used.
 fn write_lab_mat(t: &Transient, path: &Path) {
+    let mut w = MatWriter::new(false);
+    w.double("sig", &[N, N, NT], &lab_sig(t));
+    let ps = BIN_M / nlos_core::transient::capture::C_M_PER_S * 1e12;
+    w.double("timeRes", &[1, 1], &[ps]);
+    w.double("camera_pos", &[1, 3], &[0.0, 0.0, -1.0]);
+    w.write(path);
+}
+
+/// The counts as the MATLAB array `sig` of size (x, y, t), column-major, in the LCT orientation
+/// (`data[iy, ix, b] = sig(N-ix, N-iy, b+1)`).
+fn lab_sig(t: &Transient) -> Vec<f64> {
     let d = t.data();
     let mut vals = Vec::with_capacity(N * N * NT);
     for b in 0..NT {
@@ -74,12 +85,7 @@ fn write_lab_mat(t: &Transient, path: &Path) {
             }
         }
     }
-    let mut w = MatWriter::new(false);
-    w.double("sig", &[N, N, NT], &vals);
-    let ps = BIN_M / nlos_core::transient::capture::C_M_PER_S * 1e12;
-    w.double("timeRes", &[1, 1], &[ps]);
-    w.double("camera_pos", &[1, 3], &[0.0, 0.0, -1.0]);
-    w.write(path);
+    vals
 }
 
 fn reconstruct(input: &Path, out: &Path, js: &Path, extra: &[&str]) -> std::process::Output {
@@ -631,16 +637,7 @@ fn time_zero_calibration_from_a_mat_variable_or_an_npy_undoes_the_delays() {
         }
     }
     let mut w = MatWriter::new(false);
-    let dd = t.data();
-    let mut vals = Vec::with_capacity(N * N * NT);
-    for b in 0..NT {
-        for j in 0..N {
-            for i in 0..N {
-                vals.push(f64::from(dd[[N - 1 - j, N - 1 - i, b]]));
-            }
-        }
-    }
-    w.double("sig", &[N, N, NT], &vals);
+    w.double("sig", &[N, N, NT], &lab_sig(&t));
     w.double("timeRes", &[1, 1], &[bin_ps]);
     w.double("t0cal", &[N, N], &cal);
     w.write(&mat);
@@ -750,16 +747,7 @@ fn a_mask_marks_points_absent_and_reports_the_fill() {
     // The same mask as a variable of the lab's MAT file (MATLAB (N, N), the counts'
     // orientation: A(N-ix, N-iy) is point [iy, ix]).
     let mat = f.dir.join("masked.mat");
-    let c = capture();
-    let d = c.data();
-    let mut vals = Vec::with_capacity(N * N * NT);
-    for b in 0..NT {
-        for j in 0..N {
-            for i in 0..N {
-                vals.push(f64::from(d[[N - 1 - j, N - 1 - i, b]]));
-            }
-        }
-    }
+    let vals = lab_sig(&capture());
     let mut mv = vec![0.0; N * N];
     for iy in 0..N {
         for ix in 0..N {

@@ -64,6 +64,8 @@ struct ApertureReport {
     target: String,
     target_width_m: f64,
     target_height_m: f64,
+    /// `flat`, or `diffuse (...)` with its seed (`--diffuse`).
+    target_surface: String,
     target_png: Option<String>,
     apertures: Vec<CodingEntry>,
     wall_time_s: f64,
@@ -114,6 +116,7 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
         z,
         &ill,
         albedo.view(),
+        args.scene.surface(),
     )?;
     let wall_time_s = start.elapsed().as_secs_f64();
     let sub = format!(
@@ -172,6 +175,7 @@ pub fn run_aperture(args: &ApertureArgs) -> Result<()> {
         target: target.text.clone(),
         target_width_m: target.width_m,
         target_height_m: target.height_m,
+        target_surface: args.scene.surface().describe(),
         target_png,
         apertures: entries,
         wall_time_s,

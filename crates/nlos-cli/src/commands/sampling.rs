@@ -28,6 +28,8 @@ struct SamplingReport {
     target: String,
     target_width_m: f64,
     target_height_m: f64,
+    /// `flat`, or `diffuse (...)` with its seed (`--diffuse`).
+    target_surface: String,
     definition: &'static str,
     depths: Vec<SamplingEntry>,
     wall_time_s: f64,
@@ -53,7 +55,8 @@ pub fn run_sampling(args: &SamplingArgs) -> Result<()> {
         ("--png", args.png.as_deref()),
     ])?;
     let start = Instant::now();
-    let entries = sampling_entries(&wall, &depths, eps, &ill, &target)?;
+    let surface = args.scene.surface();
+    let entries = sampling_entries(&wall, &depths, eps, &ill, &target, surface)?;
     let report = SamplingReport {
         command: "sampling",
         version: env!("CARGO_PKG_VERSION"),
@@ -67,6 +70,7 @@ pub fn run_sampling(args: &SamplingArgs) -> Result<()> {
         target: target.text.clone(),
         target_width_m: target.width_m,
         target_height_m: target.height_m,
+        target_surface: surface.describe(),
         definition: SAMPLING_DEFINITION,
         depths: entries,
         wall_time_s: start.elapsed().as_secs_f64(),

@@ -6,7 +6,7 @@
 //! the origin); the aperture T(x, y) (paper Eq. 15 and section 4.1) is placed on it.
 //!
 //! The numbers are `nlos-core`'s (`analysis::psf::{fraunhofer, BandFigures}`,
-//! `FocusError::summary`, `SamplingStudy::for_target`, `aperture_coding_albedo`); this module
+//! `FocusError::summary`, `SamplingStudy::for_target`, `aperture_coding_surface`); this module
 //! validates the flags and maps those results into the JSON reports and figures.
 
 use std::path::Path;
@@ -17,7 +17,7 @@ use crate::report::finite;
 use image::{DynamicImage, ImageDecoder, ImageError, ImageFormat, ImageReader, Limits};
 use ndarray::{Array2, ArrayView2, Axis};
 use nlos_core::analysis::aperture::{
-    Aperture, CodingResult, aperture_coding_albedo, open_extent, open_fraction,
+    Aperture, CodingResult, aperture_coding_surface, open_extent, open_fraction,
 };
 use nlos_core::analysis::focus_error::{FocusError, FocusSummary};
 use nlos_core::analysis::illumination::Illumination;
@@ -684,9 +684,11 @@ pub(crate) fn sampling_entries(
     epsilon: f64,
     ill: &Illumination,
     target: &LetterTarget,
+    surface: nlos_core::analysis::illumination::Surface,
 ) -> Result<Vec<SamplingEntry>> {
     let study =
-        SamplingStudy::for_target(&wall.grid, wall.wavelength_m, depths, epsilon, ill, target)?;
+        SamplingStudy::for_target(&wall.grid, wall.wavelength_m, depths, epsilon, ill, target)?
+            .with_surface(surface);
     Ok(sampling_criterion(&study)?
         .into_iter()
         .map(SamplingEntry::from)
@@ -739,7 +741,7 @@ pub(crate) fn sampling_plot(
 // nlos aperture
 
 /// Reconstructs the letters target through each aperture (paper section 4.1, Fig. 6):
-/// [`aperture_coding_albedo`].
+/// [`aperture_coding_surface`].
 pub(crate) fn coding_runs(
     grid: &Grid2,
     apertures: &[Aperture],
@@ -747,9 +749,10 @@ pub(crate) fn coding_runs(
     z: f64,
     ill: &Illumination,
     albedo: ArrayView2<f64>,
+    surface: nlos_core::analysis::illumination::Surface,
 ) -> Result<Vec<CodingResult>> {
-    Ok(aperture_coding_albedo(
-        grid, apertures, lambda, z, ill, albedo,
+    Ok(aperture_coding_surface(
+        grid, apertures, lambda, z, ill, albedo, surface,
     )?)
 }
 

@@ -1281,15 +1281,7 @@ fn tal_parts(
         check_read(&h, "H", 0, u64::MAX, ctx)?;
     }
     let shifts = if bounces {
-        let [so, lo] = device_origins(
-            file,
-            ["sensor_xyz", "laser_xyz"],
-            [
-                "t_accounts_first_and_last_bounces is true but ",
-                "the first and last bounces cannot be removed",
-            ],
-            ctx,
-        )?;
+        let [so, lo] = tal_device_origins(file, ctx)?;
         let (sh, note) = bounce_shifts(&map.wall, acquisition, so, lo, time.bin_m);
         notes.push(note);
         Some(sh)
@@ -1641,6 +1633,20 @@ fn tal_laser_grid(
             lgv.len() / 3
         )))
     }
+}
+
+/// tal's `sensor_xyz` and `laser_xyz` (the device origins), needed to remove the first and
+/// last bounces.
+fn tal_device_origins(file: &h5::File, ctx: Ctx<'_>) -> Result<[[f64; 3]; 2], CaptureError> {
+    device_origins(
+        file,
+        ["sensor_xyz", "laser_xyz"],
+        [
+            "t_accounts_first_and_last_bounces is true but ",
+            "the first and last bounces cannot be removed",
+        ],
+        ctx,
+    )
 }
 
 /// `t_accounts_first_and_last_bounces`: whether the times include the first and last bounces
@@ -2017,15 +2023,7 @@ fn tal_pairs_counts(
         &mut notes,
     )?;
     let shifts = if tal_times_include_bounces(file, ctx, &mut notes)? {
-        let [so, lo] = device_origins(
-            file,
-            ["sensor_xyz", "laser_xyz"],
-            [
-                "t_accounts_first_and_last_bounces is true but ",
-                "the first and last bounces cannot be removed",
-            ],
-            ctx,
-        )?;
+        let [so, lo] = tal_device_origins(file, ctx)?;
         let pairs = lasers.iter().copied().zip(sensors.iter().copied());
         let (sh, note) = pair_bounce_shifts(pairs, so, lo, time.bin_m);
         notes.push(note);

@@ -255,6 +255,9 @@ pub struct CodingStudy {
     pub target: crate::analysis::targets::LetterTarget,
     /// The illumination u.
     pub illumination: crate::analysis::illumination::Illumination,
+    /// The target's surface phase (flat, or diffuse: speckle); the reconstruction's quality is
+    /// measured against the albedo either way.
+    pub surface: crate::analysis::illumination::Surface,
 }
 
 /// The result of one aperture of a [`CodingStudy`].
@@ -326,13 +329,14 @@ pub fn image_quality(image: ArrayView2<f64>, truth: ArrayView2<f64>) -> Result<(
 /// [`crate::analysis::illumination::ForwardModel::new`].
 pub fn aperture_coding(study: &CodingStudy) -> Result<Vec<CodingResult>> {
     let albedo = study.target.albedo(&study.grid)?;
-    aperture_coding_albedo(
+    aperture_coding_surface(
         &study.grid,
         &study.apertures,
         study.wavelength_m,
         study.depth_m,
         &study.illumination,
         albedo.view(),
+        study.surface,
     )
 }
 
@@ -349,7 +353,32 @@ pub fn aperture_coding_albedo(
     illumination: &crate::analysis::illumination::Illumination,
     albedo: ArrayView2<f64>,
 ) -> Result<Vec<CodingResult>> {
+    aperture_coding_surface(
+        grid,
+        apertures,
+        wavelength_m,
+        depth_m,
+        illumination,
+        albedo,
+        crate::analysis::illumination::Surface::Flat,
+    )
+}
+
+/// [`aperture_coding_albedo`] of a target whose surface adds the phase of `surface` to the
+/// albedo `f` (the quality of `|p_r|` still measured against `f`).
+///
+/// Errors: as [`aperture_coding`].
+pub fn aperture_coding_surface(
+    grid: &Grid2,
+    apertures: &[Aperture],
+    wavelength_m: f64,
+    depth_m: f64,
+    illumination: &crate::analysis::illumination::Illumination,
+    albedo: ArrayView2<f64>,
+    surface: crate::analysis::illumination::Surface,
+) -> Result<Vec<CodingResult>> {
     use crate::analysis::illumination::{ForwardModel, TargetScene};
+    let reflectance = surface.reflectance(albedo);
     if apertures.is_empty() {
         return Err(NlosError::Empty {
             what: "aperture coding apertures",
@@ -362,7 +391,7 @@ pub fn aperture_coding_albedo(
             wavelength_m,
             depth_m,
         ))?;
-        let cap = model.simulate(illumination, albedo)?;
+        let cap = model.simulate_reflectance(illumination, reflectance.view())?;
         let p_r = model.reconstruct(cap.captured.view())?;
         let (correlation, nrmse) = image_quality(p_r.mapv(|v| v.norm()).view(), albedo)?;
         out.push(CodingResult {

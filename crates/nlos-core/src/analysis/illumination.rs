@@ -69,6 +69,45 @@ impl Illumination {
     }
 }
 
+/// The phase a target surface adds to its albedo.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Surface {
+    /// No phase: `r = f` (a mirror-flat target; its captured field keeps the narrow spectrum of
+    /// the albedo's shapes, which makes the sampling savings optimistic).
+    #[default]
+    Flat,
+    /// A diffuse (optically rough) surface: `r = f·e^{j2πφ}`, φ independent and uniform in
+    /// [0, 1) per sample (SplitMix64 from `seed`): speckle, whose spectrum fills the band.
+    Diffuse {
+        /// Seed of the phases.
+        seed: u64,
+    },
+}
+
+impl Surface {
+    /// The complex reflectance of `albedo` with this surface's phase.
+    pub fn reflectance(&self, albedo: ArrayView2<f64>) -> Array2<Complex64> {
+        match *self {
+            Self::Flat => albedo.mapv(|f| Complex64::new(f, 0.0)),
+            Self::Diffuse { seed } => {
+                let mut rng = crate::math::rng::SplitMix64::new(seed);
+                albedo.mapv(|f| {
+                    let phi = rng.unit();
+                    f * crate::propagation::kernel::cis_turns(phi)
+                })
+            }
+        }
+    }
+
+    /// A short description (`flat`, `diffuse (seed N)`).
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Flat => "flat".into(),
+            Self::Diffuse { seed } => format!("diffuse (uniform random phase, seed {seed})"),
+        }
+    }
+}
+
 /// One wall, one wavelength, one target depth: the parameters of a [`ForwardModel`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct TargetScene {
@@ -381,6 +420,32 @@ impl ForwardModel {
     /// `p_r = p_o ⊛ h*_z` on the target grid.
     pub fn reconstruct(&self, captured: ArrayView2<Complex64>) -> Result<Array2<Complex64>> {
         self.focus.run(captured)
+    }
+
+    /// Illumination, target field and capture of a complex reflectance `r` (albedo times the
+    /// surface's phase, [`Surface::reflectance`]) in one call: `p_i = u·r`.
+    pub fn simulate_reflectance(
+        &self,
+        illumination: &Illumination,
+        reflectance: ArrayView2<Complex64>,
+    ) -> Result<Capture> {
+        let u = self.illumination(illumination)?;
+        let shape = self.target_grid.shape();
+        if reflectance.dim() != shape {
+            return Err(NlosError::ShapeMismatch {
+                what: "target reflectance",
+                expected: vec![shape.0, shape.1],
+                got: reflectance.shape().to_vec(),
+            });
+        }
+        check_finite2("target reflectance", reflectance)?;
+        let p_i = Zip::from(&u).and(reflectance).map_collect(|&u, &r| u * r);
+        let p_o = self.capture(p_i.view())?;
+        Ok(Capture {
+            illumination: u,
+            target_field: p_i,
+            captured: p_o,
+        })
     }
 
     /// Illumination, target field and capture of the albedo `f` in one call.

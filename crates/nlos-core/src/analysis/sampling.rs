@@ -30,6 +30,8 @@ pub struct SamplingStudy {
     pub illumination: Illumination,
     /// ε: the fraction of spectral energy allowed outside `ν_max`, in (0, 1).
     pub energy_epsilon: f64,
+    /// The target's surface phase (flat, or diffuse: speckle).
+    pub surface: crate::analysis::illumination::Surface,
 }
 
 /// The criterion at one depth.
@@ -74,7 +76,15 @@ impl SamplingStudy {
             albedo: target.albedo(grid)?,
             illumination: illumination.clone(),
             energy_epsilon,
+            surface: Default::default(),
         })
+    }
+
+    /// Sets [`SamplingStudy::surface`].
+    #[must_use]
+    pub fn with_surface(mut self, surface: crate::analysis::illumination::Surface) -> Self {
+        self.surface = surface;
+        self
     }
 }
 
@@ -105,6 +115,7 @@ pub fn sampling_criterion(study: &SamplingStudy) -> Result<Vec<SamplingPoint>> {
     let g = study.wall.grid;
     let (lx, ly) = (g.x.extent(), g.y.extent());
     let safe = cells(lx, 0.5 * lambda) * cells(ly, 0.5 * lambda);
+    let reflectance = study.surface.reflectance(study.albedo.view());
     let mut out = Vec::with_capacity(study.depths_m.len());
     for &z in &study.depths_m {
         positive_finite("sampling study depth Z (m)", z)?;
@@ -116,7 +127,7 @@ pub fn sampling_criterion(study: &SamplingStudy) -> Result<Vec<SamplingPoint>> {
             target_grid: None,
         })?;
         let p_o = model
-            .simulate(&study.illumination, study.albedo.view())?
+            .simulate_reflectance(&study.illumination, reflectance.view())?
             .captured;
         let (power, axes) = power_spectrum(&p_o, &g);
         // paper Eq. 21

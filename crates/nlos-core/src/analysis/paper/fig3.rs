@@ -102,7 +102,7 @@ pub struct Fig3OnAxis {
     pub covered: CoveredBand,
     /// The on-axis target's effective numerical aperture.
     pub effective_na: EffectiveNa,
-    /// x of the profile samples (m), `|x| ≤ profile_half_m`, [`PROFILE_OVERSAMPLING`] per wall
+    /// x of the profile samples (m), `|x| ≤ profile_half_m`, `PROFILE_OVERSAMPLING` (8) per wall
     /// spacing.
     pub profile_x_m: Vec<f64>,
     /// The PSF along x through the target at those x, over its maximum
