@@ -88,6 +88,30 @@ fn lab_sig(t: &Transient) -> Vec<f64> {
     vals
 }
 
+/// A per-point array `f(iy, ix)` as the MATLAB array of size (N, N), column-major, in the counts'
+/// LCT orientation (`A(N-ix, N-iy)` is point `[iy, ix]`).
+fn lab_2d(f: impl Fn(usize, usize) -> f64) -> Vec<f64> {
+    let mut a = vec![0.0; N * N];
+    for iy in 0..N {
+        for ix in 0..N {
+            a[(N - 1 - ix) + (N - 1 - iy) * N] = f(iy, ix);
+        }
+    }
+    a
+}
+
+/// Flags that read the lab MAT file with the native geometry and bin width exactly (timeRes in
+/// ps comes back an ulp off, which moves this small fast-path volume by 2.8e-4).
+const LAB_EXACT: [&str; 7] = [
+    "-q",
+    "--spacing",
+    "0.02",
+    "--bin-width",
+    "0.005",
+    "--unit",
+    "m",
+];
+
 fn reconstruct(input: &Path, out: &Path, js: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
         "reconstruct",
@@ -629,13 +653,7 @@ fn time_zero_calibration_from_a_mat_variable_or_an_npy_undoes_the_delays() {
     let mat = f.dir.join("delayed.mat");
     write_lab_mat(&t, &mat);
     let bin_ps = BIN_M / nlos_core::transient::capture::C_M_PER_S * 1e12;
-    let mut cal = vec![0.0; N * N];
-    for iy in 0..N {
-        for ix in 0..N {
-            // MATLAB column-major (a, b) at a + b·N, with a = N-1-ix, b = N-1-iy.
-            cal[(N - 1 - ix) + (N - 1 - iy) * N] = delay(iy, ix) as f64 * bin_ps;
-        }
-    }
+    let cal = lab_2d(|iy, ix| delay(iy, ix) as f64 * bin_ps);
     let mut w = MatWriter::new(false);
     w.double("sig", &[N, N, NT], &lab_sig(&t));
     w.double("timeRes", &[1, 1], &[bin_ps]);
@@ -645,21 +663,7 @@ fn time_zero_calibration_from_a_mat_variable_or_an_npy_undoes_the_delays() {
         &mat,
         &v1,
         &js,
-        &[
-            "-q",
-            "--spacing",
-            "0.02",
-            // The native bin width exactly (timeRes in ps comes back an ulp off, which moves
-            // this small fast-path volume by 2.8e-4: see the test above).
-            "--bin-width",
-            "0.005",
-            "--unit",
-            "m",
-            "--t0-shifts",
-            "t0cal",
-            "--t0-unit",
-            "ps",
-        ],
+        &[&LAB_EXACT[..], &["--t0-shifts", "t0cal", "--t0-unit", "ps"]].concat(),
     ));
     assert_eq!(volume(&v1), want, "--t0-shifts t0cal");
     let steps = json(&js)["preprocessing"].to_string();
@@ -748,12 +752,7 @@ fn a_mask_marks_points_absent_and_reports_the_fill() {
     // orientation: A(N-ix, N-iy) is point [iy, ix]).
     let mat = f.dir.join("masked.mat");
     let vals = lab_sig(&capture());
-    let mut mv = vec![0.0; N * N];
-    for iy in 0..N {
-        for ix in 0..N {
-            mv[(N - 1 - ix) + (N - 1 - iy) * N] = m[[iy, ix]];
-        }
-    }
+    let mv = lab_2d(|iy, ix| m[[iy, ix]]);
     let mut w = MatWriter::new(false);
     w.double("sig", &[N, N, NT], &vals);
     w.double("good", &[N, N], &mv);
@@ -762,17 +761,7 @@ fn a_mask_marks_points_absent_and_reports_the_fill() {
         &mat,
         &v1,
         &js,
-        &[
-            "-q",
-            "--spacing",
-            "0.02",
-            "--bin-width",
-            "0.005",
-            "--unit",
-            "m",
-            "--mask",
-            "good",
-        ],
+        &[&LAB_EXACT[..], &["--mask", "good"]].concat(),
     ));
     assert_eq!(volume(&v1), want, "--mask good (MAT variable)");
     // A mask that keeps nothing is refused.
