@@ -231,7 +231,10 @@ pub fn reconstruct_pairs(
     let (field, output, n_scans, midpoint, predicted_error, why) = match method {
         PairMethod::LaserScans => {
             let scans = scans.unwrap_or_default();
-            let output = options.output.unwrap_or(*scans[0].grid());
+            let first = scans
+                .first()
+                .ok_or_else(|| NlosError::Internal("laser-scans path without scans".into()))?;
+            let output = options.output.unwrap_or(*first.grid());
             let mut sum: Option<Array3<Complex32>> = None;
             let mut bound = 0.0;
             for s in &scans {
