@@ -1344,6 +1344,34 @@ impl<'m> FlatCounts<'m> {
     }
 }
 
+/// The bin width of a MAT capture whose layout the flags name (the file's, the flag's, or LCT's
+/// default, noted), and a warning for each time- or size-like scalar neither it nor `used`
+/// took.
+fn mat_bin_and_unused(
+    m: &MatFile,
+    path: &Path,
+    opts: &ReadOptions,
+    used: &[&str],
+    notes: &mut Vec<String>,
+) -> Result<(f64, TimeSource), CaptureError> {
+    let headers = m.headers(0);
+    let (file_bin, bin_name) = lct_file_bin(&headers, path, notes)?;
+    let (bin_m, time_source) =
+        resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), notes).expect("a default is given");
+    let mut used = used.to_vec();
+    used.extend(bin_name);
+    for w in layout::unused_scalars(
+        headers
+            .arrays
+            .iter()
+            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
+        &used,
+    ) {
+        warn(notes, w);
+    }
+    Ok((bin_m, time_source))
+}
+
 /// What a flattened scan's readers share once the counts are on the grid: the bin width, the
 /// unused-variable and fill-fraction warnings, and the confocal capture.
 fn finish_flat(
@@ -1356,21 +1384,7 @@ fn finish_flat(
 ) -> Result<CaptureFile, CaptureError> {
     let (data, wall, p) = grid;
     check_finite(path, &data)?;
-    let headers = m.headers(0);
-    let (file_bin, bin_name) = lct_file_bin(&headers, path, &mut notes)?;
-    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
-        .expect("a default is given");
-    let mut used = used.to_vec();
-    used.extend(bin_name);
-    for w in layout::unused_scalars(
-        headers
-            .arrays
-            .iter()
-            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
-        &used,
-    ) {
-        warn(&mut notes, w);
-    }
+    let (bin_m, time_source) = mat_bin_and_unused(m, path, opts, used, &mut notes)?;
     let cells = data.dim().0 * data.dim().1;
     if p < cells {
         warn(
@@ -1611,25 +1625,12 @@ pub fn pairs_from_mat(
             ),
         );
     }
-    let headers = m.headers(0);
-    let (file_bin, bin_name) = lct_file_bin(&headers, path, &mut notes)?;
-    let (bin_m, time_source) = resolve_bin(file_bin, opts, Some(LCT_DEFAULT_BIN_S), &mut notes)
-        .expect("a default is given");
-    let mut used = vec![
+    let used = [
         counts.var.name.as_str(),
         svar.name.as_str(),
         lvar.name.as_str(),
     ];
-    used.extend(bin_name);
-    for w in layout::unused_scalars(
-        headers
-            .arrays
-            .iter()
-            .filter_map(|a| Some((a.name.as_str(), a.values.as_deref()?))),
-        &used,
-    ) {
-        warn(&mut notes, w);
-    }
+    let (bin_m, time_source) = mat_bin_and_unused(m, path, opts, &used, &mut notes)?;
     let capture =
         nlos_core::transient::pairs::PairedCapture::new(data, lasers, sensors, 0.0, bin_m)
             .map_err(|source| CaptureError::Core {

@@ -1264,14 +1264,7 @@ fn tal_parts(
     )?;
     let (sg, sgv, map) = tal_sensor_grid(file, [n0, n1], opts, ctx, &mut notes)?;
     let acquisition = tal_acquisition(file, &sg, &sgv, opts, ctx)?;
-    let time = read_time_axis(
-        file,
-        ["delta_t", "t_start"],
-        "t_start absent or empty: time origin 0 m",
-        opts,
-        ctx,
-        &mut notes,
-    )?;
+    let time = tal_time_axis(file, opts, ctx, &mut notes)?;
     let bounces = tal_times_include_bounces(file, ctx, &mut notes)?;
 
     // The declared size against the limit (when reading) and a contiguous H against the file.
@@ -1633,6 +1626,24 @@ fn tal_laser_grid(
             lgv.len() / 3
         )))
     }
+}
+
+/// tal's time axis: `delta_t` and `t_start` (metres of optical path; `t_start` absent or empty:
+/// 0, noted), the `--bin-width` flag over the file's.
+fn tal_time_axis(
+    file: &h5::File,
+    opts: &ReadOptions,
+    ctx: Ctx<'_>,
+    notes: &mut Vec<String>,
+) -> Result<TimeAxis, CaptureError> {
+    read_time_axis(
+        file,
+        ["delta_t", "t_start"],
+        "t_start absent or empty: time origin 0 m",
+        opts,
+        ctx,
+        notes,
+    )
 }
 
 /// tal's `sensor_xyz` and `laser_xyz` (the device origins), needed to remove the first and
@@ -2014,14 +2025,7 @@ fn tal_pairs_counts(
     } = points;
     check_read(h, "H", 4, opts.max_bytes, ctx)?;
     let np = lasers.len();
-    let time = read_time_axis(
-        file,
-        ["delta_t", "t_start"],
-        "t_start absent or empty: time origin 0 m",
-        opts,
-        ctx,
-        &mut notes,
-    )?;
+    let time = tal_time_axis(file, opts, ctx, &mut notes)?;
     let shifts = if tal_times_include_bounces(file, ctx, &mut notes)? {
         let [so, lo] = tal_device_origins(file, ctx)?;
         let pairs = lasers.iter().copied().zip(sensors.iter().copied());
