@@ -10,6 +10,9 @@ use nlos_core::{ErrorReference, KernelKind, Precision, PropagationMethod, Sampli
 
 use crate::commands::wall::{PAPER_HALF_SIDE_M, PAPER_SPACING_M, PAPER_WAVELENGTH_M};
 
+mod paper;
+pub use paper::*;
+
 /// Phasor-field NLOS imaging toolkit.
 #[derive(Debug, Parser)]
 #[command(name = "nlos", version, about, propagate_version = true)]
@@ -287,42 +290,6 @@ pub struct WdfArgs {
     /// Print no summary (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,
-}
-
-/// `nlos paper`.
-#[derive(Debug, Args)]
-pub struct PaperArgs {
-    /// Which figure.
-    #[arg(value_enum)]
-    pub figure: PaperFigure,
-
-    /// Output directory (created if missing; files in it are replaced atomically).
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
-
-    /// Print no summary.
-    #[arg(short, long)]
-    pub quiet: bool,
-}
-
-/// The figures `nlos paper` regenerates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum PaperFigure {
-    /// Fig. 2: RSD (Eq. 8) and Fresnel (Eq. 9) propagation in the WDF domain.
-    Fig2,
-    /// Fig. 3: PSF, lateral resolution and focused-field spectra on the 2 m wall.
-    Fig3,
-    /// Fig. 4: WDF error maps of RSD vs Fresnel, confocal and non-confocal.
-    Fig4,
-    /// Fig. 5: Fresnel focusing error.
-    Fig5,
-    /// Fig. 6: aperture coding of the letters target.
-    Fig6,
-    /// Section 4.2: the spatial-sampling criterion over depth.
-    Sampling,
-    /// Every figure, and index.md / index.html / index.json pairing each quantitative claim of
-    /// the paper with the number measured, its reference and a verdict.
-    All,
 }
 
 /// `nlos wdf --propagate`.

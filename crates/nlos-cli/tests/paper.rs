@@ -334,6 +334,76 @@ fn paper_sampling_files_and_metrics() {
     assert!(rel(num(e, "nu_max_cycles_per_m"), p.nu_max_cycles_per_m) < SAME_CODE_REL);
 }
 
+/// Each figure's own flags (`nlos paper FIG --help` lists them with the paper's values as
+/// defaults) reach the computation: the sampling figure on a smaller wall, two depths and
+/// another ε, recomputed by nlos-core on that wall; bad values are errors naming the range.
+#[test]
+fn paper_figures_take_their_parameters() {
+    let help = nlos(&["paper", "fig3", "--help"]);
+    assert_ok(&help);
+    let text = String::from_utf8_lossy(&help.stdout);
+    for want in [
+        "--wavelength <M>",
+        "[default: 0.04]",
+        "--targets <M,..>",
+        "[default: -0.75 -0.375 0 0.375 0.75]",
+        "--box <X,Y>",
+        "[default: 0,0 0.3,0 0.6,0 0.9,0 0.6,0.6]",
+        "--depths <M,..>",
+        "[default: 0.5 1 1.5 2]",
+        "--wall-half-side <M>",
+    ] {
+        assert!(text.contains(want), "fig3 --help lacks {want}:\n{text}");
+    }
+    let t = TempDir::new("paper-params");
+    let dir = t.path("sampling");
+    let o = nlos(&[
+        "paper",
+        "sampling",
+        "--out",
+        s(&dir),
+        "-q",
+        "--wall-half-side",
+        "0.5",
+        "--depths",
+        "0.5,1",
+        "--epsilon",
+        "0.02",
+    ]);
+    assert_ok(&o);
+    let v = json(&dir.join("sampling.json"));
+    assert_eq!(v["paper_parameters"], false);
+    assert_eq!(v["setup"]["wall_samples_per_side"], 101);
+    let d = v["results"][0]["depths"].as_array().unwrap();
+    assert_eq!(d.len(), 2);
+    let w = PaperSetup::new(0.5, 0.01, 0.04).unwrap();
+    let study = SamplingStudy::for_target(
+        &w.grid,
+        w.wavelength_m,
+        &[1.0],
+        0.02,
+        &Illumination::confocal(),
+        &w.letters(),
+    )
+    .unwrap();
+    let p = sampling_criterion(&study).unwrap()[0];
+    assert_eq!(num(&d[1], "depth_m"), 1.0);
+    assert!(rel(num(&d[1], "nu_max_cycles_per_m"), p.nu_max_cycles_per_m) < SAME_CODE_REL);
+    for (args, want) in [
+        (&["fig6", "--wavelength", "0.01"][..], ">= 2·spacing"),
+        (&["fig3", "--map-n", "0"][..], "valid 1..=41"),
+        (&["sampling", "--depths", "-1"][..], "valid finite and > 0"),
+        (&["fig4", "--illumination", "0.2"][..], "expected X,Y"),
+    ] {
+        let mut a = vec!["paper", args[0], "--out", s(&dir), "-q"];
+        a.extend_from_slice(&args[1..]);
+        let o = nlos(&a);
+        assert!(!o.status.success(), "{a:?} succeeded");
+        let e = common::stderr(&o);
+        assert!(e.contains(want), "{a:?}: {e}");
+    }
+}
+
 /// `nlos paper all`: every figure's files, and an index (Markdown, HTML, JSON) whose every row
 /// pairs a claim with a measured number, a reference and a verdict — the one claim that fails
 /// on this setup (confocal vs non-confocal Fresnel error at 2 m) included, with its reason.

@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow};
 use nlos_cli::io::npy;
+use nlos_core::analysis::paper::{Fig2Spec, Fig3Spec, Fig4Spec, Fig5Spec, Fig6Spec, SamplingSpec};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -464,13 +465,14 @@ fn pngs(dir: &Path) -> Result<Vec<(&'static str, Vec<String>)>> {
 /// Runs every figure into `dir`, then writes the index.
 pub(super) fn all(dir: &Path, quiet: bool) -> Result<String> {
     let start = Instant::now();
-    super::fig2::fig2(dir, quiet)?;
+    let w = super::paper_wall()?;
+    super::fig2::fig2(dir, &Fig2Spec::paper(), quiet)?;
     for s in [
-        super::fig3::fig3(dir)?,
-        super::fig4::fig4(dir)?,
-        super::fig5::fig5(dir)?,
-        super::fig6::fig6(dir)?,
-        super::sampling::sampling(dir)?,
+        super::fig3::fig3(dir, &w, &Fig3Spec::paper())?,
+        super::fig4::fig4(dir, &w, &Fig4Spec::paper())?,
+        super::fig5::fig5(dir, &w, &Fig5Spec::paper())?,
+        super::fig6::fig6(dir, &w, &Fig6Spec::paper())?,
+        super::sampling::sampling(dir, &w, &SamplingSpec::paper())?,
     ] {
         if !quiet {
             term::out(&s);

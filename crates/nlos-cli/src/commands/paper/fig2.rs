@@ -65,6 +65,8 @@ struct Fig2Report {
     figure: &'static str,
     version: &'static str,
     description: &'static str,
+    /// Whether the parameters are the paper's ([`Fig2Spec::paper`]).
+    paper_parameters: bool,
     parameters: Fig2Params,
     /// The PNGs show |x| <= this (m) and |nu| <= 1/lambda; the NPY files hold the whole arrays
     /// (axes below).
@@ -165,9 +167,9 @@ fn normalised(a: &[f64]) -> Vec<f64> {
 /// Paper Fig. 2 ([`paper::fig2`]): the input WDF; the RSD kernel's WDF and the RSD-propagated
 /// WDF (Eq. 8); the Fresnel-propagated (sheared, Eq. 9) WDF; the intensity projections of both
 /// (Eq. 10).
-pub(super) fn fig2(dir: &Path, quiet: bool) -> Result<()> {
+pub(super) fn fig2(dir: &Path, spec: &Fig2Spec, quiet: bool) -> Result<()> {
     let start = Instant::now();
-    let f = paper::fig2(&Fig2Spec::paper())?;
+    let f = paper::fig2(spec)?;
     let p = f.spec;
     let wall_time_s = start.elapsed().as_secs_f64();
     let lam = p.wavelength_m;
@@ -179,6 +181,7 @@ pub(super) fn fig2(dir: &Path, quiet: bool) -> Result<()> {
         description: "RSD (x-convolution with the kernel's WDF, paper Eq. 8) and Fresnel \
                       (shear x - lambda z nu, Eq. 9) propagation of one input WDF, and the \
                       intensity projections (Eq. 10); nu in cycles/m",
+        paper_parameters: p == Fig2Spec::paper(),
         parameters: p.into(),
         display_x_max_m: DISPLAY_X_MAX_M,
         input_wdf: panel(

@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::commands::wall::{BandReport, DiffractionReport, Fraunhofer, spectrum_png, write_exr};
 use crate::figures::{self, MapStyle};
-use crate::paper::{FigureHead, paper_wall};
+use crate::paper::FigureHead;
 use crate::report::{finite, write_json};
 
 #[derive(Debug, Serialize)]
@@ -106,10 +106,10 @@ struct Fig3Report {
 /// The EXR layers of the figure: name and `(ny, nx)` array.
 type Layers = Vec<(String, Array2<f64>)>;
 
-pub(super) fn fig3(dir: &Path) -> Result<String> {
+pub(super) fn fig3(dir: &Path, setup: &PaperSetup, spec: &Fig3Spec) -> Result<String> {
     let start = Instant::now();
-    let w = paper_wall()?;
-    let f = paper::fig3(&w, &Fig3Spec::paper())?;
+    let w = *setup;
+    let f = paper::fig3(&w, spec)?;
     let mut layers = Layers::new();
     let fig3a_png = write_psf_sum(dir, &w, &f, &mut layers)?;
     let positions = write_boxes(dir, &w, &f)?;
@@ -130,6 +130,7 @@ pub(super) fn fig3(dir: &Path) -> Result<String> {
              and 2 m; plus the FWHM map over 9x9 positions x 4 depths against the \
              Fraunhofer estimate",
             &w,
+            *spec == Fig3Spec::paper(),
         ),
         fig3a_png,
         fig3a_z_m: f.spec.z_m,

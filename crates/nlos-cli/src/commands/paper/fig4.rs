@@ -7,13 +7,13 @@ use std::time::Instant;
 use anyhow::Result;
 use ndarray::Array2;
 use nlos_core::analysis::focus_error::WdfErrorMap;
-use nlos_core::analysis::paper::{self, Fig4Spec};
+use nlos_core::analysis::paper::{self, Fig4Spec, PaperSetup};
 use nlos_core::wigner::wdf1d::Wdf;
 use serde::Serialize;
 
 use crate::commands::wall::{SPECTRUM_PNG_NU_FACTOR, write_exr};
 use crate::figures::{self, MapStyle};
-use crate::paper::{FigureHead, crop_nu, paper_wall};
+use crate::paper::{FigureHead, crop_nu};
 use crate::report::write_json;
 
 #[derive(Debug, Serialize)]
@@ -66,10 +66,10 @@ struct Fig4Report {
     wall_time_s: f64,
 }
 
-pub(super) fn fig4(dir: &Path) -> Result<String> {
+pub(super) fn fig4(dir: &Path, setup: &PaperSetup, spec: &Fig4Spec) -> Result<String> {
     let start = Instant::now();
-    let w = paper_wall()?;
-    let f = paper::fig4(&w, &Fig4Spec::paper())?;
+    let w = *setup;
+    let f = paper::fig4(&w, spec)?;
     let mut layers = Vec::new();
     let maps = f
         .maps
@@ -101,6 +101,7 @@ pub(super) fn fig4(dir: &Path) -> Result<String> {
              |W_RSD - W_Fre|, per depth, confocal and non-confocal (single point at the \
              wall centre)",
             &w,
+            *spec == Fig4Spec::paper(),
         ),
         target: f.target.text.clone(),
         target_width_m: f.target.width_m,

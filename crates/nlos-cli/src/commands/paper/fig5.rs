@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::commands::wall::{FOCUS_NOTE, FocusReport, write_exr};
 use crate::figures::{self, MapStyle};
-use crate::paper::{FigureHead, paper_wall};
+use crate::paper::FigureHead;
 use crate::report::write_json;
 
 #[derive(Debug, Serialize)]
@@ -49,10 +49,10 @@ struct Fig5Report {
     wall_time_s: f64,
 }
 
-pub(super) fn fig5(dir: &Path) -> Result<String> {
+pub(super) fn fig5(dir: &Path, setup: &PaperSetup, spec: &Fig5Spec) -> Result<String> {
     let start = Instant::now();
-    let w = paper_wall()?;
-    let f = paper::fig5(&w, &Fig5Spec::paper())?;
+    let w = *setup;
+    let f = paper::fig5(&w, spec)?;
     let mut layers = Vec::new();
     let maps = f
         .maps
@@ -90,6 +90,7 @@ pub(super) fn fig5(dir: &Path) -> Result<String> {
              L2 difference per target and depth for confocal and non-confocal \
              illumination",
             &w,
+            *spec == Fig5Spec::paper(),
         ),
         fresnel_kernel: "alpha(z) exp(j k rho^2 / (2 z)), alpha(z) = exp(j k z) / z",
         map_targets_x_m: f.spec.map_positions_m.clone(),

@@ -6,12 +6,12 @@ use std::time::Instant;
 
 use anyhow::Result;
 use ndarray::Array2;
-use nlos_core::analysis::paper::{self, Fig6Spec};
+use nlos_core::analysis::paper::{self, Fig6Spec, PaperSetup};
 use serde::Serialize;
 
 use crate::commands::wall::{CodingEntry, coding_pngs, write_exr};
 use crate::figures::{self, MapStyle};
-use crate::paper::{FigureHead, paper_wall};
+use crate::paper::FigureHead;
 use crate::report::write_json;
 
 #[derive(Debug, Serialize)]
@@ -30,10 +30,10 @@ struct Fig6Report {
     wall_time_s: f64,
 }
 
-pub(super) fn fig6(dir: &Path) -> Result<String> {
+pub(super) fn fig6(dir: &Path, setup: &PaperSetup, spec: &Fig6Spec) -> Result<String> {
     let start = Instant::now();
-    let w = paper_wall()?;
-    let f = paper::fig6(&w, &Fig6Spec::paper())?;
+    let w = *setup;
+    let f = paper::fig6(&w, spec)?;
     let z = f.spec.z_m;
     let target_png = "fig6_target.png".to_string();
     figures::plane_map(
@@ -88,6 +88,7 @@ pub(super) fn fig6(dir: &Path) -> Result<String> {
              RSD reconstruction |p_r|, each normalised; quality of |p_r| against the \
              albedo",
             &w,
+            *spec == Fig6Spec::paper(),
         ),
         depth_m: z,
         illumination: f.illumination.name(),

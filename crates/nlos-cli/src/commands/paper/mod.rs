@@ -24,44 +24,34 @@ use nlos_core::analysis::paper::PaperSetup;
 use nlos_core::wigner::wdf1d::Wdf;
 use serde::Serialize;
 
-use crate::args::{PaperArgs, PaperFigure};
+use crate::args::{PaperArgs, PaperCommand};
 use crate::term;
 
-/// The wall of every figure: [`PaperSetup::paper`].
+/// The wall of `nlos paper all`: [`PaperSetup::paper`].
 pub(crate) fn paper_wall() -> Result<PaperSetup> {
     PaperSetup::paper().context("the paper's setup")
 }
 
-/// Regenerates `figure` into `dir`.
+/// Regenerates the figure `args` names, with its parameters, into its `--out` directory.
 pub fn run(args: &PaperArgs) -> Result<()> {
-    fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
-    if args.figure == PaperFigure::Fig2 {
-        return fig2::fig2(&args.out, args.quiet);
-    }
-    if args.figure == PaperFigure::All {
-        let start = Instant::now();
-        let summary = all::all(&args.out, args.quiet)?;
-        if !args.quiet {
-            term::out(&format!(
-                "{summary}; -> {}; {:.2} s",
-                args.out.display(),
-                start.elapsed().as_secs_f64()
-            ));
-        }
-        return Ok(());
-    }
-    let dir = args.out.as_path();
+    let out = args.figure.out();
+    let dir = out.out.as_path();
+    fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
     let start = Instant::now();
-    let summary = match args.figure {
-        PaperFigure::Fig3 => fig3::fig3(dir)?,
-        PaperFigure::Fig4 => fig4::fig4(dir)?,
-        PaperFigure::Fig5 => fig5::fig5(dir)?,
-        PaperFigure::Fig6 => fig6::fig6(dir)?,
-        PaperFigure::Sampling => sampling::sampling(dir)?,
-        PaperFigure::Fig2 | PaperFigure::All => unreachable!("returned above"),
+    let summary = match &args.figure {
+        PaperCommand::Fig2(a) => {
+            fig2::fig2(dir, &a.spec()?, out.quiet)?;
+            return Ok(());
+        }
+        PaperCommand::Fig3(a) => fig3::fig3(dir, &a.wall.setup()?, &a.spec()?)?,
+        PaperCommand::Fig4(a) => fig4::fig4(dir, &a.wall.setup()?, &a.spec()?)?,
+        PaperCommand::Fig5(a) => fig5::fig5(dir, &a.wall.setup()?, &a.spec()?)?,
+        PaperCommand::Fig6(a) => fig6::fig6(dir, &a.wall.setup()?, &a.spec()?)?,
+        PaperCommand::Sampling(a) => sampling::sampling(dir, &a.wall.setup()?, &a.spec()?)?,
+        PaperCommand::All(_) => all::all(dir, out.quiet)?,
     };
-    if !args.quiet {
+    if !out.quiet {
         term::out(&format!(
             "{summary}; -> {}; {:.2} s",
             dir.display(),
@@ -77,15 +67,24 @@ pub(crate) struct FigureHead {
     figure: &'static str,
     version: &'static str,
     description: &'static str,
+    /// Whether the wall and the figure's parameters are the paper's (the description's
+    /// numbers assume they are).
+    paper_parameters: bool,
     setup: Setup,
 }
 
 impl FigureHead {
-    fn new(figure: &'static str, description: &'static str, w: &PaperSetup) -> Self {
+    fn new(
+        figure: &'static str,
+        description: &'static str,
+        w: &PaperSetup,
+        spec_is_papers: bool,
+    ) -> Self {
         Self {
             figure,
             version: env!("CARGO_PKG_VERSION"),
             description,
+            paper_parameters: spec_is_papers && PaperSetup::paper().is_ok_and(|p| p == *w),
             setup: setup(w),
         }
     }

@@ -5,12 +5,12 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
-use nlos_core::analysis::paper::{self, SamplingSpec};
+use nlos_core::analysis::paper::{self, PaperSetup, SamplingSpec};
 use serde::Serialize;
 
 use crate::commands::wall::{SAMPLING_DEFINITION, SamplingEntry, sampling_plot};
 use crate::figures;
-use crate::paper::{Setup, paper_wall, setup};
+use crate::paper::FigureHead;
 use crate::report::write_json;
 
 #[derive(Debug, Serialize)]
@@ -23,11 +23,9 @@ struct SamplingIllum {
 
 #[derive(Debug, Serialize)]
 struct SamplingFigReport {
-    figure: &'static str,
-    version: &'static str,
-    description: &'static str,
+    #[serde(flatten)]
+    head: FigureHead,
     definition: &'static str,
-    setup: Setup,
     energy_epsilon: f64,
     half_wavelength_spacing_m: f64,
     target: String,
@@ -39,10 +37,10 @@ struct SamplingFigReport {
     wall_time_s: f64,
 }
 
-pub(super) fn sampling(dir: &Path) -> Result<String> {
+pub(super) fn sampling(dir: &Path, wall: &PaperSetup, spec: &SamplingSpec) -> Result<String> {
     let start = Instant::now();
-    let w = paper_wall()?;
-    let f = paper::sampling(&w, &SamplingSpec::paper())?;
+    let w = *wall;
+    let f = paper::sampling(&w, spec)?;
     let lambda = w.wavelength_m;
     let eps = f.spec.energy_epsilon;
     let results: Vec<SamplingIllum> = f
@@ -65,13 +63,15 @@ pub(super) fn sampling(dir: &Path) -> Result<String> {
     )?;
     let summary = summary(&f.spec.depths_m, &results);
     let report = SamplingFigReport {
-        figure: "sampling",
-        version: env!("CARGO_PKG_VERSION"),
-        description: "Spatial-sampling criterion (paper section 4.2): nu_max(Z) of the captured \
-                      field of the letters target over depth, the recommended spacing \
-                      1/(2 nu_max) and the samples saved against the lambda/2 rule",
+        head: FigureHead::new(
+            "sampling",
+            "Spatial-sampling criterion (paper section 4.2): nu_max(Z) of the captured \
+             field of the letters target over depth, the recommended spacing \
+             1/(2 nu_max) and the samples saved against the lambda/2 rule",
+            &w,
+            *spec == SamplingSpec::paper(),
+        ),
         definition: SAMPLING_DEFINITION,
-        setup: setup(&w),
         energy_epsilon: eps,
         half_wavelength_spacing_m: 0.5 * lambda,
         target: f.target.text.clone(),
