@@ -614,6 +614,122 @@ fn paper_fig6_writes_its_files() {
     assert!(worst < F32_REL_TOL, "{worst:e}");
     // The full square sees the letters best; discarding 90 % of the wall costs quality.
     assert!(corr[0] > corr[5], "{corr:?}");
+
+    // Issue 14 item 5: the same apertures on the shipped real capture (found by default),
+    // each image compared with the whole wall's.
+    assert!(v["capture_skipped"].is_null(), "{}", v["capture_skipped"]);
+    let c = &v["capture"];
+    assert!(
+        c["file"]
+            .as_str()
+            .unwrap()
+            .ends_with("lct_data_diffuse_s.mat")
+    );
+    assert_eq!(c["trim_bins"], 600);
+    assert_eq!(c["depths_m"].as_array().unwrap().len(), 51);
+    let ca = c["apertures"].as_array().unwrap();
+    let names: Vec<&str> = ca.iter().map(|e| e["aperture"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        a.iter()
+            .map(|e| e["aperture"].as_str().unwrap())
+            .collect::<Vec<_>>()
+    );
+    assert_figure(&dir.join(c["full_mip_png"].as_str().unwrap()));
+    // The square spans the whole scan: the same counts, the same image.
+    assert_eq!(num(&ca[0], "open_fraction"), 1.0);
+    assert_eq!(num(&ca[0], "counts_fraction"), 1.0);
+    assert_eq!(num(&ca[0], "correlation"), 1.0);
+    assert_eq!(num(&ca[0], "nrmse"), 0.0);
+    let n = 64.0f64 * 64.0;
+    for (e, p) in ca[3..].iter().zip([0.5, 0.8, 0.9]) {
+        // Binomial 3σ of the 64² scan points, for the open fraction and (the aperture being
+        // independent of the scene) nearly so for the counts it keeps.
+        let sigma = (p * (1.0 - p) / n).sqrt();
+        assert!(
+            (num(e, "open_fraction") - (1.0 - p)).abs() <= 3.0 * sigma,
+            "{e}"
+        );
+        assert!(
+            (num(e, "counts_fraction") - (1.0 - p)).abs() <= 6.0 * sigma,
+            "{e}"
+        );
+    }
+    let layers = read_exr_layers(dir.join(c["exr"].as_str().unwrap())).unwrap();
+    assert_eq!(layers.len(), 14);
+    let z = num(c, "target_depth_m");
+    assert!(
+        (0.45..=0.55).contains(&z),
+        "the letter S at about 0.5 m: {z}"
+    );
+    assert_eq!(layers[0].0, format!("|U| z{z:.2} whole wall"));
+    assert_eq!(layers[1].0, "|U| max whole wall");
+    assert_eq!(layers[0].1.dim(), (64, 64));
+    let full = layers[0].1.mapv(f64::from);
+    let full_mip = layers[1].1.mapv(f64::from);
+    let mut worst = 0.0f64;
+    for (l, e) in layers[2..].chunks(2).zip(ca) {
+        let name = e["aperture"].as_str().unwrap();
+        assert_eq!(l[0].0, format!("|U| z{z:.2} {name}"));
+        assert_eq!(l[1].0, format!("|U| max {name}"));
+        for f in ["transmission_png", "slice_png", "mip_png"] {
+            assert_figure(&dir.join(e[f].as_str().unwrap()));
+        }
+        for (layer, reference, key) in [
+            (&l[0].1, &full, "correlation"),
+            (&l[1].1, &full_mip, "mip_correlation"),
+        ] {
+            let (cr, _) = nlos_core::analysis::aperture::image_quality(
+                layer.mapv(f64::from).view(),
+                reference.view(),
+            )
+            .unwrap();
+            worst = worst.max((cr - num(e, key)).abs());
+        }
+        let z = num(e, "peak_depth_m");
+        assert!((0.3..=0.8).contains(&z), "{e}");
+    }
+    let cc: Vec<f64> = ca.iter().map(|e| num(e, "correlation")).collect();
+    let mc: Vec<f64> = ca.iter().map(|e| num(e, "mip_correlation")).collect();
+    eprintln!(
+        "paper fig6 real capture vs its whole wall at z {z:.2} m: correlations {cc:?}, of the \
+         max over depth {mc:?}; EXR vs JSON {worst:.1e}"
+    );
+    assert!(worst < F32_REL_TOL, "{worst:e}");
+    // Discarding more of the wall costs more of the image.
+    assert!(cc[3] > cc[4] && cc[4] > cc[5], "{cc:?}");
+    assert!(mc[3] > mc[4] && mc[4] > mc[5], "{mc:?}");
+
+    // `--capture none` leaves it out and says so.
+    let dir2 = t.path("fig6-none");
+    let o = nlos(&[
+        "paper",
+        "fig6",
+        "--out",
+        s(&dir2),
+        "-q",
+        "--capture",
+        "none",
+    ]);
+    assert_ok(&o);
+    let v = json(&dir2.join("fig6.json"));
+    assert!(v["capture"].is_null());
+    assert_eq!(v["capture_skipped"], "--capture none");
+    let o = nlos(&[
+        "paper",
+        "fig6",
+        "--out",
+        s(&dir2),
+        "-q",
+        "--capture",
+        "missing.mat",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--capture missing.mat: no such file"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// Issue 12: `psf --tolerance` plans the focusing propagation for it and warns (in the JSON too)

@@ -405,8 +405,9 @@ fn paper_figures_take_their_parameters() {
 }
 
 /// `nlos paper all`: every figure's files, and an index (Markdown, HTML, JSON) whose every row
-/// pairs a claim with a measured number, a reference and a verdict — the one claim that fails
-/// on this setup (confocal vs non-confocal Fresnel error at 2 m) included, with its reason.
+/// pairs a claim with a measured number, a reference and a verdict — the claims that fail
+/// (confocal vs non-confocal Fresnel error at 2 m; the real capture through the sparsest coded
+/// aperture) included, with their reasons.
 #[test]
 fn paper_all_writes_every_figure_and_an_index_of_the_claims() {
     let dir = TempDir::new("paper-all");
@@ -417,7 +418,7 @@ fn paper_all_writes_every_figure_and_an_index_of_the_claims() {
     }
     let index = json(&dir.path("index.json"));
     let claims = index["claims"].as_array().unwrap();
-    assert!(claims.len() >= 13, "{} claims", claims.len());
+    assert!(claims.len() >= 14, "{} claims", claims.len());
     let (mut passed, mut failed) = (0, 0);
     for c in claims {
         let measured = c["measured"].as_str().unwrap();
@@ -451,6 +452,30 @@ fn paper_all_writes_every_figure_and_an_index_of_the_claims() {
     assert!(
         fig4["note"].as_str().unwrap().contains("fails at [2.0] m"),
         "{fig4}"
+    );
+    // The real capture's row: its verdict follows from fig6.json's numbers.
+    let real = claims
+        .iter()
+        .find(|c| c["claim"].as_str().unwrap().contains("real capture"))
+        .expect("a claim on the real capture");
+    let f6 = json(&dir.path("fig6.json"));
+    let cc: Vec<f64> = ["random-p0.5", "random-p0.8", "random-p0.9"]
+        .iter()
+        .map(|n| {
+            let e = f6["capture"]["apertures"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|e| e["aperture"] == *n)
+                .unwrap();
+            num(e, "correlation")
+        })
+        .collect();
+    let pass = cc.iter().all(|&v| v > 0.5) && cc[0] > cc[1] && cc[1] > cc[2];
+    assert_eq!(
+        real["verdict"],
+        if pass { "pass" } else { "fail" },
+        "{real}"
     );
     // The Markdown has a row per claim; the HTML shows figures that exist.
     let md = std::fs::read_to_string(dir.path("index.md")).unwrap();

@@ -9,7 +9,8 @@ use std::str::FromStr;
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use nlos_core::analysis::paper::{
-    self as core_paper, Fig2Spec, Fig3Spec, Fig4Spec, Fig5Spec, Fig6Spec, PaperSetup, SamplingSpec,
+    self as core_paper, Fig2Spec, Fig3Spec, Fig4Spec, Fig5Spec, Fig6CaptureSpec, Fig6Spec,
+    PaperSetup, SamplingSpec,
 };
 
 /// `nlos paper`.
@@ -383,7 +384,38 @@ pub struct Fig6Args {
     /// Seed of the random apertures.
     #[arg(long, value_name = "N", default_value_t = Fig6Spec::paper().seed)]
     pub seed: u64,
+
+    /// The real capture imaged through the same apertures (any format `reconstruct` reads),
+    /// or `none` [default: the shipped data/lct_data_diffuse_s.mat where it is found].
+    #[arg(long, value_name = "FILE|none")]
+    pub capture: Option<String>,
+
+    /// Time bins zeroed at the start of the capture (its direct bounce off the wall).
+    #[arg(long, value_name = "N", default_value_t = SHIPPED_TRIM_BINS)]
+    pub capture_trim_bins: usize,
+
+    /// Phasor-field wavelength λ_c for the capture (m).
+    #[arg(long, value_name = "M", allow_hyphen_values = true,
+          default_value_t = Fig6CaptureSpec::shipped_capture().wavelength_m)]
+    pub capture_wavelength: f64,
+
+    /// Pulse cycles for the capture.
+    #[arg(long, value_name = "N", allow_hyphen_values = true,
+          default_value_t = Fig6CaptureSpec::shipped_capture().cycles)]
+    pub capture_cycles: f64,
+
+    /// Depths reconstructed from the capture (m): START:STOP:STEP, STOP included.
+    #[arg(
+        long,
+        value_name = "START:STOP:STEP",
+        allow_hyphen_values = true,
+        default_value = "0.3:0.8:0.01"
+    )]
+    pub capture_depths: String,
 }
+
+/// Bins of the shipped capture's direct bounce (data/README.md).
+pub const SHIPPED_TRIM_BINS: usize = 600;
 
 impl Fig6Args {
     /// The spec these flags describe, validated.
@@ -391,6 +423,20 @@ impl Fig6Args {
         positive("--z", self.z)?;
         Ok(Fig6Spec {
             z_m: self.z,
+            seed: self.seed,
+        })
+    }
+
+    /// The capture's reconstruction spec (the seed is the figure's).
+    pub fn capture_spec(&self) -> Result<Fig6CaptureSpec> {
+        positive("--capture-wavelength", self.capture_wavelength)?;
+        positive("--capture-cycles", self.capture_cycles)?;
+        let depths = crate::commands::transient::parse_depths(&self.capture_depths)
+            .map_err(|e| anyhow::anyhow!("--capture-depths: {e}"))?;
+        Ok(Fig6CaptureSpec {
+            wavelength_m: self.capture_wavelength,
+            cycles: self.capture_cycles,
+            depths,
             seed: self.seed,
         })
     }
@@ -498,7 +544,13 @@ mod tests {
             other => panic!("{other:?}"),
         }
         match parse(&["fig6", "--out", "d"]) {
-            PaperCommand::Fig6(a) => assert_eq!(a.spec().unwrap(), Fig6Spec::paper()),
+            PaperCommand::Fig6(a) => {
+                assert_eq!(a.spec().unwrap(), Fig6Spec::paper());
+                assert_eq!(
+                    a.capture_spec().unwrap(),
+                    Fig6CaptureSpec::shipped_capture()
+                );
+            }
             other => panic!("{other:?}"),
         }
         match parse(&["sampling", "--out", "d"]) {

@@ -330,6 +330,8 @@ pub(crate) fn claims(dir: &Path) -> Result<Vec<Claim>> {
         note: "a flat-phase letters target; a diffuse (random-phase) one is not in this run".into(),
     });
 
+    out.push(capture_claim(&f6)?);
+
     let fs = read(dir, "sampling.json")?;
     let mut cells = Vec::new();
     let mut ok = true;
@@ -438,6 +440,81 @@ fn html(claims: &[Claim], figures: &[(&str, Vec<String>)]) -> String {
     s
 }
 
+/// Fig. 6's Type 3 claim on the real capture (the same criterion as on the simulated target),
+/// or a failing row saying why the capture was not run.
+fn capture_claim(f6: &Value) -> Result<Claim> {
+    let claim = "the coded (random binary) apertures still reconstruct a real capture (the \
+                 shipped confocal diffuse S): Type 3, section 4.1";
+    let reference = "each above 0.5, decreasing with the share discarded (the simulated \
+                     target's criterion); against the whole wall's image at the S's depth";
+    let c = &f6["capture"];
+    if c.is_null() {
+        return Ok(Claim {
+            figure: "fig6",
+            claim,
+            measured: "not measured".into(),
+            reference: reference.into(),
+            verdict: Verdict::Fail,
+            note: format!(
+                "the capture was not run: {}",
+                f6["capture_skipped"]
+                    .as_str()
+                    .unwrap_or("no reason recorded")
+            ),
+        });
+    }
+    let ap = list(c, "apertures")?;
+    let get = |name: &str, key: &str| -> Result<f64> {
+        ap.iter()
+            .find(|a| a["aperture"] == name)
+            .ok_or_else(|| anyhow!("fig6.json's capture has no aperture '{name}'"))
+            .and_then(|a| num(a, key))
+    };
+    let shares = [
+        ("random-p0.5", 50),
+        ("random-p0.8", 80),
+        ("random-p0.9", 90),
+    ];
+    let corr = shares
+        .iter()
+        .map(|&(n, _)| get(n, "correlation"))
+        .collect::<Result<Vec<_>>>()?;
+    let mip = shares
+        .iter()
+        .map(|&(n, _)| get(n, "mip_correlation"))
+        .collect::<Result<Vec<_>>>()?;
+    let z = num(c, "target_depth_m")?;
+    let pass = corr.iter().all(|&v| v > 0.5) && corr[0] > corr[1] && corr[1] > corr[2];
+    let low: Vec<String> = shares
+        .iter()
+        .zip(&corr)
+        .filter(|(_, v)| **v <= 0.5)
+        .map(|((_, p), v)| format!("{p} % discarded ({v:.3})"))
+        .collect();
+    Ok(Claim {
+        figure: "fig6",
+        claim,
+        measured: format!(
+            "correlation at z = {z:.2} m, 50 %: {:.3}, 80 %: {:.3}, 90 %: {:.3} (max over \
+             depth: {:.3}, {:.3}, {:.3})",
+            corr[0], corr[1], corr[2], mip[0], mip[1], mip[2]
+        ),
+        reference: reference.into(),
+        verdict: verdict(pass),
+        note: if low.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "below 0.5 at {}: a photon-limited capture of 64 x 64 scan points keeps too \
+                 few of them for the letter to stand above the photon noise and the artefacts \
+                 of the missing samples (which spread over every depth, so the maximum over \
+                 depth fares worse); the noise-free simulated target keeps more",
+                low.join(", ")
+            )
+        },
+    })
+}
+
 /// The PNGs this run wrote into `dir`, per figure (by name prefix), sorted.
 fn pngs(dir: &Path) -> Result<Vec<(&'static str, Vec<String>)>> {
     let mut names: Vec<String> = nlos_cli::io::atomic::staged_targets()
@@ -471,7 +548,12 @@ pub(super) fn all(dir: &Path, quiet: bool) -> Result<String> {
         super::fig3::fig3(dir, &w, &Fig3Spec::paper())?,
         super::fig4::fig4(dir, &w, &Fig4Spec::paper())?,
         super::fig5::fig5(dir, &w, &Fig5Spec::paper())?,
-        super::fig6::fig6(dir, &w, &Fig6Spec::paper())?,
+        super::fig6::fig6(
+            dir,
+            &w,
+            &Fig6Spec::paper(),
+            super::fig6::CaptureInput::shipped(),
+        )?,
         super::sampling::sampling(dir, &w, &SamplingSpec::paper())?,
     ] {
         if !quiet {

@@ -47,7 +47,12 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         PaperCommand::Fig3(a) => fig3::fig3(dir, &a.wall.setup()?, &a.spec()?)?,
         PaperCommand::Fig4(a) => fig4::fig4(dir, &a.wall.setup()?, &a.spec()?)?,
         PaperCommand::Fig5(a) => fig5::fig5(dir, &a.wall.setup()?, &a.spec()?)?,
-        PaperCommand::Fig6(a) => fig6::fig6(dir, &a.wall.setup()?, &a.spec()?)?,
+        PaperCommand::Fig6(a) => fig6::fig6(
+            dir,
+            &a.wall.setup()?,
+            &a.spec()?,
+            fig6::CaptureInput::from_args(a)?,
+        )?,
         PaperCommand::Sampling(a) => sampling::sampling(dir, &a.wall.setup()?, &a.spec()?)?,
         PaperCommand::All(_) => all::all(dir, out.quiet)?,
     };
