@@ -295,11 +295,18 @@ mod tests {
         assert_eq!((sq.open_fraction, sq.counts_fraction), (1.0, 1.0));
         assert_eq!(sq.slice, f.full_slice);
         assert_eq!(sq.mip, f.full_mip);
-        assert_eq!((sq.correlation, sq.nrmse, sq.mip_correlation), (1.0, 0.0, 1.0));
+        assert_eq!(
+            (sq.correlation, sq.nrmse, sq.mip_correlation),
+            (1.0, 0.0, 1.0)
+        );
         // Half the scan blocked: half the points, and (counts nearly uniform) half the counts.
         let half = &f.runs[1];
         assert_eq!(half.open_fraction, 0.5);
-        assert!((half.counts_fraction - 0.5).abs() < 0.01, "{}", half.counts_fraction);
+        assert!(
+            (half.counts_fraction - 0.5).abs() < 0.01,
+            "{}",
+            half.counts_fraction
+        );
         for r in &f.runs {
             // The reported quality is that of the returned images.
             let (c, e) = image_quality(r.slice.view(), f.full_slice.view()).unwrap();
