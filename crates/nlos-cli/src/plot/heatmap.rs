@@ -127,17 +127,14 @@ struct HeatmapPlan {
     y_ticks: Vec<TickMark>,
     cb_ticks: Vec<TickMark>,
     /// Colour limits in mapped space (log10 of the value for a log scale).
-    lo: f64,
-    hi: f64,
-    log: bool,
-    any_nonfinite: bool,
+    limits: ColourLimits,
     /// Left edge of the rotated y label.
     y_label_x: usize,
     /// Left edge of the rotated colour bar label.
     cb_label_x: usize,
 }
 
-fn check_axis(axis: &Axis) -> Result<(), RenderError> {
+pub(super) fn check_axis(axis: &Axis) -> Result<(), RenderError> {
     if !axis.start.is_finite()
         || !axis.stop.is_finite()
         || axis.start == axis.stop
@@ -180,39 +177,73 @@ fn plot_size(nx: usize, ny: usize) -> (usize, usize) {
     (stretch(w, nx), stretch(h, ny))
 }
 
+/// A heatmap's colour limits in mapped space (log10 of the value for a log scale), after
+/// validating it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct ColourLimits {
+    pub(super) lo: f64,
+    pub(super) hi: f64,
+    /// Whether the scale is log (`lo`, `hi` are then log10 of values).
+    pub(super) log: bool,
+    /// Whether some value is NaN or infinite.
+    pub(super) any_nonfinite: bool,
+}
+
+impl ColourLimits {
+    /// Validates `h` ([`check_heatmap`]) and chooses its colour limits.
+    pub(super) fn of(h: &Heatmap<'_>) -> Result<ColourLimits, RenderError> {
+        let decades = check_heatmap(h)?;
+        let stats = DataStats::of(h)?;
+        let (lo, hi) = colour_limits(h, decades, &stats)?;
+        Ok(ColourLimits {
+            lo,
+            hi,
+            log: decades.is_some(),
+            any_nonfinite: stats.finite < h.data.len(),
+        })
+    }
+
+    /// The colour of value `v` on `colormap` within these limits (non-finite values get
+    /// [`Colormap::nan_rgb`]; on a log scale values <= 0 get the first colour).
+    pub(super) fn rgb(&self, colormap: Colormap, v: f64) -> [u8; 3] {
+        if !v.is_finite() {
+            return colormap.nan_rgb();
+        }
+        let span = self.hi - self.lo;
+        let t = if self.log {
+            if v > 0.0 {
+                (v.log10() - self.lo) / span
+            } else {
+                0.0
+            }
+        } else {
+            (v - self.lo) / span
+        };
+        colormap.rgb(t)
+    }
+
+    /// The ticks of a colour bar `len` pixels high showing these limits (top = `hi`), as
+    /// dense as labels `fit_len` pixels apart in the bitmap font would allow.
+    pub(super) fn ticks(&self, len: usize, fit_len: usize) -> (TickSet, Vec<TickMark>) {
+        let (lo, hi) = (self.lo, self.hi);
+        let set = if self.log {
+            choose_log(lo, hi, fit_len, false)
+        } else {
+            choose_linear(lo, hi, fit_len, false, 0.0)
+        };
+        let ticks = marks(&set, |v| (1.0 - (v - lo) / (hi - lo)) * len as f64);
+        (set, ticks)
+    }
+}
+
 fn plan_heatmap(h: &Heatmap<'_>) -> Result<HeatmapPlan, RenderError> {
     let (ny, nx) = h.data.dim();
-    let decades = check_heatmap(h)?;
-    let stats = DataStats::of(h)?;
-    let (lo, hi) = colour_limits(h, decades, &stats)?;
+    let limits = ColourLimits::of(h)?;
 
     let (w, hh) = plot_size(nx, ny);
-    let axis_set = |a: &Axis, len: usize, horizontal: bool| {
-        let min_step = if a.integer_ticks { 1.0 } else { 0.0 };
-        choose_linear(
-            a.start.min(a.stop),
-            a.start.max(a.stop),
-            len,
-            horizontal,
-            min_step,
-        )
-    };
-    let x_set = axis_set(&h.x, w, true);
-    let y_set = axis_set(&h.y, hh, false);
-    let cb_set = if decades.is_some() {
-        choose_log(lo, hi, hh, false)
-    } else {
-        choose_linear(lo, hi, hh, false, 0.0)
-    };
-    let along = |set: &TickSet, axis: &Axis, len: usize, flip: bool| -> Vec<TickMark> {
-        marks(set, |v| {
-            let f = (v - axis.start) / (axis.stop - axis.start);
-            (if flip { 1.0 - f } else { f }) * len as f64
-        })
-    };
-    let x_ticks = along(&x_set, &h.x, w, false);
-    let y_ticks = along(&y_set, &h.y, hh, h.origin == Origin::Lower);
-    let cb_ticks = marks(&cb_set, |v| (1.0 - (v - lo) / (hi - lo)) * hh as f64);
+    let (x_set, x_ticks) = axis_ticks(&h.x, w, w, true, false);
+    let (y_set, y_ticks) = axis_ticks(&h.y, hh, hh, false, h.origin == Origin::Lower);
+    let (cb_set, cb_ticks) = limits.ticks(hh, hh);
 
     let cbtick_w = max_width(&cb_ticks);
     let right =
@@ -241,19 +272,40 @@ fn plan_heatmap(h: &Heatmap<'_>) -> Result<HeatmapPlan, RenderError> {
         x_ticks,
         y_ticks,
         cb_ticks,
-        lo,
-        hi,
-        log: decades.is_some(),
-        any_nonfinite: stats.finite < nx * ny,
+        limits,
         y_label_x: fr.ox + PAD,
         cb_label_x: colorbar.x + CBAR_W + 1 + TICK_LEN + TICK_GAP + cbtick_w + LABEL_GAP,
         layout,
     })
 }
 
+/// The ticks of `axis` drawn over `len` pixels (`flip`: the axis start at the far end), as
+/// dense as labels `fit_len` pixels apart in the bitmap font would allow.
+pub(super) fn axis_ticks(
+    axis: &Axis,
+    len: usize,
+    fit_len: usize,
+    horizontal: bool,
+    flip: bool,
+) -> (TickSet, Vec<TickMark>) {
+    let min_step = if axis.integer_ticks { 1.0 } else { 0.0 };
+    let set = choose_linear(
+        axis.start.min(axis.stop),
+        axis.start.max(axis.stop),
+        fit_len,
+        horizontal,
+        min_step,
+    );
+    let ticks = marks(&set, |v| {
+        let f = (v - axis.start) / (axis.stop - axis.start);
+        (if flip { 1.0 - f } else { f }) * len as f64
+    });
+    (set, ticks)
+}
+
 /// Refuses an empty array, a bad axis or log scale, and a log scale with a diverging map;
 /// returns the log scale's decades (`None`: linear).
-fn check_heatmap(h: &Heatmap<'_>) -> Result<Option<f64>, RenderError> {
+pub(super) fn check_heatmap(h: &Heatmap<'_>) -> Result<Option<f64>, RenderError> {
     let (ny, nx) = h.data.dim();
     if nx == 0 || ny == 0 {
         return Err(RenderError::Empty {
@@ -380,18 +432,6 @@ fn draw_heatmap(h: &Heatmap<'_>, plan: &HeatmapPlan) -> Canvas {
     let plot = l.plot;
     let (w, hh) = (plot.width, plot.height);
     let display = resample(h.data, w, hh);
-    let span = plan.hi - plan.lo;
-    let to_t = |v: f64| {
-        if plan.log {
-            if v > 0.0 {
-                (v.log10() - plan.lo) / span
-            } else {
-                0.0
-            }
-        } else {
-            (v - plan.lo) / span
-        }
-    };
     for r in 0..hh {
         let src = if h.origin == Origin::Lower {
             hh - 1 - r
@@ -399,12 +439,7 @@ fn draw_heatmap(h: &Heatmap<'_>, plan: &HeatmapPlan) -> Canvas {
             r
         };
         for i in 0..w {
-            let v = display[[src, i]];
-            let rgb = if v.is_finite() {
-                h.colormap.rgb(to_t(v))
-            } else {
-                h.colormap.nan_rgb()
-            };
+            let rgb = plan.limits.rgb(h.colormap, display[[src, i]]);
             c.put((plot.x + i) as i64, (plot.y + r) as i64, rgb);
         }
     }
@@ -420,7 +455,7 @@ fn draw_heatmap(h: &Heatmap<'_>, plan: &HeatmapPlan) -> Canvas {
     }
     c.frame(bar, FRAME);
     draw_y_ticks_right(&mut c, bar, &plan.cb_ticks);
-    if plan.any_nonfinite {
+    if plan.limits.any_nonfinite {
         let y = (bar.y + bar.height + 1 + TICK_LEN + TICK_GAP) as i64;
         let sw = Rect {
             x: bar.x,
@@ -522,7 +557,7 @@ fn axis_weights(n_in: usize, n_out: usize) -> Vec<Vec<(usize, f64)>> {
 
 /// The data resampled to `h x w` display cells (row 0 = data row 0); NaN where a cell touches
 /// a non-finite sample. Streams over input rows, so extra memory is O(w·h) whatever the input.
-fn resample(data: ArrayView2<'_, f64>, w: usize, h: usize) -> Array2<f64> {
+pub(super) fn resample(data: ArrayView2<'_, f64>, w: usize, h: usize) -> Array2<f64> {
     let (ny, nx) = data.dim();
     let wx = axis_weights(nx, w);
     let wy = axis_weights(ny, h);

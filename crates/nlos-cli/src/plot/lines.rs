@@ -6,7 +6,7 @@ use super::layout::{
     PAD, axis_label, check_decades, check_range, data_name, draw_titles, draw_x_ticks,
     draw_y_ticks_left, frame, widen,
 };
-use super::ticks::{TickMark, choose_linear, choose_log, marks, max_width};
+use super::ticks::{TickMark, TickSet, choose_linear, choose_log, marks, max_width};
 use super::{FigureLayout, LINE_PLOT_HEIGHT, LINE_PLOT_WIDTH, Rect, RenderError, Scale};
 
 /// Line plots: series line half-width (pixels).
@@ -21,7 +21,7 @@ const MAX_LEGEND_ROWS: usize = 24;
 
 /// Series colours: the Okabe-Ito palette (distinguishable with common colour-vision
 /// deficiencies), yellow last because it is faint on white.
-const PALETTE: [[u8; 3]; 8] = [
+pub(super) const PALETTE: [[u8; 3]; 8] = [
     [0, 114, 178],
     [213, 94, 0],
     [0, 158, 115],
@@ -135,41 +135,91 @@ struct LinePlan {
     names: Vec<String>,
     x_ticks: Vec<TickMark>,
     y_ticks: Vec<TickMark>,
-    xlo: f64,
-    xhi: f64,
-    /// y limits in axis space (log10 for log y).
-    ylo: f64,
-    yhi: f64,
-    log: bool,
+    /// x, and y in axis space (log10 for log y).
+    limits: AxisLimits,
     y_label_x: usize,
 }
 
-fn plan_line(p: &LinePlot) -> Result<LinePlan, RenderError> {
-    check_series(p)?;
-    let decades = check_decades(p.y_scale)?;
-    let stats = SeriesStats::of(p)?;
-    let (xlo, xhi) = x_limits(p, &stats)?;
-    let (ylo, yhi) = y_limits(p, decades, &stats)?;
-    for (what, lo, hi) in [("x range", xlo, xhi), ("y range", ylo, yhi)] {
-        if !(hi - lo).is_finite() {
-            return Err(RenderError::InvalidRange {
-                what,
-                min: lo,
-                max: hi,
-                reason: "its width overflows f64",
-            });
+/// A line plot's axis limits, after validating it: x, and y in axis space (log10 of y for a
+/// log scale).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct AxisLimits {
+    pub(super) xlo: f64,
+    pub(super) xhi: f64,
+    pub(super) ylo: f64,
+    pub(super) yhi: f64,
+    /// Whether y is on a log scale.
+    pub(super) log: bool,
+}
+
+impl AxisLimits {
+    /// Validates `p` (series, scale, ranges) and chooses its limits.
+    pub(super) fn of(p: &LinePlot) -> Result<AxisLimits, RenderError> {
+        check_series(p)?;
+        let decades = check_decades(p.y_scale)?;
+        let stats = SeriesStats::of(p)?;
+        let (xlo, xhi) = x_limits(p, &stats)?;
+        let (ylo, yhi) = y_limits(p, decades, &stats)?;
+        for (what, lo, hi) in [("x range", xlo, xhi), ("y range", ylo, yhi)] {
+            if !(hi - lo).is_finite() {
+                return Err(RenderError::InvalidRange {
+                    what,
+                    min: lo,
+                    max: hi,
+                    reason: "its width overflows f64",
+                });
+            }
         }
+        Ok(AxisLimits {
+            xlo,
+            xhi,
+            ylo,
+            yhi,
+            log: decades.is_some(),
+        })
     }
 
+    /// The x and y ticks of a `size = (w, h)` pixel plot area, x as dense as labels `fit_w`
+    /// pixels apart in the bitmap font would allow.
+    pub(super) fn ticks(
+        &self,
+        (w, h): (usize, usize),
+        fit_w: usize,
+    ) -> [(TickSet, Vec<TickMark>); 2] {
+        let x_set = choose_linear(self.xlo, self.xhi, fit_w, true, 0.0);
+        let y_set = if self.log {
+            choose_log(self.ylo, self.yhi, h, false)
+        } else {
+            choose_linear(self.ylo, self.yhi, h, false, 0.0)
+        };
+        let x_ticks = marks(&x_set, |v| {
+            (v - self.xlo) / (self.xhi - self.xlo) * w as f64
+        });
+        let y_ticks = marks(&y_set, |v| {
+            (1.0 - (v - self.ylo) / (self.yhi - self.ylo)) * h as f64
+        });
+        [(x_set, x_ticks), (y_set, y_ticks)]
+    }
+
+    /// The value `y` in axis space, clamped up to the floor on a log axis (values <= 0 too).
+    pub(super) fn y_axis_value(&self, y: f64) -> f64 {
+        if self.log {
+            if y > 0.0 {
+                y.log10().max(self.ylo)
+            } else {
+                self.ylo
+            }
+        } else {
+            y
+        }
+    }
+}
+
+fn plan_line(p: &LinePlot) -> Result<LinePlan, RenderError> {
+    let limits = AxisLimits::of(p)?;
+
     let (w, hh) = (LINE_PLOT_WIDTH, LINE_PLOT_HEIGHT);
-    let x_set = choose_linear(xlo, xhi, w, true, 0.0);
-    let y_set = if decades.is_some() {
-        choose_log(ylo, yhi, hh, false)
-    } else {
-        choose_linear(ylo, yhi, hh, false, 0.0)
-    };
-    let x_ticks = marks(&x_set, |v| (v - xlo) / (xhi - xlo) * w as f64);
-    let y_ticks = marks(&y_set, |v| (1.0 - (v - ylo) / (yhi - ylo)) * hh as f64);
+    let [(x_set, x_ticks), (y_set, y_ticks)] = limits.ticks((w, hh), w);
 
     let names = legend_names(p);
     let name_w = names.iter().map(|n| text_width(n)).max().unwrap_or(0);
@@ -199,11 +249,7 @@ fn plan_line(p: &LinePlot) -> Result<LinePlan, RenderError> {
         names,
         x_ticks,
         y_ticks,
-        xlo,
-        xhi,
-        ylo,
-        yhi,
-        log: decades.is_some(),
+        limits,
         y_label_x: fr.ox + PAD,
         layout,
     })
@@ -368,18 +414,10 @@ fn draw_line(p: &LinePlot, plan: &LinePlan) -> Canvas {
     }
 
     // Screen coordinates inside the plot rect (pixel centres at +0.5).
-    let sx = |x: f64| (x - plan.xlo) / (plan.xhi - plan.xlo) * w as f64;
+    let sx = |x: f64| (x - plan.limits.xlo) / (plan.limits.xhi - plan.limits.xlo) * w as f64;
     let sy = |y: f64| {
-        let v = if plan.log {
-            if y > 0.0 {
-                y.log10().max(plan.ylo)
-            } else {
-                plan.ylo
-            }
-        } else {
-            y
-        };
-        (1.0 - (v - plan.ylo) / (plan.yhi - plan.ylo)) * hh as f64
+        let v = plan.limits.y_axis_value(y);
+        (1.0 - (v - plan.limits.ylo) / (plan.limits.yhi - plan.limits.ylo)) * hh as f64
     };
     let mut cover = vec![0.0f32; w * hh];
     for (k, s) in p.series.iter().enumerate() {

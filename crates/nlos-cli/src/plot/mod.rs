@@ -14,6 +14,9 @@
 //! Render with [`render_png`] (atomic write) or [`to_png_bytes`]; [`Figure::layout`] tells where
 //! the plot area and colour bar are, in pixels.
 //!
+//! Composite, paper-like figures (rows of such panels with overlays, shared colour bars, real
+//! symbols, PNG and SVG) are [`panels`], drawn with the `plotters` crate.
+//!
 //! ## Orientation
 //! Data row 0 is drawn at the TOP by default ([`Origin::Upper`], the image convention: the row
 //! index grows downward on screen, so with an ascending y axis the y values grow downward too,
@@ -48,6 +51,7 @@ mod colormap;
 mod heatmap;
 mod layout;
 mod lines;
+pub mod panels;
 mod ticks;
 
 pub use colormap::Colormap;
@@ -155,8 +159,14 @@ pub enum RenderError {
     /// The PNG encoder failed.
     #[error("cannot encode PNG: {0}")]
     Png(#[from] image::ImageError),
+    /// The plotting backend failed to draw (composite figures, [`panels`]).
+    #[error("cannot draw the figure: {0}")]
+    Draw(String),
+    /// The bundled font could not be loaded ([`panels`]).
+    #[error("the bundled font DejaVu Sans cannot be loaded")]
+    Font,
     /// Writing the file failed (the target, if it existed, is unchanged).
-    #[error("{}: cannot write PNG: {source}", path.display())]
+    #[error("{}: cannot write the figure: {source}", path.display())]
     Io {
         /// The target file.
         path: PathBuf,
@@ -371,25 +381,34 @@ impl Figure<'_> {
 
 /// Encodes the figure as an 8-bit RGB PNG in memory.
 pub fn to_png_bytes(figure: &Figure<'_>) -> Result<Vec<u8>, RenderError> {
-    let img = figure.to_rgb()?;
-    let mut out = Vec::new();
-    // The canvas is at most MAX_CANVAS_WIDTH wide and a few thousand pixels high.
-    PngEncoder::new(&mut out).write_image(
-        &img.pixels,
-        img.width as u32,
-        img.height as u32,
-        ExtendedColorType::Rgb8,
-    )?;
-    Ok(out)
+    figure.to_rgb()?.to_png_bytes()
+}
+
+impl RgbImage {
+    /// Encodes the raster as an 8-bit RGB PNG in memory.
+    pub fn to_png_bytes(&self) -> Result<Vec<u8>, RenderError> {
+        let mut out = Vec::new();
+        // Figures are at most a few thousand pixels on a side: the sizes fit u32.
+        PngEncoder::new(&mut out).write_image(
+            &self.pixels,
+            self.width as u32,
+            self.height as u32,
+            ExtendedColorType::Rgb8,
+        )?;
+        Ok(out)
+    }
 }
 
 /// Renders the figure to an 8-bit RGB PNG at `path`, replacing it atomically (temp file in the
 /// same directory, then rename). On any error — bad data included — nothing is created and an
 /// existing file is left untouched.
 pub fn render_png(figure: &Figure<'_>, path: impl AsRef<Path>) -> Result<(), RenderError> {
-    let path = path.as_ref();
-    let bytes = to_png_bytes(figure)?;
-    crate::io::npy::write_atomic(path, &bytes).map_err(|source| RenderError::Io {
+    write_figure_file(path.as_ref(), &to_png_bytes(figure)?)
+}
+
+/// Writes a rendered figure's bytes to `path` atomically ([`crate::io::npy::write_atomic`]).
+fn write_figure_file(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
+    crate::io::npy::write_atomic(path, bytes).map_err(|source| RenderError::Io {
         path: path.into(),
         source,
     })
