@@ -26,20 +26,26 @@ pub enum MapStyle {
     IntensityLog(f64),
 }
 
-fn styled<'a>(h: Heatmap<'a>, style: MapStyle, data: ArrayView2<f64>) -> Heatmap<'a> {
+/// The `q`-quantile (in [0, 1]) of `|v|` over the finite values of `data` (0 without any).
+pub fn abs_quantile(data: ArrayView2<f64>, q: f64) -> f64 {
+    let mut a: Vec<f64> = data
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|v| v.abs())
+        .collect();
+    a.sort_by(f64::total_cmp);
+    a.get(((a.len() as f64 - 1.0) * q.clamp(0.0, 1.0)).round() as usize)
+        .copied()
+        .unwrap_or(0.0)
+}
+
+/// `h` with the colour map, scale and range of `style` (`data`: its values, for the clipped
+/// limits).
+pub fn styled<'a>(h: Heatmap<'a>, style: MapStyle, data: ArrayView2<f64>) -> Heatmap<'a> {
     match style {
         MapStyle::Signed => h.colormap(Colormap::CoolWarm),
         MapStyle::SignedClipped(q) => {
-            let mut a: Vec<f64> = data
-                .iter()
-                .filter(|v| v.is_finite())
-                .map(|v| v.abs())
-                .collect();
-            a.sort_by(f64::total_cmp);
-            let lim = a
-                .get(((a.len() as f64 - 1.0) * q.clamp(0.0, 1.0)).round() as usize)
-                .copied()
-                .unwrap_or(0.0);
+            let lim = abs_quantile(data, q);
             let h = h.colormap(Colormap::CoolWarm);
             if lim > 0.0 {
                 h.range(ColorRange::Fixed {
@@ -94,12 +100,16 @@ pub fn plane_map(
     colorbar: &str,
     style: MapStyle,
 ) -> Result<()> {
+    heatmap(path, data, plane_axes(data, grid), title, colorbar, style)
+}
+
+/// The axes of an image on a plane grid (shape `(ny, nx)`, row `i` at `y_i`): x (m), y (m).
+pub fn plane_axes(data: ArrayView2<f64>, grid: &Grid2) -> [Axis; 2] {
     let (ny, nx) = data.dim();
-    let axes = [
+    [
         Axis::from_centers("x (m)", grid.x.coord(0), grid.x.coord(nx - 1), nx),
         Axis::from_centers("y (m)", grid.y.coord(0), grid.y.coord(ny - 1), ny),
-    ];
-    heatmap(path, data, axes, title, colorbar, style)
+    ]
 }
 
 /// Curves `(name, x, y)` on shared axes.
@@ -128,13 +138,24 @@ pub fn spectrum_map(
     colorbar: &str,
     style: MapStyle,
 ) -> Result<()> {
+    heatmap(
+        path,
+        data,
+        spectrum_axes(data, nu_x, nu_y),
+        title,
+        colorbar,
+        style,
+    )
+}
+
+/// The axes of a 2D spectrum (see [`spectrum_map`]): ν_x, ν_y (cycles/m).
+pub fn spectrum_axes(data: ArrayView2<f64>, nu_x: (f64, f64), nu_y: (f64, f64)) -> [Axis; 2] {
     let (ny, nx) = data.dim();
     let last = |(a, d): (f64, f64), n: usize| a + (n.max(1) - 1) as f64 * d;
-    let axes = [
+    [
         Axis::from_centers("nu_x (cycles/m)", nu_x.0, last(nu_x, nx), nx),
         Axis::from_centers("nu_y (cycles/m)", nu_y.0, last(nu_y, ny), ny),
-    ];
-    heatmap(path, data, axes, title, colorbar, style)
+    ]
 }
 
 /// [`wdf_map`] with its own colour-bar label (for normalised or derived WDF-domain maps).
@@ -145,12 +166,18 @@ pub fn wdf_map_labelled(
     colorbar: &str,
     style: MapStyle,
 ) -> Result<()> {
+    let (t, axes) = wdf_image(w);
+    heatmap(path, t.view(), axes, title, colorbar, style)
+}
+
+/// A WDF as an image drawn with row 0 at the bottom: data row `q` is `ν_q` (the transposed
+/// values), with its axes x (m) and ν (cycles/m).
+pub fn wdf_image(w: &Wdf) -> (Array2<f64>, [Axis; 2]) {
     let (nx, nnu) = w.values.dim();
-    // Rows of the image are ν: transpose so that data row q is ν_q, drawn from the bottom.
     let t: Array2<f64> = w.values.t().as_standard_layout().to_owned();
     let axes = [
         Axis::from_centers("x (m)", w.x(0), w.x(nx - 1), nx),
         Axis::from_centers("nu (cycles/m)", w.nu(0), w.nu(nnu - 1), nnu),
     ];
-    heatmap(path, t.view(), axes, title, colorbar, style)
+    (t, axes)
 }

@@ -341,9 +341,7 @@ pub(crate) fn write_exr(path: &Path, layers: &[(String, Array2<f64>)]) -> Result
 
 /// Writes a focused field's power spectrum (normalised, log) cropped to the propagating band.
 pub(crate) fn spectrum_png(path: &Path, b: &Bandwidth, wavelength: f64, title: &str) -> Result<()> {
-    // The spectrum's axes start at −Nyquist.
-    let nyq = b.nu_x0_cycles_per_m.abs().min(b.nu_y0_cycles_per_m.abs());
-    let v = b.crop((SPECTRUM_PNG_NU_FACTOR / wavelength).min(nyq));
+    let v = spectrum_view(b, wavelength);
     figures::spectrum_map(
         path,
         v.power.view(),
@@ -353,6 +351,16 @@ pub(crate) fn spectrum_png(path: &Path, b: &Bandwidth, wavelength: f64, title: &
         "|F|^2 (normalised)",
         MapStyle::IntensityLog(SPECTRUM_PNG_DECADES),
     )
+}
+
+/// The part of a spectrum the figures show: `|ν| ≤ SPECTRUM_PNG_NU_FACTOR / λ`, within Nyquist.
+pub(crate) fn spectrum_view(
+    b: &Bandwidth,
+    wavelength: f64,
+) -> nlos_core::analysis::psf::SpectrumCrop {
+    // The spectrum's axes start at −Nyquist.
+    let nyq = b.nu_x0_cycles_per_m.abs().min(b.nu_y0_cycles_per_m.abs());
+    b.crop((SPECTRUM_PNG_NU_FACTOR / wavelength).min(nyq))
 }
 
 /// `a / max(a)` (unchanged if the maximum is not positive).

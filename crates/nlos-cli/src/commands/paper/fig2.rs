@@ -40,10 +40,10 @@ impl From<Fig2Spec> for Fig2Params {
 
 /// The kernel's WDF has isolated extreme samples near x = 0; its map's colour limits sit at this
 /// quantile of |W| so that the structure elsewhere shows.
-const KERNEL_CLIP_QUANTILE: f64 = 0.99;
+pub(super) const KERNEL_CLIP_QUANTILE: f64 = 0.99;
 
 /// Half width of the x range the WDF maps show (m).
-const DISPLAY_X_MAX_M: f64 = 1.5;
+pub(super) const DISPLAY_X_MAX_M: f64 = 1.5;
 
 /// One WDF panel in the JSON: its axes and value range.
 #[derive(Debug, Serialize)]
@@ -94,11 +94,13 @@ struct Fig2Report {
     /// Always `null` (Eq. 8 has no bound): see `rsd_output_predicted_error_unavailable`.
     rsd_output_predicted_error: Option<f64>,
     rsd_output_predicted_error_unavailable: &'static str,
+    /// The composite figure (PNG, SVG).
+    composite: Vec<String>,
     wall_time_s: f64,
 }
 
 /// The part of `w` with `|x| ≤ x_max` and `|ν| ≤ nu_max`, for display.
-fn crop(w: &Wdf, x_max: f64, nu_max: f64) -> Wdf {
+pub(super) fn crop(w: &Wdf, x_max: f64, nu_max: f64) -> Wdf {
     let (nx, nnu) = w.values.dim();
     let rows: Vec<usize> = (0..nx).filter(|&i| w.x(i).abs() <= x_max).collect();
     let cols: Vec<usize> = (0..nnu).filter(|&q| w.nu(q).abs() <= nu_max).collect();
@@ -224,6 +226,7 @@ pub(super) fn fig2(dir: &Path, quiet: bool) -> Result<()> {
         fresnel_output_predicted_error_unavailable: f.fresnel_predicted_error.unavailable.clone(),
         rsd_output_predicted_error: None,
         rsd_output_predicted_error_unavailable: crate::commands::wdf::RSD_UNPREDICTED,
+        composite: super::panels::fig2(dir, &f)?,
         wall_time_s,
     };
     let xs = f.grid.coords();

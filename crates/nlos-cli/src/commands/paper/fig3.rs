@@ -100,6 +100,8 @@ struct Fig3Report {
     /// Entries in the order depth, then y, then x.
     resolution_map: Vec<MapEntry>,
     exr: String,
+    /// The composite figure (PNG, SVG).
+    composite: Vec<String>,
     wall_time_s: f64,
 }
 
@@ -145,6 +147,7 @@ pub(super) fn fig3(dir: &Path) -> Result<String> {
         resolution_map_aperture_width_m: f.map.aperture_width_m.0,
         resolution_map: map_entries(&f),
         exr,
+        composite: super::panels::fig3(dir, &w, &f)?,
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&dir.join("fig3.json"), &report)?;

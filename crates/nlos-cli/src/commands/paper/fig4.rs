@@ -63,6 +63,8 @@ struct Fig4Report {
     summary_png: String,
     exr: String,
     notes: Vec<String>,
+    /// The composite figure (PNG, SVG).
+    composite: Vec<String>,
     wall_time_s: f64,
 }
 
@@ -123,6 +125,7 @@ pub(super) fn fig4(dir: &Path) -> Result<String> {
              local frequency."
                 .into(),
         ],
+        composite: super::panels::fig4(dir, &w, &f)?,
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&dir.join("fig4.json"), &report)?;

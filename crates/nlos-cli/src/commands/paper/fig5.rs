@@ -46,6 +46,8 @@ struct Fig5Report {
     note: &'static str,
     /// Offset beyond which the sampled Fresnel kernel aliases, λz/(2Δ), per depth of `cases` (m).
     fresnel_kernel_alias_offset_m: Vec<(f64, f64)>,
+    /// The composite figure (PNG, SVG).
+    composite: Vec<String>,
     wall_time_s: f64,
 }
 
@@ -100,6 +102,7 @@ pub(super) fn fig5(dir: &Path) -> Result<String> {
         exr,
         note: FOCUS_NOTE,
         fresnel_kernel_alias_offset_m: f.fresnel_alias_offset_m.clone(),
+        composite: super::panels::fig5(dir, &w, &f)?,
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&dir.join("fig5.json"), &report)?;

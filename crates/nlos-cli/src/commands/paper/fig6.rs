@@ -27,6 +27,8 @@ struct Fig6Report {
     random_seed: u64,
     apertures: Vec<CodingEntry>,
     exr: String,
+    /// The composite figure (PNG, SVG).
+    composite: Vec<String>,
     wall_time_s: f64,
 }
 
@@ -98,6 +100,7 @@ pub(super) fn fig6(dir: &Path) -> Result<String> {
         random_seed: f.spec.seed,
         apertures: entries,
         exr,
+        composite: super::panels::fig6(dir, &w, &f)?,
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&dir.join("fig6.json"), &report)?;

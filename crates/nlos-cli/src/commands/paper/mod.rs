@@ -13,6 +13,7 @@ mod fig3;
 mod fig4;
 mod fig5;
 mod fig6;
+mod panels;
 mod sampling;
 
 use std::fs;

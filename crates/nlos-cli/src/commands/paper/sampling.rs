@@ -36,6 +36,8 @@ struct SamplingFigReport {
     results: Vec<SamplingIllum>,
     nu_max_png: String,
     spacing_png: String,
+    /// The composite figure (PNG, SVG).
+    composite: Vec<String>,
     wall_time_s: f64,
 }
 
@@ -80,6 +82,7 @@ pub(super) fn sampling(dir: &Path) -> Result<String> {
         results,
         nu_max_png,
         spacing_png,
+        composite: super::panels::sampling(dir, &w, &f)?,
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&dir.join("sampling.json"), &report)?;
