@@ -82,6 +82,42 @@ fn names(layers: &[(String, Array2<f32>)]) -> Vec<&str> {
     layers.iter().map(|(n, _)| n.as_str()).collect()
 }
 
+/// The composite figure the JSON lists as `composite`: `{figure}.png` decodes, is a full page
+/// and not one colour; `{figure}.svg` is an SVG with the title (real symbols) as text and one
+/// embedded raster per heatmap panel.
+fn assert_composite(dir: &Path, v: &Value, figure: &str, title: &str, heatmaps: usize) {
+    let png = format!("{figure}.png");
+    let svg = format!("{figure}.svg");
+    assert_eq!(v["composite"], serde_json::json!([png, svg]));
+    let img = image::open(dir.join(&png))
+        .unwrap_or_else(|e| panic!("{png}: {e}"))
+        .to_rgb8();
+    assert!(
+        img.width() >= 800 && img.height() >= 400,
+        "{png}: {}x{}",
+        img.width(),
+        img.height()
+    );
+    let colours: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+    assert!(colours.len() > 50, "{png}: {} colours", colours.len());
+    let text = std::fs::read_to_string(dir.join(&svg)).unwrap();
+    assert!(
+        text.starts_with("<svg"),
+        "{svg}: {}",
+        &text[..text.len().min(80)]
+    );
+    assert!(text.trim_end().ends_with("</svg>"), "{svg} is not closed");
+    assert!(text.contains(title), "{svg} lacks its title {title:?}");
+    assert_eq!(text.matches("<image").count(), heatmaps, "{svg}");
+    eprintln!(
+        "{figure} composite: PNG {}x{} {} bytes, SVG {} bytes",
+        img.width(),
+        img.height(),
+        std::fs::metadata(dir.join(&png)).unwrap().len(),
+        text.len()
+    );
+}
+
 fn max(a: &Array2<f64>) -> f64 {
     a.iter().fold(0.0f64, |m, &v| m.max(v))
 }
@@ -89,6 +125,8 @@ fn max(a: &Array2<f64>) -> f64 {
 #[test]
 fn paper_fig3_files_and_metrics() {
     let (_t, dir, v) = run("fig3");
+    // 3a, the FWHM map, five spectra, the checkerboard and its two reconstructions.
+    assert_composite(&dir, &v, "fig3", "Fig. 3: PSF of the 2 m × 2 m wall", 10);
     // Every PSF of 3b and 3c carries its focusing plan's predicted error (issue 12).
     for key in ["fig3b_positions", "on_axis_bandwidth"] {
         for e in v[key].as_array().unwrap() {
@@ -161,6 +199,8 @@ fn paper_fig3_files_and_metrics() {
 #[test]
 fn paper_fig4_files_and_metrics() {
     let (_t, dir, v) = run("fig4");
+    // 4 depths x 2 illuminations x (RSD, Fresnel, |ΔW|).
+    assert_composite(&dir, &v, "fig4", "Fig. 4: WDFs of the captured field", 24);
     let maps = v["maps"].as_array().unwrap();
     assert_eq!(maps.len(), 8);
     // captured_rel_l2 is a difference of two forward models: their predictions bound its error.
@@ -223,6 +263,7 @@ fn paper_fig4_files_and_metrics() {
 #[test]
 fn paper_fig5_files_and_metrics() {
     let (_t, dir, v) = run("fig5");
+    assert_composite(&dir, &v, "fig5", "Fig. 5: Fresnel focusing error |E|", 4);
     let layers = read_exr_layers(dir.join(v["exr"].as_str().unwrap())).unwrap();
     let maps = v["maps"].as_array().unwrap();
     assert_eq!(maps.len(), 2);
@@ -284,6 +325,13 @@ fn paper_fig5_files_and_metrics() {
 #[test]
 fn paper_sampling_files_and_metrics() {
     let (_t, dir, v) = run("sampling");
+    assert_composite(
+        &dir,
+        &v,
+        "sampling",
+        "Spatial sampling (paper Eq. 21, ε = 0.01",
+        0,
+    );
     assert_file(&dir, &v["nu_max_png"]);
     assert_file(&dir, &v["spacing_png"]);
     let spec = SamplingSpec::paper();
@@ -332,6 +380,21 @@ fn paper_sampling_files_and_metrics() {
         num(e, "nu_max_cycles_per_m")
     );
     assert!(rel(num(e, "nu_max_cycles_per_m"), p.nu_max_cycles_per_m) < SAME_CODE_REL);
+}
+
+/// `nlos paper fig6`'s composite: one row per aperture (T, Re p_o, |p_r|), and the JSON lists it.
+#[test]
+fn paper_fig6_writes_its_composite() {
+    let (_t, dir, v) = run("fig6");
+    let rows = v["apertures"].as_array().unwrap().len();
+    assert_eq!(rows, 6);
+    assert_composite(
+        &dir,
+        &v,
+        "fig6",
+        "Fig. 6: aperture coding, the letters “NLOS”",
+        3 * rows,
+    );
 }
 
 /// `nlos paper all`: every figure's files, and an index (Markdown, HTML, JSON) whose every row
