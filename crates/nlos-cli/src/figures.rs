@@ -41,7 +41,7 @@ pub fn abs_quantile(data: ArrayView2<f64>, q: f64) -> f64 {
 
 /// `h` with the colour map, scale and range of `style` (`data`: its values, for the clipped
 /// limits).
-pub fn styled<'a>(h: Heatmap<'a>, style: MapStyle, data: ArrayView2<f64>) -> Heatmap<'a> {
+fn styled<'a>(h: Heatmap<'a>, style: MapStyle, data: ArrayView2<f64>) -> Heatmap<'a> {
     match style {
         MapStyle::Signed => h.colormap(Colormap::CoolWarm),
         MapStyle::SignedClipped(q) => {
@@ -76,19 +76,32 @@ pub fn wdf_map(path: &Path, w: &Wdf, title: &str, style: MapStyle) -> Result<()>
 fn heatmap(
     path: &Path,
     data: ArrayView2<f64>,
-    [x_axis, y_axis]: [Axis; 2],
+    axes: [Axis; 2],
     title: &str,
     colorbar: &str,
     style: MapStyle,
 ) -> Result<()> {
+    write(
+        path,
+        &Figure::Heatmap(styled_map(data, axes, title, colorbar, style)),
+    )
+}
+
+/// A heatmap of `data` (row 0 at the bottom) on the given axes, its colours set by `style`.
+pub fn styled_map<'a>(
+    data: ArrayView2<'a, f64>,
+    [x_axis, y_axis]: [Axis; 2],
+    title: &str,
+    colorbar: &str,
+    style: MapStyle,
+) -> Heatmap<'a> {
     let h = Heatmap::new(data)
         .title(title)
         .x_axis(x_axis)
         .y_axis(y_axis)
         .origin(Origin::Lower)
         .colorbar_label(colorbar);
-    let h = styled(h, style, data);
-    write(path, &Figure::Heatmap(h))
+    styled(h, style, data)
 }
 
 /// An image on a plane grid (shape `(ny, nx)`, row `i` at `y_i`): x (m) across, +y up.

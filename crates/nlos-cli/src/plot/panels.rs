@@ -517,28 +517,19 @@ pub struct SharedColorbar {
 }
 
 impl SharedColorbar {
-    /// A linear bar with an automatic range.
-    pub fn new(label: impl Into<String>, colormap: Colormap) -> Self {
+    /// A bar labelled `label` of `colormap` on `scale` over `range`.
+    pub fn new(
+        label: impl Into<String>,
+        colormap: Colormap,
+        scale: Scale,
+        range: ColorRange,
+    ) -> Self {
         SharedColorbar {
             label: label.into(),
             colormap,
-            scale: Scale::Linear,
-            range: ColorRange::Auto,
+            scale,
+            range,
         }
-    }
-
-    /// Sets the scale.
-    #[must_use]
-    pub fn scale(mut self, scale: Scale) -> Self {
-        self.scale = scale;
-        self
-    }
-
-    /// Sets the range.
-    #[must_use]
-    pub fn range(mut self, range: ColorRange) -> Self {
-        self.range = range;
-        self
     }
 }
 
@@ -621,7 +612,9 @@ impl<'a> Composite<'a> {
             root.present().map_err(draw_error)?;
         }
         for item in &p.items {
-            draw_text_rgb(&mut buf, (w, h), item);
+            if let Item::Text(t) = item {
+                draw_text_rgb(&mut buf, (w, h), t);
+            }
         }
         Ok(RgbImage {
             width: w,
@@ -883,15 +876,20 @@ enum Item {
         color: Rgb,
     },
     /// Text.
-    Text {
-        text: String,
-        at: (i32, i32),
-        size: f64,
-        color: Rgb,
-        anchor: (HPos, VPos),
-        /// Written upward (rotated 270°).
-        up: bool,
-    },
+    Text(TextItem),
+}
+
+/// A text of the display list.
+#[derive(Clone)]
+struct TextItem {
+    text: String,
+    /// The anchor point (pixels).
+    at: (i32, i32),
+    size: f64,
+    color: Rgb,
+    anchor: (HPos, VPos),
+    /// Written upward (rotated 270°).
+    up: bool,
 }
 
 fn draw_error(e: impl std::fmt::Display) -> RenderError {
@@ -946,23 +944,16 @@ fn draw_items<DB: DrawingBackend>(
                 root.draw(&Circle::new(*at, *radius, rgb(*color).filled()))
                     .map_err(draw_error)?;
             }
-            Item::Text { .. } if !with_text => {}
-            Item::Text {
-                text,
-                at,
-                size,
-                color,
-                anchor,
-                up,
-            } => {
-                let mut style = (FAMILY, *size)
+            Item::Text(_) if !with_text => {}
+            Item::Text(t) => {
+                let mut style = (FAMILY, t.size)
                     .into_font()
-                    .color(&rgb(*color))
-                    .pos(Pos::new(anchor.0, anchor.1));
-                if *up {
+                    .color(&rgb(t.color))
+                    .pos(Pos::new(t.anchor.0, t.anchor.1));
+                if t.up {
                     style = style.transform(FontTransform::Rotate270);
                 }
-                root.draw(&Text::new(text.clone(), *at, style))
+                root.draw(&Text::new(t.text.clone(), t.at, style))
                     .map_err(draw_error)?;
             }
         }
@@ -979,23 +970,20 @@ fn blit(buf: &mut [u8], width: usize, rect: Rect, image: &RgbImage) {
     }
 }
 
-/// Draws a text item into the RGB buffer `buf` of `(width, height)` pixels with the bundled
-/// font, anti-aliased; other items are ignored. The anchor follows the SVG backend's: the text
+/// Draws a text into the RGB buffer `buf` of `(width, height)` pixels with the bundled font,
+/// anti-aliased. The anchor follows the SVG backend's: the text
 /// starts at, is centred on or ends at the point; its baseline is 0.76 em below it (top),
 /// half an x-height below it (centre) or half an x-height above it (bottom). Upward text is
 /// the same turned 90° counter-clockwise about the point.
-fn draw_text_rgb(buf: &mut [u8], (width, height): (usize, usize), item: &Item) {
-    let Item::Text {
+fn draw_text_rgb(buf: &mut [u8], (width, height): (usize, usize), t: &TextItem) {
+    let TextItem {
         text,
         at,
         size,
         color,
         anchor,
         up,
-    } = item
-    else {
-        return;
-    };
+    } = t;
     let Some(f) = face() else { return };
     let upm = f.units_per_em().unwrap_or(2048.0);
     let scale = PxScale::from(em(*size) * f.height_unscaled() / upm);
@@ -1390,7 +1378,7 @@ fn plan(fig: &Composite<'_>) -> Result<Plan, RenderError> {
         }
         let plot_bottom = ms.iter().map(|m| top + m.h).max().unwrap_or(top);
         for (k, line) in row.label.lines().filter(|l| !l.is_empty()).enumerate() {
-            items.push(Item::Text {
+            items.push(Item::Text(TextItem {
                 text: fit(line, ROW_LABEL_FONT, plot_bottom - top),
                 at: (
                     (PAD + k * (text_h(ROW_LABEL_FONT) + 4)) as i32,
@@ -1400,7 +1388,7 @@ fn plan(fig: &Composite<'_>) -> Result<Plan, RenderError> {
                 color: INK,
                 anchor: (HPos::Center, VPos::Top),
                 up: true,
-            });
+            }));
         }
         row_spans.push((top, plot_bottom));
         row_right.push(right_edge);
@@ -1449,14 +1437,14 @@ fn plan(fig: &Composite<'_>) -> Result<Plan, RenderError> {
     let title_w = text_w(&fig.title, TITLE_FONT);
     let width = x0.max(title_w + 2 * PAD) + PAD;
     let height = y - ROW_GAP + PAD;
-    items.push(Item::Text {
+    items.push(Item::Text(TextItem {
         text: fig.title.clone(),
         at: ((width / 2) as i32, PAD as i32),
         size: TITLE_FONT,
         color: INK,
         anchor: (HPos::Center, VPos::Top),
         up: false,
-    });
+    }));
     Ok(Plan {
         layout: CompositeLayout {
             width,
@@ -1555,14 +1543,14 @@ fn draw_panel(
     if !title.is_empty() {
         let (text, size) = fit_shrinking(title, PANEL_TITLE_FONT, cell);
         let cx = (plot.x + plot.width / 2) as i32;
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text,
             at: (cx, (plot.y - title_h) as i32),
             size,
             color: INK,
             anchor: (HPos::Center, VPos::Top),
             up: false,
-        });
+        }));
     }
     Ok(bar)
 }
@@ -1599,14 +1587,14 @@ fn draw_axes(items: &mut Vec<Item>, m: &Measured<'_, '_>, plot: Rect) {
             color: FRAME,
             width: 1,
         });
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text: tick_text(&t.label),
             at: (x, y1 + (TICK_LEN + TICK_GAP) as i32),
             size: TICK_FONT,
             color: INK,
             anchor: (HPos::Center, VPos::Top),
             up: false,
-        });
+        }));
     }
     for t in &m.y_ticks {
         let y = y0 + (t.pos.floor() as i32).clamp(0, plot.height as i32 - 1);
@@ -1615,36 +1603,36 @@ fn draw_axes(items: &mut Vec<Item>, m: &Measured<'_, '_>, plot: Rect) {
             color: FRAME,
             width: 1,
         });
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text: tick_text(&t.label),
             at: (x0 - 1 - (TICK_LEN + TICK_GAP) as i32, y),
             size: TICK_FONT,
             color: INK,
             anchor: (HPos::Right, VPos::Center),
             up: false,
-        });
+        }));
     }
     if !m.x_label.is_empty() {
         let y = y1 + 1 + (TICK_LEN + TICK_GAP + text_h(TICK_FONT) + LABEL_GAP) as i32;
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text: m.x_label.clone(),
             at: ((x0 + x1) / 2, y),
             size: LABEL_FONT,
             color: INK,
             anchor: (HPos::Center, VPos::Top),
             up: false,
-        });
+        }));
     }
     if !m.y_label.is_empty() {
         let x = x0 - m.left as i32;
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text: m.y_label.clone(),
             at: (x, (y0 + y1) / 2),
             size: LABEL_FONT,
             color: INK,
             anchor: (HPos::Center, VPos::Top),
             up: true,
-        });
+        }));
     }
 }
 
@@ -1689,25 +1677,25 @@ fn draw_bar(
             color: FRAME,
             width: 1,
         });
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text: tick_text(&t.label),
             at: (xt + (TICK_LEN + TICK_GAP) as i32, y),
             size: TICK_FONT,
             color: INK,
             anchor: (HPos::Left, VPos::Center),
             up: false,
-        });
+        }));
     }
     if !label.is_empty() {
         let x = xt + (TICK_LEN + TICK_GAP + max_tick_w(ticks) + LABEL_GAP) as i32;
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text: label.to_string(),
             at: (x, (bar.y + bar.height / 2) as i32),
             size: LABEL_FONT,
             color: INK,
             anchor: (HPos::Center, VPos::Top),
             up: true,
-        });
+        }));
     }
     if scale.limits.any_nonfinite {
         let sw = Rect {
@@ -1724,14 +1712,14 @@ fn draw_bar(
             rect: sw,
             color: FRAME,
         });
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text: "NaN".into(),
             at: (xt + TICK_GAP as i32, (sw.y + 5) as i32),
             size: TICK_FONT,
             color: INK,
             anchor: (HPos::Left, VPos::Center),
             up: false,
-        });
+        }));
     }
 }
 
@@ -1814,14 +1802,14 @@ fn draw_overlay(items: &mut Vec<Item>, o: &Overlay, mp: &Mapper, map: &Heatmap<'
                     mp.px(x.0).min(mp.px(x.1)).max(plot.x as f64),
                     mp.py(y.0).min(mp.py(y.1)).max(plot.y as f64),
                 );
-                items.push(Item::Text {
+                items.push(Item::Text(TextItem {
                     text: label.clone(),
                     at: (lx as i32 + 5, ly as i32 + 4),
                     size: TICK_FONT,
                     color: *color,
                     anchor: (HPos::Left, VPos::Top),
                     up: false,
-                });
+                }));
             }
         }
         Overlay::NumberedBox {
@@ -1848,14 +1836,14 @@ fn draw_overlay(items: &mut Vec<Item>, o: &Overlay, mp: &Mapper, map: &Heatmap<'
             } else {
                 (cy + half + 2.0, VPos::Top)
             };
-            items.push(Item::Text {
+            items.push(Item::Text(TextItem {
                 text: number.to_string(),
                 at: (cx as i32, ty as i32),
                 size: PANEL_TITLE_FONT,
                 color: *color,
                 anchor: (HPos::Center, v),
                 up: false,
-            });
+            }));
         }
         Overlay::Text {
             x,
@@ -1876,14 +1864,14 @@ fn draw_overlay(items: &mut Vec<Item>, o: &Overlay, mp: &Mapper, map: &Heatmap<'
                     color: WHITE,
                 });
             }
-            items.push(Item::Text {
+            items.push(Item::Text(TextItem {
                 text: text.clone(),
                 at: (tx as i32, ty as i32),
                 size: TICK_FONT,
                 color: *color,
                 anchor: (HPos::Left, VPos::Top),
                 up: false,
-            });
+            }));
         }
         Overlay::Polyline { points, color } => {
             let px: Vec<(f64, f64)> = points.iter().map(|&p| mp.map(p)).collect();
@@ -2012,14 +2000,14 @@ fn draw_line_panel(
             color,
             width: LINE_WIDTH,
         });
-        items.push(Item::Text {
+        items.push(Item::Text(TextItem {
             text: name.clone(),
             at: (sx + sample as i32 + 6, cy),
             size: LEGEND_FONT,
             color: INK,
             anchor: (HPos::Left, VPos::Center),
             up: false,
-        });
+        }));
     }
 }
 
@@ -2113,12 +2101,15 @@ mod tests {
         let a = Array2::from_shape_fn((10, 10), |(_, j)| if j < 5 { 0.25 } else { 0.5 });
         let b = Array2::from_shape_fn((10, 10), |(_, j)| if j < 5 { 0.25 } else { 4.0 });
         let fig = Composite::new("shared")
-            .colorbar(
-                SharedColorbar::new("v", Colormap::CoolWarm).range(ColorRange::Fixed {
+            .colorbar(SharedColorbar::new(
+                "v",
+                Colormap::CoolWarm,
+                Scale::Linear,
+                ColorRange::Fixed {
                     min: -1.0,
                     max: 1.0,
-                }),
-            )
+                },
+            ))
             .row(
                 PanelRow::new("")
                     .panel(HeatmapPanel::new(map(&a, "a")).colorbar(ColorbarPlace::Shared(0)))
@@ -2145,7 +2136,12 @@ mod tests {
         let mut b = Array2::from_elem((4, 4), 3.0);
         b[[0, 0]] = 2.0;
         let fig = Composite::new("union")
-            .colorbar(SharedColorbar::new("v", Colormap::Gray))
+            .colorbar(SharedColorbar::new(
+                "v",
+                Colormap::Gray,
+                Scale::Linear,
+                ColorRange::Auto,
+            ))
             .row(
                 PanelRow::new("").panel(
                     HeatmapPanel::new(map(&a, "a").x_axis(Axis::new("x", 0.0, 1.0)))
@@ -2290,7 +2286,7 @@ mod tests {
     /// `s` drawn at 24 px on a 60 x 40 white raster.
     fn glyph_pixels(s: &str) -> Vec<u8> {
         let mut buf = vec![255u8; 3 * 60 * 40];
-        let item = Item::Text {
+        let item = TextItem {
             text: s.into(),
             at: (4, 4),
             size: 24.0,

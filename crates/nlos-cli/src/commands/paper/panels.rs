@@ -25,7 +25,7 @@ use nlos_cli::plot::panels::{
     Aspect, ColorbarPlace, Composite, Corner, HeatmapPanel, LinePanel, Overlay, PanelRow, Rgb,
     SharedColorbar, contour_paths,
 };
-use nlos_cli::plot::{Axis, ColorRange, Colormap, Heatmap, LinePlot, Origin, Scale, Series};
+use nlos_cli::plot::{Axis, ColorRange, Colormap, Heatmap, LinePlot, Scale, Series};
 use nlos_core::analysis::paper::{Fig2, Fig3, Fig4, Fig5, Fig6, PaperSetup, SamplingFigure};
 use nlos_core::wigner::wdf1d::Wdf;
 
@@ -34,7 +34,7 @@ use super::fig2::{DISPLAY_X_MAX_M, KERNEL_CLIP_QUANTILE, crop};
 use crate::commands::wall::{
     SPECTRUM_PNG_DECADES, SPECTRUM_PNG_NU_FACTOR, normalised, spectrum_view,
 };
-use crate::figures::{self, MapStyle};
+use crate::figures::{self, MapStyle, styled_map as map};
 
 const WHITE: Rgb = [255, 255, 255];
 const GREY: Rgb = [120, 120, 120];
@@ -70,23 +70,6 @@ fn wdf_image(w: &Wdf) -> (Array2<f64>, [Axis; 2]) {
     x.label = "x (m)".into();
     nu.label = "ν (cycles/m)".into();
     (t, [x, nu])
-}
-
-/// A heatmap of `data` on `axes`, row 0 at the bottom, styled like the loose PNGs.
-fn map<'a>(
-    data: ArrayView2<'a, f64>,
-    [x, y]: [Axis; 2],
-    title: &str,
-    bar: &str,
-    style: MapStyle,
-) -> Heatmap<'a> {
-    let h = Heatmap::new(data)
-        .title(title)
-        .x_axis(x)
-        .y_axis(y)
-        .origin(Origin::Lower)
-        .colorbar_label(bar);
-    figures::styled(h, style, data)
 }
 
 /// `axes` with the labels blanked where `keep` is false (inner panels of a grid).
@@ -385,12 +368,20 @@ pub(super) fn fig3(dir: &Path, w: &PaperSetup, f: &Fig3) -> Result<Vec<String>> 
         "Fig. 3: PSF of the {0} m × {0} m wall (Eq. 16, λ = {lam} m)",
         2.0 * n
     ))
-    .colorbar(
-        SharedColorbar::new("|F|² (normalised)", Colormap::Viridis).scale(Scale::Log {
+    .colorbar(SharedColorbar::new(
+        "|F|² (normalised)",
+        Colormap::Viridis,
+        Scale::Log {
             decades: SPECTRUM_PNG_DECADES,
-        }),
-    )
-    .colorbar(SharedColorbar::new("|p_r| (normalised)", Colormap::Viridis).range(UNIT))
+        },
+        ColorRange::Auto,
+    ))
+    .colorbar(SharedColorbar::new(
+        "|p_r| (normalised)",
+        Colormap::Viridis,
+        Scale::Linear,
+        UNIT,
+    ))
     .row(
         PanelRow::new("a").size(380).panel(a).panel(fwhm).panel(
             LinePanel::new(ratio)
@@ -440,12 +431,17 @@ pub(super) fn fig4(dir: &Path, w: &PaperSetup, f: &Fig4) -> Result<Vec<String>> 
     .aligned()
     .panel_size(190)
     .colorbar(
-        SharedColorbar::new("W / max|W|", Colormap::CoolWarm).range(UNIT_SIGNED),
+        SharedColorbar::new("W / max|W|", Colormap::CoolWarm, Scale::Linear, UNIT_SIGNED),
     )
     .colorbar(
-        SharedColorbar::new("|W_RSD − W_Fre| (log)", Colormap::Viridis).scale(Scale::Log {
-            decades: DIFF_DECADES,
-        }),
+        SharedColorbar::new(
+            "|W_RSD − W_Fre| (log)",
+            Colormap::Viridis,
+            Scale::Log {
+                decades: DIFF_DECADES,
+            },
+            ColorRange::Auto,
+        ),
     );
     let per_row = 2;
     for (r, z) in depths.iter().enumerate() {
@@ -514,14 +510,17 @@ pub(super) fn fig5(dir: &Path, w: &PaperSetup, f: &Fig5) -> Result<Vec<String>> 
     .aligned()
     .panel_size(320)
     .colorbar(
-        SharedColorbar::new("|E| / RSD peak |E_RSD|", Colormap::Viridis).range(
+        SharedColorbar::new(
+            "|E| / RSD peak |E_RSD|",
+            Colormap::Viridis,
+            Scale::Linear,
             ColorRange::Fixed {
                 min: 0.0,
                 max: max_error,
             },
         ),
     )
-    .colorbar(SharedColorbar::new("PSF |E_RSD|² / peak", Colormap::Viridis).range(UNIT));
+    .colorbar(SharedColorbar::new("PSF |E_RSD|² / peak", Colormap::Viridis, Scale::Linear, UNIT));
     for (r, (mp, psf)) in f.maps.iter().zip(&psf).enumerate() {
         let axes = figures::plane_axes(mp.error_sum.view(), &w.grid);
         let last = r + 1 == f.maps.len();
@@ -593,9 +592,24 @@ pub(super) fn fig6(dir: &Path, w: &PaperSetup, f: &Fig6) -> Result<Vec<String>> 
     ))
     .aligned()
     .panel_size(200)
-    .colorbar(SharedColorbar::new("T", Colormap::Gray).range(UNIT))
-    .colorbar(SharedColorbar::new("Re p_o (normalised)", Colormap::CoolWarm).range(UNIT_SIGNED))
-    .colorbar(SharedColorbar::new("|p_r| (normalised)", Colormap::Viridis).range(UNIT));
+    .colorbar(SharedColorbar::new(
+        "T",
+        Colormap::Gray,
+        Scale::Linear,
+        UNIT,
+    ))
+    .colorbar(SharedColorbar::new(
+        "Re p_o (normalised)",
+        Colormap::CoolWarm,
+        Scale::Linear,
+        UNIT_SIGNED,
+    ))
+    .colorbar(SharedColorbar::new(
+        "|p_r| (normalised)",
+        Colormap::Viridis,
+        Scale::Linear,
+        UNIT,
+    ));
     let mut k_random = 0;
     let titles = [
         "T (aperture)",
