@@ -1653,12 +1653,14 @@ fn draw_bar(
     };
     for r in 1..=bar.height {
         if r == bar.height || colour(r) != colour(r0) {
+            // One row longer than the run (the next run covers it): no seam between runs
+            // where an SVG viewer anti-aliases the edges.
             items.push(Item::Fill {
                 rect: Rect {
                     x: bar.x,
                     y: bar.y + r0,
                     width: bar.width,
-                    height: r - r0,
+                    height: r - r0 + usize::from(r < bar.height),
                 },
                 color: colour(r0),
             });
