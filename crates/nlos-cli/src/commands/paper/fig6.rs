@@ -34,6 +34,8 @@ struct Fig6Report {
     /// `capture_skipped`).
     capture: Option<CaptureReport>,
     capture_skipped: Option<String>,
+    /// The composite figure (PNG, SVG).
+    composite: Vec<String>,
     wall_time_s: f64,
 }
 
@@ -347,6 +349,7 @@ pub(super) fn fig6(
         exr,
         capture,
         capture_skipped,
+        composite: super::panels::fig6(dir, &w, &f)?,
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&dir.join("fig6.json"), &report)?;
