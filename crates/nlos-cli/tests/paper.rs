@@ -167,9 +167,33 @@ fn paper_fig3_files_and_metrics() {
         assert!(rel(corr, num(c, "correlation")) < F32_METRIC_REL);
         assert!(rel(nrmse, num(c, "nrmse")) < F32_METRIC_REL);
     }
-    // 3a: the sum of 25 PSFs each normalised to 1 peaks at ≈ 1 (the targets are far apart).
-    let sum = layer(&layers, "fig3a_psf_sum z=0.500m");
+    // 3a: the sum of 81 PSFs each normalised to 1 peaks at ≈ 1 (the targets are 0.3 m apart,
+    // 15 FWHMs). The targets reach 1.2 m, beyond the 1 m half side: the map covers them
+    // (±1.35 m, 271² at 1 cm), and the 3b positions are among them.
+    let layers_a = read_exr_layers(dir.join(v["fig3a_exr"].as_str().unwrap())).unwrap();
+    let sum = layer(&layers_a, "fig3a_psf_sum z=0.500m");
     assert!((1.0..1.1).contains(&max(&sum)), "{}", max(&sum));
+    assert_eq!(sum.dim(), (271, 271));
+    let spec = Fig3Spec::paper();
+    let on_grid = |v: f64| spec.grid_positions_m.iter().any(|&p| (p - v).abs() < 1e-12);
+    for &(x, y) in &spec.box_positions_m {
+        assert!(
+            on_grid(x) && on_grid(y),
+            "3b position ({x}, {y}) is not a 3a target"
+        );
+    }
+    // A target beyond the wall still focuses at its position: the brightest sample within
+    // 5 cm of (1.2, 0) m is within a sample of it (row y = 0 is index 135, x = 1.2 m is 255).
+    let (mut best, mut at) = (0.0, (0, 0));
+    for i in 130..=140 {
+        for j in 250..=260 {
+            if sum[[i, j]] > best {
+                (best, at) = (sum[[i, j]], (i, j));
+            }
+        }
+    }
+    assert!(best > 0.5, "{best}");
+    assert!(at.0.abs_diff(135) <= 1 && at.1.abs_diff(255) <= 1, "{at:?}");
 
     // The on-axis PSF at 0.5 m recomputed by nlos-core, and the closed forms of the JSON's
     // Fraunhofer width 0.886 λz/D (D = 2.01 m) and NA/λ = sin(atan(N/z))/λ.

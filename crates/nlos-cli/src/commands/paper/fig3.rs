@@ -86,6 +86,8 @@ struct Fig3Report {
     #[serde(flatten)]
     head: FigureHead,
     fig3a_png: String,
+    /// 3a's map (its window covers the targets beyond the wall: its own EXR).
+    fig3a_exr: String,
     fig3a_z_m: f64,
     fig3a_targets_x_m: Vec<f64>,
     fig3a_targets_y_m: Vec<f64>,
@@ -113,7 +115,7 @@ pub(super) fn fig3(dir: &Path, setup: &PaperSetup, spec: &Fig3Spec) -> Result<St
     let w = *setup;
     let f = paper::fig3(&w, spec)?;
     let mut layers = Layers::new();
-    let fig3a_png = write_psf_sum(dir, &w, &f, &mut layers)?;
+    let (fig3a_png, fig3a_exr) = write_psf_sum(dir, &w, &f)?;
     let positions = write_boxes(dir, &w, &f)?;
     let fig3c_profile_png = write_profiles(dir, &w, &f)?;
     let checkers = write_checkers(dir, &w, &f, &mut layers)?;
@@ -135,6 +137,7 @@ pub(super) fn fig3(dir: &Path, setup: &PaperSetup, spec: &Fig3Spec) -> Result<St
             *spec == Fig3Spec::paper(),
         ),
         fig3a_png,
+        fig3a_exr,
         fig3a_z_m: f.spec.z_m,
         fig3a_targets_x_m: f.spec.grid_positions_m.clone(),
         fig3a_targets_y_m: f.spec.grid_positions_m.clone(),
@@ -156,24 +159,31 @@ pub(super) fn fig3(dir: &Path, setup: &PaperSetup, spec: &Fig3Spec) -> Result<St
 }
 
 /// a. The PSFs of a grid of targets, each normalised to its own peak.
-fn write_psf_sum(dir: &Path, w: &PaperSetup, f: &Fig3, layers: &mut Layers) -> Result<String> {
+fn write_psf_sum(dir: &Path, w: &PaperSetup, f: &Fig3) -> Result<(String, String)> {
     let png = "fig3a_psf_multi.png".to_string();
     figures::plane_map(
         &dir.join(&png),
         f.psf_sum.view(),
-        &w.grid,
+        &f.psf_sum_grid,
         &format!(
-            "Fig. 3a: PSFs of 5x5 point targets, Eq. 16 (2 m wall, z = {} m, lambda = {} m)",
-            f.spec.z_m, w.wavelength_m
+            "Fig. 3a: PSFs of {0}x{0} point targets, Eq. 16 ({1} m wall, z = {2} m, lambda = {3} m)",
+            f.spec.grid_positions_m.len(),
+            2.0 * w.half_side_m,
+            f.spec.z_m,
+            w.wavelength_m
         ),
         "sum of PSFs (each max 1, log)",
         MapStyle::IntensityLog(3.0),
     )?;
-    layers.push((
-        format!("fig3a_psf_sum z={:.3}m", f.spec.z_m),
-        f.psf_sum.clone(),
-    ));
-    Ok(png)
+    let exr = "fig3a.exr".to_string();
+    write_exr(
+        &dir.join(&exr),
+        &[(
+            format!("fig3a_psf_sum z={:.3}m", f.spec.z_m),
+            f.psf_sum.clone(),
+        )],
+    )?;
+    Ok((png, exr))
 }
 
 /// b. The spectra of the focused field at the boxes' positions.

@@ -235,7 +235,7 @@ pub(super) fn fig3(dir: &Path, w: &PaperSetup, f: &Fig3) -> Result<Vec<String>> 
     // a. The PSFs, the wall's outline and the numbered positions of b.
     let mut a = HeatmapPanel::new(map(
         f.psf_sum.view(),
-        figures::plane_axes(f.psf_sum.view(), &w.grid),
+        figures::plane_axes(f.psf_sum.view(), &f.psf_sum_grid),
         &format!(
             "a. PSFs of {0}×{0} point targets, z = {1} m",
             f.spec.grid_positions_m.len(),

@@ -8,19 +8,20 @@ use super::PaperSetup;
 use crate::analysis::aperture::{Aperture, aperture_coding_albedo};
 use crate::analysis::illumination::Illumination;
 use crate::analysis::psf::{
-    BandFigures, Bandwidth, CoveredBand, EffectiveNa, Fraunhofer, PointTarget, PsfPlane,
+    BandFigures, Bandwidth, CoveredBand, EffectiveNa, Fraunhofer, PointTarget, PsfPlane, PsfSetup,
     Resolution, ResolutionMap, ResolutionMapSpec, bandwidth, covered_band, effective_na,
     fine_profile_x, fraunhofer, normalised_to_max, profile_fwhm, resolution, resolution_map,
 };
 use crate::error::Result;
-use crate::propagation::grid::Grid1;
+use crate::propagation::grid::{Grid1, Grid2};
 
 /// The positions and depths of Fig. 3.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fig3Spec {
     /// The depth of Figs. 3a–b (m).
     pub z_m: f64,
-    /// Fig. 3a: targets on the grid `positions × positions` (m).
+    /// Fig. 3a: targets on the grid `positions × positions` (m): the 3b positions among them,
+    /// and targets beyond the wall, where resolution is lost.
     pub grid_positions_m: Vec<f64>,
     /// Fig. 3b: the targets whose spectra are shown, from the centre outward (m).
     pub box_positions_m: Vec<(f64, f64)>,
@@ -47,7 +48,7 @@ impl Fig3Spec {
     pub fn paper() -> Self {
         Self {
             z_m: 0.5,
-            grid_positions_m: vec![-0.75, -0.375, 0.0, 0.375, 0.75],
+            grid_positions_m: vec![-1.2, -0.9, -0.6, -0.3, 0.0, 0.3, 0.6, 0.9, 1.2],
             box_positions_m: vec![(0.0, 0.0), (0.3, 0.0), (0.6, 0.0), (0.9, 0.0), (0.6, 0.6)],
             depths_m: super::DEPTHS_M.to_vec(),
             profile_half_m: 0.2,
@@ -134,6 +135,9 @@ pub struct Fig3 {
     pub spec: Fig3Spec,
     /// Fig. 3a: the sum of the grid targets' PSFs, each normalised to its own peak.
     pub psf_sum: Array2<f64>,
+    /// The grid of `psf_sum`: the wall's spacing, wide enough for every 3a target
+    /// ([`psf_sum_window`]).
+    pub psf_sum_grid: Grid2,
     /// Fig. 3b.
     pub boxes: Vec<Fig3Box>,
     /// Fig. 3c, per depth of the spec.
@@ -162,7 +166,17 @@ pub const PROFILE_OVERSAMPLING: usize = 8;
 /// Errors: those of the PSF, bandwidth, resolution-map and aperture-coding computations.
 pub fn fig3(setup: &PaperSetup, spec: &Fig3Spec) -> Result<Fig3> {
     let plane = PsfPlane::new(&setup.psf_setup(), spec.z_m)?;
-    let psf_sum = psf_sum(setup, &plane, &spec.grid_positions_m)?;
+    let psf_sum_grid = psf_sum_window(setup, &spec.grid_positions_m)?;
+    let psf_sum = psf_sum(
+        &PsfPlane::new(
+            &PsfSetup {
+                window: Some(psf_sum_grid),
+                ..setup.psf_setup()
+            },
+            spec.z_m,
+        )?,
+        &spec.grid_positions_m,
+    )?;
     let boxes = spec
         .box_positions_m
         .iter()
@@ -193,6 +207,7 @@ pub fn fig3(setup: &PaperSetup, spec: &Fig3Spec) -> Result<Fig3> {
     Ok(Fig3 {
         spec: spec.clone(),
         psf_sum,
+        psf_sum_grid,
         boxes,
         on_axis,
         checkerboard,
@@ -204,9 +219,23 @@ pub fn fig3(setup: &PaperSetup, spec: &Fig3Spec) -> Result<Fig3> {
     })
 }
 
-/// Fig. 3a: `Σ PSF / max PSF` over the targets `positions × positions` on `plane`.
-fn psf_sum(setup: &PaperSetup, plane: &PsfPlane, positions: &[f64]) -> Result<Array2<f64>> {
-    let mut sum = Array2::<f64>::zeros(setup.grid.shape());
+/// Margin of the 3a window beyond the outermost target (m): the PSF's main lobe and first rings.
+pub const PSF_SUM_MARGIN_M: f64 = 0.15;
+
+/// The 3a window: centred, at the wall's spacing, covering the wall and every target of
+/// `positions × positions` with [`PSF_SUM_MARGIN_M`] to spare (targets may lie beyond the wall).
+pub fn psf_sum_window(setup: &PaperSetup, positions: &[f64]) -> Result<Grid2> {
+    let reach = positions.iter().fold(0.0f64, |m, p| m.max(p.abs())) + PSF_SUM_MARGIN_M;
+    let half = setup.half_side_m.max(reach);
+    let n = (2.0 * half / setup.spacing_m - super::COUNT_SLACK).ceil() as usize + 1;
+    let n = n.max(setup.samples()) | 1;
+    let g = Grid1::centered(n, setup.spacing_m)?;
+    Ok(Grid2::new(g, g))
+}
+
+/// Fig. 3a: `Σ PSF / max PSF` over the targets `positions × positions` on `plane`'s window.
+fn psf_sum(plane: &PsfPlane, positions: &[f64]) -> Result<Array2<f64>> {
+    let mut sum = Array2::<f64>::zeros(plane.window().shape());
     for &y in positions {
         for &x in positions {
             sum += &normalised_to_max(&plane.psf(x, y)?.intensity);
