@@ -418,7 +418,7 @@ fn paper_figures_take_their_parameters() {
         "--wavelength <M>",
         "[default: 0.04]",
         "--targets <M,..>",
-        "[default: -0.75 -0.375 0 0.375 0.75]",
+        "[default: -1.2 -0.9 -0.6 -0.3 0 0.3 0.6 0.9 1.2]",
         "--box <X,Y>",
         "[default: 0,0 0.3,0 0.6,0 0.9,0 0.6,0.6]",
         "--depths <M,..>",
@@ -476,18 +476,20 @@ fn paper_figures_take_their_parameters() {
     }
 }
 
-/// `nlos paper fig6`'s composite: one row per aperture (T, Re p_o, |p_r|), and the JSON lists it.
+/// `nlos paper fig6`'s composite: one row per aperture (T, Re p_o, |p_r|, and beside them the
+/// shipped real capture's T and |U| at the letter's depth), and the JSON lists it.
 #[test]
 fn paper_fig6_writes_its_composite() {
     let (_t, dir, v) = run("fig6");
     let rows = v["apertures"].as_array().unwrap().len();
     assert_eq!(rows, 6);
+    assert!(!v["capture"].is_null(), "the shipped capture is found");
     assert_composite(
         &dir,
         &v,
         "fig6",
         "Fig. 6: aperture coding, the letters “NLOS”",
-        3 * rows,
+        5 * rows,
     );
 }
 
@@ -574,6 +576,11 @@ fn paper_all_writes_every_figure_and_an_index_of_the_claims() {
         })
         .count();
     assert_eq!(rows, claims.len(), "{md}");
+    // Each figure's composite leads its section, at full width in the HTML.
+    for f in ["fig2", "fig3", "fig4", "fig5", "fig6", "sampling"] {
+        assert!(md.contains(&format!("![{f}.png]({f}.png)")), "{f} composite not in index.md");
+        assert!(dir.path(&format!("{f}.svg")).is_file(), "{f}.svg missing");
+    }
     let html = std::fs::read_to_string(dir.path("index.html")).unwrap();
     let imgs: Vec<&str> = html
         .split("<img src=\"")
@@ -581,6 +588,7 @@ fn paper_all_writes_every_figure_and_an_index_of_the_claims() {
         .map(|t| t.split('"').next().unwrap())
         .collect();
     assert!(imgs.len() >= 20, "{} images", imgs.len());
+    assert_eq!(html.matches("<img class=\"composite\"").count(), 6, "{html}");
     for i in &imgs {
         assert!(dir.path(i).is_file(), "{i} shown but not written");
     }

@@ -388,11 +388,30 @@ fn markdown(claims: &[Claim], figures: &[(&str, Vec<String>)]) -> String {
     s.push_str("\n## Figures\n");
     for (fig, pngs) in figures {
         let _ = writeln!(s, "\n### {fig}\n");
-        for p in pngs {
+        let (composite, panels) = split_composite(fig, pngs);
+        if let Some(c) = composite {
+            let _ = writeln!(s, "![{c}]({c})\n\n(vector: [{fig}.svg]({fig}.svg))\n");
+        }
+        if !panels.is_empty() {
+            let _ = writeln!(s, "Single panels:\n");
+        }
+        for p in panels {
             let _ = writeln!(s, "![{p}]({p})");
         }
     }
     s
+}
+
+/// A figure's composite (`{fig}.png`) apart from its single panels.
+fn split_composite<'a>(fig: &str, pngs: &'a [String]) -> (Option<&'a str>, Vec<&'a str>) {
+    let name = format!("{fig}.png");
+    let composite = pngs.iter().find(|p| **p == name).map(String::as_str);
+    let panels = pngs
+        .iter()
+        .filter(|p| **p != name)
+        .map(String::as_str)
+        .collect();
+    (composite, panels)
 }
 
 fn escape(t: &str) -> String {
@@ -408,7 +427,8 @@ fn html(claims: &[Claim], figures: &[(&str, Vec<String>)]) -> String {
         "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>nlos paper: claims \
          measured</title><style>body{font-family:sans-serif;margin:2em}table{border-collapse:\
          collapse}td,th{border:1px solid #999;padding:4px;vertical-align:top}.pass{color:#070}\
-         .fail{color:#b00;font-weight:bold}img{max-width:32%;margin:2px}</style></head><body>\n\
+         .fail{color:#b00;font-weight:bold}img{max-width:32%;margin:2px}\
+         img.composite{max-width:100%}</style></head><body>\n\
          <h1>The paper's claims, measured</h1>\n<table><tr><th>figure</th><th>claim</th>\
          <th>measured</th><th>reference</th><th>verdict</th><th>note</th></tr>\n",
     );
@@ -432,8 +452,22 @@ fn html(claims: &[Claim], figures: &[(&str, Vec<String>)]) -> String {
     s.push_str("</table>\n");
     for (fig, pngs) in figures {
         let _ = writeln!(s, "<h2>{fig}</h2>");
-        for p in pngs {
-            let _ = writeln!(s, "<img src=\"{}\" alt=\"{}\">", escape(p), escape(p));
+        let (composite, panels) = split_composite(fig, pngs);
+        if let Some(c) = composite {
+            let _ = writeln!(
+                s,
+                "<p><img class=\"composite\" src=\"{0}\" alt=\"{0}\"><br><a href=\"{1}.svg\">\
+                 {1}.svg</a></p>",
+                escape(c),
+                escape(fig)
+            );
+        }
+        if !panels.is_empty() {
+            s.push_str("<details><summary>single panels</summary>\n");
+            for p in panels {
+                let _ = writeln!(s, "<img src=\"{}\" alt=\"{}\">", escape(p), escape(p));
+            }
+            s.push_str("</details>\n");
         }
     }
     s.push_str("</body></html>\n");

@@ -7,6 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use ndarray::{Array2, s};
 use nlos_cli::io::capture::{ReadOptions, read_capture};
+use nlos_core::Grid2;
 use nlos_core::analysis::paper::{self, Fig6Capture, Fig6CaptureSpec, Fig6Spec, PaperSetup};
 use serde::Serialize;
 
@@ -141,7 +142,7 @@ struct CaptureEntry {
 }
 
 /// Reads, trims and reconstructs `c` through every aperture; writes its PNGs and EXR.
-fn capture_part(dir: &Path, c: &CaptureInput) -> Result<(CaptureReport, Fig6Capture)> {
+fn capture_part(dir: &Path, c: &CaptureInput) -> Result<(CaptureReport, Fig6Capture, Grid2)> {
     let name = c.path.display().to_string();
     let mut file = read_capture(&c.path, &ReadOptions::default())
         .with_context(|| format!("fig6: cannot read the capture {name}"))?;
@@ -254,7 +255,7 @@ fn capture_part(dir: &Path, c: &CaptureInput) -> Result<(CaptureReport, Fig6Capt
         apertures,
         exr,
     };
-    Ok((report, f))
+    Ok((report, f, grid))
 }
 
 pub(super) fn fig6(
@@ -303,9 +304,12 @@ pub(super) fn fig6(
         })
         .collect();
     write_exr(&dir.join(&exr), &layers)?;
-    let (capture, capture_skipped) = match capture {
-        Ok(c) => (Some(capture_part(dir, &c)?.0), None),
-        Err(why) => (None, Some(why)),
+    let (capture, real, capture_skipped) = match capture {
+        Ok(c) => {
+            let (report, f, grid) = capture_part(dir, &c)?;
+            (Some(report), Some((f, grid)), None)
+        }
+        Err(why) => (None, None, Some(why)),
     };
     let mut summary = format!(
         "fig6: correlation of |p_r| with the letters: {}",
@@ -349,7 +353,7 @@ pub(super) fn fig6(
         exr,
         capture,
         capture_skipped,
-        composite: super::panels::fig6(dir, &w, &f)?,
+        composite: super::panels::fig6(dir, &w, &f, real.as_ref().map(|(c, g)| (c, g)))?,
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&dir.join("fig6.json"), &report)?;

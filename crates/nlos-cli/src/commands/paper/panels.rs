@@ -26,7 +26,10 @@ use nlos_cli::plot::panels::{
     SharedColorbar, contour_paths,
 };
 use nlos_cli::plot::{Axis, ColorRange, Colormap, Heatmap, LinePlot, Scale, Series};
-use nlos_core::analysis::paper::{Fig2, Fig3, Fig4, Fig5, Fig6, PaperSetup, SamplingFigure};
+use nlos_core::Grid2;
+use nlos_core::analysis::paper::{
+    Fig2, Fig3, Fig4, Fig5, Fig6, Fig6Capture, PaperSetup, SamplingFigure,
+};
 use nlos_core::wigner::wdf1d::Wdf;
 
 use super::crop_nu;
@@ -82,6 +85,17 @@ fn labels(axes: &[Axis; 2], keep_x: bool, keep_y: bool) -> [Axis; 2] {
         y.label.clear();
     }
     [x, y]
+}
+
+/// A boxed `corr …` label in a panel's top-left corner.
+fn corr_text(axes: &[Axis; 2], correlation: f64) -> Overlay {
+    Overlay::Text {
+        x: axes[0].start + 0.04 * (axes[0].stop - axes[0].start),
+        y: axes[1].stop - 0.04 * (axes[1].stop - axes[1].start),
+        text: format!("corr {correlation:.3}"),
+        color: [20, 20, 20],
+        boxed: true,
+    }
 }
 
 /// `v` relative to max |v| (unchanged where that is 0).
@@ -571,7 +585,15 @@ fn aperture_type(name: &str, k_random: usize) -> String {
 }
 
 /// Fig. 6: `fig6.png`, `fig6.svg`.
-pub(super) fn fig6(dir: &Path, w: &PaperSetup, f: &Fig6) -> Result<Vec<String>> {
+///
+/// With a real capture, two more columns per aperture: its T on the capture's wall and the
+/// capture's |U| at the letter's depth through it (each normalised), on the same scales.
+pub(super) fn fig6(
+    dir: &Path,
+    w: &PaperSetup,
+    f: &Fig6,
+    capture: Option<(&Fig6Capture, &Grid2)>,
+) -> Result<Vec<String>> {
     let images: Vec<[Array2<f64>; 3]> = f
         .runs
         .iter()
@@ -617,6 +639,18 @@ pub(super) fn fig6(dir: &Path, w: &PaperSetup, f: &Fig6) -> Result<Vec<String>> 
         "|p_r| (reconstruction)",
     ];
     let styles = [MapStyle::Intensity, MapStyle::Signed, MapStyle::Intensity];
+    let real: Option<Vec<[Array2<f64>; 2]>> = capture.map(|(c, _)| {
+        c.runs
+            .iter()
+            .map(|r| [r.transmission.clone(), normalised(&r.slice)])
+            .collect()
+    });
+    let real_titles = capture.map(|(c, _)| {
+        [
+            "T on the real capture's wall".to_string(),
+            format!("real capture: |U| at z = {:.2} m", c.target_depth_m),
+        ]
+    });
     for (r, (run, ims)) in f.runs.iter().zip(&images).enumerate() {
         let label = aperture_type(&run.aperture, k_random);
         if run.aperture.starts_with("random") {
@@ -635,15 +669,29 @@ pub(super) fn fig6(dir: &Path, w: &PaperSetup, f: &Fig6) -> Result<Vec<String>> 
             ))
             .colorbar(ColorbarPlace::Shared(j));
             if j == 2 {
-                panel = panel.overlay(Overlay::Text {
-                    x: axes[0].start + 0.04 * (axes[0].stop - axes[0].start),
-                    y: axes[1].stop - 0.04 * (axes[1].stop - axes[1].start),
-                    text: format!("corr {:.3}", run.correlation),
-                    color: [20, 20, 20],
-                    boxed: true,
-                });
+                panel = panel.overlay(corr_text(&axes, run.correlation));
             }
             row = row.panel(panel);
+        }
+        if let (Some((c, grid)), Some(real), Some(rt)) = (capture, &real, &real_titles) {
+            let cr = c.runs.iter().position(|x| x.aperture == run.aperture);
+            if let Some(k) = cr {
+                for (j, im) in real[k].iter().enumerate() {
+                    let axes = figures::plane_axes(im.view(), grid);
+                    let mut panel = HeatmapPanel::new(map(
+                        im.view(),
+                        labels(&axes, last, false),
+                        if r == 0 { rt[j].as_str() } else { "" },
+                        "",
+                        MapStyle::Intensity,
+                    ))
+                    .colorbar(ColorbarPlace::Shared(if j == 0 { 0 } else { 2 }));
+                    if j == 1 {
+                        panel = panel.overlay(corr_text(&axes, c.runs[k].correlation));
+                    }
+                    row = row.panel(panel);
+                }
+            }
         }
         fig = fig.row(row);
     }
