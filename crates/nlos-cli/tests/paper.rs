@@ -578,7 +578,10 @@ fn paper_all_writes_every_figure_and_an_index_of_the_claims() {
     assert_eq!(rows, claims.len(), "{md}");
     // Each figure's composite leads its section, at full width in the HTML.
     for f in ["fig2", "fig3", "fig4", "fig5", "fig6", "sampling"] {
-        assert!(md.contains(&format!("![{f}.png]({f}.png)")), "{f} composite not in index.md");
+        assert!(
+            md.contains(&format!("![{f}.png]({f}.png)")),
+            "{f} composite not in index.md"
+        );
         assert!(dir.path(&format!("{f}.svg")).is_file(), "{f}.svg missing");
     }
     let html = std::fs::read_to_string(dir.path("index.html")).unwrap();
@@ -588,7 +591,11 @@ fn paper_all_writes_every_figure_and_an_index_of_the_claims() {
         .map(|t| t.split('"').next().unwrap())
         .collect();
     assert!(imgs.len() >= 20, "{} images", imgs.len());
-    assert_eq!(html.matches("<img class=\"composite\"").count(), 6, "{html}");
+    assert_eq!(
+        html.matches("<img class=\"composite\"").count(),
+        6,
+        "{html}"
+    );
     for i in &imgs {
         assert!(dir.path(i).is_file(), "{i} shown but not written");
     }

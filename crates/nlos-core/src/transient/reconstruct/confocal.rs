@@ -8,11 +8,16 @@ use num_complex::Complex32;
 use rayon::prelude::*;
 
 use crate::transient::phasor::PhasorField;
-use crate::transient::reconstruct::lanes::{Geometry, balance, build_lanes};
-use crate::transient::reconstruct::{ReconstructionPlan, StageTimes, Volume};
+use crate::transient::reconstruct::lanes::{Block, Geometry, build_lanes};
+use crate::transient::reconstruct::{RESEED_INTERVAL, ReconstructionPlan, StageTimes, Volume};
 
-/// [`ReconMethod::ConfocalFast`]: per depth, the lanes' stepped spectral terms summed per group in
-/// parallel, the groups summed, and one inverse 2D FFT.
+/// Spatial-index chunk of [`confocal_fast`]: its accumulators for a block of depths
+/// (`RESEED_INTERVAL × CHUNK` c32, 128 KiB) stay in cache while every lane adds to them.
+pub(super) const CHUNK: usize = 1024;
+
+/// [`ReconMethod::ConfocalFast`]: per block of [`RESEED_INTERVAL`] depths, every lane's stepped
+/// spectral terms summed into each spatial-index chunk (chunks in parallel, each owning its
+/// accumulators: no reduction), then one inverse 2D FFT per depth.
 pub(super) fn confocal_fast(
     plan: &ReconstructionPlan,
     geo: &Geometry,
@@ -26,35 +31,40 @@ pub(super) fn confocal_fast(
     let zs = &plan.depths;
     let zero = Complex32::new(0.0, 0.0);
     let np = geo.np();
-    let mut groups = balance(lanes, rayon::current_num_threads().max(1));
-    let mut accs: Vec<Vec<Complex32>> = groups.iter().map(|_| vec![zero; np]).collect();
+    let width = CHUNK.min(np);
+    // Chunk-major: chunk c holds `[k][i − c·width]` for the block's planes k.
+    let mut block = vec![zero; RESEED_INTERVAL * np];
+    let mut plane = vec![zero; np];
     let mut work = vec![zero; geo.nyo * geo.npx];
-    for d in 0..zs.len() {
-        groups
-            .par_iter_mut()
-            .zip(accs.par_iter_mut())
-            .for_each(|(g, acc)| {
-                acc.iter_mut().for_each(|v| *v = zero);
-                for lane in g.iter_mut() {
-                    lane.accumulate(d, zs, acc);
+    for d0 in (0..zs.len()).step_by(RESEED_INTERVAL) {
+        let planes = RESEED_INTERVAL.min(zs.len() - d0);
+        block
+            .par_chunks_mut(RESEED_INTERVAL * width)
+            .enumerate()
+            .for_each_init(Vec::new, |state, (c, out)| {
+                let lo = c * width;
+                let w = width.min(np - lo);
+                let out = &mut out[..planes * w];
+                out.fill(zero);
+                for lane in &lanes {
+                    let b = Block {
+                        d0,
+                        planes,
+                        lo,
+                        width: w,
+                    };
+                    lane.add_block(zs, b, out, state);
                 }
             });
-        let (first, rest) = accs.split_at_mut(1);
-        let first = &mut first[0];
-        if !rest.is_empty() {
-            first
-                .par_chunks_mut(4096)
-                .enumerate()
-                .for_each(|(c, chunk)| {
-                    for r in rest.iter() {
-                        for (v, w) in chunk.iter_mut().zip(&r[c * 4096..]) {
-                            *v += *w;
-                        }
-                    }
-                });
+        for k in 0..planes {
+            for (c, chunk) in block.chunks(RESEED_INTERVAL * width).enumerate() {
+                let lo = c * width;
+                let w = width.min(np - lo);
+                plane[lo..lo + w].copy_from_slice(&chunk[k * w..(k + 1) * w]);
+            }
+            geo.inverse(&mut plane, &mut work);
+            volume.write_plane(d0 + k, &work, geo.npx);
         }
-        geo.inverse(first, &mut work);
-        volume.write_plane(d, &work, geo.npx);
     }
     StageTimes {
         spectra_s,

@@ -10,8 +10,8 @@ use rustfft::{Fft, FftDirection};
 
 use crate::propagation::kernel::cis_turns;
 use crate::transient::phasor::PhasorField;
+use crate::transient::reconstruct::ReconstructionPlan;
 use crate::transient::reconstruct::plan::lane_scale;
-use crate::transient::reconstruct::{RESEED_INTERVAL, ReconstructionPlan};
 
 /// Frequency (cycles/m) of FFT index `k` of an `n`-point axis of spacing `d`.
 #[inline]
@@ -36,8 +36,17 @@ pub(super) struct Geometry {
     pub(super) dy: f64,
     /// Output start minus wall start (m).
     pub(super) shift: (f64, f64),
-    /// Largest wall-to-voxel lateral offsets (m).
-    pub(super) rho: (f64, f64),
+    /// `e^{j2π ν_x shift_x}` per `kx` and `e^{j2π ν_y shift_y}` per `ky`: the output window's
+    /// origin shift, separable (one table entry each instead of a phase per spectral entry).
+    shift_x: Vec<Complex64>,
+    shift_y: Vec<Complex64>,
+    /// `ν_x` per `kx`, `ν_y` per `ky` (cycles/m).
+    nu_x: Vec<f64>,
+    nu_y: Vec<f64>,
+    /// `ρ_max,x/|ν_x|` per `kx` and `ρ_max,y/|ν_y|` per `ky` (∞ at ν = 0): the band limit's
+    /// depth per unit `q` ([`band_limit_depth`]).
+    reach_x: Vec<f64>,
+    reach_y: Vec<f64>,
     pub(super) fwd_x: Arc<dyn Fft<f32>>,
     pub(super) fwd_y: Arc<dyn Fft<f32>>,
     pub(super) inv_x: Arc<dyn Fft<f32>>,
@@ -63,7 +72,23 @@ impl Geometry {
                 .max((shift.1 - (ny - 1) as f64 * dy).abs()),
         );
         let c = crate::math::buffers::caches_f32();
+        let table = |n: usize, d: f64, s: f64| -> Vec<Complex64> {
+            (0..n).map(|k| cis_turns(fft_freq(k, n, d) * s)).collect()
+        };
+        let nu = |n: usize, d: f64| -> Vec<f64> { (0..n).map(|k| fft_freq(k, n, d)).collect() };
+        let reach = |nu: &[f64], r: f64| -> Vec<f64> {
+            nu.iter()
+                .map(|&v| if v == 0.0 { f64::INFINITY } else { r / v.abs() })
+                .collect()
+        };
+        let (nu_x, nu_y) = (nu(npx, dx), nu(npy, dy));
         Self {
+            shift_x: table(npx, dx, shift.0),
+            shift_y: table(npy, dy, shift.1),
+            reach_x: reach(&nu_x, rho.0),
+            reach_y: reach(&nu_y, rho.1),
+            nu_x,
+            nu_y,
             npy,
             npx,
             ny,
@@ -73,7 +98,6 @@ impl Geometry {
             dx,
             dy,
             shift,
-            rho,
             fwd_x: c.fft(npx, FftDirection::Forward),
             fwd_y: c.fft(npy, FftDirection::Forward),
             inv_x: c.fft(npx, FftDirection::Inverse),
@@ -89,8 +113,7 @@ impl Geometry {
     /// (cycles/m), or `None` where it is evanescent or never inside the band limit at the
     /// depths `zs` (ascending).
     pub(super) fn entry(&self, kk: f64, kx: usize, ky: usize, zs: &[f64]) -> Option<SpectralEntry> {
-        let nux = fft_freq(kx, self.npx, self.dx);
-        let nuy = fft_freq(ky, self.npy, self.dy);
+        let (nux, nuy) = (self.nu_x[kx], self.nu_y[ky]);
         if nux.abs() >= kk {
             return None;
         }
@@ -100,15 +123,14 @@ impl Geometry {
         }
         let nu = nu2.sqrt();
         let q = ((kk - nu) * (kk + nu)).sqrt();
-        let zmax = band_limit_depth(nux, nuy, q, self.rho)?;
+        let zmax = band_limit_depth(q, self.reach_x[kx], self.reach_y[ky])?;
         let count = zs.partition_point(|&z| z <= zmax);
         // RSD transfer function j e^{j2πqz}/q (docs/equations.md §5.4), shifted to the
         // output window's origin; the e^{j2πqz} factor is the caller's.
         (count > 0).then(|| SpectralEntry {
             count,
             q,
-            transfer: Complex64::new(0.0, 1.0 / q)
-                * cis_turns(nux * self.shift.0 + nuy * self.shift.1),
+            transfer: Complex64::new(0.0, 1.0 / q) * (self.shift_x[kx] * self.shift_y[ky]),
         })
     }
 
@@ -201,32 +223,35 @@ pub(super) fn fft_rows(buf: &mut [Complex32], len: usize, fft: &Arc<dyn Fft<f32>
 
 /// The deepest plane (m) at which spectral component `(ν_x, ν_y)` of the transfer function
 /// `j e^{j2πqz}/q` (`q = √(K² − ν²)`, cycles/m) still comes from a kernel offset inside the
-/// padded window, or `None` when it never does.
+/// padded window, or `None` when it never does; `reach_a = ρ_max,a/|ν_a|` (∞ for ν_a = 0).
 ///
 /// A component ν of `e^{jKr}/r` at depth z comes from the offset where the kernel's local
 /// frequency `K ρ/r` equals ν, i.e. `ρ = z ν/q` (stationary phase). It lies within the largest
 /// wall-to-voxel offsets `ρ_max` when `z |ν_a|/q ≤ ρ_max,a` on both axes, so
-/// `z_max = min_a ρ_max,a q/|ν_a|`. The limit uses the radial `q`: a per-axis `√(K² − ν_a²)`
+/// `z_max = q · min_a ρ_max,a/|ν_a|`. The limit uses the radial `q`: a per-axis `√(K² − ν_a²)`
 /// passes diagonal components grazing `|ν| → K`, where `1/q` is unbounded (a single entry with
 /// `q ≈ 1e-8 K` was enough to fill whole planes with NaN, or to scale them by 1e8). Entries
 /// with `q ≤ 0` (on or beyond the evanescent edge) are never kept.
-pub(super) fn band_limit_depth(nux: f64, nuy: f64, q: f64, rho: (f64, f64)) -> Option<f64> {
+pub(super) fn band_limit_depth(q: f64, reach_x: f64, reach_y: f64) -> Option<f64> {
     if !(q > 0.0 && q.is_finite()) {
         return None;
     }
-    let lim = |nu: f64, r: f64| {
-        if nu == 0.0 {
-            f64::INFINITY
-        } else {
-            r * q / nu.abs()
-        }
-    };
-    let z = lim(nux, rho.0).min(lim(nuy, rho.1));
+    let z = q * reach_x.min(reach_y);
     (z > 0.0).then_some(z)
 }
 
-/// One kept frequency's spectral entries, sorted so that the entries still inside the band
-/// limit at depth `d` are the prefix `..active[d]`.
+/// A block of [`Lane::add_block`]: the depths `d0..d0 + planes` of the spatial indices
+/// `lo..lo + width`.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Block {
+    pub(super) d0: usize,
+    pub(super) planes: usize,
+    pub(super) lo: usize,
+    pub(super) width: usize,
+}
+
+/// One kept frequency's spectral entries in ascending spatial index (the transposed spectrum
+/// layout `kx·npy + ky`), so that the entries of an index range are one contiguous run.
 pub(super) struct Lane {
     /// Temporal frequency (cycles/m of path).
     pub(super) f: f64,
@@ -235,11 +260,10 @@ pub(super) struct Lane {
     pub(super) q: Vec<f64>,
     /// `P̂_f · j/q · e^{j2πν·shift}`.
     pub(super) seed: Vec<Complex32>,
-    /// `seed · e^{j2πq z}` at the current depth.
-    pub(super) state: Vec<Complex32>,
     /// `e^{j2πq dz}`.
     pub(super) step: Vec<Complex32>,
-    pub(super) active: Vec<u32>,
+    /// Depths `zs[..count]` keep the entry (the band limit, [`Geometry::entry`]).
+    pub(super) count: Vec<u32>,
 }
 
 impl Lane {
@@ -253,8 +277,17 @@ impl Lane {
         let kk = kscale * f;
         let dz = if zs.len() > 1 { zs[1] - zs[0] } else { 0.0 };
         let (npx, npy) = (geo.npx, geo.npy);
-        // (depth count, index, q, seed)
-        let mut ent: Vec<(u32, u32, f64, Complex32)> = Vec::new();
+        // The kept entries fill at most the disk |ν| < K of the spectrum's cells.
+        let cell = (npx as f64 * geo.dx).recip() * (npy as f64 * geo.dy).recip();
+        let cap = ((std::f64::consts::PI * kk * kk / cell) as usize + npx + npy).min(npx * npy);
+        let mut lane = Self {
+            f,
+            idx: Vec::with_capacity(cap),
+            q: Vec::with_capacity(cap),
+            seed: Vec::with_capacity(cap),
+            step: Vec::with_capacity(cap),
+            count: Vec::with_capacity(cap),
+        };
         for kx in 0..npx {
             for ky in 0..npy {
                 let i = kx * npy + ky;
@@ -262,60 +295,118 @@ impl Lane {
                     continue;
                 };
                 let s = e.transfer * Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
-                ent.push((
-                    e.count as u32,
-                    i as u32,
-                    e.q,
-                    Complex32::new(s.re as f32, s.im as f32),
-                ));
+                let c = cis_turns(e.q * dz);
+                lane.idx.push(i as u32);
+                lane.q.push(e.q);
+                lane.seed.push(Complex32::new(s.re as f32, s.im as f32));
+                lane.step.push(Complex32::new(c.re as f32, c.im as f32));
+                lane.count.push(e.count as u32);
             }
         }
-        ent.sort_unstable_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-        let active = (0..zs.len())
-            .map(|d| ent.partition_point(|e| e.0 as usize > d) as u32)
-            .collect();
-        let step = ent
-            .iter()
-            .map(|e| {
-                let c = cis_turns(e.2 * dz);
-                Complex32::new(c.re as f32, c.im as f32)
-            })
-            .collect();
-        Self {
-            f,
-            idx: ent.iter().map(|e| e.1).collect(),
-            q: ent.iter().map(|e| e.2).collect(),
-            seed: ent.iter().map(|e| e.3).collect(),
-            state: vec![Complex32::new(0.0, 0.0); ent.len()],
-            step,
-            active,
-        }
+        lane
     }
 
     pub(super) fn len(&self) -> usize {
         self.idx.len()
     }
 
-    /// Sets the state of the first `n` entries to `seed · e^{j2πqz}` (phase in f64).
-    pub(super) fn reseed(&mut self, z: f64, n: usize) {
-        for i in 0..n {
-            let c = cis_turns(self.q[i] * z);
-            self.state[i] = self.seed[i] * Complex32::new(c.re as f32, c.im as f32);
-        }
+    /// The entries with spatial index in `lo..hi`.
+    fn range(&self, lo: usize, hi: usize) -> std::ops::Range<usize> {
+        let a = self.idx.partition_point(|&i| (i as usize) < lo);
+        let b = self.idx.partition_point(|&i| (i as usize) < hi);
+        a..b
     }
 
-    /// Adds the active states at depth `d` into `acc`, then steps them to the next depth
-    /// (re-seeding at multiples of [`RESEED_INTERVAL`]).
-    pub(super) fn accumulate(&mut self, d: usize, zs: &[f64], acc: &mut [Complex32]) {
-        let n = self.active[d] as usize;
-        if d.is_multiple_of(RESEED_INTERVAL) {
-            self.reseed(zs[d], n);
+    /// Adds this lane's terms ([`Block`]) at the depths `zs[d0..d0 + planes]` (`planes ≤`
+    /// [`RESEED_INTERVAL`](super::RESEED_INTERVAL), `d0` a multiple of it) of the entries with spatial index in
+    /// `lo..lo + width` into `out[k·width + (i − lo)]`, `k < planes`. Each entry starts from
+    /// `seed · e^{j2πq z_{d0}}` (phase in f64, the re-seed) and steps by `e^{j2πq dz}` in f32;
+    /// entries past their band limit add nothing. `state` is scratch.
+    pub(super) fn add_block(
+        &self,
+        zs: &[f64],
+        b: Block,
+        out: &mut [Complex32],
+        state: &mut Vec<Complex32>,
+    ) {
+        let Block {
+            d0,
+            planes,
+            lo,
+            width,
+        } = b;
+        let r = self.range(lo, lo + width);
+        let (idx, q, seed, step, count) = (
+            &self.idx[r.clone()],
+            &self.q[r.clone()],
+            &self.seed[r.clone()],
+            &self.step[r.clone()],
+            &self.count[r],
+        );
+        reseed(q, seed, zs[d0], state);
+        // Runs of consecutive spatial indices: each is one contiguous, vectorisable slice of
+        // every plane.
+        let mut runs: Vec<(usize, usize)> = Vec::new();
+        let mut start = 0;
+        for e in 1..=idx.len() {
+            if e == idx.len() || idx[e] != idx[e - 1] + 1 {
+                runs.push((start, e));
+                start = e;
+            }
         }
-        for i in 0..n {
-            acc[self.idx[i] as usize] += self.state[i];
-            self.state[i] *= self.step[i];
+        let zero = Complex32::new(0.0, 0.0);
+        for k in 0..planes {
+            let d = (d0 + k) as u32;
+            let plane = &mut out[k * width..(k + 1) * width];
+            for &(a, b) in &runs {
+                let at = idx[a] as usize - lo;
+                let dst = &mut plane[at..at + (b - a)];
+                for (((p, st), &c), &sp) in dst
+                    .iter_mut()
+                    .zip(&mut state[a..b])
+                    .zip(&count[a..b])
+                    .zip(&step[a..b])
+                {
+                    *p += if d < c { *st } else { zero };
+                    *st *= sp;
+                }
+            }
         }
     }
+}
+
+/// `e^{j2π t}` with the turns reduced exactly in f64 (nearest quarter turn by adding and
+/// subtracting 1.5·2⁵², valid for |t| < 2⁴⁹) and the rest evaluated in f32 on |y| ≤ π/4
+/// (sin to y⁹, cos to y¹⁰: truncation ≤ 3e-9): no branches, no integer conversion, so a loop
+/// of it vectorises. Error ≤ 2.5e-7 in each part (measured 7.2e-8, tested).
+#[inline]
+pub(super) fn cis_turns_f32(t: f64) -> Complex32 {
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    let r = (4.0 * t + ROUND) - ROUND;
+    // The quadrant r − 4·round(r/4) ∈ {−2, −1, 0, 1, 2} (−2 and 2 are the same half turn).
+    let k = (r - 4.0 * ((0.25 * r + ROUND) - ROUND)) as f32;
+    let y = (std::f64::consts::TAU * (t - 0.25 * r)) as f32;
+    let y2 = y * y;
+    let s =
+        y * (1.0 + y2 * (-1.0 / 6.0 + y2 * (1.0 / 120.0 + y2 * (-1.0 / 5040.0 + y2 / 362_880.0))));
+    let c = 1.0
+        + y2 * (-0.5
+            + y2 * (1.0 / 24.0 + y2 * (-1.0 / 720.0 + y2 * (1.0 / 40_320.0 - y2 / 3_628_800.0))));
+    let ka = k.abs();
+    if ka == 1.0 {
+        // A quarter turn either way: (−s, c)·k.
+        Complex32::new(-s * k, c * k)
+    } else {
+        // None or a half turn: (c, s)·(1 − |k|).
+        let sign = 1.0 - ka;
+        Complex32::new(c * sign, s * sign)
+    }
+}
+
+/// `out[i] = seed[i] · e^{j2π q[i] z}` ([`cis_turns_f32`]): the re-seed of a block.
+fn reseed(q: &[f64], seed: &[Complex32], z: f64, out: &mut Vec<Complex32>) {
+    out.clear();
+    out.extend(q.iter().zip(seed).map(|(&q, &s)| s * cis_turns_f32(q * z)));
 }
 
 /// Spreads lanes over `groups` groups of similar total size (largest first).
@@ -356,4 +447,39 @@ pub(super) fn build_lanes(
             },
         )
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Largest error of [`cis_turns_f32`] against `e^{j2π t}` (each part, absolute): the f32
+    /// rounding of the reduced angle (≤ 6e-8 of π/4) and of the polynomials' terms; measured 7.2e-8
+    /// in the test below.
+    const CIS_F32_ERROR: f32 = 2.5e-7;
+
+    /// The f32 phase against the f64 one over a sweep of turns: near the quadrant boundaries,
+    /// negative, and up to 10⁶ turns (a 1 km path at 1 mm wavelengths).
+    #[test]
+    fn cis_turns_f32_matches_f64() {
+        let mut worst = 0.0f64;
+        let mut ts: Vec<f64> = (-4000..=4000).map(|k| k as f64 * 0.000_987_654_3).collect();
+        for q in [-2.0, -1.0, 0.0, 1.0, 2.0, 3.0] {
+            for e in [-1e-12, 0.0, 1e-12, 1e-7] {
+                ts.push(0.25 * q + 0.125 + e);
+                ts.push(0.25 * q + e);
+            }
+        }
+        ts.extend([12.345_678_9, -987.654_321, 123_456.789_012_3, 1e6 + 0.3]);
+        for t in ts {
+            let a = cis_turns_f32(t);
+            let b = cis_turns(t);
+            let e = (f64::from(a.re) - b.re)
+                .abs()
+                .max((f64::from(a.im) - b.im).abs());
+            worst = worst.max(e);
+        }
+        eprintln!("cis_turns_f32 vs cis_turns: max error {worst:.2e}");
+        assert!(worst <= f64::from(CIS_F32_ERROR), "{worst:e}");
+    }
 }

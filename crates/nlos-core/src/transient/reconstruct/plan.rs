@@ -17,8 +17,8 @@ use crate::transient::reconstruct::{
 /// Relative tolerance on the output grid spacing equalling the wall spacing.
 pub(super) const SPACING_RTOL: f64 = 1e-9;
 
-/// Bytes per kept spectral entry of a lane: index (u32), q (f64), seed, state and step (c32).
-pub(super) const LANE_ENTRY_BYTES: u64 = 4 + 8 + 3 * 8;
+/// Bytes per kept spectral entry of a lane: index (u32), q (f64), seed and step (c32), count (u32).
+pub(super) const LANE_ENTRY_BYTES: u64 = 4 + 8 + 2 * 8 + 4;
 
 /// The depths of the volume (m): `start, start + step, …` up to `stop` inclusive (within a
 /// 1e-9 fraction of a step).
@@ -555,11 +555,17 @@ fn memory_estimate(
     match method {
         ReconMethod::ConfocalFast => {
             mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
-            mem += threads * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
+            // The block of depths' accumulators, one plane and the inverse FFT's rows.
+            mem += (RESEED_INTERVAL + 1) as u64 * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
         }
         ReconMethod::NonConfocal => {
             mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
-            mem += threads * (np + nyo * padded.1 + nyo * nxo) as u64 * c32;
+            // Per thread: a block of depths' spectra and summed planes, the FFT rows; the
+            // block's voxel-to-laser distances (f64).
+            let r = RESEED_INTERVAL as u64;
+            mem +=
+                threads * (r * np as u64 + (nyo * padded.1) as u64 + r * (nyo * nxo) as u64) * c32;
+            mem += r * (nyo * nxo) as u64 * 8;
         }
         ReconMethod::ConfocalExact => {
             mem += nf as u64 * np as u64 * c32;
