@@ -1,7 +1,9 @@
 //! PNG figures: perceptual colour maps, labelled axes with units, colour bars.
 //!
-//! Two figure kinds, both drawn into an 8-bit RGB raster with an embedded 5x7 bitmap font (no
-//! font files, no plotting library):
+//! Two single-figure kinds, both drawn into an 8-bit RGB raster with an embedded 5x7 bitmap font
+//! (no font files, no plotting library), and composites of them ([`panels`]: many panels on a
+//! page, shared colour bars, overlays, real symbols in a bundled font, PNG and SVG, drawn with
+//! `plotters`):
 //!
 //! - [`Heatmap`]: a 2D array with a title, x/y axes in physical units with 1-2-5 ticks, and a
 //!   colour bar with its own ticks and label. Colour maps ([`Colormap`]): viridis (sequential,

@@ -16,9 +16,9 @@
 //! and its SVG backend) in the bundled DejaVu Sans, so no system font or fontconfig is used.
 //! The PNG's text is rasterised here with `ab_glyph` (the rasteriser plotters uses): plotters
 //! 0.3.7 places each glyph without its left side bearing, which runs letters together ("cl"
-//! reads "d"). The SVG's text is `<text>` in `sans-serif`, drawn by the viewer. The layout (panel rectangles, equal aspect, 1-2-5 ticks shared with the
-//! single figures) is computed here, so that every panel's plot rectangle is known exactly
-//! ([`CompositeLayout`]).
+//! reads "d"). The SVG's text is `<text>` in `sans-serif`, drawn by the viewer. The layout
+//! (panel rectangles, equal aspect, 1-2-5 ticks shared with the single figures) is computed
+//! here, so that every panel's plot rectangle is known exactly ([`CompositeLayout`]).
 //!
 //! ## Sizes and aspect
 //! A heatmap's plot area has the physical aspect of its axis ranges (`|Δx| / |Δy|`,
