@@ -15,7 +15,10 @@ mod fig6;
 mod sampling;
 
 pub use fig2::{Fig2, Fig2Spec, fig2};
-pub use fig3::{Fig3, Fig3Box, Fig3Checker, Fig3OnAxis, Fig3Spec, checkerboard, fig3};
+pub use fig3::{
+    Fig3, Fig3Box, Fig3Checker, Fig3OnAxis, Fig3Spec, PSF_SUM_MARGIN_M, checkerboard, fig3,
+    psf_sum_window,
+};
 pub use fig4::{Fig4, Fig4Depth, Fig4Spec, fig4};
 pub use fig5::{Fig5, Fig5Case, Fig5Map, Fig5Spec, fig5};
 pub use fig6::{Fig6, Fig6Capture, Fig6CaptureRun, Fig6CaptureSpec, Fig6Spec, fig6, fig6_capture};
