@@ -78,17 +78,20 @@ pub struct Kernel {
     carrier: Complex64,
 }
 
-/// `e^{j2π·turns}`: the turns are reduced to the nearest quarter exactly, then sine and cosine of
-/// the remainder (`|y| ≤ π/4`) come from their Taylor series to degree 17/16 (truncation below
-/// 2e-16), about 4x faster than the libm pair. Accurate for `|turns| < 2^50`.
+/// `e^{j2π·turns}`: the turns are reduced to the nearest quarter exactly (by adding and
+/// subtracting 1.5·2⁵²), then sine and cosine of the remainder (`|y| ≤ π/4`) come from their
+/// Taylor series to degree 17/16 (truncation below 2e-16), about 4x faster than the libm pair.
+/// No branches and no integer conversion (the quadrant is a select), so loops of it vectorise.
+/// Accurate for `|turns| < 2^49`.
 #[inline]
 pub fn cis_turns(turns: f64) -> Complex64 {
-    // Nearest integer by truncating conversion (f64::round is a libm call without SSE4.1).
-    let x4 = 4.0 * turns;
-    let qi = (x4 + if x4 >= 0.0 { 0.5 } else { -0.5 }) as i64;
-    let q = qi as f64;
-    // Exact: turns and q/4 are within 1/8 of each other.
-    let y = TAU * (turns - 0.25 * q);
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    // r = round(4·turns) (ties to even); exact for |4·turns| < 2⁵¹.
+    let r = (4.0 * turns + ROUND) - ROUND;
+    // The quadrant r − 4·round(r/4) ∈ {−2, −1, 0, 1, 2} (−2 and 2 are the same half turn).
+    let k = r - 4.0 * ((0.25 * r + ROUND) - ROUND);
+    // Exact: turns and r/4 are within 1/8 of each other.
+    let y = TAU * (turns - 0.25 * r);
     let y2 = y * y;
     // sin y = y (1 − y²/3! + y⁴/5! − …), cos y = 1 − y²/2! + …
     let s = y
@@ -110,11 +113,14 @@ pub fn cis_turns(turns: f64) -> Complex64 {
                             + y2 * (1.0 / 479_001_600.0
                                 + y2 * (-1.0 / 87_178_291_200.0
                                     + y2 * (1.0 / 20_922_789_888_000.0))))))));
-    match qi.rem_euclid(4) {
-        0 => Complex64::new(c, s),
-        1 => Complex64::new(-s, c),
-        2 => Complex64::new(-c, -s),
-        _ => Complex64::new(s, -c),
+    let ka = k.abs();
+    if ka == 1.0 {
+        // A quarter turn either way: (−s, c)·k.
+        Complex64::new(-s * k, c * k)
+    } else {
+        // None or a half turn: (c, s)·(1 − |k|).
+        let sign = 1.0 - ka;
+        Complex64::new(c * sign, s * sign)
     }
 }
 
@@ -539,6 +545,17 @@ mod tests {
             let (s, c) = (TAU * (t - t.floor())).sin_cos();
             let v = cis_turns(t);
             worst = worst.max((v.re - c).abs()).max((v.im - s).abs());
+        }
+        // Every quadrant's boundaries (the branch-free select), negative and large turns.
+        for q in -12..=12 {
+            for e in [-1e-12, 0.0, 1e-12, 1e-7] {
+                for base in [0.0, 1e6, -3e8, 2e12] {
+                    let t = base + 0.125 * f64::from(q) + e;
+                    let (s, c) = (TAU * (t - t.floor())).sin_cos();
+                    let v = cis_turns(t);
+                    worst = worst.max((v.re - c).abs()).max((v.im - s).abs());
+                }
+            }
         }
         // libm's own argument 2π·frac(t) carries ~1 ulp; both are within a few ulp.
         assert!(worst < 2e-15, "{worst:e}");
