@@ -8,7 +8,7 @@ use num_complex::Complex32;
 use rayon::prelude::*;
 
 use crate::transient::phasor::PhasorField;
-use crate::transient::reconstruct::lanes::{Block, Geometry, build_lanes};
+use crate::transient::reconstruct::lanes::{Block, Geometry, Split, SplitBuf, build_lanes};
 use crate::transient::reconstruct::{RESEED_INTERVAL, ReconstructionPlan, StageTimes, Volume};
 
 /// Spatial-index chunk of [`confocal_fast`]: its accumulators for a block of depths
@@ -32,20 +32,24 @@ pub(super) fn confocal_fast(
     let zero = Complex32::new(0.0, 0.0);
     let np = geo.np();
     let width = CHUNK.min(np);
-    // Chunk-major: chunk c holds `[k][i − c·width]` for the block's planes k.
-    let mut block = vec![zero; RESEED_INTERVAL * np];
+    // Chunk-major, real and imaginary parts apart: chunk c holds `[k][i − c·width]` for the
+    // block's planes k.
+    let mut block_re = vec![0.0f32; RESEED_INTERVAL * np];
+    let mut block_im = vec![0.0f32; RESEED_INTERVAL * np];
     let mut plane = vec![zero; np];
     let mut work = vec![zero; geo.nyo * geo.npx];
     for d0 in (0..zs.len()).step_by(RESEED_INTERVAL) {
         let planes = RESEED_INTERVAL.min(zs.len() - d0);
-        block
+        block_re
             .par_chunks_mut(RESEED_INTERVAL * width)
+            .zip(block_im.par_chunks_mut(RESEED_INTERVAL * width))
             .enumerate()
-            .for_each_init(Vec::new, |state, (c, out)| {
+            .for_each_init(SplitBuf::default, |state, (c, (re, im))| {
                 let lo = c * width;
                 let w = width.min(np - lo);
-                let out = &mut out[..planes * w];
-                out.fill(zero);
+                let (re, im) = (&mut re[..planes * w], &mut im[..planes * w]);
+                re.fill(0.0);
+                im.fill(0.0);
                 for lane in &lanes {
                     let b = Block {
                         d0,
@@ -53,14 +57,20 @@ pub(super) fn confocal_fast(
                         lo,
                         width: w,
                     };
-                    lane.add_block(zs, b, out, state);
+                    lane.add_block(zs, b, Split { re, im }, state);
                 }
             });
         for k in 0..planes {
-            for (c, chunk) in block.chunks(RESEED_INTERVAL * width).enumerate() {
+            let chunks = block_re
+                .chunks(RESEED_INTERVAL * width)
+                .zip(block_im.chunks(RESEED_INTERVAL * width));
+            for (c, (re, im)) in chunks.enumerate() {
                 let lo = c * width;
                 let w = width.min(np - lo);
-                plane[lo..lo + w].copy_from_slice(&chunk[k * w..(k + 1) * w]);
+                let (re, im) = (&re[k * w..(k + 1) * w], &im[k * w..(k + 1) * w]);
+                for ((p, &a), &b) in plane[lo..lo + w].iter_mut().zip(re).zip(im) {
+                    *p = Complex32::new(a, b);
+                }
             }
             geo.inverse(&mut plane, &mut work);
             volume.write_plane(d0 + k, &work, geo.npx);

@@ -124,7 +124,7 @@ impl Geometry {
         let nu = nu2.sqrt();
         let q = ((kk - nu) * (kk + nu)).sqrt();
         let zmax = band_limit_depth(q, self.reach_x[kx], self.reach_y[ky])?;
-        let count = zs.partition_point(|&z| z <= zmax);
+        let count = depths_upto(zs, zmax);
         // RSD transfer function j e^{j2πqz}/q (docs/equations.md §5.4), shifted to the
         // output window's origin; the e^{j2πqz} factor is the caller's.
         (count > 0).then(|| SpectralEntry {
@@ -240,6 +240,31 @@ pub(super) fn band_limit_depth(q: f64, reach_x: f64, reach_y: f64) -> Option<f64
     (z > 0.0).then_some(z)
 }
 
+/// The number of depths of `zs` (ascending) at most `zmax`: `zs.partition_point(|&z| z <= zmax)`,
+/// found from the spacing of the first two (the plan's depths are uniform) and then checked
+/// against the neighbours, so it is exact for any ascending `zs`.
+#[inline]
+pub(super) fn depths_upto(zs: &[f64], zmax: f64) -> usize {
+    let n = zs.len();
+    // `zmax` NaN or below the first depth: none.
+    if n == 0 || zmax.partial_cmp(&zs[0]).is_none_or(|o| o.is_lt()) {
+        return 0;
+    }
+    let mut c = if n > 1 && zs[1] > zs[0] {
+        // ≥ 1 and ≤ n; NaN or ∞ saturate.
+        (((zmax - zs[0]) / (zs[1] - zs[0])).floor() + 1.0).clamp(1.0, n as f64) as usize
+    } else {
+        1
+    };
+    while c > 1 && zs[c - 1] > zmax {
+        c -= 1;
+    }
+    while c < n && zs[c] <= zmax {
+        c += 1;
+    }
+    c
+}
+
 /// A block of [`Lane::add_block`]: the depths `d0..d0 + planes` of the spatial indices
 /// `lo..lo + width`.
 #[derive(Debug, Clone, Copy)]
@@ -260,8 +285,10 @@ pub(super) struct Lane {
     pub(super) q: Vec<f64>,
     /// `P̂_f · j/q · e^{j2πν·shift}`.
     pub(super) seed: Vec<Complex32>,
-    /// `e^{j2πq dz}`.
-    pub(super) step: Vec<Complex32>,
+    /// `e^{j2πq dz}`, real and imaginary parts apart (the depth loop runs on split parts: its
+    /// complex multiply vectorises without shuffles).
+    pub(super) step_re: Vec<f32>,
+    pub(super) step_im: Vec<f32>,
     /// Depths `zs[..count]` keep the entry (the band limit, [`Geometry::entry`]).
     pub(super) count: Vec<u32>,
 }
@@ -285,7 +312,8 @@ impl Lane {
             idx: Vec::with_capacity(cap),
             q: Vec::with_capacity(cap),
             seed: Vec::with_capacity(cap),
-            step: Vec::with_capacity(cap),
+            step_re: Vec::with_capacity(cap),
+            step_im: Vec::with_capacity(cap),
             count: Vec::with_capacity(cap),
         };
         for kx in 0..npx {
@@ -295,14 +323,17 @@ impl Lane {
                     continue;
                 };
                 let s = e.transfer * Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
-                let c = cis_turns(e.q * dz);
                 lane.idx.push(i as u32);
                 lane.q.push(e.q);
                 lane.seed.push(Complex32::new(s.re as f32, s.im as f32));
-                lane.step.push(Complex32::new(c.re as f32, c.im as f32));
                 lane.count.push(e.count as u32);
             }
         }
+        // A separate pass without branches: it vectorises.
+        let steps = lane.q.iter().map(|&q| cis_turns(q * dz));
+        let (re, im): (Vec<f32>, Vec<f32>) = steps.map(|c| (c.re as f32, c.im as f32)).unzip();
+        lane.step_re = re;
+        lane.step_im = im;
         lane
     }
 
@@ -318,17 +349,11 @@ impl Lane {
     }
 
     /// Adds this lane's terms ([`Block`]) at the depths `zs[d0..d0 + planes]` (`planes ≤`
-    /// [`RESEED_INTERVAL`](super::RESEED_INTERVAL), `d0` a multiple of it) of the entries with spatial index in
-    /// `lo..lo + width` into `out[k·width + (i − lo)]`, `k < planes`. Each entry starts from
-    /// `seed · e^{j2πq z_{d0}}` (phase in f64, the re-seed) and steps by `e^{j2πq dz}` in f32;
-    /// entries past their band limit add nothing. `state` is scratch.
-    pub(super) fn add_block(
-        &self,
-        zs: &[f64],
-        b: Block,
-        out: &mut [Complex32],
-        state: &mut Vec<Complex32>,
-    ) {
+    /// [`RESEED_INTERVAL`](super::RESEED_INTERVAL), `d0` a multiple of it) of the entries with
+    /// spatial index in `lo..lo + width` into `out.re/im[k·width + (i − lo)]`, `k < planes`. Each
+    /// entry starts from `seed · e^{j2πq z_{d0}}` (phase in f64, the re-seed) and steps by
+    /// `e^{j2πq dz}` in f32; entries past their band limit add nothing. `state` is scratch.
+    pub(super) fn add_block(&self, zs: &[f64], b: Block, out: Split<'_>, state: &mut SplitBuf) {
         let Block {
             d0,
             planes,
@@ -336,13 +361,13 @@ impl Lane {
             width,
         } = b;
         let r = self.range(lo, lo + width);
-        let (idx, q, seed, step, count) = (
+        let (idx, q, seed, count) = (
             &self.idx[r.clone()],
             &self.q[r.clone()],
             &self.seed[r.clone()],
-            &self.step[r.clone()],
-            &self.count[r],
+            &self.count[r.clone()],
         );
+        let (step_re, step_im) = (&self.step_re[r.clone()], &self.step_im[r]);
         reseed(q, seed, zs[d0], state);
         // Runs of consecutive spatial indices: each is one contiguous, vectorisable slice of
         // every plane.
@@ -354,24 +379,60 @@ impl Lane {
                 start = e;
             }
         }
-        let zero = Complex32::new(0.0, 0.0);
         for k in 0..planes {
             let d = (d0 + k) as u32;
-            let plane = &mut out[k * width..(k + 1) * width];
+            let plane_re = &mut out.re[k * width..(k + 1) * width];
+            let plane_im = &mut out.im[k * width..(k + 1) * width];
             for &(a, b) in &runs {
                 let at = idx[a] as usize - lo;
-                let dst = &mut plane[at..at + (b - a)];
-                for (((p, st), &c), &sp) in dst
-                    .iter_mut()
-                    .zip(&mut state[a..b])
-                    .zip(&count[a..b])
-                    .zip(&step[a..b])
-                {
-                    *p += if d < c { *st } else { zero };
-                    *st *= sp;
-                }
+                let n = b - a;
+                add_run(
+                    d,
+                    (&mut plane_re[at..at + n], &mut plane_im[at..at + n]),
+                    (&mut state.re[a..b], &mut state.im[a..b]),
+                    (&step_re[a..b], &step_im[a..b]),
+                    &count[a..b],
+                );
             }
         }
+    }
+}
+
+/// Split real and imaginary parts of a block of planes ([`Lane::add_block`]).
+pub(super) struct Split<'a> {
+    pub(super) re: &'a mut [f32],
+    pub(super) im: &'a mut [f32],
+}
+
+/// Owned split parts: the stepped state of a lane's run ([`Lane::add_block`]).
+#[derive(Default)]
+pub(super) struct SplitBuf {
+    pub(super) re: Vec<f32>,
+    pub(super) im: Vec<f32>,
+}
+
+/// One run of one plane: `dst += state` where depth `d` is within the entry's band limit
+/// (`d < count`), then `state *= step` — on split parts, all slices of one length, so the loop
+/// vectorises (the same products and sums as `Complex32`'s, in the same order).
+#[inline]
+fn add_run(
+    d: u32,
+    dst: (&mut [f32], &mut [f32]),
+    state: (&mut [f32], &mut [f32]),
+    step: (&[f32], &[f32]),
+    count: &[u32],
+) {
+    let n = count.len();
+    let (dr, di) = (&mut dst.0[..n], &mut dst.1[..n]);
+    let (sr, si) = (&mut state.0[..n], &mut state.1[..n]);
+    let (tr, ti) = (&step.0[..n], &step.1[..n]);
+    for j in 0..n {
+        let (x, y) = (sr[j], si[j]);
+        let keep = d < count[j];
+        dr[j] += if keep { x } else { 0.0 };
+        di[j] += if keep { y } else { 0.0 };
+        sr[j] = x * tr[j] - y * ti[j];
+        si[j] = x * ti[j] + y * tr[j];
     }
 }
 
@@ -404,9 +465,14 @@ pub(super) fn cis_turns_f32(t: f64) -> Complex32 {
 }
 
 /// `out[i] = seed[i] · e^{j2π q[i] z}` ([`cis_turns_f32`]): the re-seed of a block.
-fn reseed(q: &[f64], seed: &[Complex32], z: f64, out: &mut Vec<Complex32>) {
-    out.clear();
-    out.extend(q.iter().zip(seed).map(|(&q, &s)| s * cis_turns_f32(q * z)));
+fn reseed(q: &[f64], seed: &[Complex32], z: f64, out: &mut SplitBuf) {
+    out.re.resize(q.len(), 0.0);
+    out.im.resize(q.len(), 0.0);
+    let terms = q.iter().zip(seed).map(|(&q, &s)| s * cis_turns_f32(q * z));
+    for ((re, im), c) in out.re.iter_mut().zip(out.im.iter_mut()).zip(terms) {
+        *re = c.re;
+        *im = c.im;
+    }
 }
 
 /// Spreads lanes over `groups` groups of similar total size (largest first).
@@ -457,6 +523,34 @@ mod tests {
     /// rounding of the reduced angle (≤ 6e-8 of π/4) and of the polynomials' terms; measured 7.2e-8
     /// in the test below.
     const CIS_F32_ERROR: f32 = 2.5e-7;
+
+    /// The arithmetic depth count equals the binary search on uniform depths (the plan's, from
+    /// `Depths::values`), on non-uniform ones, at every depth exactly and one ulp either side,
+    /// and for limits below, above, NaN and infinite.
+    #[test]
+    fn depths_upto_equals_partition_point() {
+        let uniform = crate::transient::reconstruct::Depths::new(0.4, 0.8, 0.01)
+            .values()
+            .unwrap();
+        let fine = crate::transient::reconstruct::Depths::new(0.123, 7.0, 0.0007)
+            .values()
+            .unwrap();
+        let uneven = vec![0.1, 0.15, 0.4, 0.41, 0.9, 2.0];
+        for zs in [uniform, fine, uneven, vec![0.5], vec![]] {
+            let mut limits = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1.0, 0.0, 1e9];
+            for &z in &zs {
+                limits.extend([z, z.next_up(), z.next_down(), z + 0.003, z - 0.003]);
+            }
+            for zmax in limits {
+                assert_eq!(
+                    depths_upto(&zs, zmax),
+                    zs.partition_point(|&z| z <= zmax),
+                    "{zmax} in {} depths",
+                    zs.len()
+                );
+            }
+        }
+    }
 
     /// The f32 phase against the f64 one over a sweep of turns: near the quadrant boundaries,
     /// negative, and up to 10⁶ turns (a 1 km path at 1 mm wavelengths).

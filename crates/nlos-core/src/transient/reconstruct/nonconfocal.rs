@@ -11,7 +11,9 @@ use crate::error::{NlosError, Result};
 use crate::propagation::kernel::cis_turns;
 use crate::transient::capture::Acquisition;
 use crate::transient::phasor::PhasorField;
-use crate::transient::reconstruct::lanes::{Block, Geometry, balance, build_lanes};
+use crate::transient::reconstruct::lanes::{
+    Block, Geometry, Split, SplitBuf, balance, build_lanes,
+};
 use crate::transient::reconstruct::{RESEED_INTERVAL, ReconstructionPlan, StageTimes, Volume};
 
 /// [`ReconMethod::NonConfocal`]: per depth and lane, the lane's spectral terms through one inverse
@@ -42,22 +44,26 @@ pub(super) fn non_confocal(
     let ox = plan.output.x.coords();
     let oy = plan.output.y.coords();
     let r = RESEED_INTERVAL;
-    // Per group: the block's spectra, FFT scratch, the block's summed planes, lane scratch.
-    type Bufs = (
-        Vec<Complex32>,
-        Vec<Complex32>,
-        Vec<Complex32>,
-        Vec<Complex32>,
-    );
+    // Per group: the block's spectra (split parts), one plane's spectrum, FFT scratch, the
+    // block's summed planes, lane scratch.
+    struct Bufs {
+        spec: SplitBuf,
+        plane: Vec<Complex32>,
+        work: Vec<Complex32>,
+        acc: Vec<Complex32>,
+        state: SplitBuf,
+    }
     let mut bufs: Vec<Bufs> = groups
         .iter()
-        .map(|_| {
-            (
-                vec![zero; r * np],
-                vec![zero; nyo * geo.npx],
-                vec![zero; r * nwin],
-                Vec::new(),
-            )
+        .map(|_| Bufs {
+            spec: SplitBuf {
+                re: vec![0.0; r * np],
+                im: vec![0.0; r * np],
+            },
+            plane: vec![zero; np],
+            work: vec![zero; nyo * geo.npx],
+            acc: vec![zero; r * nwin],
+            state: SplitBuf::default(),
         })
         .collect();
     let mut dist = vec![0.0f64; r * nwin];
@@ -77,34 +83,50 @@ pub(super) fn non_confocal(
         groups
             .par_iter()
             .zip(bufs.par_iter_mut())
-            .for_each(|(g, (spec, work, acc, state))| {
+            .for_each(|(g, b)| {
+                let Bufs {
+                    spec,
+                    plane,
+                    work,
+                    acc,
+                    state,
+                } = b;
                 acc[..planes * nwin].fill(zero);
                 for lane in g {
-                    spec[..planes * np].fill(zero);
+                    let (re, im) = (&mut spec.re[..planes * np], &mut spec.im[..planes * np]);
+                    re.fill(0.0);
+                    im.fill(0.0);
                     let b = Block {
                         d0,
                         planes,
                         lo: 0,
                         width: np,
                     };
-                    lane.add_block(zs, b, spec, state);
+                    lane.add_block(zs, b, Split { re, im }, state);
                     for k in 0..planes {
-                        geo.inverse(&mut spec[k * np..(k + 1) * np], work);
+                        let (re, im) = (&spec.re[k * np..(k + 1) * np], &spec.im[k * np..]);
+                        for ((p, &a), &b) in plane.iter_mut().zip(re).zip(im) {
+                            *p = Complex32::new(a, b);
+                        }
+                        geo.inverse(plane, work);
                         let f = lane.f;
-                        let (acc, dist) = (&mut acc[k * nwin..], &dist[k * nwin..]);
-                        for (p, a) in acc[..nwin].iter_mut().enumerate() {
-                            // Illumination leg |v − l| as a phase (module docs).
-                            let c = cis_turns(f * dist[p]);
-                            let u = work[(p / nxo) * geo.npx + p % nxo];
-                            *a += u * Complex32::new(c.re as f32, c.im as f32);
+                        let rows = acc[k * nwin..(k + 1) * nwin].chunks_mut(nxo);
+                        let dist = dist[k * nwin..(k + 1) * nwin].chunks(nxo);
+                        for (y, (acc, dist)) in rows.zip(dist).enumerate() {
+                            let u = &work[y * geo.npx..y * geo.npx + nxo];
+                            for ((a, &dv), &u) in acc.iter_mut().zip(dist).zip(u) {
+                                // Illumination leg |v − l| as a phase (module docs).
+                                let c = cis_turns(f * dv);
+                                *a += u * Complex32::new(c.re as f32, c.im as f32);
+                            }
                         }
                     }
                 }
             });
         let (first, rest) = bufs.split_at_mut(1);
-        let acc0 = &mut first[0].2;
+        let acc0 = &mut first[0].acc;
         for r in rest.iter() {
-            for (v, w) in acc0[..planes * nwin].iter_mut().zip(&r.2) {
+            for (v, w) in acc0[..planes * nwin].iter_mut().zip(&r.acc) {
                 *v += *w;
             }
         }
