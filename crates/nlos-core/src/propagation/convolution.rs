@@ -11,6 +11,7 @@ use rustfft::{Fft, FftDirection};
 
 use crate::math::precision::Real;
 use crate::propagation::grid::Grid1;
+use crate::propagation::kernel::cis_turns;
 use crate::propagation::plan::Sampling;
 use crate::propagation::plan::{Axis, Plan, PropagationMethod};
 use crate::propagation::spectral::transfer_spectrum;
@@ -25,8 +26,16 @@ fn mirror_len(offsets: &[f64], spacing: f64) -> usize {
 
 /// Fills `buf` (row stride `stride`) with the weighted kernel table `Δ^d · h(offset)` (or cell
 /// integrals), times `scale`, shape `(Ly, Lx)` (`Ly = 1` in 1D), in f64. The kernel is even in each offset, so
-/// for symmetric offsets only a quarter is evaluated and the rest mirrored.
-fn fill_kernel_table(plan: &Plan, buf: &mut [Complex64], stride: usize, scale: f64) {
+/// for symmetric offsets only a quarter is evaluated and the rest mirrored. With `all_rows` false
+/// the mirrored bottom rows are left out: returns the number of rows written (`Ly`, or the
+/// `⌈Ly/2⌉` rows that determine the rest when the y offsets are symmetric and `all_rows` is false).
+fn fill_kernel_table(
+    plan: &Plan,
+    buf: &mut [Complex64],
+    stride: usize,
+    scale: f64,
+    all_rows: bool,
+) -> usize {
     let k = plan.kernel;
     let cell = plan.sampling == Sampling::Cell;
     let one_d = plan.axes.len() == 1;
@@ -45,20 +54,27 @@ fn fill_kernel_table(plan: &Plan, buf: &mut [Complex64], stride: usize, scale: f
         .par_chunks_mut(stride)
         .zip(oy[..hy].par_iter())
         .for_each(|(row, &y)| {
-            for (v, &x) in row[..hx].iter_mut().zip(&ox[..hx]) {
-                let h = match (one_d, cell) {
-                    (true, false) => k.eval1(x),
-                    (true, true) => k.cell1(x, dx),
-                    (false, false) => k.eval2(x, y),
-                    (false, true) => k.cell2(x, y, dx, dy),
-                };
-                *v = h * weight;
+            if !one_d && !cell {
+                k.eval2_row(y, &ox[..hx], weight, &mut row[..hx]);
+            } else {
+                for (v, &x) in row[..hx].iter_mut().zip(&ox[..hx]) {
+                    let h = match (one_d, cell) {
+                        (true, false) => k.eval1(x),
+                        (true, true) => k.cell1(x, dx),
+                        (false, false) => k.eval2(x, y),
+                        (false, true) => k.cell2(x, y, dx, dy),
+                    };
+                    *v = h * weight;
+                }
             }
             for t in hx..lx {
                 row[t] = row[lx - 1 - t];
             }
             row[lx..].fill(Complex64::new(0.0, 0.0));
         });
+    if !all_rows {
+        return hy;
+    }
     let (top, bottom) = buf.split_at_mut(hy * stride);
     bottom
         .par_chunks_mut(stride)
@@ -69,6 +85,7 @@ fn fill_kernel_table(plan: &Plan, buf: &mut [Complex64], stride: usize, scale: f
             row[..lx].copy_from_slice(&top[src * stride..src * stride + lx]);
             row[lx..].fill(Complex64::new(0.0, 0.0));
         });
+    ly
 }
 
 /// The weighted kernel table as an array of shape `(Ly, Lx)`.
@@ -84,7 +101,7 @@ pub(super) fn kernel_table(plan: &Plan) -> Array2<Complex64> {
         (lens[0], lens[1])
     };
     let mut buf = vec![Complex64::new(0.0, 0.0); ly * lx];
-    fill_kernel_table(plan, &mut buf, lx, 1.0);
+    fill_kernel_table(plan, &mut buf, lx, 1.0, true);
     Array2::from_shape_vec((ly, lx), buf).unwrap_or_else(|_| unreachable!())
 }
 
@@ -171,10 +188,25 @@ fn convolve_columns<T: Real>(
         );
 }
 
-/// `dst[c * rows + r] = src[r * cols + c]` for `r < src_rows`, zero for `src_rows <= r < rows`.
+/// `dst[c * rows + r] = src[r * cols + c]` for `r < src_rows`, zero for `src_rows <= r < rows`,
+/// for the first `dst.len() / rows` columns.
 fn transpose_pad<T: Real>(
     src: &[Complex<T>],
     src_rows: usize,
+    cols: usize,
+    dst: &mut [Complex<T>],
+    rows: usize,
+) {
+    transpose_pad_mirrored(src, src_rows, src_rows, cols, dst, rows);
+}
+
+/// [`transpose_pad`] of a table of `logical_rows ≥ src_rows` rows of which only the first
+/// `src_rows` are stored and row `r ≥ src_rows` is row `logical_rows − 1 − r` (a table even
+/// about its middle row); zero for `logical_rows <= r < rows`.
+fn transpose_pad_mirrored<T: Real>(
+    src: &[Complex<T>],
+    src_rows: usize,
+    logical_rows: usize,
     cols: usize,
     dst: &mut [Complex<T>],
     rows: usize,
@@ -194,6 +226,8 @@ fn transpose_pad<T: Real>(
                     for r in r0..r1 {
                         out[r] = if r < src_rows {
                             src[r * cols + c]
+                        } else if r < logical_rows {
+                            src[(logical_rows - 1 - r) * cols + c]
                         } else {
                             zero
                         };
@@ -425,14 +459,175 @@ fn sampled_kernel_spectrum<T: Real>(
     let c64 = crate::math::buffers::caches_f64();
     let caches = T::caches();
     let ly = ay.input.len() + ay.output.len() - 1;
-    let mut table = c64.take(ly * px);
+    let lx = ax.input.len() + ax.output.len() - 1;
+    // The kernel is even in each offset. For symmetric y offsets the table's rows t and
+    // ly − 1 − t are the same, so are their FFTs: only the first hy rows are filled and
+    // transformed, and the transpose reads the rest from them.
+    let hy = if is_symmetric(ay) { ly.div_ceil(2) } else { ly };
+    let mut table = c64.take(hy * px);
     // The inverse-FFT normalisation rides on the table weights.
-    fill_kernel_table(plan, &mut table, px, norm);
+    let filled = fill_kernel_table(plan, &mut table, px, norm, false);
+    debug_assert_eq!(filled, hy);
     let mut rows = T::vec_from_c64(table);
     fft_rows(&caches.fft(px, FftDirection::Forward), &mut rows);
-    let mut spec = caches.take(px * py); // fully overwritten by the transpose
-    transpose_pad(&rows, ly, px, &mut spec, py);
+    // Each row is even about (lx − 1)/2, so its FFT R has R[px − k] = e^{j2πk(lx − 1)/px} R[k]:
+    // column px − k of the transposed spectrum is column k times that phase, and so is its
+    // FFT. Half the columns are transposed and transformed, the other half follow from them.
+    let lower = if is_symmetric(ax) && px > 2 {
+        px / 2 + 1
+    } else {
+        px
+    };
+    let mut spec = caches.take(px * py); // fully overwritten below
+    transpose_pad_mirrored(&rows, hy, ly, px, &mut spec[..lower * py], py);
     caches.give(rows);
-    fft_rows(&caches.fft(py, FftDirection::Forward), &mut spec);
+    let (lo, hi) = spec.split_at_mut(lower * py);
+    fft_rows(&caches.fft(py, FftDirection::Forward), lo);
+    let lo = &*lo;
+    hi.par_chunks_mut(py).enumerate().for_each(|(i, col)| {
+        let k = px - (lower + i);
+        let turns = ((k * (lx - 1)) % px) as f64 / px as f64;
+        let f = T::from_c64(cis_turns(turns));
+        for (v, s) in col.iter_mut().zip(&lo[k * py..(k + 1) * py]) {
+            *v = *s * f;
+        }
+    });
     (spec, ay.input.len() - 1, ax.input.len() - 1)
+}
+
+/// Whether an axis's kernel offsets are symmetric about zero (the table then mirrors,
+/// [`fill_kernel_table`]).
+fn is_symmetric(a: Axis) -> bool {
+    let o = a.kernel_offsets();
+    mirror_len(&o, a.input.spacing()) < o.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::propagation::grid::Grid2;
+    use crate::propagation::kernel::{Direction, Kernel, KernelKind};
+    use crate::propagation::plan::PropagationOptions;
+
+    /// The weighted kernel table zero-padded to the plan's grid, transformed by a direct f64
+    /// DFT sum and scaled by `1/(py·px)`: row-major `[iy * px + jx]`.
+    fn naive_spectrum(plan: &Plan) -> (Vec<Complex64>, usize, usize) {
+        let table = kernel_table(plan);
+        let (ay, ax) = array_axes(plan);
+        let (py, px) = (ay.padded, ax.padded);
+        let (ly, lx) = table.dim();
+        let norm = 1.0 / (py * px) as f64;
+        let mut out = vec![Complex64::new(0.0, 0.0); py * px];
+        for iy in 0..py {
+            for jx in 0..px {
+                let mut acc = Complex64::new(0.0, 0.0);
+                for t in 0..ly {
+                    for s in 0..lx {
+                        let turns = -(((iy * t) % py) as f64 / py as f64
+                            + ((jx * s) % px) as f64 / px as f64);
+                        acc += table[[t, s]] * Complex64::cis(std::f64::consts::TAU * turns);
+                    }
+                }
+                out[iy * px + jx] = acc * norm;
+            }
+        }
+        (out, py, px)
+    }
+
+    fn fft_plan(input: Grid2, output: Grid2, kind: KernelKind, sampling: Sampling) -> Plan {
+        let k = Kernel::new(kind, 1.0, 3.0, Direction::Forward).unwrap();
+        let opts = PropagationOptions::default()
+            .with_method(PropagationMethod::Fft)
+            .with_sampling(sampling);
+        Plan::new_2d(input, output, k, opts).unwrap()
+    }
+
+    /// The sampled kernel spectrum (half the row FFTs and half the column FFTs when the offsets
+    /// are symmetric, the rest from the kernel's evenness) equals the direct DFT of the whole
+    /// padded table: symmetric and shifted windows, odd and even padded lengths (15, 12, 9,
+    /// 10), unequal input and output sizes, point and cell sampling, f64 (≤ 1e-13 of the
+    /// largest value) and f32 (≤ 2e-6).
+    #[test]
+    fn sampled_spectrum_equals_direct_dft() {
+        let d = 0.4;
+        let g = |n: usize| Grid1::centered(n, d).unwrap();
+        let cases = [
+            // same grid: symmetric on both axes, padded 15 × 12
+            (Grid2::new(g(6), g(8)), Grid2::new(g(6), g(8))),
+            // output 4 of 6 centred (still symmetric), y shifted by 2.5 samples (not)
+            (
+                Grid2::new(g(6), g(5)),
+                Grid2::new(g(4), Grid1::new(5, d, 2.5 * d).unwrap()),
+            ),
+            // x shifted by a fraction of a sample, y symmetric
+            (
+                Grid2::new(g(5), g(6)),
+                Grid2::new(Grid1::new(5, d, 0.3 * d).unwrap(), g(6)),
+            ),
+        ];
+        for (input, output) in cases {
+            for kind in [KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
+                for sampling in [Sampling::Point, Sampling::Cell] {
+                    let plan = fft_plan(input, output, kind, sampling);
+                    let (want, py, px) = naive_spectrum(&plan);
+                    let scale = want.iter().map(|v| v.norm()).fold(0.0, f64::max);
+                    let got = kernel_spectrum(&plan).unwrap();
+                    assert_eq!(got.padded, (py, px));
+                    let err = got
+                        .values
+                        .iter()
+                        .zip(&want)
+                        .map(|(a, b)| (a - b).norm())
+                        .fold(0.0, f64::max);
+                    assert!(
+                        err <= 1e-13 * scale,
+                        "{kind:?} {sampling:?} {py}×{px}: {err:e} of {scale:e}"
+                    );
+                    let (ay, ax) = array_axes(&plan);
+                    let (t32, _, _) = spectrum_of::<f32>(&plan, ay, ax);
+                    let err32 = (0..py * px)
+                        .map(|i| {
+                            let (iy, jx) = (i / px, i % px);
+                            (f32::to_c64(t32[jx * py + iy]) - want[i]).norm()
+                        })
+                        .fold(0.0, f64::max);
+                    assert!(
+                        err32 <= 2e-6 * scale,
+                        "f32 {kind:?} {sampling:?} {py}×{px}: {err32:e} of {scale:e}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// A 1D plan (one row, no column transform): symmetric and shifted windows.
+    #[test]
+    fn sampled_spectrum_1d_equals_direct_dft() {
+        let d = 0.25;
+        for (input, output) in [
+            (
+                Grid1::centered(9, d).unwrap(),
+                Grid1::centered(9, d).unwrap(),
+            ),
+            (
+                Grid1::centered(8, d).unwrap(),
+                Grid1::new(5, d, 1.5 * d).unwrap(),
+            ),
+        ] {
+            let k = Kernel::new(KernelKind::Rsd, 1.0, 2.0, Direction::Forward).unwrap();
+            let opts = PropagationOptions::default().with_method(PropagationMethod::Fft);
+            let plan = Plan::new_1d(input, output, k, opts).unwrap();
+            let (want, _, px) = naive_spectrum(&plan);
+            let scale = want.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            let got = kernel_spectrum(&plan).unwrap();
+            assert_eq!(got.padded, (1, px));
+            let err = got
+                .values
+                .iter()
+                .zip(&want)
+                .map(|(a, b)| (a - b).norm())
+                .fold(0.0, f64::max);
+            assert!(err <= 1e-13 * scale, "{px}: {err:e} of {scale:e}");
+        }
+    }
 }

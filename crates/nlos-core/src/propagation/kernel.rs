@@ -254,6 +254,63 @@ impl Kernel {
         self.orient(v)
     }
 
+    /// `out[i] = scale · eval2(xs[i], y)` (bit for bit): one row of a kernel table, with the
+    /// kernel's kind and direction looked at once and the work in passes over chunks of plain
+    /// f64 arrays (distances and turns, then [`cis_turns`], then the complex products), loops
+    /// without branches that vectorise.
+    pub fn eval2_row(&self, y: f64, xs: &[f64], scale: f64, out: &mut [Complex64]) {
+        const CHUNK: usize = 128;
+        let (z, k, lambda) = (self.z, self.k(), self.wavelength);
+        let carrier = self.carrier();
+        let conj = self.direction == Direction::Backward;
+        let orient = |v: Complex64| if conj { v.conj() } else { v };
+        let fresnel_amp = Complex64::new(0.0, -1.0 / (lambda * z)); // 1/(jλz)
+        let (mut r, mut t) = ([0.0; CHUNK], [0.0; CHUNK]);
+        let (mut cr, mut ci) = ([0.0; CHUNK], [0.0; CHUNK]);
+        for (xs, out) in xs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
+            let n = xs.len();
+            let (r, t, cr, ci) = (&mut r[..n], &mut t[..n], &mut cr[..n], &mut ci[..n]);
+            if self.kind == KernelKind::Fresnel {
+                for (t, &x) in t.iter_mut().zip(xs) {
+                    let rho2 = x * x + y * y;
+                    *t = rho2 / (2.0 * z * lambda);
+                }
+            } else {
+                for ((r, t), &x) in r.iter_mut().zip(t.iter_mut()).zip(xs) {
+                    let rho2 = x * x + y * y;
+                    *r = (rho2 + z * z).sqrt();
+                    *t = rho2 / ((*r + z) * lambda);
+                }
+            }
+            for ((cr, ci), &t) in cr.iter_mut().zip(ci.iter_mut()).zip(t.iter()) {
+                let c = cis_turns(t);
+                (*cr, *ci) = (c.re, c.im);
+            }
+            let terms = out.iter_mut().zip(cr.iter().zip(ci.iter())).zip(r.iter());
+            match self.kind {
+                KernelKind::Rsd => {
+                    for ((o, (&cr, &ci)), &r) in terms {
+                        let ph = carrier * Complex64::new(cr, ci);
+                        *o = orient(ph / r) * scale;
+                    }
+                }
+                KernelKind::Rs1 => {
+                    for ((o, (&cr, &ci)), &r) in terms {
+                        let ph = carrier * Complex64::new(cr, ci);
+                        let v = ph * Complex64::new(1.0 / r, -k) * (z / (TAU * r * r));
+                        *o = orient(v) * scale;
+                    }
+                }
+                KernelKind::Fresnel => {
+                    for ((o, (&cr, &ci)), _) in terms {
+                        let v = fresnel_amp * carrier * Complex64::new(cr, ci);
+                        *o = orient(v) * scale;
+                    }
+                }
+            }
+        }
+    }
+
     /// Point value of the 1D kernel at transverse offset `x` (m); unit 1/m (RSD: 1/m as the
     /// 3D kernel's slice; Fresnel and RS-I: 1/√m·√m… see the module docs for their forms).
     pub fn eval1(&self, x: f64) -> Complex64 {
@@ -565,6 +622,32 @@ mod tests {
             assert!((v - w).norm() < 1e-9, "{t}: {v} vs {w}");
         }
         assert_eq!(cis_turns(0.25), Complex64::new(0.0, 1.0));
+    }
+
+    /// The row evaluator is the point evaluator, bit for bit: every kind, both directions,
+    /// on and off axis, near and far.
+    #[test]
+    fn eval2_row_equals_eval2() {
+        let xs: Vec<f64> = (-40..=40).map(|i| f64::from(i) * 0.37e-6 + 1e-9).collect();
+        for kind in [KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
+            for dir in [Direction::Forward, Direction::Backward] {
+                for z in [3e-6, 40e-6, 2.0] {
+                    let k = Kernel::new(kind, 0.6328e-6, z, dir).unwrap();
+                    for y in [0.0, -5e-6, 1.1e-5] {
+                        let mut row = vec![Complex64::new(f64::NAN, 0.0); xs.len()];
+                        k.eval2_row(y, &xs, 0.7, &mut row);
+                        for (&x, v) in xs.iter().zip(&row) {
+                            let want = k.eval2(x, y) * 0.7;
+                            assert_eq!(
+                                (v.re.to_bits(), v.im.to_bits()),
+                                (want.re.to_bits(), want.im.to_bits()),
+                                "{kind:?} {dir:?} z={z} ({x}, {y})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]
