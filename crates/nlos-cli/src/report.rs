@@ -436,22 +436,29 @@ pub fn ensure_finite_c64(
     what: &str,
     a: &ndarray::ArrayViewD<'_, num_complex::Complex64>,
 ) -> Result<()> {
-    if let Some((i, v)) = a
-        .indexed_iter()
-        .find(|(_, v)| !(v.re.is_finite() && v.im.is_finite()))
-    {
-        bail!(
-            "{what}: non-finite value {v} at index {:?}; nothing was written (the input's \
-             amplitude may be too close to the float range: scale it towards 1)",
-            ndarray::Dimension::slice(&i)
-        );
-    }
-    Ok(())
+    ensure_finite(what, a, |v| v.re.is_finite() && v.im.is_finite())
 }
 
 /// [`ensure_finite_c64`] for real arrays.
 pub fn ensure_finite_f64(what: &str, a: &ndarray::ArrayViewD<'_, f64>) -> Result<()> {
-    if let Some((i, v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+    ensure_finite(what, a, |v| v.is_finite())
+}
+
+fn ensure_finite<T: std::fmt::Display>(
+    what: &str,
+    a: &ndarray::ArrayViewD<'_, T>,
+    finite: impl Fn(&T) -> bool,
+) -> Result<()> {
+    // A plain scan first; the (several times slower) indexed walk of a dynamic-rank array only
+    // to report a failure.
+    let all_finite = match a.as_slice_memory_order() {
+        Some(s) => s.iter().all(&finite),
+        None => a.iter().all(&finite),
+    };
+    if all_finite {
+        return Ok(());
+    }
+    if let Some((i, v)) = a.indexed_iter().find(|(_, v)| !finite(v)) {
         bail!(
             "{what}: non-finite value {v} at index {:?}; nothing was written (the input's \
              amplitude may be too close to the float range: scale it towards 1)",

@@ -526,6 +526,15 @@ fn refuse_non_finite<T: fmt::Display>(
     a: &ArrayViewD<'_, T>,
     finite: impl Fn(&T) -> bool,
 ) -> Result<(), NpyError> {
+    // A plain scan first (the indexed walk of a dynamic-rank array is several times slower);
+    // the index is looked for only when there is something to report.
+    let all_finite = match a.as_slice_memory_order() {
+        Some(s) => s.iter().all(&finite),
+        None => a.iter().all(&finite),
+    };
+    if all_finite {
+        return Ok(());
+    }
     match a.indexed_iter().find(|(_, v)| !finite(v)) {
         Some((i, v)) => Err(NpyError::NonFinite {
             path: path.to_path_buf(),
@@ -564,10 +573,12 @@ pub fn write_f64(path: &Path, a: &ArrayViewD<'_, f64>) -> Result<(), NpyError> {
 /// takes a rank in the tens of thousands.)
 pub fn to_bytes_complex128(a: &ArrayViewD<'_, Complex64>) -> Vec<u8> {
     let mut out = header_bytes("<c16", a.shape());
-    out.reserve(a.len().saturating_mul(16));
-    for z in a.iter() {
-        out.extend_from_slice(&z.re.to_le_bytes());
-        out.extend_from_slice(&z.im.to_le_bytes());
+    let start = out.len();
+    out.resize(start + a.len().saturating_mul(16), 0);
+    // C order whatever the view's strides: the logical iteration order.
+    for (b, z) in out[start..].chunks_exact_mut(16).zip(a.iter()) {
+        b[..8].copy_from_slice(&z.re.to_le_bytes());
+        b[8..].copy_from_slice(&z.im.to_le_bytes());
     }
     out
 }
@@ -2020,6 +2031,37 @@ mod tests {
         assert_eq!(dir.entries(), vec!["out.npy".to_string()]);
         // No file name at all.
         assert!(write_atomic(Path::new("/"), b"x").is_err());
+    }
+
+    /// Views that are not in C order (transposed, strided) are written in logical C order, and
+    /// a non-finite element is refused with its logical index, whichever the memory order.
+    #[test]
+    fn npy_writes_views_in_c_order_and_names_the_bad_index() {
+        let dir = TempDir::new("views");
+        let a = Array::from_shape_fn((3, 4), |(i, j)| c(i as f64, j as f64 + 0.5));
+        let p = dir.path().join("t.npy");
+        for v in [a.t().into_dyn(), a.slice(ndarray::s![.., ..;2]).into_dyn()] {
+            write_complex128(&p, &v).unwrap();
+            assert_eq!(read_complex(&p).unwrap().0, v.to_owned());
+        }
+        for (i, j) in [(0, 0), (1, 3), (2, 1)] {
+            let mut b = a.clone();
+            b[[i, j]] = c(f64::NAN, 0.0);
+            for (v, index) in [
+                (b.view().into_dyn(), vec![i, j]),
+                (b.t().into_dyn(), vec![j, i]),
+            ] {
+                let e = write_complex128(&p, &v).unwrap_err();
+                match e {
+                    NpyError::NonFinite { index: got, .. } => assert_eq!(got, index),
+                    other => panic!("{other}"),
+                }
+            }
+            let mut f = a.map(|z| z.re);
+            f[[i, j]] = f64::INFINITY;
+            let e = write_f64(&p, &f.t().into_dyn()).unwrap_err();
+            assert!(matches!(e, NpyError::NonFinite { ref index, .. } if *index == vec![j, i]));
+        }
     }
 
     #[test]
