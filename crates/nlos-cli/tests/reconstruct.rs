@@ -216,6 +216,20 @@ fn point_round_trip_confocal_and_non_confocal() {
     ] {
         assert!(v.get(k).is_some(), "{k}");
     }
+    // The wall time holds the plan, the method choice (its predictions: the JSON asks for
+    // them) and the stages of the reconstruction.
+    let t = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k}"));
+    let parts = t("plan_time_s")
+        + t("choice_time_s")
+        + t("phasor_time_s")
+        + t("spectra_time_s")
+        + t("depths_time_s");
+    assert!(t("choice_time_s") > 0.0 && t("plan_time_s") > 0.0);
+    assert!(
+        parts <= t("wall_time_s") * (1.0 + 1e-9),
+        "{parts} > {}",
+        t("wall_time_s")
+    );
     // The volume file is (nz, ny, nx) and peaks where the JSON says.
     let a = read_volume(&vol);
     assert_eq!(a.dim(), (21, 32, 32));

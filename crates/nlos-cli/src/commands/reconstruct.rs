@@ -137,8 +137,13 @@ struct ReconstructReport {
     peak_index: Option<[usize; 3]>,
     peak_intensity: Option<f64>,
     brightest_plane_z_m: Option<f64>,
-    /// Plan and reconstruction (s), no file I/O.
+    /// Plan and reconstruction (s), no file I/O; with the method choice's predictions.
     wall_time_s: f64,
+    /// Of `wall_time_s`: the first plan (s).
+    plan_time_s: f64,
+    /// Of `wall_time_s`: the method choice and the predicted errors it computes (s; 0 when no
+    /// prediction is shown: no --json, --tolerance or --explain).
+    choice_time_s: f64,
     phasor_time_s: f64,
     spectra_time_s: f64,
     depths_time_s: f64,
@@ -268,7 +273,8 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     } else {
         (plan, None, Vec::new(), None)
     };
-    let plan_s = plan_s + t_choice.elapsed().as_secs_f64();
+    let choice_s = t_choice.elapsed().as_secs_f64();
+    let (plan_only_s, plan_s) = (plan_s, plan_s + choice_s);
     let (nz, nyo, nxo) = plan.output_shape();
     let memory = check_memory(args, &name, &meta, &plan, limit, limit_source)?;
 
@@ -339,6 +345,8 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
         peak_intensity: found.then(|| finite(pk.intensity)).flatten(),
         brightest_plane_z_m: found.then_some(pk.brightest_plane_z_m),
         wall_time_s,
+        plan_time_s: plan_only_s,
+        choice_time_s: if wanted { choice_s } else { 0.0 },
         phasor_time_s: rec.timings.phasor_s,
         spectra_time_s: rec.timings.spectra_s,
         depths_time_s: rec.timings.depths_s,
