@@ -15,7 +15,7 @@ nlos=target/release/nlos
     --wall-points 64 --bins 1024 --bin-width 0.005 --quiet
 for i in 1 2 3 4 5; do
     "$nlos" reconstruct "$out/capture.hdf5" --wavelength 0.06 --cycles 4 --depths 0.40:0.80:0.01 \
-        --output "$out/nlos.npy" --json "$out/nlos-$i.json" --quiet
+        --output "$out/nlos.npy" --json "$out/nlos-$i.json" --quiet --backend cpu
 done
 # tal logs to stdout: the result is the last line.
 "$YTAL/bin/python" scripts/peer_ytal.py "$out/capture.hdf5" "$out/nlos.npy" 0.40 0.80 0.01 0.06 4 3 \
@@ -25,10 +25,14 @@ python3 - "$out" <<'PY'
 import glob, json, os, statistics, sys
 d = sys.argv[1]
 runs = [json.load(open(p)) for p in sorted(glob.glob(os.path.join(d, "nlos-*.json")))]
-ours = statistics.median(r["wall_time_s"] for r in runs)
+# The JSON asks for the method choice's predicted errors, which y-tal does not compute: the
+# reconstruction is the wall time less that choice (plan and reconstruction, no file I/O).
+ours = statistics.median(r["wall_time_s"] - r.get("choice_time_s", 0.0) for r in runs)
+choice = statistics.median(r.get("choice_time_s", 0.0) for r in runs)
 peer = json.load(open(os.path.join(d, "ytal.json")))
 print(f"y-tal pf.solve median {peer['median_s']:.3f} s ({peer['times_s']})")
-print(f"nlos reconstruct median {ours:.4f} s (reconstruction alone, of {len(runs)} runs)")
+print(f"nlos reconstruct median {ours:.4f} s (plan and reconstruction, of {len(runs)} runs; "
+      f"the predicted-error choice another {choice:.4f} s)")
 print(f"ratio {peer['median_s'] / ours:.0f}x")
 print(f"peaks (z, y, x): y-tal {peer['peak_tal_zyx']}, nlos {peer['peak_nlos_zyx']}")
 print(f"correlation of the volumes {peer['volume_correlation']:.4f}, of the MIPs {peer['mip_correlation']:.4f}")
