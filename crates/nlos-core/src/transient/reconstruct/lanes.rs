@@ -251,8 +251,11 @@ pub(super) fn depths_upto(zs: &[f64], zmax: f64) -> usize {
         return 0;
     }
     let mut c = if n > 1 && zs[1] > zs[0] {
-        // ≥ 1 and ≤ n; NaN or ∞ saturate.
-        (((zmax - zs[0]) / (zs[1] - zs[0])).floor() + 1.0).clamp(1.0, n as f64) as usize
+        // The quotient is ≥ 0, so truncation is its floor (f64::floor is a libm call without
+        // SSE4.1); ∞ saturates, and the result is clamped to 1..=n.
+        (((zmax - zs[0]) / (zs[1] - zs[0])) as usize)
+            .saturating_add(1)
+            .clamp(1, n)
     } else {
         1
     };
