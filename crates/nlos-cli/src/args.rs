@@ -151,7 +151,7 @@ pub struct PropagateArgs {
 
     /// Working precision (the output is written as complex128 either way); auto: f32 where the
     /// run goes to a GPU (--backend gpu, or auto with a hardware adapter) and its predicted
-    /// error meets --tolerance, else f64 (on the CPU the f64 plan costs less for one run).
+    /// error meets --tolerance, else f64 (on the CPU f32 saves little for one run).
     #[arg(long, value_enum, default_value_t = PropagatePrecisionArg::F64)]
     pub precision: PropagatePrecisionArg,
 

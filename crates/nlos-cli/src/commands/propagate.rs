@@ -130,9 +130,9 @@ pub fn run(args: &PropagateArgs) -> Result<()> {
 
 /// `--precision auto`: the f32 plan where it will run on a GPU (`--backend gpu`, or `auto` with
 /// a hardware adapter) and its predicted error meets the tolerance, else the f64 plan (planned
-/// as asked, `--strict` included). On the CPU the f64 plan is taken: for one run it costs less
-/// (its set-up is cheaper: 256² ASM, measured 4 ms against 35–46 ms for f32, and it runs
-/// 7 against 4–6 ms). `spec` is left with the precision chosen.
+/// as asked, `--strict` included). On the CPU the f64 plan is taken: for one run f32 saves
+/// little (cold commands with `--backend cpu`, 256² and 512², fft and asm: 0–10 %) for about
+/// 10⁷ times the rounding error. `spec` is left with the precision chosen.
 fn by_precision(spec: &mut Spec, field: &Field, backend: BackendArg) -> Result<(Planned, String)> {
     let tol = spec
         .options
@@ -181,7 +181,10 @@ fn by_precision(spec: &mut Spec, field: &Field, backend: BackendArg) -> Result<(
                 None => "the f32 plan has no prediction".to_string(),
             }
         }
-        Err(cpu) => format!("on the CPU ({cpu}) the f64 plan costs less for one run"),
+        Err(cpu) => format!(
+            "on the CPU ({cpu}) f32 saves little for one run (0-10 % measured) and rounds \
+             about 1e7 times coarser"
+        ),
     };
     spec.options = spec.options.with_precision(Precision::F64);
     Ok((Planned::new(spec, field)?, format!("f64: {why_f64}")))
