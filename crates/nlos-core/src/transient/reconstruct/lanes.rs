@@ -319,17 +319,45 @@ impl Lane {
             step_im: Vec::with_capacity(cap),
             count: Vec::with_capacity(cap),
         };
+        // Geometry::entry a column at a time: q and the band-limit depth for every ky in a
+        // pass without branches (it vectorises), then the kept entries; the same arithmetic
+        // and the same tests as `entry`, so the same lane (`lane_equals_entries` below).
+        let (mut qs, mut zmaxs) = (vec![0.0; npy], vec![0.0; npy]);
+        let kk2 = kk * kk;
         for kx in 0..npx {
-            for ky in 0..npy {
-                let i = kx * npy + ky;
-                let Some(e) = geo.entry(kk, kx, ky, zs) else {
+            let nux = geo.nu_x[kx];
+            if nux.abs() >= kk {
+                continue;
+            }
+            let rx = geo.reach_x[kx];
+            for (((q, zm), &nuy), &ry) in qs
+                .iter_mut()
+                .zip(zmaxs.iter_mut())
+                .zip(&geo.nu_y)
+                .zip(&geo.reach_y)
+            {
+                let nu2 = nux * nux + nuy * nuy;
+                let nu = nu2.sqrt();
+                let v = ((kk - nu) * (kk + nu)).sqrt();
+                *q = if nu2 < kk2 { v } else { f64::NAN };
+                *zm = *q * rx.min(ry);
+            }
+            for (ky, (&q, &zmax)) in qs.iter().zip(&zmaxs).enumerate() {
+                // band_limit_depth's tests (NaN fails both).
+                if !(q > 0.0 && q.is_finite() && zmax > 0.0) {
                     continue;
-                };
-                let s = e.transfer * Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
+                }
+                let count = depths_upto(zs, zmax);
+                if count == 0 {
+                    continue;
+                }
+                let i = kx * npy + ky;
+                let transfer = Complex64::new(0.0, 1.0 / q) * (geo.shift_x[kx] * geo.shift_y[ky]);
+                let s = transfer * Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
                 lane.idx.push(i as u32);
-                lane.q.push(e.q);
+                lane.q.push(q);
                 lane.seed.push(Complex32::new(s.re as f32, s.im as f32));
-                lane.count.push(e.count as u32);
+                lane.count.push(count as u32);
             }
         }
         // A separate pass without branches: it vectorises.
@@ -526,6 +554,65 @@ mod tests {
     /// rounding of the reduced angle (≤ 6e-8 of π/4) and of the polynomials' terms; measured 7.2e-8
     /// in the test below.
     const CIS_F32_ERROR: f32 = 2.5e-7;
+
+    /// `Lane::build` (a column at a time, branch-free first pass) keeps exactly the entries
+    /// `Geometry::entry` keeps, with the same q, seed and depth count, bit for bit: both lane
+    /// scales, every kept frequency, two depth ranges (one cut by the band limit) and one depth.
+    #[test]
+    fn lane_equals_entries() {
+        use crate::propagation::grid::{Grid1, Grid2};
+        use crate::transient::capture::{Acquisition, Transient};
+        use crate::transient::phasor::Pulse;
+        use crate::transient::reconstruct::{Depths, ReconOptions};
+        let wall = Grid2::new(
+            Grid1::centered(16, 0.5 / 16.0).unwrap(),
+            Grid1::centered(12, 0.4 / 12.0).unwrap(),
+        );
+        let data = ndarray::Array3::<f32>::zeros((12, 16, 512));
+        let t = Transient::new(data, wall, 0.0, 0.005, Acquisition::Confocal).unwrap();
+        let pulse = Pulse::new(0.06, 4.0).unwrap();
+        let (mut cut, mut partial) = (false, false);
+        for depths in [
+            Depths::new(0.3, 0.8, 0.02),
+            Depths::new(0.05, 2.5, 0.1),
+            Depths::new(0.6, 0.6, 0.01),
+        ] {
+            let plan =
+                ReconstructionPlan::new(&t, &pulse, depths, &ReconOptions::default()).unwrap();
+            let geo = Geometry::new(&plan);
+            let zs = &plan.depths;
+            let np = geo.np();
+            let spec: Vec<Complex32> = (0..np)
+                .map(|i| Complex32::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()))
+                .collect();
+            for kscale in [1.0, 2.0] {
+                for &f in &plan.band.freqs {
+                    let lane = Lane::build(&geo, f, kscale, &spec, zs);
+                    let mut k = 0;
+                    for kx in 0..geo.npx {
+                        for ky in 0..geo.npy {
+                            let Some(e) = geo.entry(kscale * f, kx, ky, zs) else {
+                                continue;
+                            };
+                            let i = kx * geo.npy + ky;
+                            let sp = Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
+                            let s = e.transfer * sp;
+                            assert_eq!(lane.idx[k] as usize, i);
+                            assert_eq!(lane.q[k].to_bits(), e.q.to_bits());
+                            assert_eq!(lane.count[k] as usize, e.count);
+                            assert_eq!(lane.seed[k], Complex32::new(s.re as f32, s.im as f32));
+                            cut |= e.count < zs.len();
+                            k += 1;
+                        }
+                    }
+                    assert_eq!(lane.len(), k, "f = {f}, kscale = {kscale}");
+                    partial |= k > 0 && k < np;
+                }
+            }
+        }
+        assert!(cut, "no entry was cut by the band limit");
+        assert!(partial, "no lane kept part of the spectrum");
+    }
 
     /// The arithmetic depth count equals the binary search on uniform depths (the plan's, from
     /// `Depths::values`), on non-uniform ones, at every depth exactly and one ulp either side,
