@@ -1,7 +1,7 @@
 //! One-off propagations of the `propagate` benchmark's problem (`nlos_benches::csp`) run many
 //! times, with the median time of each step: plan, propagator (the kernel spectrum), one
-//! propagation. For profilers and side-by-side runs (`prop_loop 512 f64 15`); the benchmarks are
-//! in `benches/propagate.rs`.
+//! propagation. For profilers and side-by-side runs (`prop_loop 512 f64 15 [fft|asm]`); the
+//! benchmarks are in `benches/propagate.rs`.
 use std::time::Instant;
 
 use nlos_benches::csp;
@@ -21,6 +21,10 @@ fn main() {
         _ => Precision::F64,
     };
     let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(15);
+    let method = match args.next().as_deref() {
+        Some("asm") => PropagationMethod::Asm,
+        _ => PropagationMethod::Fft,
+    };
     let g = Grid2::square(n, csp::SPACING).expect("grid");
     let k = Kernel::new(
         KernelKind::Rs1,
@@ -30,7 +34,7 @@ fn main() {
     )
     .expect("kernel");
     let opts = PropagationOptions::default()
-        .with_method(PropagationMethod::Fft)
+        .with_method(method)
         .with_precision(precision);
     let f64_in = csp::field(n, 0.0);
     let f32_in = f64_in.mapv(f32::from_c64);
@@ -52,7 +56,8 @@ fn main() {
     }
     let [pl, bu, ru, to] = steps.map(median);
     println!(
-        "{n}² {} ×{reps}: medians (ms) plan {pl:.2} propagator {bu:.2} propagate {ru:.2} total {to:.2}",
+        "{n}² {} {} ×{reps}: medians (ms) plan {pl:.2} propagator {bu:.2} propagate {ru:.2} total {to:.2}",
+        method.name(),
         precision.name()
     );
 }

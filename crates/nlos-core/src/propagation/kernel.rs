@@ -438,6 +438,70 @@ impl Kernel {
         self.orient(v)
     }
 
+    /// `out[i] = scale · transfer2(nux, nuys[i])` where `keep[i]`, else zero (bit for bit): a
+    /// column of a transfer-function table, the propagating entries in passes without branches
+    /// (q and the phase turns, then [`cis_turns`], then the products), the rare evanescent ones
+    /// through [`Kernel::transfer2`].
+    pub fn transfer2_col(
+        &self,
+        nux: f64,
+        nuys: &[f64],
+        keep: &[bool],
+        scale: f64,
+        out: &mut [Complex64],
+    ) {
+        const CHUNK: usize = 128;
+        let (z, lambda) = (self.z, self.wavelength);
+        let inv = 1.0 / lambda;
+        let carrier = self.carrier();
+        let conj = self.direction == Direction::Backward;
+        let orient = |v: Complex64| if conj { v.conj() } else { v };
+        let fresnel = self.kind == KernelKind::Fresnel;
+        let (mut q, mut t) = ([0.0; CHUNK], [0.0; CHUNK]);
+        let (mut cr, mut ci) = ([0.0; CHUNK], [0.0; CHUNK]);
+        let chunks = nuys.chunks(CHUNK).zip(keep.chunks(CHUNK));
+        for ((nuys, keep), out) in chunks.zip(out.chunks_mut(CHUNK)) {
+            let n = nuys.len();
+            let (q, t, cr, ci) = (&mut q[..n], &mut t[..n], &mut cr[..n], &mut ci[..n]);
+            for ((q, t), &nuy) in q.iter_mut().zip(t.iter_mut()).zip(nuys) {
+                let nu2 = nux * nux + nuy * nuy;
+                if fresnel {
+                    *t = -0.5 * lambda * z * nu2;
+                } else {
+                    // Kernel::q_and_turns; NaN where evanescent (taken apart below).
+                    let nu = nu2.sqrt();
+                    *q = ((inv - nu) * (inv + nu)).sqrt();
+                    *t = -z * nu2 / (inv + *q);
+                }
+            }
+            for ((cr, ci), &t) in cr.iter_mut().zip(ci.iter_mut()).zip(t.iter()) {
+                let c = cis_turns(t);
+                (*cr, *ci) = (c.re, c.im);
+            }
+            for (i, o) in out[..n].iter_mut().enumerate() {
+                if !keep[i] {
+                    *o = Complex64::new(0.0, 0.0);
+                    continue;
+                }
+                let nuy = nuys[i];
+                let v = if fresnel {
+                    carrier * Complex64::new(cr[i], ci[i])
+                } else if (nux * nux + nuy * nuy).sqrt() < inv {
+                    let e = carrier * Complex64::new(cr[i], ci[i]);
+                    if self.kind == KernelKind::Rs1 {
+                        e
+                    } else {
+                        Complex64::new(0.0, 1.0 / q[i]) * e
+                    }
+                } else {
+                    *o = self.transfer2(nux, nuy) * scale;
+                    continue;
+                };
+                *o = orient(v) * scale;
+            }
+        }
+    }
+
     /// The 1D transfer function `H(ν)` (cycles/m) of [`Kernel::eval1`].
     pub fn transfer1(&self, nu: f64) -> Complex64 {
         if self.kind != KernelKind::Rsd {
@@ -622,6 +686,38 @@ mod tests {
             assert!((v - w).norm() < 1e-9, "{t}: {v} vs {w}");
         }
         assert_eq!(cis_turns(0.25), Complex64::new(0.0, 1.0));
+    }
+
+    /// The column evaluator of transfer functions is `transfer2`, bit for bit: every kind, both
+    /// directions, propagating and evanescent frequencies, kept and dropped entries.
+    #[test]
+    fn transfer2_col_equals_transfer2() {
+        let lambda = 0.6328e-6;
+        let nuys: Vec<f64> = (-60..=60).map(|i| f64::from(i) / 50.0 / lambda).collect();
+        let keep: Vec<bool> = (0..nuys.len()).map(|i| i % 7 != 3).collect();
+        for kind in [KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
+            for dir in [Direction::Forward, Direction::Backward] {
+                for z in [3e-6, 40e-6, 2.0] {
+                    let k = Kernel::new(kind, lambda, z, dir).unwrap();
+                    for nux in [0.0, 0.3 / lambda, -0.9 / lambda, 1.05 / lambda] {
+                        let mut col = vec![Complex64::new(f64::NAN, 0.0); nuys.len()];
+                        k.transfer2_col(nux, &nuys, &keep, 0.25, &mut col);
+                        for ((&nuy, &kp), v) in nuys.iter().zip(&keep).zip(&col) {
+                            let want = if kp {
+                                k.transfer2(nux, nuy) * 0.25
+                            } else {
+                                Complex64::new(0.0, 0.0)
+                            };
+                            assert_eq!(
+                                (v.re.to_bits(), v.im.to_bits()),
+                                (want.re.to_bits(), want.im.to_bits()),
+                                "{kind:?} {dir:?} z={z} ({nux}, {nuy})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 
     /// The row evaluator is the point evaluator, bit for bit: every kind, both directions,

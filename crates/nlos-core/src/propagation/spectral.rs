@@ -34,12 +34,25 @@ pub(super) fn transfer_spectrum<T: Real>(
     let two_d = plan.axes.len() == 2;
     // H depends on |νx|, |νy| only: evaluate bins 0..=P/2 and mirror p ↦ P − p.
     let (hx, hy) = (px / 2 + 1, py / 2 + 1);
+    let nuys: Vec<f64> = (0..hy.min(py)).map(|iy| fftfreq(iy, py, dy)).collect();
     spec64
         .par_chunks_mut(py)
         .take(hx)
         .enumerate()
         .for_each(|(jx, col)| {
             let nux = fftfreq(jx, px, dx);
+            if two_d {
+                // A column at a time (Kernel::transfer2_col, bit for bit transfer2).
+                let keep: Vec<bool> = nuys
+                    .iter()
+                    .map(|&nuy| in_band(k.kind(), &[nuy, nux], &limits))
+                    .collect();
+                k.transfer2_col(nux, &nuys, &keep, norm, &mut col[..nuys.len()]);
+                for iy in hy..py {
+                    col[iy] = col[py - iy];
+                }
+                return;
+            }
             for (iy, v) in col[..hy.min(py)].iter_mut().enumerate() {
                 let nuy = fftfreq(iy, py, dy);
                 let (inside, h) = if two_d {
@@ -80,10 +93,13 @@ pub(super) fn transfer_spectrum<T: Real>(
     });
     // Sub-sample window shifts e^{j2πνδ} (separable).
     if fxs != 0.0 || fy != 0.0 {
+        let sy: Vec<Complex64> = (0..py)
+            .map(|iy| crate::propagation::kernel::cis_turns(fftfreq(iy, py, dy) * fy * dy))
+            .collect();
         spec64.par_chunks_mut(py).enumerate().for_each(|(jx, col)| {
             let sx = crate::propagation::kernel::cis_turns(fftfreq(jx, px, dx) * fxs * dx);
-            for (iy, v) in col.iter_mut().enumerate() {
-                *v *= sx * crate::propagation::kernel::cis_turns(fftfreq(iy, py, dy) * fy * dy);
+            for (v, &sy) in col.iter_mut().zip(&sy) {
+                *v *= sx * sy;
             }
         });
     }
