@@ -539,17 +539,23 @@ fn spectral_vs_smooth(plan: &Plan, s: &Samples2, bandwidths: &[f64]) -> crate::e
         n <= 1 || fftfreq(p, n, d).abs() <= b.max(1e-9) * 0.5 / d * (1.0 + 1e-12)
     };
     let k = plan.kernel;
+    // The bins in the field's band, per axis (fftfreq once per bin, not per pair).
+    let band = |n: usize, d: f64, b: f64| -> Vec<f64> {
+        (0..n)
+            .filter(|&p| inside(p, n, d, b))
+            .map(|p| fftfreq(p, n, d))
+            .collect()
+    };
+    let (nuys, nuxs) = (band(py, dy, by), band(px, dx, bx));
     let (mut lost, mut total) = (0.0, 0.0);
-    for iy in (0..py).filter(|&i| inside(i, py, dy, by)) {
-        let nuy = fftfreq(iy, py, dy);
-        for jx in (0..px).filter(|&j| inside(j, px, dx, bx)) {
-            let nux = fftfreq(jx, px, dx);
-            let h = if one_d {
-                k.transfer1(nux)
+    for &nuy in &nuys {
+        for &nux in &nuxs {
+            // |H|²: in 2D from its closed form (no phase to evaluate).
+            let e = if one_d {
+                k.transfer1(nux).norm_sqr()
             } else {
-                k.transfer2(nux, nuy)
+                k.transfer2_power(nux, nuy)
             };
-            let e = h.norm_sqr();
             total += e;
             let kept = if one_d {
                 in_band(k.kind(), &[nux], &limits)

@@ -438,6 +438,29 @@ impl Kernel {
         self.orient(v)
     }
 
+    /// `|transfer2(nux, nuy)|²` from its closed form, without the phase: `1/q²` (RSD) or 1
+    /// (RS-I, Fresnel) where propagating, `e^{−4πκz}/κ²` or `e^{−4πκz}` where evanescent. Equal
+    /// to `transfer2(..).norm_sqr()` to a few ulp (which that carries in `|e^{jφ}|²`).
+    pub fn transfer2_power(&self, nux: f64, nuy: f64) -> f64 {
+        let nu2 = nux * nux + nuy * nuy;
+        match self.kind {
+            KernelKind::Fresnel => 1.0,
+            KernelKind::Rs1 | KernelKind::Rsd => match self.q_and_turns(nu2) {
+                Some((q, _)) if self.kind == KernelKind::Rsd => 1.0 / (q * q),
+                Some(_) => 1.0,
+                None => {
+                    let kappa = self.kappa(nu2);
+                    let e = (-TAU * kappa * self.z).exp();
+                    if self.kind == KernelKind::Rs1 {
+                        e * e
+                    } else {
+                        (e / kappa) * (e / kappa)
+                    }
+                }
+            },
+        }
+    }
+
     /// `out[i] = scale · transfer2(nux, nuys[i])` where `keep[i]`, else zero (bit for bit): a
     /// column of a transfer-function table, the propagating entries in passes without branches
     /// (q and the phase turns, then [`cis_turns`], then the products), the rare evanescent ones
@@ -686,6 +709,29 @@ mod tests {
             assert!((v - w).norm() < 1e-9, "{t}: {v} vs {w}");
         }
         assert_eq!(cis_turns(0.25), Complex64::new(0.0, 1.0));
+    }
+
+    /// The closed-form power equals the evaluated transfer function's to 1e-14 relative:
+    /// every kind, propagating and evanescent, near the cutoff.
+    #[test]
+    fn transfer2_power_equals_norm_sqr() {
+        let lambda = 0.6328e-6;
+        for kind in [KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
+            for z in [3e-6, 40e-6, 2.0] {
+                let k = Kernel::new(kind, lambda, z, Direction::Backward).unwrap();
+                for i in -80..=80 {
+                    for nux in [0.0, 0.3 / lambda, 0.999 / lambda] {
+                        let nuy = f64::from(i) / 60.0 / lambda;
+                        let want = k.transfer2(nux, nuy).norm_sqr();
+                        let got = k.transfer2_power(nux, nuy);
+                        assert!(
+                            got == want || (got - want).abs() <= 1e-14 * want,
+                            "{kind:?} z={z} ({nux}, {nuy}): {got:e} vs {want:e}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// The column evaluator of transfer functions is `transfer2`, bit for bit: every kind, both
