@@ -4,14 +4,9 @@
 //! benchmarks are in `benches/propagate.rs`.
 use std::time::Instant;
 
-use nlos_benches::csp;
+use nlos_benches::{csp, median};
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
 use nlos_core::{Direction, Grid2, Kernel, KernelKind, Precision, Real};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() {
     let mut args = std::env::args().skip(1);

@@ -2,13 +2,9 @@
 //! median stage timings, for profilers (`perf record target/release/examples/recon_loop 64
 //! confocal 30`); the benchmarks are in `benches/reconstruct.rs`.
 use nlos_benches::letters::{capture, pulse};
+use nlos_benches::median;
 use nlos_core::transient::capture::Acquisition;
 use nlos_core::transient::reconstruct::{Depths, ReconOptions, ReconstructionPlan, reconstruct};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() {
     let mut args = std::env::args().skip(1);

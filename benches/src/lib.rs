@@ -5,6 +5,12 @@
 use ndarray::Array2;
 use num_complex::Complex64;
 
+/// The median of timings (the upper one of an even count), for the `*_loop` examples.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 /// The comparison problem shared with `scripts/peer_diffractio.py`: a complex-source-point beam
 /// (exact Helmholtz solution) with λ = 0.6328 µm on a grid of spacing 0.3 µm, `z_R` = 20 µm, at
 /// the plane `z`; propagating it by 40 µm with RS-I is exact.

@@ -54,18 +54,12 @@ fn fill_kernel_table(
         .par_chunks_mut(stride)
         .zip(oy[..hy].par_iter())
         .for_each(|(row, &y)| {
-            if !one_d && !cell {
-                k.eval2_row(y, &ox[..hx], weight, &mut row[..hx]);
-            } else {
-                for (v, &x) in row[..hx].iter_mut().zip(&ox[..hx]) {
-                    let h = match (one_d, cell) {
-                        (true, false) => k.eval1(x),
-                        (true, true) => k.cell1(x, dx),
-                        (false, false) => k.eval2(x, y),
-                        (false, true) => k.cell2(x, y, dx, dy),
-                    };
-                    *v = h * weight;
-                }
+            let cells = row[..hx].iter_mut().zip(&ox[..hx]);
+            match (one_d, cell) {
+                (false, false) => k.eval2_row(y, &ox[..hx], weight, &mut row[..hx]),
+                (false, true) => cells.for_each(|(v, &x)| *v = k.cell2(x, y, dx, dy) * weight),
+                (true, false) => cells.for_each(|(v, &x)| *v = k.eval1(x) * weight),
+                (true, true) => cells.for_each(|(v, &x)| *v = k.cell1(x, dx) * weight),
             }
             for t in hx..lx {
                 row[t] = row[lx - 1 - t];
@@ -534,6 +528,16 @@ mod tests {
         (out, py, px)
     }
 
+    /// The largest `|a − b|` and the largest `|b|`.
+    fn max_error(a: &[Complex64], b: &[Complex64]) -> (f64, f64) {
+        let err = a
+            .iter()
+            .zip(b)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        (err, b.iter().map(|v| v.norm()).fold(0.0, f64::max))
+    }
+
     fn fft_plan(input: Grid2, output: Grid2, kind: KernelKind, sampling: Sampling) -> Plan {
         let k = Kernel::new(kind, 1.0, 3.0, Direction::Forward).unwrap();
         let opts = PropagationOptions::default()
@@ -570,27 +574,20 @@ mod tests {
                 for sampling in [Sampling::Point, Sampling::Cell] {
                     let plan = fft_plan(input, output, kind, sampling);
                     let (want, py, px) = naive_spectrum(&plan);
-                    let scale = want.iter().map(|v| v.norm()).fold(0.0, f64::max);
                     let got = kernel_spectrum(&plan).unwrap();
                     assert_eq!(got.padded, (py, px));
-                    let err = got
-                        .values
-                        .iter()
-                        .zip(&want)
-                        .map(|(a, b)| (a - b).norm())
-                        .fold(0.0, f64::max);
+                    let (err, scale) = max_error(&got.values, &want);
                     assert!(
                         err <= 1e-13 * scale,
                         "{kind:?} {sampling:?} {py}×{px}: {err:e} of {scale:e}"
                     );
                     let (ay, ax) = array_axes(&plan);
                     let (t32, _, _) = spectrum_of::<f32>(&plan, ay, ax);
-                    let err32 = (0..py * px)
-                        .map(|i| {
-                            let (iy, jx) = (i / px, i % px);
-                            (f32::to_c64(t32[jx * py + iy]) - want[i]).norm()
-                        })
-                        .fold(0.0, f64::max);
+                    // Transposed layout [jx·py + iy] back to row-major.
+                    let got32: Vec<Complex64> = (0..py * px)
+                        .map(|i| f32::to_c64(t32[(i % px) * py + i / px]))
+                        .collect();
+                    let (err32, _) = max_error(&got32, &want);
                     assert!(
                         err32 <= 2e-6 * scale,
                         "f32 {kind:?} {sampling:?} {py}×{px}: {err32:e} of {scale:e}"
@@ -618,15 +615,9 @@ mod tests {
             let opts = PropagationOptions::default().with_method(PropagationMethod::Fft);
             let plan = Plan::new_1d(input, output, k, opts).unwrap();
             let (want, _, px) = naive_spectrum(&plan);
-            let scale = want.iter().map(|v| v.norm()).fold(0.0, f64::max);
             let got = kernel_spectrum(&plan).unwrap();
             assert_eq!(got.padded, (1, px));
-            let err = got
-                .values
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).norm())
-                .fold(0.0, f64::max);
+            let (err, scale) = max_error(&got.values, &want);
             assert!(err <= 1e-13 * scale, "{px}: {err:e} of {scale:e}");
         }
     }

@@ -78,6 +78,16 @@ pub struct Kernel {
     carrier: Complex64,
 }
 
+/// `cr[i] + j·ci[i] = cis_turns(t[i])`: a pass over plain arrays that vectorises (the row and
+/// column evaluators' middle pass).
+#[inline]
+fn cis_turns_split(t: &[f64], cr: &mut [f64], ci: &mut [f64]) {
+    for ((cr, ci), &t) in cr.iter_mut().zip(ci.iter_mut()).zip(t) {
+        let c = cis_turns(t);
+        (*cr, *ci) = (c.re, c.im);
+    }
+}
+
 /// `e^{j2π·turns}`: the turns are reduced to the nearest quarter exactly (by adding and
 /// subtracting 1.5·2⁵²), then sine and cosine of the remainder (`|y| ≤ π/4`) come from their
 /// Taylor series to degree 17/16 (truncation below 2e-16), about 4x faster than the libm pair.
@@ -282,10 +292,7 @@ impl Kernel {
                     *t = rho2 / ((*r + z) * lambda);
                 }
             }
-            for ((cr, ci), &t) in cr.iter_mut().zip(ci.iter_mut()).zip(t.iter()) {
-                let c = cis_turns(t);
-                (*cr, *ci) = (c.re, c.im);
-            }
+            cis_turns_split(t, cr, ci);
             let terms = out.iter_mut().zip(cr.iter().zip(ci.iter())).zip(r.iter());
             match self.kind {
                 KernelKind::Rsd => {
@@ -424,18 +431,22 @@ impl Kernel {
                         Complex64::new(0.0, 1.0 / q) * e
                     }
                 }
-                None => {
-                    let kappa = self.kappa(nu2);
-                    let e = (-TAU * kappa * self.z).exp();
-                    if self.kind == KernelKind::Rs1 {
-                        Complex64::new(e, 0.0)
-                    } else {
-                        Complex64::new(e / kappa, 0.0)
-                    }
-                }
+                None => Complex64::new(self.evanescent_amplitude(nu2), 0.0),
             },
         };
         self.orient(v)
+    }
+
+    /// The real transfer function `e^{−2πκz}` (RS-I) or `e^{−2πκz}/κ` (RSD) of an evanescent
+    /// `ν² > 1/λ²`, `κ = √(ν² − 1/λ²)`.
+    fn evanescent_amplitude(&self, nu2: f64) -> f64 {
+        let kappa = self.kappa(nu2);
+        let e = (-TAU * kappa * self.z).exp();
+        if self.kind == KernelKind::Rs1 {
+            e
+        } else {
+            e / kappa
+        }
     }
 
     /// `|transfer2(nux, nuy)|²` from its closed form, without the phase: `1/q²` (RSD) or 1
@@ -448,15 +459,7 @@ impl Kernel {
             KernelKind::Rs1 | KernelKind::Rsd => match self.q_and_turns(nu2) {
                 Some((q, _)) if self.kind == KernelKind::Rsd => 1.0 / (q * q),
                 Some(_) => 1.0,
-                None => {
-                    let kappa = self.kappa(nu2);
-                    let e = (-TAU * kappa * self.z).exp();
-                    if self.kind == KernelKind::Rs1 {
-                        e * e
-                    } else {
-                        (e / kappa) * (e / kappa)
-                    }
-                }
+                None => self.evanescent_amplitude(nu2).powi(2),
             },
         }
     }
@@ -497,10 +500,7 @@ impl Kernel {
                     *t = -z * nu2 / (inv + *q);
                 }
             }
-            for ((cr, ci), &t) in cr.iter_mut().zip(ci.iter_mut()).zip(t.iter()) {
-                let c = cis_turns(t);
-                (*cr, *ci) = (c.re, c.im);
-            }
+            cis_turns_split(t, cr, ci);
             for (i, o) in out[..n].iter_mut().enumerate() {
                 if !keep[i] {
                     *o = Complex64::new(0.0, 0.0);
