@@ -986,6 +986,9 @@ struct BlockShapeError {
     points: usize,
 }
 
+/// Bins per tile of [`add_block`]'s transpose: 16 f32, one 64-byte cache line per point.
+const TILE_BINS: usize = 16;
+
 /// Adds a block read from the file to `out` (`(ny, nx, nt)`, standard layout) at bins
 /// `b0..b0 + tb`. `time_first`: the block is `(reps, tb, n0·n1)` row-major (tal, Zaragoza
 /// normal), else `(n0·n1, tb, reps)` (Zaragoza reversed); `reps` (colours) are summed.
@@ -1010,10 +1013,19 @@ fn add_block(
     let reps = vals.len() / (tb * np);
     let o = out.as_slice_mut().expect("standard layout");
     if time_first {
-        for (rj, chunk) in vals.chunks_exact(np).enumerate() {
-            let j = rj % tb;
-            for (&t, &v) in targets.iter().zip(chunk) {
-                o[t + b0 + j] += v;
+        // A transpose: tiles of TILE_BINS bins, so that each point's bins of a tile are one
+        // contiguous write (a cache line) instead of a write a whole response (nt values)
+        // apart per value. The same sums per value in the same order (colours in turn).
+        for rows in vals.chunks_exact(tb * np) {
+            for j0 in (0..tb).step_by(TILE_BINS) {
+                let nb = TILE_BINS.min(tb - j0);
+                let tile = &rows[j0 * np..(j0 + nb) * np];
+                for (p, &t) in targets.iter().enumerate() {
+                    let at = t + b0 + j0;
+                    for (j, d) in o[at..at + nb].iter_mut().enumerate() {
+                        *d += tile[j * np + p];
+                    }
+                }
             }
         }
     } else {
@@ -2631,5 +2643,28 @@ mod tests {
             e.to_string(),
             "a block of 5 values does not hold 2 bins of 2 points"
         );
+    }
+
+    /// The tiled transpose against the value-by-value one: two colours, a block of bins
+    /// that is not a multiple of the tile, at an offset, into points in scrambled order.
+    #[test]
+    fn add_block_equals_value_by_value() {
+        let (ny, nx, nt) = (3, 5, 53);
+        let np = ny * nx;
+        let targets: Vec<usize> = (0..np).map(|p| ((p * 7) % np) * nt).collect();
+        let (b0, tb, reps) = (4, 37, 2);
+        let mut rng = nlos_core::math::rng::SplitMix64::new(11);
+        let vals: Vec<f32> = (0..reps * tb * np).map(|_| rng.uniform() as f32).collect();
+        let block = ArrayD::from_shape_vec(vec![reps, tb, np], vals.clone()).unwrap();
+        let mut out = Array3::<f32>::from_elem((ny, nx, nt), 0.5);
+        add_block(&mut out, &targets, b0, tb, &block.view(), true).unwrap();
+        let mut want = vec![0.5f32; ny * nx * nt];
+        for (rj, chunk) in vals.chunks_exact(np).enumerate() {
+            let j = rj % tb;
+            for (&t, &v) in targets.iter().zip(chunk) {
+                want[t + b0 + j] += v;
+            }
+        }
+        assert_eq!(out.as_slice().unwrap(), &want[..]);
     }
 }
