@@ -933,6 +933,12 @@ pub(crate) fn check_size(
 
 /// The first non-finite sample, as an error naming its `(iy, ix, b)` index.
 pub(crate) fn check_finite(path: &Path, data: &Array3<f32>) -> Result<(), CaptureError> {
+    if data
+        .as_slice_memory_order()
+        .is_some_and(nlos_core::math::finite::all_finite_f32)
+    {
+        return Ok(());
+    }
     if let Some((idx, v)) = data.indexed_iter().find(|(_, v)| !v.is_finite()) {
         return Err(CaptureError::Core {
             path: path.to_path_buf(),
@@ -1714,6 +1720,39 @@ pub fn indexed_from_mat(
     finish_flat(m, path, opts, (data, wall, p), &used, notes)
 }
 
+/// The LCT counts `data[iy, ix, b] = A[n1-1-ix, n2-1-iy, b]` (module docs: orientation) as
+/// f32, from `A` `(n1, n2, nt)` as the MAT reader decodes it (column-major: each bin's plane
+/// is contiguous). A transpose in tiles of 16 bins, so that each point's bins of a tile are one
+/// contiguous write (element-wise indexing wrote a whole response apart per value); any other
+/// layout is taken element by element.
+fn lct_counts(a: &ndarray::ArrayD<f64>) -> Array3<f32> {
+    const TILE: usize = 16;
+    let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
+    // Reversed axes `(nt, n2, n1)` are in standard order exactly when `A` is column-major.
+    let rev = a.view().reversed_axes();
+    let Some(src) = rev.as_slice() else {
+        return Array3::from_shape_fn((n2, n1, nt), |(iy, ix, b)| {
+            a[[n1 - 1 - ix, n2 - 1 - iy, b]] as f32
+        });
+    };
+    let np = n1 * n2;
+    let mut out = vec![0.0f32; np * nt];
+    for b0 in (0..nt).step_by(TILE) {
+        let nb = TILE.min(nt - b0);
+        let tile = &src[b0 * np..(b0 + nb) * np];
+        for iy in 0..n2 {
+            for ix in 0..n1 {
+                let p = (n2 - 1 - iy) * n1 + (n1 - 1 - ix);
+                let at = (iy * n1 + ix) * nt + b0;
+                for (j, d) in out[at..at + nb].iter_mut().enumerate() {
+                    *d = tile[j * np + p] as f32;
+                }
+            }
+        }
+    }
+    Array3::from_shape_vec((n2, n1, nt), out).expect("n2 · n1 · nt values")
+}
+
 /// Builds an LCT / f-k confocal capture from the variables of a MAT file (see the module docs
 /// for the variables, defaults and orientation; [`lct_meta`] of the same variables). `path` is
 /// used in messages.
@@ -1746,10 +1785,7 @@ pub fn lct_from_mat(
             },
         });
     }
-    // data[iy, ix, b] = A[n1-1-ix, n2-1-iy, b] (module docs: orientation).
-    let data = Array3::from_shape_fn((n2, n1, nt), |(iy, ix, b)| {
-        a[[n1 - 1 - ix, n2 - 1 - iy, b]] as f32
-    });
+    let data = lct_counts(a);
     check_finite(path, &data)?;
     Ok(CaptureFile {
         data,
@@ -2315,4 +2351,36 @@ pub fn time_response(data: &Array3<f32>) -> Vec<f64> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The tiled transpose against the element-wise orientation formula: a column-major `A`
+    /// (as the MAT reader decodes it) whose bins are not a multiple of the tile, and the same
+    /// values in row-major order (the element-wise path).
+    #[test]
+    fn lct_counts_equal_the_orientation_formula() {
+        let (n1, n2, nt) = (5, 3, 37);
+        use ndarray::ShapeBuilder;
+        let mut rng = nlos_core::math::rng::SplitMix64::new(5);
+        let vals: Vec<f64> = (0..n1 * n2 * nt).map(|_| rng.signed_unit()).collect();
+        let f = ndarray::ArrayD::from_shape_vec(ndarray::IxDyn(&[n1, n2, nt]).f(), vals).unwrap();
+        let c = f.as_standard_layout().into_owned();
+        // Both paths: the tiled one takes `f` only.
+        assert!(f.view().reversed_axes().as_slice().is_some());
+        assert!(c.view().reversed_axes().as_slice().is_none());
+        for a in [&f, &c] {
+            let got = lct_counts(a);
+            assert_eq!(got.dim(), (n2, n1, nt));
+            for ((iy, ix, b), &v) in got.indexed_iter() {
+                assert_eq!(
+                    v,
+                    a[[n1 - 1 - ix, n2 - 1 - iy, b]] as f32,
+                    "({iy}, {ix}, {b})"
+                );
+            }
+        }
+    }
 }

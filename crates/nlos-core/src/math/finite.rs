@@ -16,6 +16,19 @@ fn all_finite<'a, T: Real>(samples: impl Iterator<Item = &'a Complex<T>>) -> boo
     probe == T::zero()
 }
 
+/// Whether every value is finite, by an integer test of the exponent bits (all ones for NaN
+/// and ±∞) OR-ed over the slice: no branch and no float dependency chain, so it vectorises
+/// (a float sum probe adds one value per cycle at best). Callers search for the first bad index
+/// only when it fails.
+pub fn all_finite_f32(values: &[f32]) -> bool {
+    const EXP: u32 = 0x7f80_0000;
+    values.chunks(4096).all(|c| {
+        c.iter()
+            .fold(0u32, |a, &v| a | u32::from(v.to_bits() & EXP == EXP))
+            == 0
+    })
+}
+
 /// Checks that every sample is finite; names the first bad one.
 pub fn check_finite1<T: Real>(what: &'static str, a: ArrayView1<Complex<T>>) -> Result<()> {
     if all_finite(a.iter()) {
@@ -49,4 +62,43 @@ pub fn check_finite2<T: Real>(what: &'static str, a: ArrayView2<Complex<T>>) -> 
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bit test against `is_finite` for every special value at every kind of position
+    /// (first, last, both sides of a chunk boundary), and on clean slices of odd lengths.
+    #[test]
+    fn all_finite_f32_equals_is_finite() {
+        let specials = [
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MAX,
+            f32::MIN,
+            f32::MIN_POSITIVE,
+            f32::from_bits(1),
+            -0.0,
+            0.0,
+            f32::from_bits(0x7f80_0001),
+        ];
+        for n in [1usize, 7, 4095, 4096, 4097, 9000] {
+            let clean: Vec<f32> = (0..n).map(|i: usize| (i as f32 - 3.5) * 1e3).collect();
+            assert!(all_finite_f32(&clean), "n = {n}");
+            for at in [0, n / 2, n.saturating_sub(1), 4095, 4096]
+                .into_iter()
+                .filter(|&a| a < n)
+            {
+                for &v in &specials {
+                    let mut x = clean.clone();
+                    x[at] = v;
+                    assert_eq!(all_finite_f32(&x), v.is_finite(), "n = {n}, at {at}, {v}");
+                }
+            }
+        }
+        assert!(all_finite_f32(&[]));
+    }
 }

@@ -260,6 +260,11 @@ impl Transient {
 
 /// Checks that every element of a 3D f32 array is finite.
 pub fn check_finite3(what: &'static str, a: ArrayView3<'_, f32>) -> Result<()> {
+    if a.as_slice_memory_order()
+        .is_some_and(crate::math::finite::all_finite_f32)
+    {
+        return Ok(());
+    }
     if let Some(((i, j, k), v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
         return Err(NlosError::NonFinite {
             what,
