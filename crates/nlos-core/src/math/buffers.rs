@@ -198,27 +198,123 @@ pub fn release_all() {
 pub(crate) fn fft2(buf: &mut [Complex64], py: usize, px: usize, direction: FftDirection) {
     let c = caches_f64();
     if px > 1 {
-        let f = c.fft(px, direction);
-        buf.par_chunks_mut(px).for_each(|r| f.process(r));
+        fft_rows(&c.fft(px, direction), buf);
     }
     if py > 1 {
-        let f = c.fft(py, direction);
-        let mut col = vec![Complex64::new(0.0, 0.0); py];
-        for j in 0..px {
-            for i in 0..py {
-                col[i] = buf[i * px + j];
-            }
-            f.process(&mut col);
-            for i in 0..py {
-                buf[i * px + j] = col[i];
-            }
-        }
+        // The columns as rows of a transposed copy (batched FFTs with reused scratch, in
+        // parallel), then back: the same transform of each column as one at a time.
+        let mut t = vec![Complex64::new(0.0, 0.0); py * px];
+        transpose_pad(buf, py, px, &mut t, py);
+        fft_rows(&c.fft(py, direction), &mut t);
+        transpose_pad(&t, px, py, buf, px);
     }
+}
+
+/// FFTs of every `len`-long chunk of `buf`, in parallel.
+pub(crate) fn fft_rows<T: Real>(fft: &Arc<dyn Fft<T>>, buf: &mut [Complex<T>]) {
+    let len = fft.len();
+    if len <= 1 || buf.is_empty() {
+        return;
+    }
+    let scratch_len = fft.get_inplace_scratch_len();
+    let rows = buf.len() / len;
+    // A few rows per task amortise the scratch allocation.
+    let per_task = rows_per_task(rows);
+    buf.par_chunks_mut(len * per_task).for_each_init(
+        || vec![Complex::new(T::zero(), T::zero()); scratch_len],
+        |scratch, chunk| fft.process_with_scratch(chunk, scratch),
+    );
+}
+
+/// Rows per parallel task: enough to amortise the task, few enough to balance two or more threads.
+pub(crate) fn rows_per_task(rows: usize) -> usize {
+    (rows / (4 * rayon::current_num_threads()).max(1)).clamp(1, 16)
+}
+
+/// `dst[c * rows + r] = src[r * cols + c]` for `r < src_rows`, zero for `src_rows <= r < rows`,
+/// for the first `dst.len() / rows` columns.
+pub(crate) fn transpose_pad<T: Real>(
+    src: &[Complex<T>],
+    src_rows: usize,
+    cols: usize,
+    dst: &mut [Complex<T>],
+    rows: usize,
+) {
+    transpose_pad_mirrored(src, src_rows, src_rows, cols, dst, rows);
+}
+
+/// [`transpose_pad`] of a table of `logical_rows ≥ src_rows` rows of which only the first
+/// `src_rows` are stored and row `r ≥ src_rows` is row `logical_rows − 1 − r` (a table even
+/// about its middle row); zero for `logical_rows <= r < rows`.
+pub(crate) fn transpose_pad_mirrored<T: Real>(
+    src: &[Complex<T>],
+    src_rows: usize,
+    logical_rows: usize,
+    cols: usize,
+    dst: &mut [Complex<T>],
+    rows: usize,
+) {
+    const B: usize = 32;
+    let zero = Complex::new(T::zero(), T::zero());
+    dst.par_chunks_mut(rows * B)
+        .enumerate()
+        .for_each(|(cb, block)| {
+            let c0 = cb * B;
+            let nc = block.len() / rows;
+            for r0 in (0..rows).step_by(B) {
+                let r1 = (r0 + B).min(rows);
+                for dc in 0..nc {
+                    let c = c0 + dc;
+                    let out = &mut block[dc * rows..(dc + 1) * rows];
+                    for r in r0..r1 {
+                        out[r] = if r < src_rows {
+                            src[r * cols + c]
+                        } else if r < logical_rows {
+                            src[(logical_rows - 1 - r) * cols + c]
+                        } else {
+                            zero
+                        };
+                    }
+                }
+            }
+        });
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `fft2` against the direct 2D DFT in f64, both directions, on shapes with one axis of
+    /// length 1, odd and even lengths, and more rows than a parallel task takes.
+    #[test]
+    fn fft2_equals_the_direct_dft() {
+        let mut rng = crate::math::rng::SplitMix64::new(3);
+        for (py, px) in [(1, 7), (6, 1), (5, 9), (16, 12), (70, 3)] {
+            let x: Vec<Complex64> = (0..py * px)
+                .map(|_| Complex64::new(rng.signed_unit(), rng.signed_unit()))
+                .collect();
+            for (dir, sign) in [(FftDirection::Forward, -1.0), (FftDirection::Inverse, 1.0)] {
+                let mut got = x.clone();
+                fft2(&mut got, py, px, dir);
+                let mut err = 0.0f64;
+                for ky in 0..py {
+                    for kx in 0..px {
+                        let mut want = Complex64::new(0.0, 0.0);
+                        for y in 0..py {
+                            for xx in 0..px {
+                                let t = (ky * y) as f64 / py as f64 + (kx * xx) as f64 / px as f64;
+                                let w =
+                                    Complex64::from_polar(1.0, sign * std::f64::consts::TAU * t);
+                                want += x[y * px + xx] * w;
+                            }
+                        }
+                        err = err.max((got[ky * px + kx] - want).norm());
+                    }
+                }
+                assert!(err < 1e-12, "{py}x{px} {dir:?}: {err:e}");
+            }
+        }
+    }
 
     #[test]
     fn plans_are_shared_and_buffers_reused() {

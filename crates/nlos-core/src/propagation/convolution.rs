@@ -9,6 +9,7 @@ use num_complex::{Complex, Complex64};
 use rayon::prelude::*;
 use rustfft::{Fft, FftDirection};
 
+use crate::math::buffers::{fft_rows, rows_per_task, transpose_pad, transpose_pad_mirrored};
 use crate::math::precision::Real;
 use crate::propagation::grid::Grid1;
 use crate::propagation::kernel::cis_turns;
@@ -129,27 +130,6 @@ impl<T: Real> Drop for Spectral<T> {
     }
 }
 
-/// FFTs of every `len`-long chunk of `buf`, in parallel.
-fn fft_rows<T: Real>(fft: &Arc<dyn Fft<T>>, buf: &mut [Complex<T>]) {
-    let len = fft.len();
-    if len <= 1 || buf.is_empty() {
-        return;
-    }
-    let scratch_len = fft.get_inplace_scratch_len();
-    let rows = buf.len() / len;
-    // A few rows per task amortise the scratch allocation.
-    let per_task = rows_per_task(rows);
-    buf.par_chunks_mut(len * per_task).for_each_init(
-        || vec![Complex::new(T::zero(), T::zero()); scratch_len],
-        |scratch, chunk| fft.process_with_scratch(chunk, scratch),
-    );
-}
-
-/// Rows per parallel task: enough to amortise the task, few enough to balance two or more threads.
-fn rows_per_task(rows: usize) -> usize {
-    (rows / (4 * rayon::current_num_threads()).max(1)).clamp(1, 16)
-}
-
 /// For each `len`-long chunk of `buf`: forward FFT, multiply by the matching chunk of
 /// `spectrum`, inverse FFT — in parallel, each chunk while it is in cache.
 fn convolve_columns<T: Real>(
@@ -180,55 +160,6 @@ fn convolve_columns<T: Real>(
                 }
             },
         );
-}
-
-/// `dst[c * rows + r] = src[r * cols + c]` for `r < src_rows`, zero for `src_rows <= r < rows`,
-/// for the first `dst.len() / rows` columns.
-fn transpose_pad<T: Real>(
-    src: &[Complex<T>],
-    src_rows: usize,
-    cols: usize,
-    dst: &mut [Complex<T>],
-    rows: usize,
-) {
-    transpose_pad_mirrored(src, src_rows, src_rows, cols, dst, rows);
-}
-
-/// [`transpose_pad`] of a table of `logical_rows ≥ src_rows` rows of which only the first
-/// `src_rows` are stored and row `r ≥ src_rows` is row `logical_rows − 1 − r` (a table even
-/// about its middle row); zero for `logical_rows <= r < rows`.
-fn transpose_pad_mirrored<T: Real>(
-    src: &[Complex<T>],
-    src_rows: usize,
-    logical_rows: usize,
-    cols: usize,
-    dst: &mut [Complex<T>],
-    rows: usize,
-) {
-    const B: usize = 32;
-    let zero = Complex::new(T::zero(), T::zero());
-    dst.par_chunks_mut(rows * B)
-        .enumerate()
-        .for_each(|(cb, block)| {
-            let c0 = cb * B;
-            let nc = block.len() / rows;
-            for r0 in (0..rows).step_by(B) {
-                let r1 = (r0 + B).min(rows);
-                for dc in 0..nc {
-                    let c = c0 + dc;
-                    let out = &mut block[dc * rows..(dc + 1) * rows];
-                    for r in r0..r1 {
-                        out[r] = if r < src_rows {
-                            src[r * cols + c]
-                        } else if r < logical_rows {
-                            src[(logical_rows - 1 - r) * cols + c]
-                        } else {
-                            zero
-                        };
-                    }
-                }
-            }
-        });
 }
 
 /// The plan's axes in array order `[y, x]`; a 1D plan is a 2D one with a single row.

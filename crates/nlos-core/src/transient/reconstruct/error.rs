@@ -277,9 +277,9 @@ pub(super) fn capture_spectra(
             }
         }
     }
-    for plane in &mut planes {
-        fft2(plane, npy, npx, FftDirection::Forward);
-    }
+    planes
+        .par_iter_mut()
+        .for_each(|plane| fft2(plane, npy, npx, FftDirection::Forward));
     Ok(CaptureSpectra {
         fft_bins: qs.iter().map(|&q| plan.band.bins[q]).collect(),
         bins: qs,
@@ -366,30 +366,42 @@ pub(super) fn predict(
     let (mut worst, mut amp, mut evaluated) = (0.0f64, 1.0f64, 0);
     // The capture's error and reference energies summed over the pairs.
     let (mut e_sum, mut r_sum, mut weighted) = (0.0, 0.0, spectra.is_some());
-    for (fi, &q) in qs.iter().enumerate() {
-        let f = freqs[q];
-        for &z in &ds {
+    // The pairs' sums in parallel, then taken in order (the same result as one at a time).
+    let pairs: Vec<(usize, f64, f64)> = qs
+        .iter()
+        .enumerate()
+        .flat_map(|(fi, &q)| ds.iter().map(move |&z| (fi, freqs[q], z)))
+        .collect();
+    let sums: Vec<_> = pairs
+        .par_iter()
+        .map(|&(fi, f, z)| {
             let k = kernels(plan, &geo, f, z);
-            let (num, den, all) = white_sums(&k.eff, &k.g, &cy, &cx);
-            if den <= 0.0 || den.is_nan() {
-                continue;
+            let white = white_sums(&k.eff, &k.g, &cy, &cx);
+            let usable = white.1 > 0.0 && !white.1.is_nan();
+            let windowed = spectra
+                .filter(|_| usable)
+                .map(|s| windowed_sums(&geo, &s[fi], &k));
+            (white, windowed)
+        })
+        .collect();
+    for (&(_, f, z), ((num, den, all), windowed)) in pairs.iter().zip(sums) {
+        if den <= 0.0 || den.is_nan() {
+            continue;
+        }
+        evaluated += 1;
+        amp = amp.max((n_in * n_out * all / (p * den)).sqrt());
+        let mut ratio = num / den;
+        if let Some((e2, r2)) = windowed {
+            e_sum += e2;
+            r_sum += r2;
+            if r2 > 0.0 {
+                ratio = e2 / r2;
             }
-            evaluated += 1;
-            amp = amp.max((n_in * n_out * all / (p * den)).sqrt());
-            let mut ratio = num / den;
-            if let Some(pf) = spectra.as_ref().map(|s| &s[fi]) {
-                let (e2, r2) = windowed_sums(&geo, pf, &k);
-                e_sum += e2;
-                r_sum += r2;
-                if r2 > 0.0 {
-                    ratio = e2 / r2;
-                }
-            }
-            let eta = WHITE_MARGIN * ratio.sqrt();
-            if eta > worst || !eta.is_finite() {
-                worst = eta;
-                worst_at = (f, z);
-            }
+        }
+        let eta = WHITE_MARGIN * ratio.sqrt();
+        if eta > worst || !eta.is_finite() {
+            worst = eta;
+            worst_at = (f, z);
         }
     }
     if weighted {
