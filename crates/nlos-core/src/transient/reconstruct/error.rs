@@ -241,13 +241,14 @@ pub(super) fn capture_spectra(
     let (ny, nx, nt) = data.dim();
     let qs = evaluated_bins(plan);
     let nq = qs.len();
-    // Weights interleaved per time bin, so that one pass over each series forms every sum.
-    let mut wt = vec![Complex64::new(0.0, 0.0); nt * nq];
-    for (k, &q) in qs.iter().enumerate() {
-        for (n, c) in w.values[q * nt..(q + 1) * nt].iter().enumerate() {
-            wt[n * nq + k] = Complex64::new(f64::from(c.re), f64::from(c.im));
-        }
-    }
+    // Each evaluated frequency's weights, real and imaginary parts apart (f64).
+    let parts: Vec<(Vec<f64>, Vec<f64>)> = qs
+        .iter()
+        .map(|&q| {
+            let w = &w.values[q * nt..(q + 1) * nt];
+            w.iter().map(|c| (f64::from(c.re), f64::from(c.im))).unzip()
+        })
+        .collect();
     let (npy, npx) = (geo.npy, geo.npx);
     let mut planes = vec![vec![Complex64::new(0.0, 0.0); npy * npx]; nq];
     let sums: Vec<Vec<Complex64>> = (0..ny)
@@ -255,16 +256,13 @@ pub(super) fn capture_spectra(
         .map(|i| {
             let mut row = vec![Complex64::new(0.0, 0.0); nx * nq];
             for j in 0..nx {
-                let acc = &mut row[j * nq..(j + 1) * nq];
-                for (&g, ws) in data
-                    .slice(ndarray::s![i, j, ..])
-                    .iter()
-                    .zip(wt.chunks_exact(nq))
-                {
-                    let g = f64::from(g);
-                    for (a, c) in acc.iter_mut().zip(ws) {
-                        *a += c * g;
-                    }
+                let series = data.slice(ndarray::s![i, j, ..]);
+                // Contiguous in a standard-layout capture; copied otherwise.
+                let series = series
+                    .as_slice()
+                    .map_or_else(|| std::borrow::Cow::Owned(series.to_vec()), Into::into);
+                for ((wr, wi), a) in parts.iter().zip(&mut row[j * nq..(j + 1) * nq]) {
+                    *a = weighted_sum(wr, wi, &series);
                 }
             }
             row
@@ -286,6 +284,30 @@ pub(super) fn capture_spectra(
         padded: plan.padded,
         planes,
     })
+}
+
+/// `Σ_n (wr[n] + j wi[n]) g[n]` in f64 with four partial sums per part (so that it
+/// vectorises), added pairwise at the end.
+fn weighted_sum(wr: &[f64], wi: &[f64], g: &[f32]) -> Complex64 {
+    let (mut ar, mut ai) = ([0.0f64; 4], [0.0f64; 4]);
+    let (wr4, wi4, g4) = (wr.chunks_exact(4), wi.chunks_exact(4), g.chunks_exact(4));
+    let tail = (wr4.remainder(), wi4.remainder(), g4.remainder());
+    for ((r, i), x) in wr4.zip(wi4).zip(g4) {
+        for l in 0..4 {
+            let x = f64::from(x[l]);
+            ar[l] += r[l] * x;
+            ai[l] += i[l] * x;
+        }
+    }
+    for ((&r, &i), &x) in tail.0.iter().zip(tail.1).zip(tail.2) {
+        let x = f64::from(x);
+        ar[0] += r * x;
+        ai[0] += i * x;
+    }
+    Complex64::new(
+        (ar[0] + ar[1]) + (ar[2] + ar[3]),
+        (ai[0] + ai[1]) + (ai[2] + ai[3]),
+    )
 }
 
 /// `(‖e‖², ‖r‖²)` on the output window for the input spectrum `pf`: `e = P ⊛ (K − g)`,
@@ -443,6 +465,26 @@ pub(super) fn predict(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The four-way partial sums against a sequential f64 sum, on lengths around the chunk.
+    #[test]
+    fn weighted_sum_equals_the_sequential_sum() {
+        let mut rng = crate::math::rng::SplitMix64::new(9);
+        for n in [0usize, 1, 3, 4, 5, 8, 1023, 1024] {
+            let wr: Vec<f64> = (0..n).map(|_| rng.signed_unit()).collect();
+            let wi: Vec<f64> = (0..n).map(|_| rng.signed_unit()).collect();
+            let g: Vec<f32> = (0..n).map(|_| rng.uniform() as f32 * 100.0).collect();
+            let want = (0..n).fold(Complex64::new(0.0, 0.0), |a, k| {
+                a + Complex64::new(wr[k], wi[k]) * f64::from(g[k])
+            });
+            let got = weighted_sum(&wr, &wi, &g);
+            let scale = (0..n).map(|k| f64::from(g[k])).sum::<f64>().max(1.0);
+            assert!(
+                (got - want).norm() <= 1e-14 * scale,
+                "n = {n}: {got} vs {want}"
+            );
+        }
+    }
 
     #[test]
     fn pair_counts_sum_to_all_pairs() {
