@@ -36,8 +36,8 @@ pub(super) fn confocal_fast(
     // block's planes k.
     let mut block_re = vec![0.0f32; RESEED_INTERVAL * np];
     let mut block_im = vec![0.0f32; RESEED_INTERVAL * np];
-    let mut plane = vec![zero; np];
-    let mut work = vec![zero; geo.nyo * geo.npx];
+    // The block's planes after their inverse FFTs (rows 0..nyo), transformed side by side.
+    let mut outs = vec![vec![zero; geo.nyo * geo.npx]; RESEED_INTERVAL.min(zs.len())];
     for d0 in (0..zs.len()).step_by(RESEED_INTERVAL) {
         let planes = RESEED_INTERVAL.min(zs.len() - d0);
         block_re
@@ -60,20 +60,26 @@ pub(super) fn confocal_fast(
                     lane.add_block(zs, b, Split { re, im }, state);
                 }
             });
-        for k in 0..planes {
-            let chunks = block_re
-                .chunks(RESEED_INTERVAL * width)
-                .zip(block_im.chunks(RESEED_INTERVAL * width));
-            for (c, (re, im)) in chunks.enumerate() {
-                let lo = c * width;
-                let w = width.min(np - lo);
-                let (re, im) = (&re[k * w..(k + 1) * w], &im[k * w..(k + 1) * w]);
-                for ((p, &a), &b) in plane[lo..lo + w].iter_mut().zip(re).zip(im) {
-                    *p = Complex32::new(a, b);
+        let (block_re, block_im) = (&block_re, &block_im);
+        outs[..planes].par_iter_mut().enumerate().for_each_init(
+            || (vec![zero; np], Vec::new()),
+            |(plane, scratch), (k, work)| {
+                let chunks = block_re
+                    .chunks(RESEED_INTERVAL * width)
+                    .zip(block_im.chunks(RESEED_INTERVAL * width));
+                for (c, (re, im)) in chunks.enumerate() {
+                    let lo = c * width;
+                    let w = width.min(np - lo);
+                    let (re, im) = (&re[k * w..(k + 1) * w], &im[k * w..(k + 1) * w]);
+                    for ((p, &a), &b) in plane[lo..lo + w].iter_mut().zip(re).zip(im) {
+                        *p = Complex32::new(a, b);
+                    }
                 }
-            }
-            geo.inverse(&mut plane, &mut work);
-            volume.write_plane(d0 + k, &work, geo.npx);
+                geo.inverse_serial(plane, work, scratch);
+            },
+        );
+        for (k, work) in outs[..planes].iter().enumerate() {
+            volume.write_plane(d0 + k, work, geo.npx);
         }
     }
     StageTimes {

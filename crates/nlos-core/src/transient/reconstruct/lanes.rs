@@ -184,6 +184,35 @@ impl Geometry {
         work[..self.nyo * npx].par_iter_mut().for_each(|v| *v *= s);
     }
 
+    /// [`Geometry::inverse`] on the calling thread (for planes transformed side by side):
+    /// the same transforms, so the same result bit for bit; `scratch` is resized as needed.
+    pub(super) fn inverse_serial(
+        &self,
+        spec: &mut [Complex32],
+        work: &mut [Complex32],
+        scratch: &mut Vec<Complex32>,
+    ) {
+        let (npx, npy) = (self.npx, self.npy);
+        let zero = Complex32::new(0.0, 0.0);
+        let need = self
+            .inv_y
+            .get_inplace_scratch_len()
+            .max(self.inv_x.get_inplace_scratch_len());
+        if scratch.len() < need {
+            scratch.resize(need, zero);
+        }
+        self.inv_y.process_with_scratch(spec, scratch);
+        let rows = &mut work[..self.nyo * npx];
+        for (y, row) in rows.chunks_mut(npx).enumerate() {
+            for (kx, o) in row.iter_mut().enumerate() {
+                *o = spec[kx * npy + y];
+            }
+        }
+        self.inv_x.process_with_scratch(rows, scratch);
+        let s = 1.0 / (npx * npy) as f32;
+        rows.iter_mut().for_each(|v| *v *= s);
+    }
+
     /// Places a wall plane `(ny, nx)` into the top-left of a zeroed `npy × npx` buffer.
     pub(super) fn place(&self, plane: ndarray::ArrayView2<'_, Complex32>, work: &mut [Complex32]) {
         let zero = Complex32::new(0.0, 0.0);
@@ -558,6 +587,45 @@ mod tests {
     /// `Lane::build` (a column at a time, branch-free first pass) keeps exactly the entries
     /// `Geometry::entry` keeps, with the same q, seed and depth count, bit for bit: both lane
     /// scales, every kept frequency, two depth ranges (one cut by the band limit) and one depth.
+    /// The one-thread inverse against the parallel one, bit for bit, on a window smaller than
+    /// the padded grid.
+    #[test]
+    fn inverse_serial_equals_inverse() {
+        use crate::propagation::grid::{Grid1, Grid2};
+        use crate::transient::capture::{Acquisition, Transient};
+        use crate::transient::phasor::Pulse;
+        use crate::transient::reconstruct::{Depths, ReconOptions};
+        let wall = Grid2::new(
+            Grid1::centered(20, 0.5 / 20.0).unwrap(),
+            Grid1::centered(12, 0.4 / 12.0).unwrap(),
+        );
+        let data = ndarray::Array3::<f32>::zeros((12, 20, 512));
+        let t = Transient::new(data, wall, 0.0, 0.005, Acquisition::Confocal).unwrap();
+        let pulse = Pulse::new(0.06, 4.0).unwrap();
+        let plan = ReconstructionPlan::new(
+            &t,
+            &pulse,
+            Depths::new(0.3, 0.8, 0.02),
+            &ReconOptions::default(),
+        )
+        .unwrap();
+        let geo = Geometry::new(&plan);
+        let np = geo.np();
+        let spec: Vec<Complex32> = (0..np)
+            .map(|i| Complex32::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()))
+            .collect();
+        let zero = Complex32::new(0.0, 0.0);
+        let (mut a, mut b) = (spec.clone(), spec);
+        let (mut wa, mut wb) = (vec![zero; geo.nyo * geo.npx], vec![zero; geo.nyo * geo.npx]);
+        geo.inverse(&mut a, &mut wa);
+        geo.inverse_serial(&mut b, &mut wb, &mut Vec::new());
+        assert!(wa.iter().any(|v| v.norm() > 0.0));
+        let bits = |w: &[Complex32]| -> Vec<(u32, u32)> {
+            w.iter().map(|v| (v.re.to_bits(), v.im.to_bits())).collect()
+        };
+        assert_eq!(bits(&wa), bits(&wb));
+    }
+
     #[test]
     fn lane_equals_entries() {
         use crate::propagation::grid::{Grid1, Grid2};

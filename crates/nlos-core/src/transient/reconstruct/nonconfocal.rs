@@ -52,6 +52,7 @@ pub(super) fn non_confocal(
         work: Vec<Complex32>,
         acc: Vec<Complex32>,
         state: SplitBuf,
+        scratch: Vec<Complex32>,
     }
     let mut bufs: Vec<Bufs> = groups
         .iter()
@@ -64,6 +65,7 @@ pub(super) fn non_confocal(
             work: vec![zero; nyo * geo.npx],
             acc: vec![zero; r * nwin],
             state: SplitBuf::default(),
+            scratch: Vec::new(),
         })
         .collect();
     let mut dist = vec![0.0f64; r * nwin];
@@ -90,6 +92,7 @@ pub(super) fn non_confocal(
                     work,
                     acc,
                     state,
+                    scratch,
                 } = b;
                 acc[..planes * nwin].fill(zero);
                 for lane in g {
@@ -108,7 +111,8 @@ pub(super) fn non_confocal(
                         for ((p, &a), &b) in plane.iter_mut().zip(re).zip(im) {
                             *p = Complex32::new(a, b);
                         }
-                        geo.inverse(plane, work);
+                        // The groups are the parallelism: the FFTs on this thread.
+                        geo.inverse_serial(plane, work, scratch);
                         let f = lane.f;
                         let rows = acc[k * nwin..(k + 1) * nwin].chunks_mut(nxo);
                         let dist = dist[k * nwin..(k + 1) * nwin].chunks(nxo);

@@ -555,8 +555,11 @@ fn memory_estimate(
     match method {
         ReconMethod::ConfocalFast => {
             mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
-            // The block of depths' accumulators, one plane and the inverse FFT's rows.
-            mem += (RESEED_INTERVAL + 1) as u64 * np as u64 * c32 + (nyo * padded.1) as u64 * c32;
+            // The block of depths' accumulators, a plane per thread and the block's inverse
+            // FFT rows (its planes are transformed side by side).
+            let r = RESEED_INTERVAL.min(nz) as u64;
+            mem += (RESEED_INTERVAL as u64 + threads) * np as u64 * c32
+                + r * (nyo * padded.1) as u64 * c32;
         }
         ReconMethod::NonConfocal => {
             mem += band.freqs.iter().map(|&f| entries(f)).sum::<u64>() * LANE_ENTRY_BYTES;
