@@ -27,10 +27,10 @@ pub(super) fn confocal_exact(
     let spectra: Vec<Vec<Complex32>> = (0..nf)
         .into_par_iter()
         .map_init(
-            || vec![zero; np],
-            |work, q| {
+            || (vec![zero; np], Vec::new()),
+            |(work, scratch), q| {
                 let mut out = vec![zero; np];
-                geo.spectrum(pf, q, work, &mut out);
+                geo.spectrum(pf, q, (work, scratch), &mut out);
                 out
             },
         )
@@ -42,9 +42,16 @@ pub(super) fn confocal_exact(
         let g = rayon::current_num_threads().max(1).min(nf).max(1);
         (0..g).map(|k| (k..nf).step_by(g).collect()).collect()
     };
-    let mut bufs: Vec<(Vec<Complex32>, Vec<Complex32>, Vec<Complex32>)> = chunks
+    // Per group: the kernel, its spectrum, the summed spectrum, FFT scratch.
+    type Bufs = (
+        Vec<Complex32>,
+        Vec<Complex32>,
+        Vec<Complex32>,
+        Vec<Complex32>,
+    );
+    let mut bufs: Vec<Bufs> = chunks
         .iter()
-        .map(|_| (vec![zero; np], vec![zero; np], vec![zero; np]))
+        .map(|_| (vec![zero; np], vec![zero; np], vec![zero; np], Vec::new()))
         .collect();
     let mut work = vec![zero; geo.nyo * geo.npx];
     let offx = padded_offsets(geo.npx, geo.nx, geo.nxo, geo.dx, geo.shift.0);
@@ -53,11 +60,11 @@ pub(super) fn confocal_exact(
         chunks
             .par_iter()
             .zip(bufs.par_iter_mut())
-            .for_each(|(qs, (kbuf, kspec, acc))| {
+            .for_each(|(qs, (kbuf, kspec, acc, scratch))| {
                 acc.iter_mut().for_each(|v| *v = zero);
                 for &q in qs {
                     round_trip_kernel(geo, &offy, &offx, freqs[q], z, kbuf);
-                    geo.forward(geo.npy, kbuf, kspec);
+                    geo.forward(geo.npy, (kbuf, scratch), kspec);
                     for ((a, s), k) in acc.iter_mut().zip(&spectra[q]).zip(kspec.iter()) {
                         *a += *s * *k;
                     }

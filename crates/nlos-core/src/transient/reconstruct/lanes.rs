@@ -8,6 +8,7 @@ use num_complex::{Complex32, Complex64};
 use rayon::prelude::*;
 use rustfft::{Fft, FftDirection};
 
+use crate::math::buffers::fft_rows;
 use crate::propagation::kernel::cis_turns;
 use crate::transient::phasor::PhasorField;
 use crate::transient::reconstruct::ReconstructionPlan;
@@ -135,25 +136,42 @@ impl Geometry {
     }
 
     /// The spatial spectrum of the phasor field at kept frequency `q` into `out` (transposed
-    /// layout, see [`Geometry::forward`]); `work` is `npy × npx` scratch.
+    /// layout, see [`Geometry::forward`]); `work` is `npy × npx` scratch, `scratch` the FFTs'.
     pub(super) fn spectrum(
         &self,
         pf: &PhasorField,
         q: usize,
-        work: &mut [Complex32],
+        (work, scratch): (&mut [Complex32], &mut Vec<Complex32>),
         out: &mut [Complex32],
     ) {
         self.place(pf.data.index_axis(ndarray::Axis(0), q), work);
-        self.forward(self.ny, work, out);
+        self.forward(self.ny, (work, scratch), out);
     }
 
     /// Forward 2D FFT of `src` (`rows × npx` row-major, rows beyond are zero) into `out` in
-    /// transposed layout `out[kx·npy + ky]`; `work` is `npy × npx` scratch.
-    pub(super) fn forward(&self, src_rows: usize, work: &mut [Complex32], out: &mut [Complex32]) {
+    /// transposed layout `out[kx·npy + ky]`; `work` is `npy × npx` scratch, `scratch` the
+    /// FFTs' (resized as needed). On the calling thread: its callers transform one frequency
+    /// (or kernel) per thread.
+    pub(super) fn forward(
+        &self,
+        src_rows: usize,
+        (work, scratch): (&mut [Complex32], &mut Vec<Complex32>),
+        out: &mut [Complex32],
+    ) {
         let (npx, npy) = (self.npx, self.npy);
-        fft_rows(&mut work[..src_rows * npx], npx, &self.fwd_x);
         let zero = Complex32::new(0.0, 0.0);
-        out.par_chunks_mut(npy).enumerate().for_each(|(kx, col)| {
+        let need = self
+            .fwd_x
+            .get_inplace_scratch_len()
+            .max(self.fwd_y.get_inplace_scratch_len());
+        if scratch.len() < need {
+            scratch.resize(need, zero);
+        }
+        if src_rows > 0 {
+            self.fwd_x
+                .process_with_scratch(&mut work[..src_rows * npx], scratch);
+        }
+        for (kx, col) in out.chunks_mut(npy).enumerate() {
             for (y, o) in col.iter_mut().enumerate() {
                 *o = if y < src_rows {
                     work[y * npx + kx]
@@ -161,15 +179,15 @@ impl Geometry {
                     zero
                 };
             }
-        });
-        fft_rows(out, npy, &self.fwd_y);
+        }
+        self.fwd_y.process_with_scratch(out, scratch);
     }
 
     /// Inverse 2D FFT of a transposed-layout spectrum `spec` (destroyed), normalised by
     /// `1/(npx·npy)`, into `work` rows `0..nyo` (`nyo × npx`, columns `0..nxo` are the window).
     pub(super) fn inverse(&self, spec: &mut [Complex32], work: &mut [Complex32]) {
         let (npx, npy) = (self.npx, self.npy);
-        fft_rows(spec, npy, &self.inv_y);
+        fft_rows(&self.inv_y, spec);
         let spec = &*spec;
         work[..self.nyo * npx]
             .par_chunks_mut(npx)
@@ -179,7 +197,7 @@ impl Geometry {
                     *o = spec[kx * npy + y];
                 }
             });
-        fft_rows(&mut work[..self.nyo * npx], npx, &self.inv_x);
+        fft_rows(&self.inv_x, &mut work[..self.nyo * npx]);
         let s = 1.0 / (npx * npy) as f32;
         work[..self.nyo * npx].par_iter_mut().for_each(|v| *v *= s);
     }
@@ -233,21 +251,6 @@ pub(super) struct SpectralEntry {
     pub(super) q: f64,
     /// `j/q · e^{j2πν·shift}`.
     pub(super) transfer: Complex64,
-}
-
-/// In-place FFTs of consecutive rows of length `len`, split across threads.
-pub(super) fn fft_rows(buf: &mut [Complex32], len: usize, fft: &Arc<dyn Fft<f32>>) {
-    let rows = buf.len() / len;
-    if rows == 0 {
-        return;
-    }
-    let per = rows
-        .div_ceil(2 * rayon::current_num_threads().max(1))
-        .max(1);
-    buf.par_chunks_mut(per * len).for_each(|chunk| {
-        let mut scratch = vec![Complex32::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-        fft.process_with_scratch(chunk, &mut scratch);
-    });
 }
 
 /// The deepest plane (m) at which spectral component `(ν_x, ν_y)` of the transfer function
@@ -566,9 +569,9 @@ pub(super) fn build_lanes(
     (0..plan.band.len())
         .into_par_iter()
         .map_init(
-            || (vec![zero; np], vec![zero; np]),
-            |(work, out), q| {
-                geo.spectrum(pf, q, work, out);
+            || (vec![zero; np], vec![zero; np], Vec::new()),
+            |(work, out, scratch), q| {
+                geo.spectrum(pf, q, (work, scratch), out);
                 Lane::build(geo, plan.band.freqs[q], kscale, out, &plan.depths)
             },
         )
@@ -584,9 +587,6 @@ mod tests {
     /// in the test below.
     const CIS_F32_ERROR: f32 = 2.5e-7;
 
-    /// `Lane::build` (a column at a time, branch-free first pass) keeps exactly the entries
-    /// `Geometry::entry` keeps, with the same q, seed and depth count, bit for bit: both lane
-    /// scales, every kept frequency, two depth ranges (one cut by the band limit) and one depth.
     /// The one-thread inverse against the parallel one, bit for bit, on a window smaller than
     /// the padded grid.
     #[test]
@@ -626,6 +626,9 @@ mod tests {
         assert_eq!(bits(&wa), bits(&wb));
     }
 
+    /// `Lane::build` (a column at a time, branch-free first pass) keeps exactly the entries
+    /// `Geometry::entry` keeps, with the same q, seed and depth count, bit for bit: both lane
+    /// scales, every kept frequency, two depth ranges (one cut by the band limit) and one depth.
     #[test]
     fn lane_equals_entries() {
         use crate::propagation::grid::{Grid1, Grid2};
