@@ -503,13 +503,29 @@ fn add_run(
 /// subtracting 1.5·2⁵², valid for |t| < 2⁴⁹) and the rest evaluated in f32 on |y| ≤ π/4
 /// (sin to y⁹, cos to y¹⁰: truncation ≤ 3e-9): no branches, no integer conversion, so a loop
 /// of it vectorises. Error ≤ 2.5e-7 in each part (measured 7.2e-8, tested).
-#[inline]
+/// (The re-seed uses its two parts in separate passes, [`reseed`]; this whole form is what
+/// the tests hold them to.)
+#[cfg(test)]
 pub(super) fn cis_turns_f32(t: f64) -> Complex32 {
+    let (y, k) = reduce_turns(t);
+    cis_reduced(y, k)
+}
+
+/// The f64 part of [`cis_turns_f32`]: the angle less its nearest quarter turn (radians, f32)
+/// and that quarter turn's index `k ∈ {−2, −1, 0, 1, 2}` (as f32).
+#[inline]
+fn reduce_turns(t: f64) -> (f32, f32) {
     const ROUND: f64 = 6_755_399_441_055_744.0;
     let r = (4.0 * t + ROUND) - ROUND;
     // The quadrant r − 4·round(r/4) ∈ {−2, −1, 0, 1, 2} (−2 and 2 are the same half turn).
     let k = (r - 4.0 * ((0.25 * r + ROUND) - ROUND)) as f32;
     let y = (std::f64::consts::TAU * (t - 0.25 * r)) as f32;
+    (y, k)
+}
+
+/// The f32 part of [`cis_turns_f32`]: `e^{j(y + kπ/2)}` from the reduced angle and quadrant.
+#[inline]
+fn cis_reduced(y: f32, k: f32) -> Complex32 {
     let y2 = y * y;
     let s =
         y * (1.0 + y2 * (-1.0 / 6.0 + y2 * (1.0 / 120.0 + y2 * (-1.0 / 5040.0 + y2 / 362_880.0))));
@@ -527,14 +543,25 @@ pub(super) fn cis_turns_f32(t: f64) -> Complex32 {
     }
 }
 
-/// `out[i] = seed[i] · e^{j2π q[i] z}` ([`cis_turns_f32`]): the re-seed of a block.
+/// `out[i] = seed[i] · e^{j2π q[i] z}` ([`cis_turns_f32`]): the re-seed of a block. In chunks,
+/// each in two passes: the f64 reduction of the turns (two lanes a vector), then the f32
+/// polynomials and the product (four lanes a vector); the same operations as
+/// `seed[i] * cis_turns_f32(q[i] * z)`.
 fn reseed(q: &[f64], seed: &[Complex32], z: f64, out: &mut SplitBuf) {
+    const CHUNK: usize = 64;
     out.re.resize(q.len(), 0.0);
     out.im.resize(q.len(), 0.0);
-    let terms = q.iter().zip(seed).map(|(&q, &s)| s * cis_turns_f32(q * z));
-    for ((re, im), c) in out.re.iter_mut().zip(out.im.iter_mut()).zip(terms) {
-        *re = c.re;
-        *im = c.im;
+    let outs = out.re.chunks_mut(CHUNK).zip(out.im.chunks_mut(CHUNK));
+    for ((qc, sc), (rc, ic)) in q.chunks(CHUNK).zip(seed.chunks(CHUNK)).zip(outs) {
+        let (mut y, mut k) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
+        for ((y, k), &q) in y.iter_mut().zip(k.iter_mut()).zip(qc) {
+            (*y, *k) = reduce_turns(q * z);
+        }
+        for ((((re, im), &s), &y), &k) in rc.iter_mut().zip(ic.iter_mut()).zip(sc).zip(&y).zip(&k) {
+            let c = s * cis_reduced(y, k);
+            *re = c.re;
+            *im = c.im;
+        }
     }
 }
 
@@ -586,6 +613,29 @@ mod tests {
     /// rounding of the reduced angle (≤ 6e-8 of π/4) and of the polynomials' terms; measured 7.2e-8
     /// in the test below.
     const CIS_F32_ERROR: f32 = 2.5e-7;
+
+    /// The two-pass re-seed against `seed · cis_turns_f32(q z)` entry by entry, bit for bit,
+    /// on lengths around its chunk and phases over many turns, both signs of z.
+    #[test]
+    fn reseed_equals_the_product_per_entry() {
+        let mut rng = crate::math::rng::SplitMix64::new(21);
+        for n in [0usize, 1, 63, 64, 65, 200] {
+            let q: Vec<f64> = (0..n).map(|_| 40.0 * rng.uniform()).collect();
+            let seed: Vec<Complex32> = (0..n)
+                .map(|_| Complex32::new(rng.signed_unit() as f32, rng.signed_unit() as f32))
+                .collect();
+            for z in [0.0, 0.37, -1.9, 12.5] {
+                let mut out = SplitBuf::default();
+                reseed(&q, &seed, z, &mut out);
+                assert_eq!(out.re.len(), n);
+                for i in 0..n {
+                    let want = seed[i] * cis_turns_f32(q[i] * z);
+                    assert_eq!(out.re[i].to_bits(), want.re.to_bits(), "n {n} z {z} i {i}");
+                    assert_eq!(out.im[i].to_bits(), want.im.to_bits(), "n {n} z {z} i {i}");
+                }
+            }
+        }
+    }
 
     /// The one-thread inverse against the parallel one, bit for bit, on a window smaller than
     /// the padded grid.
