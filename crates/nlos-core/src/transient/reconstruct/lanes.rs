@@ -272,32 +272,55 @@ pub(super) fn band_limit_depth(q: f64, reach_x: f64, reach_y: f64) -> Option<f64
     (z > 0.0).then_some(z)
 }
 
-/// The number of depths of `zs` (ascending) at most `zmax`: `zs.partition_point(|&z| z <= zmax)`,
-/// found from the spacing of the first two (the plan's depths are uniform) and then checked
-/// against the neighbours, so it is exact for any ascending `zs`.
+/// The number of depths of `zs` (ascending) at most `zmax`: `zs.partition_point(|&z| z <= zmax)`
+/// ([`DepthCount::upto`]).
 #[inline]
 pub(super) fn depths_upto(zs: &[f64], zmax: f64) -> usize {
-    let n = zs.len();
-    // `zmax` NaN or below the first depth: none.
-    if n == 0 || zmax.partial_cmp(&zs[0]).is_none_or(|o| o.is_lt()) {
-        return 0;
+    DepthCount::new(zs).upto(zmax)
+}
+
+/// Counts of depths of `zs` (ascending) up to a limit, found from the spacing of the first
+/// two (the plan's depths are uniform; its reciprocal taken once) and then checked against
+/// the neighbours, so exact for any ascending `zs`.
+pub(super) struct DepthCount<'a> {
+    zs: &'a [f64],
+    /// `1/(zs[1] − zs[0])` where the first two ascend, else 0 (start at one depth).
+    inv: f64,
+}
+
+impl<'a> DepthCount<'a> {
+    pub(super) fn new(zs: &'a [f64]) -> Self {
+        let inv = if zs.len() > 1 && zs[1] > zs[0] {
+            1.0 / (zs[1] - zs[0])
+        } else {
+            0.0
+        };
+        Self { zs, inv }
     }
-    let mut c = if n > 1 && zs[1] > zs[0] {
-        // The quotient is ≥ 0, so truncation is its floor (f64::floor is a libm call without
-        // SSE4.1); ∞ saturates, and the result is clamped to 1..=n.
-        (((zmax - zs[0]) / (zs[1] - zs[0])) as usize)
+
+    /// `zs.partition_point(|&z| z <= zmax)`.
+    #[inline]
+    pub(super) fn upto(&self, zmax: f64) -> usize {
+        let zs = self.zs;
+        let n = zs.len();
+        // `zmax` NaN or below the first depth: none.
+        if n == 0 || zmax.partial_cmp(&zs[0]).is_none_or(|o| o.is_lt()) {
+            return 0;
+        }
+        // The estimate is ≥ 0, so truncation is its floor (f64::floor is a libm call without
+        // SSE4.1); ∞ saturates, and the result is clamped to 1..=n. A rounding of the product
+        // off by one is corrected below.
+        let mut c = (((zmax - zs[0]) * self.inv) as usize)
             .saturating_add(1)
-            .clamp(1, n)
-    } else {
-        1
-    };
-    while c > 1 && zs[c - 1] > zmax {
-        c -= 1;
+            .clamp(1, n);
+        while c > 1 && zs[c - 1] > zmax {
+            c -= 1;
+        }
+        while c < n && zs[c] <= zmax {
+            c += 1;
+        }
+        c
     }
-    while c < n && zs[c] <= zmax {
-        c += 1;
-    }
-    c
 }
 
 /// A block of [`Lane::add_block`]: the depths `d0..d0 + planes` of the spatial indices
@@ -326,6 +349,22 @@ pub(super) struct Lane {
     pub(super) step_im: Vec<f32>,
     /// Depths `zs[..count]` keep the entry (the band limit, [`Geometry::entry`]).
     pub(super) count: Vec<u32>,
+    /// The runs of consecutive spatial indices, as entry ranges `[start, end)` in order: each
+    /// is one contiguous, vectorisable slice of every plane ([`Lane::add_block`]).
+    runs: Vec<(u32, u32)>,
+}
+
+/// The runs of consecutive values of ascending `idx`, as index ranges `[start, end)`.
+fn runs_of(idx: &[u32]) -> Vec<(u32, u32)> {
+    let mut runs = Vec::new();
+    let mut start = 0;
+    for e in 1..=idx.len() {
+        if e == idx.len() || idx[e] != idx[e - 1] + 1 {
+            runs.push((start as u32, e as u32));
+            start = e;
+        }
+    }
+    runs
 }
 
 impl Lane {
@@ -350,12 +389,14 @@ impl Lane {
             step_re: Vec::with_capacity(cap),
             step_im: Vec::with_capacity(cap),
             count: Vec::with_capacity(cap),
+            runs: Vec::new(),
         };
         // Geometry::entry a column at a time: q and the band-limit depth for every ky in a
         // pass without branches (it vectorises), then the kept entries; the same arithmetic
         // and the same tests as `entry`, so the same lane (`lane_equals_entries` below).
         let (mut qs, mut zmaxs) = (vec![0.0; npy], vec![0.0; npy]);
         let kk2 = kk * kk;
+        let counts = DepthCount::new(zs);
         for kx in 0..npx {
             let nux = geo.nu_x[kx];
             if nux.abs() >= kk {
@@ -379,7 +420,7 @@ impl Lane {
                 if !(q > 0.0 && q.is_finite() && zmax > 0.0) {
                     continue;
                 }
-                let count = depths_upto(zs, zmax);
+                let count = counts.upto(zmax);
                 if count == 0 {
                     continue;
                 }
@@ -397,6 +438,7 @@ impl Lane {
         let (re, im): (Vec<f32>, Vec<f32>) = steps.map(|c| (c.re as f32, c.im as f32)).unzip();
         lane.step_re = re;
         lane.step_im = im;
+        lane.runs = runs_of(&lane.idx);
         lane
     }
 
@@ -430,23 +472,22 @@ impl Lane {
             &self.seed[r.clone()],
             &self.count[r.clone()],
         );
-        let (step_re, step_im) = (&self.step_re[r.clone()], &self.step_im[r]);
+        let (step_re, step_im) = (&self.step_re[r.clone()], &self.step_im[r.clone()]);
         reseed(q, seed, zs[d0], state);
-        // Runs of consecutive spatial indices: each is one contiguous, vectorisable slice of
-        // every plane.
-        let mut runs: Vec<(usize, usize)> = Vec::new();
-        let mut start = 0;
-        for e in 1..=idx.len() {
-            if e == idx.len() || idx[e] != idx[e - 1] + 1 {
-                runs.push((start, e));
-                start = e;
-            }
-        }
+        // The lane's runs within the entries `r`, clipped to them (the runs of the slice).
+        let first = self.runs.partition_point(|&(_, e)| (e as usize) <= r.start);
+        let last = first + self.runs[first..].partition_point(|&(s, _)| (s as usize) < r.end);
+        let runs = &self.runs[first..last];
         for k in 0..planes {
             let d = (d0 + k) as u32;
             let plane_re = &mut out.re[k * width..(k + 1) * width];
             let plane_im = &mut out.im[k * width..(k + 1) * width];
-            for &(a, b) in &runs {
+            for &(a, b) in runs {
+                let a = (a as usize).max(r.start) - r.start;
+                let b = (b as usize).min(r.end) - r.start;
+                if a >= b {
+                    continue;
+                }
                 let at = idx[a] as usize - lo;
                 let n = b - a;
                 add_run(
@@ -613,6 +654,81 @@ mod tests {
     /// rounding of the reduced angle (≤ 6e-8 of π/4) and of the polynomials' terms; measured 7.2e-8
     /// in the test below.
     const CIS_F32_ERROR: f32 = 2.5e-7;
+
+    /// `add_block` against the entry-by-entry recurrence (re-seed, then add and step per
+    /// plane in Complex32), bit for bit, on windows of the spatial index that cut the lane's
+    /// runs anywhere, at the first block and a later one.
+    #[test]
+    fn add_block_equals_the_recurrence() {
+        use crate::propagation::grid::{Grid1, Grid2};
+        use crate::transient::capture::{Acquisition, Transient};
+        use crate::transient::phasor::Pulse;
+        use crate::transient::reconstruct::{Depths, ReconOptions};
+        let wall = Grid2::new(
+            Grid1::centered(16, 0.5 / 16.0).unwrap(),
+            Grid1::centered(12, 0.4 / 12.0).unwrap(),
+        );
+        let data = ndarray::Array3::<f32>::zeros((12, 16, 512));
+        let t = Transient::new(data, wall, 0.0, 0.005, Acquisition::Confocal).unwrap();
+        let pulse = Pulse::new(0.06, 4.0).unwrap();
+        let plan = ReconstructionPlan::new(
+            &t,
+            &pulse,
+            Depths::new(0.3, 1.6, 0.02),
+            &ReconOptions::default(),
+        )
+        .unwrap();
+        let geo = Geometry::new(&plan);
+        let zs = &plan.depths;
+        let np = geo.np();
+        let spec: Vec<Complex32> = (0..np)
+            .map(|i| Complex32::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()))
+            .collect();
+        let lane = Lane::build(&geo, plan.band.freqs[0], 1.0, &spec, zs);
+        assert!(lane.runs.len() > 2 && lane.count.iter().any(|&c| (c as usize) < zs.len()));
+        let mut state = SplitBuf::default();
+        for d0 in [0, super::super::RESEED_INTERVAL] {
+            let planes = super::super::RESEED_INTERVAL.min(zs.len() - d0);
+            for (lo, width) in [(0, np), (0, 37), (37, 300), (np - 5, 5), (np / 2, np / 2)] {
+                let mut re = vec![0.25f32; planes * width];
+                let mut im = vec![-0.5f32; planes * width];
+                let (mut wre, mut wim) = (re.clone(), im.clone());
+                let b = Block {
+                    d0,
+                    planes,
+                    lo,
+                    width,
+                };
+                lane.add_block(
+                    zs,
+                    b,
+                    Split {
+                        re: &mut re,
+                        im: &mut im,
+                    },
+                    &mut state,
+                );
+                for e in 0..lane.len() {
+                    let i = lane.idx[e] as usize;
+                    if i < lo || i >= lo + width {
+                        continue;
+                    }
+                    let mut v = lane.seed[e] * cis_turns_f32(lane.q[e] * zs[d0]);
+                    let step = Complex32::new(lane.step_re[e], lane.step_im[e]);
+                    for k in 0..planes {
+                        if ((d0 + k) as u32) < lane.count[e] {
+                            wre[k * width + i - lo] += v.re;
+                            wim[k * width + i - lo] += v.im;
+                        }
+                        v *= step;
+                    }
+                }
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&re), bits(&wre), "d0 {d0}, lo {lo}, width {width}");
+                assert_eq!(bits(&im), bits(&wim), "d0 {d0}, lo {lo}, width {width}");
+            }
+        }
+    }
 
     /// The two-pass re-seed against `seed · cis_turns_f32(q z)` entry by entry, bit for bit,
     /// on lengths around its chunk and phases over many turns, both signs of z.
