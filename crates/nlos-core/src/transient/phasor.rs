@@ -320,8 +320,19 @@ pub fn phasor_field_scaled(
             |(buf, scratch), (out, series)| {
                 let a = &series[..nt];
                 let b = series.get(nt..2 * nt);
-                for (n, z) in buf.iter_mut().enumerate() {
-                    *z = Complex32::new(a[n] * scale, b.map_or(0.0, |b| b[n] * scale));
+                // Two series as the real and imaginary parts of one (a loop without a branch
+                // for each case, so that it vectorises).
+                match b {
+                    Some(b) => {
+                        for ((z, &x), &y) in buf.iter_mut().zip(a).zip(b) {
+                            *z = Complex32::new(x * scale, y * scale);
+                        }
+                    }
+                    None => {
+                        for (z, &x) in buf.iter_mut().zip(a) {
+                            *z = Complex32::new(x * scale, 0.0);
+                        }
+                    }
                 }
                 fft.process_with_scratch(buf, scratch);
                 for (q, &bin) in band.bins.iter().enumerate() {
