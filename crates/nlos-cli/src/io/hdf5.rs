@@ -547,7 +547,7 @@ fn read_tal_enum<T: h5::H5Type + Copy>(
 }
 
 /// Largest hyperslab (bytes as f32) the capture readers read at a time.
-const BLOCK_BYTES: u64 = 16 << 20;
+const BLOCK_BYTES: u64 = 1 << 20;
 
 /// Checks before reading that the capture of `n = (ny, nx, nt)` f32 counts taken from dataset
 /// `name`, plus the grid positions (`grid_values` f64) and one hyperslab of [`BLOCK_BYTES`], fit
