@@ -237,7 +237,7 @@ pub fn run_reconstruct(args: &ReconstructArgs) -> Result<()> {
     // The method by predicted error (with --tolerance), predicted for this capture's phasor
     // field; the candidates within the memory the first plan left. Only where something shows
     // the prediction (the JSON, --tolerance, --explain): on the shipped capture it costs about
-    // a third of the reconstruction's own time.
+    // as long as the reconstruction itself (15 against 13 ms).
     let t_choice = Instant::now();
     let wanted = args.json.is_some() || tolerance.is_some() || args.explain;
     let (plan, predicted, candidates, tolerance_warning) = if wanted {
