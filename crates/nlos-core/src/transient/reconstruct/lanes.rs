@@ -160,13 +160,7 @@ impl Geometry {
     ) {
         let (npx, npy) = (self.npx, self.npy);
         let zero = Complex32::new(0.0, 0.0);
-        let need = self
-            .fwd_x
-            .get_inplace_scratch_len()
-            .max(self.fwd_y.get_inplace_scratch_len());
-        if scratch.len() < need {
-            scratch.resize(need, zero);
-        }
+        fit_scratch(scratch, [&self.fwd_x, &self.fwd_y]);
         if src_rows > 0 {
             self.fwd_x
                 .process_with_scratch(&mut work[..src_rows * npx], scratch);
@@ -211,14 +205,7 @@ impl Geometry {
         scratch: &mut Vec<Complex32>,
     ) {
         let (npx, npy) = (self.npx, self.npy);
-        let zero = Complex32::new(0.0, 0.0);
-        let need = self
-            .inv_y
-            .get_inplace_scratch_len()
-            .max(self.inv_x.get_inplace_scratch_len());
-        if scratch.len() < need {
-            scratch.resize(need, zero);
-        }
+        fit_scratch(scratch, [&self.inv_x, &self.inv_y]);
         self.inv_y.process_with_scratch(spec, scratch);
         let rows = &mut work[..self.nyo * npx];
         for (y, row) in rows.chunks_mut(npx).enumerate() {
@@ -240,6 +227,18 @@ impl Geometry {
                 work[i * self.npx + j] = v;
             }
         }
+    }
+}
+
+/// Grows `scratch` to what the in-place FFTs `ffts` need.
+fn fit_scratch(scratch: &mut Vec<Complex32>, ffts: [&Arc<dyn Fft<f32>>; 2]) {
+    let need = ffts
+        .iter()
+        .map(|f| f.get_inplace_scratch_len())
+        .max()
+        .unwrap_or(0);
+    if scratch.len() < need {
+        scratch.resize(need, Complex32::new(0.0, 0.0));
     }
 }
 
@@ -655,35 +654,43 @@ mod tests {
     /// in the test below.
     const CIS_F32_ERROR: f32 = 2.5e-7;
 
+    /// A confocal plan on an `nx × 12` wall (0.5 × 0.4 m, 512 bins of 5 mm; λ_c 6 cm, 4 cycles)
+    /// at `depths`, and a deterministic test spectrum on its padded grid.
+    fn test_plan(
+        nx: usize,
+        depths: crate::transient::reconstruct::Depths,
+    ) -> (ReconstructionPlan, Vec<Complex32>) {
+        use crate::propagation::grid::{Grid1, Grid2};
+        use crate::transient::capture::{Acquisition, Transient};
+        use crate::transient::phasor::Pulse;
+        use crate::transient::reconstruct::ReconOptions;
+        let wall = Grid2::new(
+            Grid1::centered(nx, 0.5 / nx as f64).unwrap(),
+            Grid1::centered(12, 0.4 / 12.0).unwrap(),
+        );
+        let data = ndarray::Array3::<f32>::zeros((12, nx, 512));
+        let t = Transient::new(data, wall, 0.0, 0.005, Acquisition::Confocal).unwrap();
+        let pulse = Pulse::new(0.06, 4.0).unwrap();
+        let plan = ReconstructionPlan::new(&t, &pulse, depths, &ReconOptions::default()).unwrap();
+        let np = plan.padded.0 * plan.padded.1;
+        let spec = (0..np)
+            .map(|i| Complex32::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()))
+            .collect();
+        (plan, spec)
+    }
+
     /// `add_block` against the entry-by-entry recurrence (re-seed, then add and step per
     /// plane in Complex32), bit for bit, on windows of the spatial index that cut the lane's
     /// runs anywhere, at the first block and a later one.
     #[test]
     fn add_block_equals_the_recurrence() {
-        use crate::propagation::grid::{Grid1, Grid2};
-        use crate::transient::capture::{Acquisition, Transient};
-        use crate::transient::phasor::Pulse;
-        use crate::transient::reconstruct::{Depths, ReconOptions};
-        let wall = Grid2::new(
-            Grid1::centered(16, 0.5 / 16.0).unwrap(),
-            Grid1::centered(12, 0.4 / 12.0).unwrap(),
+        let (plan, spec) = test_plan(
+            16,
+            crate::transient::reconstruct::Depths::new(0.3, 1.6, 0.02),
         );
-        let data = ndarray::Array3::<f32>::zeros((12, 16, 512));
-        let t = Transient::new(data, wall, 0.0, 0.005, Acquisition::Confocal).unwrap();
-        let pulse = Pulse::new(0.06, 4.0).unwrap();
-        let plan = ReconstructionPlan::new(
-            &t,
-            &pulse,
-            Depths::new(0.3, 1.6, 0.02),
-            &ReconOptions::default(),
-        )
-        .unwrap();
         let geo = Geometry::new(&plan);
         let zs = &plan.depths;
         let np = geo.np();
-        let spec: Vec<Complex32> = (0..np)
-            .map(|i| Complex32::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()))
-            .collect();
         let lane = Lane::build(&geo, plan.band.freqs[0], 1.0, &spec, zs);
         assert!(lane.runs.len() > 2 && lane.count.iter().any(|&c| (c as usize) < zs.len()));
         let mut state = SplitBuf::default();
@@ -757,29 +764,11 @@ mod tests {
     /// the padded grid.
     #[test]
     fn inverse_serial_equals_inverse() {
-        use crate::propagation::grid::{Grid1, Grid2};
-        use crate::transient::capture::{Acquisition, Transient};
-        use crate::transient::phasor::Pulse;
-        use crate::transient::reconstruct::{Depths, ReconOptions};
-        let wall = Grid2::new(
-            Grid1::centered(20, 0.5 / 20.0).unwrap(),
-            Grid1::centered(12, 0.4 / 12.0).unwrap(),
+        let (plan, spec) = test_plan(
+            20,
+            crate::transient::reconstruct::Depths::new(0.3, 0.8, 0.02),
         );
-        let data = ndarray::Array3::<f32>::zeros((12, 20, 512));
-        let t = Transient::new(data, wall, 0.0, 0.005, Acquisition::Confocal).unwrap();
-        let pulse = Pulse::new(0.06, 4.0).unwrap();
-        let plan = ReconstructionPlan::new(
-            &t,
-            &pulse,
-            Depths::new(0.3, 0.8, 0.02),
-            &ReconOptions::default(),
-        )
-        .unwrap();
         let geo = Geometry::new(&plan);
-        let np = geo.np();
-        let spec: Vec<Complex32> = (0..np)
-            .map(|i| Complex32::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()))
-            .collect();
         let zero = Complex32::new(0.0, 0.0);
         let (mut a, mut b) = (spec.clone(), spec);
         let (mut wa, mut wb) = (vec![zero; geo.nyo * geo.npx], vec![zero; geo.nyo * geo.npx]);
@@ -797,31 +786,17 @@ mod tests {
     /// scales, every kept frequency, two depth ranges (one cut by the band limit) and one depth.
     #[test]
     fn lane_equals_entries() {
-        use crate::propagation::grid::{Grid1, Grid2};
-        use crate::transient::capture::{Acquisition, Transient};
-        use crate::transient::phasor::Pulse;
-        use crate::transient::reconstruct::{Depths, ReconOptions};
-        let wall = Grid2::new(
-            Grid1::centered(16, 0.5 / 16.0).unwrap(),
-            Grid1::centered(12, 0.4 / 12.0).unwrap(),
-        );
-        let data = ndarray::Array3::<f32>::zeros((12, 16, 512));
-        let t = Transient::new(data, wall, 0.0, 0.005, Acquisition::Confocal).unwrap();
-        let pulse = Pulse::new(0.06, 4.0).unwrap();
+        use crate::transient::reconstruct::Depths;
         let (mut cut, mut partial) = (false, false);
         for depths in [
             Depths::new(0.3, 0.8, 0.02),
             Depths::new(0.05, 2.5, 0.1),
             Depths::new(0.6, 0.6, 0.01),
         ] {
-            let plan =
-                ReconstructionPlan::new(&t, &pulse, depths, &ReconOptions::default()).unwrap();
+            let (plan, spec) = test_plan(16, depths);
             let geo = Geometry::new(&plan);
             let zs = &plan.depths;
             let np = geo.np();
-            let spec: Vec<Complex32> = (0..np)
-                .map(|i| Complex32::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()))
-                .collect();
             for kscale in [1.0, 2.0] {
                 for &f in &plan.band.freqs {
                     let lane = Lane::build(&geo, f, kscale, &spec, zs);
