@@ -286,7 +286,6 @@ pub fn phasor_field_scaled(
         });
     }
     let (ny, nx) = transient.grid().shape();
-    let npts = ny * nx;
     let nf = band.len();
     let t0 = transient.t0_m();
     // Per-bin factor P̃(f_b)·e^{−j2πf_b t0} (f64 phase, then cast).
@@ -306,10 +305,13 @@ pub fn phasor_field_scaled(
         .as_slice()
         .map(std::borrow::Cow::Borrowed)
         .unwrap_or_else(|| std::borrow::Cow::Owned(data.iter().copied().collect::<Vec<f32>>()));
-    let mut by_point = vec![Complex32::new(0.0, 0.0); npts * nf];
-    by_point
-        .par_chunks_mut(2 * nf)
-        .zip(flat.par_chunks(2 * nt))
+    // One wall row at a time (rows in parallel): its points' series two at a time as the real
+    // and imaginary parts of one FFT, the kept bins written straight into the row of every
+    // frequency's plane (a lone last point of an odd row on its own).
+    let mut out = Array3::<Complex32>::zeros((nf, ny, nx));
+    out.axis_iter_mut(ndarray::Axis(1))
+        .into_par_iter()
+        .enumerate()
         .for_each_init(
             || {
                 (
@@ -317,47 +319,95 @@ pub fn phasor_field_scaled(
                     vec![Complex32::new(0.0, 0.0); scratch_len],
                 )
             },
-            |(buf, scratch), (out, series)| {
-                let a = &series[..nt];
-                let b = series.get(nt..2 * nt);
-                // Two series as the real and imaginary parts of one (a loop without a branch
-                // for each case, so that it vectorises).
-                match b {
-                    Some(b) => {
-                        for ((z, &x), &y) in buf.iter_mut().zip(a).zip(b) {
-                            *z = Complex32::new(x * scale, y * scale);
+            |(buf, scratch), (y, mut planes)| {
+                let row = &flat[y * nx * nt..(y + 1) * nx * nt];
+                for (pair, series) in row.chunks(2 * nt).enumerate() {
+                    let a = &series[..nt];
+                    let b = series.get(nt..2 * nt);
+                    // (A loop without a branch for each case, so that it vectorises.)
+                    match b {
+                        Some(b) => {
+                            for ((z, &u), &v) in buf.iter_mut().zip(a).zip(b) {
+                                *z = Complex32::new(u * scale, v * scale);
+                            }
+                        }
+                        None => {
+                            for (z, &u) in buf.iter_mut().zip(a) {
+                                *z = Complex32::new(u * scale, 0.0);
+                            }
                         }
                     }
-                    None => {
-                        for (z, &x) in buf.iter_mut().zip(a) {
-                            *z = Complex32::new(x * scale, 0.0);
+                    fft.process_with_scratch(buf, scratch);
+                    let x0 = 2 * pair;
+                    for (q, &bin) in band.bins.iter().enumerate() {
+                        let zk = buf[bin];
+                        let zn = buf[(nt - bin) % nt].conj();
+                        let ga = (zk + zn) * 0.5;
+                        planes[[q, x0]] = ga * factors[q];
+                        if b.is_some() {
+                            let gb = (zk - zn) * Complex32::new(0.0, -0.5);
+                            planes[[q, x0 + 1]] = gb * factors[q];
                         }
-                    }
-                }
-                fft.process_with_scratch(buf, scratch);
-                for (q, &bin) in band.bins.iter().enumerate() {
-                    let zk = buf[bin];
-                    let zn = buf[(nt - bin) % nt].conj();
-                    let ga = (zk + zn) * 0.5;
-                    out[q] = ga * factors[q];
-                    if b.is_some() {
-                        let gb = (zk - zn) * Complex32::new(0.0, -0.5);
-                        out[nf + q] = gb * factors[q];
                     }
                 }
             },
         );
-    let mut out = Array3::<Complex32>::zeros((nf, ny, nx));
-    out.axis_iter_mut(ndarray::Axis(0))
-        .into_par_iter()
-        .enumerate()
-        .for_each(|(q, mut plane)| {
-            for (p, v) in plane.iter_mut().enumerate() {
-                *v = by_point[p * nf + q];
-            }
-        });
     Ok(PhasorField {
         data: out,
         band: band.clone(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::propagation::grid::{Grid1, Grid2};
+    use crate::transient::capture::Acquisition;
+
+    /// The packed-pair FFTs against the direct temporal sum in f64, on walls with an odd and
+    /// an even number of points per row (a lone last point on its own), with a time offset
+    /// (measured 2.6e-7 of the series norm).
+    #[test]
+    fn phasor_field_equals_the_direct_sum() {
+        let mut rng = crate::math::rng::SplitMix64::new(17);
+        let pulse = Pulse::new(0.06, 4.0).unwrap();
+        for (ny, nx) in [(3, 5), (2, 4), (1, 1)] {
+            let nt = 256;
+            let data = ndarray::Array3::from_shape_fn((ny, nx, nt), |_| rng.uniform() as f32);
+            let wall = Grid2::new(
+                Grid1::centered(nx, 0.02).unwrap(),
+                Grid1::centered(ny, 0.02).unwrap(),
+            );
+            let (t0, bin) = (0.013, 0.005);
+            let t = Transient::new(data.clone(), wall, t0, bin, Acquisition::Confocal).unwrap();
+            let band = FrequencyBand::new(&pulse, nt, bin, 0.01).unwrap();
+            assert!(band.len() > 3);
+            let pf = phasor_field_scaled(&t, &band, 2.0).unwrap();
+            let mut worst = 0.0f64;
+            for (q, (&b, (&f, &w))) in band
+                .bins
+                .iter()
+                .zip(band.freqs.iter().zip(&band.weights))
+                .enumerate()
+            {
+                let factor = cis_turns(-f * t0) * w;
+                for y in 0..ny {
+                    for x in 0..nx {
+                        let (mut sum, mut norm2) = (num_complex::Complex64::new(0.0, 0.0), 0.0);
+                        for n in 0..nt {
+                            let g = 2.0 * f64::from(data[[y, x, n]]);
+                            sum += cis_turns(-((b * n) as f64) / nt as f64) * g;
+                            norm2 += g * g;
+                        }
+                        let want = sum * factor;
+                        let got = pf.data[[q, y, x]];
+                        let got = num_complex::Complex64::new(f64::from(got.re), f64::from(got.im));
+                        // Against the series' norm: an f32 FFT errs by about u₃₂ log₂ n of it.
+                        worst = worst.max((got - want).norm() / (norm2.sqrt() * w.abs()));
+                    }
+                }
+            }
+            assert!(worst < 2e-6, "{ny}x{nx}: {worst:e}");
+        }
+    }
 }
