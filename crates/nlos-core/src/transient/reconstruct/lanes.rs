@@ -337,7 +337,6 @@ pub(super) struct Block {
 pub(super) struct Lane {
     /// Temporal frequency (cycles/m of path).
     pub(super) f: f64,
-    pub(super) idx: Vec<u32>,
     /// `q = √(K² − ν²)` (cycles/m).
     pub(super) q: Vec<f64>,
     /// `P̂_f · j/q · e^{j2πν·shift}`.
@@ -348,22 +347,24 @@ pub(super) struct Lane {
     pub(super) step_im: Vec<f32>,
     /// Depths `zs[..count]` keep the entry (the band limit, [`Geometry::entry`]).
     pub(super) count: Vec<u32>,
-    /// The runs of consecutive spatial indices, as entry ranges `[start, end)` in order: each
-    /// is one contiguous, vectorisable slice of every plane ([`Lane::add_block`]).
-    runs: Vec<(u32, u32)>,
+    /// The entries' spatial indices, as runs of consecutive ones in order: each is one
+    /// contiguous, vectorisable slice of every plane ([`Lane::add_block`]); a lane stores no
+    /// index per entry.
+    runs: Vec<Run>,
 }
 
-/// The runs of consecutive values of ascending `idx`, as index ranges `[start, end)`.
-fn runs_of(idx: &[u32]) -> Vec<(u32, u32)> {
-    let mut runs = Vec::new();
-    let mut start = 0;
-    for e in 1..=idx.len() {
-        if e == idx.len() || idx[e] != idx[e - 1] + 1 {
-            runs.push((start as u32, e as u32));
-            start = e;
-        }
+/// Entries `start..end` of a [`Lane`], at the consecutive spatial indices from `at`.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    start: u32,
+    end: u32,
+    at: u32,
+}
+
+impl Run {
+    fn len(self) -> usize {
+        (self.end - self.start) as usize
     }
-    runs
 }
 
 impl Lane {
@@ -382,7 +383,6 @@ impl Lane {
         let cap = ((std::f64::consts::PI * kk * kk / cell) as usize + npx + npy).min(npx * npy);
         let mut lane = Self {
             f,
-            idx: Vec::with_capacity(cap),
             q: Vec::with_capacity(cap),
             seed: Vec::with_capacity(cap),
             step_re: Vec::with_capacity(cap),
@@ -426,7 +426,15 @@ impl Lane {
                 let i = kx * npy + ky;
                 let transfer = Complex64::new(0.0, 1.0 / q) * (geo.shift_x[kx] * geo.shift_y[ky]);
                 let s = transfer * Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
-                lane.idx.push(i as u32);
+                let e = lane.q.len() as u32;
+                match lane.runs.last_mut() {
+                    Some(r) if (r.at as usize) + r.len() == i => r.end = e + 1,
+                    _ => lane.runs.push(Run {
+                        start: e,
+                        end: e + 1,
+                        at: i as u32,
+                    }),
+                }
                 lane.q.push(q);
                 lane.seed.push(Complex32::new(s.re as f32, s.im as f32));
                 lane.count.push(count as u32);
@@ -437,19 +445,35 @@ impl Lane {
         let (re, im): (Vec<f32>, Vec<f32>) = steps.map(|c| (c.re as f32, c.im as f32)).unzip();
         lane.step_re = re;
         lane.step_im = im;
-        lane.runs = runs_of(&lane.idx);
         lane
     }
 
     pub(super) fn len(&self) -> usize {
-        self.idx.len()
+        self.q.len()
     }
 
     /// The entries with spatial index in `lo..hi`.
     fn range(&self, lo: usize, hi: usize) -> std::ops::Range<usize> {
-        let a = self.idx.partition_point(|&i| (i as usize) < lo);
-        let b = self.idx.partition_point(|&i| (i as usize) < hi);
-        a..b
+        self.entries_below(lo)..self.entries_below(hi)
+    }
+
+    /// The number of entries with spatial index below `x`.
+    fn entries_below(&self, x: usize) -> usize {
+        // The first run that does not end at or below x.
+        let k = self.runs.partition_point(|r| r.at as usize + r.len() <= x);
+        match self.runs.get(k) {
+            None => self.len(),
+            Some(r) => r.start as usize + x.saturating_sub(r.at as usize).min(r.len()),
+        }
+    }
+
+    /// Every entry's spatial index (for the tests: the lane stores runs).
+    #[cfg(test)]
+    fn indices(&self) -> Vec<usize> {
+        self.runs
+            .iter()
+            .flat_map(|r| (0..r.len()).map(move |k| r.at as usize + k))
+            .collect()
     }
 
     /// Adds this lane's terms ([`Block`]) at the depths `zs[d0..d0 + planes]` (`planes ≤`
@@ -465,8 +489,7 @@ impl Lane {
             width,
         } = b;
         let r = self.range(lo, lo + width);
-        let (idx, q, seed, count) = (
-            &self.idx[r.clone()],
+        let (q, seed, count) = (
             &self.q[r.clone()],
             &self.seed[r.clone()],
             &self.count[r.clone()],
@@ -474,20 +497,22 @@ impl Lane {
         let (step_re, step_im) = (&self.step_re[r.clone()], &self.step_im[r.clone()]);
         reseed(q, seed, zs[d0], state);
         // The lane's runs within the entries `r`, clipped to them (the runs of the slice).
-        let first = self.runs.partition_point(|&(_, e)| (e as usize) <= r.start);
-        let last = first + self.runs[first..].partition_point(|&(s, _)| (s as usize) < r.end);
+        let first = self
+            .runs
+            .partition_point(|run| (run.end as usize) <= r.start);
+        let last = first + self.runs[first..].partition_point(|run| (run.start as usize) < r.end);
         let runs = &self.runs[first..last];
         for k in 0..planes {
             let d = (d0 + k) as u32;
             let plane_re = &mut out.re[k * width..(k + 1) * width];
             let plane_im = &mut out.im[k * width..(k + 1) * width];
-            for &(a, b) in runs {
-                let a = (a as usize).max(r.start) - r.start;
-                let b = (b as usize).min(r.end) - r.start;
+            for &run in runs {
+                let a_abs = (run.start as usize).max(r.start);
+                let (a, b) = (a_abs - r.start, (run.end as usize).min(r.end) - r.start);
                 if a >= b {
                     continue;
                 }
-                let at = idx[a] as usize - lo;
+                let at = run.at as usize + (a_abs - run.start as usize) - lo;
                 let n = b - a;
                 add_run(
                     d,
@@ -679,6 +704,31 @@ mod tests {
         (plan, spec)
     }
 
+    /// The entry counts from the runs against a binary search of the spatial indices, at
+    /// every index of the padded grid and past it; the runs are consecutive and ascending.
+    #[test]
+    fn entries_below_equals_the_search() {
+        let (plan, spec) = test_plan(
+            16,
+            crate::transient::reconstruct::Depths::new(0.3, 1.6, 0.02),
+        );
+        let geo = Geometry::new(&plan);
+        let lane = Lane::build(&geo, plan.band.freqs[0], 1.0, &spec, &plan.depths);
+        let idx = lane.indices();
+        assert_eq!(idx.len(), lane.len());
+        assert!(idx.windows(2).all(|w| w[0] < w[1]) && lane.runs.len() > 2);
+        for w in lane.runs.windows(2) {
+            assert!(w[0].end == w[1].start && w[0].at as usize + w[0].len() < w[1].at as usize);
+        }
+        for x in 0..=geo.np() + 1 {
+            assert_eq!(
+                lane.entries_below(x),
+                idx.partition_point(|&i| i < x),
+                "x = {x}"
+            );
+        }
+    }
+
     /// `add_block` against the entry-by-entry recurrence (re-seed, then add and step per
     /// plane in Complex32), bit for bit, on windows of the spatial index that cut the lane's
     /// runs anywhere, at the first block and a later one.
@@ -715,8 +765,8 @@ mod tests {
                     },
                     &mut state,
                 );
-                for e in 0..lane.len() {
-                    let i = lane.idx[e] as usize;
+                let indices = lane.indices();
+                for (e, &i) in indices.iter().enumerate() {
                     if i < lo || i >= lo + width {
                         continue;
                     }
@@ -800,6 +850,7 @@ mod tests {
             for kscale in [1.0, 2.0] {
                 for &f in &plan.band.freqs {
                     let lane = Lane::build(&geo, f, kscale, &spec, zs);
+                    let indices = lane.indices();
                     let mut k = 0;
                     for kx in 0..geo.npx {
                         for ky in 0..geo.npy {
@@ -809,7 +860,7 @@ mod tests {
                             let i = kx * geo.npy + ky;
                             let sp = Complex64::new(f64::from(spec[i].re), f64::from(spec[i].im));
                             let s = e.transfer * sp;
-                            assert_eq!(lane.idx[k] as usize, i);
+                            assert_eq!(indices[k], i);
                             assert_eq!(lane.q[k].to_bits(), e.q.to_bits());
                             assert_eq!(lane.count[k] as usize, e.count);
                             assert_eq!(lane.seed[k], Complex32::new(s.re as f32, s.im as f32));

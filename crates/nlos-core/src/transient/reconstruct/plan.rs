@@ -17,8 +17,9 @@ use crate::transient::reconstruct::{
 /// Relative tolerance on the output grid spacing equalling the wall spacing.
 pub(super) const SPACING_RTOL: f64 = 1e-9;
 
-/// Bytes per kept spectral entry of a lane: index (u32), q (f64), seed and step (c32), count (u32).
-pub(super) const LANE_ENTRY_BYTES: u64 = 4 + 8 + 2 * 8 + 4;
+/// Bytes per kept spectral entry of a lane: q (f64), seed and step (c32), count (u32); its
+/// spatial indices are stored as runs, a few per spectrum column.
+pub(super) const LANE_ENTRY_BYTES: u64 = 8 + 2 * 8 + 4;
 
 /// The depths of the volume (m): `start, start + step, …` up to `stop` inclusive (within a
 /// 1e-9 fraction of a step).
