@@ -208,9 +208,16 @@ impl Geometry {
         fit_scratch(scratch, [&self.inv_x, &self.inv_y]);
         self.inv_y.process_with_scratch(spec, scratch);
         let rows = &mut work[..self.nyo * npx];
-        for (y, row) in rows.chunks_mut(npx).enumerate() {
-            for (kx, o) in row.iter_mut().enumerate() {
-                *o = spec[kx * npy + y];
+        // The transpose in 16 × 16 tiles: each column's 16 rows are one contiguous read.
+        const T: usize = 16;
+        for y0 in (0..self.nyo).step_by(T) {
+            for kx0 in (0..npx).step_by(T) {
+                for y in y0..(y0 + T).min(self.nyo) {
+                    let row = &mut rows[y * npx..(y + 1) * npx];
+                    for kx in kx0..(kx0 + T).min(npx) {
+                        row[kx] = spec[kx * npy + y];
+                    }
+                }
             }
         }
         self.inv_x.process_with_scratch(rows, scratch);
