@@ -931,25 +931,14 @@ pub(crate) fn check_size(
     Ok(())
 }
 
-/// The first non-finite sample, as an error naming its `(iy, ix, b)` index.
+/// The first non-finite sample, as an error naming its `(iy, ix, b)` index and the file
+/// ([`nlos_core::transient::capture::check_finite3`], the check the core repeats on the capture).
 pub(crate) fn check_finite(path: &Path, data: &Array3<f32>) -> Result<(), CaptureError> {
-    if data
-        .as_slice_memory_order()
-        .is_some_and(nlos_core::math::finite::all_finite_f32)
-    {
-        return Ok(());
-    }
-    if let Some((idx, v)) = data.indexed_iter().find(|(_, v)| !v.is_finite()) {
-        return Err(CaptureError::Core {
+    nlos_core::transient::capture::check_finite3("capture counts (iy, ix, bin)", data.view())
+        .map_err(|source| CaptureError::Core {
             path: path.to_path_buf(),
-            source: NlosError::NonFinite {
-                what: "capture counts (iy, ix, bin)",
-                value: v.to_string(),
-                index: vec![idx.0, idx.1, idx.2],
-            },
-        });
-    }
-    Ok(())
+            source,
+        })
 }
 
 /// Resolves the bin width: file value, else flag, else `default_s` (seconds) if given.

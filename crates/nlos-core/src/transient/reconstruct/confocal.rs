@@ -75,7 +75,7 @@ pub(super) fn confocal_fast(
                         *p = Complex32::new(a, b);
                     }
                 }
-                geo.inverse_serial(plane, work, scratch);
+                geo.inverse(plane, work, scratch);
             },
         );
         for (k, work) in outs[..planes].iter().enumerate() {

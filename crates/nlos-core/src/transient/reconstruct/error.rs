@@ -357,6 +357,11 @@ fn white_sums(eff: &[Complex64], g: &[Complex64], cy: &[f64], cx: &[f64]) -> (f6
     (num, den, all)
 }
 
+/// Whether a pair's reference energy `den` can be compared against (positive, not NaN).
+fn comparable(den: f64) -> bool {
+    den > 0.0
+}
+
 /// The prediction of [`ReconstructionPlan::predicted_error`] (white input) and, with the
 /// capture's spectra, of [`ReconstructionPlan::predicted_error_with`].
 pub(super) fn predict(
@@ -399,15 +404,14 @@ pub(super) fn predict(
         .map(|&(fi, f, z)| {
             let k = kernels(plan, &geo, f, z);
             let white = white_sums(&k.eff, &k.g, &cy, &cx);
-            let usable = white.1 > 0.0 && !white.1.is_nan();
             let windowed = spectra
-                .filter(|_| usable)
+                .filter(|_| comparable(white.1))
                 .map(|s| windowed_sums(&geo, &s[fi], &k));
             (white, windowed)
         })
         .collect();
     for (&(_, f, z), ((num, den, all), windowed)) in pairs.iter().zip(sums) {
-        if den <= 0.0 || den.is_nan() {
+        if !comparable(den) {
             continue;
         }
         evaluated += 1;

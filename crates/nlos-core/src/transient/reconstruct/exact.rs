@@ -53,7 +53,7 @@ pub(super) fn confocal_exact(
         .iter()
         .map(|_| (vec![zero; np], vec![zero; np], vec![zero; np], Vec::new()))
         .collect();
-    let mut work = vec![zero; geo.nyo * geo.npx];
+    let (mut work, mut scratch) = (vec![zero; geo.nyo * geo.npx], Vec::new());
     let offx = padded_offsets(geo.npx, geo.nx, geo.nxo, geo.dx, geo.shift.0);
     let offy = padded_offsets(geo.npy, geo.ny, geo.nyo, geo.dy, geo.shift.1);
     for (d, &z) in plan.depths.iter().enumerate() {
@@ -77,7 +77,7 @@ pub(super) fn confocal_exact(
                 *v += *w;
             }
         }
-        geo.inverse(acc0, &mut work);
+        geo.inverse(acc0, &mut work, &mut scratch);
         volume.write_plane(d, &work, geo.npx);
     }
     StageTimes {

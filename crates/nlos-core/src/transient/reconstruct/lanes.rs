@@ -8,7 +8,6 @@ use num_complex::{Complex32, Complex64};
 use rayon::prelude::*;
 use rustfft::{Fft, FftDirection};
 
-use crate::math::buffers::fft_rows;
 use crate::propagation::kernel::cis_turns;
 use crate::transient::phasor::PhasorField;
 use crate::transient::reconstruct::ReconstructionPlan;
@@ -178,27 +177,10 @@ impl Geometry {
     }
 
     /// Inverse 2D FFT of a transposed-layout spectrum `spec` (destroyed), normalised by
-    /// `1/(npx·npy)`, into `work` rows `0..nyo` (`nyo × npx`, columns `0..nxo` are the window).
-    pub(super) fn inverse(&self, spec: &mut [Complex32], work: &mut [Complex32]) {
-        let (npx, npy) = (self.npx, self.npy);
-        fft_rows(&self.inv_y, spec);
-        let spec = &*spec;
-        work[..self.nyo * npx]
-            .par_chunks_mut(npx)
-            .enumerate()
-            .for_each(|(y, row)| {
-                for (kx, o) in row.iter_mut().enumerate() {
-                    *o = spec[kx * npy + y];
-                }
-            });
-        fft_rows(&self.inv_x, &mut work[..self.nyo * npx]);
-        let s = 1.0 / (npx * npy) as f32;
-        work[..self.nyo * npx].par_iter_mut().for_each(|v| *v *= s);
-    }
-
-    /// [`Geometry::inverse`] on the calling thread (for planes transformed side by side):
-    /// the same transforms, so the same result bit for bit; `scratch` is resized as needed.
-    pub(super) fn inverse_serial(
+    /// `1/(npx·npy)`, into `work` rows `0..nyo` (`nyo × npx`, columns `0..nxo` are the window);
+    /// `scratch` is the FFTs' (resized as needed). On the calling thread: its callers transform
+    /// planes (or lanes) side by side.
+    pub(super) fn inverse(
         &self,
         spec: &mut [Complex32],
         work: &mut [Complex32],
@@ -392,8 +374,9 @@ impl Lane {
             f,
             q: Vec::with_capacity(cap),
             seed: Vec::with_capacity(cap),
-            step_re: Vec::with_capacity(cap),
-            step_im: Vec::with_capacity(cap),
+            // Filled from q below.
+            step_re: Vec::new(),
+            step_im: Vec::new(),
             count: Vec::with_capacity(cap),
             runs: Vec::new(),
         };
@@ -750,6 +733,7 @@ mod tests {
         let np = geo.np();
         let lane = Lane::build(&geo, plan.band.freqs[0], 1.0, &spec, zs);
         assert!(lane.runs.len() > 2 && lane.count.iter().any(|&c| (c as usize) < zs.len()));
+        let indices = lane.indices();
         let mut state = SplitBuf::default();
         for d0 in [0, super::super::RESEED_INTERVAL] {
             let planes = super::super::RESEED_INTERVAL.min(zs.len() - d0);
@@ -772,7 +756,6 @@ mod tests {
                     },
                     &mut state,
                 );
-                let indices = lane.indices();
                 for (e, &i) in indices.iter().enumerate() {
                     if i < lo || i >= lo + width {
                         continue;
@@ -817,30 +800,41 @@ mod tests {
         }
     }
 
-    /// The one-thread inverse against the parallel one, bit for bit, on a window smaller than
-    /// the padded grid.
+    /// The inverse against the direct 2D inverse DFT in f64 of the transposed-layout spectrum,
+    /// on a window smaller than the padded grid (rows `0..nyo`).
     #[test]
-    fn inverse_serial_equals_inverse() {
+    fn inverse_equals_the_direct_dft() {
         let (plan, spec) = test_plan(
             20,
             crate::transient::reconstruct::Depths::new(0.3, 0.8, 0.02),
         );
         let geo = Geometry::new(&plan);
+        let (npx, npy) = (geo.npx, geo.npy);
+        assert!(geo.nyo < npy);
         let zero = Complex32::new(0.0, 0.0);
-        let (mut a, mut b) = (spec.clone(), spec);
-        let (mut wa, mut wb) = (vec![zero; geo.nyo * geo.npx], vec![zero; geo.nyo * geo.npx]);
-        geo.inverse(&mut a, &mut wa);
-        geo.inverse_serial(&mut b, &mut wb, &mut Vec::new());
-        assert!(wa.iter().any(|v| v.norm() > 0.0));
-        let bits = |w: &[Complex32]| -> Vec<(u32, u32)> {
-            w.iter().map(|v| (v.re.to_bits(), v.im.to_bits())).collect()
-        };
-        assert_eq!(bits(&wa), bits(&wb));
+        let mut work = vec![zero; geo.nyo * npx];
+        geo.inverse(&mut spec.clone(), &mut work, &mut Vec::new());
+        let mut worst = 0.0f64;
+        for y in 0..geo.nyo {
+            for x in 0..npx {
+                let mut want = Complex64::new(0.0, 0.0);
+                for kx in 0..npx {
+                    for ky in 0..npy {
+                        let t = (kx * x) as f64 / npx as f64 + (ky * y) as f64 / npy as f64;
+                        let s = spec[kx * npy + ky];
+                        want += Complex64::new(f64::from(s.re), f64::from(s.im)) * cis_turns(t);
+                    }
+                }
+                want /= (npx * npy) as f64;
+                let got = work[y * npx + x];
+                worst =
+                    worst.max((Complex64::new(f64::from(got.re), f64::from(got.im)) - want).norm());
+            }
+        }
+        // f32 FFTs of unit-size entries (outputs up to about 0.1): measured 3.1e-8.
+        assert!(worst < 3e-7, "{worst:e}");
     }
 
-    /// `Lane::build` (a column at a time, branch-free first pass) keeps exactly the entries
-    /// `Geometry::entry` keeps, with the same q, seed and depth count, bit for bit: both lane
-    /// scales, every kept frequency, two depth ranges (one cut by the band limit) and one depth.
     #[test]
     fn lane_equals_entries() {
         use crate::transient::reconstruct::Depths;

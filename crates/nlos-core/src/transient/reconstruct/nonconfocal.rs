@@ -112,7 +112,7 @@ pub(super) fn non_confocal(
                             *p = Complex32::new(a, b);
                         }
                         // The groups are the parallelism: the FFTs on this thread.
-                        geo.inverse_serial(plane, work, scratch);
+                        geo.inverse(plane, work, scratch);
                         let f = lane.f;
                         let rows = acc[k * nwin..(k + 1) * nwin].chunks_mut(nxo);
                         let dist = dist[k * nwin..(k + 1) * nwin].chunks(nxo);
