@@ -45,7 +45,8 @@ fn main() {
     }
     times.sort_by(|a, b| a.partial_cmp(b).unwrap());
     println!(
-        "{prec} n={n}: median {:.2} ms",
+        "{prec} n={n}: min {:.3} ms median {:.2} ms",
+        times[0] * 1e3,
         times[times.len() / 2] * 1e3
     );
 }

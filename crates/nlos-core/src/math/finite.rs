@@ -8,12 +8,33 @@ use crate::error::{NlosError, Result};
 use crate::math::precision::Real;
 
 /// Branch-free test that every sample is finite: `x − x` is exactly 0 for finite `x` and NaN
-/// otherwise, so the sum is 0 exactly when all are finite (the fast path; callers then search
-/// for the first bad index only on failure).
-fn all_finite<'a, T: Real>(samples: impl Iterator<Item = &'a Complex<T>>) -> bool {
+/// otherwise, so the sums are 0 exactly when all are finite (the fast path; callers then search
+/// for the first bad index only on failure). Eight independent sums, so the loop has no serial
+/// dependency chain and vectorises.
+fn all_finite<T: Real>(a: ArrayView2<Complex<T>>) -> bool {
     #[allow(clippy::eq_op)] // x − x is the finiteness probe
-    let probe = samples.fold(T::zero(), |acc, c| acc + (c.re - c.re) + (c.im - c.im));
-    probe == T::zero()
+    fn lanes<'a, T: Real>(acc: &mut [T; 8], it: impl Iterator<Item = &'a [Complex<T>]>) {
+        for ch in it {
+            for (k, c) in ch.iter().enumerate() {
+                acc[2 * k] = acc[2 * k] + (c.re - c.re);
+                acc[2 * k + 1] = acc[2 * k + 1] + (c.im - c.im);
+            }
+        }
+    }
+    let mut acc = [T::zero(); 8];
+    match a.as_slice_memory_order() {
+        Some(s) => {
+            let body = s.chunks_exact(4);
+            let tail = body.remainder();
+            lanes(&mut acc, body);
+            lanes(&mut acc, tail.chunks(1));
+        }
+        None => a
+            .rows()
+            .into_iter()
+            .for_each(|r| lanes(&mut acc, r.iter().map(std::slice::from_ref))),
+    }
+    acc.iter().all(|&v| v == T::zero())
 }
 
 /// Whether every value is finite, by an integer test of the exponent bits (all ones for NaN
@@ -31,7 +52,7 @@ pub fn all_finite_f32(values: &[f32]) -> bool {
 
 /// Checks that every sample is finite; names the first bad one.
 pub fn check_finite1<T: Real>(what: &'static str, a: ArrayView1<Complex<T>>) -> Result<()> {
-    if all_finite(a.iter()) {
+    if all_finite(a.insert_axis(ndarray::Axis(0))) {
         return Ok(());
     }
     match a
@@ -49,7 +70,7 @@ pub fn check_finite1<T: Real>(what: &'static str, a: ArrayView1<Complex<T>>) -> 
 
 /// Checks that every sample is finite; names the first bad one.
 pub fn check_finite2<T: Real>(what: &'static str, a: ArrayView2<Complex<T>>) -> Result<()> {
-    if all_finite(a.iter()) {
+    if all_finite(a) {
         return Ok(());
     }
     for ((i, j), c) in a.indexed_iter() {
@@ -100,5 +121,48 @@ mod tests {
             }
         }
         assert!(all_finite_f32(&[]));
+    }
+
+    /// `check_finite2` finds a NaN or an infinity at every position of arrays whose lengths
+    /// leave every remainder of the eight-lane probe, in either component, contiguous and
+    /// through non-contiguous views; clean arrays pass.
+    #[test]
+    fn check_finite2_finds_every_bad_sample() {
+        use ndarray::Array2;
+        use num_complex::Complex64;
+        for (rows, cols) in [(1, 1), (1, 3), (3, 5), (4, 4), (7, 9)] {
+            let clean =
+                Array2::from_shape_fn((rows, cols), |(i, j)| Complex64::new(i as f64, -(j as f64)));
+            assert!(check_finite2("x", clean.view()).is_ok());
+            assert!(check_finite2("x", clean.t()).is_ok());
+            for at in 0..rows * cols {
+                let (i, j) = (at / cols, at % cols);
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    for im in [false, true] {
+                        let mut a = clean.clone();
+                        if im {
+                            a[[i, j]].im = bad;
+                        } else {
+                            a[[i, j]].re = bad;
+                        }
+                        match check_finite2("x", a.view()) {
+                            Err(NlosError::NonFinite { index, .. }) => {
+                                assert_eq!(index, vec![i, j])
+                            }
+                            other => panic!("{rows}×{cols} at {at}: {other:?}"),
+                        }
+                        match check_finite2("x", a.t()) {
+                            Err(NlosError::NonFinite { index, .. }) => {
+                                assert_eq!(index, vec![j, i])
+                            }
+                            other => panic!("transposed {rows}×{cols} at {at}: {other:?}"),
+                        }
+                        let f32s =
+                            a.mapv(|c| num_complex::Complex32::new(c.re as f32, c.im as f32));
+                        assert!(check_finite2("x", f32s.view()).is_err());
+                    }
+                }
+            }
+        }
     }
 }

@@ -40,10 +40,36 @@ pub fn exponent_of(max: f64, limit: i32) -> i32 {
 
 /// Largest `|re|` or `|im|` of a complex field, in f64.
 pub fn max_component<T: Real>(a: ArrayView2<'_, Complex<T>>) -> f64 {
-    a.iter().fold(0.0f64, |m, c| {
-        let c = T::to_c64(*c);
-        m.max(c.re.abs()).max(c.im.abs())
-    })
+    // Eight independent running maxima (NaN never replaces one: `v > m` is false), so the loop
+    // has no serial dependency chain and vectorises; the same value as a sequential fold.
+    fn lanes<'a, T: Real>(acc: &mut [T; 8], it: impl Iterator<Item = &'a [Complex<T>]>) {
+        for ch in it {
+            for (k, c) in ch.iter().enumerate() {
+                let (r, i) = (c.re.abs(), c.im.abs());
+                if r > acc[2 * k] {
+                    acc[2 * k] = r;
+                }
+                if i > acc[2 * k + 1] {
+                    acc[2 * k + 1] = i;
+                }
+            }
+        }
+    }
+    let mut acc = [T::zero(); 8];
+    match a.as_slice_memory_order() {
+        Some(s) => {
+            let body = s.chunks_exact(4);
+            let tail = body.remainder();
+            lanes(&mut acc, body);
+            lanes(&mut acc, tail.chunks(1));
+        }
+        None => a
+            .rows()
+            .into_iter()
+            .for_each(|r| lanes(&mut acc, r.iter().map(std::slice::from_ref))),
+    }
+    acc.iter()
+        .fold(0.0f64, |m, &v| m.max(v.to_f64().unwrap_or(0.0)))
 }
 
 /// Exponents within this bound leave a field as it is before an f32 computation: its FFT sums
@@ -132,5 +158,47 @@ mod tests {
         let e = from_f32_scaled::<f32>(ones, 200).unwrap_err();
         assert!(matches!(e, NlosError::OutOfRange { .. }), "{e}");
         assert!(e.to_string().contains("f32"), "{e}");
+    }
+
+    /// The eight-lane maximum equals a sequential fold of `f64::max` (NaN skipped, infinity
+    /// kept): every shape's remainder lanes, the largest value at every position, special values,
+    /// and a non-contiguous view (a transposed, column-sliced array).
+    #[test]
+    fn max_component_equals_a_sequential_fold() {
+        let seq = |a: ArrayView2<'_, Complex64>| {
+            a.iter()
+                .fold(0.0f64, |m, c| m.max(c.re.abs()).max(c.im.abs()))
+        };
+        for (rows, cols) in [(1, 1), (1, 3), (3, 5), (4, 4), (7, 9)] {
+            let n = rows * cols;
+            for at in 0..n {
+                for big in [-7.5, 7.5, f64::INFINITY, f64::NAN, f64::NEG_INFINITY] {
+                    for im in [false, true] {
+                        let mut a = Array2::from_shape_fn((rows, cols), |(i, j)| {
+                            Complex64::new((i * cols + j) as f64 * 0.01, -0.5)
+                        });
+                        let c = &mut a[[at / cols, at % cols]];
+                        if im {
+                            c.im = big;
+                        } else {
+                            c.re = big;
+                        }
+                        let want = seq(a.view());
+                        assert_eq!(max_component(a.view()).to_bits(), want.to_bits());
+                        let t = a.t();
+                        assert_eq!(max_component(t).to_bits(), want.to_bits());
+                        if cols > 1 {
+                            let part = a.slice(ndarray::s![.., 1..]);
+                            assert_eq!(max_component(part).to_bits(), seq(part).to_bits());
+                        }
+                        let f32s = a.mapv(|c| Complex32::new(c.re as f32, c.im as f32));
+                        let want32 = f32s.iter().fold(0.0f64, |m, c| {
+                            m.max(f64::from(c.re.abs())).max(f64::from(c.im.abs()))
+                        });
+                        assert_eq!(max_component(f32s.view()).to_bits(), want32.to_bits());
+                    }
+                }
+            }
+        }
     }
 }

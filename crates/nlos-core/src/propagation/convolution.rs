@@ -1,6 +1,7 @@
 //! FFT linear convolution (Shen & Wang 2006): the weighted kernel tables of the direct and FFT
 //! methods, and the padded 2D FFT convolution engine that the FFT, ASM and Fresnel-TF methods
-//! all run (row FFTs, a blocked transpose, column FFTs with the kernel spectrum, and back).
+//! all run (row FFTs, column FFTs with the kernel spectrum and back, inverse row FFTs: three
+//! passes over cache-sized blocks, [`Spectral::run`]).
 
 use std::sync::{Arc, Mutex};
 
@@ -9,7 +10,7 @@ use num_complex::{Complex, Complex64};
 use rayon::prelude::*;
 use rustfft::{Fft, FftDirection};
 
-use crate::math::buffers::{fft_rows, rows_per_task, transpose_pad, transpose_pad_mirrored};
+use crate::math::buffers::{fft_rows, transpose_pad_mirrored};
 use crate::math::precision::Real;
 use crate::propagation::grid::Grid1;
 use crate::propagation::kernel::cis_turns;
@@ -30,12 +31,17 @@ fn mirror_len(offsets: &[f64], spacing: f64) -> usize {
 /// for symmetric offsets only a quarter is evaluated and the rest mirrored. With `all_rows` false
 /// the mirrored bottom rows are left out: returns the number of rows written (`Ly`, or the
 /// `⌈Ly/2⌉` rows that determine the rest when the y offsets are symmetric and `all_rows` is false).
+///
+/// With `centred` (x offsets symmetric, `Lx` odd: [`is_centred`]) each row is laid out on the
+/// period `stride` with offset 0 at sample 0 and offset `−s` at sample `stride − s`, zeros
+/// between (the table row rotated left by `(Lx − 1)/2`, without moving it).
 fn fill_kernel_table(
     plan: &Plan,
     buf: &mut [Complex64],
     stride: usize,
     scale: f64,
     all_rows: bool,
+    centred: bool,
 ) -> usize {
     let k = plan.kernel;
     let cell = plan.sampling == Sampling::Cell;
@@ -61,6 +67,16 @@ fn fill_kernel_table(
                 (false, true) => cells.for_each(|(v, &x)| *v = k.cell2(x, y, dx, dy) * weight),
                 (true, false) => cells.for_each(|(v, &x)| *v = k.eval1(x) * weight),
                 (true, true) => cells.for_each(|(v, &x)| *v = k.cell1(x, dx) * weight),
+            }
+            if centred {
+                // row[..hx] holds offsets −c..=0 (c = hx − 1): −c..−1 go to the end of the
+                // period, and reversed they are offsets 0..=c (the kernel is even).
+                let c = hx - 1;
+                let (head, tail) = row.split_at_mut(stride - c);
+                tail.copy_from_slice(&head[..c]);
+                head[..hx].reverse();
+                head[hx..].fill(Complex64::new(0.0, 0.0));
+                return;
             }
             for t in hx..lx {
                 row[t] = row[lx - 1 - t];
@@ -96,21 +112,42 @@ pub(super) fn kernel_table(plan: &Plan) -> Array2<Complex64> {
         (lens[0], lens[1])
     };
     let mut buf = vec![Complex64::new(0.0, 0.0); ly * lx];
-    fill_kernel_table(plan, &mut buf, lx, 1.0, true);
+    fill_kernel_table(plan, &mut buf, lx, 1.0, true, false);
     Array2::from_shape_vec((ly, lx), buf).unwrap_or_else(|_| unreachable!())
 }
 
-/// Work buffers of one spectral run: input (then output) rows, transposed columns.
+/// Work buffers of one spectral run: the input rows after their FFT (`niy × px`, row-major),
+/// and the convolved columns' output window (`px × noy`, column-major).
 type Work<T> = (Vec<Complex<T>>, Vec<Complex<T>>);
+
+/// Bytes of one task's local block of columns or rows: it stays in the L2 cache while it is
+/// transformed, multiplied and transformed back.
+const BLOCK_BYTES: usize = 128 << 10;
+
+/// How many `len`-long lines of `T` make one local block ([`BLOCK_BYTES`]), 1 to 32.
+fn lines_per_block<T: Real>(len: usize) -> usize {
+    (BLOCK_BYTES / (len.max(1) * std::mem::size_of::<Complex<T>>())).clamp(1, 32)
+}
+
+/// Block sizes of one spectral run: `r1` input rows per chunk of the first pass, `cb` columns
+/// per block of the second, `rb` output rows per block of the third ([`Spectral::run`]).
+struct Blocks {
+    r1: usize,
+    cb: usize,
+    rb: usize,
+}
+
+/// Blocks per parallel task: a few tasks per thread, each reusing one local buffer.
+fn blocks_per_task(blocks: usize) -> usize {
+    (blocks / (4 * rayon::current_num_threads()).max(1)).max(1)
+}
 
 /// Precomputed state of a spectral (FFT-based) propagation.
 pub(super) struct Spectral<T: Real> {
     py: usize,
     px: usize,
-    /// Kernel spectrum, transposed layout `[jx * py + iy]`, scaled by `1/(px·py)`.
-    spectrum: Vec<Complex<T>>,
-    start_y: usize,
-    start_x: usize,
+    /// Kernel spectrum and the output window's start.
+    spectrum: Spec<T>,
     fwd_x: Arc<dyn Fft<T>>,
     inv_x: Arc<dyn Fft<T>>,
     fwd_y: Arc<dyn Fft<T>>,
@@ -122,44 +159,12 @@ pub(super) struct Spectral<T: Real> {
 impl<T: Real> Drop for Spectral<T> {
     fn drop(&mut self) {
         let c = T::caches();
-        c.give(std::mem::take(&mut self.spectrum));
+        c.give(std::mem::take(&mut self.spectrum.values));
         if let Some((a, b)) = self.work.get_mut().ok().and_then(Option::take) {
             c.give(a);
             c.give(b);
         }
     }
-}
-
-/// For each `len`-long chunk of `buf`: forward FFT, multiply by the matching chunk of
-/// `spectrum`, inverse FFT — in parallel, each chunk while it is in cache.
-fn convolve_columns<T: Real>(
-    fwd: &Arc<dyn Fft<T>>,
-    inv: &Arc<dyn Fft<T>>,
-    buf: &mut [Complex<T>],
-    spectrum: &[Complex<T>],
-) {
-    let len = fwd.len();
-    let scratch_len = fwd
-        .get_inplace_scratch_len()
-        .max(inv.get_inplace_scratch_len());
-    let rows = buf.len() / len;
-    let per_task = rows_per_task(rows);
-    buf.par_chunks_mut(len * per_task)
-        .zip(spectrum.par_chunks(len * per_task))
-        .for_each_init(
-            || vec![Complex::new(T::zero(), T::zero()); scratch_len],
-            |scratch, (chunk, spec)| {
-                if len > 1 {
-                    fwd.process_with_scratch(chunk, scratch);
-                }
-                for (c, s) in chunk.iter_mut().zip(spec) {
-                    *c = *c * *s;
-                }
-                if len > 1 {
-                    inv.process_with_scratch(chunk, scratch);
-                }
-            },
-        );
 }
 
 /// The plan's axes in array order `[y, x]`; a 1D plan is a 2D one with a single row.
@@ -180,15 +185,17 @@ fn array_axes(plan: &Plan) -> (Axis, Axis) {
     }
 }
 
-/// Kernel spectrum, transposed layout `[jx * py + iy]`, scaled by `1/(px·py)`, and the output
-/// window's start. Kernel samples and transfer functions are evaluated in f64 (distances,
-/// reduced phases); the FFT of the sampled kernel runs in `T`.
-fn spectrum_of<T: Real>(plan: &Plan, ay: Axis, ax: Axis) -> (Vec<Complex<T>>, usize, usize) {
+/// The kernel spectrum scaled by `1/(px·py)` ([`Spec`]). Kernel samples and transfer
+/// functions are evaluated in f64 (distances, reduced phases); the FFT of the sampled kernel
+/// runs in `T`.
+fn spectrum_of<T: Real>(plan: &Plan, ay: Axis, ax: Axis) -> Spec<T> {
     let norm = 1.0 / (ax.padded as f64 * ay.padded as f64);
-    if plan.method == PropagationMethod::Fft {
-        sampled_kernel_spectrum(plan, ay, ax, norm)
-    } else {
+    if plan.method != PropagationMethod::Fft {
         transfer_spectrum(plan, ay, ax, norm)
+    } else if is_centred(ay) && is_centred(ax) {
+        centred_kernel_spectrum(plan, ay, ax, norm)
+    } else {
+        sampled_kernel_spectrum(plan, ay, ax, norm)
     }
 }
 
@@ -227,17 +234,15 @@ pub fn kernel_spectrum(plan: &Plan) -> crate::error::Result<KernelSpectrum> {
     }
     let (ay, ax) = array_axes(plan);
     let (py, px) = (ay.padded, ax.padded);
-    let (transposed, start_y, start_x) = spectrum_of::<f64>(plan, ay, ax);
-    let mut values = vec![Complex64::new(0.0, 0.0); py * px];
-    for (jx, col) in transposed.chunks(py).enumerate() {
-        for (iy, v) in col.iter().enumerate() {
-            values[iy * px + jx] = *v;
-        }
-    }
-    crate::math::buffers::caches_f64().give(transposed);
+    let spec = spectrum_of::<f64>(plan, ay, ax);
+    let values = (0..py * px)
+        .map(|i| spec.get(i / px, i % px, py, px))
+        .collect();
+    let start = spec.start;
+    crate::math::buffers::caches_f64().give(spec.values);
     Ok(KernelSpectrum {
         padded: (py, px),
-        start: (start_y, start_x),
+        start,
         values,
     })
 }
@@ -248,13 +253,11 @@ impl<T: Real> Spectral<T> {
         let (ay, ax) = array_axes(plan);
         let (py, px) = (ay.padded, ax.padded);
         let caches = T::caches();
-        let (spectrum, start_y, start_x) = spectrum_of(plan, ay, ax);
+        let spectrum = spectrum_of(plan, ay, ax);
         Spectral {
             py,
             px,
             spectrum,
-            start_y,
-            start_x,
             fwd_x: caches.fft(px, FftDirection::Forward),
             inv_x: caches.fft(px, FftDirection::Inverse),
             fwd_y: caches.fft(py, FftDirection::Forward),
@@ -266,120 +269,227 @@ impl<T: Real> Spectral<T> {
 
 impl<T: Real> Spectral<T> {
     /// Convolves `input` (shape `(niy, nix)`) and returns the `(noy, nox)` output window.
+    ///
+    /// Three passes over memory, each on blocks that stay in cache while they are worked on:
+    /// 1. per chunk of `r1` input rows: zero-padded to `px` and transformed, then stored as
+    ///    panels of `cb` columns (each panel row-major, the chunk's panels one after another);
+    /// 2. per block of `cb` columns: its panel of every chunk gathered into columns, zero-padded
+    ///    to `py`, transformed, multiplied by the kernel spectrum, transformed back, and the
+    ///    output window's `noy` rows stored as panels of `rb` rows;
+    /// 3. per block of `rb` output rows: its panel of every column block gathered into rows,
+    ///    inverse-transformed, and the window's `nox` columns copied out.
+    ///
+    /// Every gather reads contiguous panels, so no pass strides through memory.
     pub(super) fn run(
         &self,
         input: ArrayView2<Complex<T>>,
         noy: usize,
         nox: usize,
     ) -> Array2<Complex<T>> {
-        let (niy, nix) = input.dim();
+        let (niy, _) = input.dim();
         let (py, px) = (self.py, self.px);
         let zero = Complex::new(T::zero(), T::zero());
+        let b = Blocks {
+            r1: lines_per_block::<T>(px),
+            cb: lines_per_block::<T>(py),
+            rb: lines_per_block::<T>(px),
+        };
         let taken = self.work.lock().ok().and_then(|mut g| g.take());
         let (mut rows, mut cols) = taken.unwrap_or_else(|| {
             let c = T::caches();
-            (c.take(niy * px), c.take(px * py))
+            (c.take(niy * px), c.take(px * noy))
         });
         // Every element of these buffers is overwritten below, so no zeroing pass is needed.
         rows.resize(niy * px, zero);
-        cols.resize(px * py, zero);
+        cols.resize(px * noy, zero);
+        self.forward_rows(input, &mut rows, &b);
+        self.convolve_columns(&rows, niy, &mut cols, noy, &b);
+        let out = self.inverse_rows(&cols, noy, nox, &b);
+        if let Ok(mut g) = self.work.lock() {
+            *g = Some((rows, cols));
+        }
+        out
+    }
 
-        // Input rows with their zero padding, transformed while in cache (the padding rows
-        // below them are implicit zeros).
+    /// Pass 1: the FFTs of the input rows zero-padded to `px`, as panels (see [`Self::run`]).
+    fn forward_rows(&self, input: ArrayView2<Complex<T>>, rows: &mut [Complex<T>], b: &Blocks) {
+        let (niy, nix) = input.dim();
+        let px = self.px;
+        let ld = line_stride::<T>(px);
+        let zero = Complex::new(T::zero(), T::zero());
         let fwd_x = &self.fwd_x;
-        let per = rows_per_task(niy);
-        let scratch_x = fwd_x
-            .get_inplace_scratch_len()
-            .max(self.inv_x.get_inplace_scratch_len());
-        rows.par_chunks_mut(px * per)
+        rows.par_chunks_mut(px * b.r1)
             .zip(
                 input
-                    .axis_chunks_iter(ndarray::Axis(0), per)
+                    .axis_chunks_iter(ndarray::Axis(0), b.r1)
                     .into_par_iter(),
             )
+            .with_min_len(blocks_per_task(niy.div_ceil(b.r1)))
             .for_each_init(
-                || vec![zero; scratch_x],
-                |scratch, (dst, src)| {
-                    for (drow, srow) in dst.chunks_mut(px).zip(src.outer_iter()) {
-                        for (d, s) in drow[..nix].iter_mut().zip(srow.iter()) {
+                || {
+                    (
+                        vec![zero; b.r1 * ld],
+                        vec![zero; fwd_x.get_inplace_scratch_len()],
+                    )
+                },
+                |(local, scratch), (dst, src)| {
+                    let rq = src.nrows();
+                    let local = &mut local[..rq * ld];
+                    for (line, srow) in local.chunks_mut(ld).zip(src.outer_iter()) {
+                        for (d, s) in line[..nix].iter_mut().zip(srow.iter()) {
                             *d = *s;
                         }
-                        drow[nix..].fill(zero);
+                        line[nix..px].fill(zero);
                     }
-                    if px > 1 {
-                        fwd_x.process_with_scratch(dst, scratch);
+                    fft_lines(fwd_x, local, ld, scratch);
+                    for (c0, panel) in (0..px).step_by(b.cb).zip(dst.chunks_mut(rq * b.cb)) {
+                        let nb = panel.len() / rq;
+                        for (prow, line) in panel.chunks_exact_mut(nb).zip(local.chunks(ld)) {
+                            prow.copy_from_slice(&line[c0..c0 + nb]);
+                        }
                     }
                 },
             );
-        transpose_pad(&rows, niy, px, &mut cols, py);
-        // Columns: forward FFT, kernel spectrum, inverse FFT in one cache-hot pass per chunk.
-        convolve_columns(&self.fwd_y, &self.inv_y, &mut cols, &self.spectrum);
-        // The input rows are consumed: their buffer receives the output rows.
-        let mut outrows = rows;
-        outrows.resize(noy * px, zero);
-        // Per block of B output rows: gather them from the columns (a blocked transpose),
-        // inverse-transform them and copy out the window, all while the block is in cache.
-        let (sy, sx) = (self.start_y, self.start_x);
-        const B: usize = 32;
+    }
+
+    /// Pass 2: for each column `jx` of the row spectra, the kept rows `(sy + r) mod py` of
+    /// `IFFT_y(H[:, jx] · FFT_y(column jx zero-padded to py))`, as panels (see [`Self::run`]).
+    fn convolve_columns(
+        &self,
+        rows: &[Complex<T>],
+        niy: usize,
+        cols: &mut [Complex<T>],
+        noy: usize,
+        b: &Blocks,
+    ) {
+        let (py, px, sy) = (self.py, self.px, self.spectrum.start.0);
+        let ld = line_stride::<T>(py);
+        let zero = Complex::new(T::zero(), T::zero());
+        let scratch_len = self
+            .fwd_y
+            .get_inplace_scratch_len()
+            .max(self.inv_y.get_inplace_scratch_len());
+        cols.par_chunks_mut(noy * b.cb)
+            .enumerate()
+            .with_min_len(blocks_per_task(px.div_ceil(b.cb)))
+            .for_each_init(
+                || (vec![zero; b.cb * ld], vec![zero; scratch_len]),
+                |(local, scratch), (blk, dcols)| {
+                    let c0 = blk * b.cb;
+                    let nb = dcols.len() / noy;
+                    let local = &mut local[..nb * ld];
+                    // This block's panel of every chunk of rows, into columns.
+                    for (q, chunk) in rows.chunks(px * b.r1).enumerate() {
+                        let rq = chunk.len() / px;
+                        let panel = &chunk[c0 * rq..(c0 + nb) * rq];
+                        for (r, prow) in panel.chunks_exact(nb).enumerate() {
+                            let y = q * b.r1 + r;
+                            for (j, v) in prow.iter().enumerate() {
+                                local[j * ld + y] = *v;
+                            }
+                        }
+                    }
+                    for line in local.chunks_mut(ld) {
+                        line[niy..py].fill(zero);
+                    }
+                    fft_lines(&self.fwd_y, local, ld, scratch);
+                    for (j, line) in local.chunks_mut(ld).enumerate() {
+                        let s = self.spectrum.column(c0 + j, py, px);
+                        apply_column(&mut line[..py], s, self.spectrum.even);
+                    }
+                    fft_lines(&self.inv_y, local, ld, scratch);
+                    // The window's rows, one panel per block of output rows.
+                    for (r0, panel) in (0..noy).step_by(b.rb).zip(dcols.chunks_mut(b.rb * nb)) {
+                        for (r, prow) in panel.chunks_exact_mut(nb).enumerate() {
+                            let iy = (sy + r0 + r) % py;
+                            for (j, v) in prow.iter_mut().enumerate() {
+                                *v = local[j * ld + iy];
+                            }
+                        }
+                    }
+                },
+            );
+    }
+
+    /// Pass 3: the output rows, `IFFT_x` of the kept column entries, window `(sx + c) mod px`.
+    fn inverse_rows(
+        &self,
+        cols: &[Complex<T>],
+        noy: usize,
+        nox: usize,
+        b: &Blocks,
+    ) -> Array2<Complex<T>> {
+        let (px, sx) = (self.px, self.spectrum.start.1);
+        let ld = line_stride::<T>(px);
+        let zero = Complex::new(T::zero(), T::zero());
         let inv_x = &self.inv_x;
         let mut out = Array2::<Complex<T>>::zeros((noy, nox));
-        out.axis_chunks_iter_mut(ndarray::Axis(0), B)
+        out.axis_chunks_iter_mut(ndarray::Axis(0), b.rb)
             .into_par_iter()
-            .zip(outrows.par_chunks_mut(px * B))
             .enumerate()
+            .with_min_len(blocks_per_task(noy.div_ceil(b.rb)))
             .for_each_init(
-                || vec![zero; scratch_x],
-                |scratch, (blk, (mut o, dst))| {
-                    let rows_here = dst.len() / px;
-                    // Row indices wrap at most once (windows are shorter than the padding).
-                    let first = (sy + blk * B) % py;
-                    // Tiles of B columns: contiguous writes, strided reads that stay in cache
-                    // from one row to the next.
-                    for j0 in (0..px).step_by(B) {
-                        let j1 = (j0 + B).min(px);
-                        let mut iy = first;
-                        for r in 0..rows_here {
-                            let drow = &mut dst[r * px + j0..r * px + j1];
-                            for (d, jx) in drow.iter_mut().zip(j0..j1) {
-                                *d = cols[jx * py + iy];
-                            }
-                            iy += 1;
-                            if iy == py {
-                                iy = 0;
-                            }
+                || {
+                    (
+                        vec![zero; b.rb * ld],
+                        vec![zero; inv_x.get_inplace_scratch_len()],
+                    )
+                },
+                |(local, scratch), (blk, mut o)| {
+                    let r0 = blk * b.rb;
+                    let mq = o.nrows();
+                    let local = &mut local[..mq * ld];
+                    // This block's panel of every column block, into rows.
+                    for (c0, block) in (0..px).step_by(b.cb).zip(cols.chunks(noy * b.cb)) {
+                        let nb = block.len() / noy;
+                        let panel = &block[r0 * nb..(r0 + mq) * nb];
+                        for (line, prow) in local.chunks_mut(ld).zip(panel.chunks_exact(nb)) {
+                            line[c0..c0 + nb].copy_from_slice(prow);
                         }
                     }
-                    if px > 1 {
-                        inv_x.process_with_scratch(dst, scratch);
-                    }
-                    for (mut orow, src) in o.outer_iter_mut().zip(dst.chunks(px)) {
-                        // src[(sx + nx) mod px] as at most two contiguous runs.
-                        let head = (px - sx).min(orow.len());
-                        for (v, x) in orow.iter_mut().zip(&src[sx..sx + head]) {
+                    fft_lines(inv_x, local, ld, scratch);
+                    let head = (px - sx).min(nox);
+                    for (mut orow, line) in o.outer_iter_mut().zip(local.chunks(ld)) {
+                        // line[(sx + c) mod px] as at most two contiguous runs.
+                        for (v, x) in orow.iter_mut().zip(&line[sx..sx + head]) {
                             *v = *x;
                         }
-                        for (v, x) in orow.iter_mut().skip(head).zip(src.iter()) {
+                        for (v, x) in orow.iter_mut().skip(head).zip(&line[..px]) {
                             *v = *x;
                         }
                     }
                 },
             );
-        if let Ok(mut g) = self.work.lock() {
-            *g = Some((outrows, cols));
-        }
         out
     }
 }
 
-/// The FFT of the sampled kernel table (times `norm`), transposed layout `[jx * py + iy]`, on
-/// the padded grid of the axes `ay`, `ax` (array order), and the output window's start
-/// `(start_y, start_x)` in the periodic result.
-fn sampled_kernel_spectrum<T: Real>(
-    plan: &Plan,
-    ay: Axis,
-    ax: Axis,
-    norm: f64,
-) -> (Vec<Complex<T>>, usize, usize) {
+/// The stride of the lines of a local block of `len`-long lines: one cache line more than
+/// `len`, so that the lines do not all map to the same cache sets (a power-of-two stride
+/// would, and a block's gather or scatter, which touches every line at once, would thrash).
+fn line_stride<T: Real>(len: usize) -> usize {
+    len + 64 / std::mem::size_of::<Complex<T>>()
+}
+
+/// `fft` on the first `fft.len()` entries of each `ld`-long line of `buf`.
+fn fft_lines<T: Real>(
+    fft: &Arc<dyn Fft<T>>,
+    buf: &mut [Complex<T>],
+    ld: usize,
+    scratch: &mut [Complex<T>],
+) {
+    let len = fft.len();
+    if len <= 1 {
+        return;
+    }
+    for line in buf.chunks_mut(ld) {
+        fft.process_with_scratch(&mut line[..len], scratch);
+    }
+}
+
+/// The FFT of the sampled kernel table (times `norm`), every bin ([`Spec`]), on the padded
+/// grid of the axes `ay`, `ax` (array order), the table's first offset at sample 0.
+fn sampled_kernel_spectrum<T: Real>(plan: &Plan, ay: Axis, ax: Axis, norm: f64) -> Spec<T> {
     let (py, px) = (ay.padded, ax.padded);
     let c64 = crate::math::buffers::caches_f64();
     let caches = T::caches();
@@ -391,7 +501,7 @@ fn sampled_kernel_spectrum<T: Real>(
     let hy = if is_symmetric(ay) { ly.div_ceil(2) } else { ly };
     let mut table = c64.take(hy * px);
     // The inverse-FFT normalisation rides on the table weights.
-    let filled = fill_kernel_table(plan, &mut table, px, norm, false);
+    let filled = fill_kernel_table(plan, &mut table, px, norm, false, false);
     debug_assert_eq!(filled, hy);
     let mut rows = T::vec_from_c64(table);
     fft_rows(&caches.fft(px, FftDirection::Forward), &mut rows);
@@ -417,7 +527,137 @@ fn sampled_kernel_spectrum<T: Real>(
             *v = *s * f;
         }
     });
-    (spec, ay.input.len() - 1, ax.input.len() - 1)
+    Spec {
+        values: spec,
+        even: false,
+        start: (ay.input.len() - 1, ax.input.len() - 1),
+    }
+}
+
+/// A kernel spectrum as the engine stores it (scaled by `1/(px·py)`), with the output window's
+/// start `(start_y, start_x)` in the periodic result.
+pub(super) struct Spec<T: Real> {
+    /// Column-major `[jx · stride + iy]`: every bin (`stride = py`), or for an even spectrum
+    /// (`H[ky, kx] = H[py − ky, kx] = H[ky, px − kx]`) only the bins `0..=p/2` of each axis
+    /// (`stride = py/2 + 1`), bin `k > p/2` being bin `p − k`.
+    pub(super) values: Vec<Complex<T>>,
+    pub(super) even: bool,
+    pub(super) start: (usize, usize),
+}
+
+/// The stored bin of bin `k` on a `p`-periodic axis of an even spectrum: `min(k, p − k)`.
+fn folded(k: usize, p: usize) -> usize {
+    k.min(p - k)
+}
+
+impl<T: Real> Spec<T> {
+    /// Stored bins per column.
+    fn stride(&self, py: usize) -> usize {
+        if self.even { py / 2 + 1 } else { py }
+    }
+
+    /// The stored column of spectrum column `jx`.
+    fn column(&self, jx: usize, py: usize, px: usize) -> &[Complex<T>] {
+        let s = self.stride(py);
+        let m = if self.even { folded(jx, px) } else { jx };
+        &self.values[m * s..(m + 1) * s]
+    }
+
+    /// `H[iy, jx]`.
+    fn get(&self, iy: usize, jx: usize, py: usize, px: usize) -> Complex<T> {
+        let col = self.column(jx, py, px);
+        col[if self.even { folded(iy, py) } else { iy }]
+    }
+}
+
+/// `col[k] *= H[k]` for a column `col` of `p` bins and its stored spectrum column `s`
+/// ([`Spec::column`]): bin `k > p/2` of an even column is `s[p − k]`.
+fn apply_column<T: Real>(col: &mut [Complex<T>], s: &[Complex<T>], even: bool) {
+    let h = s.len().min(col.len());
+    for (c, v) in col[..h].iter_mut().zip(s) {
+        *c = *c * *v;
+    }
+    if even && col.len() > h {
+        let rest = col.len() - h;
+        for (c, v) in col[h..].iter_mut().zip(s[1..=rest].iter().rev()) {
+            *c = *c * *v;
+        }
+    }
+}
+
+/// Whether an axis's kernel table is even about its middle sample: symmetric offsets and an
+/// odd length (a single offset included). Its table, rotated so that offset 0 is sample 0,
+/// is then even on the padded period, and so is its FFT.
+fn is_centred(a: Axis) -> bool {
+    let l = a.input.len() + a.output.len() - 1;
+    l % 2 == 1 && (l == 1 || is_symmetric(a))
+}
+
+/// [`sampled_kernel_spectrum`] where both axes are centred ([`is_centred`]): the table with
+/// offset 0 at sample 0, whose spectrum is even. Only the rows of offsets `0..=c`
+/// (`c = (l − 1)/2`) are evaluated and transformed, only the columns `0..=px/2` of their FFTs
+/// are transformed along y, and only the bins `0..=py/2` of those are kept.
+fn centred_kernel_spectrum<T: Real>(plan: &Plan, ay: Axis, ax: Axis, norm: f64) -> Spec<T> {
+    let (py, px) = (ay.padded, ax.padded);
+    let c64 = crate::math::buffers::caches_f64();
+    let caches = T::caches();
+    let ly = ay.input.len() + ay.output.len() - 1;
+    let lx = ax.input.len() + ax.output.len() - 1;
+    let (cy, cx) = ((ly - 1) / 2, (lx - 1) / 2);
+    let mut table = c64.take((cy + 1) * px);
+    // The inverse-FFT normalisation rides on the table weights.
+    let filled = fill_kernel_table(plan, &mut table, px, norm, false, true);
+    debug_assert_eq!(filled, cy + 1);
+    let mut rows_buf = T::vec_from_c64(table);
+    fft_rows(&caches.fft(px, FftDirection::Forward), &mut rows_buf);
+    // Row t of the stored table is y offset t − cy; the centred column holds offset i at sample
+    // i and −i at py − i, both the stored row cy − i.
+    let (hx, hy) = (px / 2 + 1, py / 2 + 1);
+    let mut spec = caches.take(hx * hy); // fully overwritten below
+    let zero = Complex::new(T::zero(), T::zero());
+    let fwd_y = caches.fft(py, FftDirection::Forward);
+    let cb = lines_per_block::<T>(py);
+    let ld = line_stride::<T>(py);
+    let rows = &rows_buf;
+    spec.par_chunks_mut(hy * cb).enumerate().for_each_init(
+        || {
+            (
+                vec![zero; cb * ld],
+                vec![zero; fwd_y.get_inplace_scratch_len()],
+            )
+        },
+        |(local, scratch), (blk, out)| {
+            let c0 = blk * cb;
+            let nb = out.len() / hy;
+            let local = &mut local[..nb * ld];
+            // Row-outer: a short contiguous run of each row of the row spectra.
+            for i in 0..=cy {
+                let src = &rows[(cy - i) * px + c0..][..nb];
+                for (j, &v) in src.iter().enumerate() {
+                    local[j * ld + i] = v;
+                    if i > 0 {
+                        local[j * ld + py - i] = v;
+                    }
+                }
+            }
+            for line in local.chunks_mut(ld) {
+                line[cy + 1..py - cy].fill(zero);
+            }
+            fft_lines(&fwd_y, local, ld, scratch);
+            for (o, line) in out.chunks_exact_mut(hy).zip(local.chunks(ld)) {
+                o.copy_from_slice(&line[..hy]);
+            }
+        },
+    );
+    caches.give(rows_buf);
+    let start = |a: Axis, c: usize| {
+        (a.input.len() as i64 - 1 - c as i64).rem_euclid(a.padded as i64) as usize
+    };
+    Spec {
+        values: spec,
+        even: true,
+        start: (start(ay, cy), start(ax, cx)),
+    }
 }
 
 /// Whether an axis's kernel offsets are symmetric about zero (the table then mirrors,
@@ -434,13 +674,17 @@ mod tests {
     use crate::propagation::kernel::{Direction, Kernel, KernelKind};
     use crate::propagation::plan::PropagationOptions;
 
-    /// The weighted kernel table zero-padded to the plan's grid, transformed by a direct f64
-    /// DFT sum and scaled by `1/(py·px)`: row-major `[iy * px + jx]`.
-    fn naive_spectrum(plan: &Plan) -> (Vec<Complex64>, usize, usize) {
+    /// The weighted kernel table on the plan's padded grid, transformed by a direct f64 DFT
+    /// sum and scaled by `1/(py·px)`: row-major `[iy * px + jx]`. The table's first offset is
+    /// placed where an output window starting at `start` needs it: table sample `t` at
+    /// `(t − shift) mod p`, `shift = n_in − 1 − start` (`shift = 0` puts it at sample 0).
+    fn naive_spectrum(plan: &Plan, start: (usize, usize)) -> (Vec<Complex64>, usize, usize) {
         let table = kernel_table(plan);
         let (ay, ax) = array_axes(plan);
         let (py, px) = (ay.padded, ax.padded);
         let (ly, lx) = table.dim();
+        let shift = |a: Axis, s: usize| (a.input.len() - 1 + a.padded - s) % a.padded;
+        let (shy, shx) = (shift(ay, start.0), shift(ax, start.1));
         let norm = 1.0 / (py * px) as f64;
         let mut out = vec![Complex64::new(0.0, 0.0); py * px];
         for iy in 0..py {
@@ -448,8 +692,9 @@ mod tests {
                 let mut acc = Complex64::new(0.0, 0.0);
                 for t in 0..ly {
                     for s in 0..lx {
-                        let turns = -(((iy * t) % py) as f64 / py as f64
-                            + ((jx * s) % px) as f64 / px as f64);
+                        let (ty, sx) = ((t + py - shy) % py, (s + px - shx) % px);
+                        let turns = -(((iy * ty) % py) as f64 / py as f64
+                            + ((jx * sx) % px) as f64 / px as f64);
                         acc += table[[t, s]] * Complex64::cis(std::f64::consts::TAU * turns);
                     }
                 }
@@ -477,18 +722,23 @@ mod tests {
         Plan::new_2d(input, output, k, opts).unwrap()
     }
 
-    /// The sampled kernel spectrum (half the row FFTs and half the column FFTs when the offsets
-    /// are symmetric, the rest from the kernel's evenness) equals the direct DFT of the whole
-    /// padded table: symmetric and shifted windows, odd and even padded lengths (15, 12, 9,
-    /// 10), unequal input and output sizes, point and cell sampling, f64 (≤ 1e-13 of the
-    /// largest value) and f32 (≤ 2e-6).
+    /// The sampled kernel spectrum equals the direct DFT of the whole padded table, placed as
+    /// the returned window start says: centred tables (symmetric offsets, odd lengths: the
+    /// even spectrum, a quarter stored), symmetric tables of even length (half the row and
+    /// column FFTs, the rest from the evenness with a phase), shifted windows; odd and even
+    /// padded lengths, unequal input and output sizes, point and cell sampling, f64 (≤ 1e-13
+    /// of the largest value) and f32 (≤ 2e-6).
     #[test]
     fn sampled_spectrum_equals_direct_dft() {
         let d = 0.4;
         let g = |n: usize| Grid1::centered(n, d).unwrap();
         let cases = [
-            // same grid: symmetric on both axes, padded 15 × 12
+            // same grid: centred on both axes (tables 11 × 15), padded 15 × 12
             (Grid2::new(g(6), g(8)), Grid2::new(g(6), g(8))),
+            // centred, unequal sizes (tables 11 × 9, the window starts one sample in)
+            (Grid2::new(g(7), g(6)), Grid2::new(g(5), g(4))),
+            // symmetric but of even length on both axes (tables 8 × 8): not centred
+            (Grid2::new(g(4), g(5)), Grid2::new(g(5), g(4))),
             // output 4 of 6 centred (still symmetric), y shifted by 2.5 samples (not)
             (
                 Grid2::new(g(6), g(5)),
@@ -504,19 +754,23 @@ mod tests {
             for kind in [KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
                 for sampling in [Sampling::Point, Sampling::Cell] {
                     let plan = fft_plan(input, output, kind, sampling);
-                    let (want, py, px) = naive_spectrum(&plan);
                     let got = kernel_spectrum(&plan).unwrap();
+                    let (want, py, px) = naive_spectrum(&plan, got.start);
                     assert_eq!(got.padded, (py, px));
+                    let (ay, ax) = array_axes(&plan);
+                    assert_eq!(
+                        spectrum_of::<f64>(&plan, ay, ax).even,
+                        is_centred(ay) && is_centred(ax)
+                    );
                     let (err, scale) = max_error(&got.values, &want);
                     assert!(
                         err <= 1e-13 * scale,
                         "{kind:?} {sampling:?} {py}×{px}: {err:e} of {scale:e}"
                     );
-                    let (ay, ax) = array_axes(&plan);
-                    let (t32, _, _) = spectrum_of::<f32>(&plan, ay, ax);
-                    // Transposed layout [jx·py + iy] back to row-major.
+                    let s32 = spectrum_of::<f32>(&plan, ay, ax);
+                    assert_eq!(s32.start, got.start);
                     let got32: Vec<Complex64> = (0..py * px)
-                        .map(|i| f32::to_c64(t32[(i % px) * py + i / px]))
+                        .map(|i| f32::to_c64(s32.get(i / px, i % px, py, px)))
                         .collect();
                     let (err32, _) = max_error(&got32, &want);
                     assert!(
@@ -545,8 +799,8 @@ mod tests {
             let k = Kernel::new(KernelKind::Rsd, 1.0, 2.0, Direction::Forward).unwrap();
             let opts = PropagationOptions::default().with_method(PropagationMethod::Fft);
             let plan = Plan::new_1d(input, output, k, opts).unwrap();
-            let (want, _, px) = naive_spectrum(&plan);
             let got = kernel_spectrum(&plan).unwrap();
+            let (want, _, px) = naive_spectrum(&plan, got.start);
             assert_eq!(got.padded, (1, px));
             let (err, scale) = max_error(&got.values, &want);
             assert!(err <= 1e-13 * scale, "{px}: {err:e} of {scale:e}");
