@@ -203,10 +203,11 @@ pub(crate) fn fft2(buf: &mut [Complex64], py: usize, px: usize, direction: FftDi
     if py > 1 {
         // The columns as rows of a transposed copy (batched FFTs with reused scratch, in
         // parallel), then back: the same transform of each column as one at a time.
-        let mut t = vec![Complex64::new(0.0, 0.0); py * px];
+        let mut t = c.take(py * px); // fully overwritten by the transpose
         transpose_pad(buf, py, px, &mut t, py);
         fft_rows(&c.fft(py, direction), &mut t);
         transpose_pad(&t, px, py, buf, px);
+        c.give(t);
     }
 }
 

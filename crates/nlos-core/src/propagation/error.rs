@@ -145,7 +145,11 @@ impl FieldSpectrum {
     /// The spectrum of a 2D field (array order `[y, x]`).
     pub fn of_2d(field: ArrayView2<Complex64>) -> Self {
         let (ny, nx) = field.dim();
-        let mut buf: Vec<Complex64> = field.iter().copied().collect();
+        let pool = crate::math::buffers::caches_f64();
+        let mut buf = pool.take(ny * nx);
+        for (b, v) in buf.iter_mut().zip(field.iter()) {
+            *b = *v;
+        }
         crate::math::buffers::fft2(&mut buf, ny, nx, FftDirection::Forward);
         // |ν|/Nyquist of bin p of a length-n DFT.
         let ratio = |p: usize, n: usize| {
@@ -156,27 +160,36 @@ impl FieldSpectrum {
                 2.0 * q / n as f64
             }
         };
+        // Per axis: the ratio and the staircase factor sinc(ratio/2) of every bin, once.
+        let axis = |n: usize| -> Vec<(f64, f64)> {
+            (0..n)
+                .map(|p| {
+                    let r = ratio(p, n);
+                    (r, sinc(0.5 * r))
+                })
+                .collect()
+        };
+        let (ay, ax) = (axis(ny), axis(nx));
         let (mut total, mut tail, mut stair) = (0.0, 0.0, 0.0);
         // Energy per |bin| along each axis, for the bandwidths.
         let mut ex = vec![0.0; nx / 2 + 1];
         let mut ey = vec![0.0; ny / 2 + 1];
-        for i in 0..ny {
-            let ry = ratio(i, ny);
+        for (i, &(ry, sy)) in ay.iter().enumerate() {
             let qy = if i <= ny / 2 { i } else { ny - i };
-            for j in 0..nx {
-                let rx = ratio(j, nx);
+            for (j, &(rx, sx)) in ax.iter().enumerate() {
                 let qx = if j <= nx / 2 { j } else { nx - j };
                 let e = buf[i * nx + j].norm_sqr();
                 total += e;
                 if rx > 0.5 || ry > 0.5 {
                     tail += e;
                 }
-                let s = 1.0 - sinc(0.5 * rx) * sinc(0.5 * ry);
+                let s = 1.0 - sx * sy;
                 stair += e * s * s;
                 ex[qx] += e;
                 ey[qy] += e;
             }
         }
+        pool.give(buf);
         let band = |e: &[f64], n: usize| {
             if n <= 1 || total == 0.0 {
                 return 0.0;
