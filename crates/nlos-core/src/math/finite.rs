@@ -9,32 +9,34 @@ use crate::math::precision::Real;
 
 /// Branch-free test that every sample is finite: `x − x` is exactly 0 for finite `x` and NaN
 /// otherwise, so the sums are 0 exactly when all are finite (the fast path; callers then search
-/// for the first bad index only on failure). Eight independent sums, so the loop has no serial
-/// dependency chain and vectorises.
+/// for the first bad index only on failure). Eight independent sums ([`in_quads`]), so the loop
+/// has no serial dependency chain and vectorises.
 fn all_finite<T: Real>(a: ArrayView2<Complex<T>>) -> bool {
-    #[allow(clippy::eq_op)] // x − x is the finiteness probe
-    fn lanes<'a, T: Real>(acc: &mut [T; 8], it: impl Iterator<Item = &'a [Complex<T>]>) {
-        for ch in it {
-            for (k, c) in ch.iter().enumerate() {
-                acc[2 * k] = acc[2 * k] + (c.re - c.re);
-                acc[2 * k + 1] = acc[2 * k + 1] + (c.im - c.im);
-            }
-        }
-    }
     let mut acc = [T::zero(); 8];
+    #[allow(clippy::eq_op)] // x − x is the finiteness probe
+    in_quads(a, |ch| {
+        for (k, c) in ch.iter().enumerate() {
+            acc[2 * k] = acc[2 * k] + (c.re - c.re);
+            acc[2 * k + 1] = acc[2 * k + 1] + (c.im - c.im);
+        }
+    });
+    acc.iter().all(|&v| v == T::zero())
+}
+
+/// Calls `f` on runs of at most four samples that together cover `a` once, four at a time
+/// through contiguous memory (a loop that keeps eight lanes, re and im of four samples, can
+/// then vectorise), one at a time otherwise and for the remainder.
+#[inline]
+pub(crate) fn in_quads<T: Real>(a: ArrayView2<Complex<T>>, mut f: impl FnMut(&[Complex<T>])) {
     match a.as_slice_memory_order() {
         Some(s) => {
             let body = s.chunks_exact(4);
             let tail = body.remainder();
-            lanes(&mut acc, body);
-            lanes(&mut acc, tail.chunks(1));
+            body.for_each(&mut f);
+            tail.chunks(1).for_each(&mut f);
         }
-        None => a
-            .rows()
-            .into_iter()
-            .for_each(|r| lanes(&mut acc, r.iter().map(std::slice::from_ref))),
+        None => a.iter().for_each(|c| f(std::slice::from_ref(c))),
     }
-    acc.iter().all(|&v| v == T::zero())
 }
 
 /// Whether every value is finite, by an integer test of the exponent bits (all ones for NaN

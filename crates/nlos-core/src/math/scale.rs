@@ -42,32 +42,18 @@ pub fn exponent_of(max: f64, limit: i32) -> i32 {
 pub fn max_component<T: Real>(a: ArrayView2<'_, Complex<T>>) -> f64 {
     // Eight independent running maxima (NaN never replaces one: `v > m` is false), so the loop
     // has no serial dependency chain and vectorises; the same value as a sequential fold.
-    fn lanes<'a, T: Real>(acc: &mut [T; 8], it: impl Iterator<Item = &'a [Complex<T>]>) {
-        for ch in it {
-            for (k, c) in ch.iter().enumerate() {
-                let (r, i) = (c.re.abs(), c.im.abs());
-                if r > acc[2 * k] {
-                    acc[2 * k] = r;
-                }
-                if i > acc[2 * k + 1] {
-                    acc[2 * k + 1] = i;
-                }
+    let mut acc = [T::zero(); 8];
+    crate::math::finite::in_quads(a, |ch| {
+        for (k, c) in ch.iter().enumerate() {
+            let (r, i) = (c.re.abs(), c.im.abs());
+            if r > acc[2 * k] {
+                acc[2 * k] = r;
+            }
+            if i > acc[2 * k + 1] {
+                acc[2 * k + 1] = i;
             }
         }
-    }
-    let mut acc = [T::zero(); 8];
-    match a.as_slice_memory_order() {
-        Some(s) => {
-            let body = s.chunks_exact(4);
-            let tail = body.remainder();
-            lanes(&mut acc, body);
-            lanes(&mut acc, tail.chunks(1));
-        }
-        None => a
-            .rows()
-            .into_iter()
-            .for_each(|r| lanes(&mut acc, r.iter().map(std::slice::from_ref))),
-    }
+    });
     acc.iter()
         .fold(0.0f64, |m, &v| m.max(v.to_f64().unwrap_or(0.0)))
 }
