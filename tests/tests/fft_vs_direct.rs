@@ -78,6 +78,9 @@ fn two_d_sizes_windows_directions() {
         (13, 17, 8, 11, 3.0, -2.5),
         (31, 29, 23, 37, -20.0, 15.0),
         (2, 19, 3, 4, 0.5, 9.0),
+        // Several blocks in each of the engine's passes, the last of each partial: 70 input
+        // rows (chunks of 32), 100 padded columns (blocks of 32), 37 output rows (blocks of 32).
+        (70, 45, 37, 56, 6.0, -3.5),
     ];
     for &kind in &[KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
         for &dir in &[Direction::Forward, Direction::Backward] {

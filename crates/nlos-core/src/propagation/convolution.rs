@@ -121,8 +121,10 @@ pub(super) fn kernel_table(plan: &Plan) -> Array2<Complex64> {
 type Work<T> = (Vec<Complex<T>>, Vec<Complex<T>>);
 
 /// Bytes of one task's local block of columns or rows: it stays in the L2 cache while it is
-/// transformed, multiplied and transformed back.
-const BLOCK_BYTES: usize = 128 << 10;
+/// transformed, multiplied and transformed back. Measured (benches example `exec_loop`, 3
+/// alternated runs): 64 KiB was 15–40 % slower than 128 KiB (shorter panel runs), 256 KiB
+/// 5–12 % faster at 512² f64 and 1024², 512 KiB no better than 256 KiB.
+const BLOCK_BYTES: usize = 256 << 10;
 
 /// How many `len`-long lines of `T` make one local block ([`BLOCK_BYTES`]), 1 to 32.
 fn lines_per_block<T: Real>(len: usize) -> usize {
