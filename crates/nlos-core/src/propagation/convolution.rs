@@ -10,7 +10,7 @@ use num_complex::{Complex, Complex64};
 use rayon::prelude::*;
 use rustfft::{Fft, FftDirection};
 
-use crate::math::buffers::{fft_rows, transpose_pad_mirrored};
+use crate::math::buffers::{fft_rows, rows_per_task, transpose_pad_mirrored};
 use crate::math::precision::Real;
 use crate::propagation::grid::Grid1;
 use crate::propagation::kernel::cis_turns;
@@ -137,11 +137,6 @@ struct Blocks {
     r1: usize,
     cb: usize,
     rb: usize,
-}
-
-/// Blocks per parallel task: a few tasks per thread, each reusing one local buffer.
-fn blocks_per_task(blocks: usize) -> usize {
-    (blocks / (4 * rayon::current_num_threads()).max(1)).max(1)
 }
 
 /// Precomputed state of a spectral (FFT-based) propagation.
@@ -326,7 +321,7 @@ impl<T: Real> Spectral<T> {
                     .axis_chunks_iter(ndarray::Axis(0), b.r1)
                     .into_par_iter(),
             )
-            .with_min_len(blocks_per_task(niy.div_ceil(b.r1)))
+            .with_min_len(rows_per_task(niy.div_ceil(b.r1)))
             .for_each_init(
                 || {
                     (
@@ -373,7 +368,7 @@ impl<T: Real> Spectral<T> {
             .max(self.inv_y.get_inplace_scratch_len());
         cols.par_chunks_mut(noy * b.cb)
             .enumerate()
-            .with_min_len(blocks_per_task(px.div_ceil(b.cb)))
+            .with_min_len(rows_per_task(px.div_ceil(b.cb)))
             .for_each_init(
                 || (vec![zero; b.cb * ld], vec![zero; scratch_len]),
                 |(local, scratch), (blk, dcols)| {
@@ -429,7 +424,7 @@ impl<T: Real> Spectral<T> {
         out.axis_chunks_iter_mut(ndarray::Axis(0), b.rb)
             .into_par_iter()
             .enumerate()
-            .with_min_len(blocks_per_task(noy.div_ceil(b.rb)))
+            .with_min_len(rows_per_task(noy.div_ceil(b.rb)))
             .for_each_init(
                 || {
                     (

@@ -43,35 +43,13 @@ pub(super) fn transfer_spectrum<T: Real>(plan: &Plan, ay: Axis, ax: Axis, norm: 
             k.transfer2_col(nux, &nuys, &keep, norm, col);
             return;
         }
-        for (iy, v) in col.iter_mut().enumerate() {
-            let nuy = fftfreq(iy, py, dy);
-            let (inside, h) = if two_d {
-                let inside = in_band(k.kind(), &[nuy, nux], &limits);
-                (
-                    inside,
-                    if inside {
-                        k.transfer2(nux, nuy)
-                    } else {
-                        Complex64::default()
-                    },
-                )
-            } else {
-                let inside = in_band(k.kind(), &[nux], &limits);
-                (
-                    inside,
-                    if inside {
-                        k.transfer1(nux)
-                    } else {
-                        Complex64::default()
-                    },
-                )
-            };
-            *v = if inside {
-                h * norm
-            } else {
-                Complex64::new(0.0, 0.0)
-            };
-        }
+        // 1D: a single bin per column.
+        let v = if in_band(k.kind(), &[nux], &limits) {
+            k.transfer1(nux) * norm
+        } else {
+            Complex64::new(0.0, 0.0)
+        };
+        col.fill(v);
     });
     let start = (
         siy.rem_euclid(py as i64) as usize,
