@@ -81,6 +81,9 @@ fn two_d_sizes_windows_directions() {
         // Several blocks in each of the engine's passes, the last of each partial: 70 input
         // rows (chunks of 32), 100 padded columns (blocks of 32), 37 output rows (blocks of 32).
         (70, 45, 37, 56, 6.0, -3.5),
+        // More output rows than input rows (each column block's region holds the output's),
+        // with several blocks again.
+        (37, 56, 70, 45, -6.0, 3.5),
     ];
     for &kind in &[KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
         for &dir in &[Direction::Forward, Direction::Backward] {

@@ -116,10 +116,6 @@ pub(super) fn kernel_table(plan: &Plan) -> Array2<Complex64> {
     Array2::from_shape_vec((ly, lx), buf).unwrap_or_else(|_| unreachable!())
 }
 
-/// Work buffers of one spectral run: the input rows after their FFT (`niy × px`, row-major),
-/// and the convolved columns' output window (`px × noy`, column-major).
-type Work<T> = (Vec<Complex<T>>, Vec<Complex<T>>);
-
 /// Bytes of one task's local block of columns or rows: it stays in the L2 cache while it is
 /// transformed, multiplied and transformed back. Measured (benches example `exec_loop`, 3
 /// alternated runs): 64 KiB was 15–40 % slower than 128 KiB (shorter panel runs), 256 KiB
@@ -131,12 +127,21 @@ fn lines_per_block<T: Real>(len: usize) -> usize {
     (BLOCK_BYTES / (len.max(1) * std::mem::size_of::<Complex<T>>())).clamp(1, 32)
 }
 
-/// Block sizes of one spectral run: `r1` input rows per chunk of the first pass, `cb` columns
-/// per block of the second, `rb` output rows per block of the third ([`Spectral::run`]).
+/// Block sizes of one spectral run ([`Spectral::run`]): `r1` input rows per chunk of the first
+/// pass, `cb` columns per block of the second, `rb` output rows per block of the third; `m`
+/// rows (`max(niy, noy)`) in each column block's region of the work buffer.
 struct Blocks {
     r1: usize,
     cb: usize,
     rb: usize,
+    m: usize,
+}
+
+impl Blocks {
+    /// Columns in block `blk` of a `px`-wide spectrum (the last block may be partial).
+    fn width(&self, blk: usize, px: usize) -> usize {
+        self.cb.min(px - blk * self.cb)
+    }
 }
 
 /// Precomputed state of a spectral (FFT-based) propagation.
@@ -149,17 +154,16 @@ pub(super) struct Spectral<T: Real> {
     inv_x: Arc<dyn Fft<T>>,
     fwd_y: Arc<dyn Fft<T>>,
     inv_y: Arc<dyn Fft<T>>,
-    /// Reused work buffers (taken while in use; a concurrent call allocates its own).
-    work: Mutex<Option<Work<T>>>,
+    /// The reused work buffer (taken while in use; a concurrent call allocates its own).
+    work: Mutex<Option<Vec<Complex<T>>>>,
 }
 
 impl<T: Real> Drop for Spectral<T> {
     fn drop(&mut self) {
         let c = T::caches();
         c.give(std::mem::take(&mut self.spectrum.values));
-        if let Some((a, b)) = self.work.get_mut().ok().and_then(Option::take) {
-            c.give(a);
-            c.give(b);
+        if let Some(w) = self.work.get_mut().ok().and_then(Option::take) {
+            c.give(w);
         }
     }
 }
@@ -267,16 +271,19 @@ impl<T: Real> Spectral<T> {
 impl<T: Real> Spectral<T> {
     /// Convolves `input` (shape `(niy, nix)`) and returns the `(noy, nox)` output window.
     ///
-    /// Three passes over memory, each on blocks that stay in cache while they are worked on:
-    /// 1. per chunk of `r1` input rows: zero-padded to `px` and transformed, then stored as
-    ///    panels of `cb` columns (each panel row-major, the chunk's panels one after another);
-    /// 2. per block of `cb` columns: its panel of every chunk gathered into columns, zero-padded
-    ///    to `py`, transformed, multiplied by the kernel spectrum, transformed back, and the
-    ///    output window's `noy` rows stored as panels of `rb` rows;
-    /// 3. per block of `rb` output rows: its panel of every column block gathered into rows,
+    /// Three passes over one work buffer, each on blocks that stay in cache while they are
+    /// worked on. The buffer holds one region per block of `cb` spectrum columns: `m` rows of
+    /// the block's `nb` columns (row-major).
+    /// 1. per chunk of `r1` input rows: zero-padded to `px` and transformed, each block's
+    ///    columns stored in that block's region, rows `y0..y0 + r1`;
+    /// 2. per block of columns, in place: its region gathered into columns, zero-padded to
+    ///    `py`, transformed, multiplied by the kernel spectrum, transformed back, and the output
+    ///    window's `noy` rows stored back into the region;
+    /// 3. per block of `rb` output rows: those rows of every region gathered into rows,
     ///    inverse-transformed, and the window's `nox` columns copied out.
     ///
-    /// Every gather reads contiguous panels, so no pass strides through memory.
+    /// Every gather reads contiguous runs, and the second pass writes back the cache lines it
+    /// has just read.
     pub(super) fn run(
         &self,
         input: ArrayView2<Complex<T>>,
@@ -290,32 +297,45 @@ impl<T: Real> Spectral<T> {
             r1: lines_per_block::<T>(px),
             cb: lines_per_block::<T>(py),
             rb: lines_per_block::<T>(px),
+            m: niy.max(noy),
         };
+        let len = px.div_ceil(b.cb) * b.m * b.cb;
         let taken = self.work.lock().ok().and_then(|mut g| g.take());
-        let (mut rows, mut cols) = taken.unwrap_or_else(|| {
-            let c = T::caches();
-            (c.take(niy * px), c.take(px * noy))
-        });
-        // Every element of these buffers is overwritten below, so no zeroing pass is needed.
-        rows.resize(niy * px, zero);
-        cols.resize(px * noy, zero);
-        self.forward_rows(input, &mut rows, &b);
-        self.convolve_columns(&rows, niy, &mut cols, noy, &b);
-        let out = self.inverse_rows(&cols, noy, nox, &b);
+        let mut work = taken.unwrap_or_else(|| T::caches().take(len));
+        // Every element that is read below is written first, so no zeroing pass is needed.
+        work.resize(len, zero);
+        self.forward_rows(input, &mut work, &b);
+        self.convolve_columns(&mut work, niy, noy, &b);
+        let out = self.inverse_rows(&work, noy, nox, &b);
         if let Ok(mut g) = self.work.lock() {
-            *g = Some((rows, cols));
+            *g = Some(work);
         }
         out
     }
 
-    /// Pass 1: the FFTs of the input rows zero-padded to `px`, as panels (see [`Self::run`]).
-    fn forward_rows(&self, input: ArrayView2<Complex<T>>, rows: &mut [Complex<T>], b: &Blocks) {
+    /// Pass 1: the FFTs of the input rows zero-padded to `px`, into the column blocks' regions
+    /// (see [`Self::run`]).
+    fn forward_rows(&self, input: ArrayView2<Complex<T>>, work: &mut [Complex<T>], b: &Blocks) {
         let (niy, nix) = input.dim();
         let px = self.px;
         let ld = line_stride::<T>(px);
         let zero = Complex::new(T::zero(), T::zero());
         let fwd_x = &self.fwd_x;
-        rows.par_chunks_mut(px * b.r1)
+        // Each chunk of rows writes one run of every region: the regions are split into those
+        // runs, and each chunk gets its own.
+        let mut runs: Vec<Vec<&mut [Complex<T>]>> = (0..niy.div_ceil(b.r1))
+            .map(|_| Vec::with_capacity(px.div_ceil(b.cb)))
+            .collect();
+        for (blk, region) in work.chunks_mut(b.m * b.cb).enumerate() {
+            let nb = b.width(blk, px);
+            for (chunk, run) in runs
+                .iter_mut()
+                .zip(region[..niy * nb].chunks_mut(b.r1 * nb))
+            {
+                chunk.push(run);
+            }
+        }
+        runs.into_par_iter()
             .zip(
                 input
                     .axis_chunks_iter(ndarray::Axis(0), b.r1)
@@ -329,7 +349,7 @@ impl<T: Real> Spectral<T> {
                         vec![zero; fwd_x.get_inplace_scratch_len()],
                     )
                 },
-                |(local, scratch), (dst, src)| {
+                |(local, scratch), (mut dst, src)| {
                     let rq = src.nrows();
                     let local = &mut local[..rq * ld];
                     for (line, srow) in local.chunks_mut(ld).zip(src.outer_iter()) {
@@ -339,9 +359,9 @@ impl<T: Real> Spectral<T> {
                         line[nix..px].fill(zero);
                     }
                     fft_lines(fwd_x, local, ld, scratch);
-                    for (c0, panel) in (0..px).step_by(b.cb).zip(dst.chunks_mut(rq * b.cb)) {
-                        let nb = panel.len() / rq;
-                        for (prow, line) in panel.chunks_exact_mut(nb).zip(local.chunks(ld)) {
+                    for (blk, run) in dst.iter_mut().enumerate() {
+                        let (c0, nb) = (blk * b.cb, b.width(blk, px));
+                        for (prow, line) in run.chunks_exact_mut(nb).zip(local.chunks(ld)) {
                             prow.copy_from_slice(&line[c0..c0 + nb]);
                         }
                     }
@@ -349,16 +369,10 @@ impl<T: Real> Spectral<T> {
             );
     }
 
-    /// Pass 2: for each column `jx` of the row spectra, the kept rows `(sy + r) mod py` of
-    /// `IFFT_y(H[:, jx] · FFT_y(column jx zero-padded to py))`, as panels (see [`Self::run`]).
-    fn convolve_columns(
-        &self,
-        rows: &[Complex<T>],
-        niy: usize,
-        cols: &mut [Complex<T>],
-        noy: usize,
-        b: &Blocks,
-    ) {
+    /// Pass 2, in place: for each column `jx` of the row spectra, the kept rows
+    /// `(sy + r) mod py` of `IFFT_y(H[:, jx] · FFT_y(column jx zero-padded to py))`
+    /// (see [`Self::run`]).
+    fn convolve_columns(&self, work: &mut [Complex<T>], niy: usize, noy: usize, b: &Blocks) {
         let (py, px, sy) = (self.py, self.px, self.spectrum.start.0);
         let ld = line_stride::<T>(py);
         let zero = Complex::new(T::zero(), T::zero());
@@ -366,24 +380,17 @@ impl<T: Real> Spectral<T> {
             .fwd_y
             .get_inplace_scratch_len()
             .max(self.inv_y.get_inplace_scratch_len());
-        cols.par_chunks_mut(noy * b.cb)
+        work.par_chunks_mut(b.m * b.cb)
             .enumerate()
             .with_min_len(rows_per_task(px.div_ceil(b.cb)))
             .for_each_init(
                 || (vec![zero; b.cb * ld], vec![zero; scratch_len]),
-                |(local, scratch), (blk, dcols)| {
-                    let c0 = blk * b.cb;
-                    let nb = dcols.len() / noy;
+                |(local, scratch), (blk, region)| {
+                    let (c0, nb) = (blk * b.cb, b.width(blk, px));
                     let local = &mut local[..nb * ld];
-                    // This block's panel of every chunk of rows, into columns.
-                    for (q, chunk) in rows.chunks(px * b.r1).enumerate() {
-                        let rq = chunk.len() / px;
-                        let panel = &chunk[c0 * rq..(c0 + nb) * rq];
-                        for (r, prow) in panel.chunks_exact(nb).enumerate() {
-                            let y = q * b.r1 + r;
-                            for (j, v) in prow.iter().enumerate() {
-                                local[j * ld + y] = *v;
-                            }
+                    for (y, prow) in region[..niy * nb].chunks_exact(nb).enumerate() {
+                        for (j, v) in prow.iter().enumerate() {
+                            local[j * ld + y] = *v;
                         }
                     }
                     for line in local.chunks_mut(ld) {
@@ -395,13 +402,10 @@ impl<T: Real> Spectral<T> {
                         apply_column(&mut line[..py], s, self.spectrum.even);
                     }
                     fft_lines(&self.inv_y, local, ld, scratch);
-                    // The window's rows, one panel per block of output rows.
-                    for (r0, panel) in (0..noy).step_by(b.rb).zip(dcols.chunks_mut(b.rb * nb)) {
-                        for (r, prow) in panel.chunks_exact_mut(nb).enumerate() {
-                            let iy = (sy + r0 + r) % py;
-                            for (j, v) in prow.iter_mut().enumerate() {
-                                *v = local[j * ld + iy];
-                            }
+                    for (r, prow) in region[..noy * nb].chunks_exact_mut(nb).enumerate() {
+                        let iy = (sy + r) % py;
+                        for (j, v) in prow.iter_mut().enumerate() {
+                            *v = local[j * ld + iy];
                         }
                     }
                 },
@@ -411,7 +415,7 @@ impl<T: Real> Spectral<T> {
     /// Pass 3: the output rows, `IFFT_x` of the kept column entries, window `(sx + c) mod px`.
     fn inverse_rows(
         &self,
-        cols: &[Complex<T>],
+        work: &[Complex<T>],
         noy: usize,
         nox: usize,
         b: &Blocks,
@@ -436,11 +440,11 @@ impl<T: Real> Spectral<T> {
                     let r0 = blk * b.rb;
                     let mq = o.nrows();
                     let local = &mut local[..mq * ld];
-                    // This block's panel of every column block, into rows.
-                    for (c0, block) in (0..px).step_by(b.cb).zip(cols.chunks(noy * b.cb)) {
-                        let nb = block.len() / noy;
-                        let panel = &block[r0 * nb..(r0 + mq) * nb];
-                        for (line, prow) in local.chunks_mut(ld).zip(panel.chunks_exact(nb)) {
+                    // These rows of every column block's region.
+                    for (cblk, region) in work.chunks(b.m * b.cb).enumerate() {
+                        let (c0, nb) = (cblk * b.cb, b.width(cblk, px));
+                        let run = &region[r0 * nb..(r0 + mq) * nb];
+                        for (line, prow) in local.chunks_mut(ld).zip(run.chunks_exact(nb)) {
                             line[c0..c0 + nb].copy_from_slice(prow);
                         }
                     }
