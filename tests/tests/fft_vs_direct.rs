@@ -84,6 +84,9 @@ fn two_d_sizes_windows_directions() {
         // More output rows than input rows (each column block's region holds the output's),
         // with several blocks again.
         (37, 56, 70, 45, -6.0, 3.5),
+        // Centred (the folded, even kernel spectrum) over three column blocks, the last
+        // partial, visited from both ends inward.
+        (61, 45, 61, 45, 0.0, 0.0),
     ];
     for &kind in &[KernelKind::Rsd, KernelKind::Rs1, KernelKind::Fresnel] {
         for &dir in &[Direction::Forward, Direction::Backward] {

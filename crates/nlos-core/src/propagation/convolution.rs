@@ -380,8 +380,15 @@ impl<T: Real> Spectral<T> {
             .fwd_y
             .get_inplace_scratch_len()
             .max(self.inv_y.get_inplace_scratch_len());
-        work.par_chunks_mut(b.m * b.cb)
-            .enumerate()
+        let mut regions: Vec<(usize, &mut [Complex<T>])> =
+            work.chunks_mut(b.m * b.cb).enumerate().collect();
+        if self.spectrum.even {
+            // Column px − jx multiplies by the stored column of jx: a block and its mirror
+            // image, one after the other, read most stored columns once from memory.
+            regions = ends_inward(regions);
+        }
+        regions
+            .into_par_iter()
             .with_min_len(rows_per_task(px.div_ceil(b.cb)))
             .for_each_init(
                 || (vec![zero; b.cb * ld], vec![zero; scratch_len]),
@@ -463,6 +470,19 @@ impl<T: Real> Spectral<T> {
             );
         out
     }
+}
+
+/// The items of `v` from both ends inward: first, last, second, second to last, …
+fn ends_inward<X>(v: Vec<X>) -> Vec<X> {
+    let mut out = Vec::with_capacity(v.len());
+    let mut it = v.into_iter();
+    while let Some(a) = it.next() {
+        out.push(a);
+        if let Some(z) = it.next_back() {
+            out.push(z);
+        }
+    }
+    out
 }
 
 /// The stride of the lines of a local block of `len`-long lines: one cache line more than
