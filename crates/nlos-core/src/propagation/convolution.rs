@@ -117,10 +117,13 @@ pub(super) fn kernel_table(plan: &Plan) -> Array2<Complex64> {
 }
 
 /// Bytes of one task's local block of columns or rows: it stays in the L2 cache while it is
-/// transformed, multiplied and transformed back. Measured (benches example `exec_loop`, 3
-/// alternated runs): 64 KiB was 15–40 % slower than 128 KiB (shorter panel runs), 256 KiB
-/// 5–12 % faster at 512² f64 and 1024², 512 KiB no better than 256 KiB.
-const BLOCK_BYTES: usize = 256 << 10;
+/// transformed, multiplied and transformed back (the L2 cache here is 1 MiB per core).
+/// Measured with the benches example `exec_loop`, 3 alternated runs each: 64 KiB was 15–40 %
+/// slower than 128 KiB, 256 KiB 5–12 % faster than 128 KiB at 512² f64 and 1024²; with the
+/// in-place work buffer, 512 KiB took 1024² f64 from 18.3–19.5 to 17.3–17.8 ms (f32 and 512²
+/// the same or slightly faster) and 1 MiB was no better than 512 KiB. Blocks have at most 32
+/// lines, so below 512² (padded length 1024) the size does not change them.
+const BLOCK_BYTES: usize = 512 << 10;
 
 /// How many `len`-long lines of `T` make one local block ([`BLOCK_BYTES`]), 1 to 32.
 fn lines_per_block<T: Real>(len: usize) -> usize {
