@@ -50,13 +50,17 @@ fn mat_fixtures_compressed_and_plain_column_major() {
         assert!(m.header_text.starts_with("MATLAB 5.0 MAT-file"), "{file}");
         let a = m.get("a", file).unwrap();
         assert_eq!((a.class, a.data.shape()), (MatClass::Double, &[2, 3][..]));
-        for (idx, &v) in a.data.indexed_iter() {
+        for (idx, &v) in a.data.to_f64().indexed_iter() {
             assert_eq!(v, fixture_value(idx.slice()), "{file} a{idx:?}");
         }
+        // Stored doubles stay f64; 8- and 16-bit integers and singles are held as f32 (exact).
+        assert!(matches!(a.data, mat::MatValues::F64(_)), "{file}");
         let cube = m.get("cube", file).unwrap();
         assert_eq!(cube.class, MatClass::Uint16);
+        assert!(matches!(cube.data, mat::MatValues::F32(_)), "{file}");
+        assert_eq!(cube.data.held_bytes(), 3 * 4 * 5 * 4);
         assert_eq!(cube.data.shape(), &[3, 4, 5]);
-        for (idx, &v) in cube.data.indexed_iter() {
+        for (idx, &v) in cube.data.to_f64().indexed_iter() {
             assert_eq!(v, fixture_value(idx.slice()).trunc(), "{file} cube{idx:?}");
         }
         let sgl = m.get("sgl", file).unwrap();
@@ -64,13 +68,13 @@ fn mat_fixtures_compressed_and_plain_column_major() {
             (sgl.class, sgl.data.shape()),
             (MatClass::Single, &[4, 2][..])
         );
-        for (idx, &v) in sgl.data.indexed_iter() {
+        for (idx, &v) in sgl.data.to_f64().indexed_iter() {
             assert_eq!(v, fixture_value(idx.slice()), "{file} sgl{idx:?}");
         }
         let vec = m.get("vec", file).unwrap();
         assert_eq!((vec.class, vec.data.shape()), (MatClass::Int8, &[1, 7][..]));
         let want: Vec<f64> = (-3..4).map(f64::from).collect();
-        assert_eq!(vec.data.iter().copied().collect::<Vec<_>>(), want);
+        assert_eq!(vec.data.to_f64().iter().copied().collect::<Vec<_>>(), want);
         // Struct and char variables are skipped, and named when asked for.
         let skipped: Vec<&str> = m.skipped.iter().map(|(n, _)| n.as_str()).collect();
         assert_eq!(skipped, ["st", "txt"], "{file}");
@@ -115,24 +119,30 @@ fn mat_doubles_stored_as_small_ints_and_small_elements() {
         let m = mat::parse_mat(&w.out, "w.mat").unwrap();
         let u = m.get("u", "w").unwrap();
         assert_eq!(u.class, MatClass::Double);
+        // A double stored as uint8 is exact in f32, and held so.
+        assert!(matches!(u.data, mat::MatValues::F32(_)));
         assert_eq!(
-            u.data.iter().copied().collect::<Vec<_>>(),
+            u.data.to_f64().iter().copied().collect::<Vec<_>>(),
             [7.0, 8.0, 250.0]
         );
         let mm = m.get("m", "w").unwrap();
         assert_eq!(
             (
-                mm.data[[0, 0]],
-                mm.data[[1, 0]],
-                mm.data[[0, 1]],
-                mm.data[[1, 1]]
+                mm.data.to_f64()[[0, 0]],
+                mm.data.to_f64()[[1, 0]],
+                mm.data.to_f64()[[0, 1]],
+                mm.data.to_f64()[[1, 1]]
             ),
             (-1.0, 2.0, 3.0, -4.0),
             "big endian: {big}"
         );
         let d3 = m.get("d3", "w").unwrap();
+        assert!(matches!(d3.data, mat::MatValues::F64(_)));
         assert_eq!(d3.data.shape(), &[1, 1, 2]);
-        assert_eq!((d3.data[[0, 0, 0]], d3.data[[0, 0, 1]]), (0.25, -1e300));
+        assert_eq!(
+            (d3.data.to_f64()[[0, 0, 0]], d3.data.to_f64()[[0, 0, 1]]),
+            (0.25, -1e300)
+        );
     }
     // Element count disagreeing with the dimensions.
     let mut w = MatWriter::new(false);
@@ -290,8 +300,9 @@ fn real_lct_capture() {
     );
     assert!(matches!(rect.class, MatClass::Double | MatClass::Uint16));
     assert_eq!(rect.data.shape(), &[64, 64, 2048]);
+    let rect_values = rect.data.to_f64();
     assert!(
-        rect.data
+        rect_values
             .iter()
             .all(|&v| v >= 0.0 && v == v.trunc() && v <= 65535.0)
     );
@@ -307,7 +318,7 @@ fn real_lct_capture() {
             for b in (0..2048).step_by(97) {
                 assert_eq!(
                     c.data[[iy, ix, b]] as f64,
-                    rect.data[[63 - ix, 63 - iy, b]],
+                    rect_values[[63 - ix, 63 - iy, b]],
                     "[{iy}, {ix}, {b}]"
                 );
             }

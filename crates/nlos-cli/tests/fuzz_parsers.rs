@@ -462,7 +462,7 @@ fn check_mat(bytes: &[u8]) {
     match r {
         Ok(m) => {
             for v in &m.variables {
-                assert!(v.data.len() as u64 * 8 <= LIMIT, "{}", v.name);
+                assert!(v.data.held_bytes() <= LIMIT, "{}", v.name);
             }
             let h = h.unwrap_or_else(|e| panic!("parsed whole, header scan refused: {e}"));
             let want = m.headers(bytes.len() as u64);
@@ -558,7 +558,7 @@ proptest! {
             }
             want[&idx] = values[lin];
         }
-        prop_assert_eq!(&v.data, &want);
+        prop_assert_eq!(&*v.data.to_f64(), &want);
         check_mat(&bytes);
     }
 

@@ -651,7 +651,7 @@ pub fn read_capture(path: &Path, opts: &ReadOptions) -> Result<CaptureFile, Capt
     check_var(path, detected, opts)?;
     let mut c = match detected {
         Detected::Mat => {
-            // The reader holds each variable as f64 (twice the f32 capture): bound it too.
+            // The reader holds each variable (as f32 or f64) besides the capture: bound it too.
             let m = mat::read_mat_limited(path, opts.max_bytes)?;
             if opts.positions.is_some() {
                 flat_from_mat(&m, path, opts)
@@ -758,8 +758,9 @@ pub fn read_wall_array(
                 format!("{flag} {source} has MATLAB size {d:?}; expected (N1, N2)"),
             ));
         };
+        let values = var.data.to_f64();
         let a3 = ndarray::Array3::from_shape_fn((n2, n1, 1), |(iy, ix, _)| {
-            var.data[[n1 - 1 - ix, n2 - 1 - iy]]
+            values[[n1 - 1 - ix, n2 - 1 - iy]]
         });
         let a3 = opts.orientation.data(a3);
         a3.index_axis_move(ndarray::Axis(2), 0)
@@ -1290,6 +1291,8 @@ fn lct_file_bin(
 /// of [`MAT_DATA_VARS`] present. `what` names the layout and its `P` source in messages.
 struct FlatCounts<'m> {
     var: &'m mat::MatVariable,
+    /// Its values as f64.
+    values: std::borrow::Cow<'m, ndarray::ArrayD<f64>>,
     nt: usize,
     time_last: bool,
 }
@@ -1326,15 +1329,20 @@ impl<'m> FlatCounts<'m> {
                 ));
             }
         };
-        Ok(Self { var, nt, time_last })
+        Ok(Self {
+            var,
+            values: var.data.to_f64(),
+            nt,
+            time_last,
+        })
     }
 
     /// Measurement `i`'s count in bin `b`.
     fn at(&self, i: usize, b: usize) -> f64 {
         if self.time_last {
-            self.var.data[[i, b]]
+            self.values[[i, b]]
         } else {
-            self.var.data[[b, i]]
+            self.values[[b, i]]
         }
     }
 }
@@ -1442,10 +1450,11 @@ fn mat_points<'m>(
             ));
         }
     };
+    let values = var.data.to_f64();
     let coord = |i: usize, c: usize| match (c < k, coords_first) {
         (false, _) => 0.0,
-        (true, true) => var.data[[c, i]],
-        (true, false) => var.data[[i, c]],
+        (true, true) => values[[c, i]],
+        (true, false) => values[[i, c]],
     };
     let points: Vec<[f64; 3]> = (0..p)
         .map(|i| [coord(i, 0), coord(i, 1), coord(i, 2)])
@@ -1671,7 +1680,7 @@ pub fn indexed_from_mat(
     let (geometry, size_name) = lct_geometry(&headers, path, opts, n1, n2, &mut notes)?;
     let mut data = Array3::<f32>::zeros((n2, n1, nt));
     let mut seen = vec![false; cells];
-    for (i, &v) in idx.data.iter().enumerate() {
+    for (i, &v) in idx.data.to_f64().iter().enumerate() {
         if !(v.fract() == 0.0 && v >= 1.0 && v <= cells as f64) {
             return Err(lct_invalid(
                 path,
@@ -1714,14 +1723,14 @@ pub fn indexed_from_mat(
 /// is contiguous). A transpose in tiles of 16 bins, so that each point's bins of a tile are one
 /// contiguous write (element-wise indexing wrote a whole response apart per value); any other
 /// layout is taken element by element.
-fn lct_counts(a: &ndarray::ArrayD<f64>) -> Array3<f32> {
+fn lct_counts<A: Copy>(a: &ndarray::ArrayD<A>, f32_of: impl Fn(A) -> f32) -> Array3<f32> {
     const TILE: usize = 16;
     let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
     // Reversed axes `(nt, n2, n1)` are in standard order exactly when `A` is column-major.
     let rev = a.view().reversed_axes();
     let Some(src) = rev.as_slice() else {
         return Array3::from_shape_fn((n2, n1, nt), |(iy, ix, b)| {
-            a[[n1 - 1 - ix, n2 - 1 - iy, b]] as f32
+            f32_of(a[[n1 - 1 - ix, n2 - 1 - iy, b]])
         });
     };
     let np = n1 * n2;
@@ -1734,7 +1743,7 @@ fn lct_counts(a: &ndarray::ArrayD<f64>) -> Array3<f32> {
                 let p = (n2 - 1 - iy) * n1 + (n1 - 1 - ix);
                 let at = (iy * n1 + ix) * nt + b0;
                 for (j, d) in out[at..at + nb].iter_mut().enumerate() {
-                    *d = tile[j * np + p] as f32;
+                    *d = f32_of(tile[j * np + p]);
                 }
             }
         }
@@ -1754,13 +1763,13 @@ pub fn lct_from_mat(
     let meta = lct_meta(&headers, path, opts)?;
     let name = lct_data_var(&headers, path, opts)?.name.clone();
     let var = m.find(&name).expect("lct_meta found it");
-    let a = &var.data;
-    let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
-    // The f32 capture is built while the decoded (f64) variables are held.
+    let shape = var.data.shape();
+    let (n1, n2, nt) = (shape[0], shape[1], shape[2]);
+    // The f32 capture is built while the decoded variables are held.
     let held: u64 = m
         .variables
         .iter()
-        .map(|v| (v.data.len() as u64).saturating_mul(8))
+        .map(|v| v.data.held_bytes())
         .fold(0u64, u64::saturating_add);
     check_size(path, [n2, n1, nt], opts.max_bytes)?;
     let needed = held.saturating_add((n1 as u64) * (n2 as u64) * (nt as u64) * 4);
@@ -1768,13 +1777,16 @@ pub fn lct_from_mat(
         return Err(CaptureError::Core {
             path: path.to_path_buf(),
             source: NlosError::TooLarge {
-                what: "the capture counts (f32) besides the decoded MAT variables (f64)",
+                what: "the capture counts (f32) besides the decoded MAT variables",
                 needed_bytes: needed,
                 limit_bytes: opts.max_bytes,
             },
         });
     }
-    let data = lct_counts(a);
+    let data = match &var.data {
+        mat::MatValues::F32(a) => lct_counts(a, |v| v),
+        mat::MatValues::F64(a) => lct_counts(a, |v| v as f32),
+    };
     check_finite(path, &data)?;
     Ok(CaptureFile {
         data,
@@ -2361,7 +2373,7 @@ mod tests {
         assert!(f.view().reversed_axes().as_slice().is_some());
         assert!(c.view().reversed_axes().as_slice().is_none());
         for a in [&f, &c] {
-            let got = lct_counts(a);
+            let got = lct_counts(a, |v| v as f32);
             assert_eq!(got.dim(), (n2, n1, nt));
             for ((iy, ix, b), &v) in got.indexed_iter() {
                 assert_eq!(

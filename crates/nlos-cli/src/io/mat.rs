@@ -7,12 +7,13 @@
 //! holding one element each.
 //!
 //! Every `miMATRIX` of a numeric class (double, single, int8 … uint64, logical) becomes a
-//! [`MatVariable`] whose data is an `ArrayD<f64>` in MATLAB's logical index order: the shape is
-//! the one MATLAB reports (`size(a)`, at least 2 axes) and element `[i, j, k]` is MATLAB's
-//! `a(i+1, j+1, k+1)` (the column-major disk order is kept as the array's memory layout, so no
-//! copy is made). The stored element type may be narrower than the class (MATLAB stores doubles
-//! as `uint8`, `int16`, … when that is lossless): every stored miType is converted. int64 /
-//! uint64 values above 2^53 lose precision in f64.
+//! [`MatVariable`] whose data ([`MatValues`]) is an array in MATLAB's logical index order: the
+//! shape is the one MATLAB reports (`size(a)`, at least 2 axes) and element `[i, j, k]` is
+//! MATLAB's `a(i+1, j+1, k+1)` (the column-major disk order is kept as the array's memory
+//! layout, so no copy is made). The stored element type may be narrower than the class (MATLAB
+//! stores doubles as `uint8`, `int16`, … when that is lossless): every stored miType is
+//! converted, to f32 where that is exact (8- and 16-bit integers, single: photon counts take
+//! half the memory of f64), else to f64. int64 / uint64 values above 2^53 lose precision in f64.
 //!
 //! Not read: complex arrays (an error naming the variable: the NLOS captures are real counts),
 //! sparse arrays, and cell / struct / object / char / function-handle variables, which are
@@ -28,6 +29,7 @@
 //!
 //! Format reference: MathWorks, "MAT-File Format" (matfile_format.pdf), chapter 1.
 
+use std::borrow::Cow;
 use std::fs;
 use std::io::Read;
 use std::path::Path;
@@ -175,8 +177,57 @@ pub struct MatVariable {
     pub name: String,
     /// Its MATLAB class.
     pub class: MatClass,
-    /// The values, in MATLAB's logical index order (see the module docs), converted to f64.
-    pub data: ArrayD<f64>,
+    /// The values, in MATLAB's logical index order (see the module docs).
+    pub data: MatValues,
+}
+
+/// A variable's values: f32 where the stored type converts exactly (8- and 16-bit integers,
+/// single), else f64. Either way [`MatValues::to_f64`] gives the values as f64.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MatValues {
+    /// Stored as single, int8, uint8, int16 or uint16 (also for a variable of class double that
+    /// MATLAB stored so).
+    F32(ArrayD<f32>),
+    /// Any other stored type.
+    F64(ArrayD<f64>),
+}
+
+impl MatValues {
+    /// The shape (MATLAB's `size(a)`).
+    pub fn shape(&self) -> &[usize] {
+        match self {
+            MatValues::F32(a) => a.shape(),
+            MatValues::F64(a) => a.shape(),
+        }
+    }
+
+    /// Number of values.
+    pub fn len(&self) -> usize {
+        self.shape().iter().product()
+    }
+
+    /// Whether there are no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Bytes the values take (4 or 8 per value).
+    pub fn held_bytes(&self) -> u64 {
+        let width = match self {
+            MatValues::F32(_) => 4,
+            MatValues::F64(_) => 8,
+        };
+        (self.len() as u64).saturating_mul(width)
+    }
+
+    /// The values as f64, in the same layout: borrowed when they are f64, else converted
+    /// (exactly) into a new array.
+    pub fn to_f64(&self) -> Cow<'_, ArrayD<f64>> {
+        match self {
+            MatValues::F32(a) => Cow::Owned(a.mapv(f64::from)),
+            MatValues::F64(a) => Cow::Borrowed(a),
+        }
+    }
 }
 
 /// The numeric variables of a MAT v5 file, in file order.
@@ -624,14 +675,24 @@ impl Ctx<'_> {
             count,
             data_at,
         } = head;
+        // Counted at 8 bytes a value until the stored type is known; a variable decoded to
+        // f32 gives half of it back.
+        let f64_bytes = (count as u64).saturating_mul(8);
         self.check_alloc(
             format!("variable '{var}' ({dims:?} values as f64)"),
-            (count as u64).saturating_mul(8),
+            f64_bytes,
         )?;
         let real = self.element(buf, data_at, base)?;
-        let values = self.decode(real.mi_type, real.data, count, &var)?;
-        let data = ArrayD::from_shape_vec(IxDyn(&dims).f(), values)
-            .map_err(|e| self.malformed(format!("variable '{var}': {e}")))?;
+        let shape = IxDyn(&dims).f();
+        let bad_shape = |e: ndarray::ShapeError| self.malformed(format!("variable '{var}': {e}"));
+        let data = if exact_in_f32(real.mi_type) {
+            let values = self.decode(real.mi_type, real.data, count, &var, |v| v as f32)?;
+            self.release(f64_bytes / 2);
+            MatValues::F32(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
+        } else {
+            let values = self.decode(real.mi_type, real.data, count, &var, |v| v)?;
+            MatValues::F64(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
+        };
         out.variables.push(MatVariable {
             name: var,
             class,
@@ -762,43 +823,57 @@ impl Ctx<'_> {
         Ok(size)
     }
 
-    /// Converts `count` stored values of miType `ty` to f64, checking the byte count first so
-    /// the allocation is bounded by the bytes present.
-    fn decode(&self, ty: u32, data: &[u8], count: usize, var: &str) -> Result<Vec<f64>, MatError> {
+    /// Converts `count` stored values of miType `ty` to f64 and then by `to` (the identity,
+    /// or to f32 for the types [`exact_in_f32`] accepts), checking the byte count first so the
+    /// allocation is bounded by the bytes present.
+    fn decode<D>(
+        &self,
+        ty: u32,
+        data: &[u8],
+        count: usize,
+        var: &str,
+        to: impl Fn(f64) -> D,
+    ) -> Result<Vec<D>, MatError> {
         self.value_size(ty, data.len(), count, var)?;
         let rd = self.rd;
-        let v: Vec<f64> = match ty {
-            MI_INT8 => data.iter().map(|&b| b as i8 as f64).collect(),
-            MI_UINT8 => data.iter().map(|&b| b as f64).collect(),
+        let v: Vec<D> = match ty {
+            MI_INT8 => data.iter().map(|&b| to(b as i8 as f64)).collect(),
+            MI_UINT8 => data.iter().map(|&b| to(b as f64)).collect(),
             MI_INT16 => data
                 .chunks_exact(2)
-                .map(|c| rd.u16(c) as i16 as f64)
+                .map(|c| to(rd.u16(c) as i16 as f64))
                 .collect(),
-            MI_UINT16 => data.chunks_exact(2).map(|c| rd.u16(c) as f64).collect(),
+            MI_UINT16 => data.chunks_exact(2).map(|c| to(rd.u16(c) as f64)).collect(),
             MI_INT32 => data
                 .chunks_exact(4)
-                .map(|c| rd.u32(c) as i32 as f64)
+                .map(|c| to(rd.u32(c) as i32 as f64))
                 .collect(),
-            MI_UINT32 => data.chunks_exact(4).map(|c| rd.u32(c) as f64).collect(),
+            MI_UINT32 => data.chunks_exact(4).map(|c| to(rd.u32(c) as f64)).collect(),
             MI_SINGLE => data
                 .chunks_exact(4)
-                .map(|c| f32::from_bits(rd.u32(c)) as f64)
+                .map(|c| to(f32::from_bits(rd.u32(c)) as f64))
                 .collect(),
             MI_DOUBLE => data
                 .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(rd.bytes8(c)))
+                .map(|c| to(f64::from_le_bytes(rd.bytes8(c))))
                 .collect(),
             MI_INT64 => data
                 .chunks_exact(8)
-                .map(|c| i64::from_le_bytes(rd.bytes8(c)) as f64)
+                .map(|c| to(i64::from_le_bytes(rd.bytes8(c)) as f64))
                 .collect(),
             _ => data
                 .chunks_exact(8)
-                .map(|c| u64::from_le_bytes(rd.bytes8(c)) as f64)
+                .map(|c| to(u64::from_le_bytes(rd.bytes8(c)) as f64))
                 .collect(),
         };
         Ok(v)
     }
+}
+
+/// Whether every value of stored miType `ty` is exactly an f32 (8- and 16-bit integers,
+/// single).
+fn exact_in_f32(ty: u32) -> bool {
+    matches!(ty, MI_INT8 | MI_UINT8 | MI_INT16 | MI_UINT16 | MI_SINGLE)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -888,7 +963,7 @@ impl MatFile {
                     class: v.class,
                     dims: v.data.shape().to_vec(),
                     values: (v.data.len() <= SMALL_VALUES)
-                        .then(|| v.data.t().iter().copied().collect()),
+                        .then(|| v.data.to_f64().t().iter().copied().collect()),
                 })
                 .collect(),
             skipped: self.skipped.clone(),
@@ -1125,7 +1200,7 @@ impl Ctx<'_> {
             let data = buf.get(data_at..data_at + n).ok_or_else(|| {
                 long(self.malformed(format!("variable '{var}': values past the header")))
             })?;
-            Some(self.decode(ty, data, count, &var)?)
+            Some(self.decode(ty, data, count, &var, |v| v)?)
         } else {
             None
         };
