@@ -830,4 +830,12 @@ mod tests {
             assert!(err <= 1e-13 * scale, "{px}: {err:e} of {scale:e}");
         }
     }
+
+    #[test]
+    fn ends_inward_visits_every_block_once_mirror_after_block() {
+        assert_eq!(ends_inward(Vec::<usize>::new()), Vec::<usize>::new());
+        assert_eq!(ends_inward(vec![0]), [0]);
+        assert_eq!(ends_inward((0..6).collect()), [0, 5, 1, 4, 2, 3]);
+        assert_eq!(ends_inward((0..7).collect()), [0, 6, 1, 5, 2, 4, 3]);
+    }
 }
