@@ -53,12 +53,13 @@ fn mat_fixtures_compressed_and_plain_column_major() {
         for (idx, &v) in a.data.to_f64().indexed_iter() {
             assert_eq!(v, fixture_value(idx.slice()), "{file} a{idx:?}");
         }
-        // Stored doubles stay f64; 8- and 16-bit integers and singles are held as f32 (exact).
+        // Stored doubles stay f64, uint16 stays uint16; other 8- and 16-bit integers and
+        // singles are held as f32 (exact).
         assert!(matches!(a.data, mat::MatValues::F64(_)), "{file}");
         let cube = m.get("cube", file).unwrap();
         assert_eq!(cube.class, MatClass::Uint16);
-        assert!(matches!(cube.data, mat::MatValues::F32(_)), "{file}");
-        assert_eq!(cube.data.held_bytes(), 3 * 4 * 5 * 4);
+        assert!(matches!(cube.data, mat::MatValues::U16(_)), "{file}");
+        assert_eq!(cube.data.held_bytes(), 3 * 4 * 5 * 2);
         assert_eq!(cube.data.shape(), &[3, 4, 5]);
         for (idx, &v) in cube.data.to_f64().indexed_iter() {
             assert_eq!(v, fixture_value(idx.slice()).trunc(), "{file} cube{idx:?}");

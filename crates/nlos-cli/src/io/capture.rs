@@ -1784,6 +1784,7 @@ pub fn lct_from_mat(
         });
     }
     let data = match &var.data {
+        mat::MatValues::U16(a) => lct_counts(a, f32::from),
         mat::MatValues::F32(a) => lct_counts(a, |v| v),
         mat::MatValues::F64(a) => lct_counts(a, |v| v as f32),
     };

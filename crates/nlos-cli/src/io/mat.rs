@@ -12,8 +12,8 @@
 //! MATLAB's `a(i+1, j+1, k+1)` (the column-major disk order is kept as the array's memory
 //! layout, so no copy is made). The stored element type may be narrower than the class (MATLAB
 //! stores doubles as `uint8`, `int16`, … when that is lossless): every stored miType is
-//! converted, to f32 where that is exact (8- and 16-bit integers, single: photon counts take
-//! half the memory of f64), else to f64. int64 / uint64 values above 2^53 lose precision in f64.
+//! kept as uint16 (photon counts: a quarter of the memory of f64), converted to f32 where that
+//! is exact (int8, uint8, int16, single), else to f64. int64 / uint64 values above 2^53 lose precision in f64.
 //!
 //! Not read: complex arrays (an error naming the variable: the NLOS captures are real counts),
 //! sparse arrays, and cell / struct / object / char / function-handle variables, which are
@@ -181,12 +181,13 @@ pub struct MatVariable {
     pub data: MatValues,
 }
 
-/// A variable's values: f32 where the stored type converts exactly (8- and 16-bit integers,
-/// single), else f64. Either way [`MatValues::to_f64`] gives the values as f64.
+/// A variable's values: uint16 as stored, f32 where the stored type converts exactly (int8,
+/// uint8, int16, single), else f64. Either way [`MatValues::to_f64`] gives the values as f64.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MatValues {
-    /// Stored as single, int8, uint8, int16 or uint16 (also for a variable of class double that
-    /// MATLAB stored so).
+    /// Stored as uint16 (also for a variable of class double that MATLAB stored so).
+    U16(ArrayD<u16>),
+    /// Stored as single, int8, uint8 or int16.
     F32(ArrayD<f32>),
     /// Any other stored type.
     F64(ArrayD<f64>),
@@ -196,6 +197,7 @@ impl MatValues {
     /// The shape (MATLAB's `size(a)`).
     pub fn shape(&self) -> &[usize] {
         match self {
+            MatValues::U16(a) => a.shape(),
             MatValues::F32(a) => a.shape(),
             MatValues::F64(a) => a.shape(),
         }
@@ -211,9 +213,10 @@ impl MatValues {
         self.len() == 0
     }
 
-    /// Bytes the values take (4 or 8 per value).
+    /// Bytes the values take (2, 4 or 8 per value).
     pub fn held_bytes(&self) -> u64 {
         let width = match self {
+            MatValues::U16(_) => 2,
             MatValues::F32(_) => 4,
             MatValues::F64(_) => 8,
         };
@@ -224,6 +227,7 @@ impl MatValues {
     /// (exactly) into a new array.
     pub fn to_f64(&self) -> Cow<'_, ArrayD<f64>> {
         match self {
+            MatValues::U16(a) => Cow::Owned(a.mapv(f64::from)),
             MatValues::F32(a) => Cow::Owned(a.mapv(f64::from)),
             MatValues::F64(a) => Cow::Borrowed(a),
         }
@@ -675,8 +679,8 @@ impl Ctx<'_> {
             count,
             data_at,
         } = head;
-        // Counted at 8 bytes a value until the stored type is known; a variable decoded to
-        // f32 gives half of it back.
+        // Counted at 8 bytes a value until the stored type is known; a variable held as
+        // uint16 or f32 gives the difference back.
         let f64_bytes = (count as u64).saturating_mul(8);
         self.check_alloc(
             format!("variable '{var}' ({dims:?} values as f64)"),
@@ -685,7 +689,13 @@ impl Ctx<'_> {
         let real = self.element(buf, data_at, base)?;
         let shape = IxDyn(&dims).f();
         let bad_shape = |e: ndarray::ShapeError| self.malformed(format!("variable '{var}': {e}"));
-        let data = if exact_in_f32(real.mi_type) {
+        let data = if real.mi_type == MI_UINT16 {
+            self.value_size(real.mi_type, real.data.len(), count, &var)?;
+            let rd = self.rd;
+            let values = real.data.chunks_exact(2).map(|c| rd.u16(c)).collect();
+            self.release(f64_bytes / 4 * 3);
+            MatValues::U16(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
+        } else if exact_in_f32(real.mi_type) {
             let values = self.decode(real.mi_type, real.data, count, &var, |v| v as f32)?;
             self.release(f64_bytes / 2);
             MatValues::F32(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
@@ -871,7 +881,7 @@ impl Ctx<'_> {
 }
 
 /// Whether every value of stored miType `ty` is exactly an f32 (8- and 16-bit integers,
-/// single).
+/// single; uint16 is held as it is).
 fn exact_in_f32(ty: u32) -> bool {
     matches!(ty, MI_INT8 | MI_UINT8 | MI_INT16 | MI_UINT16 | MI_SINGLE)
 }
