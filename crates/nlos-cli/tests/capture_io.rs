@@ -127,23 +127,17 @@ fn mat_doubles_stored_as_small_ints_and_small_elements() {
             [7.0, 8.0, 250.0]
         );
         let mm = m.get("m", "w").unwrap();
+        let mv = mm.data.to_f64();
         assert_eq!(
-            (
-                mm.data.to_f64()[[0, 0]],
-                mm.data.to_f64()[[1, 0]],
-                mm.data.to_f64()[[0, 1]],
-                mm.data.to_f64()[[1, 1]]
-            ),
+            (mv[[0, 0]], mv[[1, 0]], mv[[0, 1]], mv[[1, 1]]),
             (-1.0, 2.0, 3.0, -4.0),
             "big endian: {big}"
         );
         let d3 = m.get("d3", "w").unwrap();
         assert!(matches!(d3.data, mat::MatValues::F64(_)));
         assert_eq!(d3.data.shape(), &[1, 1, 2]);
-        assert_eq!(
-            (d3.data.to_f64()[[0, 0, 0]], d3.data.to_f64()[[0, 0, 1]]),
-            (0.25, -1e300)
-        );
+        let dv = d3.data.to_f64();
+        assert_eq!((dv[[0, 0, 0]], dv[[0, 0, 1]]), (0.25, -1e300));
     }
     // Element count disagreeing with the dimensions.
     let mut w = MatWriter::new(false);

@@ -11,9 +11,9 @@
 //! shape is the one MATLAB reports (`size(a)`, at least 2 axes) and element `[i, j, k]` is
 //! MATLAB's `a(i+1, j+1, k+1)` (the column-major disk order is kept as the array's memory
 //! layout, so no copy is made). The stored element type may be narrower than the class (MATLAB
-//! stores doubles as `uint8`, `int16`, … when that is lossless): every stored miType is
-//! kept as uint16 (photon counts: a quarter of the memory of f64), converted to f32 where that
-//! is exact (int8, uint8, int16, single), else to f64. int64 / uint64 values above 2^53 lose precision in f64.
+//! stores doubles as `uint8`, `int16`, … when that is lossless): uint16 is kept as it is (photon
+//! counts: a quarter of the memory of f64), int8, uint8, int16 and single become f32 (exact),
+//! every other stored miType f64. int64 / uint64 values above 2^53 lose precision in f64.
 //!
 //! Not read: complex arrays (an error naming the variable: the NLOS captures are real counts),
 //! sparse arrays, and cell / struct / object / char / function-handle variables, which are
@@ -689,19 +689,26 @@ impl Ctx<'_> {
         let real = self.element(buf, data_at, base)?;
         let shape = IxDyn(&dims).f();
         let bad_shape = |e: ndarray::ShapeError| self.malformed(format!("variable '{var}': {e}"));
-        let data = if real.mi_type == MI_UINT16 {
-            self.value_size(real.mi_type, real.data.len(), count, &var)?;
-            let rd = self.rd;
-            let values = real.data.chunks_exact(2).map(|c| rd.u16(c)).collect();
-            self.release(f64_bytes / 4 * 3);
-            MatValues::U16(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
-        } else if exact_in_f32(real.mi_type) {
-            let values = self.decode(real.mi_type, real.data, count, &var, |v| v as f32)?;
-            self.release(f64_bytes / 2);
-            MatValues::F32(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
-        } else {
-            let values = self.decode(real.mi_type, real.data, count, &var, |v| v)?;
-            MatValues::F64(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
+        // Every stored uint16 is held as it is; int8, uint8, int16 and single exactly as f32.
+        let data = match real.mi_type {
+            MI_UINT16 => {
+                // Read directly: through `decode`'s f64 it took the real capture's read from
+                // 73.6-80.0 to 78.0-85.1 ms (3 runs of 7, interleaved).
+                self.value_size(real.mi_type, real.data.len(), count, &var)?;
+                let rd = self.rd;
+                let values = real.data.chunks_exact(2).map(|c| rd.u16(c)).collect();
+                self.release(f64_bytes / 4 * 3);
+                MatValues::U16(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
+            }
+            MI_INT8 | MI_UINT8 | MI_INT16 | MI_SINGLE => {
+                let values = self.decode(real.mi_type, real.data, count, &var, |v| v as f32)?;
+                self.release(f64_bytes / 2);
+                MatValues::F32(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
+            }
+            _ => {
+                let values = self.decode(real.mi_type, real.data, count, &var, |v| v)?;
+                MatValues::F64(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
+            }
         };
         out.variables.push(MatVariable {
             name: var,
@@ -833,9 +840,9 @@ impl Ctx<'_> {
         Ok(size)
     }
 
-    /// Converts `count` stored values of miType `ty` to f64 and then by `to` (the identity,
-    /// or to f32 for the types [`exact_in_f32`] accepts), checking the byte count first so the
-    /// allocation is bounded by the bytes present.
+    /// Converts `count` stored values of miType `ty` to f64 and then by `to` (the identity, or
+    /// to the f32 that holds a stored int8, uint8, int16 or single exactly), checking the byte
+    /// count first so the allocation is bounded by the bytes present.
     fn decode<D>(
         &self,
         ty: u32,
@@ -878,12 +885,6 @@ impl Ctx<'_> {
         };
         Ok(v)
     }
-}
-
-/// Whether every value of stored miType `ty` is exactly an f32 (8- and 16-bit integers,
-/// single; uint16 is held as it is).
-fn exact_in_f32(ty: u32) -> bool {
-    matches!(ty, MI_INT8 | MI_UINT8 | MI_INT16 | MI_UINT16 | MI_SINGLE)
 }
 
 // ---------------------------------------------------------------------------------------------
