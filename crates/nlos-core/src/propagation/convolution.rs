@@ -398,11 +398,7 @@ impl<T: Real> Spectral<T> {
                 |(local, scratch), (blk, region)| {
                     let (c0, nb) = (blk * b.cb, b.width(blk, px));
                     let local = &mut local[..nb * ld];
-                    for (y, prow) in region[..niy * nb].chunks_exact(nb).enumerate() {
-                        for (j, v) in prow.iter().enumerate() {
-                            local[j * ld + y] = *v;
-                        }
-                    }
+                    rows_to_lines(&region[..niy * nb], nb, local, ld);
                     for line in local.chunks_mut(ld) {
                         line[niy..py].fill(zero);
                     }
@@ -412,12 +408,11 @@ impl<T: Real> Spectral<T> {
                         apply_column(&mut line[..py], s, self.spectrum.even);
                     }
                     fft_lines(&self.inv_y, local, ld, scratch);
-                    for (r, prow) in region[..noy * nb].chunks_exact_mut(nb).enumerate() {
-                        let iy = (sy + r) % py;
-                        for (j, v) in prow.iter_mut().enumerate() {
-                            *v = local[j * ld + iy];
-                        }
-                    }
+                    // Rows sy.. of the lines, wrapping at py: at most two runs.
+                    let head = (py - sy).min(noy);
+                    let (top, rest) = region[..noy * nb].split_at_mut(head * nb);
+                    lines_to_rows(local, ld, sy, top, nb);
+                    lines_to_rows(local, ld, 0, rest, nb);
                 },
             );
     }
@@ -472,6 +467,61 @@ impl<T: Real> Spectral<T> {
                 },
             );
         out
+    }
+}
+
+/// Transposes `rows` (row-major, `nb` wide) into the lines of `lines` (stride `ld`): entry
+/// `y` of line `j` is entry `j` of row `y`. Four rows at a time, so that each line gets one
+/// four-entry run per step.
+fn rows_to_lines<T: Real>(rows: &[Complex<T>], nb: usize, lines: &mut [Complex<T>], ld: usize) {
+    let quads = rows.chunks_exact(4 * nb);
+    let tail = quads.remainder();
+    let mut y = 0;
+    for q in quads {
+        let (a, rest) = q.split_at(nb);
+        let (b, rest) = rest.split_at(nb);
+        let (c, d) = rest.split_at(nb);
+        let src = a.iter().zip(b).zip(c).zip(d);
+        for (line, (((a, b), c), d)) in lines.chunks_mut(ld).zip(src) {
+            line[y..y + 4].copy_from_slice(&[*a, *b, *c, *d]);
+        }
+        y += 4;
+    }
+    for row in tail.chunks_exact(nb) {
+        for (line, v) in lines.chunks_mut(ld).zip(row) {
+            line[y] = *v;
+        }
+        y += 1;
+    }
+}
+
+/// The inverse of [`rows_to_lines`] from line entry `y0` on: row `r` of `rows` (`nb` wide)
+/// gets entry `y0 + r` of each of the first `nb` lines of `lines` (stride `ld`).
+fn lines_to_rows<T: Real>(
+    lines: &[Complex<T>],
+    ld: usize,
+    y0: usize,
+    rows: &mut [Complex<T>],
+    nb: usize,
+) {
+    let mut quads = rows.chunks_exact_mut(4 * nb);
+    let mut y = y0;
+    for q in &mut quads {
+        let (a, rest) = q.split_at_mut(nb);
+        let (b, rest) = rest.split_at_mut(nb);
+        let (c, d) = rest.split_at_mut(nb);
+        let dst = a.iter_mut().zip(b).zip(c).zip(d);
+        for (line, (((a, b), c), d)) in lines.chunks(ld).zip(dst) {
+            let s = &line[y..y + 4];
+            (*a, *b, *c, *d) = (s[0], s[1], s[2], s[3]);
+        }
+        y += 4;
+    }
+    for row in quads.into_remainder().chunks_exact_mut(nb) {
+        for (line, v) in lines.chunks(ld).zip(row) {
+            *v = line[y];
+        }
+        y += 1;
     }
 }
 
@@ -837,5 +887,36 @@ mod tests {
         assert_eq!(ends_inward(vec![0]), [0]);
         assert_eq!(ends_inward((0..6).collect()), [0, 5, 1, 4, 2, 3]);
         assert_eq!(ends_inward((0..7).collect()), [0, 6, 1, 5, 2, 4, 3]);
+    }
+
+    /// The four-row transposes against entry-by-entry indexing, for row counts that are and are
+    /// not multiples of four, one to a few columns, and reads from an offset line entry.
+    #[test]
+    fn row_line_transposes_equal_indexing() {
+        let z = Complex64::new(0.0, 0.0);
+        for (rows, nb, ld) in [(1, 1, 3), (4, 2, 5), (7, 3, 9), (9, 5, 12), (16, 32, 20)] {
+            let src: Vec<Complex64> = (0..rows * nb)
+                .map(|i| Complex64::new(i as f64, -(i as f64) - 0.5))
+                .collect();
+            let mut lines = vec![z; nb * ld];
+            rows_to_lines(&src, nb, &mut lines, ld);
+            for y in 0..rows {
+                for j in 0..nb {
+                    assert_eq!(lines[j * ld + y], src[y * nb + j], "{rows}x{nb} ({y}, {j})");
+                }
+            }
+            for j in 0..nb {
+                assert!(lines[j * ld + rows..(j + 1) * ld].iter().all(|v| *v == z));
+            }
+            for y0 in [0, 1, ld - rows] {
+                let mut back = vec![z; rows * nb];
+                lines_to_rows(&lines, ld, y0, &mut back, nb);
+                for r in 0..rows {
+                    for j in 0..nb {
+                        assert_eq!(back[r * nb + j], lines[j * ld + y0 + r], "from {y0}");
+                    }
+                }
+            }
+        }
     }
 }
