@@ -356,8 +356,9 @@ impl<T: Real> Spectral<T> {
                     let rq = src.nrows();
                     let local = &mut local[..rq * ld];
                     for (line, srow) in local.chunks_mut(ld).zip(src.outer_iter()) {
-                        for (d, s) in line[..nix].iter_mut().zip(srow.iter()) {
-                            *d = *s;
+                        match srow.as_slice() {
+                            Some(s) => line[..nix].copy_from_slice(s),
+                            None => line[..nix].iter_mut().zip(srow).for_each(|(d, s)| *d = *s),
                         }
                         line[nix..px].fill(zero);
                     }
@@ -429,9 +430,8 @@ impl<T: Real> Spectral<T> {
         let ld = line_stride::<T>(px);
         let zero = Complex::new(T::zero(), T::zero());
         let inv_x = &self.inv_x;
-        let mut out = Array2::<Complex<T>>::zeros((noy, nox));
-        out.axis_chunks_iter_mut(ndarray::Axis(0), b.rb)
-            .into_par_iter()
+        let mut out = vec![zero; noy * nox];
+        out.par_chunks_mut(b.rb * nox.max(1))
             .enumerate()
             .with_min_len(rows_per_task(noy.div_ceil(b.rb)))
             .for_each_init(
@@ -441,9 +441,9 @@ impl<T: Real> Spectral<T> {
                         vec![zero; inv_x.get_inplace_scratch_len()],
                     )
                 },
-                |(local, scratch), (blk, mut o)| {
+                |(local, scratch), (blk, o)| {
                     let r0 = blk * b.rb;
-                    let mq = o.nrows();
+                    let mq = o.len() / nox.max(1);
                     let local = &mut local[..mq * ld];
                     // These rows of every column block's region.
                     for (cblk, region) in work.chunks(b.m * b.cb).enumerate() {
@@ -455,18 +455,15 @@ impl<T: Real> Spectral<T> {
                     }
                     fft_lines(inv_x, local, ld, scratch);
                     let head = (px - sx).min(nox);
-                    for (mut orow, line) in o.outer_iter_mut().zip(local.chunks(ld)) {
-                        // line[(sx + c) mod px] as at most two contiguous runs.
-                        for (v, x) in orow.iter_mut().zip(&line[sx..sx + head]) {
-                            *v = *x;
-                        }
-                        for (v, x) in orow.iter_mut().skip(head).zip(&line[..px]) {
-                            *v = *x;
-                        }
+                    // Row r is line[(sx + c) mod px]: at most two contiguous runs.
+                    for (orow, line) in o.chunks_exact_mut(nox).zip(local.chunks(ld)) {
+                        let (top, rest) = orow.split_at_mut(head);
+                        top.copy_from_slice(&line[sx..sx + head]);
+                        rest.copy_from_slice(&line[..nox - head]);
                     }
                 },
             );
-        out
+        Array2::from_shape_vec((noy, nox), out).unwrap_or_else(|_| unreachable!())
     }
 }
 
