@@ -117,7 +117,26 @@ fn mat_doubles_stored_as_small_ints_and_small_elements() {
             })
             .collect();
         w.matrix("d3", &[1, 1, 2], 9, &raw, false);
+        // 1x70001 double stored as uint16 (more values than one decoding chunk of 65536).
+        let n16 = 70_001;
+        let v16: Vec<u16> = (0..n16).map(|i| ((i * 7919) % 65_536) as u16).collect();
+        let raw: Vec<u8> = v16
+            .iter()
+            .flat_map(|v| {
+                if big {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                }
+            })
+            .collect();
+        w.matrix("w16", &[1, n16], 4, &raw, false);
         let m = mat::parse_mat(&w.out, "w.mat").unwrap();
+        let w16 = m.get("w16", "w").unwrap();
+        let mat::MatValues::U16(a) = &w16.data else {
+            panic!("uint16 held as {:?}", w16.data.shape());
+        };
+        assert!(a.iter().eq(v16.iter()), "big endian: {big}");
         let u = m.get("u", "w").unwrap();
         assert_eq!(u.class, MatClass::Double);
         // A double stored as uint8 is exact in f32, and held so.

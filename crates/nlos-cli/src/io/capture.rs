@@ -75,6 +75,7 @@ use std::path::{Path, PathBuf};
 use ndarray::{Array3, Axis};
 use nlos_core::transient::capture::{Acquisition, C_M_PER_S, Transient};
 use nlos_core::{Grid1, Grid2, NlosError};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::io::layout::{
@@ -1720,11 +1721,16 @@ pub fn indexed_from_mat(
 
 /// The LCT counts `data[iy, ix, b] = A[n1-1-ix, n2-1-iy, b]` (module docs: orientation) as
 /// f32, from `A` `(n1, n2, nt)` as the MAT reader decodes it (column-major: each bin's plane
-/// is contiguous). A transpose in tiles of 16 bins, so that each point's bins of a tile are one
-/// contiguous write (element-wise indexing wrote a whole response apart per value); any other
-/// layout is taken element by element.
-fn lct_counts<A: Copy>(a: &ndarray::ArrayD<A>, f32_of: impl Fn(A) -> f32) -> Array3<f32> {
-    const TILE: usize = 16;
+/// is contiguous). Each output row `iy` (`n1` points of `nt` bins, contiguous) is one parallel
+/// task, transposed in tiles of 64 bins by 64 points: a tile reads 64 runs of points and
+/// writes 64 runs of bins, so the pages it touches stay within the TLB's reach (tiles of 16 bins
+/// across all points took 36-37 ms on the real capture). Any other layout is taken element by
+/// element.
+fn lct_counts<A: Copy + Sync>(
+    a: &ndarray::ArrayD<A>,
+    f32_of: impl Fn(A) -> f32 + Sync,
+) -> Array3<f32> {
+    const TILE: usize = 64;
     let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
     // Reversed axes `(nt, n2, n1)` are in standard order exactly when `A` is column-major.
     let rev = a.view().reversed_axes();
@@ -1735,19 +1741,24 @@ fn lct_counts<A: Copy>(a: &ndarray::ArrayD<A>, f32_of: impl Fn(A) -> f32) -> Arr
     };
     let np = n1 * n2;
     let mut out = vec![0.0f32; np * nt];
-    for b0 in (0..nt).step_by(TILE) {
-        let nb = TILE.min(nt - b0);
-        let tile = &src[b0 * np..(b0 + nb) * np];
-        for iy in 0..n2 {
-            for ix in 0..n1 {
-                let p = (n2 - 1 - iy) * n1 + (n1 - 1 - ix);
-                let at = (iy * n1 + ix) * nt + b0;
-                for (j, d) in out[at..at + nb].iter_mut().enumerate() {
-                    *d = f32_of(tile[j * np + p]);
+    out.par_chunks_mut((n1 * nt).max(1))
+        .enumerate()
+        .for_each(|(iy, slab)| {
+            // Point ix of this row is entry `last - ix` of each bin's plane.
+            let last = (n2 - 1 - iy) * n1 + n1 - 1;
+            for b0 in (0..nt).step_by(TILE) {
+                let nb = TILE.min(nt - b0);
+                for ix0 in (0..n1).step_by(TILE) {
+                    for ix in ix0..n1.min(ix0 + TILE) {
+                        let p = last - ix;
+                        let run = &mut slab[ix * nt + b0..ix * nt + b0 + nb];
+                        for (j, d) in run.iter_mut().enumerate() {
+                            *d = f32_of(src[(b0 + j) * np + p]);
+                        }
+                    }
                 }
             }
-        }
-    }
+        });
     Array3::from_shape_vec((n2, n1, nt), out).expect("n2 · n1 · nt values")
 }
 
@@ -1788,7 +1799,10 @@ pub fn lct_from_mat(
         mat::MatValues::F32(a) => lct_counts(a, |v| v),
         mat::MatValues::F64(a) => lct_counts(a, |v| v as f32),
     };
-    check_finite(path, &data)?;
+    // Counts stored as uint16 are finite.
+    if !matches!(var.data, mat::MatValues::U16(_)) {
+        check_finite(path, &data)?;
+    }
     Ok(CaptureFile {
         data,
         wall: meta.wall,
@@ -2364,7 +2378,13 @@ mod tests {
     /// values in row-major order (the element-wise path).
     #[test]
     fn lct_counts_equal_the_orientation_formula() {
-        let (n1, n2, nt) = (5, 3, 37);
+        // Within one tile, across tiles of points and of bins, and a single value.
+        for (n1, n2, nt) in [(5, 3, 37), (70, 2, 130), (1, 1, 1)] {
+            lct_counts_case(n1, n2, nt);
+        }
+    }
+
+    fn lct_counts_case(n1: usize, n2: usize, nt: usize) {
         use ndarray::ShapeBuilder;
         let mut rng = nlos_core::math::rng::SplitMix64::new(5);
         let vals: Vec<f64> = (0..n1 * n2 * nt).map(|_| rng.signed_unit()).collect();
@@ -2372,7 +2392,9 @@ mod tests {
         let c = f.as_standard_layout().into_owned();
         // Both paths: the tiled one takes `f` only.
         assert!(f.view().reversed_axes().as_slice().is_some());
-        assert!(c.view().reversed_axes().as_slice().is_none());
+        if n1 * n2 > 1 {
+            assert!(c.view().reversed_axes().as_slice().is_none());
+        }
         for a in [&f, &c] {
             let got = lct_counts(a, |v| v as f32);
             assert_eq!(got.dim(), (n2, n1, nt));

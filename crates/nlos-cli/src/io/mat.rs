@@ -35,6 +35,7 @@ use std::io::Read;
 use std::path::Path;
 
 use ndarray::{ArrayD, IxDyn, ShapeBuilder};
+use rayon::prelude::*;
 
 /// The HDF5 file signature (at byte 0 of an HDF5 file, at byte 512 of a MAT v7.3 file).
 pub const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
@@ -693,10 +694,23 @@ impl Ctx<'_> {
         let data = match real.mi_type {
             MI_UINT16 => {
                 // Read directly: through `decode`'s f64 it took the real capture's read from
-                // 73.6-80.0 to 78.0-85.1 ms (3 runs of 7, interleaved).
+                // 73.6-80.0 to 78.0-85.1 ms (3 runs of 7, interleaved). In parallel chunks, so
+                // that the new array's pages are also first touched on every thread.
                 self.value_size(real.mi_type, real.data.len(), count, &var)?;
-                let rd = self.rd;
-                let values = real.data.chunks_exact(2).map(|c| rd.u16(c)).collect();
+                let mut values = vec![0u16; count];
+                let pairs = real.data[..2 * count].par_chunks(2 << 16);
+                let little = self.rd.little;
+                values
+                    .par_chunks_mut(1 << 16)
+                    .zip(pairs)
+                    .for_each(|(dst, src)| {
+                        let bytes = dst.iter_mut().zip(src.chunks_exact(2));
+                        if little {
+                            bytes.for_each(|(v, b)| *v = u16::from_le_bytes([b[0], b[1]]));
+                        } else {
+                            bytes.for_each(|(v, b)| *v = u16::from_be_bytes([b[0], b[1]]));
+                        }
+                    });
                 self.release(f64_bytes / 4 * 3);
                 MatValues::U16(ArrayD::from_shape_vec(shape, values).map_err(bad_shape)?)
             }
