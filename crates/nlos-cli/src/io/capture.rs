@@ -1722,15 +1722,16 @@ pub fn indexed_from_mat(
 /// The LCT counts `data[iy, ix, b] = A[n1-1-ix, n2-1-iy, b]` (module docs: orientation) as
 /// f32, from `A` `(n1, n2, nt)` as the MAT reader decodes it (column-major: each bin's plane
 /// is contiguous). Each output row `iy` (`n1` points of `nt` bins, contiguous) is one parallel
-/// task, transposed in tiles of 64 bins by 64 points: a tile reads 64 runs of points and
-/// writes 64 runs of bins, so the pages it touches stay within the TLB's reach (tiles of 16 bins
-/// across all points took 36-37 ms on the real capture). Any other layout is taken element by
-/// element.
+/// task, transposed in tiles of 16 bins by 64 points: a tile reads 16 runs of points and
+/// writes 64 runs of bins. Measured on the real capture's shape (64 × 64 × 2048, uint16,
+/// medians of 9): 13.8 ms, against 18.1 ms for tiles of 64 by 64 and 36-37 ms for the former
+/// serial tiles of 16 bins across all points. Any other layout is taken element by element.
 fn lct_counts<A: Copy + Sync>(
     a: &ndarray::ArrayD<A>,
     f32_of: impl Fn(A) -> f32 + Sync,
 ) -> Array3<f32> {
-    const TILE: usize = 64;
+    const BINS: usize = 16;
+    const POINTS: usize = 64;
     let (n1, n2, nt) = (a.shape()[0], a.shape()[1], a.shape()[2]);
     // Reversed axes `(nt, n2, n1)` are in standard order exactly when `A` is column-major.
     let rev = a.view().reversed_axes();
@@ -1746,10 +1747,10 @@ fn lct_counts<A: Copy + Sync>(
         .for_each(|(iy, slab)| {
             // Point ix of this row is entry `last - ix` of each bin's plane.
             let last = (n2 - 1 - iy) * n1 + n1 - 1;
-            for b0 in (0..nt).step_by(TILE) {
-                let nb = TILE.min(nt - b0);
-                for ix0 in (0..n1).step_by(TILE) {
-                    for ix in ix0..n1.min(ix0 + TILE) {
+            for b0 in (0..nt).step_by(BINS) {
+                let nb = BINS.min(nt - b0);
+                for ix0 in (0..n1).step_by(POINTS) {
+                    for ix in ix0..n1.min(ix0 + POINTS) {
                         let p = last - ix;
                         let run = &mut slab[ix * nt + b0..ix * nt + b0 + nb];
                         for (j, d) in run.iter_mut().enumerate() {
