@@ -86,6 +86,11 @@ fn mat_fixtures_compressed_and_plain_column_major() {
     }
 }
 
+/// `be` in a big-endian file, `le` otherwise.
+fn in_order<const N: usize>(big: bool, be: [u8; N], le: [u8; N]) -> [u8; N] {
+    if big { be } else { le }
+}
+
 #[test]
 fn mat_doubles_stored_as_small_ints_and_small_elements() {
     for big in [false, true] {
@@ -96,25 +101,13 @@ fn mat_doubles_stored_as_small_ints_and_small_elements() {
         let vals: [i16; 4] = [-1, 2, 3, -4];
         let raw: Vec<u8> = vals
             .iter()
-            .flat_map(|v| {
-                if big {
-                    v.to_be_bytes()
-                } else {
-                    v.to_le_bytes()
-                }
-            })
+            .flat_map(|v| in_order(big, v.to_be_bytes(), v.to_le_bytes()))
             .collect();
         w.matrix("m", &[2, 2], 3, &raw, false);
         // 1x1x2 double stored as doubles.
         let raw: Vec<u8> = [0.25f64, -1e300]
             .iter()
-            .flat_map(|v| {
-                if big {
-                    v.to_be_bytes()
-                } else {
-                    v.to_le_bytes()
-                }
-            })
+            .flat_map(|v| in_order(big, v.to_be_bytes(), v.to_le_bytes()))
             .collect();
         w.matrix("d3", &[1, 1, 2], 9, &raw, false);
         // 1x70001 double stored as uint16 (more values than one decoding chunk of 65536).
@@ -122,13 +115,7 @@ fn mat_doubles_stored_as_small_ints_and_small_elements() {
         let v16: Vec<u16> = (0..n16).map(|i| ((i * 7919) % 65_536) as u16).collect();
         let raw: Vec<u8> = v16
             .iter()
-            .flat_map(|v| {
-                if big {
-                    v.to_be_bytes()
-                } else {
-                    v.to_le_bytes()
-                }
-            })
+            .flat_map(|v| in_order(big, v.to_be_bytes(), v.to_le_bytes()))
             .collect();
         w.matrix("w16", &[1, n16], 4, &raw, false);
         let m = mat::parse_mat(&w.out, "w.mat").unwrap();
