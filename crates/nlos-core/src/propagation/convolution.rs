@@ -905,12 +905,16 @@ mod tests {
             for j in 0..nb {
                 assert!(lines[j * ld + rows..(j + 1) * ld].iter().all(|v| *v == z));
             }
+            // Every line entry distinct, so a read from the wrong entry cannot pass.
+            let full: Vec<Complex64> = (0..nb * ld)
+                .map(|i| Complex64::new(-(i as f64) - 1.0, i as f64))
+                .collect();
             for y0 in [0, 1, ld - rows] {
                 let mut back = vec![z; rows * nb];
-                lines_to_rows(&lines, ld, y0, &mut back, nb);
+                lines_to_rows(&full, ld, y0, &mut back, nb);
                 for r in 0..rows {
                     for j in 0..nb {
-                        assert_eq!(back[r * nb + j], lines[j * ld + y0 + r], "from {y0}");
+                        assert_eq!(back[r * nb + j], full[j * ld + y0 + r], "from {y0}");
                     }
                 }
             }
