@@ -19,6 +19,11 @@ use crate::math::precision::Real;
 
 /// Buffers kept per element type at most.
 const POOL_BUFFERS: usize = 8;
+/// Task buffers ([`Caches::task_buffers`]) kept per element type at most: this many per
+/// thread of the rayon pool.
+const TASK_BUFFERS_PER_THREAD: usize = 4;
+/// The largest task buffer kept, in bytes (larger ones are dropped when given back).
+const TASK_BUFFER_BYTES: usize = 4 << 20;
 /// Default bound on the bytes of pooled buffers per element type: 1 GiB.
 pub const DEFAULT_POOL_BYTES: usize = 1 << 30;
 /// FFT plans kept per element type at most.
@@ -32,6 +37,9 @@ pub struct Caches<T: Real> {
     planner: Mutex<FftPlanner<T>>,
     plans: Mutex<PlanMap<T>>,
     pool: Mutex<Vec<Vec<Complex<T>>>>,
+    /// Small per-task buffers ([`Caches::task_buffers`]), apart from the large ones so that
+    /// neither evicts the other.
+    tasks: Mutex<Vec<Vec<Complex<T>>>>,
     pool_limit: AtomicUsize,
 }
 
@@ -48,6 +56,7 @@ impl<T: Real> Caches<T> {
             planner: Mutex::new(FftPlanner::new()),
             plans: Mutex::new(HashMap::new()),
             pool: Mutex::new(Vec::new()),
+            tasks: Mutex::new(Vec::new()),
             pool_limit: AtomicUsize::new(DEFAULT_POOL_BYTES),
         }
     }
@@ -58,6 +67,11 @@ impl<T: Real> Caches<T> {
         if let Ok(mut pool) = self.pool.lock() {
             Self::trim(&mut pool, bytes);
         }
+        if bytes == 0
+            && let Ok(mut t) = self.tasks.lock()
+        {
+            *t = Vec::new();
+        }
     }
 
     /// The current bound on pooled bytes.
@@ -65,13 +79,15 @@ impl<T: Real> Caches<T> {
         self.pool_limit.load(Ordering::Relaxed)
     }
 
-    /// Bytes held by pooled buffers now.
+    /// Bytes held by pooled buffers now (the large ones and the task buffers).
     pub fn pooled_bytes(&self) -> usize {
         let elem = std::mem::size_of::<Complex<T>>();
-        self.pool
-            .lock()
-            .map(|p| p.iter().map(|b| b.capacity() * elem).sum())
-            .unwrap_or(0)
+        let bytes = |m: &Mutex<Vec<Vec<Complex<T>>>>| {
+            m.lock()
+                .map(|p| p.iter().map(|b| b.capacity() * elem).sum())
+                .unwrap_or(0)
+        };
+        bytes(&self.pool) + bytes(&self.tasks)
     }
 
     /// FFT plans cached now.
@@ -84,6 +100,9 @@ impl<T: Real> Caches<T> {
     pub fn release(&self) {
         if let Ok(mut pool) = self.pool.lock() {
             *pool = Vec::new();
+        }
+        if let Ok(mut t) = self.tasks.lock() {
+            *t = Vec::new();
         }
         if let Ok(mut m) = self.plans.lock() {
             *m = HashMap::new();
@@ -133,23 +152,35 @@ impl<T: Real> Caches<T> {
 
     /// A buffer of length `len` with unspecified contents (callers overwrite every element).
     pub fn take(&self, len: usize) -> Vec<Complex<T>> {
-        let zero = Complex::new(T::zero(), T::zero());
-        let reused = self.pool.lock().ok().and_then(|mut pool| {
-            let best = pool
-                .iter()
-                .enumerate()
-                .filter(|(_, b)| b.capacity() >= len)
-                .min_by_key(|(_, b)| b.capacity())
-                .map(|(i, _)| i)?;
-            Some(pool.swap_remove(best))
-        });
-        match reused {
-            Some(mut b) => {
-                b.resize(len, zero);
-                b.truncate(len);
-                b
-            }
-            None => vec![zero; len],
+        take_from(&self.pool, len)
+    }
+
+    /// A parallel task's two buffers of lengths `block` and `scratch`, with unspecified
+    /// contents, given back to the caches when the [`TaskBuffers`] is dropped (at most
+    /// [`TASK_BUFFERS_PER_THREAD`] per thread are kept, each at most 4 MiB). For the engine's
+    /// `for_each_init` tasks, which start about two dozen times per 512² propagation, each with
+    /// a half-MiB block that was allocated and zero-filled afresh. Measured on the 2-core
+    /// machine, alternated with the build before (medians of rounds): with the transforms
+    /// skipped (a local build), a 512² f64 run took 1.51–1.86 ms against 1.57–2.19 ms; the whole
+    /// run over its transforms alone (`fft_floor`) went from 1.74–1.82 to 1.71–1.81, within
+    /// the noise of `exec_loop`.
+    pub(crate) fn task_buffers(&self, block: usize, scratch: usize) -> TaskBuffers<'_, T> {
+        TaskBuffers {
+            caches: self,
+            block: take_from(&self.tasks, block),
+            scratch: take_from(&self.tasks, scratch),
+        }
+    }
+
+    fn give_task(&self, buf: Vec<Complex<T>>) {
+        let bytes = buf.capacity() * std::mem::size_of::<Complex<T>>();
+        if buf.capacity() == 0 || bytes > TASK_BUFFER_BYTES || self.pool_limit_bytes() == 0 {
+            return;
+        }
+        if let Ok(mut t) = self.tasks.lock()
+            && t.len() < TASK_BUFFERS_PER_THREAD * rayon::current_num_threads()
+        {
+            t.push(buf);
         }
     }
 
@@ -166,6 +197,44 @@ impl<T: Real> Caches<T> {
             pool.push(buf);
             Self::trim(&mut pool, limit);
         }
+    }
+}
+
+/// The smallest buffer in `pool` of capacity at least `len`, resized to `len` (contents
+/// unspecified), or a new one.
+fn take_from<T: Real>(pool: &Mutex<Vec<Vec<Complex<T>>>>, len: usize) -> Vec<Complex<T>> {
+    let zero = Complex::new(T::zero(), T::zero());
+    let reused = pool.lock().ok().and_then(|mut pool| {
+        let best = pool
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.capacity() >= len)
+            .min_by_key(|(_, b)| b.capacity())
+            .map(|(i, _)| i)?;
+        Some(pool.swap_remove(best))
+    });
+    match reused {
+        Some(mut b) => {
+            b.resize(len, zero);
+            b.truncate(len);
+            b
+        }
+        None => vec![zero; len],
+    }
+}
+
+/// A parallel task's local block and FFT scratch ([`Caches::task_buffers`]); given back to
+/// the caches on drop.
+pub(crate) struct TaskBuffers<'a, T: Real> {
+    caches: &'a Caches<T>,
+    pub(crate) block: Vec<Complex<T>>,
+    pub(crate) scratch: Vec<Complex<T>>,
+}
+
+impl<T: Real> Drop for TaskBuffers<'_, T> {
+    fn drop(&mut self) {
+        self.caches.give_task(std::mem::take(&mut self.block));
+        self.caches.give_task(std::mem::take(&mut self.scratch));
     }
 }
 
@@ -335,6 +404,45 @@ mod tests {
             c.give(vec![Complex::new(0.0, 0.0); 16]);
         }
         assert!(c.pool.lock().unwrap().len() <= POOL_BUFFERS);
+    }
+
+    /// Task buffers come back to the caches when dropped and are reused (the smallest that
+    /// fits), their number and size are bounded, and a zero pool limit or a release keeps none.
+    #[test]
+    fn task_buffers_are_reused_and_bounded() {
+        let c = Caches::<f64>::new();
+        let (block_ptr, scratch_ptr) = {
+            let t = c.task_buffers(4096, 64);
+            assert_eq!((t.block.len(), t.scratch.len()), (4096, 64));
+            (t.block.as_ptr(), t.scratch.as_ptr())
+        };
+        assert_eq!(c.tasks.lock().unwrap().len(), 2);
+        {
+            let t = c.task_buffers(1000, 10);
+            assert_eq!((t.block.len(), t.scratch.len()), (1000, 10));
+            assert_eq!(t.block.as_ptr(), block_ptr);
+            assert_eq!(t.scratch.as_ptr(), scratch_ptr);
+            // Both buffers are out: the pool is empty while the task runs.
+            assert!(c.tasks.lock().unwrap().is_empty());
+        }
+        let max = TASK_BUFFERS_PER_THREAD * rayon::current_num_threads();
+        let live: Vec<_> = (0..max + 3).map(|_| c.task_buffers(16, 16)).collect();
+        drop(live);
+        assert_eq!(c.tasks.lock().unwrap().len(), max);
+        // The large pool is untouched by task buffers.
+        assert!(c.pool.lock().unwrap().is_empty());
+        assert_eq!(c.pooled_bytes(), {
+            let t = c.tasks.lock().unwrap();
+            t.iter().map(|b| b.capacity() * 16).sum::<usize>()
+        });
+        // Over 4 MiB is not kept.
+        c.release();
+        drop(c.task_buffers(TASK_BUFFER_BYTES / 16 + 1, 1));
+        assert_eq!(c.tasks.lock().unwrap().len(), 1);
+        c.set_pool_limit_bytes(0);
+        assert_eq!(c.pooled_bytes(), 0);
+        drop(c.task_buffers(8, 8));
+        assert_eq!(c.pooled_bytes(), 0);
     }
 
     #[test]

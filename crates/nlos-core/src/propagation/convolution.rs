@@ -346,13 +346,9 @@ impl<T: Real> Spectral<T> {
             )
             .with_min_len(rows_per_task(niy.div_ceil(b.r1)))
             .for_each_init(
-                || {
-                    (
-                        vec![zero; b.r1 * ld],
-                        vec![zero; fwd_x.get_inplace_scratch_len()],
-                    )
-                },
-                |(local, scratch), (mut dst, src)| {
+                || T::caches().task_buffers(b.r1 * ld, fwd_x.get_inplace_scratch_len()),
+                |bufs, (mut dst, src)| {
+                    let (local, scratch) = (&mut bufs.block, &mut bufs.scratch);
                     let rq = src.nrows();
                     let local = &mut local[..rq * ld];
                     for (line, srow) in local.chunks_mut(ld).zip(src.outer_iter()) {
@@ -395,8 +391,9 @@ impl<T: Real> Spectral<T> {
             .into_par_iter()
             .with_min_len(rows_per_task(px.div_ceil(b.cb)))
             .for_each_init(
-                || (vec![zero; b.cb * ld], vec![zero; scratch_len]),
-                |(local, scratch), (blk, region)| {
+                || T::caches().task_buffers(b.cb * ld, scratch_len),
+                |bufs, (blk, region)| {
+                    let (local, scratch) = (&mut bufs.block, &mut bufs.scratch);
                     let (c0, nb) = (blk * b.cb, b.width(blk, px));
                     let local = &mut local[..nb * ld];
                     rows_to_lines(&region[..niy * nb], nb, local, ld);
@@ -435,13 +432,9 @@ impl<T: Real> Spectral<T> {
             .enumerate()
             .with_min_len(rows_per_task(noy.div_ceil(b.rb)))
             .for_each_init(
-                || {
-                    (
-                        vec![zero; b.rb * ld],
-                        vec![zero; inv_x.get_inplace_scratch_len()],
-                    )
-                },
-                |(local, scratch), (blk, o)| {
+                || T::caches().task_buffers(b.rb * ld, inv_x.get_inplace_scratch_len()),
+                |bufs, (blk, o)| {
+                    let (local, scratch) = (&mut bufs.block, &mut bufs.scratch);
                     let r0 = blk * b.rb;
                     let mq = o.len() / nox.max(1);
                     let local = &mut local[..mq * ld];
