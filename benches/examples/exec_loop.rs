@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use nlos_benches::csp;
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
-use nlos_core::{Complex32, Direction, Grid2, Kernel, KernelKind, Precision, Real};
+use nlos_core::{Complex32, Grid2, Precision, Real};
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -12,13 +12,7 @@ fn main() {
     let prec = args.next().unwrap_or_else(|| "f64".into());
     let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(30);
     let g = Grid2::square(n, csp::SPACING).unwrap();
-    let k = Kernel::new(
-        KernelKind::Rs1,
-        csp::WAVELENGTH,
-        csp::DISTANCE,
-        Direction::Forward,
-    )
-    .unwrap();
+    let k = csp::rs1_kernel();
     let f = csp::field(n, 0.0);
     let mut times = Vec::new();
     if prec == "f32" {

@@ -15,7 +15,7 @@ use nlos_benches::{csp, median};
 use nlos_core::propagation::{
     Plan, PropagationMethod, PropagationOptions, Propagator, kernel_spectrum,
 };
-use nlos_core::{Complex64, Direction, Grid2, Kernel, KernelKind, Precision, Real};
+use nlos_core::{Complex64, Grid2, Precision, Real};
 use num_complex::Complex;
 use rayon::prelude::*;
 use rustfft::{Fft, FftPlanner};
@@ -93,13 +93,7 @@ fn batch<T: Real>(plan: &[(Arc<dyn Fft<T>>, usize)], bufs: &mut [Vec<Complex<T>>
 
 fn run<T: Real>(n: usize, precision: Precision, rounds: usize) {
     let g = Grid2::square(n, csp::SPACING).expect("grid");
-    let k = Kernel::new(
-        KernelKind::Rs1,
-        csp::WAVELENGTH,
-        csp::DISTANCE,
-        Direction::Forward,
-    )
-    .expect("kernel");
+    let k = csp::rs1_kernel();
     let opts = PropagationOptions::default()
         .with_method(PropagationMethod::Fft)
         .with_precision(precision);

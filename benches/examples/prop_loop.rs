@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use nlos_benches::{csp, median};
 use nlos_core::propagation::{Plan, PropagationMethod, PropagationOptions, Propagator};
-use nlos_core::{Direction, Grid2, Kernel, KernelKind, Precision, Real};
+use nlos_core::{Grid2, Precision, Real};
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -21,13 +21,7 @@ fn main() {
         _ => PropagationMethod::Fft,
     };
     let g = Grid2::square(n, csp::SPACING).expect("grid");
-    let k = Kernel::new(
-        KernelKind::Rs1,
-        csp::WAVELENGTH,
-        csp::DISTANCE,
-        Direction::Forward,
-    )
-    .expect("kernel");
+    let k = csp::rs1_kernel();
     let opts = PropagationOptions::default()
         .with_method(method)
         .with_precision(precision);

@@ -26,6 +26,13 @@ pub mod csp {
     /// Propagation distance (m).
     pub const DISTANCE: f64 = 40e-6;
 
+    /// The RS-I kernel of the comparison: forward by [`DISTANCE`] at [`WAVELENGTH`].
+    pub fn rs1_kernel() -> nlos_core::Kernel {
+        use nlos_core::{Direction, Kernel, KernelKind};
+        Kernel::new(KernelKind::Rs1, WAVELENGTH, DISTANCE, Direction::Forward)
+            .expect("the comparison's kernel is valid")
+    }
+
     /// The beam on an `n × n` centred grid at plane `z` (m).
     pub fn field(n: usize, z: f64) -> Array2<Complex64> {
         let k = std::f64::consts::TAU / WAVELENGTH;
