@@ -59,24 +59,34 @@ fn transforms<T: Real>(py: usize, px: usize, n: usize) -> Vec<(Arc<dyn Fft<T>>, 
     ]
 }
 
-/// Every transform of `plan` in `BLOCK`-line blocks that each thread keeps in cache.
-fn in_cache<T: Real>(plan: &[(Arc<dyn Fft<T>>, usize)], threads: usize) {
-    (0..threads).into_par_iter().for_each(|t| {
-        for (fft, lines) in plan {
-            let len = fft.len();
-            let mine = lines / threads + usize::from(t < lines % threads);
-            let z = Complex::new(T::zero(), T::zero());
-            let mut block = vec![Complex::new(T::one(), T::zero()); BLOCK * len];
-            let mut scratch = vec![z; fft.get_inplace_scratch_len()];
-            let mut left = mine;
-            while left > 0 {
-                let k = left.min(BLOCK);
-                fft.process_with_scratch(&mut block[..k * len], &mut scratch);
-                left -= k;
+/// Every transform of `plan` in `BLOCK`-line blocks that each thread keeps in cache: thread `t`
+/// transforms its share of each pass's lines in `blocks[t]`, with scratch `scratch[t]`. The
+/// buffers are allocated once, outside the timing (the engine's tasks reuse theirs too). The
+/// values grow with each transform and end as inf and NaN, which x86 SIMD runs at full speed
+/// (only subnormals are slow).
+fn in_cache<T: Real>(
+    plan: &[(Arc<dyn Fft<T>>, usize)],
+    blocks: &mut [Vec<Complex<T>>],
+    scratch: &mut [Vec<Complex<T>>],
+) {
+    let threads = blocks.len();
+    blocks
+        .par_iter_mut()
+        .zip(scratch.par_iter_mut())
+        .enumerate()
+        .for_each(|(t, (block, scratch))| {
+            for (fft, lines) in plan {
+                let len = fft.len();
+                let mut left = lines / threads + usize::from(t < lines % threads);
+                let s = &mut scratch[..fft.get_inplace_scratch_len()];
+                while left > 0 {
+                    let k = left.min(BLOCK);
+                    fft.process_with_scratch(&mut block[..k * len], s);
+                    left -= k;
+                }
             }
             std::hint::black_box(&block);
-        }
-    });
+        });
 }
 
 /// Every transform of `plan` on its own buffer of all its lines, in parallel chunks.
@@ -108,6 +118,15 @@ fn run<T: Real>(n: usize, precision: Precision, rounds: usize) {
         .map(|(f, l)| vec![Complex::new(T::one(), T::zero()); f.len() * l])
         .collect();
     let threads = rayon::current_num_threads();
+    let longest = ffts.iter().map(|(f, _)| f.len()).max().unwrap_or(1);
+    let most_scratch = ffts
+        .iter()
+        .map(|(f, _)| f.get_inplace_scratch_len())
+        .max()
+        .unwrap_or(0);
+    let one = Complex::new(T::one(), T::zero());
+    let mut blocks = vec![vec![one; BLOCK * longest]; threads];
+    let mut scratch = vec![vec![one; most_scratch]; threads];
     let reps = (200 * 512 * 512 / (n * n)).clamp(5, 200);
     println!(
         "{n}x{n} {precision:?}, padded {py}x{px}: {count} FFTs per propagation, {threads} threads, \
@@ -119,7 +138,7 @@ fn run<T: Real>(n: usize, precision: Precision, rounds: usize) {
         let e = time_ms(reps, || {
             std::hint::black_box(prop.propagate_2d(field.view()).expect("propagate"));
         });
-        let c = time_ms(reps, || in_cache(&ffts, threads));
+        let c = time_ms(reps, || in_cache(&ffts, &mut blocks, &mut scratch));
         let b = time_ms(reps, || batch(&ffts, &mut bufs));
         ratios.push(e / c);
         println!("{r:>5}  {e:>9.3}  {c:>16.3}  {b:>13.3}  {:>15.2}", e / c);

@@ -162,8 +162,8 @@ impl<T: Real> Caches<T> {
     /// a half-MiB block that was allocated and zero-filled afresh. Measured on the 2-core
     /// machine, alternated with the build before (medians of rounds): with the transforms
     /// skipped (a local build), a 512² f64 run took 1.51–1.86 ms against 1.57–2.19 ms; the whole
-    /// run over its transforms alone (`fft_floor`) went from 1.74–1.82 to 1.71–1.81, within
-    /// the noise of `exec_loop`.
+    /// run over its transforms alone (`fft_floor` as first committed, c4cdf23) went from
+    /// 1.74–1.82 to 1.71–1.81; the whole run alone changed within the noise of `exec_loop`.
     pub(crate) fn task_buffers(&self, block: usize, scratch: usize) -> TaskBuffers<'_, T> {
         TaskBuffers {
             caches: self,
